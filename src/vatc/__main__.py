@@ -1,0 +1,3 @@
+from vatc.cli import main
+
+main()

@@ -1,0 +1,57 @@
+"""The ``vatc`` command group.
+
+Each subcommand lives beside the code it drives (``vatc/<area>/commands.py``); this module
+only assembles the group and turns bad input into one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from vatc import __version__
+from vatc.cosim.commands import cosim
+from vatc.errors import VatcInputError
+from vatc.fmu_build.commands import fmu
+from vatc.model.commands import model
+from vatc.scenarios.commands import scenario
+from vatc.simulation.commands import compare, simulate
+from vatc.verification.commands import verify
+
+EXIT_BAD_INPUT = 2
+
+
+class VatcGroup(click.Group):
+    """A click group that reports :class:`VatcInputError` as one line, exit 2."""
+
+    def invoke(self, ctx: click.Context):
+        try:
+            return super().invoke(ctx)
+        except VatcInputError as err:
+            click.echo(f"vatc: error: {err}", err=True)
+            ctx.exit(EXIT_BAD_INPUT)
+
+
+@click.group(cls=VatcGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="vatc")
+def main() -> None:
+    """vatc: variant adaptive tracking control of robot manipulators.
+
+    Verify the stability conditions of the controller (11)-(12) for a scenario, simulate it,
+    compare it with the traditional adaptive law, export controller and plant as FMI 2.0
+    co-simulation FMUs, and co-simulate them with traces in rerun.
+
+    SCENARIO arguments take a shipped name (paper, paper-literal) or a TOML file; the
+    default is the paper's numeric example. Start with: vatc verify
+    """
+
+
+for command in (verify, simulate, compare, fmu, cosim, scenario, model):
+    main.add_command(command)
+
+
+def not_yet_available(name: str) -> None:
+    """For commands whose issue is still open: say so, exit 2."""
+    click.echo(f"vatc: error: '{name}' is not yet available in vatc {__version__}", err=True)
+    sys.exit(EXIT_BAD_INPUT)

@@ -1,0 +1,124 @@
+"""The time-dependent factor λ(t) of the update law (12) and its leak anchor.
+
+Every schedule is one formula, λ(t) = a · e^(−b t) · (t + 1)^(−p), so that the simulator and
+the FMUs share one expression and a schedule is three numbers plus an anchor:
+
+==============  ======================  ==========================================
+kind            λ(t)                    anchor (θ̂ leaks towards)
+==============  ======================  ==========================================
+``none``        0                       – (the traditional law, Remark 1)
+``exponential`` a e^(−b t)              θ̂(0) (Remark 2, the paper's 20 e^(−t))
+``power``       a / (t + 1)^p           θ̂(0) (Remark 2, λ ∈ L1 for p > 1)
+``sigma``       σ (constant)            0 (σ-modification, Ioannou & Kokotovic)
+==============  ======================  ==========================================
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import casadi as ca
+
+from vatc.errors import VatcInputError
+
+KINDS = ("none", "exponential", "power", "sigma")
+_COEFFS = {"none": (), "exponential": ("a", "b"), "power": ("a", "p"), "sigma": ("sigma",)}
+
+
+@dataclass(frozen=True)
+class LambdaSchedule:
+    """λ(t) = a e^(−b t) (t+1)^(−p); ``anchor_initial`` says whether θ̂ leaks to θ̂(0) or 0."""
+
+    kind: str = "exponential"
+    a: float = 0.0
+    b: float = 0.0
+    p: float = 0.0
+    anchor_initial: bool = True
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise VatcInputError("lambda_schedule.kind", "one of " + ", ".join(KINDS), self.kind)
+        for name in ("a", "b", "p"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise VatcInputError(f"lambda_schedule.{name}", "a number", value)
+            if not math.isfinite(value) or value < 0:
+                raise VatcInputError(f"lambda_schedule.{name}", "a non-negative number", value)
+
+    @classmethod
+    def none(cls) -> LambdaSchedule:
+        """λ ≡ 0: the traditional law."""
+        return cls(kind="none")
+
+    @classmethod
+    def exponential(cls, a: float, b: float) -> LambdaSchedule:
+        """λ(t) = a e^(−b t)."""
+        return cls(kind="exponential", a=a, b=b)
+
+    @classmethod
+    def power(cls, a: float, p: float) -> LambdaSchedule:
+        """λ(t) = a / (t + 1)^p."""
+        return cls(kind="power", a=a, p=p)
+
+    @classmethod
+    def sigma(cls, sigma: float) -> LambdaSchedule:
+        """σ-modification: θ̂̇ = −σ θ̂ − Γ Φ_dᵀ s."""
+        return cls(kind="sigma", a=sigma, anchor_initial=False)
+
+    @classmethod
+    def from_mapping(cls, data: Mapping) -> LambdaSchedule:
+        """From a scenario's ``[lambda_schedule]`` table: ``kind`` plus its coefficients."""
+        if not isinstance(data, Mapping):
+            raise VatcInputError("lambda_schedule", "a table with kind and coefficients", data)
+        kind = data.get("kind")
+        if kind not in KINDS:
+            raise VatcInputError("lambda_schedule.kind", "one of " + ", ".join(KINDS), kind)
+        allowed = {"kind", *_COEFFS[kind]}
+        for key in data:
+            if key not in allowed:
+                raise VatcInputError(
+                    f"lambda_schedule.{key}",
+                    f"only {', '.join(sorted(allowed))} for kind = {kind!r}",
+                    key,
+                )
+        for key in _COEFFS[kind]:
+            if key not in data:
+                raise VatcInputError(f"lambda_schedule.{key}", "a non-negative number (missing)")
+        if kind == "none":
+            return cls.none()
+        if kind == "exponential":
+            return cls(kind=kind, a=data["a"], b=data["b"])
+        if kind == "power":
+            return cls(kind=kind, a=data["a"], p=data["p"])
+        return cls(kind=kind, a=data["sigma"], anchor_initial=False)
+
+    def to_mapping(self) -> dict:
+        """The ``[lambda_schedule]`` table this schedule was read from."""
+        out: dict = {"kind": self.kind}
+        if self.kind == "exponential":
+            out.update(a=self.a, b=self.b)
+        elif self.kind == "power":
+            out.update(a=self.a, p=self.p)
+        elif self.kind == "sigma":
+            out.update(sigma=self.a)
+        return out
+
+    def coefficients(self) -> tuple[float, float, float]:
+        """(a, b, p) of the common formula; a = 0 for ``none``."""
+        return (0.0 if self.kind == "none" else float(self.a)), float(self.b), float(self.p)
+
+    def is_integrable(self) -> bool:
+        """λ ∈ L1(0, ∞), the condition of Remark 2 for asymptotic tracking."""
+        a, b, p = self.coefficients()
+        return a == 0 or b > 0 or p > 1
+
+    def __call__(self, t: float) -> float:
+        a, b, p = self.coefficients()
+        return a * math.exp(-b * t) * (t + 1.0) ** (-p)
+
+
+def lambda_expression(t, a, b, p):
+    """λ(t) = a e^(−b t) (t + 1)^(−p) as a CasADi expression (any of SX/MX/float)."""
+    return a * ca.exp(-b * t) * (t + 1) ** (-p)

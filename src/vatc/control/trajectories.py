@@ -1,0 +1,190 @@
+"""Reference trajectories q_d(t) with exact derivatives (assumption A.1).
+
+Each trajectory is a CasADi expression in t; q̇_d and q̈_d are its exact derivatives
+(``casadi.jacobian``), so the controller's Φ_d = Φ(q̈_d, q̇_d, q_d) uses no finite
+differences.
+
+- ``sine_cosine``: q_d,i = A_i sin(ω t + φ_i) with φ = (0, π/2, 0, π/2, ...), i.e. the paper's
+  q_d = (A sin ωt, A cos ωt) for two joints (NOTES.md).
+- ``setpoint``: a constant q_d.
+- ``quintic``: a rest-to-rest quintic move from ``q_start`` to ``q_end`` over ``duration``
+  seconds, starting at ``start_time``, holding the end point afterwards.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from vatc.errors import VatcInputError
+
+KINDS = ("sine_cosine", "setpoint", "quintic")
+_KEYS = {
+    "sine_cosine": {"kind", "amplitude", "omega"},
+    "setpoint": {"kind", "q"},
+    "quintic": {"kind", "q_start", "q_end", "duration", "start_time"},
+}
+
+
+def _vector(value, n: int, field: str, *, scalar_ok: bool = False) -> tuple[float, ...]:
+    if scalar_ok and isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = [value] * n
+    if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != n:
+        what = f"a number or an array of {n} numbers" if scalar_ok else f"an array of {n} numbers"
+        raise VatcInputError(field, what, value)
+    out = []
+    for x in value:
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            raise VatcInputError(field, f"an array of {n} finite numbers", value)
+        out.append(float(x))
+    return tuple(out)
+
+
+def _number(value, field: str, *, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise VatcInputError(field, "a finite number", value)
+    if positive and value <= 0:
+        raise VatcInputError(field, "a positive number", value)
+    if value < 0:
+        raise VatcInputError(field, "a non-negative number", value)
+    return float(value)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A reference trajectory for ``n`` joints; ``params`` holds the kind's numbers."""
+
+    kind: str
+    n: int
+    params: tuple  # sorted (key, value) pairs, hashable
+
+    @classmethod
+    def sine_cosine(cls, amplitude, omega: float, n: int = 2) -> Trajectory:
+        """q_d = (A sin ωt, A cos ωt, ...): the paper's reference."""
+        amp = _vector(amplitude, n, "trajectory.amplitude", scalar_ok=True)
+        return cls("sine_cosine", n, (("amplitude", amp), ("omega", _number(omega, "omega"))))
+
+    @classmethod
+    def setpoint(cls, q) -> Trajectory:
+        """A constant reference."""
+        qv = _vector(q, len(q) if isinstance(q, Sequence) else 0, "trajectory.q")
+        return cls("setpoint", len(qv), (("q", qv),))
+
+    @classmethod
+    def quintic(cls, q_start, q_end, duration: float, start_time: float = 0.0) -> Trajectory:
+        """A rest-to-rest quintic move."""
+        n = len(q_start)
+        return cls(
+            "quintic",
+            n,
+            (
+                ("duration", _number(duration, "trajectory.duration", positive=True)),
+                ("q_end", _vector(q_end, n, "trajectory.q_end")),
+                ("q_start", _vector(q_start, n, "trajectory.q_start")),
+                ("start_time", _number(start_time, "trajectory.start_time")),
+            ),
+        )
+
+    @classmethod
+    def from_mapping(cls, data: Mapping, n: int) -> Trajectory:
+        """From a scenario's ``[trajectory]`` table, for an arm of ``n`` joints."""
+        if not isinstance(data, Mapping):
+            raise VatcInputError("trajectory", "a table with kind and its values", data)
+        kind = data.get("kind")
+        if kind not in KINDS:
+            raise VatcInputError("trajectory.kind", "one of " + ", ".join(KINDS), kind)
+        for key in data:
+            if key not in _KEYS[kind]:
+                raise VatcInputError(
+                    f"trajectory.{key}", f"one of {', '.join(sorted(_KEYS[kind]))}", key
+                )
+        for key in _KEYS[kind] - {"kind", "start_time"}:
+            if key not in data:
+                raise VatcInputError(f"trajectory.{key}", "a value (missing)")
+        if kind == "sine_cosine":
+            amp = _vector(data["amplitude"], n, "trajectory.amplitude", scalar_ok=True)
+            omega = _number(data["omega"], "trajectory.omega")
+            return cls("sine_cosine", n, (("amplitude", amp), ("omega", omega)))
+        if kind == "setpoint":
+            return cls("setpoint", n, (("q", _vector(data["q"], n, "trajectory.q")),))
+        return cls(
+            "quintic",
+            n,
+            (
+                ("duration", _number(data["duration"], "trajectory.duration", positive=True)),
+                ("q_end", _vector(data["q_end"], n, "trajectory.q_end")),
+                ("q_start", _vector(data["q_start"], n, "trajectory.q_start")),
+                ("start_time", _number(data.get("start_time", 0.0), "trajectory.start_time")),
+            ),
+        )
+
+    def to_mapping(self) -> dict:
+        """The ``[trajectory]`` table (inverse of :meth:`from_mapping`)."""
+        out: dict = {"kind": self.kind}
+        for key, value in self.params:
+            out[key] = list(value) if isinstance(value, tuple) else value
+        return out
+
+    def get(self, key: str):
+        """One of the kind's numbers, e.g. ``get("omega")``."""
+        return dict(self.params)[key]
+
+    def position(self, t):
+        """q_d(t) as a CasADi expression of the scalar t (SX, MX or float)."""
+        p = dict(self.params)
+        if self.kind == "sine_cosine":
+            amp, omega = p["amplitude"], p["omega"]
+            return ca.vertcat(
+                *[amp[i] * ca.sin(omega * t + (math.pi / 2 if i % 2 else 0.0)) for i in range(self.n)]
+            )
+        if self.kind == "setpoint":
+            return ca.DM(p["q"]) + 0 * t
+        tau = (t - p["start_time"]) / p["duration"]
+        tau = ca.fmin(ca.fmax(tau, 0), 1)  # hold the ends: rest before and after the move
+        shape = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+        q0, q1 = ca.DM(p["q_start"]), ca.DM(p["q_end"])
+        return q0 + (q1 - q0) * shape
+
+    @cached_property
+    def function(self) -> ca.Function:
+        """Function ``reference(t) -> (q_ref, dq_ref, ddq_ref)``, exact derivatives."""
+        t = ca.SX.sym("t")
+        qd = self.position(t)
+        dqd = ca.jacobian(qd, t)
+        ddqd = ca.jacobian(dqd, t)
+        return ca.Function(
+            "reference", [t], [qd, dqd, ddqd], ["t"], ["q_ref", "dq_ref", "ddq_ref"]
+        )
+
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q_d, q̇_d, q̈_d) at time t as arrays."""
+        qd, dqd, ddqd = self.function(t)
+        return (np.array(qd).ravel(), np.array(dqd).ravel(), np.array(ddqd).ravel())
+
+    def speed_bounds(self, horizon: float, samples: int = 20001) -> tuple[float, float]:
+        """(sup ‖q̇_d‖, sup ‖q̈_d‖) over [0, horizon].
+
+        Closed form for ``sine_cosine`` with equal amplitudes (A ω and A ω², NOTES.md), a
+        dense sample otherwise (the quintic's peaks are at known fractions of the move, which
+        a fine grid hits to within its spacing).
+        """
+        p = dict(self.params)
+        if self.kind == "setpoint":
+            return 0.0, 0.0
+        if self.kind == "sine_cosine" and self.n == 2:
+            a1, a2 = p["amplitude"]
+            w = p["omega"]
+            amax = max(abs(a1), abs(a2))
+            return amax * w, amax * w * w
+        ts = np.linspace(0.0, horizon, samples)
+        f = self.function.map(samples)
+        _, dqd, ddqd = f(ts.reshape(1, -1))
+        return (
+            float(np.max(np.linalg.norm(np.array(dqd), axis=0))),
+            float(np.max(np.linalg.norm(np.array(ddqd), axis=0))),
+        )

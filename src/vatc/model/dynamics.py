@@ -1,0 +1,258 @@
+"""CasADi symbolic dynamics of a planar serial arm, derived from its Lagrangian.
+
+This is the one symbolic source of truth of vatc: the simulator, the verifier and the FMUs
+all call the :class:`casadi.Function` objects built here.
+
+Derivation (see ``docs/model.md``):
+
+- Kinetic energy T = ½ Σ_i (m_i |ṗ_ci|² + I_i φ̇_i²) with φ the absolute link angles and
+  p_ci the centre of mass of link i; potential P = -Σ_i m_i g·p_ci.
+- M(q) = ∂²T/∂q̇² (P2), C(q, q̇) from the Christoffel symbols of M (so that P1 holds),
+  g(q) = ∂P/∂q.
+- P5: τ(v, w, q) = M(q)v + C(q, w)w + g(q) is linear in the unknown parameters θ, so the
+  regressor is Φ = ∂τ/∂θ and the known part Λ = τ|_{θ=0}; the identity τ = Φθ + Λ is exact.
+  A choice of θ in which τ is not linear is rejected.
+
+Every Function takes the parameters as inputs ``theta`` (unknown, in the order of
+``ArmDescription.unknown``) and ``theta0`` (known, in the order of
+``ArmDescription.known_names()``) so that the FMUs can expose them as FMI parameters.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from vatc.errors import VatcInputError
+from vatc.model.description import LINK_FIELDS, ArmDescription
+
+
+@dataclass(frozen=True)
+class _Symbols:
+    q: ca.SX
+    dq: ca.SX
+    v: ca.SX
+    w: ca.SX
+    theta: ca.SX
+    theta0: ca.SX
+    params: dict  # parameter name -> SX scalar (an entry of theta or theta0)
+
+
+class ManipulatorModel:
+    """The symbolic model of one :class:`ArmDescription`.
+
+    Functions (all ``casadi.Function`` with named inputs and outputs):
+
+    ========================  ===========================================  ==========
+    attribute                 inputs -> outputs                             paper
+    ========================  ===========================================  ==========
+    ``mass_matrix``           (q, theta, theta0) -> M                      (1), P2
+    ``coriolis``              (q, dq, theta, theta0) -> C                  (1), P1
+    ``gravity``               (q, theta, theta0) -> g                      (1), P4
+    ``inverse_dynamics``      (q, dq, ddq, theta, theta0) -> tau           (1)
+    ``forward_dynamics``      (q, dq, tau, theta, theta0) -> ddq           (1)
+    ``regressor``             (v, w, q, theta0) -> Phi                     (9)
+    ``known_part``            (v, w, q, theta0) -> Lambda                  (9)
+    ``mass_matrix_dot``       (q, dq, theta, theta0) -> dM                 P1
+    ========================  ===========================================  ==========
+    """
+
+    def __init__(self, description: ArmDescription):
+        self.description = description
+        self.n = description.n
+        self.n_theta = description.n_theta
+        self._sym = self._make_symbols()
+        self._derive()
+
+    # -- symbols -------------------------------------------------------------------------
+    def _make_symbols(self) -> _Symbols:
+        d = self.description
+        n = d.n
+        theta = ca.SX.sym("theta", d.n_theta)
+        known = d.known_names()
+        theta0 = ca.SX.sym("theta0", len(known))
+        params = {name: theta[k] for k, name in enumerate(d.unknown)}
+        params.update({name: theta0[k] for k, name in enumerate(known)})
+        return _Symbols(
+            q=ca.SX.sym("q", n),
+            dq=ca.SX.sym("dq", n),
+            v=ca.SX.sym("v", n),
+            w=ca.SX.sym("w", n),
+            theta=theta,
+            theta0=theta0,
+            params=params,
+        )
+
+    def _link(self, i: int) -> dict:
+        """Symbols of link i (1-based): m, l, lc, I."""
+        return {f: self._sym.params[f"{f}{i}"] for f in LINK_FIELDS}
+
+    def link_angles(self, q: ca.SX) -> list:
+        """Absolute link angles φ(q): q itself, or cumulative sums for relative angles."""
+        if self.description.angles == "absolute":
+            return [q[i] for i in range(self.n)]
+        phis, acc = [], 0
+        for i in range(self.n):
+            acc = acc + q[i]
+            phis.append(acc)
+        return phis
+
+    def _lever(self, i: int, k: int):
+        """Distance from joint k to the centre of mass of link i along link k (k <= i)."""
+        link_k = self._link(k + 1)
+        return link_k["lc"] if k == i else link_k["l"]
+
+    # -- derivation ----------------------------------------------------------------------
+    def _derive(self) -> None:
+        s = self._sym
+        n = self.n
+        q, dq = s.q, s.dq
+        phi = self.link_angles(q)
+        dphi = ca.jtimes(ca.vertcat(*phi), q, dq)
+        grav, gamma = self.description.gravity, self.description.gravity_angle
+
+        kinetic = 0
+        potential = 0
+        for i in range(n):
+            link = self._link(i + 1)
+            # |ṗ_ci|² = Σ_k L_k² φ̇_k² + 2 Σ_{k<j} L_k L_j cos(φ_j - φ_k) φ̇_k φ̇_j: the law of
+            # cosines written out, so that M comes out in its textbook form.
+            speed2 = 0
+            for k in range(i + 1):
+                speed2 += (self._lever(i, k) * dphi[k]) ** 2
+                for j in range(k + 1, i + 1):
+                    c = ca.cos(phi[j] - phi[k])
+                    speed2 += 2 * self._lever(i, k) * self._lever(i, j) * c * dphi[k] * dphi[j]
+            kinetic += 0.5 * link["m"] * speed2 + 0.5 * link["I"] * dphi[i] ** 2
+            # g·p_ci with gravity of magnitude g pointing at angle gamma from the zero axis.
+            height = sum(self._lever(i, k) * ca.cos(phi[k] - gamma) for k in range(i + 1))
+            potential += -link["m"] * grav * height
+
+        M = ca.hessian(kinetic, dq)[0]
+        M = ca.substitute(M, dq, ca.SX.zeros(n))  # T is quadratic in q̇: M does not depend on it
+        dM = [ca.reshape(ca.jacobian(ca.vec(M), q[i]), n, n) for i in range(n)]  # ∂M/∂q_i
+        C = ca.SX.zeros(n, n)
+        for k in range(n):
+            for j in range(n):
+                for i in range(n):
+                    christoffel = 0.5 * (dM[i][k, j] + dM[j][k, i] - dM[k][i, j])
+                    C[k, j] += christoffel * dq[i]
+        g = ca.gradient(potential, q)
+        Mdot = sum((dM[i] * dq[i] for i in range(n)), ca.SX.zeros(n, n))
+
+        self._M, self._C, self._g, self._Mdot = M, C, g, Mdot
+        th, th0 = s.theta, s.theta0
+        self.mass_matrix = ca.Function(
+            "mass_matrix", [q, th, th0], [M], ["q", "theta", "theta0"], ["M"]
+        )
+        self.coriolis = ca.Function(
+            "coriolis", [q, dq, th, th0], [C], ["q", "dq", "theta", "theta0"], ["C"]
+        )
+        self.gravity = ca.Function("gravity", [q, th, th0], [g], ["q", "theta", "theta0"], ["g"])
+        self.mass_matrix_dot = ca.Function(
+            "mass_matrix_dot", [q, dq, th, th0], [Mdot], ["q", "dq", "theta", "theta0"], ["dM"]
+        )
+        ddq = ca.SX.sym("ddq", n)
+        tau = ca.mtimes(M, ddq) + ca.mtimes(C, dq) + g
+        self.inverse_dynamics = ca.Function(
+            "inverse_dynamics",
+            [q, dq, ddq, th, th0],
+            [tau],
+            ["q", "dq", "ddq", "theta", "theta0"],
+            ["tau"],
+        )
+        tau_in = ca.SX.sym("tau", n)
+        acc = ca.solve(M, tau_in - ca.mtimes(C, dq) - g)
+        self.forward_dynamics = ca.Function(
+            "forward_dynamics",
+            [q, dq, tau_in, th, th0],
+            [acc],
+            ["q", "dq", "tau", "theta", "theta0"],
+            ["ddq"],
+        )
+        self._derive_regressor()
+
+    def _derive_regressor(self) -> None:
+        """P5, eq. (9): Φ = ∂τ/∂θ and Λ = τ|θ=0, with a check that τ is linear in θ."""
+        s = self._sym
+        v, w, q = s.v, s.w, s.q
+        tau = (
+            ca.mtimes(self._M, v)
+            + ca.mtimes(ca.substitute(self._C, s.dq, w), w)
+            + self._g
+        )
+        phi = ca.jacobian(tau, s.theta)
+        for k, name in enumerate(self.description.unknown):
+            if ca.depends_on(phi, s.theta[k]):
+                raise VatcInputError(
+                    "unknown",
+                    "parameters in which the dynamics are linear (P5); "
+                    f"the dynamics are not linear in {name} with this choice "
+                    f"({', '.join(self.description.unknown)})",
+                    list(self.description.unknown),
+                )
+        lam = ca.substitute(tau, s.theta, ca.SX.zeros(self.n_theta))
+        self._phi, self._lam = phi, lam
+        self.regressor = ca.Function(
+            "regressor", [v, w, q, s.theta0], [phi], ["v", "w", "q", "theta0"], ["Phi"]
+        )
+        self.known_part = ca.Function(
+            "known_part", [v, w, q, s.theta0], [lam], ["v", "w", "q", "theta0"], ["Lambda"]
+        )
+
+    # -- numeric conveniences with this description's parameter values --------------------
+    @cached_property
+    def theta(self) -> np.ndarray:
+        """True values of the unknown parameters θ."""
+        return np.array(self.description.theta(), dtype=float)
+
+    @cached_property
+    def theta0(self) -> np.ndarray:
+        """Values of the known parameters θ0."""
+        return np.array(self.description.theta0(), dtype=float)
+
+    def M(self, q) -> np.ndarray:
+        """M(q) with the description's parameters."""
+        return np.array(self.mass_matrix(q, self.theta, self.theta0))
+
+    def C(self, q, dq) -> np.ndarray:
+        """C(q, q̇) (Christoffel) with the description's parameters."""
+        return np.array(self.coriolis(q, dq, self.theta, self.theta0))
+
+    def g(self, q) -> np.ndarray:
+        """g(q) with the description's parameters."""
+        return np.array(self.gravity(q, self.theta, self.theta0)).ravel()
+
+    def Phi(self, v, w, q) -> np.ndarray:
+        """The regressor Φ(v, w, q) of (9)."""
+        return np.array(self.regressor(v, w, q, self.theta0))
+
+    def Lambda(self, v, w, q) -> np.ndarray:
+        """The known part Λ(v, w, q, θ0) of (9)."""
+        return np.array(self.known_part(v, w, q, self.theta0)).ravel()
+
+    def tau(self, q, dq, ddq) -> np.ndarray:
+        """Inverse dynamics M q̈ + C q̇ + g with the description's parameters."""
+        return np.array(self.inverse_dynamics(q, dq, ddq, self.theta, self.theta0)).ravel()
+
+    def ddq(self, q, dq, tau) -> np.ndarray:
+        """Forward dynamics q̈ = M⁻¹(τ - C q̇ - g)."""
+        return np.array(self.forward_dynamics(q, dq, tau, self.theta, self.theta0)).ravel()
+
+    def symbols(self) -> _Symbols:
+        """The SX symbols the expressions are built on (for other derivations)."""
+        return self._sym
+
+    def expressions(self) -> dict:
+        """The raw SX expressions: M, C (in q, dq), g, dM, Phi, Lambda (in v, w, q)."""
+        return {
+            "M": self._M,
+            "C": self._C,
+            "g": self._g,
+            "dM": self._Mdot,
+            "Phi": self._phi,
+            "Lambda": self._lam,
+        }
