@@ -1,6 +1,8 @@
-"""``vatc fmu build`` (issue: FMU export)."""
+"""``vatc fmu build`` and ``vatc fmu variables`` (issue 5: FMU export)."""
 
 from __future__ import annotations
+
+import json
 
 import click
 
@@ -12,8 +14,64 @@ def fmu() -> None:
 
 @fmu.command()
 @click.argument("scenario", required=False)
-def build(scenario: str | None) -> None:
-    """Build the controller and plant FMUs for SCENARIO."""
-    from vatc.cli import not_yet_available
+@click.option(
+    "--out",
+    "out_dir",
+    default=".",
+    show_default=True,
+    type=click.Path(file_okay=False),
+    help="Folder for controller.fmu and plant.fmu.",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print the paths and GUIDs as JSON.")
+def build(scenario: str | None, out_dir: str, as_json: bool) -> None:
+    """Build controller.fmu and plant.fmu for SCENARIO (default: paper).
 
-    not_yet_available("fmu build")
+    The controller is (11)-(12) with the scenario's gains, schedule and reference as start
+    values; the plant is the true arm (with [plant] deviations). Needs a C compiler
+    ($CC, else cc). Existing files are replaced only when both FMUs have compiled.
+    """
+    from vatc.fmu_build.builder import build_fmus_detailed
+    from vatc.scenarios import load_scenario
+
+    built = build_fmus_detailed(load_scenario(scenario), out_dir)
+    if as_json:
+        click.echo(
+            json.dumps({role: {"path": str(p), "guid": g} for role, (p, g) in built.items()})
+        )
+        return
+    for role, (path, guid) in built.items():
+        click.echo(f"{role:10s} {path}  {guid}")
+
+
+@fmu.command()
+@click.argument("scenario", required=False)
+@click.option("--json", "as_json", is_flag=True, help="Print the variables as JSON.")
+def variables(scenario: str | None, as_json: bool) -> None:
+    """Print the variable tables of both FMUs for SCENARIO (as in docs/fmu.md)."""
+    from vatc.fmu_build.builder import fmu_specs
+    from vatc.fmu_build.model_description import variables_markdown
+    from vatc.scenarios import load_scenario
+
+    specs = dict(zip(("controller", "plant"), fmu_specs(load_scenario(scenario)), strict=True))
+    if as_json:
+        out = {
+            role: [
+                {
+                    "name": v.name,
+                    "value_reference": v.value_reference,
+                    "type": v.type,
+                    "causality": v.causality,
+                    "variability": v.variability,
+                    "start": v.start,
+                    "unit": v.unit,
+                    "description": v.description,
+                }
+                for v in spec.variables
+            ]
+            for role, spec in specs.items()
+        }
+        click.echo(json.dumps(out, indent=1))
+        return
+    for role, spec in specs.items():
+        click.echo(f"### {role}.fmu ({spec.model_identifier})\n")
+        click.echo(variables_markdown(spec) + "\n")

@@ -185,15 +185,19 @@ class ManipulatorModel:
             + self._g
         )
         phi = ca.jacobian(tau, s.theta)
-        for k, name in enumerate(self.description.unknown):
-            if ca.depends_on(phi, s.theta[k]):
-                raise VatcInputError(
-                    "unknown",
-                    "parameters in which the dynamics are linear (P5); "
-                    f"the dynamics are not linear in {name} with this choice "
-                    f"({', '.join(self.description.unknown)})",
-                    list(self.description.unknown),
-                )
+        unknown = self.description.unknown
+        if ca.depends_on(phi, s.theta):
+            # Name the parameters τ is not linear in on their own (∂Φ_k/∂θ_k ≠ 0, e.g. lc2
+            # through lc2²); if none, the culprits are products of θ's (e.g. m2·lc2).
+            own = [p for k, p in enumerate(unknown) if ca.depends_on(phi[:, k], s.theta[k])]
+            culprits = own or [p for k, p in enumerate(unknown) if ca.depends_on(phi, s.theta[k])]
+            raise VatcInputError(
+                "unknown",
+                "parameters in which the dynamics are linear (P5); "
+                f"the dynamics are not linear in {', '.join(culprits)} with this choice "
+                f"({', '.join(unknown)})",
+                list(unknown),
+            )
         lam = ca.substitute(tau, s.theta, ca.SX.zeros(self.n_theta))
         self._phi, self._lam = phi, lam
         self.regressor = ca.Function(

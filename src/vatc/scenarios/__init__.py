@@ -200,6 +200,9 @@ def _parse(data: Mapping, source: str) -> Scenario:
     step = _number(data, "step", "")
     if step > horizon:
         raise VatcInputError("step", f"a step no longer than the horizon ({horizon} s)", step)
+    if abs(horizon / step - round(horizon / step)) > 1e-9 * (horizon / step):
+        # the output grid k·step must end at the horizon (simulation, FMU steps)
+        raise VatcInputError("step", f"a step that divides the horizon ({horizon} s)", step)
     gamma_bar = _number(data, "gamma_bar", "")
     dq0 = _vector(initial, "dq", "initial.", n) if "dq" in initial else (0.0,) * n
     scenario = Scenario(

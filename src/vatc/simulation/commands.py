@@ -1,23 +1,335 @@
-"""``vatc simulate`` and ``vatc compare`` (issue: closed-loop simulation)."""
+"""``vatc simulate`` and ``vatc compare``: the reference closed loop and the paper's comparison.
+
+Exit codes: 0 ok; 1 a run diverged (its records up to the divergence are still printed and
+written); 2 bad input (one line on stderr, from :class:`VatcInputError`).
+"""
 
 from __future__ import annotations
 
+import os
+import sys
+import unicodedata
+
 import click
 
+from vatc.control import LambdaSchedule
+from vatc.errors import VatcInputError
+from vatc.scenarios import Scenario, load_scenario
+from vatc.simulation import reference
+from vatc.simulation.metrics import METRIC_KEYS
+from vatc.simulation.reference import ATOL, RTOL, MeasurementNoise
+from vatc.simulation.results import SimulationResult, standard_columns, to_json, write_csv
+
+EXIT_DIVERGED = 1
+
+# label, unit of each metric, for the printed table
+METRIC_LABELS = {
+    "iae": ("IAE  ∫‖q̃‖dt", "rad·s"),
+    "ise": ("ISE  ∫‖q̃‖²dt", "rad²·s"),
+    "max_error": ("max ‖q̃‖", "rad"),
+    "settling_time": ("settling ‖q̃‖ < 0.01 rad", "s"),
+    "final_error": ("final ‖q̃‖", "rad"),
+    "theta_settling_time": ("settling θ̂ within 1% of θ", "s"),
+    "max_theta_error": ("max |θ̂ − θ|", ""),
+    "tail_rms_error": ("last 20%: RMS ‖q̃‖", "rad"),
+    "tail_max_theta_error": ("last 20%: max |θ̂ − θ|", ""),
+}
+TABLE_KEYS = (*METRIC_KEYS, "tail_rms_error", "tail_max_theta_error")
+
+
+def _fmt(value) -> str:
+    if value is None:
+        return "not settled"
+    return f"{value:.6g}"
+
+
+def describe_schedule(schedule: LambdaSchedule) -> str:
+    """λ(t) in words, for table headers."""
+    a, b, p = schedule.coefficients()
+    if schedule.kind == "none":
+        return "λ ≡ 0 (traditional)"
+    if schedule.kind == "sigma":
+        return f"σ-modification, σ = {a:g}"
+    if schedule.kind == "exponential":
+        return f"λ(t) = {a:g} e^(−{b:g} t)"
+    return f"λ(t) = {a:g} / (t+1)^{p:g}"
+
+
+class _Progress:
+    """Progress on stderr: only when it is a terminal or ``--progress`` was given."""
+
+    def __init__(self, enabled: bool | None, label: str):
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self.label = label
+        self.last = -1
+
+    def __call__(self, t: float, horizon: float) -> None:
+        percent = int(100 * t / horizon) if horizon > 0 else 100
+        if self.enabled and percent != self.last:
+            self.last = percent
+            click.echo(f"\r{self.label}: t = {t:7.3f} s ({percent:3d}%)", err=True, nl=False)
+
+    def done(self) -> None:
+        if self.enabled and self.last >= 0:
+            click.echo("", err=True)
+
+
+def _noise(std: float | None, seed: int) -> MeasurementNoise | None:
+    if std is None or std == 0:
+        return None
+    if std < 0:
+        raise VatcInputError("--dq-noise", "a non-negative standard deviation in rad/s", std)
+    return MeasurementNoise(std=std, seed=seed)
+
+
+def _run(
+    scenario: Scenario, schedule: LambdaSchedule, label: str, progress, **kwargs
+) -> SimulationResult:
+    bar = _Progress(progress, f"{scenario.name} {label}")
+    try:
+        return reference.simulate(scenario, lambda_schedule=schedule, progress=bar, **kwargs)
+    finally:
+        bar.done()
+
+
+def _report_divergence(label: str, result: SimulationResult) -> None:
+    click.echo(
+        f"vatc: {label} diverged at t = {result.diverged_at:.6g} s: {result.divergence_reason}"
+        f" (records kept up to t = {result.time[-1]:.6g} s)",
+        err=True,
+    )
+
+
+def _tolerance_options(f):
+    f = click.option(
+        "--atol", type=float, default=ATOL, show_default=True, help="CVODES absolute tolerance."
+    )(f)
+    f = click.option(
+        "--rtol", type=float, default=RTOL, show_default=True, help="CVODES relative tolerance."
+    )(f)
+    return f
+
+
+def _noise_options(f):
+    f = click.option(
+        "--seed", type=int, default=0, show_default=True, help="Seed of the --dq-noise sequence."
+    )(f)
+    f = click.option(
+        "--dq-noise",
+        type=float,
+        default=None,
+        metavar="STD",
+        help="Gaussian noise (rad/s, std per joint) on the measured q̇, held over each step.",
+    )(f)
+    return f
+
+
+def _progress_option(f):
+    return click.option(
+        "--progress/--no-progress",
+        default=None,
+        help="Show progress on stderr [default: only when stderr is a terminal].",
+    )(f)
+
+
+@click.command("simulate")
+@click.argument("scenario", required=False)
+@click.option(
+    "--csv",
+    "csv_path",
+    type=click.Path(dir_okay=False),
+    help="Write the run: time, q[i], dq[i], q_ref[i], e[i], tau[i], theta_hat[j].",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print the metrics as JSON.")
+@click.option("--traditional", is_flag=True, help="Use the traditional law (λ ≡ 0) instead.")
+@click.option("--sigma", type=float, default=None, help="Use σ-modification with this σ instead.")
+@_noise_options
+@_tolerance_options
+@_progress_option
+def simulate(
+    scenario: str | None,
+    csv_path: str | None,
+    as_json: bool,
+    traditional: bool,
+    sigma: float | None,
+    dq_noise: float | None,
+    seed: int,
+    rtol: float,
+    atol: float,
+    progress: bool | None,
+) -> None:
+    """Simulate SCENARIO (default: paper) with CVODES and print the tracking metrics.
+
+    The closed loop of the control law (11) and the update law (12) with the scenario's
+    λ schedule, on the uniform grid of the scenario's step. Exit code 1 if the run
+    diverges (the records up to then are still written).
+    """
+    sc = load_scenario(scenario)
+    if csv_path and not os.path.isdir(os.path.dirname(os.path.abspath(csv_path))):
+        raise VatcInputError("--csv", "a path in an existing folder", csv_path)
+    if traditional and sigma is not None:
+        raise VatcInputError("--traditional/--sigma", "at most one of them", "both")
+    if traditional:
+        schedule, label = LambdaSchedule.none(), "traditional"
+    elif sigma is not None:
+        schedule, label = LambdaSchedule.sigma(sigma), "sigma"
+    else:
+        schedule, label = sc.lambda_schedule, "scenario"
+    result = _run(sc, schedule, label, progress, rtol=rtol, atol=atol, noise=_noise(dq_noise, seed))
+    if csv_path:
+        write_csv(csv_path, standard_columns(result))
+    metrics = result.metrics()
+    tail = result.tail_metrics()
+    if as_json:
+        click.echo(
+            to_json(
+                {
+                    "scenario": sc.name,
+                    "law": describe_schedule(schedule),
+                    "metrics": metrics,
+                    "tail": tail,
+                    "max_speed": result.max_speed(),
+                    "gamma_bar": sc.gamma_bar,
+                    "diverged_at": result.diverged_at,
+                    "divergence_reason": result.divergence_reason,
+                }
+            )
+        )
+    else:
+        click.echo(f"scenario {sc.name}: {describe_schedule(schedule)}, horizon {sc.horizon:g} s")
+        click.echo(_table({label: {**metrics, **tail}}))
+        click.echo(f"max ‖q̇‖ along the run: {result.max_speed():.4g} rad/s (γ̄ = {sc.gamma_bar:g})")
+        if csv_path:
+            click.echo(f"wrote {csv_path} ({len(result.time)} rows)")
+    if result.diverged:
+        _report_divergence(label, result)
+        sys.exit(EXIT_DIVERGED)
+
+
+def _pad(text: str, width: int) -> str:
+    """Left-justify by displayed width (combining marks such as the tilde of q̃ take none)."""
+    shown = sum(0 if unicodedata.combining(ch) else 1 for ch in text)
+    return text + " " * max(0, width - shown)
+
+
+def _table(columns: dict[str, dict]) -> str:
+    """Metrics side by side: one row per metric, one column per run."""
+    names = {
+        key: (f"{lbl} [{unit}]" if unit else lbl) for key, (lbl, unit) in METRIC_LABELS.items()
+    }
+    width = 2 + max(len(_pad(v, 0).rstrip()) for v in names.values())
+    head = " " * width + "".join(f"{name:>16s}" for name in columns)
+    lines = [head]
+    for key in TABLE_KEYS:
+        name = _pad(names[key], width)
+        lines.append(name + "".join(f"{_fmt(m[key]):>16s}" for m in columns.values()))
+    return "\n".join(lines)
+
 
 @click.command()
 @click.argument("scenario", required=False)
-def simulate(scenario: str | None) -> None:
-    """Simulate SCENARIO with the reference (CVODES) integrator."""
-    from vatc.cli import not_yet_available
+@click.option("--json", "as_json", is_flag=True, help="Print the metrics of both laws as JSON.")
+@click.option(
+    "--plot",
+    "plot_dir",
+    type=click.Path(file_okay=False),
+    help="Write Fig. 2 (tracking error) and Fig. 3 (parameter estimate) PNGs into DIR.",
+    metavar="DIR",
+)
+@click.option(
+    "--sigma",
+    type=float,
+    default=None,
+    help="Also run σ-modification (λ ≡ σ, θ̂ leaking to 0) with this σ.",
+)
+@_noise_options
+@_tolerance_options
+@_progress_option
+@click.option("--cosim", is_flag=True, help="Compare the FMU co-simulation with the reference.")
+@click.option("--rrd", type=click.Path(dir_okay=False), help="With --cosim: rerun recording file.")
+def compare(
+    scenario: str | None,
+    as_json: bool,
+    plot_dir: str | None,
+    sigma: float | None,
+    dq_noise: float | None,
+    seed: int,
+    rtol: float,
+    atol: float,
+    progress: bool | None,
+    cosim: bool,
+    rrd: str | None,
+) -> None:
+    """Compare the variant law with the traditional one (λ ≡ 0) on SCENARIO (default: paper).
 
-    not_yet_available("simulate")
+    Both runs start from the same state; the table gives IAE and ISE of ‖q̃‖, max ‖q̃‖, the
+    settling time to ‖q̃‖ < 0.01 rad, the final ‖q̃‖, the settling time of θ̂ to within 1% of
+    θ and max |θ̂ − θ|. Exit code 1 if a run diverges.
+    """
+    sc = load_scenario(scenario)
+    if rrd and not cosim:
+        raise VatcInputError("--rrd", "to be used with --cosim", rrd)
+    if cosim:
+        _compare_cosim(sc, rrd, as_json)
+        return
+    runs = {
+        "variant": (sc.lambda_schedule, "variant"),
+        "traditional": (LambdaSchedule.none(), "traditional"),
+    }
+    if sigma is not None:
+        runs["sigma"] = (LambdaSchedule.sigma(sigma), "sigma")
+    noise = _noise(dq_noise, seed)
+    results = {
+        key: _run(sc, schedule, label, progress, rtol=rtol, atol=atol, noise=noise)
+        for key, (schedule, label) in runs.items()
+    }
+    metrics = {key: {**r.metrics(), **r.tail_metrics()} for key, r in results.items()}
+    if plot_dir:
+        paths = _plots(results, plot_dir)
+    if as_json:
+        out = {
+            key: {
+                **m,
+                "max_speed": results[key].max_speed(),
+                "diverged_at": results[key].diverged_at,
+            }
+            for key, m in metrics.items()
+        }
+        click.echo(to_json(out))
+    else:
+        click.echo(f"scenario {sc.name}, horizon {sc.horizon:g} s")
+        for key, (schedule, _) in runs.items():
+            click.echo(f"  {key:12s} {describe_schedule(schedule)}")
+        click.echo(_table(metrics))
+        speeds = ", ".join(f"{k} {r.max_speed():.4g}" for k, r in results.items())
+        click.echo(f"max ‖q̇‖ [rad/s]: {speeds} (γ̄ = {sc.gamma_bar:g})")
+        if plot_dir:
+            for path in paths:
+                click.echo(f"wrote {path}")
+    diverged = [k for k, r in results.items() if r.diverged]
+    for key in diverged:
+        _report_divergence(key, results[key])
+    if diverged:
+        sys.exit(EXIT_DIVERGED)
 
 
-@click.command()
-@click.argument("scenario", required=False)
-def compare(scenario: str | None) -> None:
-    """Compare the variant law with the traditional one (lambda = 0) on SCENARIO."""
-    from vatc.cli import not_yet_available
+def _plots(results: dict[str, SimulationResult], plot_dir: str):
+    from vatc.simulation.plots import write_figures
 
-    not_yet_available("compare")
+    return write_figures(results, plot_dir)
+
+
+def _compare_cosim(sc: Scenario, rrd: str | None, as_json: bool) -> None:
+    try:
+        from vatc.cosim.compare import compare_cosim
+    except ImportError:
+        from vatc.cli import not_yet_available
+
+        not_yet_available("compare --cosim")
+        return
+    report = compare_cosim(sc, rrd=rrd, spawn=False, connect=None)
+    if as_json:
+        click.echo(to_json(report))
+    else:
+        for key, value in report.items():
+            click.echo(f"{key}: {value}")

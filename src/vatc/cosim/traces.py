@@ -1,0 +1,327 @@
+"""Traces of a co-simulation in rerun: time series, a 2D animation of the arm, a blueprint.
+
+Entity paths (``P`` is empty for one run, ``variant`` / ``traditional`` for ``vatc compare``):
+
+=========================  =====================================================
+``P/joint{i}/q``           q_i, beside ``P/joint{i}/q_ref`` (the reference q_d,i)
+``P/error/e{i}``           q̃_i = q_i − q_d,i
+``P/torque/tau{i}``        τ_i of (11)
+``P/theta/theta_hat{j}``   θ̂_j, beside ``P/theta/theta{j}`` (the true θ_j)
+``P/lyapunov/V``           V of (24), halved form, with the plant's true parameters
+``P/lambda/lambda``        λ(t) of (12)
+``P/speed/dq_norm``        ‖q̇‖, beside ``P/speed/gamma_bar`` (the bound γ̄ of A2)
+``P/arm/links``            the arm (line strip base → joint 1 → … → tip)
+``P/arm/reference``        the reference pose q_d (a grey ghost)
+``P/events``               why the run stopped, if it stopped early (text log)
+=========================  =====================================================
+
+The timeline is ``sim_time`` (simulated seconds). Every time-series entity has one row per
+communication point. Everything is sent in columns (``send_columns``) from the master's
+preallocated arrays: once at the end, or chunk by chunk when streaming live.
+
+Forward kinematics of the animation: link i points along its absolute angle φ_i (the model's
+``link_angles``, so the description's angle convention holds), measured from the zero axis;
+gravity points at ``gravity_angle`` from that axis and is drawn downwards on screen.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import sys
+import uuid
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from vatc.errors import VatcInputError
+from vatc.model import ManipulatorModel
+
+TIMELINE = "sim_time"
+APPLICATION = "vatc"
+DEFAULT_PORT = 9876
+PALETTE = [
+    (31, 119, 180),
+    (255, 127, 14),
+    (44, 160, 44),
+    (214, 39, 40),
+    (148, 103, 189),
+    (140, 86, 75),
+]
+GREY = (150, 150, 150)
+GHOST = (200, 200, 200, 90)
+LINKS = (240, 240, 240)
+
+
+def colour(i: int) -> tuple[int, int, int]:
+    return PALETTE[i % len(PALETTE)]
+
+
+def entity(prefix: str, *parts: str) -> str:
+    """``/prefix/part/...`` (no prefix for a single run)."""
+    return "/" + "/".join(p for p in (prefix, *parts) if p)
+
+
+def arm_points(model: ManipulatorModel, q: np.ndarray) -> np.ndarray:
+    """Joint positions (K, n + 1, 2) of the arm at the angles q (K, n), base at the origin.
+
+    Screen coordinates of rerun's 2D view (y points down), so that gravity points down.
+    """
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    d = model.description
+    phi = model.link_angles(q.T)  # absolute link angles, as the dynamics use them
+    gamma = d.gravity_angle
+    pts = np.zeros((q.shape[0], d.n + 1, 2))
+    for i, link in enumerate(d.links):
+        pts[:, i + 1, 0] = pts[:, i, 0] + link.l * np.sin(phi[i] - gamma)
+        pts[:, i + 1, 1] = pts[:, i, 1] + link.l * np.cos(phi[i] - gamma)
+    return pts
+
+
+def run_views(prefix: str, n: int, l: int, reach: float, *, compact: bool = False):
+    """The views of one run: the arm, q vs q_d per joint, q̃, τ, θ̂ vs θ, V, λ, ‖q̇‖."""
+    import rerun.blueprint as rrb
+
+    label = f"{prefix}: " if prefix else ""
+    r = 1.15 * reach
+    arm = rrb.Spatial2DView(
+        origin=entity(prefix, "arm"),
+        name=f"{label}arm (reference: ghost)",
+        visual_bounds=rrb.VisualBounds2D(x_range=[-r, r], y_range=[-r, r]),
+    )
+
+    def series(path: str, name: str):
+        return rrb.TimeSeriesView(origin=entity(prefix, path), name=f"{label}{name}")
+
+    joints = [series(f"joint{i}", f"q{i} vs q_d{i} (rad)") for i in range(1, n + 1)]
+    rest = [
+        series("error", "tracking error q̃ (rad)"),
+        series("torque", "τ (N·m)"),
+        series("theta", "θ_hat vs true θ"),
+        series("lyapunov", "V of (24), halved"),
+        series("lambda", "λ(t)"),
+        series("speed", "‖q̇‖ (rad/s) and γ̄"),
+    ]
+    return arm, joints, rest
+
+
+def blueprint(prefixes: Sequence[str], n: int, l: int, reach: float):
+    """One column per run; the first screen shows the arm, the joints, θ̂ and V at once."""
+    import rerun.blueprint as rrb
+
+    columns = []
+    for prefix in prefixes:
+        arm, joints, rest = run_views(prefix, n, l, reach)
+        error, torque, theta, lyap, lam, speed = rest
+        if len(prefixes) == 1:
+            left = rrb.Vertical(arm, theta, lyap, row_shares=[2, 1, 1])
+            right = rrb.Grid(*joints, error, torque, lam, speed, grid_columns=2)
+            columns.append(rrb.Horizontal(left, right, column_shares=[2, 3]))
+        else:
+            top = rrb.Horizontal(arm, theta, lyap)
+            grid = rrb.Grid(*joints, error, torque, lam, speed, grid_columns=2)
+            columns.append(rrb.Vertical(top, grid, row_shares=[2, 3], name=prefix))
+    root = columns[0] if len(columns) == 1 else rrb.Horizontal(*columns)
+    return rrb.Blueprint(
+        root, rrb.TimePanel(state="collapsed"), rrb.BlueprintPanel(state="hidden"),
+        rrb.SelectionPanel(state="hidden"),
+    )
+
+
+class Recording:
+    """A rerun recording with its sinks: an .rrd file, a spawned viewer, a running viewer.
+
+    The .rrd is written to a temporary file beside the target and renamed on :meth:`close`
+    (no half-written recording). Nothing is opened if no sink is asked for.
+    """
+
+    def __init__(
+        self,
+        *,
+        rrd: str | Path | None = None,
+        spawn: bool = False,
+        connect: str | None = None,
+        blueprint=None,
+        name: str = "vatc cosim",
+    ):
+        self.rrd = None if rrd is None else Path(rrd)
+        self.live = bool(spawn or connect)
+        self.enabled = self.rrd is not None or self.live
+        self.stream = None
+        self._tmp: Path | None = None
+        self._styled: set[str] = set()
+        if not self.enabled:
+            return
+        import rerun as rr
+
+        if self.rrd is not None:
+            folder = self.rrd.parent if str(self.rrd.parent) else Path(".")
+            if not folder.is_dir():
+                raise VatcInputError("--rrd", "a path in an existing folder", str(rrd))
+            self._tmp = folder / f".{self.rrd.name}.{os.getpid()}.tmp"
+        if connect is not None and not connect.startswith(("rerun://", "rerun+http://",
+                                                           "rerun+https://")):
+            raise VatcInputError(
+                "--connect", "a rerun gRPC URL like rerun+http://127.0.0.1:9876/proxy", connect
+            )
+        self.stream = rr.RecordingStream(APPLICATION, recording_id=str(uuid.uuid4()))
+        sinks = []
+        if self._tmp is not None:
+            sinks.append(rr.FileSink(str(self._tmp)))
+        urls = []
+        if spawn:
+            self._spawn(rr)
+            urls.append(f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy")
+        if connect is not None and connect not in urls:
+            urls.append(connect)
+        sinks.extend(rr.GrpcSink(url) for url in urls)
+        self.stream.set_sinks(*sinks, default_blueprint=blueprint)
+        self.stream.send_recording_name(name)
+
+    def _spawn(self, rr) -> None:
+        exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+        if sys.platform.startswith("linux") and not (
+            os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+        ):
+            print("vatc cosim: warning: no display; the spawned viewer may not open",
+                  file=sys.stderr)
+        try:
+            rr.spawn(port=DEFAULT_PORT, connect=False, executable_path=exe, recording=self.stream)
+        except Exception as err:  # a viewer that cannot start must not lose the run
+            print(f"vatc cosim: warning: could not spawn the rerun viewer: {err}",
+                  file=sys.stderr)
+
+    # -- content ---------------------------------------------------------------------------
+    def style(self, prefix: str, model: ManipulatorModel, gamma_bar: float | None) -> None:
+        """Static parts of one run: series names and colours, the arm's base."""
+        if self.stream is None or prefix in self._styled:
+            return
+        import rerun as rr
+
+        self._styled.add(prefix)
+        log = self.stream.log
+        n, l = model.n, model.n_theta
+        for i in range(1, n + 1):
+            c = colour(i - 1)
+            log(entity(prefix, f"joint{i}", "q"), rr.SeriesLines(colors=[c], names=[f"q{i}"],
+                                                                  widths=[2]), static=True)
+            log(entity(prefix, f"joint{i}", "q_ref"),
+                rr.SeriesLines(colors=[GREY], names=[f"q_d{i}"], widths=[1.5]), static=True)
+            log(entity(prefix, "error", f"e{i}"),
+                rr.SeriesLines(colors=[c], names=[f"q̃{i}"]), static=True)
+            log(entity(prefix, "torque", f"tau{i}"),
+                rr.SeriesLines(colors=[c], names=[f"τ{i}"]), static=True)
+        for j, pname in enumerate(model.description.unknown, start=1):
+            log(entity(prefix, "theta", f"theta_hat{j}"),
+                rr.SeriesLines(colors=[colour(j - 1)], names=[f"θ_hat{j} ({pname})"], widths=[2]),
+                static=True)
+            log(entity(prefix, "theta", f"theta{j}"),
+                rr.SeriesLines(colors=[GREY], names=[f"θ{j} = {pname} (true)"]), static=True)
+        log(entity(prefix, "lyapunov", "V"), rr.SeriesLines(colors=[colour(4)], names=["V"]),
+            static=True)
+        log(entity(prefix, "lambda", "lambda"),
+            rr.SeriesLines(colors=[colour(2)], names=["λ"]), static=True)
+        log(entity(prefix, "speed", "dq_norm"),
+            rr.SeriesLines(colors=[colour(0)], names=["‖q̇‖"]), static=True)
+        if gamma_bar is not None:
+            log(entity(prefix, "speed", "gamma_bar"),
+                rr.SeriesLines(colors=[GREY], names=["γ̄ (A2)"]), static=True)
+        log(entity(prefix, "arm", "base"),
+            rr.Points2D([[0.0, 0.0]], radii=[0.05], colors=[(214, 39, 40)]), static=True)
+
+    def send(self, prefix: str, result, model: ManipulatorModel,
+             gamma_bar: float | None = None) -> None:
+        """Send the rows of ``result`` (a :class:`~vatc.cosim.master.CosimResult`) in columns."""
+        if self.stream is None or len(result.time) == 0:
+            return
+        import rerun as rr
+
+        self.style(prefix, model, gamma_bar)
+        send = self.stream.send_columns
+        index = [rr.TimeColumn(TIMELINE, duration=np.asarray(result.time, dtype=float))]
+
+        def scalars(path: str, values) -> None:
+            send(path, indexes=index,
+                 columns=rr.Scalars.columns(scalars=np.ascontiguousarray(values, dtype=float)))
+
+        n, l = result.q.shape[1], result.theta_hat.shape[1]
+        for i in range(n):
+            scalars(entity(prefix, f"joint{i + 1}", "q"), result.q[:, i])
+            scalars(entity(prefix, f"joint{i + 1}", "q_ref"), result.q_ref[:, i])
+            scalars(entity(prefix, "error", f"e{i + 1}"), result.e[:, i])
+            scalars(entity(prefix, "torque", f"tau{i + 1}"), result.tau[:, i])
+        for j in range(l):
+            scalars(entity(prefix, "theta", f"theta_hat{j + 1}"), result.theta_hat[:, j])
+            scalars(entity(prefix, "theta", f"theta{j + 1}"),
+                    np.full(len(result.time), result.theta[j]))
+        scalars(entity(prefix, "lyapunov", "V"), result.V)
+        scalars(entity(prefix, "lambda", "lambda"), result.lam)
+        scalars(entity(prefix, "speed", "dq_norm"), result.dq_norm)
+        if gamma_bar is not None:
+            scalars(entity(prefix, "speed", "gamma_bar"), np.full(len(result.time), gamma_bar))
+        finite = np.isfinite(result.q).all(axis=1) & np.isfinite(result.q_ref).all(axis=1)
+        if finite.any():
+            arm_index = [rr.TimeColumn(TIMELINE, duration=np.asarray(result.time)[finite])]
+            strips = arm_points(model, result.q[finite])
+            ghost = arm_points(model, result.q_ref[finite])
+            width = 0.012 * reach(model)
+            send(entity(prefix, "arm", "links"), indexes=arm_index,
+                 columns=rr.LineStrips2D.columns(strips=strips))
+            send(entity(prefix, "arm", "reference"), indexes=arm_index,
+                 columns=rr.LineStrips2D.columns(strips=ghost))
+            self.stream.log(entity(prefix, "arm", "links"),
+                            rr.LineStrips2D.from_fields(colors=[LINKS],
+                                                        radii=[width]), static=True)
+            self.stream.log(entity(prefix, "arm", "reference"),
+                            rr.LineStrips2D.from_fields(colors=[GHOST], radii=[width]),
+                            static=True)
+
+    def event(self, prefix: str, t: float, text: str, level: str = "ERROR") -> None:
+        """A text-log line at sim time t (why a run stopped)."""
+        if self.stream is None:
+            return
+        import rerun as rr
+
+        self.stream.set_time(TIMELINE, duration=float(t) if math.isfinite(t) else 0.0)
+        self.stream.log(entity(prefix, "events"), rr.TextLog(text, level=level))
+        self.stream.reset_time()
+
+    def close(self) -> None:
+        """Flush every sink; move the .rrd into place."""
+        if self.stream is None:
+            return
+        stream, self.stream = self.stream, None
+        stream.flush()
+        stream.disconnect()  # closes the file sink (footer written)
+        if self._tmp is not None and self.rrd is not None:
+            os.replace(self._tmp, self.rrd)
+            self._tmp = None
+
+    def abort(self) -> None:
+        """Drop the recording (remove the temporary .rrd)."""
+        if self.stream is not None:
+            try:
+                self.stream.disconnect()
+            except Exception:
+                pass
+            self.stream = None
+        if self._tmp is not None and self._tmp.exists():
+            self._tmp.unlink()
+        self._tmp = None
+
+    def __enter__(self) -> Recording:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        # Traces up to a fault or Ctrl-C are still saved: only a bug in vatc drops them.
+        if exc_type is None or issubclass(exc_type, KeyboardInterrupt):
+            self.close()
+        else:
+            self.abort()
+
+
+def reach(model: ManipulatorModel) -> float:
+    """The arm's reach Σ l_i (m): the half-width of the animation's view."""
+    return float(sum(link.l for link in model.description.links))

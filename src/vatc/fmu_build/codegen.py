@@ -1,0 +1,266 @@
+"""The CasADi Functions compiled into the FMUs, and their C code.
+
+Everything here is built from the core's symbolic expressions; nothing is re-derived:
+
+- controller outputs: τ of (11) from ``AdaptiveLaw.control_law``, λ(t) from
+  ``lambda_expression``, the reference from ``Trajectory.position`` (sine–cosine with
+  symbolic amplitude and ω) or the reference inputs;
+- controller step: one RK4 step of the update law (12)/(28) (``AdaptiveLaw.update_law``),
+  with the inputs of the communication point extrapolated to first order over the step
+  (q + τ q̇, q_d + τ q̇_d + ½ τ² q̈_d; ``extrapolate_inputs = false`` holds them instead) and the
+  built-in reference evaluated exactly at each RK4 stage;
+- plant step: one RK4 step of ``ManipulatorModel.forward_dynamics`` with τ held and the
+  disturbance d(t) = amplitude ⊙ sin(ω t) evaluated at each stage.
+
+The C layer (templates/) calls each step Function ``n_substeps`` times per communication step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import casadi as ca
+
+from vatc.control import AdaptiveLaw, Trajectory, lambda_expression
+from vatc.model import ManipulatorModel
+from vatc.model.description import ArmDescription
+
+#: Inputs of the controller's output Function, in the order the C model file passes them.
+CTRL_OUT_INPUTS = (
+    "t",
+    "q",
+    "dq",
+    "q_ref",
+    "dq_ref",
+    "ddq_ref",
+    "builtin",
+    "amplitude",
+    "omega",
+    "theta_hat",
+    "theta0",
+    "kp",
+    "kv",
+    "alpha",
+    "lambda_abp",
+)
+CTRL_OUT_OUTPUTS = ("tau", "e", "s", "lambda")
+CTRL_STEP_INPUTS = (
+    "t0",
+    "tau0",
+    "h",
+    "extrapolate",
+    "q",
+    "dq",
+    "q_ref",
+    "dq_ref",
+    "ddq_ref",
+    "builtin",
+    "amplitude",
+    "omega",
+    "theta_hat",
+    "theta_anchor",
+    "theta0",
+    "alpha",
+    "gamma",
+    "lambda_abp",
+)
+PLANT_STEP_INPUTS = ("t", "h", "x", "tau", "params", "dist_amplitude", "dist_omega")
+
+
+def sine_cosine_reference(n: int) -> ca.Function:
+    """Function (t, amplitude, omega) -> (q_d, q̇_d, q̈_d) of the built-in reference.
+
+    Uses ``Trajectory.position`` itself (the dataclass holds symbols in place of the numbers),
+    so the formula q_d,i = A_i sin(ω t + φ_i) lives only in the core; the derivatives are
+    exact (``casadi.jacobian``), as in ``Trajectory.function``.
+    """
+    t, amplitude, omega = ca.SX.sym("t"), ca.SX.sym("amplitude", n), ca.SX.sym("omega")
+    traj = Trajectory(
+        "sine_cosine", n, (("amplitude", tuple(amplitude[i] for i in range(n))), ("omega", omega))
+    )
+    qd = traj.position(t)
+    dqd = ca.jacobian(qd, t)
+    return ca.Function(
+        "sine_cosine_reference",
+        [t, amplitude, omega],
+        [qd, dqd, ca.jacobian(dqd, t)],
+        ["t", "amplitude", "omega"],
+        ["q_ref", "dq_ref", "ddq_ref"],
+    )
+
+
+def rk4(f, t, x, h):
+    """One classical Runge–Kutta step of ẋ = f(t, x)."""
+    k1 = f(t, x)
+    k2 = f(t + h / 2, x + h / 2 * k1)
+    k3 = f(t + h / 2, x + h / 2 * k2)
+    k4 = f(t + h, x + h * k3)
+    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+@dataclass
+class ControllerFunctions:
+    """The controller FMU's two Functions for one model."""
+
+    model: ManipulatorModel
+
+    @cached_property
+    def law(self) -> AdaptiveLaw:
+        return AdaptiveLaw(self.model)
+
+    def _sym(self) -> dict:
+        n, l = self.model.n, self.model.n_theta
+        sx = ca.SX.sym
+        sizes = {
+            "q": n,
+            "dq": n,
+            "q_ref": n,
+            "dq_ref": n,
+            "ddq_ref": n,
+            "amplitude": n,
+            "theta_hat": l,
+            "theta_anchor": l,
+            "gamma": l,
+            "theta0": self.model.theta0.size,
+            "lambda_abp": 3,
+        }
+        names = set(CTRL_OUT_INPUTS) | set(CTRL_STEP_INPUTS)
+        return {k: sx(k, sizes.get(k, 1)) for k in names}
+
+    def _reference(self, s: dict, t, tau):
+        """(q_d, q̇_d, q̈_d) at t: built-in sine–cosine or the inputs extrapolated by tau."""
+        n = self.model.n
+        qb, dqb, ddqb = sine_cosine_reference(n)(t, s["amplitude"], s["omega"])
+        qi = s["q_ref"] + tau * s["dq_ref"] + tau**2 / 2 * s["ddq_ref"]
+        dqi = s["dq_ref"] + tau * s["ddq_ref"]
+        pick = s["builtin"] > 0.5
+        return (
+            ca.if_else(pick, qb, qi),
+            ca.if_else(pick, dqb, dqi),
+            ca.if_else(pick, ddqb, s["ddq_ref"]),
+        )
+
+    @cached_property
+    def outputs(self) -> ca.Function:
+        """(t, inputs, θ̂, parameters) -> (τ of (11), q̃, s = q̃̇ + α q̃, λ(t))."""
+        s = self._sym()
+        q_ref, dq_ref, ddq_ref = self._reference(s, s["t"], 0)
+        tau, e, _, filtered = self.law.control_law(
+            s["q"], s["dq"], q_ref, dq_ref, ddq_ref, s["theta_hat"], s["theta0"],
+            s["kp"], s["kv"], s["alpha"],
+        )  # fmt: skip
+        abp = s["lambda_abp"]
+        lam = lambda_expression(s["t"], abp[0], abp[1], abp[2])
+        return ca.Function(
+            "vatc_ctrl_out",
+            [s[k] for k in CTRL_OUT_INPUTS],
+            [ca.densify(x) for x in (tau, e, filtered, lam)],
+            list(CTRL_OUT_INPUTS),
+            list(CTRL_OUT_OUTPUTS),
+        )
+
+    @cached_property
+    def step(self) -> ca.Function:
+        """One RK4 step of θ̂̇ of (12)/(28) from t0 + tau0 to t0 + tau0 + h.
+
+        The inputs belong to the communication point t0; at t0 + τ they are extrapolated
+        (``extrapolate`` = 1) or held (0).
+        """
+        s = self._sym()
+        k = s["extrapolate"]
+
+        def f(tau, theta_hat):
+            t = s["t0"] + tau
+            q_ref, dq_ref, ddq_ref = self._reference(s, t, k * tau)
+            dtheta, _ = self.law.update_law(
+                t, s["q"] + k * tau * s["dq"], s["dq"], q_ref, dq_ref, ddq_ref, theta_hat,
+                s["theta_anchor"], s["theta0"], s["alpha"], s["gamma"],
+                s["lambda_abp"][0], s["lambda_abp"][1], s["lambda_abp"][2],
+            )  # fmt: skip
+            return dtheta
+
+        nxt = rk4(f, s["tau0"], s["theta_hat"], s["h"])
+        return ca.Function(
+            "vatc_theta_rk4",
+            [s[k] for k in CTRL_STEP_INPUTS],
+            [ca.densify(nxt)],
+            list(CTRL_STEP_INPUTS),
+            ["theta_hat_next"],
+        )
+
+    def dependencies(self) -> dict[str, set[str]]:
+        """Output block -> the input blocks it depends on at the same instant (feedthrough)."""
+        s = self._sym()
+        out = self.outputs(**{k: s[k] for k in CTRL_OUT_INPUTS})
+        deps = {}
+        for name in CTRL_OUT_OUTPUTS:
+            deps[name] = {
+                k
+                for k in ("q", "dq", "q_ref", "dq_ref", "ddq_ref")
+                if ca.jacobian(out[name], s[k]).nnz() > 0
+            }
+        return deps
+
+    def elementwise_dependencies(self, output: str) -> list[list[tuple[str, int]]]:
+        """For each element of ``output``: the (input block, 0-based index) it depends on."""
+        s = self._sym()
+        out = self.outputs(**{k: s[k] for k in CTRL_OUT_INPUTS})[output]
+        rows: list[list[tuple[str, int]]] = [[] for _ in range(out.numel())]
+        for k in ("q", "dq", "q_ref", "dq_ref", "ddq_ref"):
+            jac = ca.jacobian(out, s[k]).sparsity()
+            for r, c in zip(*jac.get_triplet(), strict=True):
+                rows[r].append((k, c))
+        return rows
+
+
+@dataclass
+class PlantFunctions:
+    """The plant FMU's RK4 step for one arm (true parameters as inputs, by name)."""
+
+    description: ArmDescription
+
+    @cached_property
+    def model(self) -> ManipulatorModel:
+        return ManipulatorModel(self.description)
+
+    @cached_property
+    def step(self) -> ca.Function:
+        """One RK4 step of q̈ = M⁻¹(τ + d(t) − C q̇ − g) from t to t + h, τ held."""
+        d = self.description
+        n = d.n
+        names = d.parameter_names()
+        sx = ca.SX.sym
+        t, h, x, tau = sx("t"), sx("h"), sx("x", 2 * n), sx("tau", n)
+        params, amp, omega = sx("params", len(names)), sx("dist_amplitude", n), sx("dist_omega")
+        theta = ca.vertcat(*[params[names.index(p)] for p in d.unknown])
+        theta0 = ca.vertcat(*[params[names.index(p)] for p in d.known_names()])
+
+        def f(tt, xx):
+            torque = tau + amp * ca.sin(omega * tt)
+            ddq = self.model.forward_dynamics(xx[:n], xx[n:], torque, theta, theta0)
+            return ca.vertcat(xx[n:], ddq)
+
+        return ca.Function(
+            "vatc_plant_rk4",
+            [t, h, x, tau, params, amp, omega],
+            [ca.densify(rk4(f, t, x, h))],
+            list(PLANT_STEP_INPUTS),
+            ["x_next"],
+        )
+
+
+def generate_c(functions: list[ca.Function]) -> tuple[str, dict[str, int]]:
+    """C source of ``functions`` (CasADi CodeGenerator) and the largest work sizes."""
+    cg = ca.CodeGenerator(
+        "casadi_functions.c", {"with_header": False, "with_export": False, "casadi_int": "int"}
+    )
+    for f in functions:
+        cg.add(f)
+    sizes = {
+        "SZ_ARG": max(f.sz_arg() for f in functions),
+        "SZ_RES": max(f.sz_res() for f in functions),
+        "SZ_IW": max(f.sz_iw() for f in functions),
+        "SZ_W": max(f.sz_w() for f in functions),
+    }
+    return cg.dump(), sizes

@@ -1,0 +1,129 @@
+/* vatc controller FMU model file: the control law (11) and the update law (12)/(28).
+
+   The equations are the CasADi-generated functions of casadi_functions.c:
+     vatc_ctrl_out  (t, q, dq, q_ref, dq_ref, ddq_ref, builtin, amplitude, omega, theta_hat,
+                     theta0, kp, kv, alpha, lambda_abp) -> (tau, e, s, lambda)
+     vatc_theta_rk4 (t0, tau0, h, extrapolate, q, dq, q_ref, dq_ref, ddq_ref, builtin,
+                     amplitude, omega, theta_hat, theta_anchor, theta0, alpha, gamma,
+                     lambda_abp) -> theta_hat_next
+   Vectors are passed in place: the variables of one block have consecutive value
+   references (config.h). */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "model.h"
+
+/* lambda(t) = a exp(-b t) (t+1)^-p for every kind; kind "none" (1) forces a = 0, as
+   vatc.control.LambdaSchedule.coefficients() does */
+static void lambda_coefficients(const ModelInstance *S, double abp[3]) {
+    abp[0] = S->d.i[VR_lambda_kind] == 1 ? 0.0 : S->d.r[VR_lambda_a];
+    abp[1] = S->d.r[VR_lambda_b];
+    abp[2] = S->d.r[VR_lambda_p];
+}
+
+static void model_initial_state(ModelInstance *S) {
+    memcpy(&S->d.r[VR_theta_hat], &S->d.r[VR_theta_hat0], N_theta_hat * sizeof(double));
+}
+
+static int first_nonfinite(const double *x, int n) {
+    int k;
+    for (k = 0; k < n; k++)
+        if (!isfinite(x[k])) return k;
+    return -1;
+}
+
+static int model_calculate(ModelInstance *S, const char **why) {
+    double *r = S->d.r;
+    double t = S->d.time, builtin = S->d.b[VR_builtin_reference] ? 1.0 : 0.0, abp[3];
+    const double **arg = S->arg;
+    double **res = S->res;
+    int k;
+    lambda_coefficients(S, abp);
+    arg[0] = &t;
+    arg[1] = &r[VR_q];
+    arg[2] = &r[VR_dq];
+    arg[3] = &r[VR_q_ref];
+    arg[4] = &r[VR_dq_ref];
+    arg[5] = &r[VR_ddq_ref];
+    arg[6] = &builtin;
+    arg[7] = &r[VR_reference_amplitude];
+    arg[8] = &r[VR_reference_omega];
+    arg[9] = &r[VR_theta_hat];
+    arg[10] = &r[VR_theta0];
+    arg[11] = &r[VR_kp];
+    arg[12] = &r[VR_kv];
+    arg[13] = &r[VR_alpha];
+    arg[14] = abp;
+    res[0] = &r[VR_tau];
+    res[1] = &r[VR_e];
+    res[2] = &r[VR_s];
+    res[3] = &r[VR_lambda];
+    if (vatc_ctrl_out(arg, res, S->iw, S->w, 0) != 0) {
+        *why = "evaluation of the control law failed";
+        return 1;
+    }
+    k = first_nonfinite(&r[VR_tau], VR_lambda + 1 - VR_tau); /* tau .. lambda */
+    if (k >= 0) {
+        snprintf(S->why, sizeof S->why, "output %s = %g at t = %.17g is not finite",
+                 REAL_NAMES[VR_tau + k], r[VR_tau + k], t);
+        *why = S->why;
+        return 1;
+    }
+    return 0;
+}
+
+/* theta_hat from t to t + h: n_substeps RK4 steps of (28) with the inputs of t extrapolated
+   (extrapolate_inputs) or held; the step is committed only if every sub-step is finite */
+static int model_do_step(ModelInstance *S, double t, double h, const char **why) {
+    double *r = S->d.r;
+    double *theta = S->scratch, *next = S->scratch + N_theta_hat, *anchor = S->scratch + 2 * N_theta_hat;
+    const int n = S->d.i[VR_n_substeps];
+    double hs = h / n, tau0, abp[3];
+    double builtin = S->d.b[VR_builtin_reference] ? 1.0 : 0.0;
+    double extrapolate = S->d.b[VR_extrapolate_inputs] ? 1.0 : 0.0;
+    const double **arg = S->arg;
+    int k, j;
+    lambda_coefficients(S, abp);
+    for (j = 0; j < N_theta_hat; j++) {
+        theta[j] = r[VR_theta_hat + j];
+        anchor[j] = S->d.b[VR_lambda_anchor_initial] ? r[VR_theta_hat0 + j] : 0.0;
+    }
+    arg[0] = &t;
+    arg[1] = &tau0;
+    arg[2] = &hs;
+    arg[3] = &extrapolate;
+    arg[4] = &r[VR_q];
+    arg[5] = &r[VR_dq];
+    arg[6] = &r[VR_q_ref];
+    arg[7] = &r[VR_dq_ref];
+    arg[8] = &r[VR_ddq_ref];
+    arg[9] = &builtin;
+    arg[10] = &r[VR_reference_amplitude];
+    arg[11] = &r[VR_reference_omega];
+    arg[12] = theta;
+    arg[13] = anchor;
+    arg[14] = &r[VR_theta0];
+    arg[15] = &r[VR_alpha];
+    arg[16] = &r[VR_gamma];
+    arg[17] = abp;
+    S->res[0] = next;
+    for (k = 0; k < n; k++) {
+        tau0 = k * hs;
+        if (vatc_theta_rk4(arg, S->res, S->iw, S->w, 0) != 0) {
+            *why = "evaluation of the update law failed";
+            return 1;
+        }
+        j = first_nonfinite(next, N_theta_hat);
+        if (j >= 0) {
+            snprintf(S->why, sizeof S->why,
+                     "theta_hat[%d] became %g in RK4 sub-step %d of %d (inputs out of range?)",
+                     j + 1, next[j], k + 1, n);
+            *why = S->why;
+            return 1;
+        }
+        memcpy(theta, next, N_theta_hat * sizeof(double));
+    }
+    memcpy(&r[VR_theta_hat], theta, N_theta_hat * sizeof(double));
+    return 0;
+}

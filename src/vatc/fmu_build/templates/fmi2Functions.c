@@ -1,0 +1,576 @@
+/* vatc FMU: the shared FMI 2.0 co-simulation layer (after fmi2Functions.c of the Modelica
+   Reference-FMUs). Every call checks the instance, the state machine (FMI 2.0.4, 4.2.4)
+   and its arguments; every error is logged through the logger callback and returns
+   fmi2Error (the instance then enters the error state, as the standard says), never crashes.
+   The model itself lives in model.c; variables are described by the generated config.h. */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "model.h"
+
+#define ALL_STATES_BUT_START \
+    (Instantiated | InitializationMode | StepComplete | StepFailed | Terminated | ErrorState)
+#define MASK_GET (InitializationMode | StepComplete | StepFailed | Terminated | ErrorState)
+#define MASK_SET (Instantiated | InitializationMode | StepComplete)
+
+static const char *state_name(int state) {
+    switch (state) {
+    case StartAndEnd: return "startAndEnd";
+    case Instantiated: return "instantiated";
+    case InitializationMode: return "initializationMode";
+    case StepComplete: return "stepComplete";
+    case StepFailed: return "stepFailed";
+    case Terminated: return "terminated";
+    case ErrorState: return "error";
+    default: return "unknown";
+    }
+}
+
+static void logMessage(ModelInstance *S, fmi2Status status, const char *category,
+                       const char *format, ...) {
+    char buffer[1024];
+    va_list args;
+    if (!S->logger || (status == fmi2OK && !S->loggingOn)) return;
+    va_start(args, format);
+    vsnprintf(buffer, sizeof buffer, format, args);
+    va_end(args);
+    S->logger(S->environment, S->instanceName, status, category, "%s", buffer);
+}
+
+/* an error: log it, enter the error state (FMI 2.0: only reset, free, get and the FMU-state
+   functions are allowed afterwards) */
+static fmi2Status fail(ModelInstance *S, const char *function, const char *format, ...) {
+    char buffer[900];
+    va_list args;
+    va_start(args, format);
+    vsnprintf(buffer, sizeof buffer, format, args);
+    va_end(args);
+    logMessage(S, fmi2Error, "logStatusError", "%s: %s", function, buffer);
+    S->d.state = ErrorState;
+    return fmi2Error;
+}
+
+/* the instance, or NULL; NULL (no instance to log to) makes the caller return fmi2Error */
+#define BEGIN(function, mask)                                                            \
+    ModelInstance *S = (ModelInstance *)c;                                               \
+    static const char *const FN = #function;                                             \
+    if (!S) return fmi2Error;                                                            \
+    if (!(S->d.state & (mask)))                                                          \
+        return fail(S, FN, "illegal call sequence: not allowed in state %s",            \
+                    state_name(S->d.state));                                             \
+    if (S->loggingOn) logMessage(S, fmi2OK, "logAll", "%s", FN);
+
+#define CHECK_ARRAY(p, nvr)                                                               \
+    if ((nvr) > 0 && (!(p) || !vr))                                                      \
+        return fail(S, FN, "NULL array for %u values", (unsigned)(nvr));
+
+/* ---- inquire ------------------------------------------------------------------------- */
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+static void set_start_values(ModelInstance *S) {
+    memcpy(S->d.r, REAL_START, sizeof S->d.r);
+    memcpy(S->d.i, INTEGER_START, sizeof S->d.i);
+    memcpy(S->d.b, BOOLEAN_START, sizeof S->d.b);
+    S->d.time = 0.0;
+    S->d.dirty = 1;
+    model_initial_state(S);
+}
+
+/* ---- creation and destruction -------------------------------------------------------- */
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible,
+                              fmi2Boolean loggingOn) {
+    ModelInstance *S;
+    const char *why = NULL;
+    (void)fmuResourceLocation;
+    (void)visible;
+    if (!functions || !functions->allocateMemory || !functions->freeMemory) {
+        if (functions && functions->logger)
+            functions->logger(functions->componentEnvironment, instanceName, fmi2Error,
+                              "logStatusError", "%s",
+                              "fmi2Instantiate: allocateMemory and freeMemory are required");
+        return NULL;
+    }
+    if (!instanceName || !*instanceName) why = "missing instance name";
+    else if (fmuType != fmi2CoSimulation) why = "this FMU supports co-simulation only";
+    else if (!fmuGUID || strcmp(fmuGUID, MODEL_GUID) != 0)
+        why = "GUID does not match modelDescription.xml (" MODEL_GUID ")";
+    if (why) {
+        if (functions->logger)
+            functions->logger(functions->componentEnvironment, instanceName, fmi2Error,
+                              "logStatusError", "fmi2Instantiate: %s", why);
+        return NULL;
+    }
+    S = (ModelInstance *)functions->allocateMemory(1, sizeof(ModelInstance));
+    if (!S) return NULL;
+    memset(S, 0, sizeof *S);
+    S->instanceName = (char *)functions->allocateMemory(strlen(instanceName) + 1, 1);
+    if (!S->instanceName) {
+        functions->freeMemory(S);
+        return NULL;
+    }
+    strcpy(S->instanceName, instanceName);
+    S->logger = functions->logger;
+    S->allocateMemory = functions->allocateMemory;
+    S->freeMemory = functions->freeMemory;
+    S->environment = functions->componentEnvironment;
+    S->loggingOn = loggingOn ? 1 : 0;
+    set_start_values(S);
+    S->d.state = Instantiated;
+    return S;
+}
+
+void fmi2FreeInstance(fmi2Component c) {
+    ModelInstance *S = (ModelInstance *)c;
+    fmi2CallbackFreeMemory release;
+    if (!S) return;
+    if (!(S->d.state & ALL_STATES_BUT_START)) {
+        logMessage(S, fmi2Error, "logStatusError",
+                   "fmi2FreeInstance: illegal call sequence: not allowed in state %s",
+                   state_name(S->d.state));
+        return;
+    }
+    release = S->freeMemory;
+    S->d.state = StartAndEnd;
+    release(S->instanceName);
+    release(S);
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[]) {
+    BEGIN(fmi2SetDebugLogging, ALL_STATES_BUT_START)
+    if (nCategories > 0 && !categories) return fail(S, FN, "NULL categories");
+    S->loggingOn = loggingOn ? 1 : 0;
+    return fmi2OK;
+}
+
+/* ---- initialization, termination, reset ---------------------------------------------- */
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
+                               fmi2Real tolerance, fmi2Real startTime,
+                               fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+    BEGIN(fmi2SetupExperiment, Instantiated)
+    (void)toleranceDefined;
+    (void)tolerance;
+    if (!isfinite(startTime)) return fail(S, FN, "startTime %g is not finite", startTime);
+    if (stopTimeDefined && !(stopTime >= startTime))
+        return fail(S, FN, "stopTime %g is before startTime %g", stopTime, startTime);
+    S->d.time = startTime;
+    S->d.dirty = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    BEGIN(fmi2EnterInitializationMode, Instantiated)
+    S->d.state = InitializationMode;
+    S->d.dirty = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    const char *why = NULL;
+    BEGIN(fmi2ExitInitializationMode, InitializationMode)
+    model_initial_state(S);
+    if (model_calculate(S, &why) != 0) return fail(S, FN, "%s", why);
+    S->d.dirty = 0;
+    S->d.state = StepComplete;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Terminate(fmi2Component c) {
+    BEGIN(fmi2Terminate, StepComplete | StepFailed)
+    S->d.state = Terminated;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component c) {
+    BEGIN(fmi2Reset, ALL_STATES_BUT_START)
+    set_start_values(S);
+    S->d.state = Instantiated;
+    return fmi2OK;
+}
+
+/* ---- getting and setting values ------------------------------------------------------ */
+static fmi2Status refresh(ModelInstance *S, const char *FN) {
+    const char *why = NULL;
+    if (!S->d.dirty) return fmi2OK;
+    if (S->d.state & (Instantiated | InitializationMode)) model_initial_state(S);
+    if (model_calculate(S, &why) != 0) return fail(S, FN, "%s", why);
+    S->d.dirty = 0;
+    return fmi2OK;
+}
+
+static int settable(ModelInstance *S, unsigned char causality) {
+    if (causality == CAUS_INPUT) return 1; /* MASK_SET already checked */
+    if (causality == CAUS_PARAMETER) /* fixed parameters: before initialization ends */
+        return (S->d.state & (Instantiated | InitializationMode)) != 0;
+    return 0;
+}
+
+static const char *causality_name(unsigned char causality) {
+    return causality == CAUS_INPUT ? "input"
+           : causality == CAUS_PARAMETER ? "fixed parameter"
+                                         : "output";
+}
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       fmi2Real value[]) {
+    size_t k;
+    BEGIN(fmi2GetReal, MASK_GET)
+    CHECK_ARRAY(value, nvr)
+    for (k = 0; k < nvr; k++)
+        if (vr[k] >= N_REAL) return fail(S, FN, "unknown Real value reference %u", vr[k]);
+    if (!(S->d.state & ErrorState) && refresh(S, FN) != fmi2OK) return fmi2Error;
+    for (k = 0; k < nvr; k++) value[k] = S->d.r[vr[k]];
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[]) {
+    size_t k;
+    BEGIN(fmi2SetReal, MASK_SET)
+    CHECK_ARRAY(value, nvr)
+    for (k = 0; k < nvr; k++) {
+        if (vr[k] >= N_REAL) return fail(S, FN, "unknown Real value reference %u", vr[k]);
+        if (!settable(S, REAL_CAUSALITY[vr[k]]))
+            return fail(S, FN, "%s (vr %u) is an %s and cannot be set in state %s",
+                        REAL_NAMES[vr[k]], vr[k], causality_name(REAL_CAUSALITY[vr[k]]),
+                        state_name(S->d.state));
+        if (!isfinite(value[k]))
+            return fail(S, FN, "%s (vr %u): value %g is not finite", REAL_NAMES[vr[k]], vr[k],
+                        value[k]);
+    }
+    for (k = 0; k < nvr; k++) S->d.r[vr[k]] = value[k];
+    S->d.dirty = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Integer value[]) {
+    size_t k;
+    BEGIN(fmi2GetInteger, MASK_GET)
+    CHECK_ARRAY(value, nvr)
+    for (k = 0; k < nvr; k++) {
+        if (vr[k] >= N_INTEGER) return fail(S, FN, "unknown Integer value reference %u", vr[k]);
+        value[k] = S->d.i[vr[k]];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Integer value[]) {
+    size_t k;
+    BEGIN(fmi2SetInteger, MASK_SET)
+    CHECK_ARRAY(value, nvr)
+    for (k = 0; k < nvr; k++) {
+        if (vr[k] >= N_INTEGER) return fail(S, FN, "unknown Integer value reference %u", vr[k]);
+        if (!settable(S, INTEGER_CAUSALITY[vr[k]]))
+            return fail(S, FN, "%s (vr %u) is a %s and cannot be set in state %s",
+                        INTEGER_NAMES[vr[k]], vr[k], causality_name(INTEGER_CAUSALITY[vr[k]]),
+                        state_name(S->d.state));
+        if (value[k] < INTEGER_MIN[vr[k]] || value[k] > INTEGER_MAX[vr[k]])
+            return fail(S, FN, "%s (vr %u): value %d is outside [%d, %d]", INTEGER_NAMES[vr[k]],
+                        vr[k], (int)value[k], INTEGER_MIN[vr[k]], INTEGER_MAX[vr[k]]);
+    }
+    for (k = 0; k < nvr; k++) S->d.i[vr[k]] = value[k];
+    S->d.dirty = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Boolean value[]) {
+    size_t k;
+    BEGIN(fmi2GetBoolean, MASK_GET)
+    CHECK_ARRAY(value, nvr)
+    for (k = 0; k < nvr; k++) {
+        if (vr[k] >= N_BOOLEAN) return fail(S, FN, "unknown Boolean value reference %u", vr[k]);
+        value[k] = S->d.b[vr[k]] ? fmi2True : fmi2False;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Boolean value[]) {
+    size_t k;
+    BEGIN(fmi2SetBoolean, MASK_SET)
+    CHECK_ARRAY(value, nvr)
+    for (k = 0; k < nvr; k++) {
+        if (vr[k] >= N_BOOLEAN) return fail(S, FN, "unknown Boolean value reference %u", vr[k]);
+        if (!settable(S, BOOLEAN_CAUSALITY[vr[k]]))
+            return fail(S, FN, "%s (vr %u) is a %s and cannot be set in state %s",
+                        BOOLEAN_NAMES[vr[k]], vr[k], causality_name(BOOLEAN_CAUSALITY[vr[k]]),
+                        state_name(S->d.state));
+    }
+    for (k = 0; k < nvr; k++) S->d.b[vr[k]] = value[k] ? 1 : 0;
+    S->d.dirty = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         fmi2String value[]) {
+    BEGIN(fmi2GetString, MASK_GET)
+    CHECK_ARRAY(value, nvr)
+    if (nvr > 0) return fail(S, FN, "unknown String value reference %u (no String variables)", vr[0]);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         const fmi2String value[]) {
+    BEGIN(fmi2SetString, MASK_SET)
+    CHECK_ARRAY(value, nvr)
+    if (nvr > 0) return fail(S, FN, "unknown String value reference %u (no String variables)", vr[0]);
+    return fmi2OK;
+}
+
+/* ---- FMU state: the ModelData block, tagged so that foreign pointers are refused -------- */
+#define STATE_MAGIC 0x56415443u /* "VATC" */
+typedef struct {
+    unsigned magic;
+    ModelData d;
+} SavedState;
+
+typedef struct {
+    char tag[8];           /* "vatcFMU\0" */
+    char guid[40];         /* MODEL_GUID */
+    unsigned long size;    /* sizeof(ModelData) */
+} SerialHeader;
+
+static int valid_state_value(int state) {
+    return state == Instantiated || state == InitializationMode || state == StepComplete ||
+           state == StepFailed || state == Terminated || state == ErrorState;
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+    SavedState *saved;
+    BEGIN(fmi2GetFMUstate, ALL_STATES_BUT_START)
+    if (!FMUstate) return fail(S, FN, "NULL FMUstate pointer");
+    saved = (SavedState *)*FMUstate;
+    if (saved && saved->magic != STATE_MAGIC)
+        return fail(S, FN, "*FMUstate is not an FMU state of this FMU");
+    if (!saved) {
+        saved = (SavedState *)S->allocateMemory(1, sizeof(SavedState));
+        if (!saved) return fail(S, FN, "out of memory");
+        saved->magic = STATE_MAGIC;
+    }
+    saved->d = S->d;
+    *FMUstate = saved;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
+    const SavedState *saved = (const SavedState *)FMUstate;
+    BEGIN(fmi2SetFMUstate, ALL_STATES_BUT_START)
+    if (!saved || saved->magic != STATE_MAGIC)
+        return fail(S, FN, "not an FMU state of this FMU");
+    S->d = saved->d;
+    return fmi2OK;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+    SavedState *saved;
+    BEGIN(fmi2FreeFMUstate, ALL_STATES_BUT_START)
+    if (!FMUstate) return fail(S, FN, "NULL FMUstate pointer");
+    saved = (SavedState *)*FMUstate;
+    if (!saved) return fmi2OK;
+    if (saved->magic != STATE_MAGIC) return fail(S, FN, "not an FMU state of this FMU");
+    saved->magic = 0;
+    S->freeMemory(saved);
+    *FMUstate = NULL;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
+    const SavedState *saved = (const SavedState *)FMUstate;
+    BEGIN(fmi2SerializedFMUstateSize, ALL_STATES_BUT_START)
+    if (!saved || saved->magic != STATE_MAGIC)
+        return fail(S, FN, "not an FMU state of this FMU");
+    if (!size) return fail(S, FN, "NULL size pointer");
+    *size = sizeof(SerialHeader) + sizeof(ModelData);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate,
+                                 fmi2Byte serializedState[], size_t size) {
+    const SavedState *saved = (const SavedState *)FMUstate;
+    SerialHeader header;
+    BEGIN(fmi2SerializeFMUstate, ALL_STATES_BUT_START)
+    if (!saved || saved->magic != STATE_MAGIC)
+        return fail(S, FN, "not an FMU state of this FMU");
+    if (!serializedState) return fail(S, FN, "NULL buffer");
+    if (size < sizeof header + sizeof(ModelData))
+        return fail(S, FN, "buffer of %lu bytes is too small (%lu needed)",
+                    (unsigned long)size, (unsigned long)(sizeof header + sizeof(ModelData)));
+    memset(&header, 0, sizeof header);
+    memcpy(header.tag, "vatcFMU", 8);
+    strncpy(header.guid, MODEL_GUID, sizeof header.guid - 1);
+    header.size = (unsigned long)sizeof(ModelData);
+    memcpy(serializedState, &header, sizeof header);
+    memcpy(serializedState + sizeof header, &saved->d, sizeof(ModelData));
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[],
+                                   size_t size, fmi2FMUstate *FMUstate) {
+    SerialHeader header;
+    ModelData d;
+    SavedState *saved;
+    BEGIN(fmi2DeSerializeFMUstate, ALL_STATES_BUT_START)
+    if (!serializedState || !FMUstate) return fail(S, FN, "NULL argument");
+    if (size != sizeof header + sizeof(ModelData))
+        return fail(S, FN, "serialized state has %lu bytes, expected %lu", (unsigned long)size,
+                    (unsigned long)(sizeof header + sizeof(ModelData)));
+    memcpy(&header, serializedState, sizeof header);
+    memcpy(&d, serializedState + sizeof header, sizeof d);
+    if (memcmp(header.tag, "vatcFMU", 8) != 0 || header.size != sizeof(ModelData) ||
+        strncmp(header.guid, MODEL_GUID, sizeof header.guid) != 0)
+        return fail(S, FN, "serialized state does not belong to this FMU (GUID %s)", MODEL_GUID);
+    if (!valid_state_value(d.state)) return fail(S, FN, "serialized state is corrupt");
+    saved = (SavedState *)*FMUstate;
+    if (saved && saved->magic != STATE_MAGIC)
+        return fail(S, FN, "*FMUstate is not an FMU state of this FMU");
+    if (!saved) {
+        saved = (SavedState *)S->allocateMemory(1, sizeof(SavedState));
+        if (!saved) return fail(S, FN, "out of memory");
+        saved->magic = STATE_MAGIC;
+    }
+    saved->d = d;
+    *FMUstate = saved;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
+                                        size_t nUnknown, const fmi2ValueReference vKnown_ref[],
+                                        size_t nKnown, const fmi2Real dvKnown[],
+                                        fmi2Real dvUnknown[]) {
+    BEGIN(fmi2GetDirectionalDerivative, MASK_GET)
+    (void)vUnknown_ref, (void)nUnknown, (void)vKnown_ref, (void)nKnown, (void)dvKnown;
+    (void)dvUnknown;
+    return fail(S, FN, "not provided (providesDirectionalDerivative = false)");
+}
+
+/* ---- co-simulation ------------------------------------------------------------------- */
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                       size_t nvr, const fmi2Integer order[],
+                                       const fmi2Real value[]) {
+    BEGIN(fmi2SetRealInputDerivatives, MASK_SET)
+    (void)vr, (void)nvr, (void)order, (void)value;
+    return fail(S, FN, "not supported (canInterpolateInputs = false)");
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                        size_t nvr, const fmi2Integer order[],
+                                        fmi2Real value[]) {
+    BEGIN(fmi2GetRealOutputDerivatives, StepComplete | StepFailed | Terminated | ErrorState)
+    (void)vr, (void)nvr, (void)order, (void)value;
+    return fail(S, FN, "not supported (maxOutputDerivativeOrder = 0)");
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
+                      fmi2Real communicationStepSize,
+                      fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+    const char *why = NULL;
+    const double t = currentCommunicationPoint, h = communicationStepSize;
+    BEGIN(fmi2DoStep, StepComplete)
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!(h > 0.0) || !isfinite(h))
+        return fail(S, FN, "communicationStepSize = %g: must be positive and finite", h);
+    if (!isfinite(t) || fabs(t - S->d.time) > 1e-9 * fmax(1.0, fabs(t)))
+        return fail(S, FN, "currentCommunicationPoint = %.17g differs from the FMU time %.17g",
+                    t, S->d.time);
+    if (model_do_step(S, t, h, &why) != 0) {
+        /* the state stays at t (nothing committed); the master may read it and terminate */
+        logMessage(S, fmi2Discard, "logStatusDiscard", "%s: step from t = %.17g by %g: %s", FN,
+                   t, h, why);
+        S->d.state = StepFailed;
+        return fmi2Discard;
+    }
+    S->d.time = t + h;
+    S->d.dirty = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) {
+    BEGIN(fmi2CancelStep, 0)
+    return fmi2Error; /* unreachable: no asynchronous steps, so no state allows it */
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
+    BEGIN(fmi2GetStatus, StepComplete | StepFailed | Terminated)
+    (void)value;
+    return fail(S, FN, "status kind %d is not provided (no asynchronous steps)", (int)s);
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
+    BEGIN(fmi2GetRealStatus, StepComplete | StepFailed | Terminated)
+    if (!value) return fail(S, FN, "NULL value");
+    if (s != fmi2LastSuccessfulTime)
+        return fail(S, FN, "status kind %d is not a Real status", (int)s);
+    *value = S->d.time;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
+    BEGIN(fmi2GetIntegerStatus, StepComplete | StepFailed | Terminated)
+    (void)value;
+    return fail(S, FN, "status kind %d is not an Integer status", (int)s);
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
+    BEGIN(fmi2GetBooleanStatus, StepComplete | StepFailed | Terminated)
+    if (!value) return fail(S, FN, "NULL value");
+    if (s != fmi2Terminated) return fail(S, FN, "status kind %d is not a Boolean status", (int)s);
+    *value = fmi2False; /* the FMU never asks to end the simulation */
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
+    BEGIN(fmi2GetStringStatus, StepComplete | StepFailed | Terminated)
+    (void)value;
+    return fail(S, FN, "status kind %d is not a String status", (int)s);
+}
+
+/* ---- model exchange: not supported; exported so that every importer finds the symbols -- */
+#define ME_ONLY(function)                                                                 \
+    BEGIN(function, ALL_STATES_BUT_START)                                                \
+    return fail(S, FN, "this FMU supports co-simulation only");
+
+fmi2Status fmi2EnterEventMode(fmi2Component c) { ME_ONLY(fmi2EnterEventMode) }
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo) {
+    (void)eventInfo;
+    ME_ONLY(fmi2NewDiscreteStates)
+}
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { ME_ONLY(fmi2EnterContinuousTimeMode) }
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c,
+                                       fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode,
+                                       fmi2Boolean *terminateSimulation) {
+    (void)noSetFMUStatePriorToCurrentPoint, (void)enterEventMode, (void)terminateSimulation;
+    ME_ONLY(fmi2CompletedIntegratorStep)
+}
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
+    (void)time;
+    ME_ONLY(fmi2SetTime)
+}
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
+    (void)x, (void)nx;
+    ME_ONLY(fmi2SetContinuousStates)
+}
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
+    (void)derivatives, (void)nx;
+    ME_ONLY(fmi2GetDerivatives)
+}
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
+    (void)eventIndicators, (void)ni;
+    ME_ONLY(fmi2GetEventIndicators)
+}
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
+    (void)x, (void)nx;
+    ME_ONLY(fmi2GetContinuousStates)
+}
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
+    (void)x_nominal, (void)nx;
+    ME_ONLY(fmi2GetNominalsOfContinuousStates)
+}

@@ -1,0 +1,71 @@
+/* vatc FMU: the interface between the shared FMI 2.0 layer (fmi2Functions.c) and one
+   model file (model.c), after the structure of the Modelica Reference-FMUs.
+
+   Template shipped with vatc (src/vatc/fmu_build/templates). config.h is generated from
+   the same variable list as modelDescription.xml; the equations are CasADi-generated
+   (casadi_functions.c). Nothing here is edited per model. */
+#ifndef VATC_MODEL_H
+#define VATC_MODEL_H
+
+#include <stddef.h>
+
+#include "fmi2Functions.h"
+
+/* causality codes used by the generated tables in config.h */
+#define CAUS_PARAMETER 1
+#define CAUS_INPUT 2
+#define CAUS_OUTPUT 3
+
+#include "config.h"
+
+/* FMI 2.0 co-simulation states (FMI 2.0.4, section 4.2.4), as bit masks so that each
+   function can list the states it is allowed in. */
+typedef enum {
+    StartAndEnd = 1 << 0,
+    Instantiated = 1 << 1,
+    InitializationMode = 1 << 2,
+    StepComplete = 1 << 3,
+    StepFailed = 1 << 4,
+    Terminated = 1 << 5,
+    ErrorState = 1 << 6
+} ModelState;
+
+/* Everything an FMU state (fmi2GetFMUstate) holds: plain data, copied with memcpy and
+   serialized byte for byte. */
+typedef struct {
+    int state;          /* ModelState */
+    double time;        /* current communication point */
+    int dirty;          /* outputs must be recomputed before they are read */
+    double r[N_REAL];   /* Real variables, indexed by value reference */
+    int i[N_INTEGER];   /* Integer and Enumeration variables */
+    int b[N_BOOLEAN];   /* Boolean variables */
+} ModelData;
+
+typedef struct {
+    ModelData d;
+    /* callbacks (copied at instantiation) */
+    fmi2CallbackLogger logger;
+    fmi2CallbackAllocateMemory allocateMemory;
+    fmi2CallbackFreeMemory freeMemory;
+    fmi2ComponentEnvironment environment;
+    char *instanceName;
+    int loggingOn;
+    /* work space of the CasADi functions: allocated once, no allocation while stepping */
+    const double *arg[SZ_ARG];
+    double *res[SZ_RES];
+    int iw[SZ_IW];
+    double w[SZ_W];
+    double scratch[2 * N_REAL];
+    char why[512];          /* the reason of the last failed step */
+} ModelInstance;
+
+/* the FMI layer's logger: errors are always logged, everything else with loggingOn */
+static void logMessage(ModelInstance *S, fmi2Status status, const char *category,
+                       const char *format, ...);
+
+/* implemented by model.c */
+static void model_initial_state(ModelInstance *S);  /* state := its start parameters */
+static int model_calculate(ModelInstance *S, const char **why);  /* outputs; 0 = ok */
+static int model_do_step(ModelInstance *S, double t, double h, const char **why);
+
+#endif

@@ -1,0 +1,135 @@
+"""The paper's Fig. 2 (tracking error per joint) and Fig. 3 (parameter estimate) as PNG.
+
+matplotlib is the optional extra ``plot``; without it the functions raise
+:class:`VatcInputError` (one line, exit 2 at the CLI).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from vatc.errors import VatcInputError
+from vatc.simulation.metrics import ERROR_BAND, THETA_BAND
+from vatc.simulation.results import SimulationResult
+
+# one colour and line style per law, so the figures read the same in grey print
+STYLES = {
+    "variant": {"color": "tab:blue", "linestyle": "-"},
+    "traditional": {"color": "tab:red", "linestyle": "--"},
+    "sigma": {"color": "tab:green", "linestyle": "-."},
+}
+
+
+def _pyplot():
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")  # files only, no display needed
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise VatcInputError(
+            "--plot", "matplotlib installed (pip install 'vatc[plot]')", "not installed"
+        ) from None
+    return plt
+
+
+def _style(label: str) -> dict:
+    return STYLES.get(label, {})
+
+
+def _save(fig, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    try:
+        fig.savefig(tmp, dpi=130)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def figure_tracking_error(
+    runs: Mapping[str, SimulationResult], path: str | os.PathLike, title: str = ""
+) -> Path:
+    """Fig. 2: q̃_i(t) of every joint for every law, plus ‖q̃‖ on a log scale."""
+    plt = _pyplot()
+    first = next(iter(runs.values()))
+    n = first.e.shape[1]
+    fig, axes = plt.subplots(n + 1, 1, figsize=(8, 2.4 * (n + 1)), sharex=True)
+    for i in range(n):
+        ax = axes[i]
+        for label, run in runs.items():
+            ax.plot(run.time, run.e[:, i], label=label, linewidth=1.3, **_style(label))
+        ax.axhline(0.0, color="0.6", linewidth=0.6)
+        ax.set_ylabel(f"q̃{i + 1} [rad]")
+        ax.grid(True, alpha=0.3)
+    ax = axes[n]
+    for label, run in runs.items():
+        norm = np.maximum(np.linalg.norm(run.e, axis=1), 1e-12)
+        ax.semilogy(run.time, norm, label=label, linewidth=1.3, **_style(label))
+    ax.axhline(ERROR_BAND, color="0.4", linewidth=0.8, linestyle=":", label="0.01 rad band")
+    ax.set_ylabel("‖q̃‖ [rad]")
+    ax.set_xlabel("t [s]")
+    ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(loc="upper right")
+    ax.legend(loc="upper right")
+    fig.suptitle(title or f"Tracking error, {first.scenario_name}")
+    fig.tight_layout()
+    out = Path(path)
+    _save(fig, out)
+    plt.close(fig)
+    return out
+
+
+def figure_parameter_estimate(
+    runs: Mapping[str, SimulationResult], path: str | os.PathLike, title: str = ""
+) -> Path:
+    """Fig. 3: θ̂_j(t) for every law against the true θ_j, and the relative error (log)."""
+    plt = _pyplot()
+    first = next(iter(runs.values()))
+    l = first.theta_hat.shape[1]
+    names = first.theta_names or tuple(f"θ{j + 1}" for j in range(l))
+    fig, axes = plt.subplots(2 * l, 1, figsize=(8, 5.6 * l), sharex=True, squeeze=False)
+    for j in range(l):
+        ax, ax_rel = axes[2 * j, 0], axes[2 * j + 1, 0]
+        true = first.theta[j]
+        for label, run in runs.items():
+            ax.plot(run.time, run.theta_hat[:, j], label=label, linewidth=1.3, **_style(label))
+            rel = np.abs(run.theta_hat[:, j] - true) / (abs(true) or 1.0)
+            ax_rel.semilogy(run.time, np.maximum(rel, 1e-12), label=label, **_style(label))
+        ax.axhline(true, color="k", linewidth=1.0, label=f"true {names[j]} = {true:g}")
+        ax.set_ylabel(f"estimate of {names[j]}")
+        ax.legend(loc="upper right")
+        ax_rel.axhline(THETA_BAND, color="0.4", linewidth=0.8, linestyle=":", label="1% band")
+        ax_rel.set_ylabel(f"|θ̂ − θ| / θ  ({names[j]})")
+        ax_rel.legend(loc="upper right")
+        for a in (ax, ax_rel):
+            a.grid(True, which="both", alpha=0.3)
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(title or f"Parameter estimate, {first.scenario_name}")
+    fig.tight_layout()
+    out = Path(path)
+    _save(fig, out)
+    plt.close(fig)
+    return out
+
+
+def write_figures(
+    runs: Mapping[str, SimulationResult], out_dir: str | os.PathLike, prefix: str = ""
+) -> list[Path]:
+    """Both figures into ``out_dir`` (created if needed): fig2/fig3 PNGs."""
+    _pyplot()  # fail before creating anything when matplotlib is missing
+    folder = Path(out_dir)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise VatcInputError("--plot", "a folder that can be created", str(err)) from None
+    name = next(iter(runs.values())).scenario_name
+    stem = prefix or name
+    return [
+        figure_tracking_error(runs, folder / f"{stem}-fig2-tracking-error.png"),
+        figure_parameter_estimate(runs, folder / f"{stem}-fig3-parameter-estimate.png"),
+    ]

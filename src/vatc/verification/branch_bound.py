@@ -1,0 +1,196 @@
+"""Branch and bound for a certified sup of a scalar CasADi expression over a box.
+
+``maximize(objective)`` returns an upper bound that holds for every point of the box (the
+largest enclosure over the boxes still alive) and the best value attained at a point. Each
+box is bounded by the better of two enclosures, both from :class:`IntervalFunction`:
+
+- the natural one, f(B), and
+- the centred (mean-value) form f(c) + Σ_i ∂_i f(B)·(B_i − c_i), whose overestimate shrinks
+  with the square of the box width, so boxes near a smooth maximum need not become tiny.
+
+Boxes whose upper bound falls below the best attained value are dropped; the others are
+bisected along the coordinate with the largest term of the centred form. The loop stops when
+(upper − attained) ≤ rtol·|attained| + atol, or when the evaluation budget is spent (the
+upper bound then still holds, only the gap is wider: it is reported, never hidden).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from vatc.verification.intervals import IntervalFunction, point
+
+RTOL = 1e-3  # default relative tolerance of the branch and bound
+ATOL = 1e-9
+
+
+@dataclass
+class Objective:
+    """A scalar expression f(x, p) over a box of x, with fixed parameter values p."""
+
+    name: str
+    x: ca.SX  # the box variables
+    expr: ca.SX  # scalar
+    p: ca.SX  # parameters
+    p_value: np.ndarray
+    lower: np.ndarray  # box
+    upper: np.ndarray
+    shift_invariant: bool = False  # set when the q-coordinates enter only as differences
+
+    def __post_init__(self) -> None:
+        grad = ca.gradient(self.expr, self.x)
+        self.value_fn = ca.Function(f"{self.name}_f", [self.x, self.p], [self.expr])
+        self.full_fn = ca.Function(f"{self.name}_fg", [self.x, self.p], [self.expr, grad])
+        self._value_iv = IntervalFunction(self.value_fn)
+        self._full_iv = IntervalFunction(self.full_fn)
+        # coordinates the expression depends on: the others are fixed at the box centre
+        self.active = np.array(
+            [ca.depends_on(self.expr, self.x[i]) for i in range(self.x.numel())], dtype=bool
+        ) & (np.asarray(self.upper) > np.asarray(self.lower))
+
+    def fix(self, index: int, value: float) -> None:
+        """Hold coordinate ``index`` at ``value`` (a symmetry makes it irrelevant)."""
+        self.lower = np.array(self.lower, dtype=float)
+        self.upper = np.array(self.upper, dtype=float)
+        self.lower[index] = self.upper[index] = value
+        self.active[index] = False
+
+    def enclose(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Upper bound of f on each box (columns of lo, hi) and a lower bound at its centre.
+
+        Returns (upper, centre_lower, centre_value, split_dim).
+        """
+        p = point(self.p_value)
+        c = 0.5 * (lo + hi)
+        c = np.minimum(np.maximum(c, lo), hi)
+        (fc_lo, fc_hi), = self._value_iv(point(c), p)
+        (f_lo, f_hi), (g_lo, g_hi) = self._full_iv((lo, hi), p)
+        d_lo, d_hi = lo - c, hi - c  # ≤ 0, ≥ 0
+        terms = np.maximum(
+            np.maximum(g_lo * d_lo, g_lo * d_hi), np.maximum(g_hi * d_lo, g_hi * d_hi)
+        )
+        terms = np.where(np.isnan(terms), np.inf, terms)
+        terms = np.nextafter(terms, np.inf)
+        centred = fc_hi[0].copy()
+        for row in terms:  # upward-rounded sum
+            centred = np.nextafter(centred + row, np.inf)
+        upper = np.minimum(f_hi[0], centred)
+        split = np.argmax(np.where(self.active[:, None], terms + (hi - lo) * 1e-300, -1.0), axis=0)
+        return upper, fc_lo[0], 0.5 * (fc_lo[0] + fc_hi[0]), split
+
+
+@dataclass
+class BoundResult:
+    """Certified upper bound, attained value and where, and what the search cost."""
+
+    upper: float
+    attained: float
+    argmax: np.ndarray
+    gap: float  # upper − attained at termination
+    rtol: float
+    boxes: int  # boxes evaluated
+    converged: bool
+
+
+def maximize(
+    objective: Objective,
+    *,
+    rtol: float = RTOL,
+    atol: float = ATOL,
+    budget: int = 200_000,
+    batch: int = 4096,
+    progress: Callable[[str], None] | None = None,
+) -> BoundResult:
+    """Certified sup of ``objective`` over its box (see the module docstring)."""
+    active = objective.active
+    lo = objective.lower.astype(float)[:, None].copy()
+    hi = objective.upper.astype(float)[:, None].copy()
+    inactive = ~active
+    mid = 0.5 * (objective.lower + objective.upper)
+    lo[inactive, 0] = hi[inactive, 0] = mid[inactive]  # f does not depend on them
+    ub, clb, cval, split = objective.enclose(lo, hi)
+    best = float(cval[0])
+    best_lb = float(clb[0])
+    argmax = 0.5 * (lo[:, 0] + hi[:, 0])
+    evaluated = 1
+    converged = False
+    while True:
+        keep = ub >= best_lb
+        lo, hi, ub, split = lo[:, keep], hi[:, keep], ub[keep], split[keep]
+        top = float(np.max(ub)) if ub.size else best_lb
+        if top - best <= rtol * abs(best) + atol:
+            converged = True
+            break
+        if evaluated >= budget:
+            break
+        # bisect the boxes with the largest upper bounds (all of them if the batch allows)
+        order = np.argsort(-ub)
+        chosen, rest = order[:batch], order[batch:]
+        clo, chi, cdim = lo[:, chosen], hi[:, chosen], split[chosen]
+        cols = np.arange(chosen.size)
+        cut = 0.5 * (clo[cdim, cols] + chi[cdim, cols])
+        left_hi, right_lo = chi.copy(), clo.copy()
+        left_hi[cdim, cols] = cut
+        right_lo[cdim, cols] = cut
+        nlo = np.concatenate([clo, right_lo], axis=1)
+        nhi = np.concatenate([left_hi, chi], axis=1)
+        nub, nclb, ncval, nsplit = objective.enclose(nlo, nhi)
+        evaluated += nlo.shape[1]
+        k = int(np.argmax(ncval))
+        if ncval[k] > best:
+            best = float(ncval[k])
+            argmax = 0.5 * (nlo[:, k] + nhi[:, k])
+        best_lb = max(best_lb, float(np.max(nclb)))
+        lo = np.concatenate([lo[:, rest], nlo], axis=1)
+        hi = np.concatenate([hi[:, rest], nhi], axis=1)
+        ub = np.concatenate([ub[rest], nub])
+        split = np.concatenate([split[rest], nsplit])
+        if progress is not None:
+            progress(
+                f"{objective.name}: {evaluated} boxes, {ub.size} alive, "
+                f"bound {float(np.max(ub)):.6g}, attained {best:.6g}"
+            )
+    top = float(np.max(ub)) if ub.size else best_lb
+    top = max(top, best_lb)
+    return BoundResult(
+        upper=top,
+        attained=best,
+        argmax=argmax,
+        gap=top - best,
+        rtol=rtol,
+        boxes=evaluated,
+        converged=converged,
+    )
+
+
+def polish(objective: Objective, starts: list[np.ndarray]) -> tuple[float, np.ndarray]:
+    """Local maximisation (IPOPT) from ``starts`` inside the box: the best value attained."""
+    x, p = objective.x, objective.p
+    solver = ca.nlpsol(
+        f"{objective.name}_polish",
+        "ipopt",
+        {"x": x, "f": -ca.substitute(objective.expr, p, ca.DM(objective.p_value))},
+        {
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "print_time": False,
+            "ipopt.max_iter": 100,
+            "ipopt.tol": 1e-12,
+            "ipopt.hessian_approximation": "exact",
+        },
+    )
+    best_val, best_x = -np.inf, None
+    for x0 in starts:
+        try:
+            sol = solver(x0=x0, lbx=objective.lower, ubx=objective.upper)
+        except RuntimeError:
+            continue
+        xs = np.clip(np.array(sol["x"]).ravel(), objective.lower, objective.upper)
+        val = float(objective.value_fn(xs, objective.p_value))
+        if val > best_val:
+            best_val, best_x = val, xs
+    return best_val, best_x

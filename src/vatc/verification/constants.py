@@ -1,0 +1,342 @@
+"""The constants of P2–P4 and η, each as a certified bound and a best attained value.
+
+Every constant is a sup (an inf for λm) over the configuration space of a scalar expression
+built from the model's own CasADi Functions; unit vectors are written in hyperspherical
+angles, so each constant is a branch and bound over a box (:mod:`.branch_bound`). Revolute
+joints: every function of the model is 2π-periodic in each q_i, so q ∈ [−π, π]^n covers the
+whole configuration space. A unit vector and its opposite give the same value (all the
+expressions below are even in each unit vector), so half of the sphere suffices.
+
+========  ===================================================  ================================
+constant  expression maximised                                 paper
+========  ===================================================  ================================
+λM{M}     vᵀ M(q) v,  ‖v‖ = 1                                  (3)
+λm{M}     inf of vᵀ M(q) v                                     (3)
+αM        ‖(vᵀ ∂M/∂q_k v)_k‖,  ‖v‖ = 1                         (4): sup_u ‖∂M/∂q · u‖ exactly
+c1        ‖C(q, y) z‖,  ‖y‖ = ‖z‖ = 1                          (5)
+c2        ‖∂(C(q, y) z)/∂q · u‖,  ‖y‖ = ‖z‖ = ‖u‖ = 1          (7), by the mean value theorem
+cg        ‖∂g/∂q · u‖,  ‖u‖ = 1                                (8), by the mean value theorem
+‖q̇_d‖     ‖q̇_d(t)‖ over t ∈ [0, horizon]                        A.1
+‖q̈_d‖     ‖q̈_d(t)‖ over t ∈ [0, horizon]                        A.1
+η         αM ‖q̈_d‖ + c2 ‖q̇_d‖² + cg                              after (18)
+========  ===================================================  ================================
+
+αM: ∂M/∂q · u is symmetric, so its 2-norm is sup_v |vᵀ(Σ u_k ∂_k M)v| = sup_v |u · g(v)| with
+g_k = vᵀ ∂_k M v, and the sup over unit u is ‖g(v)‖: one unit vector fewer than the
+definition, and no looser. Norms are maximised squared (smooth), the root taken at the end.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from vatc.control import Trajectory
+from vatc.model import ManipulatorModel
+from vatc.verification import intervals as iv
+from vatc.verification.branch_bound import RTOL, BoundResult, Objective, maximize, polish
+
+_EDGE = 1e-9  # boxes reach a little past ±π so rounding of π cannot leave a gap
+Q_LOWER, Q_UPPER = -math.pi - _EDGE, math.pi + _EDGE
+
+
+@dataclass
+class Constant:
+    """One constant: certified bound and best attained value.
+
+    ``kind = "upper"``: ``certified`` ≥ the true sup ≥ ``attained``. ``kind = "lower"``
+    (λm): ``certified`` ≤ the true inf ≤ ``attained``.
+    """
+
+    name: str
+    symbol: str
+    certified: float
+    attained: float
+    kind: str = "upper"
+    converged: bool = True
+    boxes: int = 0
+    where: dict = field(default_factory=dict)
+
+    @property
+    def upper(self) -> float:
+        return self.certified if self.kind == "upper" else self.attained
+
+    @property
+    def lower(self) -> float:
+        return self.attained if self.kind == "upper" else self.certified
+
+    @property
+    def gap(self) -> float:
+        """Relative gap between the certified bound and the attained value."""
+        scale = max(abs(self.attained), 1e-300)
+        return abs(self.certified - self.attained) / scale
+
+    def to_json(self) -> dict:
+        return {
+            "upper": self.upper,
+            "lower": self.lower,
+            "certified": self.kind,
+            "relative_gap": self.gap,
+            "converged": self.converged,
+            "boxes": self.boxes,
+        }
+
+
+@dataclass
+class Constants:
+    """All constants of the theorem for one model and trajectory."""
+
+    lambda_m: Constant
+    lambda_M: Constant
+    alpha_M: Constant
+    c1: Constant
+    c2: Constant
+    c_g: Constant
+    dqd: Constant  # sup ‖q̇_d‖
+    ddqd: Constant  # sup ‖q̈_d‖
+    eta: Constant
+    rtol: float = RTOL
+
+    def items(self) -> list[Constant]:
+        return [
+            self.lambda_m,
+            self.lambda_M,
+            self.alpha_M,
+            self.c1,
+            self.c2,
+            self.c_g,
+            self.dqd,
+            self.ddqd,
+            self.eta,
+        ]
+
+    def interval(self, name: str) -> tuple[float, float]:
+        """[lower, upper] holding the true value of constant ``name``."""
+        c = getattr(self, name)
+        return c.lower, c.upper
+
+
+def unit_vector(angles: ca.SX, n: int) -> ca.SX:
+    """A point of the unit sphere in R^n from n − 1 hyperspherical angles."""
+    if n == 1:
+        return ca.SX(1)
+    parts = []
+    prod = 1
+    for k in range(n - 1):
+        parts.append(prod * ca.cos(angles[k]))
+        prod = prod * ca.sin(angles[k])
+    parts.append(prod)
+    return ca.vertcat(*parts)
+
+
+def _sphere_box(n: int) -> tuple[list[float], list[float]]:
+    # every angle in [0, π]: with the last one in [0, π] instead of [0, 2π) this is half the
+    # sphere, and each point of the other half is the opposite of one of it
+    return [0.0] * (n - 1), [math.pi + _EDGE] * (n - 1)
+
+
+class _Builder:
+    """Box variables (q and unit-vector angles) and the model evaluated on them."""
+
+    def __init__(self, model: ManipulatorModel):
+        self.model = model
+        self.n = model.n
+        self.theta = ca.SX.sym("theta", model.n_theta)
+        self.theta0 = ca.SX.sym("theta0", model.theta0.size)
+        self.p = ca.vertcat(self.theta, self.theta0)
+        self.p_value = np.concatenate([model.theta, model.theta0])
+
+    def objective(self, name: str, n_units: int, make: Callable) -> Objective:
+        n = self.n
+        q = ca.SX.sym("q", n)
+        angles = [ca.SX.sym(f"phi{k}", n - 1) for k in range(n_units)]
+        units = [unit_vector(a, n) for a in angles]
+        expr = make(q, *units)
+        s_lo, s_hi = _sphere_box(n)
+        lower = [Q_LOWER] * n + s_lo * n_units
+        upper = [Q_UPPER] * n + s_hi * n_units
+        obj = Objective(
+            name=name,
+            x=ca.vertcat(q, *angles),
+            expr=expr,
+            p=self.p,
+            p_value=self.p_value,
+            lower=np.array(lower),
+            upper=np.array(upper),
+        )
+        if n > 1 and iv.depends_only_on_differences(obj.value_fn, 0, range(n)):
+            # f(q + c·1) = f(q): every configuration is a shift of one with q1 = 0
+            obj.fix(0, 0.0)
+            obj.shift_invariant = True
+        return obj
+
+    def M(self, q):
+        return self.model.mass_matrix(q, self.theta, self.theta0)
+
+    def C(self, q, y):
+        return self.model.coriolis(q, y, self.theta, self.theta0)
+
+    def g(self, q):
+        return self.model.gravity(q, self.theta, self.theta0)
+
+
+def objectives(model: ManipulatorModel) -> dict[str, Objective]:
+    """The objective of each configuration-space constant (see the module docstring)."""
+    b = _Builder(model)
+
+    def quad_m(q, v):
+        return ca.dot(v, ca.mtimes(b.M(q), v))
+
+    def alpha_m(q, v):
+        return ca.sumsqr(ca.gradient(quad_m(q, v), q))  # g_k = vᵀ ∂_k M v
+
+    def c1(q, y, z):
+        return ca.sumsqr(ca.mtimes(b.C(q, y), z))
+
+    def c2(q, y, z, u):
+        return ca.sumsqr(ca.jtimes(ca.mtimes(b.C(q, y), z), q, u))
+
+    def cg(q, u):
+        return ca.sumsqr(ca.jtimes(b.g(q), q, u))
+
+    return {
+        "lambda_M": b.objective("lambda_M", 1, quad_m),
+        "lambda_m": b.objective("lambda_m", 1, lambda q, v: -quad_m(q, v)),
+        "alpha_M": b.objective("alpha_M", 1, alpha_m),
+        "c1": b.objective("c1", 2, c1),
+        "c2": b.objective("c2", 3, c2),
+        "c_g": b.objective("c_g", 1, cg),
+    }
+
+
+def trajectory_objectives(trajectory: Trajectory, horizon: float) -> dict[str, Objective]:
+    """sup ‖q̇_d‖² and sup ‖q̈_d‖² over t ∈ [0, horizon] from the trajectory's Function."""
+    t = ca.SX.sym("t")
+    _, dqd, ddqd = trajectory.function(t)
+    p = ca.SX.sym("p", 0)
+    out = {}
+    for name, expr in (("dqd", ca.sumsqr(dqd)), ("ddqd", ca.sumsqr(ddqd))):
+        out[name] = Objective(
+            name=name,
+            x=t,
+            expr=expr,
+            p=p,
+            p_value=np.zeros(0),
+            lower=np.array([0.0]),
+            upper=np.array([float(horizon)]),
+        )
+    return out
+
+
+_SYMBOLS = {
+    "lambda_m": "λm{M}",
+    "lambda_M": "λM{M}",
+    "alpha_M": "αM",
+    "c1": "c1",
+    "c2": "c2",
+    "c_g": "cg",
+    "dqd": "sup‖q̇_d‖",
+    "ddqd": "sup‖q̈_d‖",
+    "eta": "η",
+}
+_SQUARED = {"alpha_M", "c1", "c2", "c_g", "dqd", "ddqd"}
+
+
+def _sqrt_up(x: float) -> float:
+    return float(iv.sqrt(iv.point(max(x, 0.0)))[1])
+
+
+def _constant(name: str, objective: Objective, result: BoundResult, polished) -> Constant:
+    attained = max(result.attained, polished[0]) if polished[0] is not None else result.attained
+    where_x = polished[1] if polished[0] is not None and polished[0] >= result.attained else (
+        result.argmax
+    )
+    upper = result.upper
+    if name in _SQUARED:
+        cert, att = _sqrt_up(upper), math.sqrt(max(attained, 0.0))
+    elif name == "lambda_m":  # maximised −vᵀMv
+        cert, att = -upper, -attained
+    else:
+        cert, att = upper, attained
+    return Constant(
+        name=name,
+        symbol=_SYMBOLS[name],
+        certified=cert,
+        attained=att,
+        kind="lower" if name == "lambda_m" else "upper",
+        converged=result.converged,
+        boxes=result.boxes,
+        where={"x": [float(v) for v in np.asarray(where_x).ravel()]},
+    )
+
+
+def certify(
+    objective: Objective,
+    *,
+    rtol: float = RTOL,
+    budget: int = 200_000,
+    progress: Callable[[str], None] | None = None,
+    extra_starts: int = 2,
+    seed: int = 0,
+) -> Constant:
+    """Branch and bound for the certified value, then IPOPT from the best points found."""
+    result = maximize(objective, rtol=rtol, budget=budget, progress=progress)
+    rng = np.random.default_rng(seed)
+    starts = [result.argmax] + [
+        rng.uniform(objective.lower, objective.upper) for _ in range(extra_starts)
+    ]
+    polished = polish(objective, starts)
+    return _constant(objective.name, objective, result, polished)
+
+
+def eta_constant(alpha_m: Constant, c2: Constant, c_g: Constant, dqd: Constant, ddqd: Constant):
+    """η = αM‖q̈_d‖ + c2‖q̇_d‖² + cg: certified with upward rounding, attained likewise."""
+
+    def combine(a, c, g, v, w):
+        am, cc, gg = iv.point(a), iv.point(c), iv.point(g)
+        vv, ww = iv.point(v), iv.point(w)
+        return iv.add(iv.add(iv.mul(am, ww), iv.mul(cc, iv.sq(vv))), gg)
+
+    cert = float(combine(alpha_m.upper, c2.upper, c_g.upper, dqd.upper, ddqd.upper)[1])
+    att = float(combine(alpha_m.lower, c2.lower, c_g.lower, dqd.lower, ddqd.lower)[0])
+    return Constant(
+        name="eta",
+        symbol=_SYMBOLS["eta"],
+        certified=cert,
+        attained=att,
+        converged=all(c.converged for c in (alpha_m, c2, c_g, dqd, ddqd)),
+    )
+
+
+def compute_constants(
+    model: ManipulatorModel,
+    trajectory: Trajectory,
+    horizon: float,
+    *,
+    rtol: float = RTOL,
+    budget: int = 200_000,
+    progress: Callable[[str], None] | None = None,
+) -> Constants:
+    """Every constant of P2–P4, the trajectory bounds and η (certified and attained)."""
+    found = {}
+    for name, obj in objectives(model).items():
+        found[name] = certify(obj, rtol=rtol, budget=budget, progress=progress)
+    for name, obj in trajectory_objectives(trajectory, horizon).items():
+        c = certify(obj, rtol=rtol, budget=budget, progress=progress, extra_starts=0)
+        found[name] = _with_sampled_speed(c, trajectory, horizon, name)
+    found["eta"] = eta_constant(
+        found["alpha_M"], found["c2"], found["c_g"], found["dqd"], found["ddqd"]
+    )
+    return Constants(**found, rtol=rtol)
+
+
+def _with_sampled_speed(c: Constant, trajectory: Trajectory, horizon: float, name: str):
+    """The attained speed is the best of the search and Trajectory.speed_bounds."""
+    sampled = trajectory.speed_bounds(horizon)[0 if name == "dqd" else 1]
+    if sampled <= c.certified:  # speed_bounds may be a closed form equal to the true sup
+        c.attained = max(c.attained, sampled)
+    return c

@@ -1,0 +1,351 @@
+"""Interval arithmetic over CasADi SX Functions: one small interpreter, vectorised over boxes.
+
+Every certified constant of vatc (P2–P4, the trajectory bounds) is an enclosure computed by
+running the instruction list of the model's own CasADi Function (``n_instructions``,
+``instruction_id``, ``instruction_input``, ``instruction_output``, ``instruction_constant``)
+on intervals instead of floats. An interval is a pair of numpy arrays ``(lo, hi)`` of one
+shape (one entry per box), so a branch-and-bound sweep evaluates its whole frontier of boxes
+in one pass over the instructions.
+
+Rounding. numpy computes in round-to-nearest; every result is widened outwards by one ulp
+(``nextafter``), which encloses the exact result of +, −, ×, ÷ and √ (correctly rounded in
+IEEE 754). sin, cos, exp and log are not correctly rounded by libm; their results are widened
+by 1e-15 absolute (sin, cos: results in [−1, 1]) or 2e-15 relative (exp, log), i.e. by more
+than 4 ulp, far above the error of any libm in use. Constants are the doubles CasADi holds.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import casadi as ca
+import numpy as np
+
+_INF = np.inf
+_TWO_PI = 2.0 * math.pi
+_TRIG_ABS = 1e-15  # widening of sin/cos results (absolute)
+_EXP_REL = 2e-15  # widening of exp/log results (relative)
+_PERIOD_SLACK = 1e-12  # slack when testing whether an interval holds an extremum of sin/cos
+
+Interval = tuple[np.ndarray, np.ndarray]
+
+
+def _down(x):
+    return np.nextafter(x, -_INF)
+
+
+def _up(x):
+    return np.nextafter(x, _INF)
+
+
+def add(a: Interval, b: Interval) -> Interval:
+    """a + b, outward rounded."""
+    return _down(a[0] + b[0]), _up(a[1] + b[1])
+
+
+def sub(a: Interval, b: Interval) -> Interval:
+    """a − b, outward rounded."""
+    return _down(a[0] - b[1]), _up(a[1] - b[0])
+
+
+def neg(a: Interval) -> Interval:
+    """−a (exact)."""
+    return -a[1], -a[0]
+
+
+def mul(a: Interval, b: Interval) -> Interval:
+    """a · b, outward rounded."""
+    p1, p2, p3, p4 = a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1]
+    lo = np.minimum(np.minimum(p1, p2), np.minimum(p3, p4))
+    hi = np.maximum(np.maximum(p1, p2), np.maximum(p3, p4))
+    # 0 · inf gives nan: the product of an unbounded interval with one holding 0 is unbounded
+    return _down(np.where(np.isnan(lo), -_INF, lo)), _up(np.where(np.isnan(hi), _INF, hi))
+
+
+def div(a: Interval, b: Interval) -> Interval:
+    """a / b, outward rounded; unbounded where b holds 0."""
+    zero = (b[0] <= 0) & (b[1] >= 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p1, p2, p3, p4 = a[0] / b[0], a[0] / b[1], a[1] / b[0], a[1] / b[1]
+        lo = np.minimum(np.minimum(p1, p2), np.minimum(p3, p4))
+        hi = np.maximum(np.maximum(p1, p2), np.maximum(p3, p4))
+    return _down(np.where(zero, -_INF, lo)), _up(np.where(zero, _INF, hi))
+
+
+def sq(a: Interval) -> Interval:
+    """a², with the dependency handled (never negative)."""
+    lo2, hi2 = a[0] * a[0], a[1] * a[1]
+    low = np.where(a[0] >= 0, lo2, np.where(a[1] <= 0, hi2, 0.0))
+    high = np.where(a[0] >= 0, hi2, np.where(a[1] <= 0, lo2, np.maximum(lo2, hi2)))
+    return np.maximum(_down(low), 0.0), _up(high)
+
+
+def fabs(a: Interval) -> Interval:
+    """|a| (exact)."""
+    low = np.where(a[0] >= 0, a[0], np.where(a[1] <= 0, -a[1], 0.0))
+    high = np.maximum(np.abs(a[0]), np.abs(a[1]))
+    return low, high
+
+
+def sqrt(a: Interval) -> Interval:
+    """√a on the non-negative part of a (√ is correctly rounded)."""
+    return np.maximum(_down(np.sqrt(np.maximum(a[0], 0.0))), 0.0), _up(np.sqrt(np.maximum(a[1], 0)))
+
+
+def _holds_point(lo, hi, offset):
+    """Whether [lo, hi] holds offset + 2πk for an integer k (conservatively: yes when close)."""
+    k_lo = np.ceil((lo - offset) / _TWO_PI - _PERIOD_SLACK)
+    k_hi = np.floor((hi - offset) / _TWO_PI + _PERIOD_SLACK)
+    return k_lo <= k_hi
+
+
+def _trig(a: Interval, fun, at_max: float, at_min: float) -> Interval:
+    lo, hi = a
+    f_lo, f_hi = fun(lo), fun(hi)
+    low = np.minimum(f_lo, f_hi) - _TRIG_ABS
+    high = np.maximum(f_lo, f_hi) + _TRIG_ABS
+    wide = ~np.isfinite(lo) | ~np.isfinite(hi) | (hi - lo >= _TWO_PI)
+    with np.errstate(invalid="ignore"):
+        high = np.where(wide | _holds_point(lo, hi, at_max), 1.0, high)
+        low = np.where(wide | _holds_point(lo, hi, at_min), -1.0, low)
+    return np.maximum(low, -1.0), np.minimum(high, 1.0)
+
+
+def sin(a: Interval) -> Interval:
+    """sin over an interval: endpoints, and ±1 where the interval holds π/2 + 2πk / −π/2 + 2πk."""
+    return _trig(a, np.sin, 0.5 * math.pi, -0.5 * math.pi)
+
+
+def cos(a: Interval) -> Interval:
+    """cos over an interval: endpoints, and ±1 where the interval holds 2πk / π + 2πk."""
+    return _trig(a, np.cos, 0.0, math.pi)
+
+
+def exp(a: Interval) -> Interval:
+    """exp (monotone), widened by a relative 2e-15."""
+    with np.errstate(over="ignore"):
+        return np.exp(a[0]) * (1 - _EXP_REL), np.exp(a[1]) * (1 + _EXP_REL)
+
+
+def log(a: Interval) -> Interval:
+    """log (monotone) on the positive part of a."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lo, hi = np.log(np.maximum(a[0], 0.0)), np.log(a[1])
+    return lo - _EXP_REL * (np.abs(lo) + 1), hi + _EXP_REL * (np.abs(hi) + 1)
+
+
+def power(a: Interval, b: Interval) -> Interval:
+    """a^b: integer powers exactly as repeated products; otherwise exp(b log a) for a > 0."""
+    b_lo, b_hi = np.asarray(b[0]), np.asarray(b[1])
+    if b_lo.size and np.all(b_lo == b_hi) and np.all(b_lo == b_lo.flat[0]):
+        k = float(b_lo.flat[0])
+        if k == int(k) and abs(k) <= 64:
+            return _int_power(a, int(k))
+    return exp(mul(b, log(a)))
+
+
+def _int_power(a: Interval, k: int) -> Interval:
+    if k == 0:
+        one = np.ones_like(np.asarray(a[0], dtype=float))
+        return one, one
+    if k < 0:
+        p = _int_power(a, -k)
+        one = np.ones_like(np.asarray(p[0], dtype=float))
+        return div((one, one), p)
+    result = None
+    base = a
+    while k:  # square-and-multiply; squaring keeps even powers non-negative
+        if k & 1:
+            result = base if result is None else mul(result, base)
+        k >>= 1
+        if k:
+            base = sq(base)
+    return result
+
+
+def hull(a: Interval, b: Interval) -> Interval:
+    """The smallest interval holding a and b."""
+    return np.minimum(a[0], b[0]), np.maximum(a[1], b[1])
+
+
+def _compare(a: Interval, b: Interval, strict: bool) -> Interval:
+    if strict:  # a < b
+        true, false = a[1] < b[0], a[0] >= b[1]
+    else:  # a <= b
+        true, false = a[1] <= b[0], a[0] > b[1]
+    lo = np.where(true, 1.0, 0.0)
+    hi = np.where(false, 0.0, 1.0)
+    return lo, hi
+
+
+def if_else_zero(c: Interval, x: Interval) -> Interval:
+    """c ? x : 0 — x where c is surely non-zero, 0 where surely zero, their hull otherwise."""
+    surely_zero = (c[0] == 0) & (c[1] == 0)
+    surely_true = (c[0] > 0) | (c[1] < 0)
+    lo = np.where(surely_zero, 0.0, np.where(surely_true, x[0], np.minimum(x[0], 0.0)))
+    hi = np.where(surely_zero, 0.0, np.where(surely_true, x[1], np.maximum(x[1], 0.0)))
+    return lo, hi
+
+
+def _fmin(a, b):
+    return np.minimum(a[0], b[0]), np.minimum(a[1], b[1])
+
+
+def _fmax(a, b):
+    return np.maximum(a[0], b[0]), np.maximum(a[1], b[1])
+
+
+def _atan(a):
+    return _down(np.arctan(a[0]) - 1e-15), _up(np.arctan(a[1]) + 1e-15)
+
+
+def _tanh(a):
+    return np.maximum(np.tanh(a[0]) - 1e-15, -1.0), np.minimum(np.tanh(a[1]) + 1e-15, 1.0)
+
+
+_UNARY = {
+    ca.OP_NEG: neg,
+    ca.OP_SQ: sq,
+    ca.OP_SQRT: sqrt,
+    ca.OP_SIN: sin,
+    ca.OP_COS: cos,
+    ca.OP_EXP: exp,
+    ca.OP_LOG: log,
+    ca.OP_FABS: fabs,
+    ca.OP_ATAN: _atan,
+    ca.OP_TANH: _tanh,
+    ca.OP_TWICE: lambda a: (2.0 * a[0], 2.0 * a[1]),  # exact
+    ca.OP_ASSIGN: lambda a: a,
+    ca.OP_INV: lambda a: div((np.ones_like(a[0]), np.ones_like(a[0])), a),
+}
+_BINARY = {
+    ca.OP_ADD: add,
+    ca.OP_SUB: sub,
+    ca.OP_MUL: mul,
+    ca.OP_DIV: div,
+    ca.OP_POW: power,
+    ca.OP_CONSTPOW: power,
+    ca.OP_LT: lambda a, b: _compare(a, b, True),
+    ca.OP_LE: lambda a, b: _compare(a, b, False),
+    ca.OP_FMIN: _fmin,
+    ca.OP_FMAX: _fmax,
+    ca.OP_IF_ELSE_ZERO: if_else_zero,
+}
+_OP_NAMES = {getattr(ca, k): k for k in dir(ca) if k.startswith("OP_")}
+
+
+class UnsupportedOperation(ValueError):
+    """The Function uses an operation the interval interpreter does not know."""
+
+
+class IntervalFunction:
+    """Evaluate an SX :class:`casadi.Function` over intervals.
+
+    ``IntervalFunction(f)(x0, x1, ...)``: each argument is an interval ``(lo, hi)`` of arrays
+    of shape ``(nnz_i, B)`` (``B`` boxes; a ``(nnz_i, 1)`` or ``(nnz_i,)`` array broadcasts),
+    one per input of ``f``. Returns one interval per output, arrays of shape
+    ``(numel_k, B)`` in column-major order (structural zeros are exact zeros).
+    """
+
+    def __init__(self, f: ca.Function):
+        if not f.is_a("SXFunction"):
+            raise TypeError("IntervalFunction needs an SX Function")
+        self.function = f
+        self._n_work = f.sz_w()
+        program = []
+        for k in range(f.n_instructions()):
+            op = f.instruction_id(k)
+            ins = list(f.instruction_input(k))
+            outs = list(f.instruction_output(k))
+            if op == ca.OP_CONST:
+                program.append((op, outs[0], None, float(f.instruction_constant(k))))
+            elif op == ca.OP_INPUT:
+                program.append((op, outs[0], (ins[0], ins[1]), None))
+            elif op == ca.OP_OUTPUT:
+                program.append((op, outs, ins[0], None))
+            elif op in _UNARY:
+                program.append((op, outs[0], ins[0], _UNARY[op]))
+            elif op in _BINARY:
+                program.append((op, outs[0], (ins[0], ins[1]), _BINARY[op]))
+            else:
+                raise UnsupportedOperation(
+                    f"{f.name()}: operation {_OP_NAMES.get(op, op)} has no interval rule"
+                )
+        self._program = program
+        # output k, nonzero j -> position in the dense column-major output
+        self._out_rows = [
+            f.sparsity_out(k).find() for k in range(f.n_out())
+        ]
+        self._out_numel = [f.sparsity_out(k).numel() for k in range(f.n_out())]
+
+    def __call__(self, *inputs: Sequence) -> list[Interval]:
+        f = self.function
+        if len(inputs) != f.n_in():
+            raise ValueError(f"{f.name()}: expected {f.n_in()} inputs, got {len(inputs)}")
+        ins = []
+        width = 1
+        for lo, hi in inputs:
+            lo = np.asarray(lo, dtype=float)
+            hi = np.asarray(hi, dtype=float)
+            if lo.ndim == 1:
+                lo, hi = lo[:, None], hi[:, None]
+            width = max(width, lo.shape[1])
+            ins.append((lo, hi))
+        work: list = [None] * self._n_work
+        outs_lo = [np.zeros((m, width)) for m in self._out_numel]
+        outs_hi = [np.zeros((m, width)) for m in self._out_numel]
+        for op, out, arg, extra in self._program:
+            if op == ca.OP_CONST:
+                c = np.float64(extra)
+                work[out] = (c, c)
+            elif op == ca.OP_INPUT:
+                lo, hi = ins[arg[0]]
+                work[out] = (lo[arg[1]], hi[arg[1]])
+            elif op == ca.OP_OUTPUT:
+                k, nz = out
+                row = self._out_rows[k][nz]
+                lo, hi = work[arg]
+                outs_lo[k][row] = lo
+                outs_hi[k][row] = hi
+            elif isinstance(arg, tuple):
+                work[out] = extra(work[arg[0]], work[arg[1]])
+            else:
+                work[out] = extra(work[arg])
+        return list(zip(outs_lo, outs_hi))
+
+
+def point(x) -> Interval:
+    """A degenerate interval [x, x]."""
+    x = np.asarray(x, dtype=float)
+    return x, x
+
+
+def depends_only_on_differences(f: ca.Function, input_index: int, rows: Sequence[int]) -> bool:
+    """Whether f reads the entries ``rows`` of input ``input_index`` only through x_j − x_k.
+
+    A structural check of the instruction list: every instruction that reads one of these
+    entries must be a subtraction of two of them. Then f(x + c·1) = f(x) for every c (the
+    shift symmetry of absolute link angles: M and C depend on angle differences only).
+    """
+    rows = set(rows)
+    holding: set[int] = set()  # work slots currently holding one of the entries
+    for k in range(f.n_instructions()):
+        op = f.instruction_id(k)
+        ins = list(f.instruction_input(k))
+        outs = list(f.instruction_output(k))
+        if op == ca.OP_INPUT:
+            holding.discard(outs[0])
+            if ins[0] == input_index and ins[1] in rows:
+                holding.add(outs[0])
+            continue
+        if op in (ca.OP_CONST,):
+            holding.discard(outs[0])
+            continue
+        reads = ins if op != ca.OP_OUTPUT else ins[:1]
+        if any(r in holding for r in reads):
+            if not (op == ca.OP_SUB and ins[0] in holding and ins[1] in holding):
+                return False
+        if op != ca.OP_OUTPUT:
+            holding.discard(outs[0])
+    return True

@@ -1,0 +1,303 @@
+"""The Lyapunov function (24) along the closed loop: positivity and the decrease bound (32).
+
+State x = (q̃, q̃̇, θ̃) and time t; q = q_d(t) + q̃, q̇ = q̇_d(t) + q̃̇, θ̂ = θ + θ̃. The closed
+loop is built from the core Functions only: τ from ``AdaptiveLaw.control_law`` (11), q̈ from
+the model's ``forward_dynamics`` (1), θ̂̇ from ``AdaptiveLaw.update_law`` (28). V̇ is the
+exact total derivative ∂V/∂x · ẋ + ∂V/∂t (CasADi), the t-dependence entering through
+q_d(t) in M(q) and through λ(t).
+
+The bound checked is (32):
+  V̇ ≤ −λ1‖q̃̇‖² − λ2‖q̃‖² − 2κ λ(t) θ̃ᵀΓ⁻¹θ̃ + 2κ λ(t) θ̃ᵀΓ⁻¹(θ̂_anchor − θ)
+with κ the coefficient of θ̃ᵀΓ⁻¹θ̃ in V: κ = ½ gives (32) as printed (NOTES.md erratum 2),
+κ = 1 (the printed V) its own coefficients. λ1, λ2 are the certified lower bounds of the
+conditions, so a violation found here is a violation of (32) for the true constants too.
+
+The operating region (documented in docs/verification.md):
+- q̃ ∈ [−ē, ē]^n with ē = max(2‖q̃(0)‖∞, 0.1 rad);
+- q̇ in the ball ‖q̇‖ ≤ γ̄ of assumption A2 (sampled uniformly in that ball);
+- θ̃ ∈ [−ϑ, ϑ] per entry with ϑ = max(2|θ̃(0)|, 0.1|θ|, 0.1);
+- t ∈ [0, horizon].
+The search is sampling plus IPOPT from the worst samples: it can find counterexamples, it
+cannot certify their absence.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from vatc.control import AdaptiveLaw
+from vatc.model import ManipulatorModel, lyapunov_v
+from vatc.scenarios import Scenario
+
+FORMS = ("printed", "halved")
+KAPPA = {"printed": 1.0, "halved": 0.5}
+REL_TOL = 1e-9  # a violation counts when V̇ − bound > REL_TOL · (1 + |V̇| + |bound|)
+
+
+@dataclass
+class Region:
+    """The operating region boxes (see the module docstring)."""
+
+    e_max: float
+    theta_max: np.ndarray
+    gamma_bar: float
+    horizon: float
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario, model: ManipulatorModel) -> Region:
+        qd0, _, _ = scenario.trajectory.evaluate(0.0)
+        e0 = np.asarray(scenario.q0) - qd0
+        tt0 = np.asarray(scenario.theta_hat0) - model.theta
+        return cls(
+            e_max=max(2.0 * float(np.max(np.abs(e0))), 0.1),
+            theta_max=np.maximum.reduce(
+                [2.0 * np.abs(tt0), 0.1 * np.abs(model.theta), np.full(tt0.shape, 0.1)]
+            ),
+            gamma_bar=scenario.gamma_bar,
+            horizon=scenario.horizon,
+        )
+
+    def to_json(self) -> dict:
+        return {
+            "e_box": self.e_max,
+            "theta_tilde_box": [float(x) for x in self.theta_max],
+            "dq_ball": self.gamma_bar,
+            "t": [0.0, self.horizon],
+        }
+
+
+@dataclass
+class WorstPoint:
+    """The worst point found: state, time, V̇, the bound and the violation V̇ − bound."""
+
+    e: list
+    de: list
+    theta_tilde: list
+    t: float
+    vdot: float
+    bound: float
+
+    @property
+    def violation(self) -> float:
+        return self.vdot - self.bound
+
+    def to_json(self) -> dict:
+        return {
+            "e": self.e,
+            "de": self.de,
+            "theta_tilde": self.theta_tilde,
+            "t": self.t,
+            "vdot": self.vdot,
+            "bound": self.bound,
+            "violation": self.violation,
+        }
+
+
+@dataclass
+class FormResult:
+    """Findings for one form of V."""
+
+    form: str
+    samples: int
+    counterexample: bool
+    worst: WorstPoint
+    v_min_ratio: float  # min of V / ‖x‖² found (positivity)
+    v_min_point: dict = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        return {
+            "samples": self.samples,
+            "decrease_bound_32": "counterexample" if self.counterexample else "no violation found",
+            "counterexample": self.counterexample,
+            "worst": self.worst.to_json(),
+            "v_min_ratio": self.v_min_ratio,
+            "v_positive_sampled": self.v_min_ratio > 0,
+            "v_min_point": self.v_min_point,
+        }
+
+
+class ClosedLoopV:
+    """V, V̇ and the (32) bound as Functions of (x, t) for one scenario and form."""
+
+    def __init__(
+        self, scenario: Scenario, model: ManipulatorModel, lam1: float, lam2: float, form: str
+    ):
+        self.scenario, self.model, self.form = scenario, model, form
+        n, l = model.n, model.n_theta
+        self.n, self.l = n, l
+        e, de, tt, t = ca.SX.sym("e", n), ca.SX.sym("de", n), ca.SX.sym("tt", l), ca.SX.sym("t")
+        theta, theta0 = ca.DM(model.theta), ca.DM(model.theta0)
+        qd, dqd, ddqd = scenario.trajectory.function(t)
+        q, dq, theta_hat = qd + e, dqd + de, theta + tt
+        law = AdaptiveLaw(model)
+        kp, kv, alpha = scenario.kp, scenario.kv, scenario.alpha
+        gamma = ca.DM(scenario.gamma)
+        sched = scenario.lambda_schedule
+        anchor = ca.DM(scenario.theta_hat0) if sched.anchor_initial else ca.DM.zeros(l)
+        a, b, p = sched.coefficients()
+        tau = law.control_law(q, dq, qd, dqd, ddqd, theta_hat, theta0, kp, kv, alpha)[0]
+        ddq = model.forward_dynamics(q, dq, tau, theta, theta0)
+        dtheta, lam = law.update_law(
+            t, q, dq, qd, dqd, ddqd, theta_hat, anchor, theta0, alpha, gamma, a, b, p
+        )
+        v = lyapunov_v(model, form)(q, e, de, tt, theta, theta0, kp, kv, alpha, gamma)
+        x = ca.vertcat(e, de, tt)
+        xdot = ca.vertcat(de, ddq - ddqd, dtheta)
+        vdot = ca.jtimes(v, x, xdot) + ca.jacobian(v, t)
+        kappa2 = 2.0 * KAPPA[form]
+        gi = 1.0 / gamma
+        bound = (
+            -lam1 * ca.sumsqr(de)
+            - lam2 * ca.sumsqr(e)
+            - kappa2 * lam * ca.sum1(gi * tt * tt)
+            + kappa2 * lam * ca.sum1(gi * tt * (anchor - theta))
+        )
+        self.x, self.t = x, t
+        self.v, self.vdot, self.bound = v, vdot, bound
+        self.dq_sq = ca.sumsqr(dq)
+        self.fn = ca.Function(
+            f"closed_loop_v_{form}", [x, t], [v, vdot, bound, self.dq_sq], ["x", "t"],
+            ["V", "Vdot", "bound", "dq2"],
+        )
+
+    @cached_property
+    def dqd_fn(self) -> ca.Function:
+        return self.scenario.trajectory.function
+
+
+def _samples(region: Region, scenario: Scenario, n: int, l: int, count: int, seed: int):
+    """Uniform samples: q̃ in its box, q̇ in the A2 ball, θ̃ in its box, t in the horizon."""
+    rng = np.random.default_rng(seed)
+    t = rng.uniform(0.0, region.horizon, count)
+    e = rng.uniform(-region.e_max, region.e_max, (n, count))
+    direction = rng.standard_normal((n, count))
+    direction /= np.linalg.norm(direction, axis=0)
+    radius = region.gamma_bar * rng.uniform(0.0, 1.0, count) ** (1.0 / n)
+    dq = direction * radius
+    _, dqd, _ = scenario.trajectory.function.map(count)(t.reshape(1, -1))
+    de = dq - np.array(dqd)
+    tt = rng.uniform(-1.0, 1.0, (l, count)) * region.theta_max[:, None]
+    return np.vstack([e, de, tt]), t
+
+
+def _optimise(cl: ClosedLoopV, region: Region, objective: ca.SX, starts, *, minimise: bool):
+    """IPOPT over the region (A2 as a constraint) from each start; best point found."""
+    n, l = cl.n, cl.l
+    z = ca.vertcat(cl.x, cl.t)
+    sign = 1.0 if minimise else -1.0
+    big = 1e3 * (region.gamma_bar + 1.0)
+    lbx = np.concatenate([-np.full(n, region.e_max), -np.full(n, big), -region.theta_max, [0.0]])
+    ubx = np.concatenate([np.full(n, region.e_max), np.full(n, big), region.theta_max,
+                          [region.horizon]])
+    solver = ca.nlpsol(
+        f"search_{cl.form}",
+        "ipopt",
+        {"x": z, "f": sign * objective, "g": cl.dq_sq},
+        {
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "print_time": False,
+            "ipopt.max_iter": 200,
+            "ipopt.hessian_approximation": "limited-memory",
+        },
+    )
+    f_eval = ca.Function("obj", [z], [objective, cl.dq_sq])
+    best_val, best_z = None, None
+    for z0 in starts:
+        try:
+            sol = solver(x0=z0, lbx=lbx, ubx=ubx, lbg=-np.inf, ubg=region.gamma_bar**2)
+        except RuntimeError:
+            continue
+        zs = np.clip(np.array(sol["x"]).ravel(), lbx, ubx)
+        val, dq2 = (float(v) for v in f_eval(zs))
+        if dq2 > region.gamma_bar**2 * (1 + 1e-12) or not np.isfinite(val):
+            continue  # IPOPT ended outside A2: not a point of the region
+        if best_val is None or sign * val < sign * best_val:
+            best_val, best_z = val, zs
+    return best_val, best_z
+
+
+def check_form(
+    scenario: Scenario,
+    model: ManipulatorModel,
+    lam1: float,
+    lam2: float,
+    form: str,
+    *,
+    region: Region | None = None,
+    samples: int = 20000,
+    starts: int = 4,
+    seed: int = 1,
+) -> FormResult:
+    """Sample and search for the worst violation of (32) and the smallest V/‖x‖²."""
+    region = region or Region.from_scenario(scenario, model)
+    cl = ClosedLoopV(scenario, model, lam1, lam2, form)
+    n, l = cl.n, cl.l
+    xs, ts = _samples(region, scenario, n, l, samples, seed)
+    v, vdot, bound, _ = (np.array(a).ravel() for a in cl.fn.map(samples)(xs, ts.reshape(1, -1)))
+    viol = vdot - bound
+    norm2 = np.sum(xs**2, axis=0)
+    ratio = v / np.maximum(norm2, 1e-300)
+    z_all = np.vstack([xs, ts.reshape(1, -1)])
+    # local search for the worst violation from the worst samples
+    order = np.argsort(-viol)[:starts]
+    best_val, best_z = _optimise(
+        cl, region, cl.vdot - cl.bound, [z_all[:, k] for k in order], minimise=False
+    )
+    k = int(order[0])
+    z_worst = z_all[:, k]
+    if best_val is not None and best_val > viol[k]:
+        z_worst = best_z
+    vals = [float(a) for a in cl.fn(z_worst[:-1], z_worst[-1])]
+    worst = WorstPoint(
+        e=[float(a) for a in z_worst[:n]],
+        de=[float(a) for a in z_worst[n : 2 * n]],
+        theta_tilde=[float(a) for a in z_worst[2 * n : 2 * n + l]],
+        t=float(z_worst[-1]),
+        vdot=vals[1],
+        bound=vals[2],
+    )
+    counter = worst.violation > REL_TOL * (1 + abs(worst.vdot) + abs(worst.bound))
+    # positivity: smallest V/‖x‖² (a scale-free measure of positive definiteness)
+    ratio_expr = cl.v / (ca.sumsqr(cl.x) + 1e-12)
+    order = np.argsort(ratio)[:starts]
+    min_val, min_z = _optimise(cl, region, ratio_expr, [z_all[:, k] for k in order],
+                               minimise=True)
+    k = int(order[0])
+    if min_val is None or min_val > ratio[k]:
+        min_val, min_z = float(ratio[k]), z_all[:, k]
+    return FormResult(
+        form=form,
+        samples=samples,
+        counterexample=bool(counter),
+        worst=worst,
+        v_min_ratio=float(min_val),
+        v_min_point={
+            "e": [float(a) for a in min_z[:n]],
+            "de": [float(a) for a in min_z[n : 2 * n]],
+            "theta_tilde": [float(a) for a in min_z[2 * n : 2 * n + l]],
+            "t": float(min_z[-1]),
+        },
+    )
+
+
+def check_lyapunov(
+    scenario: Scenario,
+    model: ManipulatorModel,
+    lam1: float,
+    lam2: float,
+    *,
+    samples: int = 20000,
+    seed: int = 1,
+) -> dict[str, FormResult]:
+    """Both forms of V on the scenario's operating region."""
+    region = Region.from_scenario(scenario, model)
+    return {
+        form: check_form(scenario, model, lam1, lam2, form, region=region, samples=samples,
+                         seed=seed)
+        for form in FORMS
+    }
