@@ -168,8 +168,14 @@ def test_nonlinear_message_names_the_culprit():
 
 
 def test_linear_choices_are_accepted():
-    for unknown in (("m1",), ("m1", "m2"), ("I1", "I2", "m2"), ("l2",)):
+    for unknown in (("m1",), ("m1", "m2"), ("I1", "I2", "m2"), ("I1",)):
         model = ManipulatorModel(ArmDescription(paper_arm().links, unknown=unknown))
         assert {r.name: r.holds for r in run_checks(model, samples=20)} == dict.fromkeys(
             ["P1", "P2 symmetric", "P2 pos. definite", "P5", "linearity"], True
         )
+
+
+def test_a_parameter_the_dynamics_ignore_is_rejected():
+    # l2 of the last link never enters τ (its mass sits at lc2): Φ would have a zero column.
+    with pytest.raises(VatcInputError, match="do not depend on l2"):
+        ManipulatorModel(ArmDescription(paper_arm().links, unknown=("l2",)))

@@ -92,7 +92,10 @@ class LambdaSchedule:
             return cls(kind=kind, a=data["a"], b=data["b"])
         if kind == "power":
             return cls(kind=kind, a=data["a"], p=data["p"])
-        return cls(kind=kind, a=data["sigma"], anchor_initial=False)
+        try:
+            return cls(kind=kind, a=data["sigma"], anchor_initial=False)
+        except VatcInputError as err:
+            raise VatcInputError("lambda_schedule.sigma", err.expected, err.got) from None
 
     def to_mapping(self) -> dict:
         """The ``[lambda_schedule]`` table this schedule was read from."""

@@ -473,8 +473,11 @@ class Master:
     """The co-simulation of one scenario over a controller and a plant FMU.
 
     ``Master(scenario, controller, plant, step=None)``; :meth:`run` returns a
-    :class:`CosimResult`. ``on_chunk(result_so_far, k0, k1)`` is called every
-    :data:`CHUNK` steps (live streaming). Use as a context manager, or call :meth:`close`.
+    :class:`CosimResult`. ``on_chunk(rows, k0, k1)`` gets the rows k0 … k1−1 every
+    :data:`CHUNK` steps (live streaming). ``configure(controller, plant)`` runs before
+    initialisation (default: :func:`configure_from_scenario`); ``reference`` replaces the
+    scenario's trajectory as the source of q_d, q̇_d, q̈_d. Use as a context manager, or call
+    :meth:`close`.
     """
 
     def __init__(
@@ -485,8 +488,11 @@ class Master:
         *,
         step: float | None = None,
         configure: Callable[[LoadedFmu, LoadedFmu], None] | None = None,
+        reference: Callable[[np.ndarray], Sequence] | None = None,
     ):
         self.scenario = scenario
+        # The trajectory source: times (1, N+1) -> (q_ref, dq_ref, ddq_ref), each (n, N+1).
+        self.reference = scenario.trajectory.function if reference is None else reference
         self.model = ManipulatorModel(scenario.model)
         self.n, self.l = self.model.n, self.model.n_theta
         self.step, self.n_steps = communication_grid(scenario, step)
@@ -543,7 +549,7 @@ class Master:
         # U: controller inputs per row [q, dq | q_ref, dq_ref, ddq_ref]; the reference is
         # evaluated once, vectorised (a trajectory source block of an FMI toolchain).
         U = np.full((N + 1, n_in), np.nan)
-        refs = sc.trajectory.function(times.reshape(1, -1))
+        refs = self.reference(times.reshape(1, -1))
         for a, r in enumerate(refs):
             U[:, (2 + a) * n : (3 + a) * n] = np.array(r).T
         Y = np.full((N + 1, n_out), np.nan)  # controller outputs, tau first

@@ -198,6 +198,14 @@ class ManipulatorModel:
                 f"({', '.join(unknown)})",
                 list(unknown),
             )
+        absent = [p for k, p in enumerate(unknown) if not ca.depends_on(tau, s.theta[k])]
+        if absent:
+            # A zero column of Φ: no controller can estimate a parameter τ does not depend on.
+            raise VatcInputError(
+                "unknown",
+                f"parameters the dynamics depend on; they do not depend on {', '.join(absent)}",
+                list(unknown),
+            )
         lam = ca.substitute(tau, s.theta, ca.SX.zeros(self.n_theta))
         self._phi, self._lam = phi, lam
         self.regressor = ca.Function(

@@ -21,6 +21,7 @@ from vatc.control.schedules import LambdaSchedule
 from vatc.control.trajectories import Trajectory
 from vatc.errors import VatcInputError
 from vatc.model.description import ArmDescription
+from vatc.model.dynamics import ManipulatorModel
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -191,6 +192,10 @@ def _parse(data: Mapping, source: str) -> Scenario:
         if key not in data:
             raise VatcInputError(key, "a value (missing)")
     model = ArmDescription.from_mapping(data["model"])
+    try:
+        ManipulatorModel(model)  # rejects a θ the dynamics are not linear in (P5), at load time
+    except VatcInputError as err:
+        raise VatcInputError(f"model.{err.field}", err.expected, err.got) from None
     n, l = model.n, model.n_theta
     trajectory = Trajectory.from_mapping(data["trajectory"], n)
     gains = _table(data, "gains", {"kp", "kv", "alpha", "gamma"})

@@ -1,0 +1,61 @@
+"""Shared fixtures: the FMUs are built once per test session into a temporary folder."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+from fmu_build_driver import unzip
+
+from vatc.fmu_build.builder import build_fmus_detailed
+from vatc.scenarios import Scenario, load_scenario
+
+
+@dataclass
+class Built:
+    scenario: Scenario
+    controller: Path  # .fmu
+    plant: Path
+    controller_dir: Path  # unzipped
+    plant_dir: Path
+    guids: dict
+
+
+def _build(scenario: Scenario, root: Path) -> Built:
+    built = build_fmus_detailed(scenario, root / "out")
+    (ctrl, g1), (plant, g2) = built["controller"], built["plant"]
+    return Built(
+        scenario=scenario,
+        controller=ctrl,
+        plant=plant,
+        controller_dir=unzip(ctrl, root / "controller"),
+        plant_dir=unzip(plant, root / "plant"),
+        guids={"controller": g1, "plant": g2},
+    )
+
+
+@pytest.fixture(scope="session")
+def paper_fmus(tmp_path_factory) -> Built:
+    """controller.fmu and plant.fmu of the shipped ``paper`` scenario."""
+    return _build(load_scenario("paper"), tmp_path_factory.mktemp("paper_fmus"))
+
+
+@pytest.fixture(scope="session")
+def two_theta_fmus(tmp_path_factory) -> Built:
+    """A variant with two unknowns (theta = [m1, m2]), uniform rods and relative angles."""
+    base = load_scenario("paper")
+    from vatc.model.description import ArmDescription, Link
+
+    arm = ArmDescription(
+        links=(Link.uniform_rod(1.5, 0.8), Link.uniform_rod(4.0, 0.6)),
+        angles="relative",
+        gravity=9.81,
+        gravity_angle=0.3,
+        unknown=("m1", "m2"),
+        name="rods",
+    )
+    scenario = base.replace(
+        name="rods", model=arm, gamma=(2.0, 3.0), theta_hat0=(1.0, 3.0)
+    )
+    return _build(scenario, tmp_path_factory.mktemp("rods_fmus"))
