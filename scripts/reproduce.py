@@ -37,6 +37,7 @@ ROOT = Path(__file__).resolve().parent.parent
 DOC = ROOT / "docs" / "reproduction.md"
 FIGURES = ROOT / "docs" / "figures"
 SIGMA = 0.1  # σ of the σ-modification runs (see docs/reproduction.md for why)
+GRID_HORIZON = 30.0  # s, the grid's horizon: long enough to see late divergences
 NOISE = (0.05, 0.5)  # rad/s, std of the q̇ measurement noise, seed 0
 
 
@@ -71,7 +72,7 @@ def paper_table(name: str) -> str:
         ("settling time ‖q̃‖ < 0.01 rad [s]", "settling_time", settle),
         ("final ‖q̃‖ [rad]", "final_error", fmt),
         ("settling time θ̂ within 1% of θ [s]", "theta_settling_time", settle),
-        ("max |θ̂ − θ| [kg]", "max_theta_error", fmt),
+        ("max \\|θ̂ − θ\\| [kg]", "max_theta_error", fmt),
         ("max ‖q̇‖ [rad/s]", "max_speed", fmt),
     ]
     out = [
@@ -91,6 +92,7 @@ def grid_file(folder: Path, amplitude: float, omega: float, gravity: str) -> Pat
     name = f"grid-A{amplitude:g}-w{w}-{gravity}"
     subs = {
         r'(?m)^name = "paper"': f'name = "{name}"',
+        r"(?m)^horizon = 10.0 ": f"horizon = {GRID_HORIZON!r} ",
         r"(?m)^amplitude = .*$": f"amplitude = {amplitude!r}",
         r"(?m)^omega = .*$": f"omega = {omega!r}",
         r'(?m)^gravity_direction = "hanging"': f'gravity_direction = "{gravity}"',
@@ -103,8 +105,17 @@ def grid_file(folder: Path, amplitude: float, omega: float, gravity: str) -> Pat
     return path
 
 
+def outcome(m: dict) -> str:
+    """Settling time, or where the run diverged."""
+    if m["diverged_at"] is not None:
+        return f"diverged at {m['diverged_at']:.2f}"
+    return settle(m["settling_time"])
+
+
 def verdict(v: dict, t: dict) -> str:
     """Is the variant's transient better? IAE and settling time of ‖q̃‖, both."""
+    if v["diverged_at"] is not None or t["diverged_at"] is not None:
+        return "both diverge" if v["diverged_at"] and t["diverged_at"] else "one diverges"
     if v["settling_time"] is None and t["settling_time"] is None:
         settle_better = None
     elif v["settling_time"] is None or t["settling_time"] is None:
@@ -125,7 +136,8 @@ def verdict(v: dict, t: dict) -> str:
 
 def grid_table(folder: Path) -> str:
     out = [
-        "| gravity | A [rad] | ω [rad/s] | IAE var / trad | settling var / trad [s] "
+        "| gravity | A [rad] | ω [rad/s] | IAE var / trad "
+        "| settling (or divergence) var / trad [s] "
         "| final ‖q̃‖ var / trad [rad] | θ̂ settling var / trad [s] | max ‖q̇‖ var / trad "
         "| transient |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---|",
@@ -139,7 +151,7 @@ def grid_table(folder: Path) -> str:
                 out.append(
                     f"| {gravity} | {amplitude:g} | {w} "
                     f"| {fmt(v['iae'])} / {fmt(t['iae'])} "
-                    f"| {settle(v['settling_time'])} / {settle(t['settling_time'])} "
+                    f"| {outcome(v)} / {outcome(t)} "
                     f"| {fmt(v['final_error'])} / {fmt(t['final_error'])} "
                     f"| {settle(v['theta_settling_time'])} / {settle(t['theta_settling_time'])} "
                     f"| {fmt(v['max_speed'])} / {fmt(t['max_speed'])} "
@@ -180,10 +192,10 @@ def robustness_table() -> str:
 
 
 def replace_table(doc: str, name: str, table: str) -> str:
-    pattern = re.compile(rf"(<!-- table:{name} -->\n).*?(\n<!-- /table:{name} -->)", re.S)
+    pattern = re.compile(rf"(<!-- table:{name} -->\n)(?:.*?\n)?(<!-- /table:{name} -->)", re.S)
     if not pattern.search(doc):
         raise SystemExit(f"{DOC}: no <!-- table:{name} --> … <!-- /table:{name} --> markers")
-    return pattern.sub(lambda m: m.group(1) + table + m.group(2), doc)
+    return pattern.sub(lambda m: m.group(1) + table + "\n" + m.group(2), doc)
 
 
 def main() -> None:

@@ -55,7 +55,5 @@ def two_theta_fmus(tmp_path_factory) -> Built:
         unknown=("m1", "m2"),
         name="rods",
     )
-    scenario = base.replace(
-        name="rods", model=arm, gamma=(2.0, 3.0), theta_hat0=(1.0, 3.0)
-    )
+    scenario = base.replace(name="rods", model=arm, gamma=(2.0, 3.0), theta_hat0=(1.0, 3.0))
     return _build(scenario, tmp_path_factory.mktemp("rods_fmus"))

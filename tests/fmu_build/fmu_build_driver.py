@@ -121,5 +121,4 @@ class Slave:
         return status_of(self.fmu.fmi2DoStep, self.c, t, h, 1)
 
     def free(self) -> None:
-        self.fmu.freeInstance()
-        self.fmu.freeLibrary()
+        self.fmu.freeInstance()  # fmpy's freeInstance also unloads (dlclose) the library

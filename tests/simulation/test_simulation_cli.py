@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -57,15 +58,36 @@ def test_compare_plot(short_paper, tmp_path):
     assert pngs == ["paper-fig2-tracking-error.png", "paper-fig3-parameter-estimate.png"]
 
 
-def test_compare_cosim_delegates_or_says_not_available(short_paper):
+def test_compare_cosim_delegates(short_paper, tmp_path, monkeypatch):
+    import vatc.cosim.compare
+
+    calls = []
+
+    def fake(scenario, rrd=None, spawn=True, connect="x"):
+        calls.append((scenario.name, rrd, spawn, connect))
+        return {"variant": {"iae": 1.0}, "traditional": {"iae": 2.0}}
+
+    monkeypatch.setattr(vatc.cosim.compare, "compare_cosim", fake)
+    rrd = str(tmp_path / "run.rrd")
+    result = run("compare", str(short_paper), "--cosim", "--rrd", rrd, "--json")
+    assert result.exit_code == 0, result.output
+    assert calls == [("paper", rrd, False, None)]
+    assert json.loads(result.stdout)["traditional"]["iae"] == 2.0
+
+
+def test_compare_cosim_not_yet_available(short_paper, monkeypatch):
+    monkeypatch.setitem(sys.modules, "vatc.cosim.compare", None)  # import raises ImportError
     result = run("compare", str(short_paper), "--cosim")
-    try:
-        import vatc.cosim.compare  # noqa: F401
-    except ImportError:
-        assert result.exit_code == 2
-        assert "not yet available" in result.output
-    else:  # pragma: no cover - once the co-simulation lands
-        assert result.exit_code in (0, 1), result.output
+    assert result.exit_code == 2
+    assert "not yet available" in result.stderr
+
+
+def test_plot_without_matplotlib_exit_2(short_paper, tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    result = run("compare", str(short_paper), "--plot", str(tmp_path / "figs"))
+    assert result.exit_code == 2
+    assert "matplotlib" in result.stderr and "Traceback" not in result.output
+    assert not (tmp_path / "figs").exists()
 
 
 def test_divergent_scenario_keeps_records(tmp_path):

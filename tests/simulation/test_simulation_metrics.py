@@ -43,3 +43,13 @@ def test_several_parameters_use_the_worst_relative_error():
     m = tracking_metrics(T, np.zeros((len(T), 2)), theta_hat, theta)
     assert m["theta_settling_time"] == pytest.approx(T[T < 3.0][-1])
     assert m["max_theta_error"] == pytest.approx(0.1)
+
+
+def test_tail_metrics_cover_the_last_fifth():
+    from vatc.simulation.metrics import tail_metrics
+
+    e = np.column_stack([np.where(T >= 8.0, 0.3, 1.0), np.where(T >= 8.0, 0.4, 0.0)])
+    theta_hat = (10.0 + np.where(T >= 8.0, 0.2, 5.0))[:, None]
+    m = tail_metrics(T, e, theta_hat, [10.0])
+    assert m["tail_rms_error"] == pytest.approx(0.5)
+    assert m["tail_max_theta_error"] == pytest.approx(0.2)

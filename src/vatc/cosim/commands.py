@@ -17,20 +17,41 @@ EXIT_INTERRUPTED = 130
 
 @click.command()
 @click.argument("scenario", required=False)
-@click.option("--step", type=float, metavar="H",
-              help="Communication step in s (default: the scenario's step).")
-@click.option("--csv", "csv_path", type=click.Path(dir_okay=False),
-              help="Write the traces as CSV (the columns of vatc simulate, plus V).")
+@click.option(
+    "--step",
+    type=float,
+    metavar="H",
+    help="Communication step in s (default: the scenario's step).",
+)
+@click.option(
+    "--csv",
+    "csv_path",
+    type=click.Path(dir_okay=False),
+    help="Write the traces as CSV (the columns of vatc simulate, plus V).",
+)
 @click.option("--rrd", type=click.Path(dir_okay=False), help="Save a rerun recording (.rrd).")
 @click.option("--spawn", is_flag=True, help="Open a rerun viewer and stream to it.")
-@click.option("--connect", metavar="URL",
-              help="Stream to a running rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy.")
-@click.option("--controller", type=click.Path(dir_okay=False),
-              help="Controller FMU to use (with --plant) instead of building one.")
-@click.option("--plant", type=click.Path(dir_okay=False),
-              help="Plant FMU to use (with --controller) instead of building one.")
-@click.option("--progress/--no-progress", default=True, show_default=True,
-              help="Progress on stderr for runs longer than a second.")
+@click.option(
+    "--connect",
+    metavar="URL",
+    help="Stream to a running rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy.",
+)
+@click.option(
+    "--controller",
+    type=click.Path(dir_okay=False),
+    help="Controller FMU to use (with --plant) instead of building one.",
+)
+@click.option(
+    "--plant",
+    type=click.Path(dir_okay=False),
+    help="Plant FMU to use (with --controller) instead of building one.",
+)
+@click.option(
+    "--progress/--no-progress",
+    default=True,
+    show_default=True,
+    help="Progress on stderr for runs longer than a second.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def cosim(
     scenario: str | None,
@@ -107,9 +128,15 @@ def _report(result, as_json: bool, csv_path: str | None, rrd: str | None) -> Non
         "V_final": float(result.V[-1]) if len(result.V) else None,
         "theta_hat_final": result.theta_hat[-1].tolist() if len(result.time) else None,
         "theta": result.theta.tolist(),
-        "fault": None if fault is None else {
-            "time": fault.time, "source": fault.source, "call": fault.call,
-            "status": fault.status, "message": fault.message, "text": str(fault),
+        "fault": None
+        if fault is None
+        else {
+            "time": fault.time,
+            "source": fault.source,
+            "call": fault.call,
+            "status": fault.status,
+            "message": fault.message,
+            "text": str(fault),
         },
         "controller": result.info.get("controller"),
         "plant": result.info.get("plant"),

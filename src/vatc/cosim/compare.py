@@ -61,7 +61,9 @@ def record_runs(
                 masters.append(Master(scenario, controller, plant, step=step))
             model = masters[0].model
             bp = traces.blueprint(
-                [label for label, _ in runs], description.n, description.n_theta,
+                [label for label, _ in runs],
+                description.n,
+                description.n_theta,
                 traces.reach(model),
             )
             with traces.Recording(rrd=rrd, spawn=spawn, connect=connect, blueprint=bp) as rec:
@@ -100,8 +102,21 @@ def _rows(result: CosimResult, first: int) -> CosimResult:
 
     cut = {
         name: getattr(result, name)[first:]
-        for name in ("time", "q", "dq", "q_ref", "dq_ref", "ddq_ref", "tau", "theta_hat", "e",
-                     "s", "lam", "V", "dq_norm")
+        for name in (
+            "time",
+            "q",
+            "dq",
+            "q_ref",
+            "dq_ref",
+            "ddq_ref",
+            "tau",
+            "theta_hat",
+            "e",
+            "s",
+            "lam",
+            "V",
+            "dq_norm",
+        )
     }
     return dataclasses.replace(result, **cut)
 

@@ -28,6 +28,7 @@ are kept (:attr:`CosimResult.fault` says why the run stopped).
 from __future__ import annotations
 
 import ctypes
+import itertools
 import math
 import shutil
 import sys
@@ -117,6 +118,52 @@ class _Stop(Exception):
         self.rows = rows
 
 
+_INSTANCES = itertools.count(1)
+_MESSAGES: dict[str, deque] = {}  # instance name -> that FMU's last log messages
+_CALLBACKS = None
+
+
+def _dispatch_log(env, instance_name, status, category, message) -> None:
+    name = instance_name.decode("utf-8", "replace") if instance_name else ""
+    label = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
+    text = message.decode("utf-8", "replace") if message else ""
+    sink = _MESSAGES.get(name)
+    if sink is not None:
+        sink.append((label, text))
+    elif status > FMI2_WARNING:
+        print(f"[{label}] {name}: {text}", file=sys.stderr)
+
+
+def _shared_callbacks():
+    """One fmi2CallbackFunctions for every FMU the master loads.
+
+    fmpy's logger proxy (which formats the variadic message in C) keeps a single target, so
+    every FMU shares one logger, which files each message under its instance name.
+    """
+    global _CALLBACKS
+    if _CALLBACKS is None:
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(_dispatch_log)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(ctypes.byref(callbacks))
+        except Exception:  # pragma: no cover - the proxy ships with fmpy's wheels
+            pass
+        _CALLBACKS = callbacks  # kept alive for the process: the FMUs call it
+    return _CALLBACKS
+
+
 class LoadedFmu:
     """One FMI 2.0 co-simulation FMU, extracted, instantiated with fmpy's ``FMU2Slave``.
 
@@ -135,23 +182,20 @@ class LoadedFmu:
         option: str,
     ):
         import fmpy
-        from fmpy.fmi2 import (
-            FMU2Slave,
-            fmi2CallbackAllocateMemoryTYPE,
-            fmi2CallbackFreeMemoryTYPE,
-            fmi2CallbackFunctions,
-            fmi2CallbackLoggerTYPE,
-        )
+        from fmpy.fmi2 import FMU2Slave
 
         self.role = role
         self.path = Path(path)
         self.messages: deque[tuple[str, str]] = deque(maxlen=20)
+        self.instance_name = f"{role}#{next(_INSTANCES)}"
         self._dir: str | None = None
         self.fmu = None
         if not self.path.is_file():
             raise VatcInputError(option, "the path of an existing .fmu file", str(path))
         if not zipfile.is_zipfile(self.path):
-            raise VatcInputError(option, "an FMU (a zip archive with modelDescription.xml)", str(path))
+            raise VatcInputError(
+                option, "an FMU (a zip archive with modelDescription.xml)", str(path)
+            )
         try:
             md = fmpy.read_model_description(str(self.path), validate=False)
         except Exception as err:  # fmpy raises plain Exceptions for every kind of bad file
@@ -175,7 +219,7 @@ class LoadedFmu:
                 guid=md.guid,
                 unzipDirectory=self._dir,
                 modelIdentifier=md.coSimulation.modelIdentifier,
-                instanceName=role,
+                instanceName=self.instance_name,
             )
         except Exception as err:
             self.close()
@@ -183,19 +227,8 @@ class LoadedFmu:
                 option, "an FMU with a binary for this platform", f"{path}: {err}"
             ) from None
 
-        from fmpy import calloc, free
-
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy  # formats the variadic message in C
-
-            addLoggerProxy(ctypes.byref(callbacks))
-        except Exception:  # pragma: no cover - the proxy ships with fmpy's wheels
-            pass
-        self._callbacks = callbacks  # keep alive: the FMU calls it
+        callbacks = _shared_callbacks()
+        _MESSAGES[self.instance_name] = self.messages
         try:
             self.fmu.instantiate(callbacks=callbacks, loggingOn=False)
         except Exception as err:
@@ -220,10 +253,10 @@ class LoadedFmu:
         for base in _bases(names):
             size = sum(1 for v in names if v.startswith(base + "["))
             if size and f"{base}[{size + 1}]" in self.variables:
+                what = "unknown parameters" if base == "theta_hat" else "joints"
                 raise VatcInputError(
                     option,
-                    f"a {self.role} FMU for {size} {'joints' if base != 'theta_hat' else 'unknowns'}"
-                    " (the scenario's arm)",
+                    f"a {self.role} FMU for {size} {what} (the scenario's arm)",
                     f"{self.path.name} has {base}[{size + 1}]",
                 )
         wrong = [v for v in names if self.variables[v].causality != causality]
@@ -233,11 +266,6 @@ class LoadedFmu:
                 f"{wrong[0]} to be an {causality} of the {self.role} FMU",
                 f"{self.path.name}: {wrong[0]} is {self.variables[wrong[0]].causality}",
             )
-
-    def _log(self, env, instance_name, status, category, message) -> None:
-        label = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
-        text = message.decode("utf-8", "replace") if message else ""
-        self.messages.append((label, text))
 
     def value_references(self, names: Sequence[str]) -> np.ndarray:
         """The value references of ``names`` as a C array of fmi2ValueReference (uint32)."""
@@ -286,12 +314,18 @@ class LoadedFmu:
     def initialize(self, start: float, stop: float) -> None:
         """fmi2SetupExperiment, then enter and exit initialisation mode."""
         for call, fn in (
-            ("fmi2SetupExperiment", lambda: self.fmu.fmi2SetupExperiment(
-                self.fmu.component, 0, 0.0, start, 1, stop)),
-            ("fmi2EnterInitializationMode", lambda: self.fmu.fmi2EnterInitializationMode(
-                self.fmu.component)),
-            ("fmi2ExitInitializationMode", lambda: self.fmu.fmi2ExitInitializationMode(
-                self.fmu.component)),
+            (
+                "fmi2SetupExperiment",
+                lambda: self.fmu.fmi2SetupExperiment(self.fmu.component, 0, 0.0, start, 1, stop),
+            ),
+            (
+                "fmi2EnterInitializationMode",
+                lambda: self.fmu.fmi2EnterInitializationMode(self.fmu.component),
+            ),
+            (
+                "fmi2ExitInitializationMode",
+                lambda: self.fmu.fmi2ExitInitializationMode(self.fmu.component),
+            ),
         ):
             try:
                 fn()
@@ -317,6 +351,7 @@ class LoadedFmu:
                     fmu.freeLibrary()
                 except Exception:
                     pass
+        _MESSAGES.pop(self.instance_name, None)
         if self._dir is not None:
             shutil.rmtree(self._dir, ignore_errors=True)
             self._dir = None
@@ -497,8 +532,8 @@ class Master:
         self.n, self.l = self.model.n, self.model.n_theta
         self.step, self.n_steps = communication_grid(scenario, step)
         # The master knows the true plant (for V and the θ traces); the FMUs do not share it.
-        self.truth = ManipulatorModel(scenario.plant_model()) if scenario.plant.parameters else (
-            self.model
+        self.truth = (
+            ManipulatorModel(scenario.plant_model()) if scenario.plant.parameters else (self.model)
         )
         self._lyapunov = lyapunov_v(self.model, "halved")
         self.controller = LoadedFmu(
@@ -662,9 +697,7 @@ class Master:
         bad_u = ~np.isfinite(U[k0:k1, :n2]).all(axis=1)
         bad_y = ~np.isfinite(Y[k0:k1]).all(axis=1)
         fast = np.zeros_like(bad_u)
-        fast[~bad_u] = (
-            np.linalg.norm(U[k0:k1, self.n : n2][~bad_u], axis=1) > self.speed_limit
-        )
+        fast[~bad_u] = np.linalg.norm(U[k0:k1, self.n : n2][~bad_u], axis=1) > self.speed_limit
         bad = bad_u | bad_y | fast
         if not bad.any():
             return

@@ -42,6 +42,7 @@ from vatc.model import ManipulatorModel
 TIMELINE = "sim_time"
 APPLICATION = "vatc"
 DEFAULT_PORT = 9876
+FLUSH_TIMEOUT = 5.0  # s a live sink may take to deliver the last traces
 PALETTE = [
     (31, 119, 180),
     (255, 127, 14),
@@ -125,7 +126,9 @@ def blueprint(prefixes: Sequence[str], n: int, l: int, reach: float):
             columns.append(rrb.Vertical(top, grid, row_shares=[2, 3], name=prefix))
     root = columns[0] if len(columns) == 1 else rrb.Horizontal(*columns)
     return rrb.Blueprint(
-        root, rrb.TimePanel(state="collapsed"), rrb.BlueprintPanel(state="hidden"),
+        root,
+        rrb.TimePanel(state="collapsed"),
+        rrb.BlueprintPanel(state="hidden"),
         rrb.SelectionPanel(state="hidden"),
     )
 
@@ -161,8 +164,9 @@ class Recording:
             if not folder.is_dir():
                 raise VatcInputError("--rrd", "a path in an existing folder", str(rrd))
             self._tmp = folder / f".{self.rrd.name}.{os.getpid()}.tmp"
-        if connect is not None and not connect.startswith(("rerun://", "rerun+http://",
-                                                           "rerun+https://")):
+        if connect is not None and not connect.startswith(
+            ("rerun://", "rerun+http://", "rerun+https://")
+        ):
             raise VatcInputError(
                 "--connect", "a rerun gRPC URL like rerun+http://127.0.0.1:9876/proxy", connect
             )
@@ -185,13 +189,13 @@ class Recording:
         if sys.platform.startswith("linux") and not (
             os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
         ):
-            print("vatc cosim: warning: no display; the spawned viewer may not open",
-                  file=sys.stderr)
+            print(
+                "vatc cosim: warning: no display; the spawned viewer may not open", file=sys.stderr
+            )
         try:
             rr.spawn(port=DEFAULT_PORT, connect=False, executable_path=exe, recording=self.stream)
         except Exception as err:  # a viewer that cannot start must not lose the run
-            print(f"vatc cosim: warning: could not spawn the rerun viewer: {err}",
-                  file=sys.stderr)
+            print(f"vatc cosim: warning: could not spawn the rerun viewer: {err}", file=sys.stderr)
 
     # -- content ---------------------------------------------------------------------------
     def style(self, prefix: str, model: ManipulatorModel, gamma_bar: float | None) -> None:
@@ -201,38 +205,44 @@ class Recording:
         import rerun as rr
 
         self._styled.add(prefix)
-        log = self.stream.log
-        n, l = model.n, model.n_theta
-        for i in range(1, n + 1):
+        # (entity parts, colour, legend name, line width)
+        styles: list[tuple[tuple[str, ...], tuple, str, float]] = []
+        for i in range(1, model.n + 1):
             c = colour(i - 1)
-            log(entity(prefix, f"joint{i}", "q"), rr.SeriesLines(colors=[c], names=[f"q{i}"],
-                                                                  widths=[2]), static=True)
-            log(entity(prefix, f"joint{i}", "q_ref"),
-                rr.SeriesLines(colors=[GREY], names=[f"q_d{i}"], widths=[1.5]), static=True)
-            log(entity(prefix, "error", f"e{i}"),
-                rr.SeriesLines(colors=[c], names=[f"q̃{i}"]), static=True)
-            log(entity(prefix, "torque", f"tau{i}"),
-                rr.SeriesLines(colors=[c], names=[f"τ{i}"]), static=True)
+            styles += [
+                ((f"joint{i}", "q"), c, f"q{i}", 2.0),
+                ((f"joint{i}", "q_ref"), GREY, f"q_d{i}", 1.5),
+                (("error", f"e{i}"), c, f"q̃{i}", 1.5),
+                (("torque", f"tau{i}"), c, f"τ{i}", 1.5),
+            ]
         for j, pname in enumerate(model.description.unknown, start=1):
-            log(entity(prefix, "theta", f"theta_hat{j}"),
-                rr.SeriesLines(colors=[colour(j - 1)], names=[f"θ_hat{j} ({pname})"], widths=[2]),
-                static=True)
-            log(entity(prefix, "theta", f"theta{j}"),
-                rr.SeriesLines(colors=[GREY], names=[f"θ{j} = {pname} (true)"]), static=True)
-        log(entity(prefix, "lyapunov", "V"), rr.SeriesLines(colors=[colour(4)], names=["V"]),
-            static=True)
-        log(entity(prefix, "lambda", "lambda"),
-            rr.SeriesLines(colors=[colour(2)], names=["λ"]), static=True)
-        log(entity(prefix, "speed", "dq_norm"),
-            rr.SeriesLines(colors=[colour(0)], names=["‖q̇‖"]), static=True)
+            styles += [
+                (("theta", f"theta_hat{j}"), colour(j - 1), f"θ_hat{j} ({pname})", 2.0),
+                (("theta", f"theta{j}"), GREY, f"θ{j} = {pname} (true)", 1.5),
+            ]
+        styles += [
+            (("lyapunov", "V"), colour(4), "V", 1.5),
+            (("lambda", "lambda"), colour(2), "λ", 1.5),
+            (("speed", "dq_norm"), colour(0), "‖q̇‖", 1.5),
+        ]
         if gamma_bar is not None:
-            log(entity(prefix, "speed", "gamma_bar"),
-                rr.SeriesLines(colors=[GREY], names=["γ̄ (A2)"]), static=True)
-        log(entity(prefix, "arm", "base"),
-            rr.Points2D([[0.0, 0.0]], radii=[0.05], colors=[(214, 39, 40)]), static=True)
+            styles.append((("speed", "gamma_bar"), GREY, "γ̄ (A2)", 1.5))
+        log = self.stream.log
+        for parts, c, name, width in styles:
+            log(
+                entity(prefix, *parts),
+                rr.SeriesLines(colors=[c], names=[name], widths=[width]),
+                static=True,
+            )
+        log(
+            entity(prefix, "arm", "base"),
+            rr.Points2D([[0.0, 0.0]], radii=[0.05], colors=[(214, 39, 40)]),
+            static=True,
+        )
 
-    def send(self, prefix: str, result, model: ManipulatorModel,
-             gamma_bar: float | None = None) -> None:
+    def send(
+        self, prefix: str, result, model: ManipulatorModel, gamma_bar: float | None = None
+    ) -> None:
         """Send the rows of ``result`` (a :class:`~vatc.cosim.master.CosimResult`) in columns."""
         if self.stream is None or len(result.time) == 0:
             return
@@ -243,8 +253,11 @@ class Recording:
         index = [rr.TimeColumn(TIMELINE, duration=np.asarray(result.time, dtype=float))]
 
         def scalars(path: str, values) -> None:
-            send(path, indexes=index,
-                 columns=rr.Scalars.columns(scalars=np.ascontiguousarray(values, dtype=float)))
+            send(
+                path,
+                indexes=index,
+                columns=rr.Scalars.columns(scalars=np.ascontiguousarray(values, dtype=float)),
+            )
 
         n, l = result.q.shape[1], result.theta_hat.shape[1]
         for i in range(n):
@@ -254,8 +267,9 @@ class Recording:
             scalars(entity(prefix, "torque", f"tau{i + 1}"), result.tau[:, i])
         for j in range(l):
             scalars(entity(prefix, "theta", f"theta_hat{j + 1}"), result.theta_hat[:, j])
-            scalars(entity(prefix, "theta", f"theta{j + 1}"),
-                    np.full(len(result.time), result.theta[j]))
+            scalars(
+                entity(prefix, "theta", f"theta{j + 1}"), np.full(len(result.time), result.theta[j])
+            )
         scalars(entity(prefix, "lyapunov", "V"), result.V)
         scalars(entity(prefix, "lambda", "lambda"), result.lam)
         scalars(entity(prefix, "speed", "dq_norm"), result.dq_norm)
@@ -267,16 +281,26 @@ class Recording:
             strips = arm_points(model, result.q[finite])
             ghost = arm_points(model, result.q_ref[finite])
             width = 0.012 * reach(model)
-            send(entity(prefix, "arm", "links"), indexes=arm_index,
-                 columns=rr.LineStrips2D.columns(strips=strips))
-            send(entity(prefix, "arm", "reference"), indexes=arm_index,
-                 columns=rr.LineStrips2D.columns(strips=ghost))
-            self.stream.log(entity(prefix, "arm", "links"),
-                            rr.LineStrips2D.from_fields(colors=[LINKS],
-                                                        radii=[width]), static=True)
-            self.stream.log(entity(prefix, "arm", "reference"),
-                            rr.LineStrips2D.from_fields(colors=[GHOST], radii=[width]),
-                            static=True)
+            send(
+                entity(prefix, "arm", "links"),
+                indexes=arm_index,
+                columns=rr.LineStrips2D.columns(strips=strips),
+            )
+            send(
+                entity(prefix, "arm", "reference"),
+                indexes=arm_index,
+                columns=rr.LineStrips2D.columns(strips=ghost),
+            )
+            self.stream.log(
+                entity(prefix, "arm", "links"),
+                rr.LineStrips2D.from_fields(colors=[LINKS], radii=[width]),
+                static=True,
+            )
+            self.stream.log(
+                entity(prefix, "arm", "reference"),
+                rr.LineStrips2D.from_fields(colors=[GHOST], radii=[width]),
+                static=True,
+            )
 
     def event(self, prefix: str, t: float, text: str, level: str = "ERROR") -> None:
         """A text-log line at sim time t (why a run stopped)."""
@@ -293,7 +317,11 @@ class Recording:
         if self.stream is None:
             return
         stream, self.stream = self.stream, None
-        stream.flush()
+        try:
+            # a viewer that is not (or no longer) listening must not hang the run
+            stream.flush(timeout_sec=FLUSH_TIMEOUT if self.live else 1e38)
+        except RuntimeError as err:
+            print(f"vatc cosim: warning: the viewer did not get everything: {err}", file=sys.stderr)
         stream.disconnect()  # closes the file sink (footer written)
         if self._tmp is not None and self.rrd is not None:
             os.replace(self._tmp, self.rrd)

@@ -120,8 +120,7 @@ def _compile(source: Path, target: Path, include: Path) -> None:
     if proc.returncode != 0:
         output = (proc.stderr + proc.stdout).strip()
         raise FmuBuildError(
-            f"compiling {source.name} failed (exit {proc.returncode}): {shlex.join(cmd)}\n"
-            + output
+            f"compiling {source.name} failed (exit {proc.returncode}): {shlex.join(cmd)}\n" + output
         )
 
 
@@ -217,4 +216,3 @@ def build_fmus_detailed(
         os.replace(b.archive, target)
         result[role] = (target, b.guid)
     return result
-

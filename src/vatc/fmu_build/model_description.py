@@ -171,9 +171,12 @@ def controller_spec(scenario: Scenario, dependencies: dict[str, list[str]]) -> F
     for j in range(1, l + 1):
         v.append(
             Variable(
-                name=f"theta_hat[{j}]", block="theta_hat", unit=th_units[j - 1],
+                name=f"theta_hat[{j}]",
+                block="theta_hat",
+                unit=th_units[j - 1],
                 description=f"estimate of the unknown parameter {model.unknown[j - 1]} "
-                "(update law (12))", **out,
+                "(update law (12))",
+                **out,
             )  # fmt: skip
         )
     v += _array("e", n, unit="rad", description="tracking error q{i} - q_d{i}", **out)
@@ -191,15 +194,22 @@ def controller_spec(scenario: Scenario, dependencies: dict[str, list[str]]) -> F
     for j in range(1, l + 1):
         v.append(
             Variable(
-                name=f"theta_hat0[{j}]", block="theta_hat0", start=scenario.theta_hat0[j - 1],
-                unit=th_units[j - 1], description=f"initial estimate of {model.unknown[j - 1]}",
+                name=f"theta_hat0[{j}]",
+                block="theta_hat0",
+                start=scenario.theta_hat0[j - 1],
+                unit=th_units[j - 1],
+                description=f"initial estimate of {model.unknown[j - 1]}",
                 **par,
             )  # fmt: skip
         )
     v.append(
         _scalar(
-            "lambda_kind", type="Enumeration", causality="parameter",
-            start=LAMBDA_KINDS.index(sched.kind) + 1, minimum=1, maximum=len(LAMBDA_KINDS),
+            "lambda_kind",
+            type="Enumeration",
+            causality="parameter",
+            start=LAMBDA_KINDS.index(sched.kind) + 1,
+            minimum=1,
+            maximum=len(LAMBDA_KINDS),
             description="lambda schedule: none (lambda = 0), exponential (a exp(-b t)), "
             "power (a (t+1)^-p), sigma (constant a, leak to 0)",
         )  # fmt: skip
@@ -209,7 +219,9 @@ def controller_spec(scenario: Scenario, dependencies: dict[str, list[str]]) -> F
     v.append(_scalar("lambda_p", start=p, description="p of lambda(t)", **par))
     v.append(
         _scalar(
-            "lambda_anchor_initial", type="Boolean", causality="parameter",
+            "lambda_anchor_initial",
+            type="Boolean",
+            causality="parameter",
             start=sched.anchor_initial,
             description="true: theta_hat leaks towards theta_hat0 (variant law); false: to 0",
         )  # fmt: skip
@@ -218,7 +230,10 @@ def controller_spec(scenario: Scenario, dependencies: dict[str, list[str]]) -> F
         v.append(_parameter(name, value, f"known, theta0; {theta_names} unknown"))
     v.append(
         _scalar(
-            "builtin_reference", type="Boolean", causality="parameter", start=builtin,
+            "builtin_reference",
+            type="Boolean",
+            causality="parameter",
+            start=builtin,
             description="true: use the built-in sine-cosine reference instead of the "
             "q_ref, dq_ref, ddq_ref inputs",
         )  # fmt: skip
@@ -229,15 +244,23 @@ def controller_spec(scenario: Scenario, dependencies: dict[str, list[str]]) -> F
                      description="omega of the built-in reference", **par))  # fmt: skip
     v.append(
         _scalar(
-            "extrapolate_inputs", type="Boolean", causality="parameter", start=True,
+            "extrapolate_inputs",
+            type="Boolean",
+            causality="parameter",
+            start=True,
             description="true: inside a step, q and the reference inputs follow their "
             "first-order Taylor extrapolation; false: they are held",
         )  # fmt: skip
     )
     v.append(
         _scalar(
-            "n_substeps", type="Integer", causality="parameter", start=1, minimum=1,
-            maximum=100000, description="RK4 steps of the update law per communication step",
+            "n_substeps",
+            type="Integer",
+            causality="parameter",
+            start=1,
+            minimum=1,
+            maximum=100000,
+            description="RK4 steps of the update law per communication step",
         )  # fmt: skip
     )
     return FmuSpec(
@@ -279,8 +302,13 @@ def plant_spec(scenario: Scenario, n_substeps: int = 4) -> FmuSpec:
                      description="omega of the torque disturbance", **par))  # fmt: skip
     v.append(
         _scalar(
-            "n_substeps", type="Integer", causality="parameter", start=n_substeps, minimum=1,
-            maximum=100000, description="RK4 steps of the dynamics per communication step",
+            "n_substeps",
+            type="Integer",
+            causality="parameter",
+            start=n_substeps,
+            minimum=1,
+            maximum=100000,
+            description="RK4 steps of the dynamics per communication step",
         )  # fmt: skip
     )
     return FmuSpec(
@@ -291,7 +319,10 @@ def plant_spec(scenario: Scenario, n_substeps: int = 4) -> FmuSpec:
         f"{truth.angles} angles",
         variables=_numbered(v),
         dependencies={f"{b}[{i}]": [] for b in ("q", "dq") for i in range(1, n + 1)},
-        groups={"x": ("q[1]", 2 * n), "params": (truth.parameter_names()[0], len(truth.parameter_names()))},
+        groups={
+            "x": ("q[1]", 2 * n),
+            "params": (truth.parameter_names()[0], len(truth.parameter_names())),
+        },
         default_experiment=(0.0, scenario.horizon, scenario.step),
     )
 
@@ -407,9 +438,7 @@ def _c_str(s: str) -> str:
 def _c_number(value) -> str:
     if isinstance(value, bool):
         return "1" if value else "0"
-    if isinstance(value, int):
-        return str(value)
-    return repr(float(value))
+    return _fmt(value)
 
 
 def config_header(spec: FmuSpec, guid: str, sizes: dict[str, int]) -> str:

@@ -272,6 +272,10 @@ def compare(
     if cosim:
         _compare_cosim(sc, rrd, as_json)
         return
+    if plot_dir:
+        from vatc.simulation.plots import require_matplotlib
+
+        require_matplotlib()  # fail before the runs, not after
     runs = {
         "variant": (sc.lambda_schedule, "variant"),
         "traditional": (LambdaSchedule.none(), "traditional"),

@@ -37,18 +37,29 @@ def _pyplot():
     return plt
 
 
+def require_matplotlib() -> None:
+    """Raise the one-line error now if matplotlib (extra ``plot``) is missing."""
+    _pyplot()
+
+
 def _style(label: str) -> dict:
     return STYLES.get(label, {})
 
 
-def _save(fig, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp.png")
+def _finish(plt, fig, title: str, path: str | os.PathLike) -> Path:
+    """Title, layout, then save atomically (temporary file + os.replace) and close."""
+    fig.suptitle(title)
+    fig.tight_layout()
+    out = Path(path)
+    tmp = out.with_name(f".{out.name}.tmp.png")
     try:
         fig.savefig(tmp, dpi=130)
-        os.replace(tmp, path)
+        os.replace(tmp, out)
     finally:
         if tmp.exists():
             tmp.unlink()
+        plt.close(fig)
+    return out
 
 
 def figure_tracking_error(
@@ -74,14 +85,9 @@ def figure_tracking_error(
     ax.set_ylabel("‖q̃‖ [rad]")
     ax.set_xlabel("t [s]")
     ax.grid(True, which="both", alpha=0.3)
-    axes[0].legend(loc="upper right")
-    ax.legend(loc="upper right")
-    fig.suptitle(title or f"Tracking error, {first.scenario_name}")
-    fig.tight_layout()
-    out = Path(path)
-    _save(fig, out)
-    plt.close(fig)
-    return out
+    axes[0].legend(loc="best")
+    ax.legend(loc="best")
+    return _finish(plt, fig, title or f"Tracking error, {first.scenario_name}", path)
 
 
 def figure_parameter_estimate(
@@ -102,19 +108,14 @@ def figure_parameter_estimate(
             ax_rel.semilogy(run.time, np.maximum(rel, 1e-12), label=label, **_style(label))
         ax.axhline(true, color="k", linewidth=1.0, label=f"true {names[j]} = {true:g}")
         ax.set_ylabel(f"estimate of {names[j]}")
-        ax.legend(loc="upper right")
+        ax.legend(loc="best")
         ax_rel.axhline(THETA_BAND, color="0.4", linewidth=0.8, linestyle=":", label="1% band")
         ax_rel.set_ylabel(f"|θ̂ − θ| / θ  ({names[j]})")
-        ax_rel.legend(loc="upper right")
+        ax_rel.legend(loc="best")
         for a in (ax, ax_rel):
             a.grid(True, which="both", alpha=0.3)
     axes[-1, 0].set_xlabel("t [s]")
-    fig.suptitle(title or f"Parameter estimate, {first.scenario_name}")
-    fig.tight_layout()
-    out = Path(path)
-    _save(fig, out)
-    plt.close(fig)
-    return out
+    return _finish(plt, fig, title or f"Parameter estimate, {first.scenario_name}", path)
 
 
 def write_figures(

@@ -1,1 +1,114 @@
-"""verification"""
+"""Verification of the theorem for a scenario: constants, conditions, Lyapunov function, run.
+
+``verify_scenario(scenario)`` answers, in order:
+
+1. the constants of P2–P4 and η, certified by interval branch and bound over the model's own
+   CasADi expressions (:mod:`.constants`, :mod:`.intervals`, :mod:`.branch_bound`);
+2. the conditions (16)–(18), λ1 > 0, λ2 > 0 (:mod:`.conditions`), and the smallest gains
+   that satisfy them (:mod:`.synthesis`);
+3. whether V of (24), printed and halved, is positive and decreases as (32) claims on the
+   operating region (:mod:`.lyapunov_check`, sampling plus IPOPT: counterexamples only);
+4. whether V(t) stays within the proof's bound along the reference run and A2 holds there
+   (:mod:`.invariance`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from vatc.model import ManipulatorModel
+from vatc.scenarios import Scenario
+from vatc.verification.branch_bound import RTOL
+from vatc.verification.conditions import Condition, check_conditions, forms_summary
+from vatc.verification.constants import Constants, compute_constants
+from vatc.verification.invariance import InvarianceResult, check_invariance
+from vatc.verification.lyapunov_check import FormResult, Region, check_lyapunov
+from vatc.verification.synthesis import Suggestion, suggest
+
+
+@dataclass
+class VerificationResult:
+    """Everything ``vatc verify`` reports."""
+
+    scenario: Scenario
+    constants: Constants
+    conditions: dict[str, Condition]
+    suggestion: Suggestion
+    lyapunov: dict[str, FormResult] | None
+    region: Region | None
+    invariance: InvarianceResult | None
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def holds(self) -> bool:
+        """Every condition holds."""
+        return all(c.holds for c in self.conditions.values())
+
+    def failed(self) -> list[str]:
+        return [k for k, c in self.conditions.items() if not c.holds]
+
+    def forms(self) -> list[str]:
+        return forms_summary(self.conditions)
+
+
+_CACHE: dict = {}
+
+
+def _constants(description, trajectory, horizon, rtol, progress) -> Constants:
+    """The certified constants, cached per (arm, trajectory, horizon, rtol) in this process."""
+    key = (description, trajectory, float(horizon), float(rtol))
+    if key not in _CACHE:
+        model = ManipulatorModel(description)
+        _CACHE[key] = compute_constants(model, trajectory, horizon, rtol=rtol, progress=progress)
+    return _CACHE[key]
+
+
+def verify_scenario(
+    scenario: Scenario,
+    *,
+    rtol: float = RTOL,
+    samples: int = 20000,
+    lyapunov: bool = True,
+    run: bool = True,
+    progress: Callable[[str], None] | None = None,
+) -> VerificationResult:
+    """Run every check of the module docstring on ``scenario``."""
+    import time
+
+    timings = {}
+    start = time.perf_counter()
+    model = ManipulatorModel(scenario.model)
+    constants = _constants(scenario.model, scenario.trajectory, scenario.horizon, rtol, progress)
+    timings["certification"] = time.perf_counter() - start
+    conditions = check_conditions(scenario, constants)
+    suggestion = suggest(constants, scenario.alpha, scenario.kp, scenario.kv, scenario.gamma_bar)
+    lam1, lam2 = conditions["lambda1"].lhs, conditions["lambda2"].lhs
+    lyap = region = inv = None
+    if lyapunov:
+        if progress:
+            progress("Lyapunov function: sampling and local search")
+        t0 = time.perf_counter()
+        region = Region.from_scenario(scenario, model)
+        lyap = check_lyapunov(scenario, model, lam1, lam2, samples=samples)
+        timings["lyapunov"] = time.perf_counter() - t0
+    if run:
+        if progress:
+            progress("invariance: reference simulation")
+        t0 = time.perf_counter()
+        inv = check_invariance(scenario, model, lam1, lam2, constants.lambda_M.upper)
+        timings["invariance"] = time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - start
+    return VerificationResult(
+        scenario=scenario,
+        constants=constants,
+        conditions=conditions,
+        suggestion=suggestion,
+        lyapunov=lyap,
+        region=region,
+        invariance=inv,
+        timings=timings,
+    )
+
+
+__all__ = ["VerificationResult", "verify_scenario"]

@@ -17,7 +17,7 @@ upper bound then still holds, only the gap is wider: it is reported, never hidde
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -39,7 +39,7 @@ class Objective:
     p_value: np.ndarray
     lower: np.ndarray  # box
     upper: np.ndarray
-    shift_invariant: bool = False  # set when the q-coordinates enter only as differences
+    fixed: list = field(default_factory=list)  # coordinates a symmetry makes irrelevant
 
     def __post_init__(self) -> None:
         grad = ca.gradient(self.expr, self.x)
@@ -67,7 +67,7 @@ class Objective:
         p = point(self.p_value)
         c = 0.5 * (lo + hi)
         c = np.minimum(np.maximum(c, lo), hi)
-        (fc_lo, fc_hi), = self._value_iv(point(c), p)
+        ((fc_lo, fc_hi),) = self._value_iv(point(c), p)
         (f_lo, f_hi), (g_lo, g_hi) = self._full_iv((lo, hi), p)
         d_lo, d_hi = lo - c, hi - c  # ≤ 0, ≥ 0
         terms = np.maximum(

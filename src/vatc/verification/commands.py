@@ -1,14 +1,118 @@
-"""``vatc verify`` (issue: the theorem's conditions and the Lyapunov function)."""
+"""``vatc verify``: the theorem's conditions and the Lyapunov function, checked and certified.
+
+Exit codes: 0 every condition holds; 1 a condition fails; 2 bad input.
+"""
 
 from __future__ import annotations
 
+import json
+import os
+import sys
+import tempfile
+import time
+
 import click
+
+from vatc.errors import VatcInputError
+
+EXIT_FAILS = 1
+
+
+class _Progress:
+    """Stage lines on stderr; on a terminal also the live branch-and-bound counters."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self.tty = sys.stderr.isatty()
+        self._last = 0.0
+        self._live = False
+
+    def __call__(self, message: str) -> None:
+        if not self.enabled:
+            return
+        if "boxes," in message:  # a live counter from the branch and bound
+            now = time.monotonic()
+            if self.tty and now - self._last > 0.1:
+                self._last = now
+                sys.stderr.write("\r\033[K" + message[:120])
+                sys.stderr.flush()
+                self._live = True
+            return
+        if self._live:
+            sys.stderr.write("\r\033[K")
+            self._live = False
+        sys.stderr.write(f"vatc verify: {message}\n")
+        sys.stderr.flush()
+
+
+def _write_atomic(path: str, text: str) -> None:
+    directory = os.path.dirname(os.path.abspath(path)) or "."
+    if not os.path.isdir(directory):
+        raise VatcInputError("--report", "a file in an existing directory", path)
+    fd, tmp = tempfile.mkstemp(prefix=".vatc-report-", suffix=".tmp", dir=directory)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
 
 
 @click.command()
 @click.argument("scenario", required=False)
-def verify(scenario: str | None) -> None:
-    """Check the theorem's conditions and the Lyapunov function for SCENARIO."""
-    from vatc.cli import not_yet_available
+@click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
+@click.option("--report", "report_path", metavar="FILE.md", help="Also write a Markdown report.")
+@click.option(
+    "--suggest", is_flag=True, help="Print the smallest kp, kv for α, and the range of α."
+)
+@click.option(
+    "--samples",
+    default=20000,
+    show_default=True,
+    type=click.IntRange(100, 10_000_000),
+    help="Samples per form of V in the Lyapunov check.",
+)
+@click.option(
+    "--rtol",
+    default=1e-3,
+    show_default=True,
+    type=click.FloatRange(1e-8, 0.5),
+    help="Relative tolerance of the branch and bound.",
+)
+@click.option("--no-run", is_flag=True, help="Skip the invariance check along the simulation.")
+@click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
+def verify(
+    scenario: str | None,
+    as_json: bool,
+    report_path: str | None,
+    suggest: bool,
+    samples: int,
+    rtol: float,
+    no_run: bool,
+    quiet: bool,
+) -> None:
+    """Check the theorem's conditions and the Lyapunov function for SCENARIO.
 
-    not_yet_available("verify")
+    Certifies the constants of P2–P4 and η by interval branch and bound, checks (16), (17),
+    (18) and λ1, λ2 > 0, searches for violations of the decrease bound (32) for the printed
+    and the halved V of (24), and checks V(t) and A2 along the reference run. No SCENARIO:
+    the paper's example. Exit 0 when every condition holds, 1 when one fails.
+    """
+    from vatc.scenarios import load_scenario
+    from vatc.verification import report as rep
+    from vatc.verification import verify_scenario
+
+    if report_path and not os.path.isdir(os.path.dirname(os.path.abspath(report_path))):
+        raise VatcInputError("--report", "a file in an existing directory", report_path)
+    sc = load_scenario(scenario)
+    progress = _Progress(not quiet)
+    result = verify_scenario(sc, rtol=rtol, samples=samples, run=not no_run, progress=progress)
+    if report_path:
+        _write_atomic(report_path, rep.to_markdown(result, with_suggestion=suggest))
+    if as_json:
+        click.echo(json.dumps(rep.to_json(result), indent=2, ensure_ascii=False))
+    else:
+        click.echo(rep.to_text(result, with_suggestion=suggest), nl=False)
+    sys.exit(0 if result.holds else EXIT_FAILS)

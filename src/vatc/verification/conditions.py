@@ -72,9 +72,7 @@ def lambda_terms(constants: Constants, kp: float, kv: float, alpha: float, gamma
         _c(constants, "eta"),
     )
     half_bracket = iv.mul(iv.point(0.5), _bracket(constants, a, gamma_bar))
-    lam1 = iv.sub(
-        iv.sub(iv.sub(iv.point(kv), iv.mul(a, lam_m)), iv.mul(c1, v)), half_bracket
-    )
+    lam1 = iv.sub(iv.sub(iv.sub(iv.point(kv), iv.mul(a, lam_m)), iv.mul(c1, v)), half_bracket)
     lam2 = iv.sub(iv.mul(a, iv.sub(iv.point(kp), eta)), half_bracket)
     return lam1, lam2
 
@@ -94,17 +92,17 @@ def check_conditions(scenario: Scenario, constants: Constants) -> dict[str, Cond
     lhs16 = iv.add(iv.point(kp), iv.mul(a, iv.point(kv)))
     rhs16 = iv.mul(iv.sq(a), lam_m)
     out["16"] = _make("16", "(kp + α kv) > α² λM{M}", lhs16, rhs16)
-    rhs17 = iv.sub(
-        iv.sub(iv.mul(a, lam_m), iv.mul(c1, v)), iv.mul(iv.point(0.5), bracket)
+    rhs17 = iv.sub(iv.sub(iv.mul(a, lam_m), iv.mul(c1, v)), iv.mul(iv.point(0.5), bracket))
+    out["17"] = _make(
+        "17", "kv > α λM − c1‖q̇d‖ − ½[η + α c1(‖q̇d‖ + γ̄)]  (printed)", iv.point(kv), rhs17
     )
-    out["17"] = _make("17", "kv > α λM − c1‖q̇d‖ − ½[η + α c1(‖q̇d‖ + γ̄)]  (printed)",
-                      iv.point(kv), rhs17)
     rhs18 = iv.sub(eta, iv.div(bracket, iv.mul(iv.point(2.0), a)))
     out["18"] = _make("18", "kp > η − [η + α c1(‖q̇d‖ + γ̄)]/(2α)  (printed)", iv.point(kp), rhs18)
     lam1, lam2 = lambda_terms(constants, kp, kv, alpha, gbar)
     zero = iv.point(0.0)
-    out["lambda1"] = _make("lambda1", "λ1 = kv − α λM − c1‖q̇d‖ − ½[η + α c1(‖q̇d‖ + γ̄)] > 0",
-                           lam1, zero)
+    out["lambda1"] = _make(
+        "lambda1", "λ1 = kv − α λM − c1‖q̇d‖ − ½[η + α c1(‖q̇d‖ + γ̄)] > 0", lam1, zero
+    )
     out["lambda2"] = _make("lambda2", "λ2 = α(kp − η) − ½[η + α c1(‖q̇d‖ + γ̄)] > 0", lam2, zero)
     return out
 
@@ -116,6 +114,7 @@ def _make(key: str, label: str, lhs: iv.Interval, rhs: iv.Interval) -> Condition
 
 def forms_summary(conditions: dict[str, Condition]) -> list[str]:
     """Which form of (17) and (18) holds: as printed, or as the proof needs (λ1, λ2 > 0)."""
+
     def word(c: Condition) -> str:
         return "holds" if c.holds else "fails"
 

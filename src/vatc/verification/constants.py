@@ -168,10 +168,10 @@ class _Builder:
             lower=np.array(lower),
             upper=np.array(upper),
         )
-        if n > 1 and iv.depends_only_on_differences(obj.value_fn, 0, range(n)):
-            # f(q + c·1) = f(q): every configuration is a shift of one with q1 = 0
-            obj.fix(0, 0.0)
-            obj.shift_invariant = True
+        # symmetries (absolute angles: only differences; relative: q1 unused) fix coordinates
+        for i in iv.invariant_coordinates(obj.value_fn, 0, range(n)):
+            obj.fix(i, 0.0)
+            obj.fixed.append(i)
         return obj
 
     def M(self, q):
@@ -251,13 +251,22 @@ def _sqrt_up(x: float) -> float:
 
 
 def _constant(name: str, objective: Objective, result: BoundResult, polished) -> Constant:
-    attained = max(result.attained, polished[0]) if polished[0] is not None else result.attained
-    where_x = polished[1] if polished[0] is not None and polished[0] >= result.attained else (
-        result.argmax
+    """The constant from the search: certified = bound, attained = a proven value at a point.
+
+    The attained value is the lower end of the interval enclosure of the objective at the
+    best point found, so it never exceeds the true sup (by rounding either).
+    """
+    where_x = result.argmax
+    if polished[0] is not None and polished[0] >= result.attained:
+        where_x = polished[1]
+    ((lo, _),) = objective._value_iv(
+        iv.point(np.asarray(where_x)[:, None]), iv.point(objective.p_value)
     )
+    attained = float(lo[0, 0])
     upper = result.upper
     if name in _SQUARED:
-        cert, att = _sqrt_up(upper), math.sqrt(max(attained, 0.0))
+        cert = _sqrt_up(upper)
+        att = float(iv.sqrt(iv.point(max(attained, 0.0)))[0])
     elif name == "lambda_m":  # maximised −vᵀMv
         cert, att = -upper, -attained
     else:
@@ -325,13 +334,20 @@ def compute_constants(
     found = {}
     for name, obj in objectives(model).items():
         found[name] = certify(obj, rtol=rtol, budget=budget, progress=progress)
+        _done(progress, found[name])
     for name, obj in trajectory_objectives(trajectory, horizon).items():
         c = certify(obj, rtol=rtol, budget=budget, progress=progress, extra_starts=0)
         found[name] = _with_sampled_speed(c, trajectory, horizon, name)
+        _done(progress, found[name])
     found["eta"] = eta_constant(
         found["alpha_M"], found["c2"], found["c_g"], found["dqd"], found["ddqd"]
     )
     return Constants(**found, rtol=rtol)
+
+
+def _done(progress, c: Constant) -> None:
+    if progress is not None:
+        progress(f"certified {c.symbol} = {c.certified:.7g} ({c.boxes} boxes)")
 
 
 def _with_sampled_speed(c: Constant, trajectory: Trajectory, horizon: float, name: str):

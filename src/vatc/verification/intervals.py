@@ -179,6 +179,36 @@ def _compare(a: Interval, b: Interval, strict: bool) -> Interval:
     return lo, hi
 
 
+def _truth(a: Interval):
+    """(surely true, surely false) of a as a boolean (non-zero is true)."""
+    return (a[0] > 0) | (a[1] < 0), (a[0] == 0) & (a[1] == 0)
+
+
+def _logic(true, false) -> Interval:
+    return np.where(true, 1.0, 0.0), np.where(false, 0.0, 1.0)
+
+
+def _not(a: Interval) -> Interval:
+    t, f = _truth(a)
+    return _logic(f, t)
+
+
+def _and(a: Interval, b: Interval) -> Interval:
+    (ta, fa), (tb, fb) = _truth(a), _truth(b)
+    return _logic(ta & tb, fa | fb)
+
+
+def _or(a: Interval, b: Interval) -> Interval:
+    (ta, fa), (tb, fb) = _truth(a), _truth(b)
+    return _logic(ta | tb, fa & fb)
+
+
+def _eq(a: Interval, b: Interval) -> Interval:
+    point_equal = (a[0] == a[1]) & (b[0] == b[1]) & (a[0] == b[0])
+    disjoint = (a[1] < b[0]) | (b[1] < a[0])
+    return _logic(point_equal, disjoint)
+
+
 def if_else_zero(c: Interval, x: Interval) -> Interval:
     """c ? x : 0 — x where c is surely non-zero, 0 where surely zero, their hull otherwise."""
     surely_zero = (c[0] == 0) & (c[1] == 0)
@@ -217,6 +247,7 @@ _UNARY = {
     ca.OP_TANH: _tanh,
     ca.OP_TWICE: lambda a: (2.0 * a[0], 2.0 * a[1]),  # exact
     ca.OP_ASSIGN: lambda a: a,
+    ca.OP_NOT: _not,
     ca.OP_INV: lambda a: div((np.ones_like(a[0]), np.ones_like(a[0])), a),
 }
 _BINARY = {
@@ -228,6 +259,10 @@ _BINARY = {
     ca.OP_CONSTPOW: power,
     ca.OP_LT: lambda a, b: _compare(a, b, True),
     ca.OP_LE: lambda a, b: _compare(a, b, False),
+    ca.OP_AND: _and,
+    ca.OP_OR: _or,
+    ca.OP_EQ: _eq,
+    ca.OP_NE: lambda a, b: _not(_eq(a, b)),
     ca.OP_FMIN: _fmin,
     ca.OP_FMAX: _fmax,
     ca.OP_IF_ELSE_ZERO: if_else_zero,
@@ -274,9 +309,7 @@ class IntervalFunction:
                 )
         self._program = program
         # output k, nonzero j -> position in the dense column-major output
-        self._out_rows = [
-            f.sparsity_out(k).find() for k in range(f.n_out())
-        ]
+        self._out_rows = [f.sparsity_out(k).find() for k in range(f.n_out())]
         self._out_numel = [f.sparsity_out(k).numel() for k in range(f.n_out())]
 
     def __call__(self, *inputs: Sequence) -> list[Interval]:
@@ -312,7 +345,7 @@ class IntervalFunction:
                 work[out] = extra(work[arg[0]], work[arg[1]])
             else:
                 work[out] = extra(work[arg])
-        return list(zip(outs_lo, outs_hi))
+        return list(zip(outs_lo, outs_hi, strict=False))
 
 
 def point(x) -> Interval:
@@ -321,31 +354,105 @@ def point(x) -> Interval:
     return x, x
 
 
-def depends_only_on_differences(f: ca.Function, input_index: int, rows: Sequence[int]) -> bool:
-    """Whether f reads the entries ``rows`` of input ``input_index`` only through x_j − x_k.
+def invariant_coordinates(f: ca.Function, input_index: int, rows: Sequence[int]) -> list[int]:
+    """Entries of input ``input_index`` (among ``rows``) that a symmetry of f makes irrelevant.
 
-    A structural check of the instruction list: every instruction that reads one of these
-    entries must be a subtraction of two of them. Then f(x + c·1) = f(x) for every c (the
-    shift symmetry of absolute link angles: M and C depend on angle differences only).
+    A structural pass over the instruction list tracks which work slots hold an affine form
+    L·x (+ terms free of x) of these entries, through +, −, negation, doubling and products
+    with constants, all in exact rational arithmetic. Every other use of such a slot records
+    its L. f then depends on x only through the recorded forms, so f(x + s) = f(x) for every
+    s in their common null space (e.g. s = (1, …, 1) for absolute link angles, where M and C
+    see angle differences only; s = e_1 for relative angles, where M ignores q_1). Returns
+    one pivot coordinate per null-space direction: with f 2π-periodic in each entry
+    (revolute joints), every x is equivalent to one with these coordinates at 0.
     """
-    rows = set(rows)
-    holding: set[int] = set()  # work slots currently holding one of the entries
+    from fractions import Fraction
+
+    rows = list(rows)
+    index = {r: k for k, r in enumerate(rows)}
+    free, dep = "free", "dep"
+    status: dict[int, object] = {}  # slot -> free | dep | tuple of Fractions (a form L)
+    consts: dict[int, float] = {}
+    recorded: list[tuple] = []
+
+    def get(slot):
+        return status.get(slot, free)
+
+    def record(st):
+        if isinstance(st, tuple):
+            recorded.append(st)
+
+    def combine(op, a, b, ia, ib):
+        if op in (ca.OP_ADD, ca.OP_SUB) and isinstance(a, tuple) | isinstance(b, tuple):
+            if isinstance(a, tuple) and isinstance(b, tuple):
+                sign = 1 if op == ca.OP_ADD else -1
+                return tuple(x + sign * y for x, y in zip(a, b, strict=False))
+            if a == dep or b == dep:
+                record(a), record(b)
+                return dep
+            form = a if isinstance(a, tuple) else b
+            if op == ca.OP_SUB and isinstance(b, tuple):
+                return tuple(-x for x in form)
+            return form
+        if op == ca.OP_MUL and (isinstance(a, tuple) or isinstance(b, tuple)):
+            form, other = (a, ib) if isinstance(a, tuple) else (b, ia)
+            if other in consts and get(other) == free:
+                c = Fraction(consts[other])
+                return tuple(c * x for x in form)
+        record(a), record(b)
+        return dep if dep in (a, b) or isinstance(a, tuple) or isinstance(b, tuple) else free
+
     for k in range(f.n_instructions()):
         op = f.instruction_id(k)
         ins = list(f.instruction_input(k))
         outs = list(f.instruction_output(k))
-        if op == ca.OP_INPUT:
-            holding.discard(outs[0])
-            if ins[0] == input_index and ins[1] in rows:
-                holding.add(outs[0])
+        if op == ca.OP_OUTPUT:
+            record(get(ins[0]))
             continue
-        if op in (ca.OP_CONST,):
-            holding.discard(outs[0])
+        out = outs[0]
+        if op == ca.OP_CONST:
+            new = free
+            consts[out] = float(f.instruction_constant(k))
+        elif op == ca.OP_INPUT:
+            if ins[0] == input_index and ins[1] in index:
+                new = tuple(Fraction(int(j == index[ins[1]])) for j in range(len(rows)))
+            else:
+                new = free
+        elif op in (ca.OP_NEG, ca.OP_TWICE, ca.OP_ASSIGN):
+            a = get(ins[0])
+            factor = {ca.OP_NEG: -1, ca.OP_TWICE: 2, ca.OP_ASSIGN: 1}[op]
+            new = tuple(factor * x for x in a) if isinstance(a, tuple) else a
+        elif len(ins) == 2:
+            new = combine(op, get(ins[0]), get(ins[1]), ins[0], ins[1])
+        else:
+            a = get(ins[0]) if ins else free
+            record(a)
+            new = dep if a != free else free
+        if op != ca.OP_CONST:
+            consts.pop(out, None)
+        status[out] = new
+    return _null_pivots(recorded, len(rows), rows)
+
+
+def _null_pivots(forms: list[tuple], n: int, rows: list[int]) -> list[int]:
+    """Pivot coordinates of the null space of the forms (exact Gaussian elimination)."""
+    matrix = [list(r) for r in {tuple(r) for r in forms} if any(r)]
+    pivots: list[int] = []
+    r = 0
+    for col in reversed(range(n)):  # pivots from the last columns: the first ones get fixed
+        pivot = next((i for i in range(r, len(matrix)) if matrix[i][col] != 0), None)
+        if pivot is None:
             continue
-        reads = ins if op != ca.OP_OUTPUT else ins[:1]
-        if any(r in holding for r in reads):
-            if not (op == ca.OP_SUB and ins[0] in holding and ins[1] in holding):
-                return False
-        if op != ca.OP_OUTPUT:
-            holding.discard(outs[0])
-    return True
+        matrix[r], matrix[pivot] = matrix[pivot], matrix[r]
+        p = matrix[r][col]
+        matrix[r] = [x / p for x in matrix[r]]
+        for i in range(len(matrix)):
+            if i != r and matrix[i][col] != 0:
+                factor = matrix[i][col]
+                matrix[i] = [x - factor * y for x, y in zip(matrix[i], matrix[r], strict=False)]
+        pivots.append(col)
+        r += 1
+    free_cols = [c for c in range(n) if c not in pivots]
+    # null-space basis: one vector per free column, with a 1 there and 0 in the other free
+    # columns, so those free columns can all be set to 0 at once
+    return [rows[c] for c in free_cols]

@@ -107,8 +107,16 @@ def check_invariance(
     gamma = np.asarray(scenario.gamma, dtype=float)
     v = np.array(
         v_fn(
-            run.q.T, run.e.T, de.T, tt.T, theta, model.theta0, scenario.kp, scenario.kv,
-            scenario.alpha, gamma,
+            run.q.T,
+            run.e.T,
+            de.T,
+            tt.T,
+            theta,
+            model.theta0,
+            scenario.kp,
+            scenario.kv,
+            scenario.alpha,
+            gamma,
         )
     ).ravel()
     premises = lam1 > 0 and lam2 > 0

@@ -107,6 +107,8 @@ class FormResult:
     worst: WorstPoint
     v_min_ratio: float  # min of V / ‖x‖² found (positivity)
     v_min_point: dict = field(default_factory=dict)
+    # max over the samples of (V̇ − bound)/(‖q̃‖² + ‖q̃̇‖²): how much room (32) leaves
+    normalised_slack: float = float("nan")
 
     def to_json(self) -> dict:
         return {
@@ -117,6 +119,7 @@ class FormResult:
             "v_min_ratio": self.v_min_ratio,
             "v_positive_sampled": self.v_min_ratio > 0,
             "v_min_point": self.v_min_point,
+            "normalised_slack_max": self.normalised_slack,
         }
 
 
@@ -160,7 +163,10 @@ class ClosedLoopV:
         self.v, self.vdot, self.bound = v, vdot, bound
         self.dq_sq = ca.sumsqr(dq)
         self.fn = ca.Function(
-            f"closed_loop_v_{form}", [x, t], [v, vdot, bound, self.dq_sq], ["x", "t"],
+            f"closed_loop_v_{form}",
+            [x, t],
+            [v, vdot, bound, self.dq_sq],
+            ["x", "t"],
             ["V", "Vdot", "bound", "dq2"],
         )
 
@@ -170,29 +176,41 @@ class ClosedLoopV:
 
 
 def _samples(region: Region, scenario: Scenario, n: int, l: int, count: int, seed: int):
-    """Uniform samples: q̃ in its box, q̇ in the A2 ball, θ̃ in its box, t in the horizon."""
+    """Samples of the region: t in the horizon, θ̃ in its box, and (q̃, q̇) drawn two ways.
+
+    Half uniformly (q̃ in its box, q̇ in the A2 ball); half near q̃ = q̃̇ = 0, scaled by a
+    log-uniform factor in [1e-3, 1], where the terms of V̇ linear in (q̃, q̃̇) dominate (the
+    printed V's cross term lives there). Near-origin samples outside A2 are dropped.
+    """
     rng = np.random.default_rng(seed)
     t = rng.uniform(0.0, region.horizon, count)
-    e = rng.uniform(-region.e_max, region.e_max, (n, count))
+    _, dqd, _ = scenario.trajectory.function.map(count)(t.reshape(1, -1))
+    dqd = np.array(dqd)
     direction = rng.standard_normal((n, count))
     direction /= np.linalg.norm(direction, axis=0)
     radius = region.gamma_bar * rng.uniform(0.0, 1.0, count) ** (1.0 / n)
-    dq = direction * radius
-    _, dqd, _ = scenario.trajectory.function.map(count)(t.reshape(1, -1))
-    de = dq - np.array(dqd)
+    e = rng.uniform(-region.e_max, region.e_max, (n, count))
+    de = direction * radius - dqd
+    near = np.arange(count) >= count // 2
+    scale = 10.0 ** rng.uniform(-3.0, 0.0, count)
+    e[:, near] *= scale[near]
+    de[:, near] = direction[:, near] * radius[near] * scale[near]
+    inside = np.linalg.norm(dqd + de, axis=0) <= region.gamma_bar
     tt = rng.uniform(-1.0, 1.0, (l, count)) * region.theta_max[:, None]
-    return np.vstack([e, de, tt]), t
+    keep = inside | ~near
+    return np.vstack([e, de, tt])[:, keep], t[keep]
 
 
 def _optimise(cl: ClosedLoopV, region: Region, objective: ca.SX, starts, *, minimise: bool):
     """IPOPT over the region (A2 as a constraint) from each start; best point found."""
-    n, l = cl.n, cl.l
+    n = cl.n
     z = ca.vertcat(cl.x, cl.t)
     sign = 1.0 if minimise else -1.0
     big = 1e3 * (region.gamma_bar + 1.0)
     lbx = np.concatenate([-np.full(n, region.e_max), -np.full(n, big), -region.theta_max, [0.0]])
-    ubx = np.concatenate([np.full(n, region.e_max), np.full(n, big), region.theta_max,
-                          [region.horizon]])
+    ubx = np.concatenate(
+        [np.full(n, region.e_max), np.full(n, big), region.theta_max, [region.horizon]]
+    )
     solver = ca.nlpsol(
         f"search_{cl.form}",
         "ipopt",
@@ -238,9 +256,12 @@ def check_form(
     cl = ClosedLoopV(scenario, model, lam1, lam2, form)
     n, l = cl.n, cl.l
     xs, ts = _samples(region, scenario, n, l, samples, seed)
-    v, vdot, bound, _ = (np.array(a).ravel() for a in cl.fn.map(samples)(xs, ts.reshape(1, -1)))
+    count = ts.size
+    v, vdot, bound, _ = (np.array(a).ravel() for a in cl.fn.map(count)(xs, ts.reshape(1, -1)))
     viol = vdot - bound
     norm2 = np.sum(xs**2, axis=0)
+    err2 = np.sum(xs[: 2 * n] ** 2, axis=0)
+    slack = float(np.max(viol / np.maximum(err2, 1e-300)))
     ratio = v / np.maximum(norm2, 1e-300)
     z_all = np.vstack([xs, ts.reshape(1, -1)])
     # local search for the worst violation from the worst samples
@@ -265,17 +286,17 @@ def check_form(
     # positivity: smallest V/‖x‖² (a scale-free measure of positive definiteness)
     ratio_expr = cl.v / (ca.sumsqr(cl.x) + 1e-12)
     order = np.argsort(ratio)[:starts]
-    min_val, min_z = _optimise(cl, region, ratio_expr, [z_all[:, k] for k in order],
-                               minimise=True)
+    min_val, min_z = _optimise(cl, region, ratio_expr, [z_all[:, k] for k in order], minimise=True)
     k = int(order[0])
     if min_val is None or min_val > ratio[k]:
         min_val, min_z = float(ratio[k]), z_all[:, k]
     return FormResult(
         form=form,
-        samples=samples,
+        samples=count,
         counterexample=bool(counter),
         worst=worst,
         v_min_ratio=float(min_val),
+        normalised_slack=slack,
         v_min_point={
             "e": [float(a) for a in min_z[:n]],
             "de": [float(a) for a in min_z[n : 2 * n]],
@@ -297,7 +318,8 @@ def check_lyapunov(
     """Both forms of V on the scenario's operating region."""
     region = Region.from_scenario(scenario, model)
     return {
-        form: check_form(scenario, model, lam1, lam2, form, region=region, samples=samples,
-                         seed=seed)
+        form: check_form(
+            scenario, model, lam1, lam2, form, region=region, samples=samples, seed=seed
+        )
         for form in FORMS
     }

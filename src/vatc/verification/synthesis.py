@@ -66,9 +66,7 @@ def _upper(constants: Constants, name: str) -> float:
 
 def gain_infima(constants: Constants, alpha: float, gamma_bar: float) -> tuple[float, float]:
     """(kp*, kv*) of the module docstring, rounded upwards."""
-    lam, c1, v, eta = (
-        iv.point(_upper(constants, k)) for k in ("lambda_M", "c1", "dqd", "eta")
-    )
+    lam, c1, v, eta = (iv.point(_upper(constants, k)) for k in ("lambda_M", "c1", "dqd", "eta"))
     a = iv.point(alpha)
     bracket = iv.add(eta, iv.mul(iv.mul(a, c1), iv.add(v, iv.point(gamma_bar))))
     kv = iv.add(iv.add(iv.mul(a, lam), iv.mul(c1, v)), iv.mul(iv.point(0.5), bracket))

@@ -2,12 +2,10 @@
 #   cmake -S sources -B build && cmake --build build --config Release
 # then copy the library to binaries/<platform>/ of the FMU (e.g. binaries/win64/).
 cmake_minimum_required(VERSION 3.10)
-file(READ "${CMAKE_CURRENT_SOURCE_DIR}/model_identifier.txt" MODEL_IDENTIFIER)
-string(STRIP "${MODEL_IDENTIFIER}" MODEL_IDENTIFIER)
-project(${MODEL_IDENTIFIER} C)
-add_library(${MODEL_IDENTIFIER} SHARED fmu.c)
-target_include_directories(${MODEL_IDENTIFIER} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-set_target_properties(${MODEL_IDENTIFIER} PROPERTIES PREFIX "" C_VISIBILITY_PRESET hidden)
+project(@MODEL_IDENTIFIER@ C)
+add_library(@MODEL_IDENTIFIER@ SHARED fmu.c)
+target_include_directories(@MODEL_IDENTIFIER@ PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+set_target_properties(@MODEL_IDENTIFIER@ PROPERTIES PREFIX "" C_VISIBILITY_PRESET hidden)
 if(NOT MSVC)
-  target_link_libraries(${MODEL_IDENTIFIER} PRIVATE m)
+  target_link_libraries(@MODEL_IDENTIFIER@ PRIVATE m)
 endif()

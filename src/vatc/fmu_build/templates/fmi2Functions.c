@@ -211,19 +211,23 @@ static int settable(ModelInstance *S, unsigned char causality) {
 }
 
 static const char *causality_name(unsigned char causality) {
-    return causality == CAUS_INPUT ? "input"
-           : causality == CAUS_PARAMETER ? "fixed parameter"
-                                         : "output";
+    return causality == CAUS_INPUT ? "an input"
+           : causality == CAUS_PARAMETER ? "a fixed parameter"
+                                         : "an output";
 }
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        fmi2Real value[]) {
     size_t k;
+    int outputs = 0;
     BEGIN(fmi2GetReal, MASK_GET)
     CHECK_ARRAY(value, nvr)
-    for (k = 0; k < nvr; k++)
+    for (k = 0; k < nvr; k++) {
         if (vr[k] >= N_REAL) return fail(S, FN, "unknown Real value reference %u", vr[k]);
-    if (!(S->d.state & ErrorState) && refresh(S, FN) != fmi2OK) return fmi2Error;
+        outputs |= REAL_CAUSALITY[vr[k]] == CAUS_OUTPUT;
+    }
+    /* outputs are computed lazily, once per change of inputs or state */
+    if (outputs && !(S->d.state & ErrorState) && refresh(S, FN) != fmi2OK) return fmi2Error;
     for (k = 0; k < nvr; k++) value[k] = S->d.r[vr[k]];
     return fmi2OK;
 }
@@ -236,7 +240,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     for (k = 0; k < nvr; k++) {
         if (vr[k] >= N_REAL) return fail(S, FN, "unknown Real value reference %u", vr[k]);
         if (!settable(S, REAL_CAUSALITY[vr[k]]))
-            return fail(S, FN, "%s (vr %u) is an %s and cannot be set in state %s",
+            return fail(S, FN, "%s (vr %u) is %s and cannot be set in state %s",
                         REAL_NAMES[vr[k]], vr[k], causality_name(REAL_CAUSALITY[vr[k]]),
                         state_name(S->d.state));
         if (!isfinite(value[k]))
@@ -268,7 +272,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     for (k = 0; k < nvr; k++) {
         if (vr[k] >= N_INTEGER) return fail(S, FN, "unknown Integer value reference %u", vr[k]);
         if (!settable(S, INTEGER_CAUSALITY[vr[k]]))
-            return fail(S, FN, "%s (vr %u) is a %s and cannot be set in state %s",
+            return fail(S, FN, "%s (vr %u) is %s and cannot be set in state %s",
                         INTEGER_NAMES[vr[k]], vr[k], causality_name(INTEGER_CAUSALITY[vr[k]]),
                         state_name(S->d.state));
         if (value[k] < INTEGER_MIN[vr[k]] || value[k] > INTEGER_MAX[vr[k]])
@@ -300,7 +304,7 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     for (k = 0; k < nvr; k++) {
         if (vr[k] >= N_BOOLEAN) return fail(S, FN, "unknown Boolean value reference %u", vr[k]);
         if (!settable(S, BOOLEAN_CAUSALITY[vr[k]]))
-            return fail(S, FN, "%s (vr %u) is a %s and cannot be set in state %s",
+            return fail(S, FN, "%s (vr %u) is %s and cannot be set in state %s",
                         BOOLEAN_NAMES[vr[k]], vr[k], causality_name(BOOLEAN_CAUSALITY[vr[k]]),
                         state_name(S->d.state));
     }

@@ -1,0 +1,277 @@
+"""Co-simulation steps per second, and the accuracy of the co-simulation against CVODES.
+
+    python benchmarks/bench_cosim.py              # speed: the paper run, 10 s at 1 ms
+    python benchmarks/bench_cosim.py --accuracy   # max |Δq|, |Δθ̂| vs CVODES for H = 10 … 0.1 ms
+
+Speed, all in this process, on the same 10 000 steps:
+
+- ``native``: ``vatc.cosim.master.Master`` over the native (CasADi C) FMUs;
+- ``naive fmpy loop``: the same FMUs through fmpy's convenience ``setReal``/``getReal``/
+  ``doStep`` (lists, ctypes arrays built on every call), the usual way to write a master;
+- ``pythonfmu``: the same master with a pythonfmu build of the controller (the law (11)-(12)
+  from the same CasADi Functions, RK4 with the same first-order input extrapolation as the
+  native controller; benchmark-only) and the native plant;
+- ``CVODES``: the monolithic reference ``vatc.simulation.reference.simulate`` (no FMUs).
+
+Stepping time is the loop only (FMUs loaded and initialised, traces not yet sent); the best
+of several repeats is reported.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+
+from vatc.cosim.master import Master, controller_inputs, controller_outputs, plant_outputs
+from vatc.fmu_build import build_fmus
+from vatc.scenarios import load_scenario
+from vatc.simulation.reference import simulate
+
+PYTHONFMU_CONTROLLER = textwrap.dedent(
+    '''
+    """The controller (11)-(12) as a pythonfmu slave (benchmark only)."""
+    import numpy as np
+    from pythonfmu import Fmi2Causality, Fmi2Slave, Real
+
+    from vatc.control import AdaptiveLaw
+    from vatc.model import ManipulatorModel
+    from vatc.scenarios import load_scenario
+
+
+    class vatc_py_controller(Fmi2Slave):
+        def __init__(self, **kwargs):
+            super().__init__(**kwargs)
+            sc = load_scenario("paper")
+            model = ManipulatorModel(sc.model)
+            law = AdaptiveLaw(model)
+            self.control, self.update = law.control_law, law.update_law
+            self.sc, self.theta0 = sc, model.theta0
+            self.gamma = np.array(sc.gamma)
+            self.coeffs = sc.lambda_schedule.coefficients()
+            self.n, self.l = model.n, model.n_theta
+            self.u = np.zeros(5 * self.n)
+            self.th = np.array(sc.theta_hat0, dtype=float)
+            self.anchor = self.th.copy()
+            self.t = 0.0
+            self.y = None
+            names = ["q", "dq", "q_ref", "dq_ref", "ddq_ref"]
+            for a, base in enumerate(names):
+                for i in range(self.n):
+                    k = a * self.n + i
+                    self.register_variable(Real(
+                        f"{base}[{i + 1}]", causality=Fmi2Causality.input, start=0.0,
+                        getter=lambda k=k: self.u[k], setter=lambda v, k=k: self._set(k, v)))
+            outs = ([f"tau[{i + 1}]" for i in range(self.n)]
+                    + [f"theta_hat[{j + 1}]" for j in range(self.l)]
+                    + [f"e[{i + 1}]" for i in range(self.n)]
+                    + [f"s[{i + 1}]" for i in range(self.n)] + ["lambda"])
+            for k, name in enumerate(outs):
+                self.register_variable(Real(name, causality=Fmi2Causality.output,
+                                            getter=lambda k=k: self._outputs()[k]))
+
+        def _set(self, k, v):
+            self.u[k] = v
+            self.y = None
+
+        def _split(self, u):
+            n = self.n
+            return [u[a * n:(a + 1) * n] for a in range(5)]
+
+        def _outputs(self):
+            if self.y is None:
+                q, dq, qr, dqr, ddqr = self._split(self.u)
+                sc = self.sc
+                tau, e, _, s = self.control(q, dq, qr, dqr, ddqr, self.th, self.theta0,
+                                            sc.kp, sc.kv, sc.alpha)
+                a, b, p = self.coeffs
+                lam = a * np.exp(-b * self.t) * (self.t + 1.0) ** (-p)
+                self.y = np.concatenate([np.ravel(tau), self.th, np.ravel(e), np.ravel(s),
+                                         [lam]])
+            return self.y
+
+        def _rate(self, tau_, th):
+            # inputs extrapolated to first order inside the step, as the native controller
+            q, dq, qr, dqr, ddqr = self._split(self.u)
+            qe = q + tau_ * dq
+            qre = qr + tau_ * dqr + 0.5 * tau_ * tau_ * ddqr
+            dqre = dqr + tau_ * ddqr
+            a, b, p = self.coeffs
+            d, _ = self.update(self.t + tau_, qe, dq, qre, dqre, ddqr, th, self.anchor,
+                               self.theta0, self.sc.alpha, self.gamma, a, b, p)
+            return np.ravel(d)
+
+        def do_step(self, current_time, step_size):
+            h, th = step_size, self.th
+            k1 = self._rate(0.0, th)
+            k2 = self._rate(h / 2, th + h / 2 * k1)
+            k3 = self._rate(h / 2, th + h / 2 * k2)
+            k4 = self._rate(h, th + h * k3)
+            self.th = th + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            self.t = current_time + step_size
+            self.y = None
+            return True
+    '''
+)
+
+
+def build_pythonfmu_controller(folder: Path) -> Path:
+    from pythonfmu.builder import FmuBuilder
+
+    script = folder / "vatc_py_controller.py"
+    script.write_text(PYTHONFMU_CONTROLLER, encoding="utf-8")
+    return Path(FmuBuilder.build_FMU(script, dest=folder))
+
+
+def run_master(scenario, controller, plant, step=None):
+    with Master(scenario, controller, plant, step=step) as master:
+        return master.run(progress=False)
+
+
+def naive_loop(scenario, controller, plant) -> float:
+    """The same exchange with fmpy's convenience API: stepping time in s."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    n, l = scenario.model.n, scenario.model.n_theta
+    fmus = []
+    for path in (controller, plant):
+        md = read_model_description(str(path))
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                        modelIdentifier=md.coSimulation.modelIdentifier)  # fmt: skip
+        fmu.instantiate()
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        fmus.append((fmu, vr))
+    (ctl, cvr), (pl, pvr) = fmus
+    ctl.setBoolean([md_bool(controller, "builtin_reference")], [False])
+    for fmu in (ctl, pl):
+        fmu.setupExperiment(startTime=0.0, stopTime=scenario.horizon)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+    h, steps = scenario.step, scenario.n_steps
+    t_grid = np.arange(steps + 1) * h
+    refs = np.vstack([np.array(r) for r in scenario.trajectory.function(t_grid.reshape(1, -1))])
+    c_in = [cvr[v] for v in controller_inputs(n)]
+    c_out = [cvr[v] for v in controller_outputs(n, l)]
+    p_out = [pvr[v] for v in plant_outputs(n)]
+    p_in = [pvr[f"tau[{i + 1}]"] for i in range(n)]
+    start = time.perf_counter()
+    for k in range(steps):
+        x = pl.getReal(p_out)
+        ctl.setReal(c_in, x + refs[:, k].tolist())
+        y = ctl.getReal(c_out)
+        pl.setReal(p_in, y[:n])
+        ctl.doStep(k * h, h)
+        pl.doStep(k * h, h)
+    elapsed = time.perf_counter() - start
+    for fmu, _ in fmus:
+        fmu.terminate()
+        fmu.freeInstance()
+    return elapsed
+
+
+def md_bool(path, name):
+    from fmpy import read_model_description
+
+    return next(v.valueReference for v in read_model_description(str(path)).modelVariables
+                if v.name == name)  # fmt: skip
+
+
+def best(fn, repeats):
+    times, out = [], None
+    for _ in range(repeats):
+        out = fn()
+        times.append(out.stepping_time if hasattr(out, "stepping_time") else out)
+    return min(times), out
+
+
+def speed() -> None:
+    sc = load_scenario("paper")
+    steps = sc.n_steps
+    with tempfile.TemporaryDirectory(prefix="vatc-bench-cosim-") as tmp:
+        tmp = Path(tmp)
+        paths = build_fmus(sc, tmp / "native")
+        (tmp / "py").mkdir()
+        py_controller = build_pythonfmu_controller(tmp / "py")
+        t_native, native = best(lambda: run_master(sc, paths.controller, paths.plant), 5)
+        t_naive, _ = best(lambda: naive_loop(sc, paths.controller, paths.plant), 3)
+        t_py, py = best(lambda: run_master(sc, py_controller, paths.plant), 2)
+
+        def cvodes():
+            start = time.perf_counter()
+            simulate(sc)
+            return time.perf_counter() - start
+
+        t_cvodes, _ = best(cvodes, 3)
+    dq = float(np.max(np.abs(native.q - py.q)))
+    rows = [
+        ("native FMUs, vatc master", t_native),
+        ("native FMUs, naive fmpy loop", t_naive),
+        ("pythonfmu controller + native plant, vatc master", t_py),
+        ("monolithic CVODES (vatc simulate, no FMUs)", t_cvodes),
+    ]
+    print(f"paper scenario, {sc.horizon:g} s at H = {sc.step * 1e3:g} ms = {steps} steps")
+    print(f"{'run':<52} {'time (s)':>9} {'steps/s':>11} {'native is':>10}")
+    for label, t in rows:
+        print(f"{label:<52} {t:9.4f} {steps / t:11,.0f} {t / t_native:9.1f}×")
+    print(f"native vs pythonfmu traces: max |Δq| = {dq:.2e} rad (same numerics)")
+    print(
+        f"goals: native ≥ 2× pythonfmu: {t_py / t_native:.1f}× "
+        f"({'met' if t_py >= 2 * t_native else 'NOT met'}); "
+        f"10 000 steps < 0.1 s: {t_native:.4f} s ({'met' if t_native < 0.1 else 'NOT met'})"
+    )
+
+
+def accuracy() -> None:
+    sc = load_scenario("paper")
+    ref = simulate(sc)
+    steps_ms = [10, 5, 2, 1, 0.5, 0.1]
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="vatc-acc-cosim-") as tmp:
+        paths = build_fmus(sc, Path(tmp))
+        for h_ms in steps_ms:
+            h = h_ms * 1e-3
+            res = run_master(sc, paths.controller, paths.plant, step=h)
+            k, kr = common_grid(len(res.time), h, sc.step)
+            dq = float(np.max(np.abs(res.q[k] - ref.q[kr])))
+            dth = float(np.max(np.abs(res.theta_hat[k] - ref.theta_hat[kr])))
+            rows.append((h_ms, res.steps, dq, dth, res.fault))
+    print(f"paper scenario, {sc.horizon:g} s; reference: CVODES (rtol = atol = 1e-10) on the "
+          f"{sc.step * 1e3:g} ms grid; compared at the common grid points")  # fmt: skip
+    print("| H (ms) | steps | max abs Δq (rad) | order | max abs Δθ̂ (kg) | order |")
+    print("|---:|---:|---:|---:|---:|---:|")
+    prev = None
+    for h_ms, steps, dq, dth, fault in rows:
+        if prev is None:
+            o_q = o_th = "–"
+        else:
+            ratio = math.log(prev[0] / h_ms)
+            o_q = f"{math.log(prev[2] / dq) / ratio:.2f}"
+            o_th = f"{math.log(prev[3] / dth) / ratio:.2f}"
+        note = "" if fault is None else f" (stopped: {fault})"
+        print(f"| {h_ms:g} | {steps} | {dq:.3e} | {o_q} | {dth:.3e} | {o_th} |{note}")
+        prev = (h_ms, steps, dq, dth)
+
+
+def common_grid(rows: int, h: float, h_ref: float) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of the run and of the reference at their common grid points."""
+    if h >= h_ref:
+        r = int(round(h / h_ref))
+        k = np.arange(rows)
+        return k, k * r
+    r = int(round(h_ref / h))
+    k = np.arange(0, rows, r)
+    return k, k // r
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--accuracy", action="store_true", help="the accuracy table instead")
+    args = parser.parse_args()
+    sys.exit(accuracy() if args.accuracy else speed())

@@ -1,0 +1,269 @@
+/* A minimal FMI 2.0 co-simulation master in C: dlopen an FMU binary and call the fmi2
+   functions as an FMI toolchain does (vatc, benchmarks and memory check).
+
+   cc -O2 -I<fmpy>/c-code benchmarks/fmu_step_harness.c -o fmu_step_harness -ldl -lm
+
+   bench MODEL.so GUID FIRST_IN N_IN FIRST_OUT N_OUT STEPS [RESOURCES_URI]
+       per communication step: fmi2SetReal of N_IN inputs (vr FIRST_IN...), fmi2GetReal of
+       N_OUT outputs, fmi2DoStep(h = 1 ms); prints the best of 5 runs in ns per step.
+   loop CONTROLLER.so CGUID PLANT.so PGUID N STEPS
+       the closed loop controller <-> plant (value references of docs/fmu.md for n joints),
+       with an FMU state saved, serialized, restored and replayed, and a few misuse calls;
+       prints q, theta_hat at the end and exits 1 on any unexpected status. Used under
+       valgrind by scripts/valgrind_fmu.sh.
+   $HARNESS_PRELOAD: a library to dlopen first with RTLD_GLOBAL (libpython, for FMUs such as
+   pythonfmu's that expect the host process to provide it). */
+#include <dlfcn.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <math.h>
+
+#include "fmi2Functions.h"
+
+typedef struct {
+    void *dll;
+    fmi2InstantiateTYPE *instantiate;
+    fmi2FreeInstanceTYPE *freeInstance;
+    fmi2SetupExperimentTYPE *setupExperiment;
+    fmi2EnterInitializationModeTYPE *enterInit;
+    fmi2ExitInitializationModeTYPE *exitInit;
+    fmi2TerminateTYPE *terminate;
+    fmi2SetRealTYPE *setReal;
+    fmi2GetRealTYPE *getReal;
+    fmi2DoStepTYPE *doStep;
+    fmi2GetFMUstateTYPE *getState;
+    fmi2SetFMUstateTYPE *setState;
+    fmi2FreeFMUstateTYPE *freeState;
+    fmi2SerializedFMUstateSizeTYPE *stateSize;
+    fmi2SerializeFMUstateTYPE *serialize;
+    fmi2DeSerializeFMUstateTYPE *deserialize;
+    fmi2Component c;
+} Fmu;
+
+static int quiet = 0;
+
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                   fmi2String category, fmi2String message, ...) {
+    va_list args;
+    (void)env;
+    if (quiet) return;
+    fprintf(stderr, "[%s] %d %s: ", name, (int)status, category);
+    va_start(args, message);
+    vfprintf(stderr, message, args);
+    va_end(args);
+    fputc('\n', stderr);
+}
+
+static void *sym(void *dll, const char *name) {
+    void *f = dlsym(dll, name);
+    if (!f) {
+        fprintf(stderr, "missing symbol %s\n", name);
+        exit(2);
+    }
+    return f;
+}
+
+static fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+static const char *resources = "file:///tmp";
+
+static void load(Fmu *f, const char *path, const char *guid, const char *name) {
+    const char *preload = getenv("HARNESS_PRELOAD");
+    if (preload && *preload && !dlopen(preload, RTLD_NOW | RTLD_GLOBAL)) {
+        fprintf(stderr, "dlopen %s: %s\n", preload, dlerror());
+        exit(2);
+    }
+    f->dll = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!f->dll) {
+        fprintf(stderr, "dlopen %s: %s\n", path, dlerror());
+        exit(2);
+    }
+    f->instantiate = (fmi2InstantiateTYPE *)sym(f->dll, "fmi2Instantiate");
+    f->freeInstance = (fmi2FreeInstanceTYPE *)sym(f->dll, "fmi2FreeInstance");
+    f->setupExperiment = (fmi2SetupExperimentTYPE *)sym(f->dll, "fmi2SetupExperiment");
+    f->enterInit = (fmi2EnterInitializationModeTYPE *)sym(f->dll, "fmi2EnterInitializationMode");
+    f->exitInit = (fmi2ExitInitializationModeTYPE *)sym(f->dll, "fmi2ExitInitializationMode");
+    f->terminate = (fmi2TerminateTYPE *)sym(f->dll, "fmi2Terminate");
+    f->setReal = (fmi2SetRealTYPE *)sym(f->dll, "fmi2SetReal");
+    f->getReal = (fmi2GetRealTYPE *)sym(f->dll, "fmi2GetReal");
+    f->doStep = (fmi2DoStepTYPE *)sym(f->dll, "fmi2DoStep");
+    f->getState = (fmi2GetFMUstateTYPE *)sym(f->dll, "fmi2GetFMUstate");
+    f->setState = (fmi2SetFMUstateTYPE *)sym(f->dll, "fmi2SetFMUstate");
+    f->freeState = (fmi2FreeFMUstateTYPE *)sym(f->dll, "fmi2FreeFMUstate");
+    f->stateSize = (fmi2SerializedFMUstateSizeTYPE *)sym(f->dll, "fmi2SerializedFMUstateSize");
+    f->serialize = (fmi2SerializeFMUstateTYPE *)sym(f->dll, "fmi2SerializeFMUstate");
+    f->deserialize = (fmi2DeSerializeFMUstateTYPE *)sym(f->dll, "fmi2DeSerializeFMUstate");
+    f->c = f->instantiate(name, fmi2CoSimulation, guid, resources, &callbacks, fmi2False,
+                          fmi2False);
+    if (!f->c) {
+        fprintf(stderr, "fmi2Instantiate of %s failed\n", path);
+        exit(2);
+    }
+}
+
+#define CHECK(call, expected)                                                     \
+    do {                                                                          \
+        fmi2Status st_ = (call);                                                  \
+        if (st_ != (expected)) {                                                  \
+            fprintf(stderr, "%s:%d: %s returned %d\n", __FILE__, __LINE__, #call, \
+                    (int)st_);                                                    \
+            return 1;                                                             \
+        }                                                                         \
+    } while (0)
+
+static double now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+static int bench(int argc, char **argv) {
+    Fmu f;
+    unsigned first_in, n_in, first_out, n_out, k;
+    long steps, i;
+    fmi2ValueReference vin[64], vout[64];
+    double in[64], out[64], best = 1e300, sink = 0.0, h = 1e-3;
+    int run;
+    if (argc != 9 && argc != 10) return 2;
+    if (argc == 10) resources = argv[9];
+    first_in = (unsigned)atoi(argv[4]);
+    n_in = (unsigned)atoi(argv[5]);
+    first_out = (unsigned)atoi(argv[6]);
+    n_out = (unsigned)atoi(argv[7]);
+    steps = atol(argv[8]);
+    if (n_in > 64 || n_out > 64) return 2;
+    for (k = 0; k < n_in; k++) vin[k] = first_in + k;
+    for (k = 0; k < n_out; k++) vout[k] = first_out + k;
+    load(&f, argv[2], argv[3], "bench");
+    for (run = 0; run < 5; run++) {
+        double t0, t = 0.0, dt;
+        if (run > 0) f.freeInstance(f.c);
+        if (run > 0) f.c = f.instantiate("bench", fmi2CoSimulation, argv[3], resources,
+                                         &callbacks, fmi2False, fmi2False);
+        CHECK(f.setupExperiment(f.c, fmi2False, 0.0, 0.0, fmi2False, 0.0), fmi2OK);
+        CHECK(f.enterInit(f.c), fmi2OK);
+        CHECK(f.exitInit(f.c), fmi2OK);
+        t0 = now();
+        for (i = 0; i < steps; i++) {
+            for (k = 0; k < n_in; k++) in[k] = 0.1 * sin(t + k); /* fresh inputs every step */
+            CHECK(f.setReal(f.c, vin, n_in, in), fmi2OK);
+            CHECK(f.getReal(f.c, vout, n_out, out), fmi2OK);
+            sink += out[0];
+            CHECK(f.doStep(f.c, t, h, fmi2True), fmi2OK);
+            t += h;
+        }
+        dt = (now() - t0) / steps;
+        if (dt < best) best = dt;
+    }
+    f.freeInstance(f.c);
+    printf("{\"ns_per_step\": %.2f, \"steps\": %ld, \"check\": %.6g}\n", best * 1e9, steps, sink);
+    fflush(stdout); /* before any library destructor runs at exit */
+    return 0;
+}
+
+static int loop(int argc, char **argv) {
+    Fmu ctrl, plant;
+    int n, k;
+    long steps, i;
+    double h = 1e-3, t = 0.0, q[16], tau[16], theta, theta_replay, x_after[32], x_replay[32];
+    fmi2ValueReference vq[32], vtau_c[16], vtau_p[16], vx_p[32], vth;
+    fmi2FMUstate saved = NULL, copy = NULL;
+    size_t size;
+    fmi2Byte *blob;
+    if (argc != 8) return 2;
+    n = atoi(argv[6]);
+    steps = atol(argv[7]);
+    if (n < 1 || n > 16) return 2;
+    for (k = 0; k < 2 * n; k++) {
+        vq[k] = k;              /* controller: q[1..n], dq[1..n] */
+        vx_p[k] = n + k;        /* plant: q[1..n], dq[1..n] after tau[1..n] */
+    }
+    for (k = 0; k < n; k++) {
+        vtau_c[k] = 5 * n + k;  /* controller tau after the 5 input blocks */
+        vtau_p[k] = k;
+    }
+    vth = 6 * n;                /* controller theta_hat[1] */
+    load(&ctrl, argv[2], argv[3], "controller");
+    load(&plant, argv[4], argv[5], "plant");
+    CHECK(ctrl.setupExperiment(ctrl.c, fmi2False, 0.0, 0.0, fmi2False, 0.0), fmi2OK);
+    CHECK(plant.setupExperiment(plant.c, fmi2False, 0.0, 0.0, fmi2False, 0.0), fmi2OK);
+    CHECK(ctrl.enterInit(ctrl.c), fmi2OK);
+    CHECK(plant.enterInit(plant.c), fmi2OK);
+    CHECK(ctrl.exitInit(ctrl.c), fmi2OK);
+    CHECK(plant.exitInit(plant.c), fmi2OK);
+    for (i = 0; i < steps; i++) {
+        if (i == steps / 2) { /* save both FMUs half way, to replay the second half */
+            CHECK(ctrl.getState(ctrl.c, &saved), fmi2OK);
+            CHECK(plant.getState(plant.c, &copy), fmi2OK);
+        }
+        CHECK(plant.getReal(plant.c, vx_p, 2 * n, q), fmi2OK);
+        CHECK(ctrl.setReal(ctrl.c, vq, 2 * n, q), fmi2OK);
+        CHECK(ctrl.getReal(ctrl.c, vtau_c, n, tau), fmi2OK);
+        CHECK(plant.setReal(plant.c, vtau_p, n, tau), fmi2OK);
+        CHECK(ctrl.doStep(ctrl.c, t, h, fmi2True), fmi2OK);
+        CHECK(plant.doStep(plant.c, t, h, fmi2True), fmi2OK);
+        t = (i + 1) * h; /* communication points i h, as in the replay below */
+    }
+    CHECK(plant.getReal(plant.c, vx_p, 2 * n, x_after), fmi2OK);
+    CHECK(ctrl.getReal(ctrl.c, &vth, 1, &theta), fmi2OK);
+    /* replay the second half from the saved states, the controller's through serialization */
+    CHECK(ctrl.stateSize(ctrl.c, saved, &size), fmi2OK);
+    blob = (fmi2Byte *)malloc(size);
+    CHECK(ctrl.serialize(ctrl.c, saved, blob, size), fmi2OK);
+    CHECK(ctrl.freeState(ctrl.c, &saved), fmi2OK);
+    CHECK(ctrl.deserialize(ctrl.c, blob, size, &saved), fmi2OK);
+    free(blob);
+    CHECK(ctrl.setState(ctrl.c, saved), fmi2OK);
+    CHECK(plant.setState(plant.c, copy), fmi2OK);
+    t = (steps / 2) * h;
+    for (i = steps / 2; i < steps; i++) {
+        CHECK(plant.getReal(plant.c, vx_p, 2 * n, q), fmi2OK);
+        CHECK(ctrl.setReal(ctrl.c, vq, 2 * n, q), fmi2OK);
+        CHECK(ctrl.getReal(ctrl.c, vtau_c, n, tau), fmi2OK);
+        CHECK(plant.setReal(plant.c, vtau_p, n, tau), fmi2OK);
+        CHECK(ctrl.doStep(ctrl.c, t, h, fmi2True), fmi2OK);
+        CHECK(plant.doStep(plant.c, t, h, fmi2True), fmi2OK);
+        t = (i + 1) * h;
+    }
+    CHECK(plant.getReal(plant.c, vx_p, 2 * n, x_replay), fmi2OK);
+    CHECK(ctrl.getReal(ctrl.c, &vth, 1, &theta_replay), fmi2OK);
+    if (memcmp(x_after, x_replay, 2 * n * sizeof(double)) != 0 || theta != theta_replay) {
+        fprintf(stderr, "replay from the saved FMU state differs\n");
+        return 1;
+    }
+    /* misuse: each returns fmi2Error, nothing crashes or leaks */
+    quiet = 1;
+    {
+        fmi2ValueReference bad = 100000;
+        double nan_value = NAN, h_bad = -1.0;
+        CHECK(plant.getReal(plant.c, &bad, 1, q), fmi2Error);
+        CHECK(plant.setState(plant.c, copy), fmi2OK); /* restore from the error state */
+        CHECK(ctrl.setReal(ctrl.c, vq, 1, &nan_value), fmi2Error);
+        CHECK(ctrl.setState(ctrl.c, saved), fmi2OK); /* restore from the error state */
+        CHECK(ctrl.doStep(ctrl.c, (steps / 2) * h, h_bad, fmi2True), fmi2Error);
+    }
+    quiet = 0;
+    CHECK(ctrl.freeState(ctrl.c, &saved), fmi2OK);
+    CHECK(plant.freeState(plant.c, &copy), fmi2OK);
+    CHECK(plant.terminate(plant.c), fmi2OK);
+    ctrl.freeInstance(ctrl.c);
+    plant.freeInstance(plant.c);
+    dlclose(ctrl.dll);
+    dlclose(plant.dll);
+    printf("{\"t\": %.6f, \"q\": [", t);
+    for (k = 0; k < n; k++) printf("%s%.17g", k ? ", " : "", x_after[k]);
+    printf("], \"theta_hat\": %.17g}\n", theta);
+    return 0;
+}
+
+int main(int argc, char **argv) {
+    if (argc >= 2 && strcmp(argv[1], "bench") == 0) return bench(argc, argv);
+    if (argc >= 2 && strcmp(argv[1], "loop") == 0) return loop(argc, argv);
+    fprintf(stderr,
+            "usage: %s bench MODEL.so GUID FIRST_IN N_IN FIRST_OUT N_OUT STEPS [RESOURCES_URI]\n"
+            "       %s loop CONTROLLER.so CGUID PLANT.so PGUID N STEPS\n",
+            argv[0], argv[0]);
+    return 2;
+}

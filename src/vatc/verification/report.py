@@ -1,0 +1,319 @@
+"""The ``vatc verify`` report: text for the terminal, Markdown for ``--report``, JSON.
+
+Text and Markdown come from one list of blocks (headings, tables, lines), so they say the
+same thing.
+"""
+
+from __future__ import annotations
+
+import math
+import unicodedata
+
+from vatc.verification import VerificationResult
+from vatc.verification.branch_bound import RTOL
+from vatc.verification.conditions import KEYS
+
+CONSTANT_KEYS = ("lambda_m", "lambda_M", "alpha_M", "c1", "c2", "c_g", "eta")
+
+
+def _g(x, digits: int = 6) -> str:
+    if x is None:
+        return "–"
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
+    return f"{x:.{digits}g}"
+
+
+def _vec(xs) -> str:
+    return "(" + ", ".join(_g(x, 4) for x in xs) + ")"
+
+
+def verdict(result: VerificationResult) -> str:
+    """One line: do the gains satisfy the theorem, and what the Lyapunov checks found."""
+    name = result.scenario.name
+    names = {"16": "(16)", "17": "(17)", "18": "(18)", "lambda1": "λ1 > 0", "lambda2": "λ2 > 0"}
+    if result.holds:
+        head = f"VERDICT: {name}: every condition holds — the theorem applies to these gains"
+    else:
+        failed = ", ".join(names[k] for k in result.failed())
+        head = (
+            f"VERDICT: {name}: the theorem's conditions FAIL ({failed}) — "
+            "the theorem does not cover these gains"
+        )
+    if result.lyapunov:
+        p, h = result.lyapunov["printed"], result.lyapunov["halved"]
+        head += (
+            f"; (32) with the printed V: {'counterexample' if p.counterexample else 'none found'}"
+            f", with the halved V: {'counterexample' if h.counterexample else 'none found'}"
+        )
+    return head
+
+
+def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list:
+    """The report as ("h", text) / ("table", header, rows) / ("p", text) blocks."""
+    s, c = result.scenario, result.constants
+    out: list = [
+        ("h", f"vatc verify: {s.name}"),
+        (
+            "p",
+            f"kp = {_g(s.kp)}, kv = {_g(s.kv)}, α = {_g(s.alpha)}, Γ = {_vec(s.gamma)}, "
+            f"γ̄ = {_g(s.gamma_bar)} rad/s, horizon {_g(s.horizon)} s, "
+            f"λ(t): {s.lambda_schedule.kind} {s.lambda_schedule.to_mapping()}",
+        ),
+        ("h", "Constants (P2–P4, A.1, η)"),
+    ]
+    rows = []
+    for item in c.items():
+        mark = "≤ inf" if item.kind == "lower" else "≥ sup"
+        rows.append(
+            [
+                item.symbol,
+                _g(item.certified, 7),
+                mark,
+                _g(item.attained, 7),
+                f"{100 * item.gap:.3f} %",
+                "yes" if item.converged else "budget",
+            ]
+        )
+    out.append(("table", ["constant", "certified", "", "attained", "gap", "converged"], rows))
+    out.append(
+        (
+            "p",
+            f"certified: interval branch and bound over the model's CasADi expressions, "
+            f"q ∈ [−π, π]^{s.model.n}, relative tolerance {c.rtol:g} on the maximised "
+            "quantity (squared norms); attained: best point of the search polished by IPOPT. "
+            "The conditions use the certified values.",
+        )
+    )
+    out.append(("h", "Conditions"))
+    rows = []
+    for key in KEYS:
+        cond = result.conditions[key]
+        rows.append(
+            [
+                key,
+                cond.label,
+                _g(cond.lhs, 7),
+                _g(cond.rhs, 7),
+                _g(cond.margin, 7),
+                "✓" if cond.holds else "✗",
+            ]
+        )
+    out.append(("table", ["", "condition", "lhs", "rhs", "margin", ""], rows))
+    for line in result.forms():
+        out.append(("p", line))
+    if with_suggestion:
+        sg = result.suggestion
+        out.append(("h", "Gain synthesis"))
+        out.append(
+            (
+                "p",
+                f"For α = {_g(sg.alpha)}: (16), λ1 > 0, λ2 > 0 hold exactly when "
+                f"kp > {_g(sg.kp_min, 8)} and kv > {_g(sg.kv_min, 8)} ((16) follows from "
+                "λ1 > 0), so the smallest gains are smallest in kp and in kv at once: "
+                f"suggested kp = {_g(sg.kp, 8)}, kv = {_g(sg.kv, 8)} (next 4-digit numbers).",
+            )
+        )
+        kp, kv = sg.alpha_range_gains
+        if sg.alpha_range:
+            lo, hi = sg.alpha_range
+            text = f"For kp = {_g(kp)}, kv = {_g(kv)}: α ∈ ({_g(lo)}, {_g(hi)}) satisfies them."
+        else:
+            text = f"For kp = {_g(kp)}, kv = {_g(kv)}: no α > 0 satisfies them."
+        out.append(("p", text))
+    if result.lyapunov:
+        out.append(("h", "Lyapunov function (24)"))
+        r = result.region
+        out.append(
+            (
+                "p",
+                f"Region: q̃ ∈ [−{_g(r.e_max)}, {_g(r.e_max)}]^{s.model.n} rad, ‖q̇‖ ≤ γ̄ = "
+                f"{_g(r.gamma_bar)} rad/s, θ̃ ∈ ±{_vec(r.theta_max)}, t ∈ [0, {_g(r.horizon)}] "
+                "s; V̇ exact (CasADi) along the closed loop (11), (28), (1); sampling plus "
+                "IPOPT (finds counterexamples, cannot prove their absence).",
+            )
+        )
+        pos = result.conditions["16"].holds and c.lambda_m.certified > 0
+        out.append(
+            (
+                "p",
+                "Positive definiteness: "
+                + (
+                    "certified by (16) via (25) (λm{M} > 0, kp + α kv > α² λM{M})."
+                    if pos
+                    else "not certified: (16) fails, so (25) does not give V ≥ 0."
+                ),
+            )
+        )
+        rows = []
+        for form, fr in result.lyapunov.items():
+            w = fr.worst
+            rows.append(
+                [
+                    form,
+                    _g(fr.v_min_ratio, 5) + (" ✓" if fr.v_min_ratio > 0 else " ✗ (V < 0 found)"),
+                    "COUNTEREXAMPLE" if fr.counterexample else "none found",
+                    f"q̃={_vec(w.e)} q̃̇={_vec(w.de)} θ̃={_vec(w.theta_tilde)} t={_g(w.t, 4)}",
+                    _g(w.vdot, 6),
+                    _g(w.bound, 6),
+                    _g(w.violation, 4),
+                    _g(fr.normalised_slack, 4),
+                ]
+            )
+        out.append(
+            (
+                "table",
+                [
+                    "V",
+                    "min V/‖x‖²",
+                    "(32)",
+                    "worst point",
+                    "V̇",
+                    "bound",
+                    "V̇ − bound",
+                    "max (V̇ − bound)/‖(q̃, q̃̇)‖²",
+                ],
+                rows,
+            )
+        )
+        out.append(
+            (
+                "p",
+                f"{result.lyapunov['halved'].samples} samples per form; the last column is "
+                "over the samples only (≤ 0: room left by (32); > 0: violated). "
+                "The λ-terms of (32) "
+                "are those of the halved V (NOTES.md erratum 2); for the printed V its own "
+                "(doubled) λ-terms are used.",
+            )
+        )
+    inv = result.invariance
+    if inv is not None:
+        out.append(("h", "Invariance along the run (halved V, reference simulation)"))
+        if inv.premises_hold:
+            claim = f"premises hold (λ1, λ2 > 0): V(t) ≤ W(t) with μ1 = {_g(inv.mu1, 4)} — " + (
+                "holds over the whole run"
+                if inv.first_bound_violation is None
+                else f"VIOLATED first at t = {_g(inv.first_bound_violation, 5)} s"
+            )
+        else:
+            claim = (
+                "premises fail (λ1 > 0 or λ2 > 0 does not hold): the proof gives no bound; "
+                "observed against V(0) + ∫r (the μ = 0 bound): "
+                + (
+                    "within it"
+                    if inv.first_bound_violation is None
+                    else f"exceeded first at t = {_g(inv.first_bound_violation, 5)} s"
+                )
+            )
+        out.append(("p", claim))
+        rows = [
+            ["V(0)", _g(inv.v0)],
+            ["max V(t)", _g(inv.v_max)],
+            ["V(end)", _g(inv.v_final)],
+            ["bound W(end)", _g(inv.bound_final)],
+            ["first increase of V", _g(inv.first_increase) + (" s" if inv.first_increase else "")],
+            ["max ‖q̇(t)‖", f"{_g(inv.dq_max)} rad/s (γ̄ = {_g(inv.gamma_bar)})"],
+            [
+                "A2 (‖q̇‖ ≤ γ̄)",
+                "holds over the run"
+                if inv.first_a2_violation is None
+                else f"violated first at t = {_g(inv.first_a2_violation, 5)} s",
+            ],
+            [
+                "run",
+                f"{inv.samples} samples, {_g(inv.simulated)} s simulated"
+                + (f", diverged at {_g(inv.diverged_at)} s" if inv.diverged_at is not None else ""),
+            ],
+        ]
+        out.append(("table", ["quantity", "value"], rows))
+    out.append(("p", verdict(result)))
+    return out
+
+
+def _width(text: str) -> int:
+    """Columns a string takes on a terminal (combining marks such as the dot of q̇ take none)."""
+    return sum(0 if unicodedata.combining(ch) else 1 for ch in text)
+
+
+def _pad(text: str, width: int) -> str:
+    return text + " " * (width - _width(text))
+
+
+def _text_table(header, rows) -> list[str]:
+    cols = [header, *rows]
+    widths = [max(_width(str(r[i])) for r in cols) for i in range(len(header))]
+    lines = [
+        "  " + "  ".join(_pad(str(h), w) for h, w in zip(header, widths, strict=False)).rstrip()
+    ]
+    lines.append("  " + "  ".join("-" * w for w in widths))
+    for r in rows:
+        lines.append(
+            "  " + "  ".join(_pad(str(x), w) for x, w in zip(r, widths, strict=False)).rstrip()
+        )
+    return lines
+
+
+def to_text(result: VerificationResult, *, with_suggestion: bool = False) -> str:
+    lines: list[str] = []
+    for b in blocks(result, with_suggestion=with_suggestion):
+        if b[0] == "h":
+            lines += ["", b[1]]
+        elif b[0] == "table":
+            lines += _text_table(b[1], b[2])
+        else:
+            lines.append(b[1])
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def to_markdown(result: VerificationResult, *, with_suggestion: bool = False) -> str:
+    lines: list[str] = []
+    first = True
+    for b in blocks(result, with_suggestion=with_suggestion):
+        if b[0] == "h":
+            lines += ["", ("# " if first else "## ") + b[1], ""]
+            first = False
+        elif b[0] == "table":
+            header = [h or " " for h in b[1]]
+            lines.append("| " + " | ".join(header) + " |")
+            lines.append("|" + "|".join("---" for _ in header) + "|")
+            for r in b[2]:
+                lines.append("| " + " | ".join(str(x).replace("|", "\\|") for x in r) + " |")
+            lines.append("")
+        else:
+            lines += [b[1], ""]
+    return "\n".join(lines).strip("\n") + "\n"
+
+
+def to_json(result: VerificationResult) -> dict:
+    """The JSON document of ``vatc verify --json``."""
+    c = result.constants
+    doc = {
+        "scenario": result.scenario.name,
+        "gains": {
+            "kp": result.scenario.kp,
+            "kv": result.scenario.kv,
+            "alpha": result.scenario.alpha,
+            "gamma": list(result.scenario.gamma),
+            "gamma_bar": result.scenario.gamma_bar,
+        },
+        "constants": {k: getattr(c, k).to_json() for k in CONSTANT_KEYS},
+        "trajectory": {"dqd_sup": c.dqd.to_json(), "ddqd_sup": c.ddqd.to_json()},
+        "branch_and_bound": {"rtol": c.rtol, "default_rtol": RTOL},
+        "conditions": {k: result.conditions[k].to_json() for k in KEYS},
+        "forms": result.forms(),
+        "suggestion": result.suggestion.to_json(),
+        "lyapunov": None,
+        "invariance": None if result.invariance is None else result.invariance.to_json(),
+        "holds": result.holds,
+        "verdict": verdict(result),
+        "timings": result.timings,
+    }
+    if result.lyapunov is not None:
+        doc["lyapunov"] = {
+            "region": result.region.to_json(),
+            "positive_definite_certified": bool(
+                result.conditions["16"].holds and c.lambda_m.certified > 0
+            ),
+            **{form: fr.to_json() for form, fr in result.lyapunov.items()},
+        }
+    return doc

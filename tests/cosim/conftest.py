@@ -1,0 +1,52 @@
+"""Shared fixtures of the co-simulation tests: one FMU build of the paper scenario."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+
+from vatc.scenarios import load_scenario
+
+
+@pytest.fixture(scope="session")
+def paper():
+    return load_scenario("paper")
+
+
+@pytest.fixture(scope="session")
+def fmus(tmp_path_factory, paper):
+    """The controller and plant FMUs of the paper scenario (built once)."""
+    from vatc.fmu_build import build_fmus
+
+    return build_fmus(paper, tmp_path_factory.mktemp("cosim-fmus"))
+
+
+@pytest.fixture(scope="session")
+def short_toml(tmp_path_factory) -> Path:
+    """The paper scenario over 0.5 s, as a TOML file (for the CLI)."""
+    from vatc.scenarios import scenario_text
+
+    _, text = scenario_text("paper")
+    assert "horizon = 10.0" in text
+    path = tmp_path_factory.mktemp("cosim-scenarios") / "short.toml"
+    path.write_text(text.replace("horizon = 10.0", "horizon = 0.5"), encoding="utf-8")
+    return path
+
+
+@pytest.fixture(scope="session")
+def rrd_rows():
+    """rrd_rows(path): rows per entity on sim_time, read back with rerun's own reader."""
+    return _rrd_rows
+
+
+def _rrd_rows(path: Path) -> dict[str, int]:
+    """Rows per entity path on the sim_time timeline, read back with rerun's own reader."""
+    from rerun.chunk import RrdReader
+
+    rows: dict[str, int] = defaultdict(int)
+    for chunk in RrdReader(path).stream():
+        if not chunk.is_static and "sim_time" in chunk.timeline_names:
+            rows[chunk.entity_path] += chunk.num_rows
+    return dict(rows)

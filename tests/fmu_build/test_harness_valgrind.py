@@ -1,0 +1,73 @@
+"""The C master (benchmarks/fmu_step_harness.c): same closed loop as through fmpy, and a
+clean valgrind run (no error, no definite or indirect leak)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+from fmu_build_driver import OK, Slave
+
+from vatc.fmu_build.builder import fmi_headers_dir
+
+HARNESS = Path(__file__).parents[2] / "benchmarks" / "fmu_step_harness.c"
+
+
+@pytest.fixture(scope="module")
+def harness(tmp_path_factory) -> Path:
+    exe = tmp_path_factory.mktemp("harness") / "fmu_step_harness"
+    subprocess.run(
+        ["cc", "-O2", "-g", f"-I{fmi_headers_dir()}", str(HARNESS), "-o", str(exe), "-ldl", "-lm"],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    return exe
+
+
+def _loop_args(built, steps: int) -> list[str]:
+    so = {r: next((getattr(built, f"{r}_dir") / "binaries").rglob("*.so")) for r in
+          ("controller", "plant")}  # fmt: skip
+    return [
+        "loop", str(so["controller"]), built.guids["controller"], str(so["plant"]),
+        built.guids["plant"], str(built.scenario.model.n), str(steps),
+    ]  # fmt: skip
+
+
+def _fmpy_loop(built, steps: int, h: float = 1e-3):
+    ctrl, plant = Slave(built.controller_dir), Slave(built.plant_dir)
+    ctrl.init()
+    plant.init()
+    n = built.scenario.model.n
+    for i in range(steps):
+        x = plant.get_array("q", n) + plant.get_array("dq", n)
+        ctrl.set_array("q", x[:n])
+        ctrl.set_array("dq", x[n:])
+        plant.set_array("tau", ctrl.get_array("tau", n))
+        assert ctrl.step(i * h, h) == OK and plant.step(i * h, h) == OK
+    out = plant.get_array("q", n), ctrl.get_one("theta_hat[1]")
+    ctrl.free()
+    plant.free()
+    return out
+
+
+def test_harness_closed_loop_equals_fmpy(harness, paper_fmus):
+    proc = subprocess.run([str(harness), *_loop_args(paper_fmus, 400)], capture_output=True,
+                          text=True, timeout=60)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    res = json.loads(proc.stdout)
+    q, theta = _fmpy_loop(paper_fmus, 400)
+    assert res["q"] == q and res["theta_hat"] == theta  # bit for bit
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")
+def test_valgrind_closed_loop_is_clean(harness, paper_fmus):
+    proc = subprocess.run(
+        ["valgrind", "--error-exitcode=3", "--leak-check=full",
+         "--errors-for-leak-kinds=definite,indirect", "-q", str(harness),
+         *_loop_args(paper_fmus, 1000)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "ERROR SUMMARY" not in proc.stderr or "0 errors" in proc.stderr

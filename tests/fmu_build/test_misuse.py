@@ -1,0 +1,55 @@
+"""Every misuse returns fmi2Error with a logged message, and the process lives.
+
+The cases (misuse_cases.py) run in a subprocess, so that a crash shows as a failure here
+instead of killing pytest."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+DISCARD, ERROR = 2, 3
+EXPECTED_DISCARD = {"non-finite controller step", "non-finite plant step"}
+
+
+@pytest.fixture(scope="module")
+def misuse_results(paper_fmus) -> dict:
+    script = Path(__file__).with_name("misuse_cases.py")
+    proc = subprocess.run(
+        [sys.executable, str(script), str(paper_fmus.controller_dir), str(paper_fmus.plant_dir)],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
+    assert rows and rows[-1]["case"] == "done", proc.stdout[-2000:] + proc.stderr[-2000:]
+    return {r["case"]: r for r in rows[:-1]}
+
+
+def _case_names() -> list[str]:
+    sys.path.insert(0, str(Path(__file__).parent))
+    from misuse_cases import cases
+
+    names = [c[0] for c in cases(Path("."), Path("."))]
+    return names + ["instantiate with a wrong GUID", "instantiate for model exchange"]
+
+
+@pytest.mark.parametrize("case", _case_names())
+def test_misuse_is_refused_and_logged(misuse_results, case):
+    r = misuse_results[case]
+    expected = DISCARD if case in EXPECTED_DISCARD else ERROR
+    assert r["status"] == expected, r
+    assert r["logged"] and r["logged"][0], r  # a message through the logger callback
+    assert r["alive"], r
+
+
+def test_messages_say_why(misuse_results):
+    assert "not finite" in misuse_results["set NaN input"]["logged"][0]
+    assert "cannot be set" in misuse_results["set output tau"]["logged"][0]
+    assert "illegal call sequence" in misuse_results["doStep before initialization"]["logged"][0]
+    assert "GUID" in misuse_results["instantiate with a wrong GUID"]["logged"][0]
+    assert "RK4 sub-step" in misuse_results["non-finite plant step"]["logged"][0]
+    assert "theta_hat[1]" in misuse_results["non-finite controller step"]["logged"][0]
