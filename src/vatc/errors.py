@@ -29,11 +29,3 @@ class VatcInputError(ValueError):
         """The same error with its field path under ``prefix`` (e.g. ``model.links[2]``)."""
         return VatcInputError(f"{prefix}.{self.field}", self.expected, self.got, self.source)
 
-
-class DivergenceError(RuntimeError):
-    """A run that left the region where its results mean anything."""
-
-    def __init__(self, time: float, reason: str):
-        self.time = time
-        self.reason = reason
-        super().__init__(f"diverged at t = {time:.6g} s: {reason}")
