@@ -5,7 +5,7 @@ integrators on the right-hand side of the same CasADi Function (``closed_loop(..
 LSODA also gets the exact Jacobian of that Function, as CVODES does. Prints both wall times
 (best of ``--repeat``), their ratio and the largest difference between the trajectories.
 
-    /work/venv/bin/python benchmarks/bench_simulation.py [--repeat 3]
+    python benchmarks/bench_simulation.py [--repeat 3]
 """
 
 from __future__ import annotations

@@ -10,8 +10,8 @@ so the tables are exactly what a user gets from the commands listed beside them:
 3. the robustness study of Remark 2 on the 30 s ``study-*`` scenarios: a torque disturbance,
    q̇ measurement noise, a 10% error in m1; variant vs traditional vs σ-modification.
 
-    /work/venv/bin/python scripts/reproduce.py            # rewrite the tables in the doc
-    /work/venv/bin/python scripts/reproduce.py --dry-run  # print them only
+    python scripts/reproduce.py            # rewrite the tables in the doc
+    python scripts/reproduce.py --dry-run  # print them only
 
 The doc's tables sit between ``<!-- table:NAME -->`` and ``<!-- /table:NAME -->`` markers;
 the prose around them is not touched.
