@@ -28,4 +28,3 @@ class VatcInputError(ValueError):
     def with_prefix(self, prefix: str) -> VatcInputError:
         """The same error with its field path under ``prefix`` (e.g. ``model.links[2]``)."""
         return VatcInputError(f"{prefix}.{self.field}", self.expected, self.got, self.source)
-

@@ -19,7 +19,18 @@ import casadi as ca
 from vatc.control.schedules import lambda_expression
 from vatc.model.dynamics import ManipulatorModel
 
-CONTROL_INPUTS = ["q", "dq", "q_ref", "dq_ref", "ddq_ref", "theta_hat", "theta0", "kp", "kv", "alpha"]
+CONTROL_INPUTS = [
+    "q",
+    "dq",
+    "q_ref",
+    "dq_ref",
+    "ddq_ref",
+    "theta_hat",
+    "theta0",
+    "kp",
+    "kv",
+    "alpha",
+]
 CONTROL_OUTPUTS = ["tau", "e", "de", "s"]
 UPDATE_INPUTS = [
     "t",

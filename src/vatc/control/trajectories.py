@@ -140,7 +140,10 @@ class Trajectory:
         if self.kind == "sine_cosine":
             amp, omega = p["amplitude"], p["omega"]
             return ca.vertcat(
-                *[amp[i] * ca.sin(omega * t + (math.pi / 2 if i % 2 else 0.0)) for i in range(self.n)]
+                *[
+                    amp[i] * ca.sin(omega * t + (math.pi / 2 if i % 2 else 0.0))
+                    for i in range(self.n)
+                ]
             )
         if self.kind == "setpoint":
             return ca.DM(p["q"]) + 0 * t
@@ -157,9 +160,7 @@ class Trajectory:
         qd = self.position(t)
         dqd = ca.jacobian(qd, t)
         ddqd = ca.jacobian(dqd, t)
-        return ca.Function(
-            "reference", [t], [qd, dqd, ddqd], ["t"], ["q_ref", "dq_ref", "ddq_ref"]
-        )
+        return ca.Function("reference", [t], [qd, dqd, ddqd], ["t"], ["q_ref", "dq_ref", "ddq_ref"])
 
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q_d, q̇_d, q̈_d) at time t as arrays."""

@@ -94,9 +94,7 @@ class ArmDescription:
         names = self.parameter_names()
         for p in unknown:
             if p not in names:
-                raise VatcInputError(
-                    "unknown", f"parameter names among {', '.join(names)}", p
-                )
+                raise VatcInputError("unknown", f"parameter names among {', '.join(names)}", p)
         if len(set(unknown)) != len(unknown):
             raise VatcInputError("unknown", "each parameter named once", list(unknown))
         if not unknown:

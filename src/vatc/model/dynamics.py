@@ -179,11 +179,7 @@ class ManipulatorModel:
         """P5, eq. (9): Φ = ∂τ/∂θ and Λ = τ|θ=0, with a check that τ is linear in θ."""
         s = self._sym
         v, w, q = s.v, s.w, s.q
-        tau = (
-            ca.mtimes(self._M, v)
-            + ca.mtimes(ca.substitute(self._C, s.dq, w), w)
-            + self._g
-        )
+        tau = ca.mtimes(self._M, v) + ca.mtimes(ca.substitute(self._C, s.dq, w), w) + self._g
         phi = ca.jacobian(tau, s.theta)
         unknown = self.description.unknown
         if ca.depends_on(phi, s.theta):

@@ -124,7 +124,9 @@ def scenario_text(name_or_path: str | None) -> tuple[str, str]:
     try:
         return str(path), path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
-        raise VatcInputError("scenario", "a readable UTF-8 TOML file", str(err), str(path)) from None
+        raise VatcInputError(
+            "scenario", "a readable UTF-8 TOML file", str(err), str(path)
+        ) from None
 
 
 def load_scenario(name_or_path: str | None = None) -> Scenario:

@@ -78,9 +78,15 @@ class Objective:
         centred = fc_hi[0].copy()
         for row in terms:  # upward-rounded sum
             centred = np.nextafter(centred + row, np.inf)
-        upper = np.minimum(f_hi[0], centred)
+        # nan (e.g. inf − inf in an unbounded enclosure) means "no bound": never prune on it
+        upper = np.minimum(_nan_to(f_hi[0], np.inf), _nan_to(centred, np.inf))
+        fc_lo, fc_hi = _nan_to(fc_lo, -np.inf), _nan_to(fc_hi, np.inf)
         split = np.argmax(np.where(self.active[:, None], terms + (hi - lo) * 1e-300, -1.0), axis=0)
         return upper, fc_lo[0], 0.5 * (fc_lo[0] + fc_hi[0]), split
+
+
+def _nan_to(x: np.ndarray, value: float) -> np.ndarray:
+    return np.where(np.isnan(x), value, x)
 
 
 @dataclass

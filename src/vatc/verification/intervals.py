@@ -270,6 +270,36 @@ _BINARY = {
 _OP_NAMES = {getattr(ca, k): k for k in dir(ca) if k.startswith("OP_")}
 
 
+_COMPARISONS = (ca.OP_LE, ca.OP_LT)
+
+
+def _is_selector(nodes: dict, operands: tuple) -> bool:
+    """Whether a division is CasADi's derivative selector (a≤b) / ((a≤b) + (b≤a)).
+
+    CasADi differentiates fmin/fmax into this ratio. Its denominator is ≥ 1 (a ≤ b or b ≤ a
+    always holds), which plain interval division cannot know: it would see [0, 2] and give
+    an unbounded result at every box straddling the kink.
+    """
+    num, den = operands
+    if num not in nodes or den not in nodes:
+        return False
+    op_n, args_n = nodes[num]
+    op_d, args_d = nodes[den]
+    if op_n not in _COMPARISONS or op_d != ca.OP_ADD or args_d[0] != num:
+        return False
+    other = nodes.get(args_d[1])
+    return other is not None and other[0] in _COMPARISONS and other[1] == args_n[::-1]
+
+
+def _selector_ratio(p: Interval, den: Interval) -> Interval:
+    """p / den for p = (a≤b) ∈ {0, 1} and den = p + (b≤a) ∈ {1, 2}: a value in [0, 1]."""
+    sure1, sure0 = p[0] >= 1, p[1] <= 0
+    with np.errstate(divide="ignore"):
+        lo = np.where(sure1, _down(1.0 / np.maximum(den[1], 1.0)), 0.0)
+        hi = np.where(sure0, 0.0, np.where(sure1, _up(1.0 / np.maximum(den[0], 1.0)), 1.0))
+    return lo, np.minimum(hi, 1.0)
+
+
 class UnsupportedOperation(ValueError):
     """The Function uses an operation the interval interpreter does not know."""
 
@@ -289,11 +319,19 @@ class IntervalFunction:
         self.function = f
         self._n_work = f.sz_w()
         program = []
+        writer: dict[int, int] = {}  # work slot -> instruction that last wrote it
+        nodes: dict[int, tuple] = {}  # instruction -> (op, writers of its operands)
         for k in range(f.n_instructions()):
             op = f.instruction_id(k)
             ins = list(f.instruction_input(k))
             outs = list(f.instruction_output(k))
-            if op == ca.OP_CONST:
+            if op not in (ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST):
+                nodes[k] = (op, tuple(writer.get(i) for i in ins))
+            if op != ca.OP_OUTPUT:
+                writer[outs[0]] = k
+            if op == ca.OP_DIV and _is_selector(nodes, nodes[k][1]):
+                program.append((op, outs[0], (ins[0], ins[1]), _selector_ratio))
+            elif op == ca.OP_CONST:
                 program.append((op, outs[0], None, float(f.instruction_constant(k))))
             elif op == ca.OP_INPUT:
                 program.append((op, outs[0], (ins[0], ins[1]), None))
