@@ -117,3 +117,16 @@ def test_three_link_constants_bracket_dense_sampling(angles):
             assert c.attained <= c.certified
             assert s <= c.certified * (1 + 1e-3), (name, s, c.certified)
             assert c.attained >= 0.97 * s, (name, c.attained, s)
+
+
+def test_quintic_reference_bounds():
+    """fmin/fmax (held ends) differentiate into a selector ratio the interpreter must bound."""
+    from vatc.verification.constants import trajectory_objectives
+
+    tr = Trajectory.quintic([0.0, 0.0], [1.0, 0.5], 2.0, 0.5)
+    sampled = tr.speed_bounds(10.0, samples=200001)
+    for k, (name, obj) in enumerate(trajectory_objectives(tr, 10.0).items()):
+        c = certify(obj, extra_starts=0)
+        assert c.converged, name
+        assert sampled[k] * (1 - 1e-9) <= c.certified <= sampled[k] * 1.001
+        assert c.attained <= c.certified

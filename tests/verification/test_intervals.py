@@ -107,3 +107,18 @@ def test_symmetries_of_the_model_are_found():
     m = ManipulatorModel(paper_arm())
     q = np.array([0.3, -1.2])
     assert np.allclose(m.M(q), m.M(q + 0.77))
+
+
+def test_selector_of_fmin_fmax_derivatives_is_bounded():
+    x = ca.SX.sym("x")
+    f = ca.Function("d", [x], [ca.jacobian(ca.fmin(ca.fmax(x, 0), 1) ** 3, x)])
+    fi = iv.IntervalFunction(f)
+    ((lo, hi),) = fi((np.array([[-0.5, 0.5, 0.9]]), np.array([[0.5, 1.5, 1.1]])))
+    assert np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))
+    assert np.all(hi <= 3.0 + 1e-12) and np.all(lo >= -1e-12)
+    for xv in np.linspace(-0.5, 1.5, 41):
+        val = float(f(xv))
+        inside = [(a <= xv <= b) for a, b in ((-0.5, 0.5), (0.5, 1.5), (0.9, 1.1))]
+        for j, ok in enumerate(inside):
+            if ok:
+                assert lo[0, j] <= val <= hi[0, j]

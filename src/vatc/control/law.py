@@ -19,35 +19,13 @@ import casadi as ca
 from vatc.control.schedules import lambda_expression
 from vatc.model.dynamics import ManipulatorModel
 
-CONTROL_INPUTS = [
-    "q",
-    "dq",
-    "q_ref",
-    "dq_ref",
-    "ddq_ref",
-    "theta_hat",
-    "theta0",
-    "kp",
-    "kv",
-    "alpha",
-]
-CONTROL_OUTPUTS = ["tau", "e", "de", "s"]
-UPDATE_INPUTS = [
-    "t",
-    "q",
-    "dq",
-    "q_ref",
-    "dq_ref",
-    "ddq_ref",
-    "theta_hat",
-    "theta_anchor",
-    "theta0",
-    "alpha",
-    "gamma",
-    "lambda_a",
-    "lambda_b",
-    "lambda_p",
-]
+# Input and output names of the two Functions, in signature order (the FMU code relies on it).
+CONTROL_INPUTS = "q dq q_ref dq_ref ddq_ref theta_hat theta0 kp kv alpha".split()
+CONTROL_OUTPUTS = "tau e de s".split()
+UPDATE_INPUTS = (
+    "t q dq q_ref dq_ref ddq_ref theta_hat theta_anchor theta0 alpha gamma "
+    "lambda_a lambda_b lambda_p"
+).split()
 UPDATE_OUTPUTS = ["dtheta_hat", "lambda"]
 
 

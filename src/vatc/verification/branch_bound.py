@@ -82,7 +82,10 @@ class Objective:
         upper = np.minimum(_nan_to(f_hi[0], np.inf), _nan_to(centred, np.inf))
         fc_lo, fc_hi = _nan_to(fc_lo, -np.inf), _nan_to(fc_hi, np.inf)
         split = np.argmax(np.where(self.active[:, None], terms + (hi - lo) * 1e-300, -1.0), axis=0)
-        return upper, fc_lo[0], 0.5 * (fc_lo[0] + fc_hi[0]), split
+        # the value at the centre in floats (CasADi): the attained estimate; an interval's
+        # midpoint is no such value where the enclosure is wide (e.g. at a kink of fmin)
+        value = _nan_to(np.array(self.value_fn(c, self.p_value), dtype=float).ravel(), -np.inf)
+        return upper, fc_lo[0], value, split
 
 
 def _nan_to(x: np.ndarray, value: float) -> np.ndarray:

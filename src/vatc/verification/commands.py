@@ -106,9 +106,19 @@ def verify(
 
     if report_path and not os.path.isdir(os.path.dirname(os.path.abspath(report_path))):
         raise VatcInputError("--report", "a file in an existing directory", report_path)
+    from vatc.verification.intervals import UnsupportedOperation
+
     sc = load_scenario(scenario)
     progress = _Progress(not quiet)
-    result = verify_scenario(sc, rtol=rtol, samples=samples, run=not no_run, progress=progress)
+    try:
+        result = verify_scenario(sc, rtol=rtol, samples=samples, run=not no_run, progress=progress)
+    except UnsupportedOperation as err:
+        raise VatcInputError(
+            "scenario",
+            "a model and trajectory the interval interpreter can bound",
+            str(err),
+            sc.source,
+        ) from None
     if report_path:
         _write_atomic(report_path, rep.to_markdown(result, with_suggestion=suggest))
     if as_json:
