@@ -108,6 +108,17 @@ class LambdaSchedule:
             out.update(sigma=self.a)
         return out
 
+    def describe(self) -> str:
+        """λ(t) in words, for report headers, e.g. ``λ(t) = 20 e^(−1 t)``."""
+        a, b, p = self.coefficients()
+        if self.kind == "none":
+            return "λ ≡ 0 (traditional)"
+        if self.kind == "sigma":
+            return f"σ-modification, σ = {a:g}"
+        if self.kind == "exponential":
+            return f"λ(t) = {a:g} e^(−{b:g} t)"
+        return f"λ(t) = {a:g} / (t+1)^{p:g}"
+
     def coefficients(self) -> tuple[float, float, float]:
         """(a, b, p) of the common formula; a = 0 for ``none``."""
         return (0.0 if self.kind == "none" else float(self.a)), float(self.b), float(self.p)

@@ -58,7 +58,7 @@ def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list
             "p",
             f"kp = {_g(s.kp)}, kv = {_g(s.kv)}, α = {_g(s.alpha)}, Γ = {_vec(s.gamma)}, "
             f"γ̄ = {_g(s.gamma_bar)} rad/s, horizon {_g(s.horizon)} s, "
-            f"λ(t): {s.lambda_schedule.kind} {s.lambda_schedule.to_mapping()}",
+            f"{s.lambda_schedule.describe()}",
         ),
         ("h", "Constants (P2–P4, A.1, η)"),
     ]
