@@ -8,9 +8,10 @@ Speed, all in this process, on the same 10 000 steps:
 - ``native``: ``vatc.cosim.master.Master`` over the native (CasADi C) FMUs;
 - ``naive fmpy loop``: the same FMUs through fmpy's convenience ``setReal``/``getReal``/
   ``doStep`` (lists, ctypes arrays built on every call), the usual way to write a master;
-- ``pythonfmu``: the same master with a pythonfmu build of the controller (the law (11)-(12)
-  from the same CasADi Functions, RK4 with the same first-order input extrapolation as the
-  native controller; benchmark-only) and the native plant;
+- ``pythonfmu``: the same master with a pythonfmu build of the controller
+  (benchmarks/pythonfmu_controller.py: the CasADi Functions of the native controller, its
+  RK4 step with the first-order input extrapolation, evaluated in Python) and the native
+  plant;
 - ``CVODES``: the monolithic reference ``vatc.simulation.reference.simulate`` (no FMUs).
 
 Stepping time is the loop only (FMUs loaded and initialised, traces not yet sent); the best
@@ -23,110 +24,16 @@ import argparse
 import math
 import sys
 import tempfile
-import textwrap
 import time
 from pathlib import Path
 
 import numpy as np
+from pythonfmu_controller import build_pythonfmu_controller
 
 from vatc.cosim.master import Master, controller_inputs, controller_outputs, plant_outputs
 from vatc.fmu_build import build_fmus
 from vatc.scenarios import load_scenario
 from vatc.simulation.reference import simulate
-
-PYTHONFMU_CONTROLLER = textwrap.dedent(
-    '''
-    """The controller (11)-(12) as a pythonfmu slave (benchmark only)."""
-    import numpy as np
-    from pythonfmu import Fmi2Causality, Fmi2Slave, Real
-
-    from vatc.control import AdaptiveLaw
-    from vatc.model import ManipulatorModel
-    from vatc.scenarios import load_scenario
-
-
-    class vatc_py_controller(Fmi2Slave):
-        def __init__(self, **kwargs):
-            super().__init__(**kwargs)
-            sc = load_scenario("paper")
-            model = ManipulatorModel(sc.model)
-            law = AdaptiveLaw(model)
-            self.control, self.update = law.control_law, law.update_law
-            self.sc, self.theta0 = sc, model.theta0
-            self.gamma = np.array(sc.gamma)
-            self.coeffs = sc.lambda_schedule.coefficients()
-            self.n, self.l = model.n, model.n_theta
-            self.u = np.zeros(5 * self.n)
-            self.th = np.array(sc.theta_hat0, dtype=float)
-            self.anchor = self.th.copy()
-            self.t = 0.0
-            self.y = None
-            names = ["q", "dq", "q_ref", "dq_ref", "ddq_ref"]
-            for a, base in enumerate(names):
-                for i in range(self.n):
-                    k = a * self.n + i
-                    self.register_variable(Real(
-                        f"{base}[{i + 1}]", causality=Fmi2Causality.input, start=0.0,
-                        getter=lambda k=k: self.u[k], setter=lambda v, k=k: self._set(k, v)))
-            outs = ([f"tau[{i + 1}]" for i in range(self.n)]
-                    + [f"theta_hat[{j + 1}]" for j in range(self.l)]
-                    + [f"e[{i + 1}]" for i in range(self.n)]
-                    + [f"s[{i + 1}]" for i in range(self.n)] + ["lambda"])
-            for k, name in enumerate(outs):
-                self.register_variable(Real(name, causality=Fmi2Causality.output,
-                                            getter=lambda k=k: self._outputs()[k]))
-
-        def _set(self, k, v):
-            self.u[k] = v
-            self.y = None
-
-        def _split(self, u):
-            n = self.n
-            return [u[a * n:(a + 1) * n] for a in range(5)]
-
-        def _outputs(self):
-            if self.y is None:
-                q, dq, qr, dqr, ddqr = self._split(self.u)
-                sc = self.sc
-                tau, e, _, s = self.control(q, dq, qr, dqr, ddqr, self.th, self.theta0,
-                                            sc.kp, sc.kv, sc.alpha)
-                a, b, p = self.coeffs
-                lam = a * np.exp(-b * self.t) * (self.t + 1.0) ** (-p)
-                self.y = np.concatenate([np.ravel(tau), self.th, np.ravel(e), np.ravel(s),
-                                         [lam]])
-            return self.y
-
-        def _rate(self, tau_, th):
-            # inputs extrapolated to first order inside the step, as the native controller
-            q, dq, qr, dqr, ddqr = self._split(self.u)
-            qe = q + tau_ * dq
-            qre = qr + tau_ * dqr + 0.5 * tau_ * tau_ * ddqr
-            dqre = dqr + tau_ * ddqr
-            a, b, p = self.coeffs
-            d, _ = self.update(self.t + tau_, qe, dq, qre, dqre, ddqr, th, self.anchor,
-                               self.theta0, self.sc.alpha, self.gamma, a, b, p)
-            return np.ravel(d)
-
-        def do_step(self, current_time, step_size):
-            h, th = step_size, self.th
-            k1 = self._rate(0.0, th)
-            k2 = self._rate(h / 2, th + h / 2 * k1)
-            k3 = self._rate(h / 2, th + h / 2 * k2)
-            k4 = self._rate(h, th + h * k3)
-            self.th = th + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            self.t = current_time + step_size
-            self.y = None
-            return True
-    '''
-)
-
-
-def build_pythonfmu_controller(folder: Path) -> Path:
-    from pythonfmu.builder import FmuBuilder
-
-    script = folder / "vatc_py_controller.py"
-    script.write_text(PYTHONFMU_CONTROLLER, encoding="utf-8")
-    return Path(FmuBuilder.build_FMU(script, dest=folder))
 
 
 def run_master(scenario, controller, plant, step=None):
@@ -197,8 +104,9 @@ def speed() -> None:
     with tempfile.TemporaryDirectory(prefix="vatc-bench-cosim-") as tmp:
         tmp = Path(tmp)
         paths = build_fmus(sc, tmp / "native")
-        (tmp / "py").mkdir()
-        py_controller = build_pythonfmu_controller(tmp / "py")
+        # the master feeds q_d, as to the native controller (whose built-in reference it
+        # switches off)
+        py_controller = build_pythonfmu_controller("paper", tmp / "py", builtin_reference=False)
         t_native, native = best(lambda: run_master(sc, paths.controller, paths.plant), 5)
         t_naive, _ = best(lambda: naive_loop(sc, paths.controller, paths.plant), 3)
         t_py, py = best(lambda: run_master(sc, py_controller, paths.plant), 2)

@@ -3,7 +3,8 @@
 One communication step = fmi2SetReal of the 10 inputs (q, dq, q_ref, dq_ref, ddq_ref),
 fmi2GetReal of the 8 outputs (tau, theta_hat, e, s, lambda), fmi2DoStep(h = 1 ms). Both FMUs
 compute the same CasADi Functions (vatc.fmu_build.codegen: the native one as generated C,
-the pythonfmu one by evaluating them in Python), with the same value references.
+the pythonfmu one, benchmarks/pythonfmu_controller.py, by evaluating them in Python), with
+the same value references.
 
 (a) through fmpy's low-level FMU2Slave calls with ctypes arrays allocated once;
 (b) from the C master benchmarks/fmu_step_harness.c (dlopen + fmi2 calls), for both binaries:
@@ -23,98 +24,19 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
-import textwrap
 import time
 import zipfile
 from pathlib import Path
 
 from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
+from pythonfmu_controller import build_pythonfmu_controller
 
 from vatc.fmu_build.builder import build_fmus_detailed, fmi_headers_dir
 from vatc.scenarios import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 N_IN, FIRST_OUT, N_OUT = 10, 10, 8
-
-PYTHONFMU_SLAVE = textwrap.dedent(
-    '''
-    """The controller (11)-(12) as a pythonfmu slave: the same CasADi Functions, in Python."""
-    import numpy as np
-    from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
-
-    from vatc.fmu_build.codegen import ControllerFunctions
-    from vatc.model import ManipulatorModel
-    from vatc.scenarios import load_scenario
-
-
-    class vatc_controller_py(Fmi2Slave):
-        def __init__(self, **kwargs):
-            super().__init__(**kwargs)
-            sc = load_scenario("paper")
-            fns = ControllerFunctions(ManipulatorModel(sc.model))
-            self._out, self._step = fns.outputs, fns.step
-            self.n, self.l = sc.model.n, sc.model.n_theta
-            self.u = np.zeros(5 * self.n)
-            self.y = np.zeros(3 * self.n + self.l + 1)
-            self.theta_hat = np.array(sc.theta_hat0, dtype=float)
-            self.theta0 = np.array(sc.model.theta0())
-            self.p = dict(kp=sc.kp, kv=sc.kv, alpha=sc.alpha, gamma=np.array(sc.gamma),
-                          abp=np.array(sc.lambda_schedule.coefficients()),
-                          amp=np.array(sc.trajectory.get("amplitude")),
-                          omega=sc.trajectory.get("omega"))
-            self.anchor = self.theta_hat.copy()
-            self.time, self.dirty = 0.0, True
-            names = ["q", "dq", "q_ref", "dq_ref", "ddq_ref"]
-            for b, block in enumerate(names):
-                for i in range(self.n):
-                    k = b * self.n + i
-                    self.register_variable(Real(
-                        f"{block}[{i + 1}]", causality=Fmi2Causality.input,
-                        variability=Fmi2Variability.continuous, start=0.0,
-                        getter=lambda k=k: self.u[k], setter=lambda v, k=k: self._set(k, v)))
-            outs = ([f"tau[{i + 1}]" for i in range(self.n)]
-                    + [f"theta_hat[{j + 1}]" for j in range(self.l)]
-                    + [f"e[{i + 1}]" for i in range(self.n)]
-                    + [f"s[{i + 1}]" for i in range(self.n)] + ["lambda"])
-            for k, name in enumerate(outs):
-                self.register_variable(Real(
-                    name, causality=Fmi2Causality.output,
-                    variability=Fmi2Variability.continuous, getter=lambda k=k: self._get(k)))
-
-        def _set(self, k, v):
-            self.u[k] = v
-            self.dirty = True
-
-        def _blocks(self):
-            n = self.n
-            return [self.u[b * n:(b + 1) * n] for b in range(5)]
-
-        def _get(self, k):
-            if self.dirty:
-                n, p = self.n, self.p
-                tau, e, s, lam = self._out(self.time, *self._blocks(), 1.0, p["amp"],
-                                           p["omega"], self.theta_hat, self.theta0, p["kp"],
-                                           p["kv"], p["alpha"], p["abp"])
-                self.y[:n] = np.asarray(tau).ravel()
-                self.y[n:n + self.l] = self.theta_hat
-                self.y[n + self.l:2 * n + self.l] = np.asarray(e).ravel()
-                self.y[2 * n + self.l:3 * n + self.l] = np.asarray(s).ravel()
-                self.y[-1] = float(lam)
-                self.dirty = False
-            return self.y[k]
-
-        def do_step(self, current_time, step_size):
-            p = self.p
-            self.theta_hat = np.asarray(self._step(
-                current_time, 0.0, step_size, 1.0, *self._blocks(), 1.0, p["amp"], p["omega"],
-                self.theta_hat, self.anchor, self.theta0, p["alpha"], p["gamma"], p["abp"]
-            )).ravel()
-            self.time = current_time + step_size
-            self.dirty = True
-            return True
-    '''
-)
 
 
 def _unzip(fmu: Path, into: Path) -> Path:
@@ -188,13 +110,9 @@ def main() -> None:
         work = Path(tmp)
         built = build_fmus_detailed(load_scenario("paper"), work / "native")
         native = _unzip(built["controller"][0], work / "native_x")
-        slave = work / "vatc_controller_py.py"
-        slave.write_text(PYTHONFMU_SLAVE)
-        subprocess.run(
-            [sys.executable, "-m", "pythonfmu", "build", "-f", str(slave), "-d", str(work)],
-            check=True, capture_output=True,
-        )  # fmt: skip
-        pyfmu = _unzip(work / "vatc_controller_py.fmu", work / "py_x")
+        # the native FMU's default for paper: the built-in reference
+        py_fmu = build_pythonfmu_controller("paper", work / "py", builtin_reference=True)
+        pyfmu = _unzip(py_fmu, work / "py_x")
 
         py_steps = max(args.steps // 20, 500)
         t_native, y_native = fmpy_step_cost(native, args.steps)

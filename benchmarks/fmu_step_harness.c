@@ -163,12 +163,36 @@ static int bench(int argc, char **argv) {
     return 0;
 }
 
+/* the value references that connect the controller and the plant (docs/fmu.md, n joints) */
+typedef struct {
+    int n;
+    fmi2ValueReference vq[32], vtau_c[16], vtau_p[16], vx_p[32];
+} Wiring;
+
+/* communication steps first .. last - 1 of the closed loop, step i at t = i h: the plant's
+   q, dq into the controller, the controller's tau into the plant, then both step */
+static int closed_loop(Fmu *ctrl, Fmu *plant, const Wiring *w, long first, long last,
+                       double h) {
+    double x[32], tau[16];
+    long i;
+    for (i = first; i < last; i++) {
+        CHECK(plant->getReal(plant->c, w->vx_p, 2 * w->n, x), fmi2OK);
+        CHECK(ctrl->setReal(ctrl->c, w->vq, 2 * w->n, x), fmi2OK);
+        CHECK(ctrl->getReal(ctrl->c, w->vtau_c, w->n, tau), fmi2OK);
+        CHECK(plant->setReal(plant->c, w->vtau_p, w->n, tau), fmi2OK);
+        CHECK(ctrl->doStep(ctrl->c, i * h, h, fmi2True), fmi2OK);
+        CHECK(plant->doStep(plant->c, i * h, h, fmi2True), fmi2OK);
+    }
+    return 0;
+}
+
 static int loop(int argc, char **argv) {
     Fmu ctrl, plant;
+    Wiring w;
     int n, k;
-    long steps, i;
-    double h = 1e-3, t = 0.0, q[16], tau[16], theta, theta_replay, x_after[32], x_replay[32];
-    fmi2ValueReference vq[32], vtau_c[16], vtau_p[16], vx_p[32], vth;
+    long steps;
+    double h = 1e-3, t, q[16], theta, theta_replay, x_after[32], x_replay[32];
+    fmi2ValueReference vth;
     fmi2FMUstate saved = NULL, copy = NULL;
     size_t size;
     fmi2Byte *blob;
@@ -176,13 +200,14 @@ static int loop(int argc, char **argv) {
     n = atoi(argv[6]);
     steps = atol(argv[7]);
     if (n < 1 || n > 16) return 2;
+    w.n = n;
     for (k = 0; k < 2 * n; k++) {
-        vq[k] = k;              /* controller: q[1..n], dq[1..n] */
-        vx_p[k] = n + k;        /* plant: q[1..n], dq[1..n] after tau[1..n] */
+        w.vq[k] = k;            /* controller: q[1..n], dq[1..n] */
+        w.vx_p[k] = n + k;      /* plant: q[1..n], dq[1..n] after tau[1..n] */
     }
     for (k = 0; k < n; k++) {
-        vtau_c[k] = 5 * n + k;  /* controller tau after the 5 input blocks */
-        vtau_p[k] = k;
+        w.vtau_c[k] = 5 * n + k; /* controller tau after the 5 input blocks */
+        w.vtau_p[k] = k;
     }
     vth = 6 * n;                /* controller theta_hat[1] */
     load(&ctrl, argv[2], argv[3], "controller");
@@ -193,20 +218,12 @@ static int loop(int argc, char **argv) {
     CHECK(plant.enterInit(plant.c), fmi2OK);
     CHECK(ctrl.exitInit(ctrl.c), fmi2OK);
     CHECK(plant.exitInit(plant.c), fmi2OK);
-    for (i = 0; i < steps; i++) {
-        if (i == steps / 2) { /* save both FMUs half way, to replay the second half */
-            CHECK(ctrl.getState(ctrl.c, &saved), fmi2OK);
-            CHECK(plant.getState(plant.c, &copy), fmi2OK);
-        }
-        CHECK(plant.getReal(plant.c, vx_p, 2 * n, q), fmi2OK);
-        CHECK(ctrl.setReal(ctrl.c, vq, 2 * n, q), fmi2OK);
-        CHECK(ctrl.getReal(ctrl.c, vtau_c, n, tau), fmi2OK);
-        CHECK(plant.setReal(plant.c, vtau_p, n, tau), fmi2OK);
-        CHECK(ctrl.doStep(ctrl.c, t, h, fmi2True), fmi2OK);
-        CHECK(plant.doStep(plant.c, t, h, fmi2True), fmi2OK);
-        t = (i + 1) * h; /* communication points i h, as in the replay below */
-    }
-    CHECK(plant.getReal(plant.c, vx_p, 2 * n, x_after), fmi2OK);
+    /* the first half, then both FMU states are saved to replay the second half */
+    if (closed_loop(&ctrl, &plant, &w, 0, steps / 2, h)) return 1;
+    CHECK(ctrl.getState(ctrl.c, &saved), fmi2OK);
+    CHECK(plant.getState(plant.c, &copy), fmi2OK);
+    if (closed_loop(&ctrl, &plant, &w, steps / 2, steps, h)) return 1;
+    CHECK(plant.getReal(plant.c, w.vx_p, 2 * n, x_after), fmi2OK);
     CHECK(ctrl.getReal(ctrl.c, &vth, 1, &theta), fmi2OK);
     /* replay the second half from the saved states, the controller's through serialization */
     CHECK(ctrl.stateSize(ctrl.c, saved, &size), fmi2OK);
@@ -217,17 +234,9 @@ static int loop(int argc, char **argv) {
     free(blob);
     CHECK(ctrl.setState(ctrl.c, saved), fmi2OK);
     CHECK(plant.setState(plant.c, copy), fmi2OK);
-    t = (steps / 2) * h;
-    for (i = steps / 2; i < steps; i++) {
-        CHECK(plant.getReal(plant.c, vx_p, 2 * n, q), fmi2OK);
-        CHECK(ctrl.setReal(ctrl.c, vq, 2 * n, q), fmi2OK);
-        CHECK(ctrl.getReal(ctrl.c, vtau_c, n, tau), fmi2OK);
-        CHECK(plant.setReal(plant.c, vtau_p, n, tau), fmi2OK);
-        CHECK(ctrl.doStep(ctrl.c, t, h, fmi2True), fmi2OK);
-        CHECK(plant.doStep(plant.c, t, h, fmi2True), fmi2OK);
-        t = (i + 1) * h;
-    }
-    CHECK(plant.getReal(plant.c, vx_p, 2 * n, x_replay), fmi2OK);
+    if (closed_loop(&ctrl, &plant, &w, steps / 2, steps, h)) return 1;
+    t = steps * h;
+    CHECK(plant.getReal(plant.c, w.vx_p, 2 * n, x_replay), fmi2OK);
     CHECK(ctrl.getReal(ctrl.c, &vth, 1, &theta_replay), fmi2OK);
     if (memcmp(x_after, x_replay, 2 * n * sizeof(double)) != 0 || theta != theta_replay) {
         fprintf(stderr, "replay from the saved FMU state differs\n");
@@ -240,7 +249,7 @@ static int loop(int argc, char **argv) {
         double nan_value = NAN, h_bad = -1.0;
         CHECK(plant.getReal(plant.c, &bad, 1, q), fmi2Error);
         CHECK(plant.setState(plant.c, copy), fmi2OK); /* restore from the error state */
-        CHECK(ctrl.setReal(ctrl.c, vq, 1, &nan_value), fmi2Error);
+        CHECK(ctrl.setReal(ctrl.c, w.vq, 1, &nan_value), fmi2Error);
         CHECK(ctrl.setState(ctrl.c, saved), fmi2OK); /* restore from the error state */
         CHECK(ctrl.doStep(ctrl.c, (steps / 2) * h, h_bad, fmi2True), fmi2Error);
     }

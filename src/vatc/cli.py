@@ -6,8 +6,6 @@ only assembles the group and turns bad input into one line on stderr and exit co
 
 from __future__ import annotations
 
-import sys
-
 import click
 
 from vatc import __version__
@@ -49,9 +47,3 @@ def main() -> None:
 
 for command in (verify, simulate, compare, fmu, cosim, scenario, model):
     main.add_command(command)
-
-
-def not_yet_available(name: str) -> None:
-    """For commands whose issue is still open: say so, exit 2."""
-    click.echo(f"vatc: error: '{name}' is not yet available in vatc {__version__}", err=True)
-    sys.exit(EXIT_BAD_INPUT)

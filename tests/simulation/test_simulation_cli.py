@@ -58,28 +58,17 @@ def test_compare_plot(short_paper, tmp_path):
     assert pngs == ["paper-fig2-tracking-error.png", "paper-fig3-parameter-estimate.png"]
 
 
-def test_compare_cosim_delegates(short_paper, tmp_path, monkeypatch):
-    import vatc.cosim.compare
-
-    calls = []
-
-    def fake(scenario, rrd=None, spawn=True, connect="x"):
-        calls.append((scenario.name, rrd, spawn, connect))
-        return {"variant": {"iae": 1.0}, "traditional": {"iae": 2.0}}
-
-    monkeypatch.setattr(vatc.cosim.compare, "compare_cosim", fake)
-    rrd = str(tmp_path / "run.rrd")
-    result = run("compare", str(short_paper), "--cosim", "--rrd", rrd, "--json")
+def test_compare_cosim_runs_both_laws_through_the_fmus(short_paper, tmp_path):
+    # The real path: FMUs built and co-simulated, metrics of both laws, one recording.
+    rrd = tmp_path / "run.rrd"
+    result = run("compare", str(short_paper), "--cosim", "--rrd", str(rrd), "--json")
     assert result.exit_code == 0, result.output
-    assert calls == [("paper", rrd, False, None)]
-    assert json.loads(result.stdout)["traditional"]["iae"] == 2.0
-
-
-def test_compare_cosim_not_yet_available(short_paper, monkeypatch):
-    monkeypatch.setitem(sys.modules, "vatc.cosim.compare", None)  # import raises ImportError
-    result = run("compare", str(short_paper), "--cosim")
-    assert result.exit_code == 2
-    assert "not yet available" in result.stderr
+    report = json.loads(result.stdout)
+    assert set(report) == {"variant", "traditional"}
+    assert report["variant"]["diverged_at"] is None
+    # Same start, same reference: the laws differ only through λ(t), so the IAEs differ.
+    assert report["variant"]["iae"] != report["traditional"]["iae"]
+    assert rrd.stat().st_size > 0
 
 
 def test_plot_without_matplotlib_exit_2(short_paper, tmp_path, monkeypatch):

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import click
 
-from vatc.errors import VatcInputError
-
 EXIT_STOPPED = 1
 EXIT_INTERRUPTED = 130
 
@@ -74,10 +72,11 @@ def cosim(
     """
     from vatc.cosim.compare import record_runs
     from vatc.scenarios import load_scenario
+    from vatc.simulation.results import output_folder, write_csv
 
     sc = load_scenario(scenario)
     if csv_path is not None:
-        _check_folder("--csv", csv_path)
+        output_folder("--csv", csv_path)
     results = record_runs(
         [("", sc)],
         rrd=rrd,
@@ -90,8 +89,6 @@ def cosim(
     )
     result = results[""]
     if csv_path is not None:
-        from vatc.simulation.results import write_csv
-
         write_csv(csv_path, result.csv_columns())
     _report(result, as_json, csv_path, rrd)
     if result.fault is not None:
@@ -100,14 +97,6 @@ def cosim(
         if csv_path or rrd:
             click.echo("vatc: the traces up to then were written", err=True)
         raise SystemExit(code)
-
-
-def _check_folder(option: str, path: str) -> None:
-    from pathlib import Path
-
-    folder = Path(path).parent
-    if str(folder) and not folder.is_dir():
-        raise VatcInputError(option, "a path in an existing folder", path)
 
 
 def _report(result, as_json: bool, csv_path: str | None, rrd: str | None) -> None:
@@ -123,7 +112,7 @@ def _report(result, as_json: bool, csv_path: str | None, rrd: str | None) -> Non
         "steps_per_second": result.steps_per_second,
         "wall_time": result.wall_time,
         "metrics": metrics,
-        "max_speed": float(result.dq_norm.max()) if len(result.time) else None,
+        "max_speed": result.max_speed(),
         "V_initial": float(result.V[0]) if len(result.V) else None,
         "V_final": float(result.V[-1]) if len(result.V) else None,
         "theta_hat_final": result.theta_hat[-1].tolist() if len(result.time) else None,
@@ -146,7 +135,7 @@ def _report(result, as_json: bool, csv_path: str | None, rrd: str | None) -> Non
     if as_json:
         click.echo(to_json(data))
         return
-    from vatc.simulation.commands import METRIC_LABELS
+    from vatc.simulation.commands import max_speed_line, metrics_table
 
     t_end = result.time[-1] if len(result.time) else 0.0
     click.echo(
@@ -157,20 +146,13 @@ def _report(result, as_json: bool, csv_path: str | None, rrd: str | None) -> Non
         f"  stepping {result.stepping_time:.3f} s ({result.steps_per_second:,.0f} steps/s), "
         f"wall {result.wall_time:.2f} s"
     )
-    rows = []
-    for key, value in metrics.items():
-        label, unit = METRIC_LABELS.get(key, (key, ""))
-        text = "not settled" if value is None else f"{value:.6g} {unit}".rstrip()
-        rows.append((label, text))
-    if data["max_speed"] is not None:
-        rows.append(("max ‖q̇‖", f"{data['max_speed']:.6g} rad/s"))
-        rows.append(("V(0) → V(T)", f"{data['V_initial']:.6g} → {data['V_final']:.6g}"))
+    if len(result.time):
+        click.echo(metrics_table({"cosim": metrics}))
+        click.echo(max_speed_line(result, result.scenario.gamma_bar))
+        click.echo(f"V(0) → V(T): {data['V_initial']:.6g} → {data['V_final']:.6g}")
         th = ", ".join(f"{x:.6g}" for x in data["theta_hat_final"])
         truth = ", ".join(f"{x:.6g}" for x in data["theta"])
-        rows.append(("θ̂(T) (true θ)", f"{th} ({truth})"))
-    width = max(len(label) for label, _ in rows) if rows else 0
-    for label, text in rows:
-        click.echo(f"  {label:<{width}}  {text}")
+        click.echo(f"θ̂(T) (true θ): {th} ({truth})")
     for name, path in (("csv", csv_path), ("rrd", rrd)):
         if path:
-            click.echo(f"  {name}: {path}")
+            click.echo(f"{name}: {path}")

@@ -89,36 +89,10 @@ def _run_one(
         sent = k1
 
     result = master.run(progress=progress, on_chunk=live if rec.live else None)
-    rest = _rows(result, sent) if rec.live else result
-    rec.send(label, rest, master.model, scenario.gamma_bar)
+    rec.send(label, result.rows(sent), master.model, scenario.gamma_bar)  # the rows not sent
     if result.fault is not None:
         rec.event(label, result.fault.time, str(result.fault))
     return result
-
-
-def _rows(result: CosimResult, first: int) -> CosimResult:
-    """The rows ``first`` … of a result (what a live sink has not had yet)."""
-    import dataclasses
-
-    cut = {
-        name: getattr(result, name)[first:]
-        for name in (
-            "time",
-            "q",
-            "dq",
-            "q_ref",
-            "dq_ref",
-            "ddq_ref",
-            "tau",
-            "theta_hat",
-            "e",
-            "s",
-            "lam",
-            "V",
-            "dq_norm",
-        )
-    }
-    return dataclasses.replace(result, **cut)
 
 
 def traditional(scenario: Scenario) -> Scenario:
@@ -128,7 +102,7 @@ def traditional(scenario: Scenario) -> Scenario:
 
 def summary(result: CosimResult) -> dict:
     """The compare metrics (tracking_metrics) of a run, with ``diverged_at`` (None if whole)."""
-    return {**result.metrics(), "diverged_at": None if result.fault is None else result.fault.time}
+    return {**result.metrics(), "diverged_at": result.diverged_at}
 
 
 def compare_cosim(
@@ -136,27 +110,16 @@ def compare_cosim(
     rrd: Path | str | None = None,
     spawn: bool = False,
     connect: str | None = None,
-    *,
-    step: float | None = None,
-    controller: str | Path | None = None,
-    plant: str | Path | None = None,
-    progress: bool = True,
+    **options,
 ) -> dict[str, dict]:
     """The variant law of ``scenario`` and the traditional one (λ ≡ 0) as co-simulations.
 
     One FMU build, two runs, one recording with ``/variant/...`` and ``/traditional/...``
-    side by side. Returns ``{"variant": metrics, "traditional": metrics}`` with the keys of
-    :func:`vatc.simulation.metrics.tracking_metrics` plus ``diverged_at`` (the time a run
-    stopped early, else None).
+    side by side; ``options`` are the other keywords of :func:`record_runs` (``step``,
+    ``controller``, ``plant``, ``progress``). Returns ``{"variant": metrics, "traditional":
+    metrics}`` with the keys of :func:`vatc.simulation.metrics.tracking_metrics` plus
+    ``diverged_at`` (the time a run stopped early, else None).
     """
-    results = record_runs(
-        [(VARIANT, scenario), (TRADITIONAL, traditional(scenario))],
-        rrd=rrd,
-        spawn=spawn,
-        connect=connect,
-        controller=controller,
-        plant=plant,
-        step=step,
-        progress=progress,
-    )
+    runs = [(VARIANT, scenario), (TRADITIONAL, traditional(scenario))]
+    results = record_runs(runs, rrd=rrd, spawn=spawn, connect=connect, **options)
     return {label: summary(result) for label, result in results.items()}

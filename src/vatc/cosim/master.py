@@ -37,14 +37,17 @@ import time as _time
 import zipfile
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
 from vatc.errors import VatcInputError
 from vatc.model import ManipulatorModel, lyapunov_v
 from vatc.scenarios import Scenario
+from vatc.simulation.divergence import first_divergence
+from vatc.simulation.results import SimulationResult
 
 STATUS_NAMES = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
 FMI2_WARNING = 1
@@ -380,81 +383,31 @@ def _bases(names: Sequence[str]) -> list[str]:
     return out
 
 
-@dataclass
-class CosimResult:
+@dataclass(kw_only=True)
+class CosimResult(SimulationResult):
     """The traces of one co-simulation on the grid t_k = k·H, k = 0 … K−1.
 
-    Arrays as in :class:`vatc.simulation.results.SimulationResult` (``q, dq, q_ref, dq_ref,
-    ddq_ref, e, tau (K, n)``, ``theta_hat (K, l)``, ``lam (K,)``), plus ``s (K, n)`` (the
-    filtered error of the controller), ``V (K,)`` (the halved V of (24) with the plant's true
-    parameters), ``dq_norm (K,)`` = ‖q̇‖ and ``theta`` (the true θ). K < N + 1 if the run
-    stopped early (``fault``).
+    A :class:`vatc.simulation.results.SimulationResult` (``q, dq, q_ref, dq_ref, ddq_ref, e,
+    tau (K, n)``, ``theta_hat (K, l)``, ``lam (K,)``, the true ``theta``, ``dq_norm`` = ‖q̇‖;
+    ``diverged_at`` and ``divergence_reason`` from ``fault``) plus ``s (K, n)`` (the filtered
+    error of the controller) and ``V (K,)`` (the halved V of (24) with the plant's true
+    parameters). K < N + 1 if the run stopped early (``fault``).
     """
+
+    traces: ClassVar[tuple[str, ...]] = (*SimulationResult.traces, "s", "V")
+    csv_traces: ClassVar[tuple[str, ...]] = (*SimulationResult.csv_traces, "V")
 
     scenario: Scenario
     step: float
-    time: np.ndarray
-    q: np.ndarray
-    dq: np.ndarray
-    q_ref: np.ndarray
-    dq_ref: np.ndarray
-    ddq_ref: np.ndarray
-    tau: np.ndarray
-    theta_hat: np.ndarray
-    e: np.ndarray
     s: np.ndarray
-    lam: np.ndarray
-    theta: np.ndarray
     V: np.ndarray
-    dq_norm: np.ndarray
     fault: Fault | None = None
     steps: int = 0
     stepping_time: float = 0.0
-    wall_time: float = 0.0
-    info: dict = field(default_factory=dict)
 
     @property
     def steps_per_second(self) -> float:
         return self.steps / self.stepping_time if self.stepping_time > 0 else math.inf
-
-    def to_simulation_result(self):
-        """The same traces as a :class:`vatc.simulation.results.SimulationResult`."""
-        from vatc.simulation.results import SimulationResult
-
-        return SimulationResult(
-            scenario_name=self.scenario.name,
-            time=self.time,
-            q=self.q,
-            dq=self.dq,
-            q_ref=self.q_ref,
-            dq_ref=self.dq_ref,
-            ddq_ref=self.ddq_ref,
-            e=self.e,
-            tau=self.tau,
-            theta_hat=self.theta_hat,
-            lam=self.lam,
-            theta=self.theta,
-            diverged_at=None if self.fault is None else self.fault.time,
-            divergence_reason="" if self.fault is None else str(self.fault),
-            wall_time=self.wall_time,
-            info=dict(self.info, master="vatc.cosim", step=self.step),
-        )
-
-    def csv_columns(self) -> dict[str, np.ndarray]:
-        """The CSV columns of ``vatc simulate`` (time, q, dq, q_ref, e, tau, theta_hat), plus V."""
-        from vatc.simulation.results import standard_columns
-
-        cols = standard_columns(self.to_simulation_result())
-        cols["V"] = self.V
-        return cols
-
-    def metrics(self) -> dict:
-        """:func:`vatc.simulation.metrics.tracking_metrics` of this run."""
-        from vatc.simulation.metrics import tracking_metrics
-
-        if len(self.time) == 0:
-            return {}
-        return tracking_metrics(self.time, self.e, self.theta_hat, self.theta)
 
 
 def communication_grid(scenario: Scenario, step: float | None) -> tuple[float, int]:
@@ -551,10 +504,6 @@ class Master:
             self.controller.close()
             raise
         self.configure = configure_from_scenario(scenario) if configure is None else configure
-        # ‖q̇‖ beyond this is a divergence, as for the reference simulation
-        from vatc.simulation.reference import DIVERGENCE_FACTOR
-
-        self.speed_limit = DIVERGENCE_FACTOR * scenario.gamma_bar
 
     def __enter__(self) -> Master:
         return self
@@ -661,7 +610,7 @@ class Master:
                     if s:
                         self._status(plant, s, "fmi2DoStep", k, k + 1)
                 # Between chunks: non-finite signals stop the run like an FMU error would.
-                self._check_finite(U, Y, k0, k1)
+                self._check_divergence(U, Y, k0, k1)
                 now = _time.perf_counter()
                 if progress and (now - last_report > PROGRESS_AFTER) and k1 <= N:
                     rate = k1 / (now - start)
@@ -692,28 +641,22 @@ class Master:
         if status > FMI2_WARNING:
             raise _Stop(fmu.fault(status, call, k * self.step), rows)
 
-    def _check_finite(self, U, Y, k0: int, k1: int) -> None:
+    def _check_divergence(self, U, Y, k0: int, k1: int) -> None:
+        """Rows k0 … k1−1: a non-finite signal or ‖q̇‖ > 10 γ̄ stops the run, as for the
+        reference simulation (the too-fast row is kept as the evidence)."""
         n2 = 2 * self.n
-        bad_u = ~np.isfinite(U[k0:k1, :n2]).all(axis=1)
-        bad_y = ~np.isfinite(Y[k0:k1]).all(axis=1)
-        fast = np.zeros_like(bad_u)
-        fast[~bad_u] = np.linalg.norm(U[k0:k1, self.n : n2][~bad_u], axis=1) > self.speed_limit
-        bad = bad_u | bad_y | fast
-        if not bad.any():
+        signals = np.hstack([U[k0:k1, :n2], Y[k0:k1]])  # plant outputs, controller outputs
+        found = first_divergence(signals, U[k0:k1, self.n : n2], self.scenario.gamma_bar)
+        if found is None:
             return
-        i = int(np.argmax(bad))
-        k = k0 + i
-        if fast[i] and not bad_y[i]:
-            speed = float(np.linalg.norm(U[k, self.n : n2]))
-            msg = f"‖q̇‖ = {speed:.4g} rad/s > {self.speed_limit:g} (10 γ̄, far outside A2)"
-            raise _Stop(Fault(k * self.step, "master", "divergence check", "diverged", msg), k + 1)
-        if bad_u[i]:
-            names, row, source = plant_outputs(self.n), U[k, :n2], "plant"
-        else:
-            names, row, source = controller_outputs(self.n, self.l), Y[k], "controller"
-        j = int(np.argmax(~np.isfinite(row)))
-        msg = f"{names[j]} = {row[j]}"
-        raise _Stop(Fault(k * self.step, source, "output", "non-finite", msg), k)
+        k = k0 + found.index
+        t = k * self.step
+        if found.column is None:
+            raise _Stop(Fault(t, "master", "divergence check", "diverged", found.reason), k + 1)
+        names = plant_outputs(self.n) + controller_outputs(self.n, self.l)
+        source = "plant" if found.column < n2 else "controller"
+        msg = f"{names[found.column]} = {signals[found.index, found.column]}"
+        raise _Stop(Fault(t, source, "output", "non-finite", msg), k)
 
     def _result(
         self, U, Y, times, rows: int, fault: Fault | None, *, first: int = 0
@@ -726,9 +669,10 @@ class Master:
         q_ref, dq_ref, ddq_ref = u[:, 2 * n : 3 * n], u[:, 3 * n : 4 * n], u[:, 4 * n : 5 * n]
         tau, theta_hat = y[:, :n], y[:, n : n + l]
         e, s_err, lam = y[:, n + l : 2 * n + l], y[:, 2 * n + l : 3 * n + l], y[:, -1]
-        theta = self.truth.theta
         return CosimResult(
             scenario=self.scenario,
+            scenario_name=self.scenario.name,
+            theta_names=tuple(self.scenario.model.unknown),
             step=self.step,
             time=times[first:rows],
             q=q,
@@ -741,10 +685,11 @@ class Master:
             e=e,
             s=s_err,
             lam=lam,
-            theta=theta,
+            theta=self.truth.theta,
             V=self.lyapunov(q, e, dq - dq_ref, theta_hat),
-            dq_norm=np.linalg.norm(dq, axis=1),
             fault=fault,
+            diverged_at=None if fault is None else fault.time,
+            divergence_reason="" if fault is None else str(fault),
         )
 
     def lyapunov(self, q, e, de, theta_hat) -> np.ndarray:

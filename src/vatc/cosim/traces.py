@@ -160,10 +160,9 @@ class Recording:
         import rerun as rr
 
         if self.rrd is not None:
-            folder = self.rrd.parent if str(self.rrd.parent) else Path(".")
-            if not folder.is_dir():
-                raise VatcInputError("--rrd", "a path in an existing folder", str(rrd))
-            self._tmp = folder / f".{self.rrd.name}.{os.getpid()}.tmp"
+            from vatc.simulation.results import output_folder
+
+            self._tmp = output_folder("--rrd", rrd) / f".{self.rrd.name}.{os.getpid()}.tmp"
         if connect is not None and not connect.startswith(
             ("rerun://", "rerun+http://", "rerun+https://")
         ):

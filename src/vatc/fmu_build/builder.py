@@ -24,7 +24,12 @@ from pathlib import Path
 import fmpy
 
 from vatc.errors import VatcInputError
-from vatc.fmu_build.codegen import ControllerFunctions, PlantFunctions, generate_c
+from vatc.fmu_build.codegen import (
+    CTRL_OUT_OUTPUTS,
+    ControllerFunctions,
+    PlantFunctions,
+    generate_c,
+)
 from vatc.fmu_build.model_description import (
     FmuSpec,
     config_header,
@@ -61,9 +66,8 @@ class FmuPaths:
 
 @dataclass(frozen=True)
 class BuiltFmu:
-    """One FMU before it is moved into place: its spec, GUID and temporary zip."""
+    """One FMU before it is moved into place: its GUID and temporary zip."""
 
-    spec: FmuSpec
     guid: str
     archive: Path
 
@@ -149,19 +153,26 @@ def _build_one(spec: FmuSpec, model_file: str, functions, work: Path, out_dir: P
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-    return BuiltFmu(spec=spec, guid=guid, archive=Path(tmp))
+    return BuiltFmu(guid=guid, archive=Path(tmp))
 
 
-def fmu_specs(scenario: Scenario) -> tuple[FmuSpec, FmuSpec]:
-    """The (controller, plant) variable lists of ``scenario`` (what the XML declares)."""
-    ctrl = ControllerFunctions(ManipulatorModel(scenario.model))
+def fmu_specs(
+    scenario: Scenario, ctrl: ControllerFunctions | None = None
+) -> tuple[FmuSpec, FmuSpec]:
+    """The (controller, plant) variable lists of ``scenario`` (what the XML declares).
+
+    ``ctrl``: the controller's Functions, if already built (their Jacobians give the
+    feedthrough).
+    """
+    if ctrl is None:
+        ctrl = ControllerFunctions(ManipulatorModel(scenario.model))
     return controller_spec(scenario, _feedthrough(ctrl)), plant_spec(scenario)
 
 
 def _feedthrough(ctrl: ControllerFunctions) -> dict[str, list[str]]:
     """Output element -> input elements it depends on at the same instant (from CasADi)."""
     deps: dict[str, list[str]] = {}
-    for block in ("tau", "e", "s", "lambda"):
+    for block in CTRL_OUT_OUTPUTS:
         rows = ctrl.elementwise_dependencies(block)
         for k, row in enumerate(rows, start=1):
             name = block if block == "lambda" else f"{block}[{k}]"
@@ -190,14 +201,13 @@ def build_fmus_detailed(
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise VatcInputError("--out", "a writable folder", str(err)) from None
-    model = ManipulatorModel(scenario.model)
-    ctrl = ControllerFunctions(model)
+    ctrl = ControllerFunctions(ManipulatorModel(scenario.model))
     plant = PlantFunctions(scenario.plant_model())
+    ctrl_fmu, plant_fmu = fmu_specs(scenario, ctrl)
     jobs = [
-        ("controller", controller_spec(scenario, _feedthrough(ctrl)), "controller.c",
-         [ctrl.outputs, ctrl.step]),
-        ("plant", plant_spec(scenario), "plant.c", [plant.step]),
-    ]  # fmt: skip
+        ("controller", ctrl_fmu, "controller.c", [ctrl.outputs, ctrl.step]),
+        ("plant", plant_fmu, "plant.c", [plant.step]),
+    ]
     built: list[tuple[str, BuiltFmu]] = []
     with tempfile.TemporaryDirectory(prefix="vatc-fmu-") as work:
         try:

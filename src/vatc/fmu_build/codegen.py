@@ -26,46 +26,18 @@ from vatc.control import AdaptiveLaw, Trajectory, lambda_expression
 from vatc.model import ManipulatorModel
 from vatc.model.description import ArmDescription
 
-#: Inputs of the controller's output Function, in the order the C model file passes them.
-CTRL_OUT_INPUTS = (
-    "t",
-    "q",
-    "dq",
-    "q_ref",
-    "dq_ref",
-    "ddq_ref",
-    "builtin",
-    "amplitude",
-    "omega",
-    "theta_hat",
-    "theta0",
-    "kp",
-    "kv",
-    "alpha",
-    "lambda_abp",
-)
-CTRL_OUT_OUTPUTS = ("tau", "e", "s", "lambda")
+#: The controller's input blocks: its outputs can depend on them at the same instant.
+FEEDTHROUGH_INPUTS = "q dq q_ref dq_ref ddq_ref".split()
+# Both controller Functions take, after their time arguments, the inputs and the built-in
+# reference (its switch, amplitude and ω).
+_INPUTS = " ".join(FEEDTHROUGH_INPUTS) + " builtin amplitude omega"
+#: Inputs and outputs of the Functions, in the order the C model files pass them.
+CTRL_OUT_INPUTS = f"t {_INPUTS} theta_hat theta0 kp kv alpha lambda_abp".split()
+CTRL_OUT_OUTPUTS = "tau e s lambda".split()
 CTRL_STEP_INPUTS = (
-    "t0",
-    "tau0",
-    "h",
-    "extrapolate",
-    "q",
-    "dq",
-    "q_ref",
-    "dq_ref",
-    "ddq_ref",
-    "builtin",
-    "amplitude",
-    "omega",
-    "theta_hat",
-    "theta_anchor",
-    "theta0",
-    "alpha",
-    "gamma",
-    "lambda_abp",
-)
-PLANT_STEP_INPUTS = ("t", "h", "x", "tau", "params", "dist_amplitude", "dist_omega")
+    f"t0 tau0 h extrapolate {_INPUTS} theta_hat theta_anchor theta0 alpha gamma lambda_abp"
+).split()
+PLANT_STEP_INPUTS = "t h x tau params dist_amplitude dist_omega".split()
 
 
 def sine_cosine_reference(n: int) -> ca.Function:
@@ -156,8 +128,8 @@ class ControllerFunctions:
             "vatc_ctrl_out",
             [s[k] for k in CTRL_OUT_INPUTS],
             [ca.densify(x) for x in (tau, e, filtered, lam)],
-            list(CTRL_OUT_INPUTS),
-            list(CTRL_OUT_OUTPUTS),
+            CTRL_OUT_INPUTS,
+            CTRL_OUT_OUTPUTS,
         )
 
     @cached_property
@@ -185,29 +157,16 @@ class ControllerFunctions:
             "vatc_theta_rk4",
             [s[k] for k in CTRL_STEP_INPUTS],
             [ca.densify(nxt)],
-            list(CTRL_STEP_INPUTS),
+            CTRL_STEP_INPUTS,
             ["theta_hat_next"],
         )
-
-    def dependencies(self) -> dict[str, set[str]]:
-        """Output block -> the input blocks it depends on at the same instant (feedthrough)."""
-        s = self._sym()
-        out = self.outputs(**{k: s[k] for k in CTRL_OUT_INPUTS})
-        deps = {}
-        for name in CTRL_OUT_OUTPUTS:
-            deps[name] = {
-                k
-                for k in ("q", "dq", "q_ref", "dq_ref", "ddq_ref")
-                if ca.jacobian(out[name], s[k]).nnz() > 0
-            }
-        return deps
 
     def elementwise_dependencies(self, output: str) -> list[list[tuple[str, int]]]:
         """For each element of ``output``: the (input block, 0-based index) it depends on."""
         s = self._sym()
         out = self.outputs(**{k: s[k] for k in CTRL_OUT_INPUTS})[output]
         rows: list[list[tuple[str, int]]] = [[] for _ in range(out.numel())]
-        for k in ("q", "dq", "q_ref", "dq_ref", "ddq_ref"):
+        for k in FEEDTHROUGH_INPUTS:
             jac = ca.jacobian(out, s[k]).sparsity()
             for r, c in zip(*jac.get_triplet(), strict=True):
                 rows[r].append((k, c))
@@ -245,7 +204,7 @@ class PlantFunctions:
             "vatc_plant_rk4",
             [t, h, x, tau, params, amp, omega],
             [ca.densify(rk4(f, t, x, h))],
-            list(PLANT_STEP_INPUTS),
+            PLANT_STEP_INPUTS,
             ["x_next"],
         )
 

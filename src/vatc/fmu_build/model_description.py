@@ -9,6 +9,7 @@ Scenario values become the start values of the parameters.
 from __future__ import annotations
 
 import math
+from collections import Counter
 from dataclasses import dataclass, field
 from xml.sax.saxutils import quoteattr
 
@@ -97,15 +98,16 @@ class FmuSpec:
         return [v for v in self.variables if v.api_type == api_type]
 
 
-def _array(block: str, size: int, **kw) -> list[Variable]:
-    starts = kw.pop("starts", None)
-    text = kw.pop("description")
+def _array(block: str, size: int, description: str, starts=None, units=None, of=None, **kw):
+    """block[1] … block[size]. ``description`` is formatted with i (1-based) and p = of[i - 1]
+    (e.g. the unknown parameter of theta_hat[i]); ``starts`` and ``units`` are per element."""
     return [
         Variable(
             name=f"{block}[{i}]",
             block=block,
-            description=text.format(i=i),
+            description=description.format(i=i, p=None if of is None else of[i - 1]),
             start=None if starts is None else starts[i - 1],
+            **({} if units is None else {"unit": units[i - 1]}),
             **kw,
         )
         for i in range(1, size + 1)
@@ -114,6 +116,26 @@ def _array(block: str, size: int, **kw) -> list[Variable]:
 
 def _scalar(name: str, **kw) -> Variable:
     return Variable(name=name, block=name, **kw)
+
+
+def _switch(name: str, start: bool, description: str) -> Variable:
+    """A Boolean parameter."""
+    return _scalar(
+        name, type="Boolean", causality="parameter", start=start, description=description
+    )
+
+
+def _n_substeps(start: int, of_what: str) -> Variable:
+    """The RK4 sub-steps per communication step (an Integer parameter, 1 … 100000)."""
+    return _scalar(
+        "n_substeps",
+        type="Integer",
+        causality="parameter",
+        start=start,
+        minimum=1,
+        maximum=100000,
+        description=f"RK4 steps of {of_what} per communication step",
+    )
 
 
 def _parameter(name: str, value: float, role: str) -> Variable:
@@ -168,17 +190,9 @@ def controller_spec(scenario: Scenario, dependencies: dict[str, list[str]]) -> F
     out = {"type": "Real", "causality": "output"}
     v += _array("tau", n, unit="N.m", description="joint torque tau{i} of the control law (11)",
                 **out)  # fmt: skip
-    for j in range(1, l + 1):
-        v.append(
-            Variable(
-                name=f"theta_hat[{j}]",
-                block="theta_hat",
-                unit=th_units[j - 1],
-                description=f"estimate of the unknown parameter {model.unknown[j - 1]} "
-                "(update law (12))",
-                **out,
-            )  # fmt: skip
-        )
+    v += _array("theta_hat", l, units=th_units, of=model.unknown,
+                description="estimate of the unknown parameter {p} (update law (12))",
+                **out)  # fmt: skip
     v += _array("e", n, unit="rad", description="tracking error q{i} - q_d{i}", **out)
     v += _array("s", n, unit="rad/s", description="filtered error s{i} = de{i}/dt + alpha e{i}",
                 **out)  # fmt: skip
@@ -191,17 +205,8 @@ def controller_spec(scenario: Scenario, dependencies: dict[str, list[str]]) -> F
                      description="alpha of s = de/dt + alpha e", **par))  # fmt: skip
     v += _array("gamma", l, starts=list(scenario.gamma),
                 description="diagonal entry {i} of the adaptation gain Gamma", **par)  # fmt: skip
-    for j in range(1, l + 1):
-        v.append(
-            Variable(
-                name=f"theta_hat0[{j}]",
-                block="theta_hat0",
-                start=scenario.theta_hat0[j - 1],
-                unit=th_units[j - 1],
-                description=f"initial estimate of {model.unknown[j - 1]}",
-                **par,
-            )  # fmt: skip
-        )
+    v += _array("theta_hat0", l, starts=scenario.theta_hat0, units=th_units, of=model.unknown,
+                description="initial estimate of {p}", **par)  # fmt: skip
     v.append(
         _scalar(
             "lambda_kind",
@@ -218,51 +223,35 @@ def controller_spec(scenario: Scenario, dependencies: dict[str, list[str]]) -> F
     v.append(_scalar("lambda_b", start=b, unit="1/s", description="b of lambda(t)", **par))
     v.append(_scalar("lambda_p", start=p, description="p of lambda(t)", **par))
     v.append(
-        _scalar(
+        _switch(
             "lambda_anchor_initial",
-            type="Boolean",
-            causality="parameter",
-            start=sched.anchor_initial,
-            description="true: theta_hat leaks towards theta_hat0 (variant law); false: to 0",
-        )  # fmt: skip
+            sched.anchor_initial,
+            "true: theta_hat leaks towards theta_hat0 (variant law); false: to 0",
+        )
     )
     for name, value in zip(model.known_names(), model.theta0(), strict=True):
         v.append(_parameter(name, value, f"known, theta0; {theta_names} unknown"))
     v.append(
-        _scalar(
+        _switch(
             "builtin_reference",
-            type="Boolean",
-            causality="parameter",
-            start=builtin,
-            description="true: use the built-in sine-cosine reference instead of the "
+            builtin,
+            "true: use the built-in sine-cosine reference instead of the "
             "q_ref, dq_ref, ddq_ref inputs",
-        )  # fmt: skip
+        )
     )
     v += _array("reference_amplitude", n, starts=list(amplitude), unit="rad",
                 description="amplitude A{i} of the built-in reference", **par)  # fmt: skip
     v.append(_scalar("reference_omega", start=omega, unit="rad/s",
                      description="omega of the built-in reference", **par))  # fmt: skip
     v.append(
-        _scalar(
+        _switch(
             "extrapolate_inputs",
-            type="Boolean",
-            causality="parameter",
-            start=True,
-            description="true: inside a step, q and the reference inputs follow their "
+            True,
+            "true: inside a step, q and the reference inputs follow their "
             "first-order Taylor extrapolation; false: they are held",
-        )  # fmt: skip
+        )
     )
-    v.append(
-        _scalar(
-            "n_substeps",
-            type="Integer",
-            causality="parameter",
-            start=1,
-            minimum=1,
-            maximum=100000,
-            description="RK4 steps of the update law per communication step",
-        )  # fmt: skip
-    )
+    v.append(_n_substeps(1, "the update law"))
     return FmuSpec(
         model_identifier="vatc_controller",
         model_name=f"vatc controller ({scenario.name})",
@@ -300,17 +289,7 @@ def plant_spec(scenario: Scenario, n_substeps: int = 4) -> FmuSpec:
                 **par)  # fmt: skip
     v.append(_scalar("disturbance_omega", start=dist.disturbance_omega, unit="rad/s",
                      description="omega of the torque disturbance", **par))  # fmt: skip
-    v.append(
-        _scalar(
-            "n_substeps",
-            type="Integer",
-            causality="parameter",
-            start=n_substeps,
-            minimum=1,
-            maximum=100000,
-            description="RK4 steps of the dynamics per communication step",
-        )  # fmt: skip
-    )
+    v.append(_n_substeps(n_substeps, "the dynamics"))
     return FmuSpec(
         model_identifier="vatc_plant",
         model_name=f"vatc plant ({scenario.name})",
@@ -460,16 +439,12 @@ def config_header(spec: FmuSpec, guid: str, sizes: dict[str, int]) -> str:
         vs = spec.of_type(api)
         out.append(f"#define N_{api.upper()} {len(vs)}")
     out.append("")
-    seen = set()
+    sizes_of = Counter(v.block for v in spec.variables)
     for v in spec.variables:
-        if v.block in seen:
-            continue
-        seen.add(v.block)
-        size = sum(1 for w in spec.variables if w.block == v.block)
-        out.append(f"#define VR_{v.block} {v.value_reference}")
-        out.append(f"#define N_{v.block} {size}")
+        if v.block in sizes_of:  # the first element of each block
+            out.append(f"#define VR_{v.block} {v.value_reference}")
+            out.append(f"#define N_{v.block} {sizes_of.pop(v.block)}")
     names = [v.name for v in spec.variables]
-    by_name = spec.by_name()
     for group, (first, count) in spec.groups.items():
         k = names.index(first)
         run = spec.variables[k : k + count]
@@ -477,7 +452,7 @@ def config_header(spec: FmuSpec, guid: str, sizes: dict[str, int]) -> str:
         # the C side reads the group as one array: it must be consecutive Reals
         assert len(run) == count and all(w.api_type == "Real" for w in run), group
         assert vrs == list(range(vrs[0], vrs[0] + count)), group
-        out.append(f"#define VR_{group} {by_name[first].value_reference}")
+        out.append(f"#define VR_{group} {vrs[0]}")
         out.append(f"#define N_{group} {count}")
     out.append("")
     for api in ("Real", "Integer", "Boolean"):

@@ -6,7 +6,6 @@ written); 2 bad input (one line on stderr, from :class:`VatcInputError`).
 
 from __future__ import annotations
 
-import os
 import sys
 import unicodedata
 
@@ -18,7 +17,7 @@ from vatc.scenarios import Scenario, load_scenario
 from vatc.simulation import reference
 from vatc.simulation.metrics import METRIC_KEYS
 from vatc.simulation.reference import ATOL, RTOL, MeasurementNoise
-from vatc.simulation.results import SimulationResult, standard_columns, to_json, write_csv
+from vatc.simulation.results import SimulationResult, output_folder, to_json, write_csv
 
 EXIT_DIVERGED = 1
 
@@ -41,18 +40,6 @@ def _fmt(value) -> str:
     if value is None:
         return "not settled"
     return f"{value:.6g}"
-
-
-def describe_schedule(schedule: LambdaSchedule) -> str:
-    """λ(t) in words, for table headers."""
-    a, b, p = schedule.coefficients()
-    if schedule.kind == "none":
-        return "λ ≡ 0 (traditional)"
-    if schedule.kind == "sigma":
-        return f"σ-modification, σ = {a:g}"
-    if schedule.kind == "exponential":
-        return f"λ(t) = {a:g} e^(−{b:g} t)"
-    return f"λ(t) = {a:g} / (t+1)^{p:g}"
 
 
 class _Progress:
@@ -83,11 +70,23 @@ def _noise(std: float | None, seed: int) -> MeasurementNoise | None:
 
 
 def _run(
-    scenario: Scenario, schedule: LambdaSchedule, label: str, progress, **kwargs
+    scenario: Scenario,
+    schedule: LambdaSchedule,
+    label: str,
+    *,
+    dq_noise: float | None,
+    seed: int,
+    rtol: float,
+    atol: float,
+    progress: bool | None,
 ) -> SimulationResult:
+    """One reference run with the options of :func:`_run_options`."""
+    noise = _noise(dq_noise, seed)
     bar = _Progress(progress, f"{scenario.name} {label}")
     try:
-        return reference.simulate(scenario, lambda_schedule=schedule, progress=bar, **kwargs)
+        return reference.simulate(
+            scenario, lambda_schedule=schedule, progress=bar, rtol=rtol, atol=atol, noise=noise
+        )
     finally:
         bar.done()
 
@@ -100,36 +99,38 @@ def _report_divergence(label: str, result: SimulationResult) -> None:
     )
 
 
-def _tolerance_options(f):
-    f = click.option(
-        "--atol", type=float, default=ATOL, show_default=True, help="CVODES absolute tolerance."
-    )(f)
-    f = click.option(
-        "--rtol", type=float, default=RTOL, show_default=True, help="CVODES relative tolerance."
-    )(f)
+def _run_options(f):
+    """--dq-noise, --seed, --rtol, --atol, --progress: the keywords of :func:`_run`."""
+    options = [
+        click.option(
+            "--dq-noise",
+            type=float,
+            default=None,
+            metavar="STD",
+            help="Gaussian noise (rad/s, std per joint) on the measured q̇, held over each step.",
+        ),
+        click.option(
+            "--seed",
+            type=int,
+            default=0,
+            show_default=True,
+            help="Seed of the --dq-noise sequence.",
+        ),
+        click.option(
+            "--rtol", type=float, default=RTOL, show_default=True, help="CVODES relative tolerance."
+        ),
+        click.option(
+            "--atol", type=float, default=ATOL, show_default=True, help="CVODES absolute tolerance."
+        ),
+        click.option(
+            "--progress/--no-progress",
+            default=None,
+            help="Show progress on stderr [default: only when stderr is a terminal].",
+        ),
+    ]
+    for option in reversed(options):  # as if written top to bottom above the command
+        f = option(f)
     return f
-
-
-def _noise_options(f):
-    f = click.option(
-        "--seed", type=int, default=0, show_default=True, help="Seed of the --dq-noise sequence."
-    )(f)
-    f = click.option(
-        "--dq-noise",
-        type=float,
-        default=None,
-        metavar="STD",
-        help="Gaussian noise (rad/s, std per joint) on the measured q̇, held over each step.",
-    )(f)
-    return f
-
-
-def _progress_option(f):
-    return click.option(
-        "--progress/--no-progress",
-        default=None,
-        help="Show progress on stderr [default: only when stderr is a terminal].",
-    )(f)
 
 
 @click.command("simulate")
@@ -143,20 +144,14 @@ def _progress_option(f):
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics as JSON.")
 @click.option("--traditional", is_flag=True, help="Use the traditional law (λ ≡ 0) instead.")
 @click.option("--sigma", type=float, default=None, help="Use σ-modification with this σ instead.")
-@_noise_options
-@_tolerance_options
-@_progress_option
+@_run_options
 def simulate(
     scenario: str | None,
     csv_path: str | None,
     as_json: bool,
     traditional: bool,
     sigma: float | None,
-    dq_noise: float | None,
-    seed: int,
-    rtol: float,
-    atol: float,
-    progress: bool | None,
+    **run_options,
 ) -> None:
     """Simulate SCENARIO (default: paper) with CVODES and print the tracking metrics.
 
@@ -165,8 +160,8 @@ def simulate(
     diverges (the records up to then are still written).
     """
     sc = load_scenario(scenario)
-    if csv_path and not os.path.isdir(os.path.dirname(os.path.abspath(csv_path))):
-        raise VatcInputError("--csv", "a path in an existing folder", csv_path)
+    if csv_path:
+        output_folder("--csv", csv_path)
     if traditional and sigma is not None:
         raise VatcInputError("--traditional/--sigma", "at most one of them", "both")
     if traditional:
@@ -175,9 +170,9 @@ def simulate(
         schedule, label = LambdaSchedule.sigma(sigma), "sigma"
     else:
         schedule, label = sc.lambda_schedule, "scenario"
-    result = _run(sc, schedule, label, progress, rtol=rtol, atol=atol, noise=_noise(dq_noise, seed))
+    result = _run(sc, schedule, label, **run_options)
     if csv_path:
-        write_csv(csv_path, standard_columns(result))
+        write_csv(csv_path, result.csv_columns())
     metrics = result.metrics()
     tail = result.tail_metrics()
     if as_json:
@@ -185,7 +180,7 @@ def simulate(
             to_json(
                 {
                     "scenario": sc.name,
-                    "law": describe_schedule(schedule),
+                    "law": schedule.describe(),
                     "metrics": metrics,
                     "tail": tail,
                     "max_speed": result.max_speed(),
@@ -196,9 +191,9 @@ def simulate(
             )
         )
     else:
-        click.echo(f"scenario {sc.name}: {describe_schedule(schedule)}, horizon {sc.horizon:g} s")
-        click.echo(_table({label: {**metrics, **tail}}))
-        click.echo(f"max ‖q̇‖ along the run: {result.max_speed():.4g} rad/s (γ̄ = {sc.gamma_bar:g})")
+        click.echo(f"scenario {sc.name}: {schedule.describe()}, horizon {sc.horizon:g} s")
+        click.echo(metrics_table({label: {**metrics, **tail}}))
+        click.echo(max_speed_line(result, sc.gamma_bar))
         if csv_path:
             click.echo(f"wrote {csv_path} ({len(result.time)} rows)")
     if result.diverged:
@@ -212,8 +207,9 @@ def _pad(text: str, width: int) -> str:
     return text + " " * max(0, width - shown)
 
 
-def _table(columns: dict[str, dict]) -> str:
-    """Metrics side by side: one row per metric, one column per run."""
+def metrics_table(columns: dict[str, dict]) -> str:
+    """Metrics side by side: one row per metric of :data:`TABLE_KEYS` that the runs have, one
+    column per run (``vatc simulate``, ``compare`` and ``cosim`` print their metrics with it)."""
     names = {
         key: (f"{lbl} [{unit}]" if unit else lbl) for key, (lbl, unit) in METRIC_LABELS.items()
     }
@@ -221,9 +217,26 @@ def _table(columns: dict[str, dict]) -> str:
     head = " " * width + "".join(f"{name:>16s}" for name in columns)
     lines = [head]
     for key in TABLE_KEYS:
+        if all(key not in m for m in columns.values()):
+            continue
         name = _pad(names[key], width)
         lines.append(name + "".join(f"{_fmt(m[key]):>16s}" for m in columns.values()))
     return "\n".join(lines)
+
+
+def max_speed_line(result: SimulationResult, gamma_bar: float) -> str:
+    """max ‖q̇‖ of one run against γ̄ of A2."""
+    return f"max ‖q̇‖ along the run: {result.max_speed():.4g} rad/s (γ̄ = {gamma_bar:g})"
+
+
+def print_comparison(
+    sc: Scenario, laws: dict[str, LambdaSchedule], metrics: dict[str, dict], what: str = ""
+) -> None:
+    """The header naming each run's law, then the metrics table (``vatc compare``)."""
+    click.echo(f"scenario {sc.name}, horizon {sc.horizon:g} s{what}")
+    for key, schedule in laws.items():
+        click.echo(f"  {key:12s} {schedule.describe()}")
+    click.echo(metrics_table(metrics))
 
 
 @click.command()
@@ -242,9 +255,7 @@ def _table(columns: dict[str, dict]) -> str:
     default=None,
     help="Also run σ-modification (λ ≡ σ, θ̂ leaking to 0) with this σ.",
 )
-@_noise_options
-@_tolerance_options
-@_progress_option
+@_run_options
 @click.option("--cosim", is_flag=True, help="Compare the FMU co-simulation with the reference.")
 @click.option("--rrd", type=click.Path(dir_okay=False), help="With --cosim: rerun recording file.")
 def compare(
@@ -252,13 +263,9 @@ def compare(
     as_json: bool,
     plot_dir: str | None,
     sigma: float | None,
-    dq_noise: float | None,
-    seed: int,
-    rtol: float,
-    atol: float,
-    progress: bool | None,
     cosim: bool,
     rrd: str | None,
+    **run_options,
 ) -> None:
     """Compare the variant law with the traditional one (λ ≡ 0) on SCENARIO (default: paper).
 
@@ -276,20 +283,15 @@ def compare(
         from vatc.simulation.plots import require_matplotlib
 
         require_matplotlib()  # fail before the runs, not after
-    runs = {
-        "variant": (sc.lambda_schedule, "variant"),
-        "traditional": (LambdaSchedule.none(), "traditional"),
-    }
+    laws = {"variant": sc.lambda_schedule, "traditional": LambdaSchedule.none()}
     if sigma is not None:
-        runs["sigma"] = (LambdaSchedule.sigma(sigma), "sigma")
-    noise = _noise(dq_noise, seed)
-    results = {
-        key: _run(sc, schedule, label, progress, rtol=rtol, atol=atol, noise=noise)
-        for key, (schedule, label) in runs.items()
-    }
+        laws["sigma"] = LambdaSchedule.sigma(sigma)
+    results = {key: _run(sc, schedule, key, **run_options) for key, schedule in laws.items()}
     metrics = {key: {**r.metrics(), **r.tail_metrics()} for key, r in results.items()}
     if plot_dir:
-        paths = _plots(results, plot_dir)
+        from vatc.simulation.plots import write_figures
+
+        paths = write_figures(results, plot_dir)
     if as_json:
         out = {
             key: {
@@ -301,10 +303,7 @@ def compare(
         }
         click.echo(to_json(out))
     else:
-        click.echo(f"scenario {sc.name}, horizon {sc.horizon:g} s")
-        for key, (schedule, _) in runs.items():
-            click.echo(f"  {key:12s} {describe_schedule(schedule)}")
-        click.echo(_table(metrics))
+        print_comparison(sc, laws, metrics)
         speeds = ", ".join(f"{k} {r.max_speed():.4g}" for k, r in results.items())
         click.echo(f"max ‖q̇‖ [rad/s]: {speeds} (γ̄ = {sc.gamma_bar:g})")
         if plot_dir:
@@ -317,23 +316,18 @@ def compare(
         sys.exit(EXIT_DIVERGED)
 
 
-def _plots(results: dict[str, SimulationResult], plot_dir: str):
-    from vatc.simulation.plots import write_figures
-
-    return write_figures(results, plot_dir)
-
-
 def _compare_cosim(sc: Scenario, rrd: str | None, as_json: bool) -> None:
-    try:
-        from vatc.cosim.compare import compare_cosim
-    except ImportError:
-        from vatc.cli import not_yet_available
+    """``compare --cosim``: both laws as FMU co-simulations; exit 1 if one stopped early."""
+    from vatc.cosim.compare import TRADITIONAL, VARIANT, compare_cosim
 
-        not_yet_available("compare --cosim")
-        return
     report = compare_cosim(sc, rrd=rrd, spawn=False, connect=None)
     if as_json:
         click.echo(to_json(report))
     else:
-        for key, value in report.items():
-            click.echo(f"{key}: {value}")
+        laws = {VARIANT: sc.lambda_schedule, TRADITIONAL: LambdaSchedule.none()}
+        print_comparison(sc, laws, report, ", FMU co-simulation")
+    stopped = [key for key, m in report.items() if m.get("diverged_at") is not None]
+    for key in stopped:
+        click.echo(f"{key}: stopped early at t = {report[key]['diverged_at']:.6g} s", err=True)
+    if stopped:
+        sys.exit(EXIT_DIVERGED)

@@ -41,8 +41,6 @@ def first_divergence(signals: np.ndarray, dq: np.ndarray, gamma_bar: float) -> D
         return None
     i = int(np.argmax(bad))
     if fast[i]:
-        reason = (
-            f"‖q̇‖ = {speed[i]:.4g} rad/s exceeds {DIVERGENCE_FACTOR:g}·γ̄ = {limit:.4g} rad/s"
-        )
+        reason = f"‖q̇‖ = {speed[i]:.4g} rad/s exceeds {DIVERGENCE_FACTOR:g}·γ̄ = {limit:.4g} rad/s"
         return Divergence(i, None, reason)
     return Divergence(i, int(np.argmax(~np.isfinite(signals[i]))), "non-finite state")

@@ -42,6 +42,15 @@ def require_matplotlib() -> None:
     _pyplot()
 
 
+def _lines(ax, runs: Mapping[str, SimulationResult], values, *, log: bool = False, **kw) -> None:
+    """One line per law on ``ax``: ``values(run)`` against time, in the law's style; on a log
+    axis floored at 1e-12 (an exact zero still shows)."""
+    for label, run in runs.items():
+        y = values(run)
+        draw = ax.semilogy if log else ax.plot
+        draw(run.time, np.maximum(y, 1e-12) if log else y, label=label, **kw, **_style(label))
+
+
 def _style(label: str) -> dict:
     return STYLES.get(label, {})
 
@@ -72,15 +81,12 @@ def figure_tracking_error(
     fig, axes = plt.subplots(n + 1, 1, figsize=(8, 2.4 * (n + 1)), sharex=True)
     for i in range(n):
         ax = axes[i]
-        for label, run in runs.items():
-            ax.plot(run.time, run.e[:, i], label=label, linewidth=1.3, **_style(label))
+        _lines(ax, runs, lambda run, i=i: run.e[:, i], linewidth=1.3)
         ax.axhline(0.0, color="0.6", linewidth=0.6)
         ax.set_ylabel(f"q̃{i + 1} [rad]")
         ax.grid(True, alpha=0.3)
     ax = axes[n]
-    for label, run in runs.items():
-        norm = np.maximum(np.linalg.norm(run.e, axis=1), 1e-12)
-        ax.semilogy(run.time, norm, label=label, linewidth=1.3, **_style(label))
+    _lines(ax, runs, lambda run: np.linalg.norm(run.e, axis=1), log=True, linewidth=1.3)
     ax.axhline(ERROR_BAND, color="0.4", linewidth=0.8, linestyle=":", label="0.01 rad band")
     ax.set_ylabel("‖q̃‖ [rad]")
     ax.set_xlabel("t [s]")
@@ -102,10 +108,13 @@ def figure_parameter_estimate(
     for j in range(l):
         ax, ax_rel = axes[2 * j, 0], axes[2 * j + 1, 0]
         true = first.theta[j]
-        for label, run in runs.items():
-            ax.plot(run.time, run.theta_hat[:, j], label=label, linewidth=1.3, **_style(label))
-            rel = np.abs(run.theta_hat[:, j] - true) / (abs(true) or 1.0)
-            ax_rel.semilogy(run.time, np.maximum(rel, 1e-12), label=label, **_style(label))
+        _lines(ax, runs, lambda run, j=j: run.theta_hat[:, j], linewidth=1.3)
+        _lines(
+            ax_rel,
+            runs,
+            lambda run, j=j, t=true: np.abs(run.theta_hat[:, j] - t) / (abs(t) or 1.0),
+            log=True,
+        )
         ax.axhline(true, color="k", linewidth=1.0, label=f"true {names[j]} = {true:g}")
         ax.set_ylabel(f"estimate of {names[j]}")
         ax.legend(loc="best")

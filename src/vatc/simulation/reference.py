@@ -31,11 +31,11 @@ from vatc.control import AdaptiveLaw, LambdaSchedule
 from vatc.errors import VatcInputError
 from vatc.model import ArmDescription, ManipulatorModel
 from vatc.scenarios import Scenario
+from vatc.simulation.divergence import first_divergence
 from vatc.simulation.results import SimulationResult
 
 RTOL = 1e-10
 ATOL = 1e-10
-DIVERGENCE_FACTOR = 10.0  # ‖q̇‖ > 10 γ̄ counts as divergence: far outside A2's region
 CHUNK_SECONDS = 0.1  # grid chunk integrated per CVODES call (divergence check granularity)
 MAX_STEPS_PER_CHUNK = 200_000
 
@@ -162,16 +162,6 @@ def _integrator(loop: ClosedLoop, step: float, count: int, rtol: float, atol: fl
     return ca.integrator(f"cvodes_{count}", "cvodes", dae, 0.0, grid, opts)
 
 
-def _check(x: np.ndarray, n: int, limit: float) -> str:
-    """Why state column x is outside the meaningful region ('' if it is not)."""
-    if not np.all(np.isfinite(x)):
-        return "non-finite state"
-    speed = float(np.linalg.norm(x[n : 2 * n]))
-    if speed > limit:
-        return f"‖q̇‖ = {speed:.4g} rad/s exceeds {DIVERGENCE_FACTOR:g}·γ̄ = {limit:.4g} rad/s"
-    return ""
-
-
 def simulate(
     scenario: Scenario,
     *,
@@ -198,26 +188,25 @@ def simulate(
     n_steps = scenario.n_steps
     x0 = np.concatenate([scenario.q0, scenario.dq0, scenario.theta_hat0]).astype(float)
     noise_seq = np.zeros((n_steps + 1, n)) if noise is None else noise.sequence(n_steps + 1, n)
-    limit = DIVERGENCE_FACTOR * scenario.gamma_bar
     chunk = max(1, int(round(CHUNK_SECONDS / step)))
 
     states = [x0[:, None]]
-    diverged_at, reason = None, _check(x0, n, limit)
-    if reason:
-        diverged_at = 0.0
+    diverged_at, reason = None, ""
+    start = first_divergence(x0[None, :], x0[None, n : 2 * n], scenario.gamma_bar)
+    if start is not None:
+        diverged_at, reason = 0.0, start.reason
     k = 0  # index of the last grid point computed
     while diverged_at is None and k < n_steps:
         count = min(chunk, n_steps - k)
         block, failure = _advance(
             loop, step, count, rtol, atol, k, states[-1][:, -1], noise_seq, params
         )
-        for j in range(block.shape[1]):
-            why = _check(block[:, j], n, limit)
-            if why:
-                diverged_at, reason = (k + j + 1) * step, why
-                # keep the offending point if finite: it is the evidence
-                block = block[:, : j + 1] if np.all(np.isfinite(block[:, j])) else block[:, :j]
-                break
+        found = first_divergence(block.T, block[n : 2 * n].T, scenario.gamma_bar)
+        if found is not None:
+            j = found.index
+            diverged_at, reason = (k + j + 1) * step, found.reason
+            # keep the offending point if finite (too fast): it is the evidence
+            block = block[:, : j + 1] if found.column is None else block[:, :j]
         states.append(block)
         k += block.shape[1]
         if diverged_at is None and failure:
@@ -285,10 +274,3 @@ def _call(loop, step, count, rtol, atol, k, x_start, noise_seq, params) -> np.nd
 def _short(err: Exception) -> str:
     text = str(err).strip().splitlines()
     return text[-1][:160] if text else type(err).__name__
-
-
-def simulate_with_schedule(
-    scenario: Scenario, lambda_schedule: LambdaSchedule, **kwargs
-) -> SimulationResult:
-    """:func:`simulate` with the λ schedule replaced (e.g. the traditional law)."""
-    return simulate(scenario, lambda_schedule=lambda_schedule, **kwargs)

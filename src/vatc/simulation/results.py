@@ -11,8 +11,9 @@ import math
 import os
 import tempfile
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
@@ -27,7 +28,15 @@ class SimulationResult:
     ``theta_hat (N, l)``; ``lam (N,)`` (λ(t) of (12)). ``theta`` is the plant's true θ.
     ``e = q − q_d`` (q̃). ``tau`` is the torque of (11) the controller applies (without the
     plant's disturbance). After a divergence the arrays stop at ``diverged_at``.
+    The co-simulation's :class:`vatc.cosim.master.CosimResult` is one of these with more traces.
     """
+
+    #: the arrays with one row per grid point
+    traces: ClassVar[tuple[str, ...]] = (
+        "time", "q", "dq", "q_ref", "dq_ref", "ddq_ref", "e", "tau", "theta_hat", "lam",
+    )  # fmt: skip
+    #: the CSV columns after ``time``, in order: a 2-D trace gives ``name[i]`` (1-based)
+    csv_traces: ClassVar[tuple[str, ...]] = ("q", "dq", "q_ref", "e", "tau", "theta_hat")
 
     scenario_name: str
     time: np.ndarray
@@ -53,14 +62,21 @@ class SimulationResult:
     def diverged(self) -> bool:
         return self.diverged_at is not None
 
-    def max_speed(self) -> float:
-        """max_t ‖q̇(t)‖ along the run (compare with γ̄ of A2)."""
-        return float(np.max(np.linalg.norm(self.dq, axis=1)))
+    @property
+    def dq_norm(self) -> np.ndarray:
+        """‖q̇(t)‖ on the grid (compare with γ̄ of A2)."""
+        return np.linalg.norm(self.dq, axis=1)
+
+    def max_speed(self) -> float | None:
+        """max_t ‖q̇(t)‖ along the run (compare with γ̄ of A2); ``None`` for an empty run."""
+        return float(np.max(self.dq_norm)) if len(self.time) else None
 
     def metrics(self) -> dict:
-        """:func:`vatc.simulation.metrics.tracking_metrics` of this run."""
+        """:func:`vatc.simulation.metrics.tracking_metrics` of this run (``{}`` if empty)."""
         from vatc.simulation.metrics import tracking_metrics
 
+        if len(self.time) == 0:
+            return {}
         return tracking_metrics(self.time, self.e, self.theta_hat, self.theta)
 
     def tail_metrics(self) -> dict:
@@ -69,26 +85,40 @@ class SimulationResult:
 
         return tail_metrics(self.time, self.e, self.theta_hat, self.theta)
 
+    def rows(self, first: int) -> SimulationResult:
+        """The same run (of the same type) from row ``first`` on: views of :attr:`traces`."""
+        return replace(self, **{n: getattr(self, n)[first:] for n in self.traces})
 
-def standard_columns(result: SimulationResult) -> dict[str, np.ndarray]:
-    """The documented CSV columns: time, q[i], dq[i], q_ref[i], e[i], tau[i], theta_hat[j].
+    def csv_columns(self) -> dict[str, np.ndarray]:
+        """The documented CSV columns: ``time``, then :attr:`csv_traces` (``time, q[i], dq[i],
+        q_ref[i], e[i], tau[i], theta_hat[j]``, plus ``V`` for a co-simulation).
 
-    Names follow FMI array notation, 1-based (``q[1]``), in that order.
-    """
-    cols: dict[str, np.ndarray] = {"time": result.time}
-    for name in ("q", "dq", "q_ref", "e", "tau", "theta_hat"):
-        values = getattr(result, name)
-        for i in range(values.shape[1]):
-            cols[f"{name}[{i + 1}]"] = values[:, i]
-    return cols
+        Names follow FMI array notation, 1-based (``q[1]``), in that order.
+        """
+        cols: dict[str, np.ndarray] = {"time": self.time}
+        for name in self.csv_traces:
+            values = getattr(self, name)
+            if values.ndim == 1:
+                cols[name] = values
+                continue
+            for i in range(values.shape[1]):
+                cols[f"{name}[{i + 1}]"] = values[:, i]
+        return cols
+
+
+def output_folder(option: str, path: str | os.PathLike) -> Path:
+    """The existing folder ``path`` is to be written in; else the one-line input error."""
+    target = Path(path)
+    folder = target.parent if str(target.parent) else Path(".")
+    if not folder.is_dir():
+        raise VatcInputError(option, "a path in an existing folder", str(path))
+    return folder
 
 
 def _atomic_write(path: str | os.PathLike, write) -> None:
     """Call ``write(file)`` on a temporary file in the target's folder, then rename it."""
     target = Path(path)
-    folder = target.parent if str(target.parent) else Path(".")
-    if not folder.is_dir():
-        raise VatcInputError("output", "a path in an existing folder", str(path))
+    folder = output_folder("output", path)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:

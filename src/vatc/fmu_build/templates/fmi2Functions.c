@@ -216,100 +216,119 @@ static const char *causality_name(unsigned char causality) {
                                          : "an output";
 }
 
+/* the config.h tables of one fmi2Get/Set type */
+typedef struct {
+    const char *type;
+    size_t n;
+    const char *const *names;
+    const unsigned char *causality;
+} VariableTable;
+
+static const VariableTable Real_VARIABLES = {"Real", N_REAL, REAL_NAMES, REAL_CAUSALITY};
+static const VariableTable Integer_VARIABLES = {"Integer", N_INTEGER, INTEGER_NAMES,
+                                                INTEGER_CAUSALITY};
+static const VariableTable Boolean_VARIABLES = {"Boolean", N_BOOLEAN, BOOLEAN_NAMES,
+                                                BOOLEAN_CAUSALITY};
+
+/* vr must name a variable of T; to be set (set = 1), one that may be set in this state */
+static fmi2Status check_reference(ModelInstance *S, const char *FN, const VariableTable *T,
+                                  fmi2ValueReference vr, int set) {
+    if (vr >= T->n) return fail(S, FN, "unknown %s value reference %u", T->type, vr);
+    if (set && !settable(S, T->causality[vr]))
+        return fail(S, FN, "%s (vr %u) is %s and cannot be set in state %s", T->names[vr], vr,
+                    causality_name(T->causality[vr]), state_name(S->d.state));
+    return fmi2OK;
+}
+
+/* the values each type refuses: non-finite Reals, Integers outside [min, max] */
+static fmi2Status check_Real(ModelInstance *S, const char *FN, fmi2ValueReference vr,
+                             fmi2Real value) {
+    if (!isfinite(value))
+        return fail(S, FN, "%s (vr %u): value %g is not finite", REAL_NAMES[vr], vr, value);
+    return fmi2OK;
+}
+
+static fmi2Status check_Integer(ModelInstance *S, const char *FN, fmi2ValueReference vr,
+                                fmi2Integer value) {
+    if (value < INTEGER_MIN[vr] || value > INTEGER_MAX[vr])
+        return fail(S, FN, "%s (vr %u): value %d is outside [%d, %d]", INTEGER_NAMES[vr], vr,
+                    (int)value, INTEGER_MIN[vr], INTEGER_MAX[vr]);
+    return fmi2OK;
+}
+
+static fmi2Status check_Boolean(ModelInstance *S, const char *FN, fmi2ValueReference vr,
+                                fmi2Boolean value) {
+    (void)S, (void)FN, (void)vr, (void)value; /* any value is true or false */
+    return fmi2OK;
+}
+
+#define AS_IS(x) (x)
+#define AS_BOOLEAN(x) ((x) ? fmi2True : fmi2False)
+
+/* The body of fmi2Get<T>: every reference is checked before anything is copied; outputs are
+   computed lazily, once per change of inputs or state (field: the ModelData array of T). */
+#define GET_VARIABLES(T, field, convert)                                                 \
+    size_t k;                                                                            \
+    int outputs = 0;                                                                     \
+    BEGIN(fmi2Get##T, MASK_GET)                                                          \
+    CHECK_ARRAY(value, nvr)                                                              \
+    for (k = 0; k < nvr; k++) {                                                          \
+        if (check_reference(S, FN, &T##_VARIABLES, vr[k], 0) != fmi2OK) return fmi2Error; \
+        outputs |= T##_VARIABLES.causality[vr[k]] == CAUS_OUTPUT;                        \
+    }                                                                                    \
+    if (outputs && !(S->d.state & ErrorState) && refresh(S, FN) != fmi2OK) return fmi2Error; \
+    for (k = 0; k < nvr; k++) value[k] = convert(S->d.field[vr[k]]);                     \
+    return fmi2OK;
+
+/* The body of fmi2Set<T>: every reference and value is checked, in order, before anything
+   is copied. */
+#define SET_VARIABLES(T, field, convert)                                                 \
+    size_t k;                                                                            \
+    BEGIN(fmi2Set##T, MASK_SET)                                                          \
+    CHECK_ARRAY(value, nvr)                                                              \
+    for (k = 0; k < nvr; k++) {                                                          \
+        if (check_reference(S, FN, &T##_VARIABLES, vr[k], 1) != fmi2OK) return fmi2Error; \
+        if (check_##T(S, FN, vr[k], value[k]) != fmi2OK) return fmi2Error;               \
+    }                                                                                    \
+    for (k = 0; k < nvr; k++) S->d.field[vr[k]] = convert(value[k]);                     \
+    S->d.dirty = 1;                                                                      \
+    return fmi2OK;
+
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        fmi2Real value[]) {
-    size_t k;
-    int outputs = 0;
-    BEGIN(fmi2GetReal, MASK_GET)
-    CHECK_ARRAY(value, nvr)
-    for (k = 0; k < nvr; k++) {
-        if (vr[k] >= N_REAL) return fail(S, FN, "unknown Real value reference %u", vr[k]);
-        outputs |= REAL_CAUSALITY[vr[k]] == CAUS_OUTPUT;
-    }
-    /* outputs are computed lazily, once per change of inputs or state */
-    if (outputs && !(S->d.state & ErrorState) && refresh(S, FN) != fmi2OK) return fmi2Error;
-    for (k = 0; k < nvr; k++) value[k] = S->d.r[vr[k]];
-    return fmi2OK;
+    GET_VARIABLES(Real, r, AS_IS)
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        const fmi2Real value[]) {
-    size_t k;
-    BEGIN(fmi2SetReal, MASK_SET)
-    CHECK_ARRAY(value, nvr)
-    for (k = 0; k < nvr; k++) {
-        if (vr[k] >= N_REAL) return fail(S, FN, "unknown Real value reference %u", vr[k]);
-        if (!settable(S, REAL_CAUSALITY[vr[k]]))
-            return fail(S, FN, "%s (vr %u) is %s and cannot be set in state %s",
-                        REAL_NAMES[vr[k]], vr[k], causality_name(REAL_CAUSALITY[vr[k]]),
-                        state_name(S->d.state));
-        if (!isfinite(value[k]))
-            return fail(S, FN, "%s (vr %u): value %g is not finite", REAL_NAMES[vr[k]], vr[k],
-                        value[k]);
-    }
-    for (k = 0; k < nvr; k++) S->d.r[vr[k]] = value[k];
-    S->d.dirty = 1;
-    return fmi2OK;
+    SET_VARIABLES(Real, r, AS_IS)
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Integer value[]) {
-    size_t k;
-    BEGIN(fmi2GetInteger, MASK_GET)
-    CHECK_ARRAY(value, nvr)
-    for (k = 0; k < nvr; k++) {
-        if (vr[k] >= N_INTEGER) return fail(S, FN, "unknown Integer value reference %u", vr[k]);
-        value[k] = S->d.i[vr[k]];
-    }
-    return fmi2OK;
+    GET_VARIABLES(Integer, i, AS_IS)
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Integer value[]) {
-    size_t k;
-    BEGIN(fmi2SetInteger, MASK_SET)
-    CHECK_ARRAY(value, nvr)
-    for (k = 0; k < nvr; k++) {
-        if (vr[k] >= N_INTEGER) return fail(S, FN, "unknown Integer value reference %u", vr[k]);
-        if (!settable(S, INTEGER_CAUSALITY[vr[k]]))
-            return fail(S, FN, "%s (vr %u) is %s and cannot be set in state %s",
-                        INTEGER_NAMES[vr[k]], vr[k], causality_name(INTEGER_CAUSALITY[vr[k]]),
-                        state_name(S->d.state));
-        if (value[k] < INTEGER_MIN[vr[k]] || value[k] > INTEGER_MAX[vr[k]])
-            return fail(S, FN, "%s (vr %u): value %d is outside [%d, %d]", INTEGER_NAMES[vr[k]],
-                        vr[k], (int)value[k], INTEGER_MIN[vr[k]], INTEGER_MAX[vr[k]]);
-    }
-    for (k = 0; k < nvr; k++) S->d.i[vr[k]] = value[k];
-    S->d.dirty = 1;
-    return fmi2OK;
+    SET_VARIABLES(Integer, i, AS_IS)
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Boolean value[]) {
-    size_t k;
-    BEGIN(fmi2GetBoolean, MASK_GET)
-    CHECK_ARRAY(value, nvr)
-    for (k = 0; k < nvr; k++) {
-        if (vr[k] >= N_BOOLEAN) return fail(S, FN, "unknown Boolean value reference %u", vr[k]);
-        value[k] = S->d.b[vr[k]] ? fmi2True : fmi2False;
-    }
-    return fmi2OK;
+    GET_VARIABLES(Boolean, b, AS_BOOLEAN)
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Boolean value[]) {
-    size_t k;
-    BEGIN(fmi2SetBoolean, MASK_SET)
-    CHECK_ARRAY(value, nvr)
-    for (k = 0; k < nvr; k++) {
-        if (vr[k] >= N_BOOLEAN) return fail(S, FN, "unknown Boolean value reference %u", vr[k]);
-        if (!settable(S, BOOLEAN_CAUSALITY[vr[k]]))
-            return fail(S, FN, "%s (vr %u) is %s and cannot be set in state %s",
-                        BOOLEAN_NAMES[vr[k]], vr[k], causality_name(BOOLEAN_CAUSALITY[vr[k]]),
-                        state_name(S->d.state));
-    }
-    for (k = 0; k < nvr; k++) S->d.b[vr[k]] = value[k] ? 1 : 0;
-    S->d.dirty = 1;
+    SET_VARIABLES(Boolean, b, AS_BOOLEAN)
+}
+
+/* there are no String variables: any reference is unknown */
+static fmi2Status no_strings(ModelInstance *S, const char *FN, const fmi2ValueReference vr[],
+                             size_t nvr) {
+    if (nvr > 0)
+        return fail(S, FN, "unknown String value reference %u (no String variables)", vr[0]);
     return fmi2OK;
 }
 
@@ -317,16 +336,14 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
                          fmi2String value[]) {
     BEGIN(fmi2GetString, MASK_GET)
     CHECK_ARRAY(value, nvr)
-    if (nvr > 0) return fail(S, FN, "unknown String value reference %u (no String variables)", vr[0]);
-    return fmi2OK;
+    return no_strings(S, FN, vr, nvr);
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2String value[]) {
     BEGIN(fmi2SetString, MASK_SET)
     CHECK_ARRAY(value, nvr)
-    if (nvr > 0) return fail(S, FN, "unknown String value reference %u (no String variables)", vr[0]);
-    return fmi2OK;
+    return no_strings(S, FN, vr, nvr);
 }
 
 /* ---- FMU state: the ModelData block, tagged so that foreign pointers are refused -------- */
@@ -342,23 +359,42 @@ typedef struct {
     unsigned long size;    /* sizeof(ModelData) */
 } SerialHeader;
 
+#define SERIALIZED_SIZE (sizeof(SerialHeader) + sizeof(ModelData))
+
 static int valid_state_value(int state) {
     return state == Instantiated || state == InitializationMode || state == StepComplete ||
            state == StepFailed || state == Terminated || state == ErrorState;
+}
+
+static int is_saved_state(const SavedState *saved) {
+    return saved && saved->magic == STATE_MAGIC;
+}
+
+/* the FMU state to write into: *FMUstate if given (it must be one of ours), else a new one;
+   NULL after a logged error */
+static SavedState *writable_state(ModelInstance *S, const char *FN, fmi2FMUstate *FMUstate) {
+    SavedState *saved = (SavedState *)*FMUstate;
+    if (saved && saved->magic != STATE_MAGIC) {
+        fail(S, FN, "*FMUstate is not an FMU state of this FMU");
+        return NULL;
+    }
+    if (!saved) {
+        saved = (SavedState *)S->allocateMemory(1, sizeof(SavedState));
+        if (!saved) {
+            fail(S, FN, "out of memory");
+            return NULL;
+        }
+        saved->magic = STATE_MAGIC;
+    }
+    return saved;
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     SavedState *saved;
     BEGIN(fmi2GetFMUstate, ALL_STATES_BUT_START)
     if (!FMUstate) return fail(S, FN, "NULL FMUstate pointer");
-    saved = (SavedState *)*FMUstate;
-    if (saved && saved->magic != STATE_MAGIC)
-        return fail(S, FN, "*FMUstate is not an FMU state of this FMU");
-    if (!saved) {
-        saved = (SavedState *)S->allocateMemory(1, sizeof(SavedState));
-        if (!saved) return fail(S, FN, "out of memory");
-        saved->magic = STATE_MAGIC;
-    }
+    saved = writable_state(S, FN, FMUstate);
+    if (!saved) return fmi2Error;
     saved->d = S->d;
     *FMUstate = saved;
     return fmi2OK;
@@ -367,8 +403,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     const SavedState *saved = (const SavedState *)FMUstate;
     BEGIN(fmi2SetFMUstate, ALL_STATES_BUT_START)
-    if (!saved || saved->magic != STATE_MAGIC)
-        return fail(S, FN, "not an FMU state of this FMU");
+    if (!is_saved_state(saved)) return fail(S, FN, "not an FMU state of this FMU");
     S->d = saved->d;
     return fmi2OK;
 }
@@ -379,7 +414,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     if (!FMUstate) return fail(S, FN, "NULL FMUstate pointer");
     saved = (SavedState *)*FMUstate;
     if (!saved) return fmi2OK;
-    if (saved->magic != STATE_MAGIC) return fail(S, FN, "not an FMU state of this FMU");
+    if (!is_saved_state(saved)) return fail(S, FN, "not an FMU state of this FMU");
     saved->magic = 0;
     S->freeMemory(saved);
     *FMUstate = NULL;
@@ -389,10 +424,9 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     const SavedState *saved = (const SavedState *)FMUstate;
     BEGIN(fmi2SerializedFMUstateSize, ALL_STATES_BUT_START)
-    if (!saved || saved->magic != STATE_MAGIC)
-        return fail(S, FN, "not an FMU state of this FMU");
+    if (!is_saved_state(saved)) return fail(S, FN, "not an FMU state of this FMU");
     if (!size) return fail(S, FN, "NULL size pointer");
-    *size = sizeof(SerialHeader) + sizeof(ModelData);
+    *size = SERIALIZED_SIZE;
     return fmi2OK;
 }
 
@@ -401,12 +435,11 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate,
     const SavedState *saved = (const SavedState *)FMUstate;
     SerialHeader header;
     BEGIN(fmi2SerializeFMUstate, ALL_STATES_BUT_START)
-    if (!saved || saved->magic != STATE_MAGIC)
-        return fail(S, FN, "not an FMU state of this FMU");
+    if (!is_saved_state(saved)) return fail(S, FN, "not an FMU state of this FMU");
     if (!serializedState) return fail(S, FN, "NULL buffer");
-    if (size < sizeof header + sizeof(ModelData))
-        return fail(S, FN, "buffer of %lu bytes is too small (%lu needed)",
-                    (unsigned long)size, (unsigned long)(sizeof header + sizeof(ModelData)));
+    if (size < SERIALIZED_SIZE)
+        return fail(S, FN, "buffer of %lu bytes is too small (%lu needed)", (unsigned long)size,
+                    (unsigned long)SERIALIZED_SIZE);
     memset(&header, 0, sizeof header);
     memcpy(header.tag, "vatcFMU", 8);
     strncpy(header.guid, MODEL_GUID, sizeof header.guid - 1);
@@ -423,23 +456,17 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     SavedState *saved;
     BEGIN(fmi2DeSerializeFMUstate, ALL_STATES_BUT_START)
     if (!serializedState || !FMUstate) return fail(S, FN, "NULL argument");
-    if (size != sizeof header + sizeof(ModelData))
+    if (size != SERIALIZED_SIZE)
         return fail(S, FN, "serialized state has %lu bytes, expected %lu", (unsigned long)size,
-                    (unsigned long)(sizeof header + sizeof(ModelData)));
+                    (unsigned long)SERIALIZED_SIZE);
     memcpy(&header, serializedState, sizeof header);
     memcpy(&d, serializedState + sizeof header, sizeof d);
     if (memcmp(header.tag, "vatcFMU", 8) != 0 || header.size != sizeof(ModelData) ||
         strncmp(header.guid, MODEL_GUID, sizeof header.guid) != 0)
         return fail(S, FN, "serialized state does not belong to this FMU (GUID %s)", MODEL_GUID);
     if (!valid_state_value(d.state)) return fail(S, FN, "serialized state is corrupt");
-    saved = (SavedState *)*FMUstate;
-    if (saved && saved->magic != STATE_MAGIC)
-        return fail(S, FN, "*FMUstate is not an FMU state of this FMU");
-    if (!saved) {
-        saved = (SavedState *)S->allocateMemory(1, sizeof(SavedState));
-        if (!saved) return fail(S, FN, "out of memory");
-        saved->magic = STATE_MAGIC;
-    }
+    saved = writable_state(S, FN, FMUstate);
+    if (!saved) return fmi2Error;
     saved->d = d;
     *FMUstate = saved;
     return fmi2OK;
