@@ -26,6 +26,22 @@ static void model_initial_state(ModelInstance *S) {
     memcpy(&S->d.r[VR_theta_hat], &S->d.r[VR_theta_hat0], N_theta_hat * sizeof(double));
 }
 
+/* the inputs and the built-in reference, in the order both Functions take them after their
+   time arguments (codegen._INPUTS): q, dq, q_ref, dq_ref, ddq_ref, builtin, amplitude, omega;
+   *builtin (the caller's, alive while the Function runs) gets the switch as 1.0 or 0.0 */
+static void pass_inputs(ModelInstance *S, const double **arg, double *builtin) {
+    double *r = S->d.r;
+    *builtin = S->d.b[VR_builtin_reference] ? 1.0 : 0.0;
+    arg[0] = &r[VR_q];
+    arg[1] = &r[VR_dq];
+    arg[2] = &r[VR_q_ref];
+    arg[3] = &r[VR_dq_ref];
+    arg[4] = &r[VR_ddq_ref];
+    arg[5] = builtin;
+    arg[6] = &r[VR_reference_amplitude];
+    arg[7] = &r[VR_reference_omega];
+}
+
 static int first_nonfinite(const double *x, int n) {
     int k;
     for (k = 0; k < n; k++)
@@ -35,20 +51,13 @@ static int first_nonfinite(const double *x, int n) {
 
 static int model_calculate(ModelInstance *S, const char **why) {
     double *r = S->d.r;
-    double t = S->d.time, builtin = S->d.b[VR_builtin_reference] ? 1.0 : 0.0, abp[3];
+    double t = S->d.time, builtin, abp[3];
     const double **arg = S->arg;
     double **res = S->res;
     int k;
     lambda_coefficients(S, abp);
     arg[0] = &t;
-    arg[1] = &r[VR_q];
-    arg[2] = &r[VR_dq];
-    arg[3] = &r[VR_q_ref];
-    arg[4] = &r[VR_dq_ref];
-    arg[5] = &r[VR_ddq_ref];
-    arg[6] = &builtin;
-    arg[7] = &r[VR_reference_amplitude];
-    arg[8] = &r[VR_reference_omega];
+    pass_inputs(S, arg + 1, &builtin); /* arg[1] .. arg[8] */
     arg[9] = &r[VR_theta_hat];
     arg[10] = &r[VR_theta0];
     arg[11] = &r[VR_kp];
@@ -80,7 +89,7 @@ static int model_do_step(ModelInstance *S, double t, double h, const char **why)
     double *theta = S->scratch, *next = S->scratch + N_theta_hat, *anchor = S->scratch + 2 * N_theta_hat;
     const int n = S->d.i[VR_n_substeps];
     double hs = h / n, tau0, abp[3];
-    double builtin = S->d.b[VR_builtin_reference] ? 1.0 : 0.0;
+    double builtin;
     double extrapolate = S->d.b[VR_extrapolate_inputs] ? 1.0 : 0.0;
     const double **arg = S->arg;
     int k, j;
@@ -93,14 +102,7 @@ static int model_do_step(ModelInstance *S, double t, double h, const char **why)
     arg[1] = &tau0;
     arg[2] = &hs;
     arg[3] = &extrapolate;
-    arg[4] = &r[VR_q];
-    arg[5] = &r[VR_dq];
-    arg[6] = &r[VR_q_ref];
-    arg[7] = &r[VR_dq_ref];
-    arg[8] = &r[VR_ddq_ref];
-    arg[9] = &builtin;
-    arg[10] = &r[VR_reference_amplitude];
-    arg[11] = &r[VR_reference_omega];
+    pass_inputs(S, arg + 4, &builtin); /* arg[4] .. arg[11] */
     arg[12] = theta;
     arg[13] = anchor;
     arg[14] = &r[VR_theta0];
