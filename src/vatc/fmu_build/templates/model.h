@@ -37,8 +37,9 @@ typedef struct {
     double time;        /* current communication point */
     int dirty;          /* outputs must be recomputed before they are read */
     double r[N_REAL];   /* Real variables, indexed by value reference */
-    int i[N_INTEGER];   /* Integer and Enumeration variables */
-    int b[N_BOOLEAN];   /* Boolean variables */
+    /* at least one element each: ISO C (and MSVC) forbid zero-size arrays */
+    int i[N_INTEGER > 0 ? N_INTEGER : 1];   /* Integer and Enumeration variables */
+    int b[N_BOOLEAN > 0 ? N_BOOLEAN : 1];   /* Boolean variables */
 } ModelData;
 
 typedef struct {
