@@ -30,7 +30,8 @@ from pathlib import Path
 import numpy as np
 from pythonfmu_controller import build_pythonfmu_controller
 
-from vatc.cosim.master import Master, controller_inputs, controller_outputs, plant_outputs
+from vatc.cosim.fmus import controller_inputs, controller_outputs, plant_outputs
+from vatc.cosim.master import Master
 from vatc.fmu_build import build_fmus
 from vatc.scenarios import load_scenario
 from vatc.simulation.reference import simulate

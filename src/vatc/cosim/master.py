@@ -27,15 +27,9 @@ are kept (:attr:`CosimResult.fault` says why the run stopped).
 
 from __future__ import annotations
 
-import ctypes
-import itertools
 import math
-import shutil
 import sys
-import tempfile
 import time as _time
-import zipfile
-from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,344 +37,30 @@ from typing import ClassVar
 
 import numpy as np
 
+from vatc.cosim.fmus import (
+    FMI2_WARNING,
+    Fault,
+    FmuCallError,
+    LoadedFmu,
+    controller_inputs,
+    controller_outputs,
+    plant_inputs,
+    plant_outputs,
+)
 from vatc.errors import VatcInputError
 from vatc.model import ManipulatorModel, lyapunov_v
 from vatc.scenarios import Scenario
 from vatc.simulation.divergence import first_divergence
 from vatc.simulation.results import SimulationResult
 
-STATUS_NAMES = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
-FMI2_WARNING = 1
 CHUNK = 1000  # steps between progress reports, finiteness checks and live sends
 PROGRESS_AFTER = 1.0  # s of wall time before the first progress line
-
-_SET_GET = ctypes.CFUNCTYPE(
-    ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p
-)
-_DO_STEP = ctypes.CFUNCTYPE(
-    ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int
-)
-
-
-def array_names(base: str, size: int) -> list[str]:
-    """FMI array notation, 1-based: ``q[1] … q[n]``."""
-    return [f"{base}[{i}]" for i in range(1, size + 1)]
-
-
-def controller_inputs(n: int) -> list[str]:
-    """Controller FMU inputs in the order the master sets them: q, dq, q_ref, dq_ref, ddq_ref."""
-    return [v for base in ("q", "dq", "q_ref", "dq_ref", "ddq_ref") for v in array_names(base, n)]
-
-
-def controller_outputs(n: int, l: int) -> list[str]:
-    """Controller FMU outputs read each step: tau (first), theta_hat, e, s, lambda."""
-    return (
-        array_names("tau", n)
-        + array_names("theta_hat", l)
-        + array_names("e", n)
-        + array_names("s", n)
-        + ["lambda"]
-    )
-
-
-def plant_outputs(n: int) -> list[str]:
-    """Plant FMU outputs: q, dq."""
-    return array_names("q", n) + array_names("dq", n)
-
-
-def plant_inputs(n: int) -> list[str]:
-    """Plant FMU inputs: tau."""
-    return array_names("tau", n)
-
-
-@dataclass(frozen=True)
-class Fault:
-    """Why a run stopped early: which FMU (or the master), which call, when, and the message."""
-
-    time: float
-    source: str  # "controller", "plant" or "master"
-    call: str  # e.g. "fmi2DoStep", "output", "interrupt"
-    status: str  # e.g. "fmi2Error", "non-finite", "interrupted"
-    message: str = ""
-
-    def __str__(self) -> str:
-        at = f"t = {self.time:.6g} s"
-        if self.status == "interrupted":
-            return f"interrupted (Ctrl-C) at {at}"
-        if self.status == "diverged":
-            return f"diverged at {at}: {self.message}"
-        if self.status == "non-finite":
-            return f"{self.source} FMU: non-finite output at {at}: {self.message}"
-        text = f"{self.source} FMU: {self.call} returned {self.status} at {at}"
-        return f"{text}: {self.message}" if self.message else text
 
 
 class _Stop(Exception):
     def __init__(self, fault: Fault, rows: int):
         self.fault = fault
         self.rows = rows
-
-
-_INSTANCES = itertools.count(1)
-_MESSAGES: dict[str, deque] = {}  # instance name -> that FMU's last log messages
-_CALLBACKS = None
-
-
-def _dispatch_log(env, instance_name, status, category, message) -> None:
-    name = instance_name.decode("utf-8", "replace") if instance_name else ""
-    label = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
-    text = message.decode("utf-8", "replace") if message else ""
-    sink = _MESSAGES.get(name)
-    if sink is not None:
-        sink.append((label, text))
-    elif status > FMI2_WARNING:
-        print(f"[{label}] {name}: {text}", file=sys.stderr)
-
-
-def _shared_callbacks():
-    """One fmi2CallbackFunctions for every FMU the master loads.
-
-    fmpy's logger proxy (which formats the variadic message in C) keeps a single target, so
-    every FMU shares one logger, which files each message under its instance name.
-    """
-    global _CALLBACKS
-    if _CALLBACKS is None:
-        from fmpy import calloc, free
-        from fmpy.fmi2 import (
-            fmi2CallbackAllocateMemoryTYPE,
-            fmi2CallbackFreeMemoryTYPE,
-            fmi2CallbackFunctions,
-            fmi2CallbackLoggerTYPE,
-        )
-
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(_dispatch_log)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(ctypes.byref(callbacks))
-        except Exception:  # pragma: no cover - the proxy ships with fmpy's wheels
-            pass
-        _CALLBACKS = callbacks  # kept alive for the process: the FMUs call it
-    return _CALLBACKS
-
-
-class LoadedFmu:
-    """One FMI 2.0 co-simulation FMU, extracted, instantiated with fmpy's ``FMU2Slave``.
-
-    Checks on load (each a one-line :class:`VatcInputError`): the file exists, is an FMU (a zip
-    with ``modelDescription.xml``), is FMI 2.0 co-simulation, and has the ``inputs`` and
-    ``outputs`` the master needs, with that causality. The FMU's log messages go to
-    :attr:`messages` (the last ones) instead of stdout.
-    """
-
-    def __init__(
-        self,
-        path: str | Path,
-        role: str,
-        inputs: Sequence[str],
-        outputs: Sequence[str],
-        option: str,
-    ):
-        import fmpy
-        from fmpy.fmi2 import FMU2Slave
-
-        self.role = role
-        self.path = Path(path)
-        self.messages: deque[tuple[str, str]] = deque(maxlen=20)
-        self.instance_name = f"{role}#{next(_INSTANCES)}"
-        self._dir: str | None = None
-        self.fmu = None
-        if not self.path.is_file():
-            raise VatcInputError(option, "the path of an existing .fmu file", str(path))
-        if not zipfile.is_zipfile(self.path):
-            raise VatcInputError(
-                option, "an FMU (a zip archive with modelDescription.xml)", str(path)
-            )
-        try:
-            md = fmpy.read_model_description(str(self.path), validate=False)
-        except Exception as err:  # fmpy raises plain Exceptions for every kind of bad file
-            reason = str(err).splitlines()[0] if str(err) else type(err).__name__
-            raise VatcInputError(
-                option, "an FMU with a readable modelDescription.xml", f"{path}: {reason}"
-            ) from None
-        if md.fmiVersion != "2.0" or md.coSimulation is None:
-            raise VatcInputError(
-                option, "an FMI 2.0 co-simulation FMU", f"{path}: FMI {md.fmiVersion}"
-            )
-        self.model_description = md
-        self.variables = {v.name: v for v in md.modelVariables}
-        self._check_variables(inputs, "input", option)
-        self._check_variables(outputs, "output", option)
-
-        self._dir = tempfile.mkdtemp(prefix=f"vatc-{role}-")
-        try:
-            fmpy.extract(str(self.path), self._dir)
-            self.fmu = FMU2Slave(
-                guid=md.guid,
-                unzipDirectory=self._dir,
-                modelIdentifier=md.coSimulation.modelIdentifier,
-                instanceName=self.instance_name,
-            )
-        except Exception as err:
-            self.close()
-            raise VatcInputError(
-                option, "an FMU with a binary for this platform", f"{path}: {err}"
-            ) from None
-
-        callbacks = _shared_callbacks()
-        _MESSAGES[self.instance_name] = self.messages
-        try:
-            self.fmu.instantiate(callbacks=callbacks, loggingOn=False)
-        except Exception as err:
-            self.close()
-            raise VatcInputError(option, "an FMU that instantiates", f"{path}: {err}") from None
-        self.component = int(self.fmu.component)
-        dll = self.fmu.dll
-        # Pointer-typed prototypes, so the loop can pass addresses into numpy rows.
-        self.set_real = _SET_GET(("fmi2SetReal", dll))
-        self.get_real = _SET_GET(("fmi2GetReal", dll))
-        self.do_step = _DO_STEP(("fmi2DoStep", dll))
-
-    def _check_variables(self, names: Sequence[str], causality: str, option: str) -> None:
-        missing = [v for v in names if v not in self.variables]
-        if missing:
-            shown = ", ".join(missing[:4]) + (" …" if len(missing) > 4 else "")
-            raise VatcInputError(
-                option,
-                f"a {self.role} FMU with the {causality}s {', '.join(_bases(names))}",
-                f"{self.path.name} lacks {shown}",
-            )
-        for base in _bases(names):
-            size = sum(1 for v in names if v.startswith(base + "["))
-            if size and f"{base}[{size + 1}]" in self.variables:
-                what = "unknown parameters" if base == "theta_hat" else "joints"
-                raise VatcInputError(
-                    option,
-                    f"a {self.role} FMU for {size} {what} (the scenario's arm)",
-                    f"{self.path.name} has {base}[{size + 1}]",
-                )
-        wrong = [v for v in names if self.variables[v].causality != causality]
-        if wrong:
-            raise VatcInputError(
-                option,
-                f"{wrong[0]} to be an {causality} of the {self.role} FMU",
-                f"{self.path.name}: {wrong[0]} is {self.variables[wrong[0]].causality}",
-            )
-
-    def value_references(self, names: Sequence[str]) -> np.ndarray:
-        """The value references of ``names`` as a C array of fmi2ValueReference (uint32)."""
-        return np.array([self.variables[v].valueReference for v in names], dtype=np.uint32)
-
-    def has(self, name: str) -> bool:
-        return name in self.variables
-
-    def set_parameters(self, values: dict[str, float | int | bool]) -> list[str]:
-        """Set those of ``values`` that are parameters of this FMU, by their declared type.
-
-        Called after instantiation, before initialisation (FMI 2.0: fixed parameters).
-        """
-        done = []
-        for name, value in values.items():
-            var = self.variables.get(name)
-            if var is None or var.causality != "parameter":
-                continue
-            vr = [var.valueReference]
-            try:
-                if var.type == "Real":
-                    self.fmu.setReal(vr, [float(value)])
-                elif var.type in ("Integer", "Enumeration"):
-                    self.fmu.setInteger(vr, [int(value)])
-                elif var.type == "Boolean":
-                    self.fmu.setBoolean(vr, [bool(value)])
-                else:
-                    continue
-            except Exception as err:
-                status = int(getattr(err, "status", 3))
-                raise FmuCallError(self.fault(status, f"fmi2Set{var.type} {name}", 0.0)) from None
-            done.append(name)
-        return done
-
-    def last_message(self) -> str:
-        """The FMU's most recent log message of status warning or worse (else the last one)."""
-        for label, text in reversed(self.messages):
-            if label != "fmi2OK":
-                return text
-        return self.messages[-1][1] if self.messages else ""
-
-    def fault(self, status: int, call: str, t: float) -> Fault:
-        label = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
-        return Fault(t, self.role, call, label, self.last_message() or "(no log message)")
-
-    def initialize(self, start: float, stop: float) -> None:
-        """fmi2SetupExperiment, then enter and exit initialisation mode."""
-        for call, fn in (
-            (
-                "fmi2SetupExperiment",
-                lambda: self.fmu.fmi2SetupExperiment(self.fmu.component, 0, 0.0, start, 1, stop),
-            ),
-            (
-                "fmi2EnterInitializationMode",
-                lambda: self.fmu.fmi2EnterInitializationMode(self.fmu.component),
-            ),
-            (
-                "fmi2ExitInitializationMode",
-                lambda: self.fmu.fmi2ExitInitializationMode(self.fmu.component),
-            ),
-        ):
-            try:
-                fn()
-            except Exception as err:
-                status = getattr(err, "status", 3)
-                raise FmuCallError(self.fault(int(status), call, start)) from None
-
-    def close(self) -> None:
-        """Terminate and free the instance, unload the library, remove the extracted files."""
-        fmu, self.fmu = self.fmu, None
-        if fmu is not None:
-            if getattr(fmu, "component", None):
-                try:
-                    fmu.fmi2Terminate(fmu.component)
-                except Exception:
-                    pass  # a faulted FMU may refuse: free it anyway
-                try:
-                    fmu.freeInstance()
-                except Exception:
-                    pass
-            else:
-                try:
-                    fmu.freeLibrary()
-                except Exception:
-                    pass
-        _MESSAGES.pop(self.instance_name, None)
-        if self._dir is not None:
-            shutil.rmtree(self._dir, ignore_errors=True)
-            self._dir = None
-
-    def __enter__(self) -> LoadedFmu:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-
-class FmuCallError(RuntimeError):
-    """An FMU call outside the loop (setup, initialisation) returned an error status."""
-
-    def __init__(self, fault: Fault):
-        self.fault = fault
-        super().__init__(str(fault))
-
-
-def _bases(names: Sequence[str]) -> list[str]:
-    out: list[str] = []
-    for v in names:
-        base = v.split("[")[0]
-        if base not in out:
-            out.append(base)
-    return out
 
 
 @dataclass(kw_only=True)
