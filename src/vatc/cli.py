@@ -40,7 +40,7 @@ def main() -> None:
     compare it with the traditional adaptive law, export controller and plant as FMI 2.0
     co-simulation FMUs, and co-simulate them with traces in rerun.
 
-    SCENARIO arguments take a shipped name (paper, paper-literal) or a TOML file; the
+    SCENARIO arguments take a shipped name (vatc scenario list) or a TOML file; the
     default is the paper's numeric example. Start with: vatc verify
     """
 

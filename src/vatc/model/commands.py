@@ -87,7 +87,9 @@ def model() -> None:
 @click.option(
     "--samples", default="1000", show_default=True, metavar="N", help="Random states per check."
 )
-@click.option("--seed", default="0", show_default=True, help="Seed of the random states.")
+@click.option(
+    "--seed", default="0", show_default=True, metavar="S", help="Seed of the random states."
+)
 def check(scenario: str | None, as_json: bool, samples: str, seed: str) -> None:
     """Check P1, P2 and P5 on the model of SCENARIO, and the printed regressor.
 

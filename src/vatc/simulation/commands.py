@@ -256,8 +256,18 @@ def print_comparison(
     help="Also run σ-modification (λ ≡ σ, θ̂ leaking to 0) with this σ.",
 )
 @_run_options
-@click.option("--cosim", is_flag=True, help="Compare the FMU co-simulation with the reference.")
-@click.option("--rrd", type=click.Path(dir_okay=False), help="With --cosim: rerun recording file.")
+@click.option(
+    "--cosim",
+    is_flag=True,
+    help="Run both laws as FMU co-simulations (as vatc cosim) instead of the reference "
+    "simulation; --plot, --sigma, --dq-noise and the tolerances do not apply.",
+)
+@click.option(
+    "--rrd",
+    type=click.Path(dir_okay=False),
+    metavar="FILE",
+    help="With --cosim: save both runs, side by side, as a rerun recording (.rrd).",
+)
 def compare(
     scenario: str | None,
     as_json: bool,

@@ -9,7 +9,9 @@
 3. whether V of (24), printed and halved, is positive and decreases as (32) claims on the
    operating region (:mod:`.lyapunov_check`, sampling plus IPOPT: counterexamples only);
 4. whether V(t) stays within the proof's bound along the reference run and A2 holds there
-   (:mod:`.invariance`).
+   (:mod:`.invariance`);
+5. whether the loop stays stable when the controller is sampled at the FMU step h with τ held
+   (:mod:`.sampling`: a frozen-inertia linearisation, indicative, not a certificate).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from vatc.verification.conditions import Condition, check_conditions, forms_summ
 from vatc.verification.constants import Constants, compute_constants
 from vatc.verification.invariance import InvarianceResult, check_invariance
 from vatc.verification.lyapunov_check import FormResult, Region, check_lyapunov
+from vatc.verification.sampling import SampledData, check_sampled_data
 from vatc.verification.synthesis import Suggestion, suggest
 
 
@@ -38,6 +41,7 @@ class VerificationResult:
     lyapunov: dict[str, FormResult] | None
     region: Region | None
     invariance: InvarianceResult | None
+    sampled_data: SampledData | None = None
     timings: dict = field(default_factory=dict)
 
     @property
@@ -84,6 +88,11 @@ def verify_scenario(
     conditions = check_conditions(scenario, constants)
     suggestion = suggest(constants, scenario.alpha, scenario.kp, scenario.kv, scenario.gamma_bar)
     lam1, lam2 = conditions["lambda1"].lhs, conditions["lambda2"].lhs
+    t0 = time.perf_counter()
+    sampled = check_sampled_data(
+        constants, scenario.kp, scenario.kv, scenario.step, (suggestion.kp, suggestion.kv)
+    )
+    timings["sampled_data"] = time.perf_counter() - t0
     lyap = region = inv = None
     if lyapunov:
         if progress:
@@ -107,6 +116,7 @@ def verify_scenario(
         lyapunov=lyap,
         region=region,
         invariance=inv,
+        sampled_data=sampled,
         timings=timings,
     )
 

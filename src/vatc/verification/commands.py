@@ -65,7 +65,10 @@ def _write_atomic(path: str, text: str) -> None:
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 @click.option("--report", "report_path", metavar="FILE.md", help="Also write a Markdown report.")
 @click.option(
-    "--suggest", is_flag=True, help="Print the smallest kp, kv for α, and the range of α."
+    "--suggest",
+    is_flag=True,
+    help="Also print the smallest kp, kv that satisfy the conditions at this α, the α that "
+    "satisfy them at this kp, kv, and whether the suggested gains survive sampling at the step.",
 )
 @click.option(
     "--samples",

@@ -12,6 +12,7 @@ import unicodedata
 from vatc.verification import VerificationResult
 from vatc.verification.branch_bound import RTOL
 from vatc.verification.conditions import KEYS
+from vatc.verification.sampling import GRID, SampledLoop
 
 CONSTANT_KEYS = ("lambda_m", "lambda_M", "alpha_M", "c1", "c2", "c_g", "eta")
 
@@ -26,6 +27,39 @@ def _g(x, digits: int = 6) -> str:
 
 def _vec(xs) -> str:
     return "(" + ", ".join(_g(x, 4) for x in xs) + ")"
+
+
+def _ms(h: float | None, down: bool = False) -> str:
+    """A step in ms, 4 significant digits; ``down``: never rounded up (a safe upper limit)."""
+    if h is None:
+        return "none"
+    if not math.isfinite(h):
+        return "∞"
+    x = h * 1e3
+    if down and x > 0:
+        scale = 10.0 ** (math.floor(math.log10(x)) - 3)
+        x = math.floor(x / scale) * scale
+    return f"{_g(x, 4)} ms"
+
+
+def _step_advice(loop: SampledLoop) -> str:
+    if loop.max_stable_step is None:
+        return "no step is stable for these gains"
+    return f"use h ≤ {_ms(loop.max_stable_step, down=True)}"
+
+
+def sampling_warning(result: VerificationResult) -> str | None:
+    """The warning of the verdict when the loop sampled at the scenario's step is unstable."""
+    sd = result.sampled_data
+    if sd is None or sd.stable:
+        return None
+    c = sd.certified
+    rho = _g(c.spectral_radius, 4)
+    return (
+        f"WARNING: at h = {_ms(c.step)} the sampled loop is unstable (ρ = {rho}"
+        f" at m = {_g(c.worst_inertia, 4)}); the FMU controller would diverge; "
+        f"{_step_advice(c)} (frozen-inertia linearisation, indicative)"
+    )
 
 
 def verdict(result: VerificationResult) -> str:
@@ -46,7 +80,66 @@ def verdict(result: VerificationResult) -> str:
             f"; (32) with the printed V: {'counterexample' if p.counterexample else 'none found'}"
             f", with the halved V: {'counterexample' if h.counterexample else 'none found'}"
         )
+    warning = sampling_warning(result)
+    if warning:
+        head += "; " + warning
     return head
+
+
+def _sampled_row(label: str, loop: SampledLoop, which: str) -> list[str]:
+    lo, hi = loop.inertia_range
+    return [
+        label,
+        f"[{_g(lo, 7)}, {_g(hi, 7)}] ({which})",
+        _g(loop.spectral_radius, 7),
+        _g(loop.worst_inertia, 7),
+        "✓" if loop.stable else "✗",
+        _ms(loop.max_stable_step, down=True),
+    ]
+
+
+def _sampled_blocks(result: VerificationResult, with_suggestion: bool) -> list:
+    sd = result.sampled_data
+    c = sd.certified
+    h = _ms(c.step)
+    out: list = [
+        ("h", "Sampled-data implementation (FMU step h)"),
+        (
+            "p",
+            f"The controller FMU samples q, q̇ every h = {h} (the scenario's step) and holds τ "
+            "in between. Model: in each eigen-direction of M(q), modal inertia m ∈ "
+            "[λm{M}, λM{M}], ë = u/m with u = −kp e − kv ė held over the step (exact ZOH "
+            "discretisation); ρ = spectral radius of the 2×2 closed-loop matrix, worst over m "
+            f"({GRID}-point log grid and both ends); largest stable step by bisection on h. "
+            "An indicative linearisation (frozen M; Coriolis, gravity and adaptation ignored), "
+            "not a certificate.",
+        ),
+    ]
+    rows = [
+        _sampled_row(f"kp = {_g(c.kp)}, kv = {_g(c.kv)}", c, "certified"),
+        _sampled_row(f"kp = {_g(c.kp)}, kv = {_g(c.kv)}", sd.attained, "attained"),
+    ]
+    if with_suggestion and sd.suggested is not None:
+        sg = sd.suggested
+        rows.append(_sampled_row(f"suggested kp = {_g(sg.kp)}, kv = {_g(sg.kv)}", sg, "certified"))
+    out.append(
+        (
+            "table",
+            ["gains", "m range", f"ρ at h = {h}", "worst m", "ρ < 1", "largest stable h"],
+            rows,
+        )
+    )
+    if c.stable:
+        out.append(
+            (
+                "p",
+                f"At h = {h} the sampled loop is stable (ρ = {_g(c.spectral_radius, 7)} < 1); "
+                f"stable for h ≤ {_ms(c.max_stable_step, down=True)}.",
+            )
+        )
+    else:
+        out.append(("p", sampling_warning(result)))
+    return out
 
 
 def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list:
@@ -121,6 +214,22 @@ def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list
         else:
             text = f"For kp = {_g(kp)}, kv = {_g(kv)}: no α > 0 satisfies them."
         out.append(("p", text))
+        sgl = result.sampled_data.suggested if result.sampled_data else None
+        if sgl is not None:
+            state = (
+                f"stable (ρ = {_g(sgl.spectral_radius, 4)})"
+                if sgl.stable
+                else f"UNSTABLE (ρ = {_g(sgl.spectral_radius, 4)})"
+            )
+            out.append(
+                (
+                    "p",
+                    f"Sampled at h = {_ms(sgl.step)} (the FMU step) the suggested gains are "
+                    f"{state}: the largest stable step for them is "
+                    f"{_ms(sgl.max_stable_step, down=True)} (section Sampled-data "
+                    "implementation).",
+                )
+            )
     if result.lyapunov:
         out.append(("h", "Lyapunov function (24)"))
         r = result.region
@@ -226,6 +335,8 @@ def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list
             ],
         ]
         out.append(("table", ["quantity", "value"], rows))
+    if result.sampled_data is not None:
+        out += _sampled_blocks(result, with_suggestion)
     out.append(("p", verdict(result)))
     return out
 
@@ -304,6 +415,7 @@ def to_json(result: VerificationResult) -> dict:
         "suggestion": result.suggestion.to_json(),
         "lyapunov": None,
         "invariance": None if result.invariance is None else result.invariance.to_json(),
+        "sampled_data": None if result.sampled_data is None else result.sampled_data.to_json(),
         "holds": result.holds,
         "verdict": verdict(result),
         "timings": result.timings,
