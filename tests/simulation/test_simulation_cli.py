@@ -148,3 +148,11 @@ def test_bad_options_exit_2(short_paper):
     assert run("simulate", str(short_paper), "--dq-noise", "-1").exit_code == 2
     assert run("simulate", str(short_paper), "--traditional", "--sigma", "1").exit_code == 2
     assert run("compare", str(short_paper), "--rrd", "x.rrd").exit_code == 2
+
+
+@pytest.mark.parametrize("option", [["--sigma", "0.1"], ["--dq-noise", "0.05"], ["--rtol", "1e-6"]])
+def test_compare_cosim_refuses_reference_only_options(short_paper, option):
+    result = run("compare", str(short_paper), "--cosim", *option)
+    assert result.exit_code == 2
+    assert f"{option[0]}: expected to be used without --cosim" in result.stderr
+    assert "Traceback" not in result.output

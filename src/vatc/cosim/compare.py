@@ -48,8 +48,9 @@ def record_runs(
     first = runs[0][1]
     description = first.model
     results: dict[str, CosimResult] = {}
+    built = controller is None
     with tempfile.TemporaryDirectory(prefix="vatc-fmus-") as tmp:
-        if controller is None:
+        if built:
             from vatc.fmu_build import build_fmus
 
             paths = build_fmus(build_scenario or first, Path(tmp))
@@ -75,6 +76,9 @@ def record_runs(
         finally:
             for master in masters:
                 master.close()
+    if built:  # the temporary FMUs are gone: report no paths that do not exist
+        for result in results.values():
+            result.info.update(controller=None, plant=None)
     return results
 
 

@@ -15,8 +15,10 @@ def scenario() -> None:
 @scenario.command("list")
 def list_scenarios() -> None:
     """List the scenarios shipped with vatc."""
-    for name in shipped_names():
-        click.echo(f"{name:16s} {load_scenario(name).description}")
+    names = shipped_names()
+    width = max(map(len, names)) + 2
+    for name in names:
+        click.echo(f"{name:{width}s}{load_scenario(name).description}")
 
 
 @scenario.command("show")

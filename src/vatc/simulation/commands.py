@@ -287,6 +287,18 @@ def compare(
     if rrd and not cosim:
         raise VatcInputError("--rrd", "to be used with --cosim", rrd)
     if cosim:
+        reference_only = {
+            "--plot": plot_dir is not None,
+            "--sigma": sigma is not None,
+            "--dq-noise": run_options.get("dq_noise") is not None,
+            "--rtol": run_options.get("rtol") != RTOL,
+            "--atol": run_options.get("atol") != ATOL,
+        }
+        for option, given in reference_only.items():
+            if given:
+                raise VatcInputError(
+                    option, "to be used without --cosim (it applies to reference runs)"
+                )
         _compare_cosim(sc, rrd, as_json)
         return
     if plot_dir:
