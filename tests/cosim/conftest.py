@@ -50,3 +50,13 @@ def _rrd_rows(path: Path) -> dict[str, int]:
         if not chunk.is_static and "sim_time" in chunk.timeline_names:
             rows[chunk.entity_path] += chunk.num_rows
     return dict(rows)
+
+
+@pytest.fixture(scope="session")
+def series():
+    """The time-series entities of one run of the paper arm (2 joints, 1 unknown), docs/cosim.md."""
+    return [
+        "/joint1/q", "/joint1/q_ref", "/joint2/q", "/joint2/q_ref", "/error/e1", "/error/e2",
+        "/torque/tau1", "/torque/tau2", "/theta/theta_hat1", "/theta/theta1", "/lyapunov/V",
+        "/lambda/lambda", "/speed/dq_norm", "/speed/gamma_bar", "/arm/links", "/arm/reference",
+    ]  # fmt: skip

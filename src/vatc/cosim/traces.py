@@ -29,10 +29,12 @@ from __future__ import annotations
 import math
 import os
 import shutil
+import socket
 import sys
 import uuid
 from collections.abc import Sequence
 from pathlib import Path
+from urllib.parse import urlsplit
 
 import numpy as np
 
@@ -43,6 +45,7 @@ TIMELINE = "sim_time"
 APPLICATION = "vatc"
 DEFAULT_PORT = 9876
 FLUSH_TIMEOUT = 5.0  # s a live sink may take to deliver the last traces
+PROBE_TIMEOUT = 2.0  # s to find out whether anything listens at --connect
 PALETTE = [
     (31, 119, 180),
     (255, 127, 14),
@@ -163,23 +166,23 @@ class Recording:
             from vatc.simulation.results import output_folder
 
             self._tmp = output_folder("--rrd", rrd) / f".{self.rrd.name}.{os.getpid()}.tmp"
-        if connect is not None and not connect.startswith(
-            ("rerun://", "rerun+http://", "rerun+https://")
-        ):
-            raise VatcInputError(
-                "--connect", "a rerun gRPC URL like rerun+http://127.0.0.1:9876/proxy", connect
-            )
+        spawn_url = f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"
+        connect_sink = None
+        if connect is not None and connect != (spawn_url if spawn else None):
+            connect_sink = _connect_sink(rr, connect)
+        self.live = bool(spawn or connect_sink is not None)
+        self.enabled = self.rrd is not None or self.live
+        if not self.enabled:  # nothing listens at --connect and no other sink
+            return
         self.stream = rr.RecordingStream(APPLICATION, recording_id=str(uuid.uuid4()))
         sinks = []
         if self._tmp is not None:
             sinks.append(rr.FileSink(str(self._tmp)))
-        urls = []
         if spawn:
             self._spawn(rr)
-            urls.append(f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy")
-        if connect is not None and connect not in urls:
-            urls.append(connect)
-        sinks.extend(rr.GrpcSink(url) for url in urls)
+            sinks.append(rr.GrpcSink(spawn_url))
+        if connect_sink is not None:
+            sinks.append(connect_sink)
         self.stream.set_sinks(*sinks, default_blueprint=blueprint)
         self.stream.send_recording_name(name)
 
@@ -347,6 +350,38 @@ class Recording:
             self.close()
         else:
             self.abort()
+
+
+def _connect_sink(rr, url: str):
+    """The gRPC sink of ``--connect URL``, or None (with a warning) if nothing listens there.
+
+    A malformed URL is bad input (rerun's own RuntimeError would be a traceback). The TCP
+    probe is there because rerun 0.41's gRPC client, given a port where nothing listens,
+    blocks ``set_sinks`` for 5 s, ``disconnect`` for 5 s more, and logs three lines of its
+    own: about 11 s and four lines for a viewer that is not there, against none with it.
+    """
+    expected = "a rerun gRPC URL like rerun+http://127.0.0.1:9876/proxy"
+    if not url.startswith(("rerun://", "rerun+http://", "rerun+https://")):
+        raise VatcInputError("--connect", expected, url)
+    try:
+        sink = rr.GrpcSink(url)
+    except (RuntimeError, ValueError) as err:  # e.g. 'invalid endpoint "URL": invalid port'
+        why = str(err).split('": ', 1)[-1]
+        raise VatcInputError("--connect", expected, f"{url} ({why})") from None
+    parts = urlsplit(url)
+    if parts.hostname is None or parts.port is None:  # rerun's default port: let it try
+        return sink
+    try:
+        with socket.create_connection((parts.hostname, parts.port), timeout=PROBE_TIMEOUT):
+            pass
+    except OSError as err:
+        why = err.strerror or type(err).__name__
+        print(
+            f"vatc cosim: warning: no rerun viewer at {url} ({why}); not streaming there",
+            file=sys.stderr,
+        )
+        return None
+    return sink
 
 
 def reach(model: ManipulatorModel) -> float:
