@@ -12,11 +12,6 @@ from click.testing import CliRunner
 from vatc.cli import main
 from vatc.simulation.results import read_csv
 
-SERIES = [
-    "/joint1/q", "/joint1/q_ref", "/joint2/q", "/joint2/q_ref", "/error/e1", "/error/e2",
-    "/torque/tau1", "/torque/tau2", "/theta/theta_hat1", "/theta/theta1", "/lyapunov/V",
-    "/lambda/lambda", "/speed/dq_norm", "/speed/gamma_bar", "/arm/links", "/arm/reference",
-]  # fmt: skip
 COLUMNS = [
     "time", "q[1]", "q[2]", "dq[1]", "dq[2]", "q_ref[1]", "q_ref[2]", "e[1]", "e[2]",
     "tau[1]", "tau[2]", "theta_hat[1]", "V",
@@ -49,10 +44,10 @@ def test_csv_has_the_documented_columns(short_run):
     assert set(report["metrics"]) >= {"iae", "ise", "max_error", "final_error"}
 
 
-def test_rrd_holds_every_entity_with_one_row_per_step(short_run, rrd_rows):
+def test_rrd_holds_every_entity_with_one_row_per_step(short_run, rrd_rows, series):
     _, _, rrd = short_run
     rows = rrd_rows(rrd)
-    for path in SERIES:
+    for path in series:
         assert rows.get(path) == 501, (path, rows.get(path))
     from rerun.chunk import RrdReader
 
@@ -116,7 +111,7 @@ def test_step_that_does_not_divide_the_horizon(fmus):
     assert "--step: expected a step that divides the horizon" in res.stderr
 
 
-def test_compare_cosim_puts_both_laws_side_by_side(tmp_path, paper, fmus, rrd_rows):
+def test_compare_cosim_puts_both_laws_side_by_side(tmp_path, paper, fmus, rrd_rows, series):
     from vatc.cosim.compare import compare_cosim
 
     rrd = tmp_path / "both.rrd"
@@ -131,7 +126,7 @@ def test_compare_cosim_puts_both_laws_side_by_side(tmp_path, paper, fmus, rrd_ro
     assert report["variant"]["iae"] != report["traditional"]["iae"]
     rows = rrd_rows(rrd)
     for label in ("variant", "traditional"):
-        for path in SERIES:
+        for path in series:
             assert rows.get(f"/{label}{path}") == 501, (label, path)
     assert not any(p.startswith(("/joint", "/arm")) for p in rows)
 

@@ -189,8 +189,8 @@ def test_connect_streams_every_row_to_the_server(
     data = read_csv(csv)
     for entity, column in MATCHED:
         t, values = _scalars(server.saved, entity)
-        # sim_time is stored in whole ns (rerun truncates k·H, so 1.025 s becomes 1.024999999)
-        np.testing.assert_allclose(t, np.arange(ROWS) * 1e-3, rtol=0, atol=1.01e-9)
+        # sim_time is sent as whole ns (float seconds would be truncated: 1.024999999 s)
+        np.testing.assert_allclose(t, np.arange(ROWS) * 1e-3, rtol=0, atol=1e-12)  # whole ns
         assert np.all(np.diff(t) > 0.999e-3), entity  # no row twice at a chunk's edge
         np.testing.assert_allclose(values, data[column], rtol=1e-12, atol=0, err_msg=entity)
     from rerun.chunk import RrdReader

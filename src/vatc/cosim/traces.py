@@ -42,6 +42,13 @@ from vatc.errors import VatcInputError
 from vatc.model import ManipulatorModel
 
 TIMELINE = "sim_time"
+
+
+def sim_time_ns(t) -> np.ndarray:
+    """Sim time as whole nanoseconds: rerun truncates float seconds (1.025 s became 1.024999999)."""
+    return np.round(np.asarray(t, dtype=float) * 1e9).astype(np.int64).astype("timedelta64[ns]")
+
+
 APPLICATION = "vatc"
 DEFAULT_PORT = 9876
 FLUSH_TIMEOUT = 5.0  # s a live sink may take to deliver the last traces
@@ -252,7 +259,7 @@ class Recording:
 
         self.style(prefix, model, gamma_bar)
         send = self.stream.send_columns
-        index = [rr.TimeColumn(TIMELINE, duration=np.asarray(result.time, dtype=float))]
+        index = [rr.TimeColumn(TIMELINE, duration=sim_time_ns(result.time))]
 
         def scalars(path: str, values) -> None:
             send(
@@ -279,7 +286,7 @@ class Recording:
             scalars(entity(prefix, "speed", "gamma_bar"), np.full(len(result.time), gamma_bar))
         finite = np.isfinite(result.q).all(axis=1) & np.isfinite(result.q_ref).all(axis=1)
         if finite.any():
-            arm_index = [rr.TimeColumn(TIMELINE, duration=np.asarray(result.time)[finite])]
+            arm_index = [rr.TimeColumn(TIMELINE, duration=sim_time_ns(result.time)[finite])]
             strips = arm_points(model, result.q[finite])
             ghost = arm_points(model, result.q_ref[finite])
             width = 0.012 * reach(model)
@@ -310,7 +317,7 @@ class Recording:
             return
         import rerun as rr
 
-        self.stream.set_time(TIMELINE, duration=float(t) if math.isfinite(t) else 0.0)
+        self.stream.set_time(TIMELINE, duration=sim_time_ns(t if math.isfinite(t) else 0.0)[()])
         self.stream.log(entity(prefix, "events"), rr.TextLog(text, level=level))
         self.stream.reset_time()
 
