@@ -6,6 +6,8 @@ only assembles the group and turns bad input into one line on stderr and exit co
 
 from __future__ import annotations
 
+from typing import Any
+
 import click
 
 from vatc import __version__
@@ -23,7 +25,7 @@ EXIT_BAD_INPUT = 2
 class VatcGroup(click.Group):
     """A click group that reports :class:`VatcInputError` as one line, exit 2."""
 
-    def invoke(self, ctx: click.Context):
+    def invoke(self, ctx: click.Context) -> Any:
         try:
             return super().invoke(ctx)
         except VatcInputError as err:

@@ -9,7 +9,9 @@ class VatcInputError(ValueError):
     The CLI prints ``str(error)`` on one line and exits with code 2.
     """
 
-    def __init__(self, field: str, expected: str, got: object = None, source: str | None = None):
+    def __init__(
+        self, field: str, expected: str, got: object = None, source: str | None = None
+    ) -> None:
         self.field = field
         self.expected = expected
         self.got = got

@@ -39,7 +39,7 @@ class AdaptiveLaw:
     gamma, lambda_a, lambda_b, lambda_p) -> (dtheta_hat, lambda).
     """
 
-    def __init__(self, model: ManipulatorModel):
+    def __init__(self, model: ManipulatorModel) -> None:
         self.model = model
 
     @cached_property
@@ -65,7 +65,7 @@ class AdaptiveLaw:
             "lambda_p": sx("lambda_p"),
         }
 
-    def _errors(self):
+    def _errors(self) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
         s = self._symbols
         e = s["q"] - s["q_ref"]
         de = s["dq"] - s["dq_ref"]

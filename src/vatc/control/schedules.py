@@ -133,6 +133,11 @@ class LambdaSchedule:
         return a * math.exp(-b * t) * (t + 1.0) ** (-p)
 
 
-def lambda_expression(t, a, b, p):
+def lambda_expression(
+    t: ca.SX | ca.MX | float,
+    a: ca.SX | ca.MX | float,
+    b: ca.SX | ca.MX | float,
+    p: ca.SX | ca.MX | float,
+) -> ca.SX | ca.MX | float:
     """λ(t) = a e^(−b t) (t + 1)^(−p) as a CasADi expression (any of SX/MX/float)."""
     return a * ca.exp(-b * t) * (t + 1) ** (-p)

@@ -31,7 +31,7 @@ _KEYS = {
 }
 
 
-def _vector(value, n: int, field: str, *, scalar_ok: bool = False) -> tuple[float, ...]:
+def _vector(value: object, n: int, field: str, *, scalar_ok: bool = False) -> tuple[float, ...]:
     if scalar_ok and isinstance(value, (int, float)) and not isinstance(value, bool):
         value = [value] * n
     if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != n:
@@ -45,7 +45,7 @@ def _vector(value, n: int, field: str, *, scalar_ok: bool = False) -> tuple[floa
     return tuple(out)
 
 
-def _number(value, field: str, *, positive: bool = False) -> float:
+def _number(value: object, field: str, *, positive: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise VatcInputError(field, "a finite number", value)
     if positive and value <= 0:
@@ -64,19 +64,27 @@ class Trajectory:
     params: tuple  # sorted (key, value) pairs, hashable
 
     @classmethod
-    def sine_cosine(cls, amplitude, omega: float, n: int = 2) -> Trajectory:
+    def sine_cosine(
+        cls, amplitude: float | Sequence[float], omega: float, n: int = 2
+    ) -> Trajectory:
         """q_d = (A sin ωt, A cos ωt, ...): the paper's reference."""
         amp = _vector(amplitude, n, "trajectory.amplitude", scalar_ok=True)
         return cls("sine_cosine", n, (("amplitude", amp), ("omega", _number(omega, "omega"))))
 
     @classmethod
-    def setpoint(cls, q) -> Trajectory:
+    def setpoint(cls, q: Sequence[float]) -> Trajectory:
         """A constant reference."""
         qv = _vector(q, len(q) if isinstance(q, Sequence) else 0, "trajectory.q")
         return cls("setpoint", len(qv), (("q", qv),))
 
     @classmethod
-    def quintic(cls, q_start, q_end, duration: float, start_time: float = 0.0) -> Trajectory:
+    def quintic(
+        cls,
+        q_start: Sequence[float],
+        q_end: Sequence[float],
+        duration: float,
+        start_time: float = 0.0,
+    ) -> Trajectory:
         """A rest-to-rest quintic move."""
         n = len(q_start)
         return cls(
@@ -130,11 +138,11 @@ class Trajectory:
             out[key] = list(value) if isinstance(value, tuple) else value
         return out
 
-    def get(self, key: str):
+    def get(self, key: str) -> float | tuple[float, ...]:
         """One of the kind's numbers, e.g. ``get("omega")``."""
         return dict(self.params)[key]
 
-    def position(self, t):
+    def position(self, t: ca.SX | ca.MX | float) -> ca.SX | ca.MX | ca.DM:
         """q_d(t) as a CasADi expression of the scalar t (SX, MX or float)."""
         p = dict(self.params)
         if self.kind == "sine_cosine":

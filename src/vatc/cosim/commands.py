@@ -7,7 +7,12 @@ line on stderr); 130 interrupted (Ctrl-C; the traces up to then are written).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import click
+
+if TYPE_CHECKING:  # imported lazily below: the CLI starts without casadi/fmpy
+    from vatc.cosim.master import CosimResult
 
 EXIT_STOPPED = 1
 EXIT_INTERRUPTED = 130
@@ -99,7 +104,7 @@ def cosim(
         raise SystemExit(code)
 
 
-def _report(result, as_json: bool, csv_path: str | None, rrd: str | None) -> None:
+def _report(result: CosimResult, as_json: bool, csv_path: str | None, rrd: str | None) -> None:
     from vatc.simulation.results import to_json
 
     metrics = result.metrics()

@@ -11,6 +11,7 @@ from __future__ import annotations
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from vatc.control import LambdaSchedule
 from vatc.cosim import traces
@@ -114,7 +115,7 @@ def compare_cosim(
     rrd: Path | str | None = None,
     spawn: bool = False,
     connect: str | None = None,
-    **options,
+    **options: Any,
 ) -> dict[str, dict]:
     """The variant law of ``scenario`` and the traditional one (λ ≡ 0) as co-simulations.
 

@@ -20,10 +20,14 @@ from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from vatc.errors import VatcInputError
+
+if TYPE_CHECKING:  # fmpy is imported when the first FMU is loaded
+    from fmpy.fmi2 import fmi2CallbackFunctions
 
 FMI2_WARNING = 1
 STATUS_NAMES = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
@@ -94,7 +98,13 @@ _MESSAGES: dict[str, deque] = {}  # instance name -> that FMU's last log message
 _CALLBACKS = None
 
 
-def _dispatch_log(env, instance_name, status, category, message) -> None:
+def _dispatch_log(
+    env: object,
+    instance_name: bytes | None,
+    status: int,
+    category: bytes | None,
+    message: bytes | None,
+) -> None:
     name = instance_name.decode("utf-8", "replace") if instance_name else ""
     label = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
     text = message.decode("utf-8", "replace") if message else ""
@@ -105,7 +115,7 @@ def _dispatch_log(env, instance_name, status, category, message) -> None:
         print(f"[{label}] {name}: {text}", file=sys.stderr)
 
 
-def _shared_callbacks():
+def _shared_callbacks() -> fmi2CallbackFunctions:
     """One fmi2CallbackFunctions for every FMU the master loads.
 
     fmpy's logger proxy (which formats the variadic message in C) keeps a single target, so
@@ -151,7 +161,7 @@ class LoadedFmu:
         inputs: Sequence[str],
         outputs: Sequence[str],
         option: str,
-    ):
+    ) -> None:
         import fmpy
         from fmpy.fmi2 import FMU2Slave
 
@@ -330,14 +340,14 @@ class LoadedFmu:
     def __enter__(self) -> LoadedFmu:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 
 class FmuCallError(RuntimeError):
     """An FMU call outside the loop (setup, initialisation) returned an error status."""
 
-    def __init__(self, fault: Fault):
+    def __init__(self, fault: Fault) -> None:
         self.fault = fault
         super().__init__(str(fault))
 

@@ -58,7 +58,7 @@ PROGRESS_AFTER = 1.0  # s of wall time before the first progress line
 
 
 class _Stop(Exception):
-    def __init__(self, fault: Fault, rows: int):
+    def __init__(self, fault: Fault, rows: int) -> None:
         self.fault = fault
         self.rows = rows
 
@@ -157,7 +157,7 @@ class Master:
         step: float | None = None,
         configure: Callable[[LoadedFmu, LoadedFmu], None] | None = None,
         reference: Callable[[np.ndarray], Sequence] | None = None,
-    ):
+    ) -> None:
         self.scenario = scenario
         # The trajectory source: times (1, N+1) -> (q_ref, dq_ref, ddq_ref), each (n, N+1).
         self.reference = scenario.trajectory.function if reference is None else reference
@@ -188,7 +188,7 @@ class Master:
     def __enter__(self) -> Master:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
     def close(self) -> None:
@@ -245,7 +245,18 @@ class Master:
         )
         return result
 
-    def _loop(self, U, Y, ctl_in_vr, ctl_out_vr, pl_out_vr, pl_in_vr, progress, on_chunk, times):
+    def _loop(
+        self,
+        U: np.ndarray,
+        Y: np.ndarray,
+        ctl_in_vr: np.ndarray,
+        ctl_out_vr: np.ndarray,
+        pl_out_vr: np.ndarray,
+        pl_in_vr: np.ndarray,
+        progress: bool,
+        on_chunk: Callable[[CosimResult, int, int], None] | None,
+        times: np.ndarray,
+    ) -> tuple[float, int, Fault | None]:
         n = self.n
         H, N = self.step, self.n_steps
         ctl, plant = self.controller, self.plant
@@ -321,7 +332,7 @@ class Master:
         if status > FMI2_WARNING:
             raise _Stop(fmu.fault(status, call, k * self.step), rows)
 
-    def _check_divergence(self, U, Y, k0: int, k1: int) -> None:
+    def _check_divergence(self, U: np.ndarray, Y: np.ndarray, k0: int, k1: int) -> None:
         """Rows k0 … k1−1: a non-finite signal or ‖q̇‖ > 10 γ̄ stops the run, as for the
         reference simulation (the too-fast row is kept as the evidence)."""
         n2 = 2 * self.n
@@ -339,7 +350,14 @@ class Master:
         raise _Stop(Fault(t, source, "output", "non-finite", msg), k)
 
     def _result(
-        self, U, Y, times, rows: int, fault: Fault | None, *, first: int = 0
+        self,
+        U: np.ndarray,
+        Y: np.ndarray,
+        times: np.ndarray,
+        rows: int,
+        fault: Fault | None,
+        *,
+        first: int = 0,
     ) -> CosimResult:
         """The traces of rows ``first`` … ``rows − 1`` (views into the loop's arrays)."""
         n, l = self.n, self.l
@@ -372,7 +390,9 @@ class Master:
             divergence_reason="" if fault is None else str(fault),
         )
 
-    def lyapunov(self, q, e, de, theta_hat) -> np.ndarray:
+    def lyapunov(
+        self, q: np.ndarray, e: np.ndarray, de: np.ndarray, theta_hat: np.ndarray
+    ) -> np.ndarray:
         """V of (24), halved form (NOTES.md erratum 2), with the plant's true θ, θ0 and M(q)."""
         rows = len(q)
         if rows == 0:

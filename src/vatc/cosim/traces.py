@@ -34,6 +34,8 @@ import sys
 import uuid
 from collections.abc import Sequence
 from pathlib import Path
+from types import ModuleType, TracebackType
+from typing import TYPE_CHECKING
 from urllib.parse import urlsplit
 
 import numpy as np
@@ -41,10 +43,16 @@ import numpy as np
 from vatc.errors import VatcInputError
 from vatc.model import ManipulatorModel
 
+if TYPE_CHECKING:  # rerun is imported lazily at run time (its import is slow)
+    import rerun
+    import rerun.blueprint as rrb
+
+    from vatc.cosim.master import CosimResult
+
 TIMELINE = "sim_time"
 
 
-def sim_time_ns(t) -> np.ndarray:
+def sim_time_ns(t: float | Sequence[float] | np.ndarray) -> np.ndarray:
     """Sim time as whole nanoseconds: rerun truncates float seconds (1.025 s became 1.024999999)."""
     return np.round(np.asarray(t, dtype=float) * 1e9).astype(np.int64).astype("timedelta64[ns]")
 
@@ -91,7 +99,9 @@ def arm_points(model: ManipulatorModel, q: np.ndarray) -> np.ndarray:
     return pts
 
 
-def run_views(prefix: str, n: int, l: int, reach: float, *, compact: bool = False):
+def run_views(
+    prefix: str, n: int, l: int, reach: float, *, compact: bool = False
+) -> tuple[rrb.Spatial2DView, list[rrb.TimeSeriesView], list[rrb.TimeSeriesView]]:
     """The views of one run: the arm, q vs q_d per joint, q̃, τ, θ̂ vs θ, V, λ, ‖q̇‖."""
     import rerun.blueprint as rrb
 
@@ -103,7 +113,7 @@ def run_views(prefix: str, n: int, l: int, reach: float, *, compact: bool = Fals
         visual_bounds=rrb.VisualBounds2D(x_range=[-r, r], y_range=[-r, r]),
     )
 
-    def series(path: str, name: str):
+    def series(path: str, name: str) -> rrb.TimeSeriesView:
         return rrb.TimeSeriesView(origin=entity(prefix, path), name=f"{label}{name}")
 
     joints = [series(f"joint{i}", f"q{i} vs q_d{i} (rad)") for i in range(1, n + 1)]
@@ -118,7 +128,7 @@ def run_views(prefix: str, n: int, l: int, reach: float, *, compact: bool = Fals
     return arm, joints, rest
 
 
-def blueprint(prefixes: Sequence[str], n: int, l: int, reach: float):
+def blueprint(prefixes: Sequence[str], n: int, l: int, reach: float) -> rrb.Blueprint:
     """One column per run; the first screen shows the arm, the joints, θ̂ and V at once."""
     import rerun.blueprint as rrb
 
@@ -156,9 +166,9 @@ class Recording:
         rrd: str | Path | None = None,
         spawn: bool = False,
         connect: str | None = None,
-        blueprint=None,
+        blueprint: rrb.Blueprint | None = None,
         name: str = "vatc cosim",
-    ):
+    ) -> None:
         self.rrd = None if rrd is None else Path(rrd)
         self.live = bool(spawn or connect)
         self.enabled = self.rrd is not None or self.live
@@ -193,7 +203,7 @@ class Recording:
         self.stream.set_sinks(*sinks, default_blueprint=blueprint)
         self.stream.send_recording_name(name)
 
-    def _spawn(self, rr) -> None:
+    def _spawn(self, rr: ModuleType) -> None:
         exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
         if sys.platform.startswith("linux") and not (
             os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
@@ -250,7 +260,11 @@ class Recording:
         )
 
     def send(
-        self, prefix: str, result, model: ManipulatorModel, gamma_bar: float | None = None
+        self,
+        prefix: str,
+        result: CosimResult,
+        model: ManipulatorModel,
+        gamma_bar: float | None = None,
     ) -> None:
         """Send the rows of ``result`` (a :class:`~vatc.cosim.master.CosimResult`) in columns."""
         if self.stream is None or len(result.time) == 0:
@@ -261,7 +275,7 @@ class Recording:
         send = self.stream.send_columns
         index = [rr.TimeColumn(TIMELINE, duration=sim_time_ns(result.time))]
 
-        def scalars(path: str, values) -> None:
+        def scalars(path: str, values: np.ndarray) -> None:
             send(
                 path,
                 indexes=index,
@@ -351,7 +365,12 @@ class Recording:
     def __enter__(self) -> Recording:
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> None:
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
         # Traces up to a fault or Ctrl-C are still saved: only a bug in vatc drops them.
         if exc_type is None or issubclass(exc_type, KeyboardInterrupt):
             self.close()
@@ -359,7 +378,7 @@ class Recording:
             self.abort()
 
 
-def _connect_sink(rr, url: str):
+def _connect_sink(rr: ModuleType, url: str) -> rerun.GrpcSink | None:
     """The gRPC sink of ``--connect URL``, or None (with a warning) if nothing listens there.
 
     A malformed URL is bad input (rerun's own RuntimeError would be a traceback). The TCP

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+import casadi as ca
 import fmpy
 
 from vatc.errors import VatcInputError
@@ -48,7 +49,7 @@ CFLAGS = ("-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-std=c99")
 class FmuBuildError(VatcInputError):
     """The C compiler is missing or failed; the message carries its output (exit 2)."""
 
-    def __init__(self, message: str):
+    def __init__(self, message: str) -> None:
         self.message = message
         super().__init__("fmu build", message)
 
@@ -128,7 +129,9 @@ def _compile(source: Path, target: Path, include: Path) -> None:
         )
 
 
-def _build_one(spec: FmuSpec, model_file: str, functions, work: Path, out_dir: Path) -> BuiltFmu:
+def _build_one(
+    spec: FmuSpec, model_file: str, functions: list[ca.Function], work: Path, out_dir: Path
+) -> BuiltFmu:
     casadi_c, sizes = generate_c(functions)
     guid, files = _sources(spec, model_file, casadi_c, sizes)
     root = work / spec.model_identifier

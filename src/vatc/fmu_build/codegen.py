@@ -17,6 +17,7 @@ The C layer (templates/) calls each step Function ``n_substeps`` times per commu
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -62,7 +63,7 @@ def sine_cosine_reference(n: int) -> ca.Function:
     )
 
 
-def rk4(f, t, x, h):
+def rk4(f: Callable[[ca.SX, ca.SX], ca.SX], t: ca.SX, x: ca.SX, h: ca.SX) -> ca.SX:
     """One classical Runge–Kutta step of ẋ = f(t, x)."""
     k1 = f(t, x)
     k2 = f(t + h / 2, x + h / 2 * k1)
@@ -81,7 +82,7 @@ class ControllerFunctions:
     def law(self) -> AdaptiveLaw:
         return AdaptiveLaw(self.model)
 
-    def _sym(self) -> dict:
+    def _sym(self) -> dict[str, ca.SX]:
         n, l = self.model.n, self.model.n_theta
         sx = ca.SX.sym
         sizes = {
@@ -100,7 +101,9 @@ class ControllerFunctions:
         names = set(CTRL_OUT_INPUTS) | set(CTRL_STEP_INPUTS)
         return {k: sx(k, sizes.get(k, 1)) for k in names}
 
-    def _reference(self, s: dict, t, tau):
+    def _reference(
+        self, s: dict[str, ca.SX], t: ca.SX, tau: ca.SX | float
+    ) -> tuple[ca.SX, ca.SX, ca.SX]:
         """(q_d, q̇_d, q̈_d) at t: built-in sine–cosine or the inputs extrapolated by tau."""
         n = self.model.n
         qb, dqb, ddqb = sine_cosine_reference(n)(t, s["amplitude"], s["omega"])
@@ -142,7 +145,7 @@ class ControllerFunctions:
         s = self._sym()
         k = s["extrapolate"]
 
-        def f(tau, theta_hat):
+        def f(tau: ca.SX, theta_hat: ca.SX) -> ca.SX:
             t = s["t0"] + tau
             q_ref, dq_ref, ddq_ref = self._reference(s, t, k * tau)
             dtheta, _ = self.law.update_law(
@@ -195,7 +198,7 @@ class PlantFunctions:
         theta = ca.vertcat(*[params[names.index(p)] for p in d.unknown])
         theta0 = ca.vertcat(*[params[names.index(p)] for p in d.known_names()])
 
-        def f(tt, xx):
+        def f(tt: ca.SX, xx: ca.SX) -> ca.SX:
             torque = tau + amp * ca.sin(omega * tt)
             ddq = self.model.forward_dynamics(xx[:n], xx[n:], torque, theta, theta0)
             return ca.vertcat(xx[n:], ddq)

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 from xml.sax.saxutils import quoteattr
 
 from vatc import __version__
@@ -98,7 +100,15 @@ class FmuSpec:
         return [v for v in self.variables if v.api_type == api_type]
 
 
-def _array(block: str, size: int, description: str, starts=None, units=None, of=None, **kw):
+def _array(
+    block: str,
+    size: int,
+    description: str,
+    starts: Sequence[float | int | bool] | None = None,
+    units: Sequence[str] | None = None,
+    of: Sequence[str] | None = None,
+    **kw: Any,
+) -> list[Variable]:
     """block[1] … block[size]. ``description`` is formatted with i (1-based) and p = of[i - 1]
     (e.g. the unknown parameter of theta_hat[i]); ``starts`` and ``units`` are per element."""
     return [
@@ -114,7 +124,7 @@ def _array(block: str, size: int, description: str, starts=None, units=None, of=
     ]
 
 
-def _scalar(name: str, **kw) -> Variable:
+def _scalar(name: str, **kw: Any) -> Variable:
     return Variable(name=name, block=name, **kw)
 
 
@@ -307,7 +317,7 @@ def plant_spec(scenario: Scenario, n_substeps: int = 4) -> FmuSpec:
 
 
 # -- modelDescription.xml ------------------------------------------------------------------
-def _fmt(value) -> str:
+def _fmt(value: float | int | bool) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int):
@@ -414,7 +424,7 @@ def _c_str(s: str) -> str:
     return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-def _c_number(value) -> str:
+def _c_number(value: float | int | bool) -> str:
     if isinstance(value, bool):
         return "1" if value else "0"
     return _fmt(value)

@@ -12,7 +12,13 @@ expressions. Conventions (see ``docs/model.md``):
   (g(q) = +m g l sin q, the ``paper`` scenario); ``pi`` means the arm stands upright at
   q = 0 (g(q) = -m g l sin q, the printed sign, the ``paper-literal`` scenario).
 - ``unknown`` names the dynamic parameters collected in theta (P5), e.g. ``("m2",)``; the
-  others are known (theta_0). Names are ``m{i}``, ``lc{i}``, ``I{i}`` and ``l{i}``.
+  others are known (theta_0). Names are ``m{i}``, ``lc{i}``, ``I{i}`` and ``l{i}``, or the
+  base (linear) parameters ``mlc{i}`` = m·lc (first moment, kg m) and ``J{i}`` = I + m·lc²
+  (inertia about joint i, kg m²).
+- Parametrisation per link: a link one of whose ``mlc{i}``, ``J{i}`` is unknown is
+  parametrised by (m, l, mlc, J) (its base symbols; ``lc{i}``, ``I{i}`` are then no
+  parameters of it); every other link by its physical (m, l, lc, I). The description always
+  stores the physical values; the base ones are computed from them.
 """
 
 from __future__ import annotations
@@ -23,7 +29,9 @@ from dataclasses import dataclass
 
 from vatc.errors import VatcInputError
 
-LINK_FIELDS = ("m", "l", "lc", "I")
+LINK_FIELDS = ("m", "l", "lc", "I")  # a physically parametrised link
+BASE_FIELDS = ("m", "l", "mlc", "J")  # a link parametrised by its base (linear) parameters
+ALL_FIELDS = ("m", "l", "lc", "I", "mlc", "J")
 ANGLE_CONVENTIONS = ("absolute", "relative")
 GRAVITY_DIRECTIONS = {"hanging": 0.0, "upright": math.pi}
 
@@ -91,15 +99,31 @@ class ArmDescription:
         object.__setattr__(self, "gravity", _finite(self.gravity, "gravity", nonneg=True))
         object.__setattr__(self, "gravity_angle", _finite(self.gravity_angle, "gravity_angle"))
         unknown = tuple(self.unknown)
-        names = self.parameter_names()
         for p in unknown:
-            if p not in names:
-                raise VatcInputError("unknown", f"parameter names among {', '.join(names)}", p)
+            if not isinstance(p, str) or _parse_name(p, len(links)) is None:
+                physical = ", ".join(
+                    f"{f}{i}" for i in range(1, len(links) + 1) for f in LINK_FIELDS
+                )
+                raise VatcInputError(
+                    "unknown", f"parameter names among {physical} (or mlc{{i}}, J{{i}})", p
+                )
         if len(set(unknown)) != len(unknown):
             raise VatcInputError("unknown", "each parameter named once", list(unknown))
         if not unknown:
             raise VatcInputError("unknown", "at least one unknown parameter", [])
         object.__setattr__(self, "unknown", unknown)
+        for i in self.base_links():
+            # lc, I and (mlc, J) describe the same link twice: one set must be known.
+            base = [p for p in (f"mlc{i}", f"J{i}") if p in unknown]
+            physical = [p for p in (f"lc{i}", f"I{i}") if p in unknown]
+            if physical:
+                raise VatcInputError(
+                    "unknown",
+                    f"either {', '.join(physical)} or {', '.join(base)}, not both: naming "
+                    f"{' or '.join(base)} parametrises link {i} by m{i}, mlc{i} = m{i}·lc{i}, "
+                    f"J{i} = I{i} + m{i}·lc{i}², so lc{i} and I{i} are not its parameters",
+                    list(unknown),
+                )
 
     @property
     def n(self) -> int:
@@ -111,17 +135,30 @@ class ArmDescription:
         """Number of unknown parameters l (the length of theta)."""
         return len(self.unknown)
 
+    def base_links(self) -> tuple[int, ...]:
+        """The links (1-based) parametrised by base symbols: those with mlc{i} or J{i} unknown."""
+        return tuple(
+            i for i in range(1, self.n + 1) if f"mlc{i}" in self.unknown or f"J{i}" in self.unknown
+        )
+
+    def link_fields(self, i: int) -> tuple[str, ...]:
+        """The parameter fields of link i (1-based): BASE_FIELDS or LINK_FIELDS."""
+        return BASE_FIELDS if i in self.base_links() else LINK_FIELDS
+
     def parameter_names(self) -> tuple[str, ...]:
-        """All dynamic parameter names, link by link: m1, l1, lc1, I1, m2, ..."""
-        return tuple(f"{f}{i}" for i in range(1, self.n + 1) for f in LINK_FIELDS)
+        """All dynamic parameter names, link by link: m1, l1, lc1, I1, m2, ...
+
+        A link parametrised by base symbols has m{i}, l{i}, mlc{i}, J{i} instead.
+        """
+        return tuple(f"{f}{i}" for i in range(1, self.n + 1) for f in self.link_fields(i))
 
     def parameter_values(self) -> dict[str, float]:
         """Every parameter by name, with its value in this description."""
-        return {
-            f"{f}{i}": getattr(link, f)
-            for i, link in enumerate(self.links, start=1)
-            for f in LINK_FIELDS
-        }
+        values = {}
+        for i, link in enumerate(self.links, start=1):
+            for f in self.link_fields(i):
+                values[f"{f}{i}"] = _link_value(link, f)
+        return values
 
     def theta(self) -> list[float]:
         """The true values of the unknown parameters, in the order of ``unknown``."""
@@ -138,13 +175,27 @@ class ArmDescription:
         return [values[p] for p in self.known_names()]
 
     def with_parameters(self, **values: float) -> ArmDescription:
-        """A copy with some parameters changed by name, e.g. ``with_parameters(m1=1.1)``."""
-        links = [dict(m=k.m, l=k.l, lc=k.lc, I=k.I) for k in self.links]
+        """A copy with some parameters changed by name, e.g. ``with_parameters(m1=1.1)``.
+
+        Names are those of :meth:`parameter_names`. For a link parametrised by base symbols
+        the changed (m, mlc, J) are held and the others kept: lc = mlc/m, I = J − mlc²/m.
+        """
+        changes: dict[int, dict[str, float]] = {}
         for name, value in values.items():
             f, i = _split_name(name, self.n)
-            links[i - 1][f] = value
+            if f not in self.link_fields(i):
+                raise VatcInputError(
+                    "parameter",
+                    f"a parameter of link {i}: {', '.join(self.link_fields(i))} "
+                    f"({'m, mlc, J' if i in self.base_links() else 'm, lc, I'} parametrise it)",
+                    name,
+                )
+            changes.setdefault(i, {})[f] = value
+        links = list(self.links)
+        for i, change in changes.items():
+            links[i - 1] = _changed_link(links[i - 1], change, base=i in self.base_links())
         return ArmDescription(
-            links=tuple(Link(**k) for k in links),
+            links=tuple(links),
             angles=self.angles,
             gravity=self.gravity,
             gravity_angle=self.gravity_angle,
@@ -166,13 +217,50 @@ class ArmDescription:
             raise (err.with_source(source) if source else err) from None
 
 
-def _split_name(name: str, n: int) -> tuple[str, int]:
-    for f in sorted(LINK_FIELDS, key=len, reverse=True):
+def _parse_name(name: str, n: int) -> tuple[str, int] | None:
+    """(field, link) of a parameter name such as ``mlc2``, or None."""
+    for f in sorted(ALL_FIELDS, key=len, reverse=True):
         if name.startswith(f) and name[len(f) :].isdigit():
             i = int(name[len(f) :])
             if 1 <= i <= n:
                 return f, i
-    raise VatcInputError("parameter", f"a name like m1, l1, lc1, I1 up to link {n}", name)
+    return None
+
+
+def _split_name(name: str, n: int) -> tuple[str, int]:
+    parsed = _parse_name(name, n)
+    if parsed is None:
+        raise VatcInputError(
+            "parameter", f"a name like m1, l1, lc1, I1, mlc1, J1 up to link {n}", name
+        )
+    return parsed
+
+
+def _link_value(link: Link, f: str) -> float:
+    """A parameter of a link: a field, or a base parameter computed from the fields."""
+    if f == "mlc":
+        return link.m * link.lc
+    if f == "J":
+        return link.I + link.m * link.lc**2
+    return getattr(link, f)
+
+
+def _changed_link(link: Link, change: Mapping[str, float], base: bool) -> Link:
+    """``link`` with some of its parameters (BASE_FIELDS if ``base``, else LINK_FIELDS) changed."""
+    fields = dict(m=link.m, l=link.l, lc=link.lc, I=link.I)
+    if not base or not {"m", "mlc", "J"} & set(change):
+        fields.update(change)
+        return Link(**fields)
+    # Base parameters: hold m, mlc, J (the changed ones and the others' current values).
+    m = _finite(change.get("m", link.m), "m", positive=True)
+    mlc = _finite(change.get("mlc", _link_value(link, "mlc")), "mlc")
+    J = _finite(change.get("J", _link_value(link, "J")), "J", nonneg=True)
+    inertia = J - mlc * mlc / m
+    if inertia < -1e-12 * max(J, 1.0):
+        # A rigid body's inertia about its centre of mass is >= 0: J >= m lc² = mlc²/m.
+        raise VatcInputError("J", f"at least mlc²/m = {mlc * mlc / m:.6g} (I >= 0)", J)
+    fields.update(m=m, lc=mlc / m, I=max(inertia, 0.0), l=change.get("l", link.l))
+    return Link(**fields)
 
 
 _MODEL_KEYS = {"links", "angles", "gravity", "gravity_direction", "unknown", "name"}

@@ -5,8 +5,14 @@ all call the :class:`casadi.Function` objects built here.
 
 Derivation (see ``docs/model.md``):
 
-- Kinetic energy T = ½ Σ_i (m_i |ṗ_ci|² + I_i φ̇_i²) with φ the absolute link angles and
-  p_ci the centre of mass of link i; potential P = -Σ_i m_i g·p_ci.
+- Per link i, in the linear (base) parameters m_i, mlc_i = m_i lc_i, J_i = I_i + m_i lc_i²:
+  T_i = ½ m_i |v_ji|² + mlc_i φ̇_i (v_ji · u⊥(φ_i)) + ½ J_i φ̇_i² and
+  P_i = -m_i g·p_ji - mlc_i g·u(φ_i), with φ the absolute link angles, p_ji the position of
+  joint i, v_ji its velocity, u(φ) = (cos φ, sin φ), u⊥(φ) = (-sin φ, cos φ). This is
+  ½ m_i |ṗ_ci|² + ½ I_i φ̇_i² and -m_i g·p_ci written about the joint. A link whose mlc_i or
+  J_i is unknown has (m_i, mlc_i, J_i) as symbols; for every other link mlc_i and J_i are
+  the expressions m_i lc_i and I_i + m_i lc_i² of its physical symbols, so one derivation
+  serves both.
 - M(q) = ∂²T/∂q̇² (P2), C(q, q̇) from the Christoffel symbols of M (so that P1 holds),
   g(q) = ∂P/∂q.
 - P5: τ(v, w, q) = M(q)v + C(q, w)w + g(q) is linear in the unknown parameters θ, so the
@@ -27,7 +33,7 @@ import casadi as ca
 import numpy as np
 
 from vatc.errors import VatcInputError
-from vatc.model.description import LINK_FIELDS, ArmDescription
+from vatc.model.description import ArmDescription
 
 
 @dataclass(frozen=True)
@@ -87,8 +93,15 @@ class ManipulatorModel:
         )
 
     def _link(self, i: int) -> dict:
-        """Symbols of link i (1-based): m, l, lc, I."""
-        return {f: self._sym.params[f"{f}{i}"] for f in LINK_FIELDS}
+        """Link i (1-based) in its linear parameters: SX m, l, mlc (= m lc), J (= I + m lc²).
+
+        Base symbols for a link parametrised by them, else expressions of m, lc, I.
+        """
+        p = self._sym.params
+        if i in self.description.base_links():
+            return {f: p[f"{f}{i}"] for f in ("m", "l", "mlc", "J")}
+        m, lc = p[f"m{i}"], p[f"lc{i}"]
+        return {"m": m, "l": p[f"l{i}"], "mlc": m * lc, "J": p[f"I{i}"] + m * lc**2}
 
     def link_angles(self, q: ca.SX) -> list:
         """Absolute link angles φ(q): q itself, or cumulative sums for relative angles."""
@@ -100,11 +113,6 @@ class ManipulatorModel:
             phis.append(acc)
         return phis
 
-    def _lever(self, i: int, k: int):
-        """Distance from joint k to the centre of mass of link i along link k (k <= i)."""
-        link_k = self._link(k + 1)
-        return link_k["lc"] if k == i else link_k["l"]
-
     # -- derivation ----------------------------------------------------------------------
     def _derive(self) -> None:
         s = self._sym
@@ -114,22 +122,25 @@ class ManipulatorModel:
         dphi = ca.jtimes(ca.vertcat(*phi), q, dq)
         grav, gamma = self.description.gravity, self.description.gravity_angle
 
+        links = [self._link(i + 1) for i in range(n)]
         kinetic = 0
         potential = 0
         for i in range(n):
-            link = self._link(i + 1)
-            # |ṗ_ci|² = Σ_k L_k² φ̇_k² + 2 Σ_{k<j} L_k L_j cos(φ_j - φ_k) φ̇_k φ̇_j: the law of
-            # cosines written out, so that M comes out in its textbook form.
-            speed2 = 0
-            for k in range(i + 1):
-                speed2 += (self._lever(i, k) * dphi[k]) ** 2
-                for j in range(k + 1, i + 1):
+            m, mlc, J = links[i]["m"], links[i]["mlc"], links[i]["J"]
+            # Joint i moves with v_ji = Σ_{k<i} l_k φ̇_k u⊥(φ_k): ½ m_i |v_ji|² by the law of
+            # cosines written out, and v_ji·u⊥(φ_i) = Σ_{k<i} l_k φ̇_k cos(φ_i − φ_k), each term
+            # with its own coefficient so that M comes out in its textbook form.
+            for k in range(i):
+                l_k = links[k]["l"]
+                kinetic += 0.5 * (m * l_k**2) * dphi[k] ** 2
+                for j in range(k + 1, i):
                     c = ca.cos(phi[j] - phi[k])
-                    speed2 += 2 * self._lever(i, k) * self._lever(i, j) * c * dphi[k] * dphi[j]
-            kinetic += 0.5 * link["m"] * speed2 + 0.5 * link["I"] * dphi[i] ** 2
-            # g·p_ci with gravity of magnitude g pointing at angle gamma from the zero axis.
-            height = sum(self._lever(i, k) * ca.cos(phi[k] - gamma) for k in range(i + 1))
-            potential += -link["m"] * grav * height
+                    kinetic += (m * l_k * links[j]["l"]) * c * dphi[k] * dphi[j]
+                kinetic += (mlc * l_k) * ca.cos(phi[i] - phi[k]) * dphi[k] * dphi[i]
+            kinetic += 0.5 * J * dphi[i] ** 2
+            # g·p with gravity of magnitude g pointing at angle gamma from the zero axis.
+            height = sum(links[k]["l"] * ca.cos(phi[k] - gamma) for k in range(i))
+            potential += -m * grav * height - mlc * grav * ca.cos(phi[i] - gamma)
 
         M = ca.hessian(kinetic, dq)[0]
         M = ca.substitute(M, dq, ca.SX.zeros(n))  # T is quadratic in q̇: M does not depend on it

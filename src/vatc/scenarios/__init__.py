@@ -16,6 +16,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 from vatc.control.schedules import LambdaSchedule
 from vatc.control.trajectories import Trajectory
@@ -84,7 +85,7 @@ class Scenario:
     description: str = ""
     source: str = ""
 
-    def replace(self, **changes) -> Scenario:
+    def replace(self, **changes: Any) -> Scenario:
         """A copy with some fields changed (``dataclasses.replace``)."""
         return dataclasses.replace(self, **changes)
 
@@ -147,7 +148,7 @@ def scenario_from_mapping(data: Mapping, source: str = "<scenario>") -> Scenario
         raise err.with_source(source) from None
 
 
-def _number(table: Mapping, key: str, where: str, *, positive=True) -> float:
+def _number(table: Mapping, key: str, where: str, *, positive: bool = True) -> float:
     if key not in table:
         raise VatcInputError(f"{where}{key}", "a number (missing)")
     value = table[key]
@@ -158,7 +159,7 @@ def _number(table: Mapping, key: str, where: str, *, positive=True) -> float:
     return float(value)
 
 
-def _vector(table: Mapping, key: str, where: str, size: int, *, positive=False) -> tuple:
+def _vector(table: Mapping, key: str, where: str, size: int, *, positive: bool = False) -> tuple:
     if key not in table:
         raise VatcInputError(f"{where}{key}", f"an array of {size} numbers (missing)")
     value = table[key]

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import sys
 import unicodedata
+from collections.abc import Callable
+from typing import Any
 
 import click
 
@@ -36,7 +38,7 @@ METRIC_LABELS = {
 TABLE_KEYS = (*METRIC_KEYS, "tail_rms_error", "tail_max_theta_error")
 
 
-def _fmt(value) -> str:
+def _fmt(value: float | None) -> str:
     if value is None:
         return "not settled"
     return f"{value:.6g}"
@@ -45,7 +47,7 @@ def _fmt(value) -> str:
 class _Progress:
     """Progress on stderr: only when it is a terminal or ``--progress`` was given."""
 
-    def __init__(self, enabled: bool | None, label: str):
+    def __init__(self, enabled: bool | None, label: str) -> None:
         self.enabled = sys.stderr.isatty() if enabled is None else enabled
         self.label = label
         self.last = -1
@@ -99,7 +101,7 @@ def _report_divergence(label: str, result: SimulationResult) -> None:
     )
 
 
-def _run_options(f):
+def _run_options(f: Callable[..., Any]) -> Callable[..., Any]:
     """--dq-noise, --seed, --rtol, --atol, --progress: the keywords of :func:`_run`."""
     options = [
         click.option(
@@ -151,7 +153,7 @@ def simulate(
     as_json: bool,
     traditional: bool,
     sigma: float | None,
-    **run_options,
+    **run_options: Any,
 ) -> None:
     """Simulate SCENARIO (default: paper) with CVODES and print the tracking metrics.
 
@@ -275,7 +277,7 @@ def compare(
     sigma: float | None,
     cosim: bool,
     rrd: str | None,
-    **run_options,
+    **run_options: Any,
 ) -> None:
     """Compare the variant law with the traditional one (λ ≡ 0) on SCENARIO (default: paper).
 

@@ -7,14 +7,20 @@ matplotlib is the optional extra ``plot``; without it the functions raise
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from vatc.errors import VatcInputError
 from vatc.simulation.metrics import ERROR_BAND, THETA_BAND
 from vatc.simulation.results import SimulationResult
+
+if TYPE_CHECKING:  # matplotlib is the optional extra ``plot``
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 # one colour and line style per law, so the figures read the same in grey print
 STYLES = {
@@ -24,7 +30,7 @@ STYLES = {
 }
 
 
-def _pyplot():
+def _pyplot() -> ModuleType:
     try:
         import matplotlib
 
@@ -42,7 +48,14 @@ def require_matplotlib() -> None:
     _pyplot()
 
 
-def _lines(ax, runs: Mapping[str, SimulationResult], values, *, log: bool = False, **kw) -> None:
+def _lines(
+    ax: Axes,
+    runs: Mapping[str, SimulationResult],
+    values: Callable[[SimulationResult], np.ndarray],
+    *,
+    log: bool = False,
+    **kw: Any,
+) -> None:
     """One line per law on ``ax``: ``values(run)`` against time, in the law's style; on a log
     axis floored at 1e-12 (an exact zero still shows)."""
     for label, run in runs.items():
@@ -55,7 +68,7 @@ def _style(label: str) -> dict:
     return STYLES.get(label, {})
 
 
-def _finish(plt, fig, title: str, path: str | os.PathLike) -> Path:
+def _finish(plt: ModuleType, fig: Figure, title: str, path: str | os.PathLike) -> Path:
     """Title, layout, then save atomically (temporary file + os.replace) and close."""
     fig.suptitle(title)
     fig.tight_layout()

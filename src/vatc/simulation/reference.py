@@ -27,7 +27,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from vatc.control import AdaptiveLaw, LambdaSchedule
+from vatc.control import AdaptiveLaw, LambdaSchedule, Trajectory
 from vatc.errors import VatcInputError
 from vatc.model import ArmDescription, ManipulatorModel
 from vatc.scenarios import Scenario
@@ -108,7 +108,9 @@ def closed_loop(scenario: Scenario) -> ClosedLoop:
 
 
 @lru_cache(maxsize=16)
-def _closed_loop(description, plant_description, trajectory) -> ClosedLoop:
+def _closed_loop(
+    description: ArmDescription, plant_description: ArmDescription, trajectory: Trajectory
+) -> ClosedLoop:
     model = _model(description)
     plant = _model(plant_description)
     law = AdaptiveLaw(model)
@@ -145,7 +147,7 @@ def _closed_loop(description, plant_description, trajectory) -> ClosedLoop:
 
 
 @lru_cache(maxsize=64)
-def _integrator(loop: ClosedLoop, step: float, count: int, rtol: float, atol: float):
+def _integrator(loop: ClosedLoop, step: float, count: int, rtol: float, atol: float) -> ca.Function:
     """CVODES over ``count`` grid steps from t = 0, shifted to the chunk start by p[0]."""
     t, x = ca.SX.sym("t"), ca.SX.sym("x", 2 * loop.n + loop.n_theta)
     u = ca.SX.sym("u", loop.n)
@@ -244,7 +246,17 @@ def simulate(
     )
 
 
-def _advance(loop, step, count, rtol, atol, k, x_start, noise_seq, params):
+def _advance(
+    loop: ClosedLoop,
+    step: float,
+    count: int,
+    rtol: float,
+    atol: float,
+    k: int,
+    x_start: np.ndarray,
+    noise_seq: np.ndarray,
+    params: np.ndarray,
+) -> tuple[np.ndarray, str]:
     """Integrate ``count`` grid steps from grid point k; on a CVODES failure, retry step by
     step to keep every step that succeeded. Returns (states (nx, m), failure message)."""
     try:
@@ -264,7 +276,17 @@ def _advance(loop, step, count, rtol, atol, k, x_start, noise_seq, params):
     return np.hstack(done), ""
 
 
-def _call(loop, step, count, rtol, atol, k, x_start, noise_seq, params) -> np.ndarray:
+def _call(
+    loop: ClosedLoop,
+    step: float,
+    count: int,
+    rtol: float,
+    atol: float,
+    k: int,
+    x_start: np.ndarray,
+    noise_seq: np.ndarray,
+    params: np.ndarray,
+) -> np.ndarray:
     integrator = _integrator(loop, step, count, rtol, atol)
     p = np.concatenate([[k * step], params])
     out = integrator(x0=x_start, p=p, u=noise_seq[k : k + count].T)

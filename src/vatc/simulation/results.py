@@ -10,10 +10,10 @@ import json
 import math
 import os
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import ClassVar
+from typing import ClassVar, TextIO
 
 import numpy as np
 
@@ -115,7 +115,7 @@ def output_folder(option: str, path: str | os.PathLike) -> Path:
     return folder
 
 
-def _atomic_write(path: str | os.PathLike, write) -> None:
+def _atomic_write(path: str | os.PathLike, write: Callable[[TextIO], object]) -> None:
     """Call ``write(file)`` on a temporary file in the target's folder, then rename it."""
     target = Path(path)
     folder = output_folder("output", path)
@@ -148,7 +148,7 @@ def write_csv(path: str | os.PathLike, columns: Mapping[str, np.ndarray]) -> Non
             raise ValueError(f"write_csv: column name {name!r} needs quoting")
     table = np.column_stack(arrays)
 
-    def write(handle) -> None:
+    def write(handle: TextIO) -> None:
         handle.write(",".join(names) + "\n")
         np.savetxt(handle, table, fmt="%.17g", delimiter=",")
 
@@ -163,7 +163,7 @@ def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
     return {name: data[:, i] for i, name in enumerate(names)}
 
 
-def _jsonable(value):
+def _jsonable(value: object) -> object:
     if isinstance(value, Mapping):
         return {str(k): _jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):

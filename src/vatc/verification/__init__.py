@@ -19,7 +19,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from vatc.model import ManipulatorModel
+from vatc.control import Trajectory
+from vatc.model import ArmDescription, ManipulatorModel
 from vatc.scenarios import Scenario
 from vatc.verification.branch_bound import RTOL
 from vatc.verification.conditions import Condition, check_conditions, forms_summary
@@ -59,7 +60,13 @@ class VerificationResult:
 _CACHE: dict = {}
 
 
-def _constants(description, trajectory, horizon, rtol, progress) -> Constants:
+def _constants(
+    description: ArmDescription,
+    trajectory: Trajectory,
+    horizon: float,
+    rtol: float,
+    progress: Callable[[str], None] | None,
+) -> Constants:
     """The certified constants, cached per (arm, trajectory, horizon, rtol) in this process."""
     key = (description, trajectory, float(horizon), float(rtol))
     if key not in _CACHE:

@@ -21,7 +21,7 @@ EXIT_FAILS = 1
 class _Progress:
     """Stage lines on stderr; on a terminal also the live branch-and-bound counters."""
 
-    def __init__(self, enabled: bool):
+    def __init__(self, enabled: bool) -> None:
         self.enabled = enabled
         self.tty = sys.stderr.isatty()
         self._last = 0.0

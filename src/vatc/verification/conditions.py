@@ -67,7 +67,9 @@ def _bracket(constants: Constants, alpha: iv.Interval, gamma_bar: float) -> iv.I
     return iv.add(eta, iv.mul(iv.mul(alpha, c1), iv.add(v, iv.point(gamma_bar))))
 
 
-def lambda_terms(constants: Constants, kp: float, kv: float, alpha: float, gamma_bar: float):
+def lambda_terms(
+    constants: Constants, kp: float, kv: float, alpha: float, gamma_bar: float
+) -> tuple[iv.Interval, iv.Interval]:
     """(λ1, λ2) of (32) as intervals over the constants' enclosures."""
     a = iv.point(alpha)
     lam_m, c1, v, eta = _main(constants)

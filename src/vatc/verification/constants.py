@@ -142,7 +142,7 @@ def _sphere_box(n: int) -> tuple[list[float], list[float]]:
 class _Builder:
     """Box variables (q and unit-vector angles) and the model evaluated on them."""
 
-    def __init__(self, model: ManipulatorModel):
+    def __init__(self, model: ManipulatorModel) -> None:
         self.model = model
         self.n = model.n
         self.theta = ca.SX.sym("theta", model.n_theta)
@@ -174,13 +174,13 @@ class _Builder:
             obj.fixed.append(i)
         return obj
 
-    def M(self, q):
+    def M(self, q: ca.SX) -> ca.SX:
         return self.model.mass_matrix(q, self.theta, self.theta0)
 
-    def C(self, q, y):
+    def C(self, q: ca.SX, y: ca.SX) -> ca.SX:
         return self.model.coriolis(q, y, self.theta, self.theta0)
 
-    def g(self, q):
+    def g(self, q: ca.SX) -> ca.SX:
         return self.model.gravity(q, self.theta, self.theta0)
 
 
@@ -188,19 +188,19 @@ def objectives(model: ManipulatorModel) -> dict[str, Objective]:
     """The objective of each configuration-space constant (see the module docstring)."""
     b = _Builder(model)
 
-    def quad_m(q, v):
+    def quad_m(q: ca.SX, v: ca.SX) -> ca.SX:
         return ca.dot(v, ca.mtimes(b.M(q), v))
 
-    def alpha_m(q, v):
+    def alpha_m(q: ca.SX, v: ca.SX) -> ca.SX:
         return ca.sumsqr(ca.gradient(quad_m(q, v), q))  # g_k = vᵀ ∂_k M v
 
-    def c1(q, y, z):
+    def c1(q: ca.SX, y: ca.SX, z: ca.SX) -> ca.SX:
         return ca.sumsqr(ca.mtimes(b.C(q, y), z))
 
-    def c2(q, y, z, u):
+    def c2(q: ca.SX, y: ca.SX, z: ca.SX, u: ca.SX) -> ca.SX:
         return ca.sumsqr(ca.jtimes(ca.mtimes(b.C(q, y), z), q, u))
 
-    def cg(q, u):
+    def cg(q: ca.SX, u: ca.SX) -> ca.SX:
         return ca.sumsqr(ca.jtimes(b.g(q), q, u))
 
     return {
@@ -250,7 +250,9 @@ def _sqrt_up(x: float) -> float:
     return float(iv.sqrt(iv.point(max(x, 0.0)))[1])
 
 
-def _constant(name: str, objective: Objective, result: BoundResult, polished) -> Constant:
+def _constant(
+    name: str, objective: Objective, result: BoundResult, polished: tuple[float, np.ndarray]
+) -> Constant:
     """The constant from the search: certified = bound, attained = a proven value at a point.
 
     The attained value is the lower end of the interval enclosure of the objective at the
@@ -302,10 +304,12 @@ def certify(
     return _constant(objective.name, objective, result, polished)
 
 
-def eta_constant(alpha_m: Constant, c2: Constant, c_g: Constant, dqd: Constant, ddqd: Constant):
+def eta_constant(
+    alpha_m: Constant, c2: Constant, c_g: Constant, dqd: Constant, ddqd: Constant
+) -> Constant:
     """η = αM‖q̈_d‖ + c2‖q̇_d‖² + cg: certified with upward rounding, attained likewise."""
 
-    def combine(a, c, g, v, w):
+    def combine(a: float, c: float, g: float, v: float, w: float) -> iv.Interval:
         am, cc, gg = iv.point(a), iv.point(c), iv.point(g)
         vv, ww = iv.point(v), iv.point(w)
         return iv.add(iv.add(iv.mul(am, ww), iv.mul(cc, iv.sq(vv))), gg)
@@ -345,12 +349,12 @@ def compute_constants(
     return Constants(**found, rtol=rtol)
 
 
-def _done(progress, c: Constant) -> None:
+def _done(progress: Callable[[str], None] | None, c: Constant) -> None:
     if progress is not None:
         progress(f"certified {c.symbol} = {c.certified:.7g} ({c.boxes} boxes)")
 
 
-def _with_sampled_speed(c: Constant, trajectory: Trajectory, horizon: float, name: str):
+def _with_sampled_speed(c: Constant, trajectory: Trajectory, horizon: float, name: str) -> Constant:
     """The attained speed is the best of the search and Trajectory.speed_bounds."""
     sampled = trajectory.speed_bounds(horizon)[0 if name == "dqd" else 1]
     if sampled <= c.certified:  # speed_bounds may be a closed form equal to the true sup

@@ -17,10 +17,11 @@ than 4 ulp, far above the error of any libm in use. Constants are the doubles Ca
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import casadi as ca
 import numpy as np
+import numpy.typing as npt
 
 _INF = np.inf
 _TWO_PI = 2.0 * math.pi
@@ -31,11 +32,11 @@ _PERIOD_SLACK = 1e-12  # slack when testing whether an interval holds an extremu
 Interval = tuple[np.ndarray, np.ndarray]
 
 
-def _down(x):
+def _down(x: np.ndarray) -> np.ndarray:
     return np.nextafter(x, -_INF)
 
 
-def _up(x):
+def _up(x: np.ndarray) -> np.ndarray:
     return np.nextafter(x, _INF)
 
 
@@ -93,14 +94,16 @@ def sqrt(a: Interval) -> Interval:
     return np.maximum(_down(np.sqrt(np.maximum(a[0], 0.0))), 0.0), _up(np.sqrt(np.maximum(a[1], 0)))
 
 
-def _holds_point(lo, hi, offset):
+def _holds_point(lo: np.ndarray, hi: np.ndarray, offset: float) -> np.ndarray:
     """Whether [lo, hi] holds offset + 2πk for an integer k (conservatively: yes when close)."""
     k_lo = np.ceil((lo - offset) / _TWO_PI - _PERIOD_SLACK)
     k_hi = np.floor((hi - offset) / _TWO_PI + _PERIOD_SLACK)
     return k_lo <= k_hi
 
 
-def _trig(a: Interval, fun, at_max: float, at_min: float) -> Interval:
+def _trig(
+    a: Interval, fun: Callable[[np.ndarray], np.ndarray], at_max: float, at_min: float
+) -> Interval:
     lo, hi = a
     f_lo, f_hi = fun(lo), fun(hi)
     low = np.minimum(f_lo, f_hi) - _TRIG_ABS
@@ -179,12 +182,12 @@ def _compare(a: Interval, b: Interval, strict: bool) -> Interval:
     return lo, hi
 
 
-def _truth(a: Interval):
+def _truth(a: Interval) -> tuple[np.ndarray, np.ndarray]:
     """(surely true, surely false) of a as a boolean (non-zero is true)."""
     return (a[0] > 0) | (a[1] < 0), (a[0] == 0) & (a[1] == 0)
 
 
-def _logic(true, false) -> Interval:
+def _logic(true: np.ndarray, false: np.ndarray) -> Interval:
     return np.where(true, 1.0, 0.0), np.where(false, 0.0, 1.0)
 
 
@@ -218,19 +221,19 @@ def if_else_zero(c: Interval, x: Interval) -> Interval:
     return lo, hi
 
 
-def _fmin(a, b):
+def _fmin(a: Interval, b: Interval) -> Interval:
     return np.minimum(a[0], b[0]), np.minimum(a[1], b[1])
 
 
-def _fmax(a, b):
+def _fmax(a: Interval, b: Interval) -> Interval:
     return np.maximum(a[0], b[0]), np.maximum(a[1], b[1])
 
 
-def _atan(a):
+def _atan(a: Interval) -> Interval:
     return _down(np.arctan(a[0]) - 1e-15), _up(np.arctan(a[1]) + 1e-15)
 
 
-def _tanh(a):
+def _tanh(a: Interval) -> Interval:
     return np.maximum(np.tanh(a[0]) - 1e-15, -1.0), np.minimum(np.tanh(a[1]) + 1e-15, 1.0)
 
 
@@ -313,7 +316,7 @@ class IntervalFunction:
     ``(numel_k, B)`` in column-major order (structural zeros are exact zeros).
     """
 
-    def __init__(self, f: ca.Function):
+    def __init__(self, f: ca.Function) -> None:
         if not f.is_a("SXFunction"):
             raise TypeError("IntervalFunction needs an SX Function")
         self.function = f
@@ -386,7 +389,7 @@ class IntervalFunction:
         return list(zip(outs_lo, outs_hi, strict=False))
 
 
-def point(x) -> Interval:
+def point(x: npt.ArrayLike) -> Interval:
     """A degenerate interval [x, x]."""
     x = np.asarray(x, dtype=float)
     return x, x
@@ -413,14 +416,14 @@ def invariant_coordinates(f: ca.Function, input_index: int, rows: Sequence[int])
     consts: dict[int, float] = {}
     recorded: list[tuple] = []
 
-    def get(slot):
+    def get(slot: int) -> object:
         return status.get(slot, free)
 
-    def record(st):
+    def record(st: object) -> None:
         if isinstance(st, tuple):
             recorded.append(st)
 
-    def combine(op, a, b, ia, ib):
+    def combine(op: int, a: object, b: object, ia: int, ib: int) -> object:
         if op in (ca.OP_ADD, ca.OP_SUB) and isinstance(a, tuple) | isinstance(b, tuple):
             if isinstance(a, tuple) and isinstance(b, tuple):
                 sign = 1 if op == ca.OP_ADD else -1

@@ -77,7 +77,9 @@ def epsilon2(kp: float, kv: float, alpha: float, lambda_max: float) -> float:
     return 0.5 * (a + c) + float(np.hypot(0.5 * (a - c), b))
 
 
-def comparison_bound(time, v0, lam, mu1, r_coeff) -> np.ndarray:
+def comparison_bound(
+    time: np.ndarray, v0: float, lam: np.ndarray, mu1: float, r_coeff: float
+) -> np.ndarray:
     """W(t) of the module docstring on the grid ``time``."""
     mu = np.minimum(mu1, lam) if mu1 > 0 else np.zeros_like(lam)
     r = r_coeff * lam

@@ -23,6 +23,7 @@ cannot certify their absence.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -128,7 +129,7 @@ class ClosedLoopV:
 
     def __init__(
         self, scenario: Scenario, model: ManipulatorModel, lam1: float, lam2: float, form: str
-    ):
+    ) -> None:
         self.scenario, self.model, self.form = scenario, model, form
         n, l = model.n, model.n_theta
         self.n, self.l = n, l
@@ -175,7 +176,9 @@ class ClosedLoopV:
         return self.scenario.trajectory.function
 
 
-def _samples(region: Region, scenario: Scenario, n: int, l: int, count: int, seed: int):
+def _samples(
+    region: Region, scenario: Scenario, n: int, l: int, count: int, seed: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Samples of the region: t in the horizon, θ̃ in its box, and (q̃, q̇) drawn two ways.
 
     Half uniformly (q̃ in its box, q̇ in the A2 ball); half near q̃ = q̃̇ = 0, scaled by a
@@ -201,7 +204,14 @@ def _samples(region: Region, scenario: Scenario, n: int, l: int, count: int, see
     return np.vstack([e, de, tt])[:, keep], t[keep]
 
 
-def _optimise(cl: ClosedLoopV, region: Region, objective: ca.SX, starts, *, minimise: bool):
+def _optimise(
+    cl: ClosedLoopV,
+    region: Region,
+    objective: ca.SX,
+    starts: Sequence[np.ndarray],
+    *,
+    minimise: bool,
+) -> tuple[float | None, np.ndarray | None]:
     """IPOPT over the region (A2 as a constraint) from each start; best point found."""
     n = cl.n
     z = ca.vertcat(cl.x, cl.t)

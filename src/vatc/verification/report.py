@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import unicodedata
+from collections.abc import Sequence
 
 from vatc.verification import VerificationResult
 from vatc.verification.branch_bound import RTOL
@@ -17,7 +18,7 @@ from vatc.verification.sampling import GRID, SampledLoop
 CONSTANT_KEYS = ("lambda_m", "lambda_M", "alpha_M", "c1", "c2", "c_g", "eta")
 
 
-def _g(x, digits: int = 6) -> str:
+def _g(x: float | None, digits: int = 6) -> str:
     if x is None:
         return "–"
     if isinstance(x, float) and not math.isfinite(x):
@@ -25,7 +26,7 @@ def _g(x, digits: int = 6) -> str:
     return f"{x:.{digits}g}"
 
 
-def _vec(xs) -> str:
+def _vec(xs: Sequence[float]) -> str:
     return "(" + ", ".join(_g(x, 4) for x in xs) + ")"
 
 
@@ -350,7 +351,7 @@ def _pad(text: str, width: int) -> str:
     return text + " " * (width - _width(text))
 
 
-def _text_table(header, rows) -> list[str]:
+def _text_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> list[str]:
     cols = [header, *rows]
     widths = [max(_width(str(r[i])) for r in cols) for i in range(len(header))]
     lines = [

@@ -29,8 +29,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
+
+if TYPE_CHECKING:
+    from vatc.verification.constants import Constants
 
 GRID = 400  # modal inertias on a log grid over [λm, λM], plus both endpoints
 BISECTIONS = 60  # halvings of the bracket on h: far below any step that matters
@@ -41,7 +46,7 @@ MODEL_NOTE = (
 )
 
 
-def closed_loop_matrix(kp: float, kv: float, m, h: float) -> np.ndarray:
+def closed_loop_matrix(kp: float, kv: float, m: npt.ArrayLike, h: float) -> np.ndarray:
     """A(m, h) of x_{k+1} = A x_k, x = (e, ė), for each modal inertia in ``m``: (..., 2, 2)."""
     m = np.asarray(m, dtype=float)
     c_e = h * h / (2.0 * m)  # effect of the held u on e_{k+1}
@@ -54,7 +59,7 @@ def closed_loop_matrix(kp: float, kv: float, m, h: float) -> np.ndarray:
     return a
 
 
-def spectral_radius(kp: float, kv: float, m, h: float) -> np.ndarray:
+def spectral_radius(kp: float, kv: float, m: npt.ArrayLike, h: float) -> np.ndarray:
     """ρ(A(m, h)) for each modal inertia in ``m``."""
     return np.max(np.abs(np.linalg.eigvals(closed_loop_matrix(kp, kv, m, h))), axis=-1)
 
@@ -192,7 +197,13 @@ class SampledData:
         }
 
 
-def check_sampled_data(constants, kp: float, kv: float, step: float, suggested=None) -> SampledData:
+def check_sampled_data(
+    constants: Constants,
+    kp: float,
+    kv: float,
+    step: float,
+    suggested: tuple[float, float] | None = None,
+) -> SampledData:
     """The sampled-data check at ``step`` for (kp, kv) and, if given, the suggested (kp, kv).
 
     ``constants``: :class:`vatc.verification.constants.Constants` (λm{M}, λM{M}, certified and
