@@ -20,6 +20,7 @@ import zlib
 import numpy as np
 import pytest
 
+from vatc.errors import VatcInputError
 from vatc.model import ArmDescription, Link, ManipulatorModel, paper_arm
 
 pin = pytest.importorskip("pinocchio")
@@ -216,3 +217,88 @@ def test_gravity_direction_convention():
     small = np.array([0.1, 0.1])
     assert ManipulatorModel(d).g(small)[0] > 0
     np.testing.assert_allclose(ManipulatorModel(d).g(small), arm.g(small), **TOL)
+
+
+# -- base (linear) parameters: m, mlc = m lc, J = I + m lc² -------------------------------
+# computeJointTorqueRegressor is exactly in these: per body its columns are m, m c (3) and the
+# inertia about the body frame origin (6: xx, xy, yy, xz, yz, zz). With the frame at joint i
+# and link i along x, the planar arm's columns are m, m c_x = mlc and I_zz = J.
+BASE_COLUMN = {"m": 0, "mlc": 1, "J": 9}
+
+
+def base_columns(names: list[str]) -> list[int]:
+    """Columns of Pinocchio's Y for base parameter names such as ``mlc2``."""
+    cols = []
+    for name in names:
+        f = name.rstrip("0123456789")
+        cols.append(10 * (int(name[len(f) :]) - 1) + BASE_COLUMN[f])
+    return cols
+
+
+def all_base(n: int) -> list[str]:
+    return [f"{f}{i}" for i in range(1, n + 1) for f in ("m", "mlc", "J")]
+
+
+BASE_CASES = {
+    "random3-absolute": random_arm(3, 31, "absolute", 0.4),
+    "random3-relative": random_arm(3, 32, "relative", -2.0),
+}
+
+
+@pytest.fixture(scope="module", params=list(BASE_CASES), ids=list(BASE_CASES))
+def base_case(request):
+    """θ = every base parameter but m1 (τ does not depend on m1: joint 1 is fixed)."""
+    d0 = BASE_CASES[request.param]
+    d = ArmDescription(d0.links, d0.angles, d0.gravity, d0.gravity_angle, tuple(all_base(3)[1:]))
+    rng = np.random.default_rng(zlib.crc32(request.param.encode()))
+    states = [
+        (rng.uniform(-np.pi, np.pi, 3), rng.uniform(-5, 5, 3), rng.uniform(-20, 20, 3))
+        for _ in range(STATES)
+    ]
+    return d, ManipulatorModel(d), PinArm(d0), states
+
+
+def test_base_regressor_is_pinocchio_joint_torque_regressor(base_case):
+    d, model, arm, states = base_case
+    cols = base_columns(list(d.unknown))
+    for q, w, v in states:
+        Y = arm.torque_regressor(q, w, v)
+        np.testing.assert_allclose(model.Phi(v, w, q), Y[:, cols], rtol=0, atol=1e-9)
+        # Every inertial parameter is in θ: Λ = 0, and Φθ is Pinocchio's τ.
+        np.testing.assert_allclose(model.Lambda(v, w, q), 0.0, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(model.Phi(v, w, q) @ model.theta, arm.tau(q, w, v), **TOL)
+
+
+def test_base_theta_values_are_pinocchio_inertial_parameters(base_case):
+    d, model, arm, _ = base_case
+    pi = arm.dynamic_parameters()
+    np.testing.assert_allclose(model.theta, pi[base_columns(list(d.unknown))], rtol=1e-14)
+
+
+def test_m1_of_a_base_link_is_rejected_like_pinocchio_column_zero(base_case):
+    """m1 has a zero column in Pinocchio's Y, and vatc refuses it as a parameter τ lacks."""
+    d, _, arm, states = base_case
+    for q, w, v in states:
+        assert np.max(np.abs(arm.torque_regressor(q, w, v)[:, 0])) < 1e-12
+    with pytest.raises(VatcInputError, match="do not depend on m1"):
+        ManipulatorModel(
+            ArmDescription(d.links, d.angles, d.gravity, d.gravity_angle, tuple(all_base(3)))
+        )
+
+
+def test_mixed_parametrisation_against_pinocchio():
+    """θ = (m2 physical, J1 base): Φ's m2 column is Y (∂π/∂m2) = Y_m2 + lc2 Y_mcx2 + lc2² Y_Izz2."""
+    d0 = random_arm(3, 33, "absolute", 1.3)
+    d = ArmDescription(d0.links, d0.angles, d0.gravity, d0.gravity_angle, ("m2", "J1"))
+    model, arm = ManipulatorModel(d), PinArm(d0)
+    lc2 = d.links[1].lc
+    rng = np.random.default_rng(33)
+    for _ in range(STATES):
+        q, w, v = rng.uniform(-np.pi, np.pi, 3), rng.uniform(-5, 5, 3), rng.uniform(-20, 20, 3)
+        Y = arm.torque_regressor(q, w, v)
+        m2, mlc2, J2, J1 = (Y[:, c] for c in base_columns(["m2", "mlc2", "J2", "J1"]))
+        expected = np.column_stack([m2 + lc2 * mlc2 + lc2**2 * J2, J1])
+        np.testing.assert_allclose(model.Phi(v, w, q), expected, **TOL)
+        np.testing.assert_allclose(
+            model.Phi(v, w, q) @ model.theta + model.Lambda(v, w, q), arm.tau(q, w, v), **TOL
+        )

@@ -186,14 +186,15 @@ class ArmDescription:
             if f not in self.link_fields(i):
                 raise VatcInputError(
                     "parameter",
-                    f"a parameter of link {i}: {', '.join(self.link_fields(i))} "
-                    f"({'m, mlc, J' if i in self.base_links() else 'm, lc, I'} parametrise it)",
+                    f"a parameter of link {i}: one of "
+                    + ", ".join(f"{g}{i}" for g in self.link_fields(i))
+                    + (" (mlc or J is unknown)" if i in self.base_links() else ""),
                     name,
                 )
             changes.setdefault(i, {})[f] = value
         links = list(self.links)
         for i, change in changes.items():
-            links[i - 1] = _changed_link(links[i - 1], change, base=i in self.base_links())
+            links[i - 1] = _changed_link(links[i - 1], change, i, base=i in self.base_links())
         return ArmDescription(
             links=tuple(links),
             angles=self.angles,
@@ -245,7 +246,7 @@ def _link_value(link: Link, f: str) -> float:
     return getattr(link, f)
 
 
-def _changed_link(link: Link, change: Mapping[str, float], base: bool) -> Link:
+def _changed_link(link: Link, change: Mapping[str, float], i: int, base: bool) -> Link:
     """``link`` with some of its parameters (BASE_FIELDS if ``base``, else LINK_FIELDS) changed."""
     fields = dict(m=link.m, l=link.l, lc=link.lc, I=link.I)
     if not base or not {"m", "mlc", "J"} & set(change):
@@ -258,7 +259,9 @@ def _changed_link(link: Link, change: Mapping[str, float], base: bool) -> Link:
     inertia = J - mlc * mlc / m
     if inertia < -1e-12 * max(J, 1.0):
         # A rigid body's inertia about its centre of mass is >= 0: J >= m lc² = mlc²/m.
-        raise VatcInputError("J", f"at least mlc²/m = {mlc * mlc / m:.6g} (I >= 0)", J)
+        raise VatcInputError(
+            "J", f"at least mlc{i}²/m{i} = {mlc * mlc / m:.6g} (so that I{i} >= 0)", J
+        )
     fields.update(m=m, lc=mlc / m, I=max(inertia, 0.0), l=change.get("l", link.l))
     return Link(**fields)
 
