@@ -57,3 +57,20 @@ def two_theta_fmus(tmp_path_factory) -> Built:
     )
     scenario = base.replace(name="rods", model=arm, gamma=(2.0, 3.0), theta_hat0=(1.0, 3.0))
     return _build(scenario, tmp_path_factory.mktemp("rods_fmus"))
+
+
+@pytest.fixture(scope="session")
+def base_parameter_fmus(tmp_path_factory) -> Built:
+    """Link 2 parametrised by its base parameters: theta = [m2, mlc2, J2] (P5 in m, m·lc, J)."""
+    base = load_scenario("paper")
+    from vatc.model.description import ArmDescription, Link
+
+    arm = ArmDescription(
+        links=(Link.uniform_rod(1.5, 0.8), Link(m=4.0, l=0.6, lc=0.35, I=0.02)),
+        unknown=("m2", "mlc2", "J2"),
+        name="base-parameters",
+    )
+    scenario = base.replace(
+        name="base-parameters", model=arm, gamma=(2.0, 1.0, 0.5), theta_hat0=(3.0, 1.0, 0.4)
+    )
+    return _build(scenario, tmp_path_factory.mktemp("base_fmus"))

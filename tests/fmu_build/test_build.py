@@ -25,9 +25,11 @@ def test_validate_fmu_finds_no_problem(paper_fmus, role):
     assert validate_fmu(str(getattr(paper_fmus, role))) == []
 
 
-def test_two_theta_fmus_validate(two_theta_fmus):
-    assert validate_fmu(str(two_theta_fmus.controller)) == []
-    assert validate_fmu(str(two_theta_fmus.plant)) == []
+@pytest.mark.parametrize("which", ["two_theta_fmus", "base_parameter_fmus"])
+def test_other_arms_validate(which, request):
+    fmus = request.getfixturevalue(which)
+    assert validate_fmu(str(fmus.controller)) == []
+    assert validate_fmu(str(fmus.plant)) == []
 
 
 def test_simulate_fmu_runs_both(paper_fmus):

@@ -47,7 +47,7 @@ def _theta0(scenario, params: dict) -> np.ndarray:
     return np.array([params[k] for k in scenario.model.known_names()])
 
 
-@pytest.mark.parametrize("which", ["paper_fmus", "two_theta_fmus"])
+@pytest.mark.parametrize("which", ["paper_fmus", "two_theta_fmus", "base_parameter_fmus"])
 def test_tau_equals_control_law(which, request):
     """τ, q̃, s from the FMU = AdaptiveLaw.control_law for random inputs, 1e-12 relative."""
     built = request.getfixturevalue(which)

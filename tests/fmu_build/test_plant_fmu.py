@@ -31,7 +31,7 @@ def _plant_params(description) -> dict:
     return dict(description.parameter_values())
 
 
-@pytest.mark.parametrize("which", ["paper_fmus", "two_theta_fmus"])
+@pytest.mark.parametrize("which", ["paper_fmus", "two_theta_fmus", "base_parameter_fmus"])
 def test_plant_step_equals_casadi_rk4(which, request):
     """One fmi2DoStep = the same RK4 Function evaluated by CasADi in Python (≤ 1e-14)."""
     built = request.getfixturevalue(which)
@@ -59,7 +59,7 @@ def test_plant_step_equals_casadi_rk4(which, request):
     slave.free()
 
 
-@pytest.mark.parametrize("which", ["paper_fmus", "two_theta_fmus"])
+@pytest.mark.parametrize("which", ["paper_fmus", "two_theta_fmus", "base_parameter_fmus"])
 def test_plant_matches_cvodes_with_disturbance_and_parameters(which, request):
     """Held τ, a disturbance and changed true parameters: RK4 (4 sub-steps) = CVODES to 1e-9."""
     built = request.getfixturevalue(which)

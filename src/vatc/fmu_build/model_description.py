@@ -30,17 +30,21 @@ UNITS = {
     "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
     "kg": {"kg": 1},
     "m": {"m": 1},
+    "kg.m": {"kg": 1, "m": 1},
     "kg.m2": {"kg": 1, "m": 2},
     "1/s": {"s": -1},
     "s": {"s": 1},
 }
-#: Unit of a dynamic parameter by its field name (ArmDescription naming: m1, l1, lc1, I1).
-PARAMETER_UNITS = {"m": "kg", "l": "m", "lc": "m", "I": "kg.m2"}
+#: Unit of a dynamic parameter by its field name (ArmDescription naming: m1, l1, lc1, I1,
+#: and for a link parametrised by base parameters mlc1, J1).
+PARAMETER_UNITS = {"m": "kg", "l": "m", "lc": "m", "I": "kg.m2", "mlc": "kg.m", "J": "kg.m2"}
 PARAMETER_TEXT = {
     "m": "mass of link {i}",
     "l": "length of link {i}",
     "lc": "distance from joint {i} to the centre of mass of link {i}",
     "I": "inertia of link {i} about its centre of mass",
+    "mlc": "first moment m{i}·lc{i} of link {i} about joint {i}",
+    "J": "inertia of link {i} about joint {i}",
 }
 LAMBDA_KIND_TYPE = "LambdaKind"
 #: Causality codes shared with templates/model.h.
