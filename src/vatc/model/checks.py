@@ -107,7 +107,9 @@ def _result(name, measured, worst, tol, samples, detail="", comparison="<=") -> 
     )
 
 
-def check_p1(model: ManipulatorModel, sample: StateSample, rtol: float = DEFAULT_RTOL):
+def check_p1(
+    model: ManipulatorModel, sample: StateSample, rtol: float = DEFAULT_RTOL
+) -> CheckResult:
     """P1, eq. (2): Ṁ − 2C skew-symmetric; worst |N + Nᵀ| entry."""
     N = sample.q.shape[1]
     th, th0 = model.theta, model.theta0
@@ -118,7 +120,9 @@ def check_p1(model: ManipulatorModel, sample: StateSample, rtol: float = DEFAULT
     return _result("P1", "max |N + N^T|, N = dM/dt - 2C", worst, _tolerance(rtol, dM, C), N)
 
 
-def check_p2(model: ManipulatorModel, sample: StateSample, rtol: float = DEFAULT_RTOL):
+def check_p2(
+    model: ManipulatorModel, sample: StateSample, rtol: float = DEFAULT_RTOL
+) -> CheckResult:
     """P2, eq. (3): M symmetric (worst |M − Mᵀ|) and positive definite (smallest eigenvalue)."""
     N = sample.q.shape[1]
     (M,) = _mapped(model.mass_matrix, N, sample.q, model.theta, model.theta0)
@@ -140,7 +144,9 @@ def check_p2(model: ManipulatorModel, sample: StateSample, rtol: float = DEFAULT
     ]
 
 
-def check_p5(model: ManipulatorModel, sample: StateSample, rtol: float = DEFAULT_RTOL):
+def check_p5(
+    model: ManipulatorModel, sample: StateSample, rtol: float = DEFAULT_RTOL
+) -> CheckResult:
     """P5, eq. (9): M v + C(q, w) w + g − Φ θ − Λ, worst entry, at random θ."""
     N = sample.q.shape[1]
     q, w, v, th, th0 = sample.q, sample.dq, sample.v, sample.theta_a, model.theta0
@@ -155,7 +161,9 @@ def check_p5(model: ManipulatorModel, sample: StateSample, rtol: float = DEFAULT
     )
 
 
-def check_linearity(model: ManipulatorModel, sample: StateSample, rtol: float = DEFAULT_RTOL):
+def check_linearity(
+    model: ManipulatorModel, sample: StateSample, rtol: float = DEFAULT_RTOL
+) -> CheckResult:
     """τ affine in θ: τ(θ1+θ2) − τ(θ1) − τ(θ2) + τ(0); and ∂Φ/∂θ ≡ 0 symbolically."""
     N = sample.q.shape[1]
     q, w, v, th0 = sample.q, sample.dq, sample.v, model.theta0

@@ -31,6 +31,7 @@ from functools import cached_property
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from vatc.errors import VatcInputError
 from vatc.model.description import ArmDescription
@@ -233,31 +234,31 @@ class ManipulatorModel:
         """Values of the known parameters θ0."""
         return np.array(self.description.theta0(), dtype=float)
 
-    def M(self, q) -> np.ndarray:
+    def M(self, q: ArrayLike) -> np.ndarray:
         """M(q) with the description's parameters."""
         return np.array(self.mass_matrix(q, self.theta, self.theta0))
 
-    def C(self, q, dq) -> np.ndarray:
+    def C(self, q: ArrayLike, dq: ArrayLike) -> np.ndarray:
         """C(q, q̇) (Christoffel) with the description's parameters."""
         return np.array(self.coriolis(q, dq, self.theta, self.theta0))
 
-    def g(self, q) -> np.ndarray:
+    def g(self, q: ArrayLike) -> np.ndarray:
         """g(q) with the description's parameters."""
         return np.array(self.gravity(q, self.theta, self.theta0)).ravel()
 
-    def Phi(self, v, w, q) -> np.ndarray:
+    def Phi(self, v: ArrayLike, w: ArrayLike, q: ArrayLike) -> np.ndarray:
         """The regressor Φ(v, w, q) of (9)."""
         return np.array(self.regressor(v, w, q, self.theta0))
 
-    def Lambda(self, v, w, q) -> np.ndarray:
+    def Lambda(self, v: ArrayLike, w: ArrayLike, q: ArrayLike) -> np.ndarray:
         """The known part Λ(v, w, q, θ0) of (9)."""
         return np.array(self.known_part(v, w, q, self.theta0)).ravel()
 
-    def tau(self, q, dq, ddq) -> np.ndarray:
+    def tau(self, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike) -> np.ndarray:
         """Inverse dynamics M q̈ + C q̇ + g with the description's parameters."""
         return np.array(self.inverse_dynamics(q, dq, ddq, self.theta, self.theta0)).ravel()
 
-    def ddq(self, q, dq, tau) -> np.ndarray:
+    def ddq(self, q: ArrayLike, dq: ArrayLike, tau: ArrayLike) -> np.ndarray:
         """Forward dynamics q̈ = M⁻¹(τ - C q̇ - g)."""
         return np.array(self.forward_dynamics(q, dq, tau, self.theta, self.theta0)).ravel()
 

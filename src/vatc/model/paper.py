@@ -21,6 +21,7 @@ comparison (:func:`compare_printed`) computes it:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 import casadi as ca
@@ -37,7 +38,7 @@ VARIANT_LENGTHS = (0.5, 2.0)
 
 
 # -- the claim under test: section 3 of the paper, as printed -----------------------------
-def printed_regressor(v, w, q, l1, l2, g):
+def printed_regressor(v: ca.SX, w: ca.SX, q: ca.SX, l1: float, l2: float, g: float) -> ca.SX:
     """Φ_d as printed in section 3 (θ = [m2]), with v = q̈_d, w = q̇_d, q = q_d.
 
     row 1: l1² q̈1 + l1 l2 c21 q̈2 − l2 s21 q̇2² − g sin q1
@@ -50,7 +51,9 @@ def printed_regressor(v, w, q, l1, l2, g):
     return ca.vertcat(row1, row2)
 
 
-def printed_known_part(v, w, q, m1, l1, l2, g):
+def printed_known_part(
+    v: ca.SX, w: ca.SX, q: ca.SX, m1: float, l1: float, l2: float, g: float
+) -> ca.SX:
     """Λ as printed in section 3: [m1 (l1² q̈1 − l2 g sin q1), 0]."""
     return ca.vertcat(m1 * (l1**2 * v[0] - l2 * g * ca.sin(q[0])), 0 * v[1])
 
@@ -63,7 +66,9 @@ def is_paper_form(description: ArmDescription) -> bool:
     )
 
 
-def length_variant(description: ArmDescription, lengths=VARIANT_LENGTHS) -> ArmDescription:
+def length_variant(
+    description: ArmDescription, lengths: tuple[float, float] = VARIANT_LENGTHS
+) -> ArmDescription:
     """The same arm with link lengths ``lengths``, each link's geometry scaled with it."""
     changes = {}
     for i, (link, new) in enumerate(zip(description.links, lengths, strict=True), start=1):
@@ -104,7 +109,7 @@ def basis_values(q: np.ndarray) -> np.ndarray:
     return np.column_stack(cols)
 
 
-def format_combination(coefficients, names, tol: float) -> str:
+def format_combination(coefficients: Sequence[float], names: Sequence[str], tol: float) -> str:
     """A fitted combination as text, e.g. ``c21``, ``-9.81 sin q1``, ``1 + 2 c21``; ``0``."""
     parts = []
     for c, name in zip(coefficients, names, strict=True):
