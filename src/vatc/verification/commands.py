@@ -100,8 +100,10 @@ def verify(
 
     Certifies the constants of P2–P4 and η by interval branch and bound, checks (16), (17),
     (18) and λ1, λ2 > 0, searches for violations of the decrease bound (32) for the printed
-    and the halved V of (24), and checks V(t) and A2 along the reference run. No SCENARIO:
-    the paper's example. Exit 0 when every condition holds, 1 when one fails.
+    and the halved V of (24), checks V(t) and A2 along the reference run, and warns when the
+    loop sampled at the scenario's step (τ held, as in the FMU) is unstable. No SCENARIO:
+    the paper's example. Exit 0 when every condition of the theorem holds, 1 when one
+    fails, 2 on bad input.
     """
     from vatc.scenarios import load_scenario
     from vatc.verification import report as rep
