@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import shutil
 import sys
 import tempfile
 import time
@@ -30,8 +31,8 @@ from pathlib import Path
 import numpy as np
 from pythonfmu_controller import build_pythonfmu_controller
 
-from vatc.cosim.fmus import controller_inputs, controller_outputs, plant_outputs
-from vatc.cosim.master import Master
+from vatc.cosim.fmus import controller_inputs, controller_outputs, plant_inputs, plant_outputs
+from vatc.cosim.master import Master, common_grid
 from vatc.fmu_build import build_fmus
 from vatc.scenarios import load_scenario
 from vatc.simulation.reference import simulate
@@ -48,16 +49,17 @@ def naive_loop(scenario, controller, plant) -> float:
     from fmpy.fmi2 import FMU2Slave
 
     n, l = scenario.model.n, scenario.model.n_theta
-    fmus = []
+    fmus, unzipped = [], []
     for path in (controller, plant):
         md = read_model_description(str(path))
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+        unzipped.append(extract(str(path)))
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped[-1],
                         modelIdentifier=md.coSimulation.modelIdentifier)  # fmt: skip
         fmu.instantiate()
         vr = {v.name: v.valueReference for v in md.modelVariables}
         fmus.append((fmu, vr))
     (ctl, cvr), (pl, pvr) = fmus
-    ctl.setBoolean([md_bool(controller, "builtin_reference")], [False])
+    ctl.setBoolean([cvr["builtin_reference"]], [False])
     for fmu in (ctl, pl):
         fmu.setupExperiment(startTime=0.0, stopTime=scenario.horizon)
         fmu.enterInitializationMode()
@@ -68,7 +70,7 @@ def naive_loop(scenario, controller, plant) -> float:
     c_in = [cvr[v] for v in controller_inputs(n)]
     c_out = [cvr[v] for v in controller_outputs(n, l)]
     p_out = [pvr[v] for v in plant_outputs(n)]
-    p_in = [pvr[f"tau[{i + 1}]"] for i in range(n)]
+    p_in = [pvr[v] for v in plant_inputs(n)]
     start = time.perf_counter()
     for k in range(steps):
         x = pl.getReal(p_out)
@@ -81,14 +83,9 @@ def naive_loop(scenario, controller, plant) -> float:
     for fmu, _ in fmus:
         fmu.terminate()
         fmu.freeInstance()
+    for folder in unzipped:  # fmpy's extract() leaves its temporary folder to the caller
+        shutil.rmtree(folder, ignore_errors=True)
     return elapsed
-
-
-def md_bool(path, name):
-    from fmpy import read_model_description
-
-    return next(v.valueReference for v in read_model_description(str(path)).modelVariables
-                if v.name == name)  # fmt: skip
 
 
 def best(fn, repeats):
@@ -166,17 +163,6 @@ def accuracy() -> None:
         note = "" if fault is None else f" (stopped: {fault})"
         print(f"| {h_ms:g} | {steps} | {dq:.3e} | {o_q} | {dth:.3e} | {o_th} |{note}")
         prev = (h_ms, steps, dq, dth)
-
-
-def common_grid(rows: int, h: float, h_ref: float) -> tuple[np.ndarray, np.ndarray]:
-    """Indices of the run and of the reference at their common grid points."""
-    if h >= h_ref:
-        r = int(round(h / h_ref))
-        k = np.arange(rows)
-        return k, k * r
-    r = int(round(h_ref / h))
-    k = np.arange(0, rows, r)
-    return k, k // r
 
 
 if __name__ == "__main__":

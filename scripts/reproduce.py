@@ -115,7 +115,8 @@ def outcome(m: dict) -> str:
 def verdict(v: dict, t: dict) -> str:
     """Is the variant's transient better? IAE and settling time of ‖q̃‖, both."""
     if v["diverged_at"] is not None or t["diverged_at"] is not None:
-        return "both diverge" if v["diverged_at"] and t["diverged_at"] else "one diverges"
+        both = v["diverged_at"] is not None and t["diverged_at"] is not None  # 0.0 counts
+        return "both diverge" if both else "one diverges"
     if v["settling_time"] is None and t["settling_time"] is None:
         settle_better = None
     elif v["settling_time"] is None or t["settling_time"] is None:

@@ -12,13 +12,13 @@ PY="${PYTHON:-python}"
 command -v valgrind >/dev/null || { echo "valgrind is not installed" >&2; exit 2; }
 WORK="$(mktemp -d)"
 trap 'rm -rf "$WORK"' EXIT
-vatc fmu build "$SCENARIO" --out "$WORK" >/dev/null
+"$PY" -m vatc fmu build "$SCENARIO" --out "$WORK" >/dev/null  # the same vatc as $PY's
 for role in controller plant; do
   mkdir -p "$WORK/$role" && (cd "$WORK/$role" && "$PY" -m zipfile -e "../$role.fmu" .)
 done
 guid() { sed -n 's/.*guid="\([^"]*\)".*/\1/p' "$WORK/$1/modelDescription.xml" | head -1; }
 N="$("$PY" -c "from vatc.scenarios import load_scenario as l; print(l('$SCENARIO').model.n)")"
-HEADERS="$("$PY" -c 'import fmpy, os; print(os.path.join(os.path.dirname(fmpy.__file__), "c-code"))')"
+HEADERS="$("$PY" -c 'from vatc.fmu_build.builder import fmi_headers_dir; print(fmi_headers_dir())')"
 ${CC:-cc} -O2 -g -I"$HEADERS" benchmarks/fmu_step_harness.c -o "$WORK/harness" -ldl -lm
 valgrind --error-exitcode=3 --leak-check=full --errors-for-leak-kinds=definite,indirect -q \
   "$WORK/harness" loop \

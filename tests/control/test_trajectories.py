@@ -99,9 +99,24 @@ def test_mapping_round_trip():
             {"kind": "quintic", "q_start": [0, 0], "q_end": [1, 1], "duration": 0.0},
             "trajectory.duration",
         ),
+        (
+            {"kind": "quintic", "q_start": [0], "q_end": [1, 1], "duration": 1.0},
+            "trajectory.q_start",
+        ),
+        (
+            {"kind": "quintic", "q_start": [0, 0], "q_end": [1], "duration": 1.0},
+            "trajectory.q_end",
+        ),
     ],
 )
 def test_bad_trajectory(data, field):
     with pytest.raises(VatcInputError) as err:
         Trajectory.from_mapping(data, 2)
     assert err.value.field == field
+
+
+def test_constructor_errors_name_the_scenario_key():
+    """The kind constructors and from_mapping report the same field (trajectory.<key>)."""
+    with pytest.raises(VatcInputError) as err:
+        Trajectory.sine_cosine(1.0, -1.0)
+    assert err.value.field == "trajectory.omega"

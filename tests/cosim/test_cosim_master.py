@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from vatc.control import AdaptiveLaw
-from vatc.cosim.master import Master
+from vatc.cosim.master import Master, common_grid
 from vatc.cosim.traces import arm_points
 from vatc.model import ArmDescription, Link, ManipulatorModel
 from vatc.simulation.reference import simulate
@@ -24,20 +24,8 @@ def _run(scenario, fmus, on_chunk=None, **kw):
         return m.run(progress=False, on_chunk=on_chunk)
 
 
-def _on_reference_grid(result, reference, h_ref):
-    """Indices into the run and the reference at their common grid points."""
-    ratio = result.step / h_ref
-    if ratio >= 1:
-        r = int(round(ratio))
-        k = np.arange(len(result.time))
-        return k, k * r
-    r = int(round(1 / ratio))
-    k = np.arange(0, len(result.time), r)
-    return k, k // r
-
-
 def _max_dq(result, reference, h_ref):
-    k, kr = _on_reference_grid(result, reference, h_ref)
+    k, kr = common_grid(len(result.time), result.step, h_ref)
     np.testing.assert_allclose(result.time[k], reference.time[kr], atol=1e-12)
     return float(np.max(np.abs(result.q[k] - reference.q[kr])))
 
@@ -93,7 +81,7 @@ def test_converges_to_the_cvodes_reference(paper, fmus, reference, run_1ms):
     assert err_01 < 3e-3
     order = math.log10(err_1 / err_01)  # a decade of H
     assert 0.8 < order < 1.2
-    k, kr = _on_reference_grid(fine, reference, paper.step)
+    k, kr = common_grid(len(fine.time), fine.step, paper.step)
     assert np.max(np.abs(fine.theta_hat[k] - reference.theta_hat[kr])) < 0.2
 
 

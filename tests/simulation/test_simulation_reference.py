@@ -154,14 +154,14 @@ def test_divergence_stops_with_time_and_keeps_records():
 
 def test_integrator_failure_keeps_the_steps_before(paper, monkeypatch):
     """A CVODES failure inside a chunk: the chunk is redone step by step up to the failure."""
-    real = reference._call
+    real = reference._Integration.call
 
-    def failing(loop, step, count, rtol, atol, k, x_start, noise_seq, params):
-        if (k + count) * step > 0.2505:
+    def failing(run, k, count, x_start):
+        if (k + count) * run.step > 0.2505:
             raise RuntimeError("CVODES: simulated failure")
-        return real(loop, step, count, rtol, atol, k, x_start, noise_seq, params)
+        return real(run, k, count, x_start)
 
-    monkeypatch.setattr(reference, "_call", failing)
+    monkeypatch.setattr(reference._Integration, "call", failing)
     r = simulate(paper.replace(horizon=1.0))
     assert r.time[-1] == pytest.approx(0.25)
     assert r.diverged_at == pytest.approx(0.251)

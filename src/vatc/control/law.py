@@ -66,23 +66,24 @@ class AdaptiveLaw:
         }
 
     def _errors(self) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
-        s = self._symbols
-        e = s["q"] - s["q_ref"]
-        de = s["dq"] - s["dq_ref"]
-        phi_d = self.model.regressor(s["ddq_ref"], s["dq_ref"], s["q_ref"], s["theta0"])
-        return e, de, de + s["alpha"] * e, phi_d
+        """q̃, q̃̇, s = q̃̇ + α q̃ and Φ_d = Φ(q̈_d, q̇_d, q_d), in the Functions' symbols."""
+        sym = self._symbols
+        e = sym["q"] - sym["q_ref"]
+        de = sym["dq"] - sym["dq_ref"]
+        phi_d = self.model.regressor(sym["ddq_ref"], sym["dq_ref"], sym["q_ref"], sym["theta0"])
+        return e, de, de + sym["alpha"] * e, phi_d
 
     @cached_property
     def control_law(self) -> ca.Function:
         """τ of (11) and the errors q̃, q̃̇, s."""
-        s = self._symbols
-        e, de, filtered, phi_d = self._errors()
-        lam_d = self.model.known_part(s["ddq_ref"], s["dq_ref"], s["q_ref"], s["theta0"])
-        tau = lam_d - s["kp"] * e - s["kv"] * de + ca.mtimes(phi_d, s["theta_hat"])
+        sym = self._symbols
+        e, de, s, phi_d = self._errors()
+        lam_d = self.model.known_part(sym["ddq_ref"], sym["dq_ref"], sym["q_ref"], sym["theta0"])
+        tau = lam_d - sym["kp"] * e - sym["kv"] * de + ca.mtimes(phi_d, sym["theta_hat"])
         return ca.Function(
             "control_law",
-            [s[k] for k in CONTROL_INPUTS],
-            [tau, e, de, filtered],
+            [sym[k] for k in CONTROL_INPUTS],
+            [tau, e, de, s],
             CONTROL_INPUTS,
             CONTROL_OUTPUTS,
         )
@@ -90,15 +91,15 @@ class AdaptiveLaw:
     @cached_property
     def update_law(self) -> ca.Function:
         """θ̂̇ of (12)/(28) and λ(t)."""
-        s = self._symbols
-        _, _, filtered, phi_d = self._errors()
-        lam = lambda_expression(s["t"], s["lambda_a"], s["lambda_b"], s["lambda_p"])
-        dtheta = -lam * (s["theta_hat"] - s["theta_anchor"]) - s["gamma"] * ca.mtimes(
-            phi_d.T, filtered
+        sym = self._symbols
+        _, _, s, phi_d = self._errors()
+        lam = lambda_expression(sym["t"], sym["lambda_a"], sym["lambda_b"], sym["lambda_p"])
+        dtheta = -lam * (sym["theta_hat"] - sym["theta_anchor"]) - sym["gamma"] * ca.mtimes(
+            phi_d.T, s
         )
         return ca.Function(
             "update_law",
-            [s[k] for k in UPDATE_INPUTS],
+            [sym[k] for k in UPDATE_INPUTS],
             [dtheta, lam],
             UPDATE_INPUTS,
             UPDATE_OUTPUTS,

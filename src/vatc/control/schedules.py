@@ -89,12 +89,12 @@ class LambdaSchedule:
         if kind == "none":
             return cls.none()
         if kind == "exponential":
-            return cls(kind=kind, a=data["a"], b=data["b"])
+            return cls.exponential(data["a"], data["b"])
         if kind == "power":
-            return cls(kind=kind, a=data["a"], p=data["p"])
+            return cls.power(data["a"], data["p"])
         try:
-            return cls(kind=kind, a=data["sigma"], anchor_initial=False)
-        except VatcInputError as err:
+            return cls.sigma(data["sigma"])
+        except VatcInputError as err:  # σ is stored as a: name the key the file used
             raise VatcInputError("lambda_schedule.sigma", err.expected, err.got) from None
 
     def to_mapping(self) -> dict:

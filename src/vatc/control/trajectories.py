@@ -69,7 +69,8 @@ class Trajectory:
     ) -> Trajectory:
         """q_d = (A sin ωt, A cos ωt, ...): the paper's reference."""
         amp = _vector(amplitude, n, "trajectory.amplitude", scalar_ok=True)
-        return cls("sine_cosine", n, (("amplitude", amp), ("omega", _number(omega, "omega"))))
+        omega = _number(omega, "trajectory.omega")
+        return cls("sine_cosine", n, (("amplitude", amp), ("omega", omega)))
 
     @classmethod
     def setpoint(cls, q: Sequence[float]) -> Trajectory:
@@ -114,21 +115,16 @@ class Trajectory:
         for key in _KEYS[kind] - {"kind", "start_time"}:
             if key not in data:
                 raise VatcInputError(f"trajectory.{key}", "a value (missing)")
+        # One constructor per kind builds the params tuple; here only the size n is imposed.
         if kind == "sine_cosine":
-            amp = _vector(data["amplitude"], n, "trajectory.amplitude", scalar_ok=True)
-            omega = _number(data["omega"], "trajectory.omega")
-            return cls("sine_cosine", n, (("amplitude", amp), ("omega", omega)))
+            return cls.sine_cosine(data["amplitude"], data["omega"], n)
         if kind == "setpoint":
-            return cls("setpoint", n, (("q", _vector(data["q"], n, "trajectory.q")),))
-        return cls(
-            "quintic",
-            n,
-            (
-                ("duration", _number(data["duration"], "trajectory.duration", positive=True)),
-                ("q_end", _vector(data["q_end"], n, "trajectory.q_end")),
-                ("q_start", _vector(data["q_start"], n, "trajectory.q_start")),
-                ("start_time", _number(data.get("start_time", 0.0), "trajectory.start_time")),
-            ),
+            return cls.setpoint(_vector(data["q"], n, "trajectory.q"))
+        return cls.quintic(
+            _vector(data["q_start"], n, "trajectory.q_start"),
+            data["q_end"],
+            data["duration"],
+            data.get("start_time", 0.0),
         )
 
     def to_mapping(self) -> dict:
@@ -178,9 +174,10 @@ class Trajectory:
     def speed_bounds(self, horizon: float, samples: int = 20001) -> tuple[float, float]:
         """(sup ‖q̇_d‖, sup ‖q̈_d‖) over [0, horizon].
 
-        Closed form for ``sine_cosine`` with equal amplitudes (A ω and A ω², NOTES.md), a
-        dense sample otherwise (the quintic's peaks are at known fractions of the move, which
-        a fine grid hits to within its spacing).
+        Closed form for a two-joint ``sine_cosine``: A ω and A ω² with A = max |A_i|, since
+        ‖q̇_d‖² = ω²(A_1² cos² ωt + A_2² sin² ωt) (NOTES.md: A ω for equal amplitudes). A dense
+        sample otherwise (the quintic's peaks are at known fractions of the move, which a fine
+        grid hits to within its spacing).
         """
         p = dict(self.params)
         if self.kind == "setpoint":

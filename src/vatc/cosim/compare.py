@@ -47,7 +47,6 @@ def record_runs(
         given = "--controller" if plant is None else "--plant"
         raise VatcInputError("--controller/--plant", "both FMUs or neither", f"only {given}")
     first = runs[0][1]
-    description = first.model
     results: dict[str, CosimResult] = {}
     built = controller is None
     with tempfile.TemporaryDirectory(prefix="vatc-fmus-") as tmp:
@@ -62,12 +61,7 @@ def record_runs(
             for _, scenario in runs:
                 masters.append(Master(scenario, controller, plant, step=step))
             model = masters[0].model
-            bp = traces.blueprint(
-                [label for label, _ in runs],
-                description.n,
-                description.n_theta,
-                traces.reach(model),
-            )
+            bp = traces.blueprint([label for label, _ in runs], model.n, traces.reach(model))
             with traces.Recording(rrd=rrd, spawn=spawn, connect=connect, blueprint=bp) as rec:
                 for (label, scenario), master in zip(runs, masters, strict=True):
                     result = _run_one(rec, label, scenario, master, progress)

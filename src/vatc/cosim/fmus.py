@@ -40,6 +40,11 @@ _DO_STEP = ctypes.CFUNCTYPE(
 )
 
 
+def status_name(status: int) -> str:
+    """The fmi2Status name of ``status`` (``fmi2Error``), or the number if it is none."""
+    return STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
+
+
 def array_names(base: str, size: int) -> list[str]:
     """FMI array notation, 1-based: ``q[1] … q[n]``."""
     return [f"{base}[{i}]" for i in range(1, size + 1)]
@@ -106,7 +111,7 @@ def _dispatch_log(
     message: bytes | None,
 ) -> None:
     name = instance_name.decode("utf-8", "replace") if instance_name else ""
-    label = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
+    label = status_name(status)
     text = message.decode("utf-8", "replace") if message else ""
     sink = _MESSAGES.get(name)
     if sink is not None:
@@ -252,9 +257,6 @@ class LoadedFmu:
         """The value references of ``names`` as a C array of fmi2ValueReference (uint32)."""
         return np.array([self.variables[v].valueReference for v in names], dtype=np.uint32)
 
-    def has(self, name: str) -> bool:
-        return name in self.variables
-
     def set_parameters(self, values: dict[str, float | int | bool]) -> list[str]:
         """Set those of ``values`` that are parameters of this FMU, by their declared type.
 
@@ -289,8 +291,9 @@ class LoadedFmu:
         return self.messages[-1][1] if self.messages else ""
 
     def fault(self, status: int, call: str, t: float) -> Fault:
-        label = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
-        return Fault(t, self.role, call, label, self.last_message() or "(no log message)")
+        return Fault(
+            t, self.role, call, status_name(status), self.last_message() or "(no log message)"
+        )
 
     def initialize(self, start: float, stop: float) -> None:
         """fmi2SetupExperiment, then enter and exit initialisation mode."""

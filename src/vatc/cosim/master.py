@@ -103,6 +103,19 @@ def communication_grid(scenario: Scenario, step: float | None) -> tuple[float, i
     return float(h), n_steps
 
 
+def common_grid(rows: int, step: float, step_ref: float) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (k, k_ref) of a run of ``rows`` rows on the grid of ``step`` and of a reference
+    on the grid of ``step_ref`` at their common grid points (one step a multiple of the other).
+    """
+    if step >= step_ref:
+        r = int(round(step / step_ref))
+        k = np.arange(rows)
+        return k, k * r
+    r = int(round(step_ref / step))
+    k = np.arange(0, rows, r)
+    return k, k // r
+
+
 #: Parameters that are the FMU's own numerics (set at build time), not the scenario's.
 FMU_NUMERICS = ("n_substeps", "extrapolate_inputs")
 
@@ -165,8 +178,11 @@ class Master:
         self.n, self.l = self.model.n, self.model.n_theta
         self.step, self.n_steps = communication_grid(scenario, step)
         # The master knows the true plant (for V and the θ traces); the FMUs do not share it.
+        plant_description = scenario.plant_model()
         self.truth = (
-            ManipulatorModel(scenario.plant_model()) if scenario.plant.parameters else (self.model)
+            self.model
+            if plant_description is scenario.model
+            else ManipulatorModel(plant_description)
         )
         self._lyapunov = lyapunov_v(self.model, "halved")
         self.controller = LoadedFmu(

@@ -100,7 +100,7 @@ def arm_points(model: ManipulatorModel, q: np.ndarray) -> np.ndarray:
 
 
 def run_views(
-    prefix: str, n: int, l: int, reach: float, *, compact: bool = False
+    prefix: str, n: int, reach: float
 ) -> tuple[rrb.Spatial2DView, list[rrb.TimeSeriesView], list[rrb.TimeSeriesView]]:
     """The views of one run: the arm, q vs q_d per joint, q̃, τ, θ̂ vs θ, V, λ, ‖q̇‖."""
     import rerun.blueprint as rrb
@@ -128,21 +128,20 @@ def run_views(
     return arm, joints, rest
 
 
-def blueprint(prefixes: Sequence[str], n: int, l: int, reach: float) -> rrb.Blueprint:
+def blueprint(prefixes: Sequence[str], n: int, reach: float) -> rrb.Blueprint:
     """One column per run; the first screen shows the arm, the joints, θ̂ and V at once."""
     import rerun.blueprint as rrb
 
     columns = []
     for prefix in prefixes:
-        arm, joints, rest = run_views(prefix, n, l, reach)
+        arm, joints, rest = run_views(prefix, n, reach)
         error, torque, theta, lyap, lam, speed = rest
+        grid = rrb.Grid(*joints, error, torque, lam, speed, grid_columns=2)
         if len(prefixes) == 1:
             left = rrb.Vertical(arm, theta, lyap, row_shares=[2, 1, 1])
-            right = rrb.Grid(*joints, error, torque, lam, speed, grid_columns=2)
-            columns.append(rrb.Horizontal(left, right, column_shares=[2, 3]))
+            columns.append(rrb.Horizontal(left, grid, column_shares=[2, 3]))
         else:
             top = rrb.Horizontal(arm, theta, lyap)
-            grid = rrb.Grid(*joints, error, torque, lam, speed, grid_columns=2)
             columns.append(rrb.Vertical(top, grid, row_shares=[2, 3], name=prefix))
     root = columns[0] if len(columns) == 1 else rrb.Horizontal(*columns)
     return rrb.Blueprint(
@@ -170,12 +169,11 @@ class Recording:
         name: str = "vatc cosim",
     ) -> None:
         self.rrd = None if rrd is None else Path(rrd)
-        self.live = bool(spawn or connect)
-        self.enabled = self.rrd is not None or self.live
+        self.live = False  # set below once a live sink is there
         self.stream = None
         self._tmp: Path | None = None
         self._styled: set[str] = set()
-        if not self.enabled:
+        if self.rrd is None and not (spawn or connect):
             return
         import rerun as rr
 
@@ -188,8 +186,7 @@ class Recording:
         if connect is not None and connect != (spawn_url if spawn else None):
             connect_sink = _connect_sink(rr, connect)
         self.live = bool(spawn or connect_sink is not None)
-        self.enabled = self.rrd is not None or self.live
-        if not self.enabled:  # nothing listens at --connect and no other sink
+        if self.rrd is None and not self.live:  # nothing listens at --connect, no other sink
             return
         self.stream = rr.RecordingStream(APPLICATION, recording_id=str(uuid.uuid4()))
         sinks = []
@@ -273,7 +270,8 @@ class Recording:
 
         self.style(prefix, model, gamma_bar)
         send = self.stream.send_columns
-        index = [rr.TimeColumn(TIMELINE, duration=sim_time_ns(result.time))]
+        ns = sim_time_ns(result.time)
+        index = [rr.TimeColumn(TIMELINE, duration=ns)]
 
         def scalars(path: str, values: np.ndarray) -> None:
             send(
@@ -300,7 +298,7 @@ class Recording:
             scalars(entity(prefix, "speed", "gamma_bar"), np.full(len(result.time), gamma_bar))
         finite = np.isfinite(result.q).all(axis=1) & np.isfinite(result.q_ref).all(axis=1)
         if finite.any():
-            arm_index = [rr.TimeColumn(TIMELINE, duration=sim_time_ns(result.time)[finite])]
+            arm_index = [rr.TimeColumn(TIMELINE, duration=ns[finite])]
             strips = arm_points(model, result.q[finite])
             ghost = arm_points(model, result.q_ref[finite])
             width = 0.012 * reach(model)

@@ -122,7 +122,7 @@ def check_p1(
 
 def check_p2(
     model: ManipulatorModel, sample: StateSample, rtol: float = DEFAULT_RTOL
-) -> CheckResult:
+) -> list[CheckResult]:
     """P2, eq. (3): M symmetric (worst |M − Mᵀ|) and positive definite (smallest eigenvalue)."""
     N = sample.q.shape[1]
     (M,) = _mapped(model.mass_matrix, N, sample.q, model.theta, model.theta0)

@@ -111,11 +111,8 @@ def check(scenario: str | None, as_json: bool, samples: str, seed: str) -> None:
         raise VatcInputError("--seed", "an integer", seed) from None
     if seed_value < 0:
         raise VatcInputError("--seed", "a non-negative integer", seed)
-    sc = load_scenario(scenario)
-    try:
-        manipulator = ManipulatorModel(sc.model)
-    except VatcInputError as err:  # e.g. a θ the dynamics are not linear in: name the file
-        raise VatcInputError(f"model.{err.field}", err.expected, err.got, sc.source) from None
+    sc = load_scenario(scenario)  # rejects a θ the dynamics are not linear in (P5)
+    manipulator = ManipulatorModel(sc.model)
     results = run_checks(manipulator, samples=n_samples, seed=seed_value)
     comparisons = []
     if is_paper_form(sc.model):

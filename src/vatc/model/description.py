@@ -23,6 +23,7 @@ expressions. Conventions (see ``docs/model.md``):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -36,7 +37,9 @@ ANGLE_CONVENTIONS = ("absolute", "relative")
 GRAVITY_DIRECTIONS = {"hanging": 0.0, "upright": math.pi}
 
 
-def _finite(value: object, field_name: str, *, positive: bool = False, nonneg: bool = False):
+def _finite(
+    value: object, field_name: str, *, positive: bool = False, nonneg: bool = False
+) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise VatcInputError(field_name, "a number", value)
     x = float(value)
@@ -195,14 +198,7 @@ class ArmDescription:
         links = list(self.links)
         for i, change in changes.items():
             links[i - 1] = _changed_link(links[i - 1], change, i, base=i in self.base_links())
-        return ArmDescription(
-            links=tuple(links),
-            angles=self.angles,
-            gravity=self.gravity,
-            gravity_angle=self.gravity_angle,
-            unknown=self.unknown,
-            name=self.name,
-        )
+        return dataclasses.replace(self, links=tuple(links))
 
     @classmethod
     def from_mapping(cls, data: Mapping, source: str | None = None) -> ArmDescription:
@@ -306,7 +302,7 @@ def _from_mapping(cls, data: Mapping) -> ArmDescription:
                     raise VatcInputError("lc", "a number (missing; or give shape)")
                 links.append(Link(m=raw["m"], l=raw["l"], lc=raw["lc"], I=raw.get("I", 0.0)))
         except VatcInputError as err:
-            raise VatcInputError(f"{where}.{err.field}", err.expected, err.got) from None
+            raise err.with_prefix(where) from None
     direction = data.get("gravity_direction", "hanging")
     if isinstance(direction, str):
         if direction not in GRAVITY_DIRECTIONS:

@@ -21,6 +21,7 @@ comparison (:func:`compare_printed`) computes it:
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
@@ -74,13 +75,8 @@ def length_variant(
     for i, (link, new) in enumerate(zip(description.links, lengths, strict=True), start=1):
         f = new / link.l
         changes.update({f"l{i}": new, f"lc{i}": link.lc * f, f"I{i}": link.I * f * f})
-    out = description.with_parameters(**changes)
-    return ArmDescription(
-        links=out.links,
-        angles=out.angles,
-        gravity=out.gravity,
-        gravity_angle=out.gravity_angle,
-        unknown=out.unknown,
+    return dataclasses.replace(
+        description.with_parameters(**changes),
         name=f"{description.name}-l1={lengths[0]:g}-l2={lengths[1]:g}",
     )
 
@@ -146,10 +142,10 @@ def decompose(expr: ca.SX, v: ca.SX, w: ca.SX) -> ca.SX:
     Returns an (rows, terms) SX in q only, in the order of :func:`term_names`.
     """
     n = v.numel()
-    zero = {"v": ca.SX.zeros(n), "w": ca.SX.zeros(n)}
+    vw = ca.vertcat(v, w)
 
     def at_rest(e):
-        return ca.substitute(ca.substitute(e, v, zero["v"]), w, zero["w"])
+        return ca.substitute(e, vw, ca.SX.zeros(2 * n))
 
     rows = []
     for r in range(expr.numel()):

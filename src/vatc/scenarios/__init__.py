@@ -3,8 +3,8 @@
 A scenario holds the model, the reference trajectory, the gains kp, kv, α, Γ, the initial
 state (q, q̇, θ̂), the λ schedule, the horizon, the communication step, the operating bound γ̄
 of A2, and optionally how the true plant differs from the model (``[plant]``). Shipped
-scenarios live beside this file (``paper.toml``, ``paper-literal.toml``); the CLI takes a
-shipped name or a path. See ``vatc scenario show paper``.
+scenarios live beside this file (``paper.toml``, ``paper-literal.toml``, ...; ``vatc scenario
+list``); the CLI takes a shipped name or a path. See ``vatc scenario show paper``.
 """
 
 from __future__ import annotations
@@ -198,7 +198,7 @@ def _parse(data: Mapping, source: str) -> Scenario:
     try:
         ManipulatorModel(model)  # rejects a θ the dynamics are not linear in (P5), at load time
     except VatcInputError as err:
-        raise VatcInputError(f"model.{err.field}", err.expected, err.got) from None
+        raise err.with_prefix("model") from None
     n, l = model.n, model.n_theta
     trajectory = Trajectory.from_mapping(data["trajectory"], n)
     gains = _table(data, "gains", {"kp", "kv", "alpha", "gamma"})
@@ -255,7 +255,7 @@ def _parse_plant(table: Mapping, model: ArmDescription) -> PlantDeviation:
     try:
         model.with_parameters(**dict(params))
     except VatcInputError as err:
-        raise VatcInputError(f"plant.parameters.{err.field}", err.expected, err.got) from None
+        raise err.with_prefix("plant.parameters") from None
     dist = table.get("disturbance", {})
     if not isinstance(dist, Mapping):
         raise VatcInputError("plant.disturbance", "a table with amplitude and omega", dist)

@@ -215,7 +215,7 @@ def metrics_table(columns: dict[str, dict]) -> str:
     names = {
         key: (f"{lbl} [{unit}]" if unit else lbl) for key, (lbl, unit) in METRIC_LABELS.items()
     }
-    width = 2 + max(len(_pad(v, 0).rstrip()) for v in names.values())
+    width = 2 + max(map(len, names.values()))  # len counts combining marks: spare room
     head = " " * width + "".join(f"{name:>16s}" for name in columns)
     lines = [head]
     for key in TABLE_KEYS:

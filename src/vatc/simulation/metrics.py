@@ -44,6 +44,19 @@ def _trapezoid(y: np.ndarray, x: np.ndarray) -> float:
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(x)))
 
 
+def _on_grid(
+    time: np.ndarray, e: np.ndarray, theta_hat: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """time (N,), q̃ (N, n) and θ̂ (N, l) as float arrays, one row per grid point."""
+    time = np.asarray(time, dtype=float)
+    rows = len(time)
+    return (
+        time,
+        np.asarray(e, float).reshape(rows, -1),
+        np.asarray(theta_hat, float).reshape(rows, -1),
+    )
+
+
 def tracking_metrics(
     time: np.ndarray,
     e: np.ndarray,
@@ -54,9 +67,7 @@ def tracking_metrics(
     theta_band: float = THETA_BAND,
 ) -> dict:
     """The metrics of the module docstring for q̃ = ``e`` (N, n) and θ̂ (N, l) against θ (l,)."""
-    time = np.asarray(time, dtype=float)
-    e = np.asarray(e, dtype=float).reshape(len(time), -1)
-    theta_hat = np.asarray(theta_hat, dtype=float).reshape(len(time), -1)
+    time, e, theta_hat = _on_grid(time, e, theta_hat)
     theta = np.asarray(theta, dtype=float).ravel()
     err = np.linalg.norm(e, axis=1)
     theta_err = np.abs(theta_hat - theta)
@@ -89,9 +100,7 @@ def tail_metrics(
     ``tail_rms_error`` = RMS of ‖q̃‖ and ``tail_max_theta_error`` = max_j |θ̂_j − θ_j| over
     t ≥ (1 − fraction)·T.
     """
-    time = np.asarray(time, dtype=float)
-    e = np.asarray(e, dtype=float).reshape(len(time), -1)
-    theta_hat = np.asarray(theta_hat, dtype=float).reshape(len(time), -1)
+    time, e, theta_hat = _on_grid(time, e, theta_hat)
     tail = time >= (1.0 - fraction) * time[-1]
     err = np.linalg.norm(e[tail], axis=1)
     return {

@@ -102,9 +102,10 @@ class ClosedLoop:
 
 def closed_loop(scenario: Scenario) -> ClosedLoop:
     """The :class:`ClosedLoop` of ``scenario``'s model structure (cached)."""
-    if scenario.plant_model().n != scenario.model.n:
-        raise VatcInputError("plant", "a plant with the model's joints", scenario.plant_model().n)
-    return _closed_loop(scenario.model, scenario.plant_model(), scenario.trajectory)
+    plant = scenario.plant_model()
+    if plant.n != scenario.model.n:
+        raise VatcInputError("plant", "a plant with the model's joints", plant.n)
+    return _closed_loop(scenario.model, plant, scenario.trajectory)
 
 
 @lru_cache(maxsize=16)
@@ -197,12 +198,10 @@ def simulate(
     start = first_divergence(x0[None, :], x0[None, n : 2 * n], scenario.gamma_bar)
     if start is not None:
         diverged_at, reason = 0.0, start.reason
+    run = _Integration(loop, step, rtol, atol, noise_seq, params)
     k = 0  # index of the last grid point computed
     while diverged_at is None and k < n_steps:
-        count = min(chunk, n_steps - k)
-        block, failure = _advance(
-            loop, step, count, rtol, atol, k, states[-1][:, -1], noise_seq, params
-        )
+        block, failure = run.advance(k, min(chunk, n_steps - k), states[-1][:, -1])
         found = first_divergence(block.T, block[n : 2 * n].T, scenario.gamma_bar)
         if found is not None:
             j = found.index
@@ -246,51 +245,43 @@ def simulate(
     )
 
 
-def _advance(
-    loop: ClosedLoop,
-    step: float,
-    count: int,
-    rtol: float,
-    atol: float,
-    k: int,
-    x_start: np.ndarray,
-    noise_seq: np.ndarray,
-    params: np.ndarray,
-) -> tuple[np.ndarray, str]:
-    """Integrate ``count`` grid steps from grid point k; on a CVODES failure, retry step by
-    step to keep every step that succeeded. Returns (states (nx, m), failure message)."""
-    try:
-        return _call(loop, step, count, rtol, atol, k, x_start, noise_seq, params), ""
-    except RuntimeError as err:
-        if count == 1:
-            return np.zeros((x_start.size, 0)), _short(err)
-    done = []
-    x = x_start
-    for j in range(count):
+@dataclass(frozen=True)
+class _Integration:
+    """What every CVODES call of one run shares: the loop, the grid, the tolerances, the
+    noise held over each step (one row per grid step) and the parameter vector p."""
+
+    loop: ClosedLoop
+    step: float
+    rtol: float
+    atol: float
+    noise_seq: np.ndarray
+    params: np.ndarray
+
+    def advance(self, k: int, count: int, x_start: np.ndarray) -> tuple[np.ndarray, str]:
+        """Integrate ``count`` grid steps from grid point k; on a CVODES failure, retry step by
+        step to keep every step that succeeded. Returns (states (nx, m), failure message)."""
         try:
-            col = _call(loop, step, 1, rtol, atol, k + j, x, noise_seq, params)
+            return self.call(k, count, x_start), ""
         except RuntimeError as err:
-            return (np.hstack(done) if done else np.zeros((x_start.size, 0))), _short(err)
-        done.append(col)
-        x = col[:, 0]
-    return np.hstack(done), ""
+            if count == 1:
+                return np.zeros((x_start.size, 0)), _short(err)
+        done = []
+        x = x_start
+        for j in range(count):
+            try:
+                col = self.call(k + j, 1, x)
+            except RuntimeError as err:
+                return (np.hstack(done) if done else np.zeros((x_start.size, 0))), _short(err)
+            done.append(col)
+            x = col[:, 0]
+        return np.hstack(done), ""
 
-
-def _call(
-    loop: ClosedLoop,
-    step: float,
-    count: int,
-    rtol: float,
-    atol: float,
-    k: int,
-    x_start: np.ndarray,
-    noise_seq: np.ndarray,
-    params: np.ndarray,
-) -> np.ndarray:
-    integrator = _integrator(loop, step, count, rtol, atol)
-    p = np.concatenate([[k * step], params])
-    out = integrator(x0=x_start, p=p, u=noise_seq[k : k + count].T)
-    return np.array(out["xf"]).reshape(x_start.size, count)
+    def call(self, k: int, count: int, x_start: np.ndarray) -> np.ndarray:
+        """One CVODES call: ``count`` grid steps from grid point k, states (nx, count)."""
+        integrator = _integrator(self.loop, self.step, count, self.rtol, self.atol)
+        p = np.concatenate([[k * self.step], self.params])
+        out = integrator(x0=x_start, p=p, u=self.noise_seq[k : k + count].T)
+        return np.array(out["xf"]).reshape(x_start.size, count)
 
 
 def _short(err: Exception) -> str:

@@ -20,7 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from vatc.control import Trajectory
-from vatc.model import ArmDescription, ManipulatorModel
+from vatc.model import ManipulatorModel
 from vatc.scenarios import Scenario
 from vatc.verification.branch_bound import RTOL
 from vatc.verification.conditions import Condition, check_conditions, forms_summary
@@ -56,21 +56,25 @@ class VerificationResult:
     def forms(self) -> list[str]:
         return forms_summary(self.conditions)
 
+    @property
+    def positive_definite_certified(self) -> bool:
+        """V of (24) is positive definite by (25): (16) holds and λm{M} > 0 (certified)."""
+        return self.conditions["16"].holds and self.constants.lambda_m.certified > 0
+
 
 _CACHE: dict = {}
 
 
 def _constants(
-    description: ArmDescription,
+    model: ManipulatorModel,
     trajectory: Trajectory,
     horizon: float,
     rtol: float,
     progress: Callable[[str], None] | None,
 ) -> Constants:
     """The certified constants, cached per (arm, trajectory, horizon, rtol) in this process."""
-    key = (description, trajectory, float(horizon), float(rtol))
+    key = (model.description, trajectory, float(horizon), float(rtol))
     if key not in _CACHE:
-        model = ManipulatorModel(description)
         _CACHE[key] = compute_constants(model, trajectory, horizon, rtol=rtol, progress=progress)
     return _CACHE[key]
 
@@ -90,7 +94,7 @@ def verify_scenario(
     timings = {}
     start = time.perf_counter()
     model = ManipulatorModel(scenario.model)
-    constants = _constants(scenario.model, scenario.trajectory, scenario.horizon, rtol, progress)
+    constants = _constants(model, scenario.trajectory, scenario.horizon, rtol, progress)
     timings["certification"] = time.perf_counter() - start
     conditions = check_conditions(scenario, constants)
     suggestion = suggest(constants, scenario.alpha, scenario.kp, scenario.kv, scenario.gamma_bar)
@@ -106,7 +110,7 @@ def verify_scenario(
             progress("Lyapunov function: sampling and local search")
         t0 = time.perf_counter()
         region = Region.from_scenario(scenario, model)
-        lyap = check_lyapunov(scenario, model, lam1, lam2, samples=samples)
+        lyap = check_lyapunov(scenario, model, lam1, lam2, region=region, samples=samples)
         timings["lyapunov"] = time.perf_counter() - t0
     if run:
         if progress:

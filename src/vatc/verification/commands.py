@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import os
 import sys
-import tempfile
 import time
 
 import click
@@ -43,21 +42,6 @@ class _Progress:
             self._live = False
         sys.stderr.write(f"vatc verify: {message}\n")
         sys.stderr.flush()
-
-
-def _write_atomic(path: str, text: str) -> None:
-    directory = os.path.dirname(os.path.abspath(path)) or "."
-    if not os.path.isdir(directory):
-        raise VatcInputError("--report", "a file in an existing directory", path)
-    fd, tmp = tempfile.mkstemp(prefix=".vatc-report-", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 @click.command()
@@ -106,12 +90,13 @@ def verify(
     fails, 2 on bad input.
     """
     from vatc.scenarios import load_scenario
+    from vatc.simulation.results import write_text
     from vatc.verification import report as rep
     from vatc.verification import verify_scenario
+    from vatc.verification.intervals import UnsupportedOperation
 
     if report_path and not os.path.isdir(os.path.dirname(os.path.abspath(report_path))):
         raise VatcInputError("--report", "a file in an existing directory", report_path)
-    from vatc.verification.intervals import UnsupportedOperation
 
     sc = load_scenario(scenario)
     progress = _Progress(not quiet)
@@ -124,8 +109,8 @@ def verify(
             str(err),
             sc.source,
         ) from None
-    if report_path:
-        _write_atomic(report_path, rep.to_markdown(result, with_suggestion=suggest))
+    if report_path:  # atomic: temporary file + os.replace
+        write_text(report_path, rep.to_markdown(result, with_suggestion=suggest))
     if as_json:
         click.echo(json.dumps(rep.to_json(result), indent=2, ensure_ascii=False))
     else:

@@ -56,12 +56,12 @@ def _c(constants: Constants, name: str) -> iv.Interval:
     return iv.point(lo)[0], iv.point(hi)[1]
 
 
-def _main(constants: Constants) -> tuple[iv.Interval, ...]:
+def enclosures(constants: Constants) -> tuple[iv.Interval, ...]:
     """Enclosures of λM{M}, c1, sup‖q̇_d‖ and η."""
     return tuple(_c(constants, k) for k in ("lambda_M", "c1", "dqd", "eta"))
 
 
-def _bracket(constants: Constants, alpha: iv.Interval, gamma_bar: float) -> iv.Interval:
+def common_bracket(constants: Constants, alpha: iv.Interval, gamma_bar: float) -> iv.Interval:
     """η + α c1 (‖q̇_d‖ + γ̄), the common bracket of (17), (18), λ1 and λ2."""
     c1, eta, v = _c(constants, "c1"), _c(constants, "eta"), _c(constants, "dqd")
     return iv.add(eta, iv.mul(iv.mul(alpha, c1), iv.add(v, iv.point(gamma_bar))))
@@ -72,8 +72,8 @@ def lambda_terms(
 ) -> tuple[iv.Interval, iv.Interval]:
     """(λ1, λ2) of (32) as intervals over the constants' enclosures."""
     a = iv.point(alpha)
-    lam_m, c1, v, eta = _main(constants)
-    half_bracket = iv.mul(iv.point(0.5), _bracket(constants, a, gamma_bar))
+    lam_m, c1, v, eta = enclosures(constants)
+    half_bracket = iv.mul(iv.point(0.5), common_bracket(constants, a, gamma_bar))
     lam1 = iv.sub(iv.sub(iv.sub(iv.point(kv), iv.mul(a, lam_m)), iv.mul(c1, v)), half_bracket)
     lam2 = iv.sub(iv.mul(a, iv.sub(iv.point(kp), eta)), half_bracket)
     return lam1, lam2
@@ -83,8 +83,8 @@ def check_conditions(scenario: Scenario, constants: Constants) -> dict[str, Cond
     """Conditions (16), (17), (18), λ1 > 0, λ2 > 0 for the scenario's kp, kv, α, γ̄."""
     kp, kv, alpha, gbar = scenario.kp, scenario.kv, scenario.alpha, scenario.gamma_bar
     a = iv.point(alpha)
-    lam_m, c1, v, eta = _main(constants)
-    bracket = _bracket(constants, a, gbar)
+    lam_m, c1, v, eta = enclosures(constants)
+    bracket = common_bracket(constants, a, gbar)
     out = {}
     lhs16 = iv.add(iv.point(kp), iv.mul(a, iv.point(kv)))
     rhs16 = iv.mul(iv.sq(a), lam_m)

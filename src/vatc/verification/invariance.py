@@ -26,6 +26,7 @@ import numpy as np
 
 from vatc.model import ManipulatorModel, lyapunov_v
 from vatc.scenarios import Scenario
+from vatc.verification.lyapunov_check import theta_anchor
 
 SLACK_REL = 1e-6
 SLACK_ABS = 1e-9
@@ -124,12 +125,7 @@ def check_invariance(
     premises = lam1 > 0 and lam2 > 0
     eps2 = epsilon2(scenario.kp, scenario.kv, scenario.alpha, lambda_max)
     mu1 = min(lam1, lam2) / eps2 if premises else 0.0
-    anchor = (
-        np.asarray(scenario.theta_hat0, dtype=float)
-        if scenario.lambda_schedule.anchor_initial
-        else np.zeros_like(theta)
-    )
-    d = anchor - theta
+    d = theta_anchor(scenario) - theta
     r_coeff = 0.5 * float(np.sum(d * d / gamma))
     w = comparison_bound(run.time, v[0], run.lam, mu1, r_coeff)
     over = np.nonzero(v > w * (1 + SLACK_REL) + SLACK_ABS)[0]

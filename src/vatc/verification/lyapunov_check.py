@@ -25,7 +25,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import casadi as ca
 import numpy as np
@@ -37,6 +36,13 @@ from vatc.scenarios import Scenario
 FORMS = ("printed", "halved")
 KAPPA = {"printed": 1.0, "halved": 0.5}
 REL_TOL = 1e-9  # a violation counts when V̇ − bound > REL_TOL · (1 + |V̇| + |bound|)
+
+
+def theta_anchor(scenario: Scenario) -> np.ndarray:
+    """θ̂_anchor of (28) and (32): θ̂(0) for the variant law, 0 for the σ-modification."""
+    if scenario.lambda_schedule.anchor_initial:
+        return np.asarray(scenario.theta_hat0, dtype=float)
+    return np.zeros(len(scenario.theta_hat0))
 
 
 @dataclass
@@ -140,9 +146,8 @@ class ClosedLoopV:
         law = AdaptiveLaw(model)
         kp, kv, alpha = scenario.kp, scenario.kv, scenario.alpha
         gamma = ca.DM(scenario.gamma)
-        sched = scenario.lambda_schedule
-        anchor = ca.DM(scenario.theta_hat0) if sched.anchor_initial else ca.DM.zeros(l)
-        a, b, p = sched.coefficients()
+        anchor = ca.DM(theta_anchor(scenario))
+        a, b, p = scenario.lambda_schedule.coefficients()
         tau = law.control_law(q, dq, qd, dqd, ddqd, theta_hat, theta0, kp, kv, alpha)[0]
         ddq = model.forward_dynamics(q, dq, tau, theta, theta0)
         dtheta, lam = law.update_law(
@@ -170,10 +175,6 @@ class ClosedLoopV:
             ["x", "t"],
             ["V", "Vdot", "bound", "dq2"],
         )
-
-    @cached_property
-    def dqd_fn(self) -> ca.Function:
-        return self.scenario.trajectory.function
 
 
 def _samples(
@@ -249,6 +250,16 @@ def _optimise(
     return best_val, best_z
 
 
+def _point(z: np.ndarray, n: int, l: int) -> dict:
+    """z = (q̃, q̃̇, θ̃, t) as the JSON fields e, de, theta_tilde, t."""
+    return {
+        "e": [float(a) for a in z[:n]],
+        "de": [float(a) for a in z[n : 2 * n]],
+        "theta_tilde": [float(a) for a in z[2 * n : 2 * n + l]],
+        "t": float(z[-1]),
+    }
+
+
 def check_form(
     scenario: Scenario,
     model: ManipulatorModel,
@@ -284,14 +295,7 @@ def check_form(
     if best_val is not None and best_val > viol[k]:
         z_worst = best_z
     vals = [float(a) for a in cl.fn(z_worst[:-1], z_worst[-1])]
-    worst = WorstPoint(
-        e=[float(a) for a in z_worst[:n]],
-        de=[float(a) for a in z_worst[n : 2 * n]],
-        theta_tilde=[float(a) for a in z_worst[2 * n : 2 * n + l]],
-        t=float(z_worst[-1]),
-        vdot=vals[1],
-        bound=vals[2],
-    )
+    worst = WorstPoint(**_point(z_worst, n, l), vdot=vals[1], bound=vals[2])
     counter = worst.violation > REL_TOL * (1 + abs(worst.vdot) + abs(worst.bound))
     # positivity: smallest V/‖x‖² (a scale-free measure of positive definiteness)
     ratio_expr = cl.v / (ca.sumsqr(cl.x) + 1e-12)
@@ -307,12 +311,7 @@ def check_form(
         worst=worst,
         v_min_ratio=float(min_val),
         normalised_slack=slack,
-        v_min_point={
-            "e": [float(a) for a in min_z[:n]],
-            "de": [float(a) for a in min_z[n : 2 * n]],
-            "theta_tilde": [float(a) for a in min_z[2 * n : 2 * n + l]],
-            "t": float(min_z[-1]),
-        },
+        v_min_point=_point(min_z, n, l),
     )
 
 
@@ -322,11 +321,12 @@ def check_lyapunov(
     lam1: float,
     lam2: float,
     *,
+    region: Region | None = None,
     samples: int = 20000,
     seed: int = 1,
 ) -> dict[str, FormResult]:
-    """Both forms of V on the scenario's operating region."""
-    region = Region.from_scenario(scenario, model)
+    """Both forms of V on the scenario's operating region (``region``, if already built)."""
+    region = region or Region.from_scenario(scenario, model)
     return {
         form: check_form(
             scenario, model, lam1, lam2, form, region=region, samples=samples, seed=seed

@@ -243,7 +243,7 @@ def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list
                 "IPOPT (finds counterexamples, cannot prove their absence).",
             )
         )
-        pos = result.conditions["16"].holds and c.lambda_m.certified > 0
+        pos = result.positive_definite_certified
         out.append(
             (
                 "p",
@@ -424,9 +424,7 @@ def to_json(result: VerificationResult) -> dict:
     if result.lyapunov is not None:
         doc["lyapunov"] = {
             "region": result.region.to_json(),
-            "positive_definite_certified": bool(
-                result.conditions["16"].holds and c.lambda_m.certified > 0
-            ),
+            "positive_definite_certified": bool(result.positive_definite_certified),
             **{form: fr.to_json() for form, fr in result.lyapunov.items()},
         }
     return doc

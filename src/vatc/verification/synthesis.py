@@ -22,6 +22,7 @@ import math
 from dataclasses import dataclass
 
 from vatc.verification import intervals as iv
+from vatc.verification.conditions import common_bracket, enclosures
 from vatc.verification.constants import Constants
 
 
@@ -65,10 +66,14 @@ def _upper(constants: Constants, name: str) -> float:
 
 
 def gain_infima(constants: Constants, alpha: float, gamma_bar: float) -> tuple[float, float]:
-    """(kp*, kv*) of the module docstring, rounded upwards."""
-    lam, c1, v, eta = (iv.point(_upper(constants, k)) for k in ("lambda_M", "c1", "dqd", "eta"))
+    """(kp*, kv*) of the module docstring, rounded upwards.
+
+    The upper ends of the conditions' own enclosures: every constant enters with a positive
+    sign (α > 0), so these are the formulas at the certified values.
+    """
+    lam, c1, v, eta = enclosures(constants)
     a = iv.point(alpha)
-    bracket = iv.add(eta, iv.mul(iv.mul(a, c1), iv.add(v, iv.point(gamma_bar))))
+    bracket = common_bracket(constants, a, gamma_bar)
     kv = iv.add(iv.add(iv.mul(a, lam), iv.mul(c1, v)), iv.mul(iv.point(0.5), bracket))
     kp = iv.add(eta, iv.div(bracket, iv.mul(iv.point(2.0), a)))
     return float(kp[1]), float(kv[1])

@@ -42,13 +42,6 @@ static void pass_inputs(ModelInstance *S, const double **arg, double *builtin) {
     arg[7] = &r[VR_reference_omega];
 }
 
-static int first_nonfinite(const double *x, int n) {
-    int k;
-    for (k = 0; k < n; k++)
-        if (!isfinite(x[k])) return k;
-    return -1;
-}
-
 static int model_calculate(ModelInstance *S, const char **why) {
     double *r = S->d.r;
     double t = S->d.time, builtin, abp[3];

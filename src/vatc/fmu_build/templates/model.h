@@ -7,6 +7,7 @@
 #ifndef VATC_MODEL_H
 #define VATC_MODEL_H
 
+#include <math.h>
 #include <stddef.h>
 
 #include "fmi2Functions.h"
@@ -63,6 +64,15 @@ typedef struct {
 /* the FMI layer's logger: errors are always logged, everything else with loggingOn */
 static void logMessage(ModelInstance *S, fmi2Status status, const char *category,
                        const char *format, ...);
+
+/* the index of the first non-finite entry of x[0 .. n-1], or -1: both model files refuse
+   a step or an output that is not finite */
+static int first_nonfinite(const double *x, int n) {
+    int k;
+    for (k = 0; k < n; k++)
+        if (!isfinite(x[k])) return k;
+    return -1;
+}
 
 /* implemented by model.c */
 static void model_initial_state(ModelInstance *S);  /* state := its start parameters */

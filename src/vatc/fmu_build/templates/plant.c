@@ -42,15 +42,14 @@ static int model_do_step(ModelInstance *S, double t, double h, const char **why)
             *why = "evaluation of the dynamics failed";
             return 1;
         }
-        for (j = 0; j < N_x; j++) {
-            if (!isfinite(next[j])) {
-                snprintf(S->why, sizeof S->why,
-                         "%s became %g in RK4 sub-step %d of %d (singular M(q) or torque "
-                         "out of range?)",
-                         REAL_NAMES[VR_x + j], next[j], k + 1, n);
-                *why = S->why;
-                return 1;
-            }
+        j = first_nonfinite(next, N_x);
+        if (j >= 0) {
+            snprintf(S->why, sizeof S->why,
+                     "%s became %g in RK4 sub-step %d of %d (singular M(q) or torque "
+                     "out of range?)",
+                     REAL_NAMES[VR_x + j], next[j], k + 1, n);
+            *why = S->why;
+            return 1;
         }
         memcpy(x, next, N_x * sizeof(double));
     }
