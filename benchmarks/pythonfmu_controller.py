@@ -49,8 +49,7 @@ class @MODEL_IDENTIFIER@(Fmi2Slave):
                       abp=np.array(sched.coefficients()),
                       amp=np.array(traj.get("amplitude") if sine else (0.0,) * n),
                       omega=traj.get("omega") if sine else 0.0)
-        # the variant law leaks towards theta_hat(0), sigma-modification towards 0
-        self.anchor = self.theta_hat.copy() if sched.anchor_initial else np.zeros(l)
+        self.anchor = sched.anchor(self.theta_hat)  # theta_hat(0), or 0 for sigma-modification
         self.time, self.dirty = 0.0, True
         for b, block in enumerate(["q", "dq", "q_ref", "dq_ref", "ddq_ref"]):
             for i in range(n):

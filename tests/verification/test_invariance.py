@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from vatc.verification.invariance import comparison_bound, epsilon2
 
@@ -39,3 +40,23 @@ def test_paper_run_is_reported(paper_result):
     inv = paper_result.invariance
     assert not inv.premises_hold
     assert inv.samples == 10001 and inv.v0 > 0
+
+
+def test_v_is_taken_on_the_true_plant():
+    # study-m1-error: the plant's m1 is 1.1 kg, the model's 1 kg. V(0) of the check must be
+    # ½ q̃̇ᵀM q̃̇ + α q̃̇ᵀM q̃ + … with the plant's M, which the closed form gives directly.
+    from vatc.model import ManipulatorModel
+    from vatc.scenarios import load_scenario
+    from vatc.verification.invariance import check_invariance
+
+    sc = load_scenario("study-m1-error").replace(horizon=0.01, step=0.001)
+    inv = check_invariance(sc, ManipulatorModel(sc.model), 1.0, 1.0, 21.0)
+    q = np.array(sc.q0)
+    qd, dqd, _ = sc.trajectory.evaluate(0.0)
+    e, de = q - qd, np.array(sc.dq0) - dqd
+    m1, m2, c = 1.1, 10.0, np.cos(q[1] - q[0])  # M of NOTES.md with l1 = l2 = 1, m1 = 1.1
+    M = np.array([[m1 + m2, m2 * c], [m2 * c, m2]])
+    tt = sc.theta_hat0[0] - 10.0
+    v0 = (0.5 * de @ M @ de + sc.alpha * de @ M @ e + 0.5 * (sc.kp + sc.alpha * sc.kv) * e @ e
+          + 0.5 * tt**2 / sc.gamma[0])  # fmt: skip
+    assert inv.v0 == pytest.approx(v0, rel=1e-12)

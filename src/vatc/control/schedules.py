@@ -16,10 +16,11 @@ kind            λ(t)                    anchor (θ̂ leaks towards)
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
 from vatc.errors import VatcInputError
 
@@ -122,6 +123,11 @@ class LambdaSchedule:
     def coefficients(self) -> tuple[float, float, float]:
         """(a, b, p) of the common formula; a = 0 for ``none``."""
         return (0.0 if self.kind == "none" else float(self.a)), float(self.b), float(self.p)
+
+    def anchor(self, theta_hat0: Sequence[float]) -> np.ndarray:
+        """θ̂_anchor of (28): θ̂(0) for the variant law, 0 for σ-modification."""
+        theta_hat0 = np.asarray(theta_hat0, dtype=float)
+        return theta_hat0.copy() if self.anchor_initial else np.zeros_like(theta_hat0)
 
     def is_integrable(self) -> bool:
         """λ ∈ L1(0, ∞), the condition of Remark 2 for asymptotic tracking."""

@@ -82,8 +82,7 @@ class ClosedLoop:
         schedule = scenario.lambda_schedule if schedule is None else schedule
         plant = _model(scenario.plant_model())
         model = _model(scenario.model)
-        theta_hat0 = np.asarray(scenario.theta_hat0, dtype=float)
-        anchor = theta_hat0 if schedule.anchor_initial else np.zeros(self.n_theta)
+        anchor = schedule.anchor(scenario.theta_hat0)
         amp = np.asarray(scenario.plant.disturbance_amplitude or (0.0,) * self.n, dtype=float)
         return np.concatenate(
             [

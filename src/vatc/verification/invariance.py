@@ -98,10 +98,17 @@ def check_invariance(
     lam2: float,
     lambda_max: float,
 ) -> InvarianceResult:
-    """Run the reference simulation and compare V(t) with W(t), ‖q̇(t)‖ with γ̄."""
+    """Run the reference simulation and compare V(t) with W(t), ‖q̇(t)‖ with γ̄.
+
+    V is evaluated with the true plant (M(q) and θ of ``scenario.plant_model()``), as the
+    co-simulation does: where ``[plant]`` changes a parameter, θ̃ is the error against the
+    plant the run actually drove.
+    """
     from vatc.simulation.reference import simulate
 
     run = simulate(scenario)
+    if scenario.plant_model() is not scenario.model:
+        model = ManipulatorModel(scenario.plant_model())
     theta = model.theta
     tt = run.theta_hat - theta[None, :]
     de = run.dq - run.dq_ref

@@ -40,9 +40,7 @@ REL_TOL = 1e-9  # a violation counts when V̇ − bound > REL_TOL · (1 + |V̇| 
 
 def theta_anchor(scenario: Scenario) -> np.ndarray:
     """θ̂_anchor of (28) and (32): θ̂(0) for the variant law, 0 for the σ-modification."""
-    if scenario.lambda_schedule.anchor_initial:
-        return np.asarray(scenario.theta_hat0, dtype=float)
-    return np.zeros(len(scenario.theta_hat0))
+    return scenario.lambda_schedule.anchor(scenario.theta_hat0)
 
 
 @dataclass
