@@ -41,3 +41,15 @@ def test_rejects_ragged_columns_and_missing_folder(tmp_path):
         write_csv(tmp_path / "a.csv", {"a": np.zeros(3), "b": np.zeros(4)})
     with pytest.raises(VatcInputError):
         write_csv(tmp_path / "no" / "a.csv", {"a": np.zeros(3)})
+
+
+def test_metrics_of_an_empty_run_are_empty():
+    # A run cut before its first row (e.g. a co-simulation whose first exchange failed).
+    from vatc.scenarios import load_scenario
+    from vatc.simulation.reference import simulate
+
+    run = simulate(load_scenario("paper").replace(horizon=0.01))
+    empty = run.rows(len(run.time))
+    assert len(empty.time) == 0
+    assert empty.metrics() == {} and empty.tail_metrics() == {}
+    assert run.tail_metrics()["tail_rms_error"] > 0  # the full run still has its tail

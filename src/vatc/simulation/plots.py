@@ -7,6 +7,7 @@ matplotlib is the optional extra ``plot``; without it the functions raise
 from __future__ import annotations
 
 import os
+import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from types import ModuleType
@@ -73,7 +74,10 @@ def _finish(plt: ModuleType, fig: Figure, title: str, path: str | os.PathLike) -
     fig.suptitle(title)
     fig.tight_layout()
     out = Path(path)
-    tmp = out.with_name(f".{out.name}.tmp.png")
+    # a unique temporary name beside the target: concurrent runs into one folder do not collide
+    fd, name = tempfile.mkstemp(prefix=f".{out.stem}.", suffix=".tmp.png", dir=out.parent)
+    os.close(fd)
+    tmp = Path(name)
     try:
         fig.savefig(tmp, dpi=130)
         os.replace(tmp, out)

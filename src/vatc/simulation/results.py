@@ -80,9 +80,11 @@ class SimulationResult:
         return tracking_metrics(self.time, self.e, self.theta_hat, self.theta)
 
     def tail_metrics(self) -> dict:
-        """:func:`vatc.simulation.metrics.tail_metrics` of this run (last 20%)."""
+        """:func:`vatc.simulation.metrics.tail_metrics` of this run (last 20%; ``{}`` if empty)."""
         from vatc.simulation.metrics import tail_metrics
 
+        if len(self.time) == 0:
+            return {}
         return tail_metrics(self.time, self.e, self.theta_hat, self.theta)
 
     def rows(self, first: int) -> SimulationResult:
