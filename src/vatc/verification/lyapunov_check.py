@@ -258,6 +258,28 @@ def _point(z: np.ndarray, n: int, l: int) -> dict:
     }
 
 
+def _refine(
+    cl: ClosedLoopV,
+    region: Region,
+    objective: ca.SX,
+    sampled: np.ndarray,
+    z_all: np.ndarray,
+    starts: int,
+    *,
+    minimise: bool,
+) -> tuple[float, np.ndarray]:
+    """The best sample, or IPOPT's point from the ``starts`` best samples where it does better.
+
+    (For a minimum a tie goes to IPOPT's point, for a maximum to the sample.)
+    """
+    order = np.argsort(sampled if minimise else -sampled)[:starts]
+    val, z = _optimise(cl, region, objective, [z_all[:, k] for k in order], minimise=minimise)
+    k = int(order[0])
+    if val is not None and (val <= sampled[k] if minimise else val > sampled[k]):
+        return float(val), z
+    return float(sampled[k]), z_all[:, k]
+
+
 def check_form(
     scenario: Scenario,
     model: ManipulatorModel,
@@ -284,24 +306,13 @@ def check_form(
     ratio = v / np.maximum(norm2, 1e-300)
     z_all = np.vstack([xs, ts.reshape(1, -1)])
     # local search for the worst violation from the worst samples
-    order = np.argsort(-viol)[:starts]
-    best_val, best_z = _optimise(
-        cl, region, cl.vdot - cl.bound, [z_all[:, k] for k in order], minimise=False
-    )
-    k = int(order[0])
-    z_worst = z_all[:, k]
-    if best_val is not None and best_val > viol[k]:
-        z_worst = best_z
+    _, z_worst = _refine(cl, region, cl.vdot - cl.bound, viol, z_all, starts, minimise=False)
     vals = [float(a) for a in cl.fn(z_worst[:-1], z_worst[-1])]
     worst = WorstPoint(**_point(z_worst, n, l), vdot=vals[1], bound=vals[2])
     counter = worst.violation > REL_TOL * (1 + abs(worst.vdot) + abs(worst.bound))
     # positivity: smallest V/‖x‖² (a scale-free measure of positive definiteness)
     ratio_expr = cl.v / (ca.sumsqr(cl.x) + 1e-12)
-    order = np.argsort(ratio)[:starts]
-    min_val, min_z = _optimise(cl, region, ratio_expr, [z_all[:, k] for k in order], minimise=True)
-    k = int(order[0])
-    if min_val is None or min_val > ratio[k]:
-        min_val, min_z = float(ratio[k]), z_all[:, k]
+    min_val, min_z = _refine(cl, region, ratio_expr, ratio, z_all, starts, minimise=True)
     return FormResult(
         form=form,
         samples=count,
