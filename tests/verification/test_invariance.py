@@ -45,12 +45,11 @@ def test_paper_run_is_reported(paper_result):
 def test_v_is_taken_on_the_true_plant():
     # study-m1-error: the plant's m1 is 1.1 kg, the model's 1 kg. V(0) of the check must be
     # ½ q̃̇ᵀM q̃̇ + α q̃̇ᵀM q̃ + … with the plant's M, which the closed form gives directly.
-    from vatc.model import ManipulatorModel
     from vatc.scenarios import load_scenario
     from vatc.verification.invariance import check_invariance
 
     sc = load_scenario("study-m1-error").replace(horizon=0.01, step=0.001)
-    inv = check_invariance(sc, ManipulatorModel(sc.model), 1.0, 1.0, 21.0)
+    inv = check_invariance(sc, 1.0, 1.0, 21.0)
     q = np.array(sc.q0)
     qd, dqd, _ = sc.trajectory.evaluate(0.0)
     e, de = q - qd, np.array(sc.dq0) - dqd

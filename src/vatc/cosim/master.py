@@ -48,7 +48,7 @@ from vatc.cosim.fmus import (
     plant_outputs,
 )
 from vatc.errors import VatcInputError
-from vatc.model import ManipulatorModel, lyapunov_v
+from vatc.model import lyapunov_v, model_of
 from vatc.scenarios import Scenario
 from vatc.simulation.divergence import first_divergence
 from vatc.simulation.results import SimulationResult
@@ -174,16 +174,11 @@ class Master:
         self.scenario = scenario
         # The trajectory source: times (1, N+1) -> (q_ref, dq_ref, ddq_ref), each (n, N+1).
         self.reference = scenario.trajectory.function if reference is None else reference
-        self.model = ManipulatorModel(scenario.model)
+        self.model = model_of(scenario.model)
         self.n, self.l = self.model.n, self.model.n_theta
         self.step, self.n_steps = communication_grid(scenario, step)
         # The master knows the true plant (for V and the θ traces); the FMUs do not share it.
-        plant_description = scenario.plant_model()
-        self.truth = (
-            self.model
-            if plant_description is scenario.model
-            else ManipulatorModel(plant_description)
-        )
+        self.truth = model_of(scenario.plant_model())
         self._lyapunov = lyapunov_v(self.model, "halved")
         self.controller = LoadedFmu(
             controller,

@@ -38,7 +38,7 @@ from vatc.fmu_build.model_description import (
     model_description_xml,
     plant_spec,
 )
-from vatc.model import ManipulatorModel
+from vatc.model import model_of
 from vatc.scenarios import Scenario
 
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -168,7 +168,7 @@ def fmu_specs(
     feedthrough).
     """
     if ctrl is None:
-        ctrl = ControllerFunctions(ManipulatorModel(scenario.model))
+        ctrl = ControllerFunctions(model_of(scenario.model))
     return controller_spec(scenario, _feedthrough(ctrl)), plant_spec(scenario)
 
 
@@ -204,7 +204,7 @@ def build_fmus_detailed(
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise VatcInputError("--out", "a writable folder", str(err)) from None
-    ctrl = ControllerFunctions(ManipulatorModel(scenario.model))
+    ctrl = ControllerFunctions(model_of(scenario.model))
     plant = PlantFunctions(scenario.plant_model())
     ctrl_fmu, plant_fmu = fmu_specs(scenario, ctrl)
     jobs = [

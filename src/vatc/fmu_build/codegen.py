@@ -24,7 +24,7 @@ from functools import cached_property
 import casadi as ca
 
 from vatc.control import AdaptiveLaw, Trajectory, lambda_expression
-from vatc.model import ManipulatorModel
+from vatc.model import ManipulatorModel, model_of
 from vatc.model.description import ArmDescription
 
 #: The controller's input blocks: its outputs can depend on them at the same instant.
@@ -184,7 +184,7 @@ class PlantFunctions:
 
     @cached_property
     def model(self) -> ManipulatorModel:
-        return ManipulatorModel(self.description)
+        return model_of(self.description)
 
     @cached_property
     def step(self) -> ca.Function:

@@ -27,7 +27,7 @@ Every Function takes the parameters as inputs ``theta`` (unknown, in the order o
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import casadi as ca
 import numpy as np
@@ -276,3 +276,13 @@ class ManipulatorModel:
             "Phi": self._phi,
             "Lambda": self._lam,
         }
+
+
+@lru_cache(maxsize=32)
+def model_of(description: ArmDescription) -> ManipulatorModel:
+    """The :class:`ManipulatorModel` of ``description``, derived once per process.
+
+    The derivation is deterministic and the model is never changed after it, so every stage
+    (scenario loading, simulation, verification, FMU export, co-simulation) shares one.
+    """
+    return ManipulatorModel(description)

@@ -22,7 +22,7 @@ from vatc.control.schedules import LambdaSchedule
 from vatc.control.trajectories import Trajectory
 from vatc.errors import VatcInputError
 from vatc.model.description import ArmDescription
-from vatc.model.dynamics import ManipulatorModel
+from vatc.model.dynamics import model_of
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -196,7 +196,7 @@ def _parse(data: Mapping, source: str) -> Scenario:
             raise VatcInputError(key, "a value (missing)")
     model = ArmDescription.from_mapping(data["model"])
     try:
-        ManipulatorModel(model)  # rejects a θ the dynamics are not linear in (P5), at load time
+        model_of(model)  # rejects a θ the dynamics are not linear in (P5), at load time
     except VatcInputError as err:
         raise err.with_prefix("model") from None
     n, l = model.n, model.n_theta

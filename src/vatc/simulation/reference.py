@@ -29,7 +29,7 @@ import numpy as np
 
 from vatc.control import AdaptiveLaw, LambdaSchedule, Trajectory
 from vatc.errors import VatcInputError
-from vatc.model import ArmDescription, ManipulatorModel
+from vatc.model import ArmDescription, model_of
 from vatc.scenarios import Scenario
 from vatc.simulation.divergence import first_divergence
 from vatc.simulation.results import SimulationResult
@@ -56,11 +56,6 @@ class MeasurementNoise:
         return rng.standard_normal((n_samples, n)) * std
 
 
-@lru_cache(maxsize=16)
-def _model(description: ArmDescription) -> ManipulatorModel:
-    return ManipulatorModel(description)
-
-
 @dataclass(frozen=True, eq=False)  # hashed by identity: a cache key
 class ClosedLoop:
     """The closed loop of one model structure as CasADi Functions.
@@ -80,8 +75,8 @@ class ClosedLoop:
     def parameters(self, scenario: Scenario, schedule: LambdaSchedule | None = None) -> np.ndarray:
         """p = (kp, kv, α, Γ, λ_a, λ_b, λ_p, θ̂_anchor, θ0_model, θ_plant, θ0_plant, d_amp, d_ω)."""
         schedule = scenario.lambda_schedule if schedule is None else schedule
-        plant = _model(scenario.plant_model())
-        model = _model(scenario.model)
+        plant = model_of(scenario.plant_model())
+        model = model_of(scenario.model)
         anchor = schedule.anchor(scenario.theta_hat0)
         amp = np.asarray(scenario.plant.disturbance_amplitude or (0.0,) * self.n, dtype=float)
         return np.concatenate(
@@ -111,8 +106,8 @@ def closed_loop(scenario: Scenario) -> ClosedLoop:
 def _closed_loop(
     description: ArmDescription, plant_description: ArmDescription, trajectory: Trajectory
 ) -> ClosedLoop:
-    model = _model(description)
-    plant = _model(plant_description)
+    model = model_of(description)
+    plant = model_of(plant_description)
     law = AdaptiveLaw(model)
     n, l = model.n, model.n_theta
     k0 = model.theta0.size
@@ -220,7 +215,7 @@ def simulate(
         time[None, :], x, noise_seq[: x.shape[1]].T, np.repeat(params[:, None], x.shape[1], 1)
     )
     q_ref, dq_ref, ddq_ref, e, tau, lam = (np.array(o).T for o in outs)
-    plant = _model(scenario.plant_model())
+    plant = model_of(scenario.plant_model())
     return SimulationResult(
         scenario_name=scenario.name,
         time=time,

@@ -20,7 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from vatc.control import Trajectory
-from vatc.model import ManipulatorModel
+from vatc.model import ManipulatorModel, model_of
 from vatc.scenarios import Scenario
 from vatc.verification.branch_bound import RTOL
 from vatc.verification.conditions import Condition, check_conditions, forms_summary
@@ -93,7 +93,7 @@ def verify_scenario(
 
     timings = {}
     start = time.perf_counter()
-    model = ManipulatorModel(scenario.model)
+    model = model_of(scenario.model)
     constants = _constants(model, scenario.trajectory, scenario.horizon, rtol, progress)
     timings["certification"] = time.perf_counter() - start
     conditions = check_conditions(scenario, constants)
@@ -116,7 +116,7 @@ def verify_scenario(
         if progress:
             progress("invariance: reference simulation")
         t0 = time.perf_counter()
-        inv = check_invariance(scenario, model, lam1, lam2, constants.lambda_M.upper)
+        inv = check_invariance(scenario, lam1, lam2, constants.lambda_M.upper)
         timings["invariance"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - start
     return VerificationResult(

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vatc.model import ManipulatorModel, lyapunov_v
+from vatc.model import lyapunov_v, model_of
 from vatc.scenarios import Scenario
 from vatc.verification.lyapunov_check import theta_anchor
 
@@ -93,7 +93,6 @@ def comparison_bound(
 
 def check_invariance(
     scenario: Scenario,
-    model: ManipulatorModel,
     lam1: float,
     lam2: float,
     lambda_max: float,
@@ -107,8 +106,7 @@ def check_invariance(
     from vatc.simulation.reference import simulate
 
     run = simulate(scenario)
-    if scenario.plant_model() is not scenario.model:
-        model = ManipulatorModel(scenario.plant_model())
+    model = model_of(scenario.plant_model())
     theta = model.theta
     tt = run.theta_hat - theta[None, :]
     de = run.dq - run.dq_ref
