@@ -178,7 +178,7 @@ class Recording:
         import rerun as rr
 
         if self.rrd is not None:
-            from vatc.simulation.results import output_folder
+            from vatc.outputs import output_folder
 
             self._tmp = output_folder("--rrd", rrd) / f".{self.rrd.name}.{os.getpid()}.tmp"
         spawn_url = f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"

@@ -6,18 +6,14 @@ a half-written file (not even after an interrupted run).
 
 from __future__ import annotations
 
-import json
-import math
 import os
-import tempfile
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import ClassVar, TextIO
 
 import numpy as np
 
-from vatc.errors import VatcInputError
+from vatc.outputs import atomic_write_text
 
 
 @dataclass
@@ -108,30 +104,6 @@ class SimulationResult:
         return cols
 
 
-def output_folder(option: str, path: str | os.PathLike) -> Path:
-    """The existing folder ``path`` is to be written in; else the one-line input error."""
-    target = Path(path)
-    folder = target.parent if str(target.parent) else Path(".")
-    if not folder.is_dir():
-        raise VatcInputError(option, "a path in an existing folder", str(path))
-    return folder
-
-
-def _atomic_write(path: str | os.PathLike, write: Callable[[TextIO], object]) -> None:
-    """Call ``write(file)`` on a temporary file in the target's folder, then rename it."""
-    target = Path(path)
-    folder = output_folder("output", path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
-            write(handle)
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def write_csv(path: str | os.PathLike, columns: Mapping[str, np.ndarray]) -> None:
     """Write ``columns`` (name -> 1-D array, all the same length) as CSV with a header row.
 
@@ -154,7 +126,7 @@ def write_csv(path: str | os.PathLike, columns: Mapping[str, np.ndarray]) -> Non
         handle.write(",".join(names) + "\n")
         np.savetxt(handle, table, fmt="%.17g", delimiter=",")
 
-    _atomic_write(path, write)
+    atomic_write_text(path, write)
 
 
 def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
@@ -163,28 +135,3 @@ def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
         names = handle.readline().strip().split(",")
         data = np.loadtxt(handle, delimiter=",", ndmin=2)
     return {name: data[:, i] for i, name in enumerate(names)}
-
-
-def _jsonable(value: object) -> object:
-    if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, (np.floating, float)):
-        x = float(value)
-        return x if math.isfinite(x) else None  # JSON has no inf/nan
-    if isinstance(value, np.integer):
-        return int(value)
-    return value
-
-
-def to_json(data: Mapping) -> str:
-    """``data`` as JSON text; numpy numbers become plain numbers, inf/nan become null."""
-    return json.dumps(_jsonable(data), indent=2)
-
-
-def write_text(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` atomically (temporary file + ``os.replace``)."""
-    _atomic_write(path, lambda handle: handle.write(text))

@@ -5,43 +5,15 @@ Exit codes: 0 every condition holds; 1 a condition fails; 2 bad input.
 
 from __future__ import annotations
 
-import json
 import os
 import sys
-import time
 
 import click
 
+from vatc.cli.render import Progress, echo_json
 from vatc.errors import VatcInputError
 
 EXIT_FAILS = 1
-
-
-class _Progress:
-    """Stage lines on stderr; on a terminal also the live branch-and-bound counters."""
-
-    def __init__(self, enabled: bool) -> None:
-        self.enabled = enabled
-        self.tty = sys.stderr.isatty()
-        self._last = 0.0
-        self._live = False
-
-    def __call__(self, message: str) -> None:
-        if not self.enabled:
-            return
-        if "boxes," in message:  # a live counter from the branch and bound
-            now = time.monotonic()
-            if self.tty and now - self._last > 0.1:
-                self._last = now
-                sys.stderr.write("\r\033[K" + message[:120])
-                sys.stderr.flush()
-                self._live = True
-            return
-        if self._live:
-            sys.stderr.write("\r\033[K")
-            self._live = False
-        sys.stderr.write(f"vatc verify: {message}\n")
-        sys.stderr.flush()
 
 
 @click.command()
@@ -89,8 +61,8 @@ def verify(
     the paper's example. Exit 0 when every condition of the theorem holds, 1 when one
     fails, 2 on bad input.
     """
+    from vatc.outputs import write_text
     from vatc.scenarios import load_scenario
-    from vatc.simulation.results import write_text
     from vatc.verification import report as rep
     from vatc.verification import verify_scenario
     from vatc.verification.intervals import UnsupportedOperation
@@ -99,7 +71,7 @@ def verify(
         raise VatcInputError("--report", "a file in an existing directory", report_path)
 
     sc = load_scenario(scenario)
-    progress = _Progress(not quiet)
+    progress = Progress(False if quiet else True, "vatc verify")
     try:
         result = verify_scenario(sc, rtol=rtol, samples=samples, run=not no_run, progress=progress)
     except UnsupportedOperation as err:
@@ -109,10 +81,12 @@ def verify(
             str(err),
             sc.source,
         ) from None
+    finally:
+        progress.done()
     if report_path:  # atomic: temporary file + os.replace
         write_text(report_path, rep.to_markdown(result, with_suggestion=suggest))
     if as_json:
-        click.echo(json.dumps(rep.to_json(result), indent=2, ensure_ascii=False))
+        echo_json(rep.to_json(result))
     else:
         click.echo(rep.to_text(result, with_suggestion=suggest), nl=False)
     sys.exit(0 if result.holds else EXIT_FAILS)

@@ -11,6 +11,8 @@ from typing import TYPE_CHECKING
 
 import click
 
+from vatc.cli.render import echo_json, max_speed_line, metrics_table
+
 if TYPE_CHECKING:  # imported lazily below: the CLI starts without casadi/fmpy
     from vatc.cosim.master import CosimResult
 
@@ -76,8 +78,9 @@ def cosim(
     (24)) go to a CSV file and/or rerun (--rrd, --spawn, --connect); a summary table ends.
     """
     from vatc.cosim.compare import record_runs
+    from vatc.outputs import output_folder
     from vatc.scenarios import load_scenario
-    from vatc.simulation.results import output_folder, write_csv
+    from vatc.simulation.results import write_csv
 
     sc = load_scenario(scenario)
     if csv_path is not None:
@@ -105,8 +108,6 @@ def cosim(
 
 
 def _report(result: CosimResult, as_json: bool, csv_path: str | None, rrd: str | None) -> None:
-    from vatc.simulation.results import to_json
-
     metrics = result.metrics()
     fault = result.fault
     data = {
@@ -138,10 +139,8 @@ def _report(result: CosimResult, as_json: bool, csv_path: str | None, rrd: str |
         "rrd": rrd,
     }
     if as_json:
-        click.echo(to_json(data))
+        echo_json(data)
         return
-    from vatc.simulation.commands import max_speed_line, metrics_table
-
     t_end = result.time[-1] if len(result.time) else 0.0
     click.echo(
         f"vatc cosim: {result.scenario.name}, H = {result.step * 1e3:g} ms, "

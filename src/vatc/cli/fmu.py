@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import json
-
 import click
+
+from vatc.cli.render import echo_json
 
 
 @click.group()
@@ -35,9 +35,7 @@ def build(scenario: str | None, out_dir: str, as_json: bool) -> None:
 
     built = build_fmus_detailed(load_scenario(scenario), out_dir)
     if as_json:
-        click.echo(
-            json.dumps({role: {"path": str(p), "guid": g} for role, (p, g) in built.items()})
-        )
+        echo_json({role: {"path": str(p), "guid": g} for role, (p, g) in built.items()})
         return
     for role, (path, guid) in built.items():
         click.echo(f"{role:10s} {path}  {guid}")
@@ -70,7 +68,7 @@ def variables(scenario: str | None, as_json: bool) -> None:
             ]
             for role, spec in specs.items()
         }
-        click.echo(json.dumps(out, indent=1))
+        echo_json(out)
         return
     for role, spec in specs.items():
         click.echo(f"### {role}.fmu ({spec.model_identifier})\n")

@@ -7,63 +7,30 @@ written); 2 bad input (one line on stderr, from :class:`VatcInputError`).
 from __future__ import annotations
 
 import sys
-import unicodedata
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
-from vatc.control import LambdaSchedule
+from vatc.cli.render import Progress, echo_json, max_speed_line, metrics_table
 from vatc.errors import VatcInputError
-from vatc.scenarios import Scenario, load_scenario
-from vatc.simulation import reference
-from vatc.simulation.metrics import METRIC_KEYS
-from vatc.simulation.reference import ATOL, RTOL, MeasurementNoise
-from vatc.simulation.results import SimulationResult, output_folder, to_json, write_csv
+
+if TYPE_CHECKING:  # imported lazily below: `vatc --help` loads neither casadi nor fmpy
+    from vatc.control import LambdaSchedule
+    from vatc.scenarios import Scenario
+    from vatc.simulation.reference import MeasurementNoise
+    from vatc.simulation.results import SimulationResult
+
+# CVODES tolerances of the reference run (vatc.simulation.reference.RTOL, ATOL)
+RTOL = 1e-10
+ATOL = 1e-10
 
 EXIT_DIVERGED = 1
 
-# label, unit of each metric, for the printed table
-METRIC_LABELS = {
-    "iae": ("IAE  ∫‖q̃‖dt", "rad·s"),
-    "ise": ("ISE  ∫‖q̃‖²dt", "rad²·s"),
-    "max_error": ("max ‖q̃‖", "rad"),
-    "settling_time": ("settling ‖q̃‖ < 0.01 rad", "s"),
-    "final_error": ("final ‖q̃‖", "rad"),
-    "theta_settling_time": ("settling θ̂ within 1% of θ", "s"),
-    "max_theta_error": ("max |θ̂ − θ|", ""),
-    "tail_rms_error": ("last 20%: RMS ‖q̃‖", "rad"),
-    "tail_max_theta_error": ("last 20%: max |θ̂ − θ|", ""),
-}
-TABLE_KEYS = (*METRIC_KEYS, "tail_rms_error", "tail_max_theta_error")
-
-
-def _fmt(value: float | None) -> str:
-    if value is None:
-        return "not settled"
-    return f"{value:.6g}"
-
-
-class _Progress:
-    """Progress on stderr: only when it is a terminal or ``--progress`` was given."""
-
-    def __init__(self, enabled: bool | None, label: str) -> None:
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
-        self.label = label
-        self.last = -1
-
-    def __call__(self, t: float, horizon: float) -> None:
-        percent = int(100 * t / horizon) if horizon > 0 else 100
-        if self.enabled and percent != self.last:
-            self.last = percent
-            click.echo(f"\r{self.label}: t = {t:7.3f} s ({percent:3d}%)", err=True, nl=False)
-
-    def done(self) -> None:
-        if self.enabled and self.last >= 0:
-            click.echo("", err=True)
-
 
 def _noise(std: float | None, seed: int) -> MeasurementNoise | None:
+    from vatc.simulation.reference import MeasurementNoise
+
     if std is None or std == 0:
         return None
     if std < 0:
@@ -83,8 +50,10 @@ def _run(
     progress: bool | None,
 ) -> SimulationResult:
     """One reference run with the options of :func:`_run_options`."""
+    from vatc.simulation import reference
+
     noise = _noise(dq_noise, seed)
-    bar = _Progress(progress, f"{scenario.name} {label}")
+    bar = Progress(progress, f"{scenario.name} {label}")
     try:
         return reference.simulate(
             scenario, lambda_schedule=schedule, progress=bar, rtol=rtol, atol=atol, noise=noise
@@ -161,6 +130,11 @@ def simulate(
     λ schedule, on the uniform grid of the scenario's step. Exit code 1 if the run
     diverges (the records up to then are still written).
     """
+    from vatc.control import LambdaSchedule
+    from vatc.outputs import output_folder
+    from vatc.scenarios import load_scenario
+    from vatc.simulation.results import write_csv
+
     sc = load_scenario(scenario)
     if csv_path:
         output_folder("--csv", csv_path)
@@ -178,19 +152,17 @@ def simulate(
     metrics = result.metrics()
     tail = result.tail_metrics()
     if as_json:
-        click.echo(
-            to_json(
-                {
-                    "scenario": sc.name,
-                    "law": schedule.describe(),
-                    "metrics": metrics,
-                    "tail": tail,
-                    "max_speed": result.max_speed(),
-                    "gamma_bar": sc.gamma_bar,
-                    "diverged_at": result.diverged_at,
-                    "divergence_reason": result.divergence_reason,
-                }
-            )
+        echo_json(
+            {
+                "scenario": sc.name,
+                "law": schedule.describe(),
+                "metrics": metrics,
+                "tail": tail,
+                "max_speed": result.max_speed(),
+                "gamma_bar": sc.gamma_bar,
+                "diverged_at": result.diverged_at,
+                "divergence_reason": result.divergence_reason,
+            }
         )
     else:
         click.echo(f"scenario {sc.name}: {schedule.describe()}, horizon {sc.horizon:g} s")
@@ -201,34 +173,6 @@ def simulate(
     if result.diverged:
         _report_divergence(label, result)
         sys.exit(EXIT_DIVERGED)
-
-
-def _pad(text: str, width: int) -> str:
-    """Left-justify by displayed width (combining marks such as the tilde of q̃ take none)."""
-    shown = sum(0 if unicodedata.combining(ch) else 1 for ch in text)
-    return text + " " * max(0, width - shown)
-
-
-def metrics_table(columns: dict[str, dict]) -> str:
-    """Metrics side by side: one row per metric of :data:`TABLE_KEYS` that the runs have, one
-    column per run (``vatc simulate``, ``compare`` and ``cosim`` print their metrics with it)."""
-    names = {
-        key: (f"{lbl} [{unit}]" if unit else lbl) for key, (lbl, unit) in METRIC_LABELS.items()
-    }
-    width = 2 + max(map(len, names.values()))  # len counts combining marks: spare room
-    head = " " * width + "".join(f"{name:>16s}" for name in columns)
-    lines = [head]
-    for key in TABLE_KEYS:
-        if all(key not in m for m in columns.values()):
-            continue
-        name = _pad(names[key], width)
-        lines.append(name + "".join(f"{_fmt(m[key]):>16s}" for m in columns.values()))
-    return "\n".join(lines)
-
-
-def max_speed_line(result: SimulationResult, gamma_bar: float) -> str:
-    """max ‖q̇‖ of one run against γ̄ of A2."""
-    return f"max ‖q̇‖ along the run: {result.max_speed():.4g} rad/s (γ̄ = {gamma_bar:g})"
 
 
 def print_comparison(
@@ -285,6 +229,9 @@ def compare(
     settling time to ‖q̃‖ < 0.01 rad, the final ‖q̃‖, the settling time of θ̂ to within 1% of
     θ and max |θ̂ − θ|. Exit code 1 if a run diverges.
     """
+    from vatc.control import LambdaSchedule
+    from vatc.scenarios import load_scenario
+
     sc = load_scenario(scenario)
     if rrd and not cosim:
         raise VatcInputError("--rrd", "to be used with --cosim", rrd)
@@ -325,7 +272,7 @@ def compare(
             }
             for key, m in metrics.items()
         }
-        click.echo(to_json(out))
+        echo_json(out)
     else:
         print_comparison(sc, laws, metrics)
         speeds = ", ".join(f"{k} {r.max_speed():.4g}" for k, r in results.items())
@@ -342,11 +289,12 @@ def compare(
 
 def _compare_cosim(sc: Scenario, rrd: str | None, as_json: bool) -> None:
     """``compare --cosim``: both laws as FMU co-simulations; exit 1 if one stopped early."""
+    from vatc.control import LambdaSchedule
     from vatc.cosim.compare import TRADITIONAL, VARIANT, compare_cosim
 
     report = compare_cosim(sc, rrd=rrd, spawn=False, connect=None)
     if as_json:
-        click.echo(to_json(report))
+        echo_json(report)
     else:
         laws = {VARIANT: sc.lambda_schedule, TRADITIONAL: LambdaSchedule.none()}
         print_comparison(sc, laws, report, ", FMU co-simulation")

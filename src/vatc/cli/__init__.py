@@ -1,7 +1,9 @@
 """The ``vatc`` command group.
 
-Each subcommand lives beside the code it drives (``vatc/<area>/commands.py``); this module
-only assembles the group and turns bad input into one line on stderr and exit code 2.
+Every command lives in this package, one module per command or group (``vatc/cli/<name>.py``),
+and imports the stages it drives only when it runs, so ``vatc --help`` loads neither casadi
+nor fmpy. No code below ``vatc/cli`` uses click. This module assembles the group and turns bad
+input into one line on stderr and exit code 2.
 """
 
 from __future__ import annotations
@@ -11,13 +13,13 @@ from typing import Any
 import click
 
 from vatc import __version__
-from vatc.cosim.commands import cosim
+from vatc.cli.cosim import cosim
+from vatc.cli.fmu import fmu
+from vatc.cli.model import model
+from vatc.cli.scenario import scenario
+from vatc.cli.simulate import compare, simulate
+from vatc.cli.verify import verify
 from vatc.errors import VatcInputError
-from vatc.fmu_build.commands import fmu
-from vatc.model.commands import model
-from vatc.scenarios.commands import scenario
-from vatc.simulation.commands import compare, simulate
-from vatc.verification.commands import verify
 
 EXIT_BAD_INPUT = 2
 

@@ -9,12 +9,12 @@ check holds, 1 when one fails; a differing printed term is a finding, not a fail
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 
 import click
 
+from vatc.cli.render import echo_json, text_table
 from vatc.errors import VatcInputError
 
 
@@ -28,16 +28,6 @@ def _positive_int(text: str, field: str) -> int:
     return value
 
 
-def _table(header: list[str], rows: list[list[str]]) -> str:
-    widths = [max(len(r[k]) for r in [header, *rows]) for k in range(len(header))]
-    lines = [
-        "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
-        for r in [header, *rows]
-    ]
-    lines.insert(1, "  ".join("-" * w for w in widths))
-    return "\n".join(lines)
-
-
 def _checks_text(results) -> str:
     rows = []
     for r in results:
@@ -45,7 +35,7 @@ def _checks_text(results) -> str:
         rows.append(
             [r.name, r.measured, f"{r.worst:.3e}", bound, "yes" if r.holds else "NO", r.detail]
         )
-    return _table(["check", "measured", "worst", "holds if", "holds", "note"], rows)
+    return text_table(["check", "measured", "worst", "holds if", "holds", "note"], rows)
 
 
 def _comparison_text(c) -> str:
@@ -67,7 +57,9 @@ def _comparison_text(c) -> str:
         ]
         for t in c.terms
     ]
-    table = _table(["", "row", "term", "derived", "printed", "derived - printed", "differs"], rows)
+    table = text_table(
+        ["", "row", "term", "derived", "printed", "derived - printed", "differs"], rows
+    )
     foot = (
         f"{len(c.differing())} of {len(c.terms)} terms differ; split exact to "
         f"{c.decomposition_residual:.1e}, basis fit exact to {c.fit_residual:.1e} "
@@ -129,7 +121,7 @@ def check(scenario: str | None, as_json: bool, samples: str, seed: str) -> None:
             "all_hold": all_hold,
             "printed_vs_derived": [c.to_dict() for c in comparisons] or None,
         }
-        click.echo(json.dumps(payload, indent=2))
+        echo_json(payload)
     else:
         click.echo(
             f"Model checks: scenario {sc.name} ({sc.model.name}, {sc.model.n} links, "

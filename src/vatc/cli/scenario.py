@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import click
 
-from vatc.scenarios import load_scenario, scenario_text, shipped_names
-
 
 @click.group()
 def scenario() -> None:
@@ -15,6 +13,8 @@ def scenario() -> None:
 @scenario.command("list")
 def list_scenarios() -> None:
     """List the scenarios shipped with vatc."""
+    from vatc.scenarios import load_scenario, shipped_names
+
     names = shipped_names()
     width = max(map(len, names)) + 2
     for name in names:
@@ -25,5 +25,7 @@ def list_scenarios() -> None:
 @click.argument("name", required=False)
 def show(name: str | None) -> None:
     """Print scenario NAME (a shipped name or a path) as TOML, to copy and edit."""
+    from vatc.scenarios import load_scenario, scenario_text
+
     load_scenario(name)  # validate first: a bad file is reported, not printed
     click.echo(scenario_text(name)[1], nl=False)

@@ -1,0 +1,139 @@
+"""What the commands print: metrics tables, aligned text tables, progress lines, JSON.
+
+One rendering module for every command, so that the same idea looks the same everywhere:
+JSON is always indented by two with non-finite numbers as ``null``; progress goes to stderr,
+by default only when stderr is a terminal.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+import unicodedata
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
+
+import click
+
+from vatc.outputs import to_json
+from vatc.simulation.metrics import METRIC_KEYS
+
+if TYPE_CHECKING:
+    from vatc.simulation.results import SimulationResult
+
+# label, unit of each metric, for the printed table
+METRIC_LABELS = {
+    "iae": ("IAE  ∫‖q̃‖dt", "rad·s"),
+    "ise": ("ISE  ∫‖q̃‖²dt", "rad²·s"),
+    "max_error": ("max ‖q̃‖", "rad"),
+    "settling_time": ("settling ‖q̃‖ < 0.01 rad", "s"),
+    "final_error": ("final ‖q̃‖", "rad"),
+    "theta_settling_time": ("settling θ̂ within 1% of θ", "s"),
+    "max_theta_error": ("max |θ̂ − θ|", ""),
+    "tail_rms_error": ("last 20%: RMS ‖q̃‖", "rad"),
+    "tail_max_theta_error": ("last 20%: max |θ̂ − θ|", ""),
+}
+TABLE_KEYS = (*METRIC_KEYS, "tail_rms_error", "tail_max_theta_error")
+
+
+def echo_json(data: Mapping) -> None:
+    """Print ``data`` as the one JSON shape of every command (indent 2, nan/inf → null)."""
+    click.echo(to_json(data))
+
+
+def _fmt(value: float | None) -> str:
+    if value is None:
+        return "not settled"
+    return f"{value:.6g}"
+
+
+def _pad(text: str, width: int) -> str:
+    """Left-justify by displayed width (combining marks such as the tilde of q̃ take none)."""
+    shown = sum(0 if unicodedata.combining(ch) else 1 for ch in text)
+    return text + " " * max(0, width - shown)
+
+
+def metrics_table(columns: Mapping[str, Mapping]) -> str:
+    """Metrics side by side: one row per metric of :data:`TABLE_KEYS` that the runs have, one
+    column per run (``vatc simulate``, ``compare`` and ``cosim`` print their metrics with it)."""
+    names = {
+        key: (f"{lbl} [{unit}]" if unit else lbl) for key, (lbl, unit) in METRIC_LABELS.items()
+    }
+    width = 2 + max(map(len, names.values()))  # len counts combining marks: spare room
+    head = " " * width + "".join(f"{name:>16s}" for name in columns)
+    lines = [head]
+    for key in TABLE_KEYS:
+        if all(key not in m for m in columns.values()):
+            continue
+        name = _pad(names[key], width)
+        lines.append(name + "".join(f"{_fmt(m[key]):>16s}" for m in columns.values()))
+    return "\n".join(lines)
+
+
+def text_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    """A plain aligned table with a dashed rule under the header."""
+    widths = [max(len(r[k]) for r in [header, *rows]) for k in range(len(header))]
+    lines = [
+        "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
+        for r in [header, *rows]
+    ]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+class Progress:
+    """Progress on stderr, the one reporter of every command.
+
+    ``enabled=None`` means: only when stderr is a terminal (``--progress/--no-progress``
+    override it). Call it with ``(t, horizon)`` for a run's percentage, or with a message for
+    a stage line; messages containing ``"boxes,"`` are live counters, shown on a terminal
+    only, overwritten in place.
+    """
+
+    def __init__(self, enabled: bool | None, label: str) -> None:
+        self.tty = sys.stderr.isatty()
+        self.enabled = self.tty if enabled is None else enabled
+        self.label = label
+        self._percent = -1
+        self._last = 0.0
+        self._live = False
+
+    def __call__(self, t: float | str, horizon: float | None = None) -> None:
+        if not self.enabled:
+            return
+        if isinstance(t, str):
+            self._message(t)
+            return
+        percent = int(100 * t / horizon) if horizon else 100
+        if percent != self._percent:
+            self._percent = percent
+            self._live = True
+            click.echo(f"\r{self.label}: t = {t:7.3f} s ({percent:3d}%)", err=True, nl=False)
+
+    def _message(self, message: str) -> None:
+        if "boxes," in message:
+            now = time.monotonic()
+            if self.tty and now - self._last > 0.1:
+                self._last = now
+                sys.stderr.write("\r\033[K" + message[:120])
+                sys.stderr.flush()
+                self._live = True
+            return
+        self._clear()
+        sys.stderr.write(f"{self.label}: {message}\n")
+        sys.stderr.flush()
+
+    def _clear(self) -> None:
+        if self._live:
+            sys.stderr.write("\r\033[K" if self.tty else "\n")
+            self._live = False
+
+    def done(self) -> None:
+        """End a live line (percentage or counter)."""
+        if self.enabled:
+            self._clear()
+
+
+def max_speed_line(result: SimulationResult, gamma_bar: float) -> str:
+    """max ‖q̇‖ of one run against γ̄ of A2."""
+    return f"max ‖q̇‖ along the run: {result.max_speed():.4g} rad/s (γ̄ = {gamma_bar:g})"

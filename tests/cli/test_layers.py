@@ -1,0 +1,102 @@
+"""The import graph runs one way through the stages, and click stays in vatc.cli.
+
+Every ``import`` in ``src/vatc`` (module level or inside functions: a lazy import that runs
+backwards is still a backwards dependency) is read with ``ast``; a module may import its own
+stage and the stages below it only.
+"""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import vatc
+
+ROOT = Path(vatc.__file__).parent
+
+# the data flow, lowest first; a stage may import itself and the stages before it
+LAYERS = [
+    {"errors", "outputs"},
+    {"model"},
+    {"control"},
+    {"scenarios"},
+    {"simulation"},
+    {"verification"},
+    {"fmu_build"},
+    {"cosim"},
+    {"sweep"},
+    {"cli", "__main__"},
+]
+RANK = {stage: rank for rank, stages in enumerate(LAYERS) for stage in stages}
+
+
+def _stage(module: str) -> str | None:
+    parts = module.split(".")
+    if parts[0] != "vatc" or len(parts) == 1:
+        return None
+    return parts[1]
+
+
+def _imports(path: Path) -> list[tuple[int, str]]:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found += [(node.lineno, alias.name) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            found.append((node.lineno, node.module))
+            found += [(node.lineno, f"{node.module}.{a.name}") for a in node.names]
+    return found
+
+
+def _modules() -> list[Path]:
+    return sorted(p for p in ROOT.rglob("*.py") if p.name != "__init__.py" or p.parent != ROOT)
+
+
+def test_every_stage_has_a_rank():
+    stages = {p.relative_to(ROOT).parts[0].removesuffix(".py") for p in _modules()}
+    assert stages <= set(RANK), f"stages without a layer: {sorted(stages - set(RANK))}"
+
+
+def test_no_import_runs_backwards():
+    backwards = []
+    for path in _modules():
+        own = path.relative_to(ROOT).parts[0].removesuffix(".py")
+        for line, module in _imports(path):
+            stage = _stage(module)
+            if stage is not None and stage in RANK and RANK[stage] > RANK[own]:
+                backwards.append(f"{path.relative_to(ROOT)}:{line} imports {module}")
+    assert not backwards, "\n".join(backwards)
+
+
+def test_click_only_in_the_cli():
+    users = [
+        f"{path.relative_to(ROOT)}:{line}"
+        for path in _modules()
+        if path.relative_to(ROOT).parts[0] != "cli"
+        for line, module in _imports(path)
+        if module.split(".")[0] == "click"
+    ]
+    assert not users, users
+
+
+def test_the_layer_test_sees_a_backwards_import(tmp_path):
+    bad = tmp_path / "bad.py"
+    bad.write_text("def f():\n    from vatc.cosim.master import Master\n", encoding="utf-8")
+    assert (2, "vatc.cosim.master.Master") in _imports(bad)
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["verify", "--help"], ["cosim", "--help"]])
+def test_help_loads_neither_casadi_nor_fmpy(argv):
+    code = (
+        "import sys\nfrom vatc.cli import main\n"
+        f"try:\n    main({argv!r})\nexcept SystemExit:\n    pass\n"
+        "heavy = sorted(m for m in ('casadi', 'fmpy', 'rerun', 'matplotlib') if m in sys.modules)\n"
+        "print('LOADED', heavy)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert "LOADED []" in out.stdout, out.stdout[-300:]
