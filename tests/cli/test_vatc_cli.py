@@ -39,7 +39,9 @@ def test_scenario_show_round_trips(runner, tmp_path):
     assert result.stdout == scenario_text("paper")[1]
     path = tmp_path / "copy.toml"
     path.write_text(result.stdout, encoding="utf-8")
-    assert load_scenario(str(path)).replace(source="paper") == load_scenario("paper")
+    copy = load_scenario(str(path))
+    assert copy.name == "copy"  # the copy is named after its file, not "paper"
+    assert copy.replace(source="paper", name="paper") == load_scenario("paper")
 
 
 def test_python_m_vatc_help():

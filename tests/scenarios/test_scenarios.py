@@ -65,7 +65,9 @@ def test_paper_literal_differs_only_in_gravity():
 def test_load_from_path_round_trip(tmp_path):
     path = tmp_path / "mine.toml"
     path.write_text(scenario_text("paper")[1], encoding="utf-8")
-    assert load_scenario(str(path)).replace(source="paper") == load_scenario("paper")
+    mine = load_scenario(str(path))
+    assert mine.name == "mine"  # named after its file: `scenario show` copies no name
+    assert mine.replace(source="paper", name="paper") == load_scenario("paper")
 
 
 def test_plant_deviation(paper_data):

@@ -24,7 +24,7 @@ def test_simulate_csv_and_json_shape(short_paper, tmp_path):
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
     assert set(data["metrics"]) == set(METRIC_KEYS)
-    assert data["diverged_at"] is None and data["scenario"] == "paper"
+    assert data["diverged_at"] is None and data["scenario"] == "short"
     cols = read_csv(out)
     expected = ["time"] + [f"{k}[{i}]" for k in ("q", "dq", "q_ref", "e", "tau") for i in (1, 2)]
     assert list(cols) == expected + ["theta_hat[1]"]
@@ -55,7 +55,7 @@ def test_compare_plot(short_paper, tmp_path):
     result = run("compare", str(short_paper), "--plot", str(tmp_path / "figs"))
     assert result.exit_code == 0, result.output
     pngs = sorted(p.name for p in (tmp_path / "figs").glob("*.png"))
-    assert pngs == ["paper-fig2-tracking-error.png", "paper-fig3-parameter-estimate.png"]
+    assert pngs == ["short-fig2-tracking-error.png", "short-fig3-parameter-estimate.png"]
 
 
 def test_compare_cosim_runs_both_laws_through_the_fmus(short_paper, tmp_path):

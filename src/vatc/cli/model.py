@@ -1,10 +1,11 @@
-"""``vatc model check``: the model's properties P1, P2, P5 and the printed regressor.
+"""``vatc model check`` and ``vatc model show``: the model's properties, and the model itself.
 
-Prints the measured residuals of P1, P2, P5 and of linearity in θ (:mod:`vatc.model.checks`)
-and, for the paper's arm (two links, absolute angles, θ = [m2]), the computed table of where
-the printed Φ_d and Λ of section 3 differ from the derivation (:mod:`vatc.model.paper`), for
-the scenario's arm and for a length variant (l1 ≠ l2) of it. Exit code 0 when every model
-check holds, 1 when one fails; a differing printed term is a finding, not a failure.
+``check`` prints the measured residuals of P1, P2, P5 and of linearity in θ
+(:mod:`vatc.model.checks`) and, for the paper's arm (two links, absolute angles, θ = [m2]),
+the computed table of where the printed Φ_d and Λ of section 3 differ from the derivation
+(:mod:`vatc.model.printed_regressor`), for the scenario's arm and for a length variant
+(l1 ≠ l2) of it. Exit code 0 when every model check holds, 1 when one fails; a differing
+printed term is a finding, not a failure.
 """
 
 from __future__ import annotations
@@ -93,7 +94,7 @@ def check(scenario: str | None, as_json: bool, samples: str, seed: str) -> None:
     """
     from vatc.model.checks import run_checks
     from vatc.model.dynamics import ManipulatorModel
-    from vatc.model.paper import compare_printed, is_paper_form, length_variant
+    from vatc.model.printed_regressor import compare_printed, is_paper_form, length_variant
     from vatc.scenarios import load_scenario
 
     n_samples = _positive_int(samples, "--samples")

@@ -23,6 +23,7 @@ import casadi as ca
 import numpy as np
 
 from vatc.errors import VatcInputError
+from vatc.validate import number
 
 KINDS = ("none", "exponential", "power", "sigma")
 _COEFFS = {"none": (), "exponential": ("a", "b"), "power": ("a", "p"), "sigma": ("sigma",)}
@@ -42,11 +43,8 @@ class LambdaSchedule:
         if self.kind not in KINDS:
             raise VatcInputError("lambda_schedule.kind", "one of " + ", ".join(KINDS), self.kind)
         for name in ("a", "b", "p"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise VatcInputError(f"lambda_schedule.{name}", "a number", value)
-            if not math.isfinite(value) or value < 0:
-                raise VatcInputError(f"lambda_schedule.{name}", "a non-negative number", value)
+            value = number(getattr(self, name), f"lambda_schedule.{name}", nonneg=True)
+            object.__setattr__(self, name, value)
 
     @classmethod
     def none(cls) -> LambdaSchedule:

@@ -22,6 +22,7 @@ import casadi as ca
 import numpy as np
 
 from vatc.errors import VatcInputError
+from vatc.validate import number, vector
 
 KINDS = ("sine_cosine", "setpoint", "quintic")
 _KEYS = {
@@ -29,30 +30,6 @@ _KEYS = {
     "setpoint": {"kind", "q"},
     "quintic": {"kind", "q_start", "q_end", "duration", "start_time"},
 }
-
-
-def _vector(value: object, n: int, field: str, *, scalar_ok: bool = False) -> tuple[float, ...]:
-    if scalar_ok and isinstance(value, (int, float)) and not isinstance(value, bool):
-        value = [value] * n
-    if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != n:
-        what = f"a number or an array of {n} numbers" if scalar_ok else f"an array of {n} numbers"
-        raise VatcInputError(field, what, value)
-    out = []
-    for x in value:
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-            raise VatcInputError(field, f"an array of {n} finite numbers", value)
-        out.append(float(x))
-    return tuple(out)
-
-
-def _number(value: object, field: str, *, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise VatcInputError(field, "a finite number", value)
-    if positive and value <= 0:
-        raise VatcInputError(field, "a positive number", value)
-    if value < 0:
-        raise VatcInputError(field, "a non-negative number", value)
-    return float(value)
 
 
 @dataclass(frozen=True)
@@ -68,14 +45,14 @@ class Trajectory:
         cls, amplitude: float | Sequence[float], omega: float, n: int = 2
     ) -> Trajectory:
         """q_d = (A sin ωt, A cos ωt, ...): the paper's reference."""
-        amp = _vector(amplitude, n, "trajectory.amplitude", scalar_ok=True)
-        omega = _number(omega, "trajectory.omega")
+        amp = vector(amplitude, n, "trajectory.amplitude", scalar_ok=True)
+        omega = number(omega, "trajectory.omega", nonneg=True)
         return cls("sine_cosine", n, (("amplitude", amp), ("omega", omega)))
 
     @classmethod
     def setpoint(cls, q: Sequence[float]) -> Trajectory:
         """A constant reference."""
-        qv = _vector(q, len(q) if isinstance(q, Sequence) else 0, "trajectory.q")
+        qv = vector(q, len(q) if isinstance(q, Sequence) else 0, "trajectory.q")
         return cls("setpoint", len(qv), (("q", qv),))
 
     @classmethod
@@ -92,10 +69,10 @@ class Trajectory:
             "quintic",
             n,
             (
-                ("duration", _number(duration, "trajectory.duration", positive=True)),
-                ("q_end", _vector(q_end, n, "trajectory.q_end")),
-                ("q_start", _vector(q_start, n, "trajectory.q_start")),
-                ("start_time", _number(start_time, "trajectory.start_time")),
+                ("duration", number(duration, "trajectory.duration", positive=True)),
+                ("q_end", vector(q_end, n, "trajectory.q_end")),
+                ("q_start", vector(q_start, n, "trajectory.q_start")),
+                ("start_time", number(start_time, "trajectory.start_time", nonneg=True)),
             ),
         )
 
@@ -119,9 +96,9 @@ class Trajectory:
         if kind == "sine_cosine":
             return cls.sine_cosine(data["amplitude"], data["omega"], n)
         if kind == "setpoint":
-            return cls.setpoint(_vector(data["q"], n, "trajectory.q"))
+            return cls.setpoint(vector(data["q"], n, "trajectory.q"))
         return cls.quintic(
-            _vector(data["q_start"], n, "trajectory.q_start"),
+            vector(data["q_start"], n, "trajectory.q_start"),
             data["q_end"],
             data["duration"],
             data.get("start_time", 0.0),

@@ -47,9 +47,8 @@ from vatc.cosim.fmus import (
     plant_inputs,
     plant_outputs,
 )
-from vatc.errors import VatcInputError
 from vatc.model import lyapunov_v, model_of
-from vatc.scenarios import Scenario
+from vatc.scenarios import Scenario, step_count
 from vatc.simulation.divergence import first_divergence
 from vatc.simulation.results import SimulationResult
 
@@ -93,13 +92,7 @@ class CosimResult(SimulationResult):
 def communication_grid(scenario: Scenario, step: float | None) -> tuple[float, int]:
     """(H, N): the communication step and the number of steps over the horizon."""
     h = scenario.step if step is None else step
-    if isinstance(h, bool) or not isinstance(h, (int, float)) or not math.isfinite(h) or h <= 0:
-        raise VatcInputError("--step", "a positive step in seconds", step)
-    n_steps = int(round(scenario.horizon / h))
-    if n_steps < 1 or abs(n_steps * h - scenario.horizon) > 1e-9 * max(1.0, scenario.horizon):
-        raise VatcInputError(
-            "--step", f"a step that divides the horizon ({scenario.horizon:g} s)", step
-        )
+    n_steps = step_count(scenario.horizon, h, "--step")
     return float(h), n_steps
 
 

@@ -91,11 +91,11 @@ def arm_points(model: ManipulatorModel, q: np.ndarray) -> np.ndarray:
     q = np.atleast_2d(np.asarray(q, dtype=float))
     d = model.description
     phi = model.link_angles(q.T)  # absolute link angles, as the dynamics use them
-    gamma = d.gravity_angle
+    gravity_angle = d.gravity_angle
     pts = np.zeros((q.shape[0], d.n + 1, 2))
     for i, link in enumerate(d.links):
-        pts[:, i + 1, 0] = pts[:, i, 0] + link.l * np.sin(phi[i] - gamma)
-        pts[:, i + 1, 1] = pts[:, i, 1] + link.l * np.cos(phi[i] - gamma)
+        pts[:, i + 1, 0] = pts[:, i, 0] + link.l * np.sin(phi[i] - gravity_angle)
+        pts[:, i + 1, 1] = pts[:, i, 1] + link.l * np.cos(phi[i] - gravity_angle)
     return pts
 
 

@@ -29,27 +29,13 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from vatc.errors import VatcInputError
+from vatc.validate import number
 
 LINK_FIELDS = ("m", "l", "lc", "I")  # a physically parametrised link
 BASE_FIELDS = ("m", "l", "mlc", "J")  # a link parametrised by its base (linear) parameters
 ALL_FIELDS = ("m", "l", "lc", "I", "mlc", "J")
 ANGLE_CONVENTIONS = ("absolute", "relative")
 GRAVITY_DIRECTIONS = {"hanging": 0.0, "upright": math.pi}
-
-
-def _finite(
-    value: object, field_name: str, *, positive: bool = False, nonneg: bool = False
-) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise VatcInputError(field_name, "a number", value)
-    x = float(value)
-    if not math.isfinite(x):
-        raise VatcInputError(field_name, "a finite number", value)
-    if positive and x <= 0:
-        raise VatcInputError(field_name, "a positive number", value)
-    if nonneg and x < 0:
-        raise VatcInputError(field_name, "a non-negative number", value)
-    return x
 
 
 @dataclass(frozen=True)
@@ -62,10 +48,10 @@ class Link:
     I: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "m", _finite(self.m, "m", positive=True))
-        object.__setattr__(self, "l", _finite(self.l, "l", positive=True))
-        object.__setattr__(self, "lc", _finite(self.lc, "lc"))
-        object.__setattr__(self, "I", _finite(self.I, "I", nonneg=True))
+        object.__setattr__(self, "m", number(self.m, "m", positive=True))
+        object.__setattr__(self, "l", number(self.l, "l", positive=True))
+        object.__setattr__(self, "lc", number(self.lc, "lc"))
+        object.__setattr__(self, "I", number(self.I, "I", nonneg=True))
 
     @classmethod
     def point_mass_at_tip(cls, m: float, l: float) -> Link:
@@ -99,8 +85,8 @@ class ArmDescription:
         object.__setattr__(self, "links", links)
         if self.angles not in ANGLE_CONVENTIONS:
             raise VatcInputError("angles", "one of " + ", ".join(ANGLE_CONVENTIONS), self.angles)
-        object.__setattr__(self, "gravity", _finite(self.gravity, "gravity", nonneg=True))
-        object.__setattr__(self, "gravity_angle", _finite(self.gravity_angle, "gravity_angle"))
+        object.__setattr__(self, "gravity", number(self.gravity, "gravity", nonneg=True))
+        object.__setattr__(self, "gravity_angle", number(self.gravity_angle, "gravity_angle"))
         unknown = tuple(self.unknown)
         for p in unknown:
             if not isinstance(p, str) or _parse_name(p, len(links)) is None:
@@ -249,9 +235,9 @@ def _changed_link(link: Link, change: Mapping[str, float], i: int, base: bool) -
         fields.update(change)
         return Link(**fields)
     # Base parameters: hold m, mlc, J (the changed ones and the others' current values).
-    m = _finite(change.get("m", link.m), "m", positive=True)
-    mlc = _finite(change.get("mlc", _link_value(link, "mlc")), "mlc")
-    J = _finite(change.get("J", _link_value(link, "J")), "J", nonneg=True)
+    m = number(change.get("m", link.m), "m", positive=True)
+    mlc = number(change.get("mlc", _link_value(link, "mlc")), "mlc")
+    J = number(change.get("J", _link_value(link, "J")), "J", nonneg=True)
     inertia = J - mlc * mlc / m
     if inertia < -1e-12 * max(J, 1.0):
         # A rigid body's inertia about its centre of mass is >= 0: J >= m lc² = mlc²/m.
@@ -294,8 +280,8 @@ def _from_mapping(cls, data: Mapping) -> ArmDescription:
                     raise VatcInputError("shape", "one of " + ", ".join(_SHAPES), shape)
                 if "lc" in raw or "I" in raw:
                     raise VatcInputError("shape", "either shape or lc/I, not both", shape)
-                m = _finite(raw["m"], "m", positive=True)
-                length = _finite(raw["l"], "l", positive=True)
+                m = number(raw["m"], "m", positive=True)
+                length = number(raw["l"], "l", positive=True)
                 links.append(getattr(Link, shape)(m, length))
             else:
                 if "lc" not in raw:
@@ -311,7 +297,7 @@ def _from_mapping(cls, data: Mapping) -> ArmDescription:
             )
         gravity_angle = GRAVITY_DIRECTIONS[direction]
     else:
-        gravity_angle = math.radians(_finite(direction, "model.gravity_direction"))
+        gravity_angle = math.radians(number(direction, "model.gravity_direction"))
     unknown = data.get("unknown", ["m2"])
     if not isinstance(unknown, Sequence) or isinstance(unknown, str):
         raise VatcInputError("model.unknown", "an array of parameter names", unknown)

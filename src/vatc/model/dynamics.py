@@ -121,7 +121,7 @@ class ManipulatorModel:
         q, dq = s.q, s.dq
         phi = self.link_angles(q)
         dphi = ca.jtimes(ca.vertcat(*phi), q, dq)
-        grav, gamma = self.description.gravity, self.description.gravity_angle
+        grav, gravity_angle = self.description.gravity, self.description.gravity_angle
 
         links = [self._link(i + 1) for i in range(n)]
         kinetic = 0
@@ -139,9 +139,9 @@ class ManipulatorModel:
                     kinetic += (m * l_k * links[j]["l"]) * c * dphi[k] * dphi[j]
                 kinetic += (mlc * l_k) * ca.cos(phi[i] - phi[k]) * dphi[k] * dphi[i]
             kinetic += 0.5 * J * dphi[i] ** 2
-            # g·p with gravity of magnitude g pointing at angle gamma from the zero axis.
-            height = sum(links[k]["l"] * ca.cos(phi[k] - gamma) for k in range(i))
-            potential += -m * grav * height - mlc * grav * ca.cos(phi[i] - gamma)
+            # g·p with gravity of magnitude g pointing at gravity_angle from the zero axis.
+            height = sum(links[k]["l"] * ca.cos(phi[k] - gravity_angle) for k in range(i))
+            potential += -m * grav * height - mlc * grav * ca.cos(phi[i] - gravity_angle)
 
         M = ca.hessian(kinetic, dq)[0]
         M = ca.substitute(M, dq, ca.SX.zeros(n))  # T is quadratic in q̇: M does not depend on it

@@ -1,7 +1,7 @@
 """The printed Φ_d and Λ of section 3 against the derivation (NOTES.md, erratum 1).
 
-The comparison is computed by vatc.model.paper; these tests assert its findings, and check
-the comparator itself: against a textbook closed form it must find no difference.
+The comparison is computed by vatc.model.printed_regressor; these tests assert its findings,
+and check the comparator itself: against a textbook closed form it must find no difference.
 """
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from vatc.model import paper as paper_mod
 from vatc.model import paper_arm
-from vatc.model.paper import (
+from vatc.model import printed_regressor as paper_mod
+from vatc.model.printed_regressor import (
     basis_names,
     basis_values,
     compare_printed,
