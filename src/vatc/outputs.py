@@ -9,6 +9,7 @@ would (0666 less the umask) before the rename.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 import os
@@ -41,6 +42,19 @@ def output_folder(option: str, path: str | os.PathLike, *, create: bool = False)
         raise VatcInputError(option, "a path in an existing folder", str(path))
     if target.is_dir():
         raise VatcInputError(option, "a file name, not a folder", str(path))
+    return folder
+
+
+def output_dir(option: str, path: str | os.PathLike) -> Path:
+    """The folder ``path`` (an option naming a folder, e.g. --plot, fmu build --out), created
+    with its parents if missing; a path that cannot be a folder is one line naming ``option``."""
+    folder = Path(path)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise VatcInputError(
+            option, "a folder that can be created", f"{folder}: {err.strerror}"
+        ) from None
     return folder
 
 
@@ -84,7 +98,10 @@ def write_text(path: str | os.PathLike, text: str) -> None:
 
 
 def jsonable(value: object) -> object:
-    """``value`` with numpy types as plain ones and non-finite floats as None."""
+    """``value`` with numpy types as plain ones, non-finite floats as None, and dataclasses
+    as the mapping of their fields (the one JSON form of every record vatc prints)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
     if isinstance(value, Mapping):
         return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):

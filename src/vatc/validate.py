@@ -52,10 +52,3 @@ def vector(
             raise VatcInputError(field, f"an array of {n} positive numbers", value)
         out.append(float(x))
     return tuple(out)
-
-
-def required(table: object, key: str, where: str, what: str) -> object:
-    """``table[key]``, or the error naming ``where + key`` as missing."""
-    if not isinstance(table, dict) or key not in table:
-        raise VatcInputError(f"{where}{key}", f"{what} (missing)")
-    return table[key]

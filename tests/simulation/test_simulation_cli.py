@@ -23,8 +23,10 @@ def test_simulate_csv_and_json_shape(short_paper, tmp_path):
     result = run("simulate", str(short_paper), "--csv", str(out), "--json")
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
-    assert set(data["metrics"]) == set(METRIC_KEYS)
-    assert data["diverged_at"] is None and data["scenario"] == "short"
+    assert data["scenario"] == "short" and list(data["runs"]) == ["scenario"]
+    run_ = data["runs"]["scenario"]
+    assert set(METRIC_KEYS) <= set(run_["metrics"])
+    assert run_["diverged_at"] is None
     cols = read_csv(out)
     expected = ["time"] + [f"{k}[{i}]" for k in ("q", "dq", "q_ref", "e", "tau") for i in (1, 2)]
     assert list(cols) == expected + ["theta_hat[1]"]
@@ -45,9 +47,10 @@ def test_compare_json_shape(short_paper):
     result = run("compare", str(short_paper), "--json", "--sigma", "0.5")
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
-    assert list(data) == ["variant", "traditional", "sigma"]
-    for metrics in data.values():
-        assert set(METRIC_KEYS) <= set(metrics)
+    assert data["scenario"] == "short"
+    assert list(data["runs"]) == ["variant", "traditional", "sigma"]
+    for run_ in data["runs"].values():
+        assert set(METRIC_KEYS) <= set(run_["metrics"])
 
 
 def test_compare_plot(short_paper, tmp_path):
@@ -63,11 +66,11 @@ def test_compare_cosim_runs_both_laws_through_the_fmus(short_paper, tmp_path):
     rrd = tmp_path / "run.rrd"
     result = run("compare", str(short_paper), "--cosim", "--rrd", str(rrd), "--json")
     assert result.exit_code == 0, result.output
-    report = json.loads(result.stdout)
+    report = json.loads(result.stdout)["runs"]
     assert set(report) == {"variant", "traditional"}
     assert report["variant"]["diverged_at"] is None
     # Same start, same reference: the laws differ only through λ(t), so the IAEs differ.
-    assert report["variant"]["iae"] != report["traditional"]["iae"]
+    assert report["variant"]["metrics"]["iae"] != report["traditional"]["metrics"]["iae"]
     assert rrd.stat().st_size > 0
 
 
@@ -150,7 +153,7 @@ def test_bad_options_exit_2(short_paper):
     assert run("compare", str(short_paper), "--rrd", "x.rrd").exit_code == 2
 
 
-@pytest.mark.parametrize("option", [["--sigma", "0.1"], ["--dq-noise", "0.05"], ["--rtol", "1e-6"]])
+@pytest.mark.parametrize("option", [["--sigma", "0.1"], ["--dq-noise", "0.05"], ["--ode-rtol", "1e-6"]])
 def test_compare_cosim_refuses_reference_only_options(short_paper, option):
     result = run("compare", str(short_paper), "--cosim", *option)
     assert result.exit_code == 2

@@ -42,5 +42,6 @@ def test_verify_suggested_text_exit_zero():
 def test_verify_bad_input_exit_two(tmp_path):
     res = CliRunner().invoke(main, ["verify", str(tmp_path / "missing.toml")])
     assert res.exit_code == 2
-    res = CliRunner().invoke(main, ["verify", "-q", "--report", str(tmp_path / "no/dir/x.md")])
+    (tmp_path / "file").write_text("")  # a folder that cannot be created: under a file
+    res = CliRunner().invoke(main, ["verify", "-q", "--report", str(tmp_path / "file/x.md")])
     assert res.exit_code == 2

@@ -11,7 +11,14 @@ from typing import TYPE_CHECKING
 
 import click
 
-from vatc.cli.render import echo_json, max_speed_line, metrics_table
+from vatc.cli.options import (
+    grid_options,
+    load,
+    progress_options,
+    progress_reporter,
+    scenario_argument,
+)
+from vatc.cli.render import echo_json, max_speed_line, metrics_table, run_json, scenario_json
 
 if TYPE_CHECKING:  # imported lazily below: the CLI starts without casadi/fmpy
     from vatc.cosim.master import CosimResult
@@ -21,13 +28,8 @@ EXIT_INTERRUPTED = 130
 
 
 @click.command()
-@click.argument("scenario", required=False)
-@click.option(
-    "--step",
-    type=float,
-    metavar="H",
-    help="Communication step in s (default: the scenario's step).",
-)
+@scenario_argument
+@grid_options
 @click.option(
     "--csv",
     "csv_path",
@@ -51,23 +53,21 @@ EXIT_INTERRUPTED = 130
     type=click.Path(dir_okay=False),
     help="Plant FMU to use (with --controller) instead of building one.",
 )
-@click.option(
-    "--progress/--no-progress",
-    default=True,
-    show_default=True,
-    help="Progress on stderr for runs longer than a second.",
-)
+@progress_options
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def cosim(
     scenario: str | None,
+    overrides: tuple[str, ...],
     step: float | None,
+    horizon: float | None,
     csv_path: str | None,
     rrd: str | None,
     spawn: bool,
     connect: str | None,
     controller: str | None,
     plant: str | None,
-    progress: bool,
+    progress: bool | None,
+    quiet: bool,
     as_json: bool,
 ) -> None:
     """Co-simulate the controller and plant FMUs of SCENARIO (default: paper).
@@ -79,12 +79,15 @@ def cosim(
     """
     from vatc.cosim.compare import record_runs
     from vatc.outputs import output_folder
-    from vatc.scenarios import load_scenario
     from vatc.simulation.results import write_csv
 
-    sc = load_scenario(scenario)
-    if csv_path is not None:
-        output_folder("--csv", csv_path)
+    # --step is the master's communication step (FMUs given with --controller/--plant keep
+    # their build); --horizon and --set change the scenario
+    sc = load(scenario, overrides, horizon=horizon)
+    for option, path in (("--csv", csv_path), ("--rrd", rrd)):
+        if path is not None:
+            output_folder(option, path, create=True)
+    bar = progress_reporter(progress, quiet, f"vatc cosim {sc.name}")
     results = record_runs(
         [("", sc)],
         rrd=rrd,
@@ -93,8 +96,9 @@ def cosim(
         controller=controller,
         plant=plant,
         step=step,
-        progress=progress,
+        progress=bar,
     )
+    bar.done()
     result = results[""]
     if csv_path is not None:
         write_csv(csv_path, result.csv_columns())
@@ -108,42 +112,42 @@ def cosim(
 
 
 def _report(result: CosimResult, as_json: bool, csv_path: str | None, rrd: str | None) -> None:
-    metrics = result.metrics()
+    from vatc.outputs import jsonable
+
+    metrics = result.all_metrics()
     fault = result.fault
-    data = {
-        "scenario": result.scenario.name,
-        "step": result.step,
-        "steps": result.steps,
-        "stepping_time": result.stepping_time,
-        "steps_per_second": result.steps_per_second,
-        "wall_time": result.wall_time,
-        "metrics": metrics,
-        "max_speed": result.max_speed(),
-        "V_initial": float(result.V[0]) if len(result.V) else None,
-        "V_final": float(result.V[-1]) if len(result.V) else None,
-        "theta_hat_final": result.theta_hat[-1].tolist() if len(result.time) else None,
-        "theta": result.theta.tolist(),
-        "fault": None
-        if fault is None
-        else {
-            "time": fault.time,
-            "source": fault.source,
-            "call": fault.call,
-            "status": fault.status,
-            "message": fault.message,
-            "text": str(fault),
-        },
-        "controller": result.info.get("controller"),
-        "plant": result.info.get("plant"),
-        "csv": csv_path,
-        "rrd": rrd,
-    }
+    sc = result.scenario
+    run = run_json(
+        sc.lambda_schedule.describe(),
+        metrics,
+        max_speed=result.max_speed(),
+        diverged_at=result.diverged_at,
+        divergence_reason=result.divergence_reason,
+        V_initial=float(result.V[0]) if len(result.V) else None,
+        V_final=float(result.V[-1]) if len(result.V) else None,
+        theta_hat_final=result.theta_hat[-1].tolist() if len(result.time) else None,
+        theta=result.theta.tolist(),
+        fault=None if fault is None else {**jsonable(fault), "text": str(fault)},
+    )
+    data = scenario_json(
+        sc,
+        {"cosim": run},
+        communication_step=result.step,
+        steps=result.steps,
+        stepping_time=result.stepping_time,
+        steps_per_second=result.steps_per_second,
+        wall_time=result.wall_time,
+        controller=result.info.get("controller"),
+        plant=result.info.get("plant"),
+        csv=csv_path,
+        rrd=rrd,
+    )
     if as_json:
         echo_json(data)
         return
     t_end = result.time[-1] if len(result.time) else 0.0
     click.echo(
-        f"vatc cosim: {result.scenario.name}, H = {result.step * 1e3:g} ms, "
+        f"vatc cosim: {sc.name}, H = {result.step * 1e3:g} ms, "
         f"{result.steps} steps to t = {t_end:g} s"
     )
     click.echo(
@@ -152,11 +156,11 @@ def _report(result: CosimResult, as_json: bool, csv_path: str | None, rrd: str |
     )
     if len(result.time):
         click.echo(metrics_table({"cosim": metrics}))
-        click.echo(max_speed_line(result, result.scenario.gamma_bar))
-        click.echo(f"V(0) → V(T): {data['V_initial']:.6g} → {data['V_final']:.6g}")
-        th = ", ".join(f"{x:.6g}" for x in data["theta_hat_final"])
-        truth = ", ".join(f"{x:.6g}" for x in data["theta"])
+        click.echo(max_speed_line(result, sc.gamma_bar))
+        click.echo(f"V(0) → V(T): {run['V_initial']:.6g} → {run['V_final']:.6g}")
+        th = ", ".join(f"{x:.6g}" for x in run["theta_hat_final"])
+        truth = ", ".join(f"{x:.6g}" for x in run["theta"])
         click.echo(f"θ̂(T) (true θ): {th} ({truth})")
-    for name, path in (("csv", csv_path), ("rrd", rrd)):
+    for path in (csv_path, rrd):
         if path:
-            click.echo(f"{name}: {path}")
+            click.echo(f"wrote {path}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 
+from vatc.cli.options import load, scenario_argument
 from vatc.cli.render import echo_json
 
 
@@ -13,7 +14,7 @@ def fmu() -> None:
 
 
 @fmu.command()
-@click.argument("scenario", required=False)
+@scenario_argument
 @click.option(
     "--out",
     "out_dir",
@@ -23,7 +24,7 @@ def fmu() -> None:
     help="Folder for controller.fmu and plant.fmu.",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the paths and GUIDs as JSON.")
-def build(scenario: str | None, out_dir: str, as_json: bool) -> None:
+def build(scenario: str | None, overrides: tuple[str, ...], out_dir: str, as_json: bool) -> None:
     """Build controller.fmu and plant.fmu for SCENARIO (default: paper).
 
     The controller is (11)-(12) with the scenario's gains, schedule and reference as start
@@ -31,9 +32,10 @@ def build(scenario: str | None, out_dir: str, as_json: bool) -> None:
     ($CC, else cc). Existing files are replaced only when both FMUs have compiled.
     """
     from vatc.fmu_build.builder import build_fmus_detailed
-    from vatc.scenarios import load_scenario
+    from vatc.outputs import output_dir
 
-    built = build_fmus_detailed(load_scenario(scenario), out_dir)
+    sc = load(scenario, overrides)
+    built = build_fmus_detailed(sc, output_dir("--out", out_dir))
     if as_json:
         echo_json({role: {"path": str(p), "guid": g} for role, (p, g) in built.items()})
         return
@@ -42,15 +44,14 @@ def build(scenario: str | None, out_dir: str, as_json: bool) -> None:
 
 
 @fmu.command()
-@click.argument("scenario", required=False)
+@scenario_argument
 @click.option("--json", "as_json", is_flag=True, help="Print the variables as JSON.")
-def variables(scenario: str | None, as_json: bool) -> None:
+def variables(scenario: str | None, overrides: tuple[str, ...], as_json: bool) -> None:
     """Print the variable tables of both FMUs for SCENARIO (as in docs/fmu.md)."""
     from vatc.fmu_build.builder import fmu_specs
     from vatc.fmu_build.model_description import variables_markdown
-    from vatc.scenarios import load_scenario
 
-    specs = dict(zip(("controller", "plant"), fmu_specs(load_scenario(scenario)), strict=True))
+    specs = dict(zip(("controller", "plant"), fmu_specs(load(scenario, overrides)), strict=True))
     if as_json:
         out = {
             role: [

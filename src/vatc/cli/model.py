@@ -15,6 +15,7 @@ import sys
 
 import click
 
+from vatc.cli.options import load, scenario_argument
 from vatc.cli.render import echo_json, text_table
 from vatc.errors import VatcInputError
 
@@ -75,7 +76,7 @@ def model() -> None:
 
 
 @model.command()
-@click.argument("scenario", required=False)
+@scenario_argument
 @click.option("--json", "as_json", is_flag=True, help="Print the results as JSON.")
 @click.option(
     "--samples", default="1000", show_default=True, metavar="N", help="Random states per check."
@@ -83,7 +84,9 @@ def model() -> None:
 @click.option(
     "--seed", default="0", show_default=True, metavar="S", help="Seed of the random states."
 )
-def check(scenario: str | None, as_json: bool, samples: str, seed: str) -> None:
+def check(
+    scenario: str | None, overrides: tuple[str, ...], as_json: bool, samples: str, seed: str
+) -> None:
     """Check P1, P2 and P5 on the model of SCENARIO, and the printed regressor.
 
     P1: dM/dt - 2C skew-symmetric (2). P2: M symmetric positive definite (3). P5: the
@@ -95,7 +98,6 @@ def check(scenario: str | None, as_json: bool, samples: str, seed: str) -> None:
     from vatc.model.checks import run_checks
     from vatc.model.dynamics import ManipulatorModel
     from vatc.model.printed_regressor import compare_printed, is_paper_form, length_variant
-    from vatc.scenarios import load_scenario
 
     n_samples = _positive_int(samples, "--samples")
     try:
@@ -104,7 +106,7 @@ def check(scenario: str | None, as_json: bool, samples: str, seed: str) -> None:
         raise VatcInputError("--seed", "an integer", seed) from None
     if seed_value < 0:
         raise VatcInputError("--seed", "a non-negative integer", seed)
-    sc = load_scenario(scenario)  # rejects a θ the dynamics are not linear in (P5)
+    sc = load(scenario, overrides)  # rejects a θ the dynamics are not linear in (P5)
     manipulator = ManipulatorModel(sc.model)
     results = run_checks(manipulator, samples=n_samples, seed=seed_value)
     comparisons = []
@@ -140,3 +142,90 @@ def check(scenario: str | None, as_json: bool, samples: str, seed: str) -> None:
             )
     if not all_hold:
         sys.exit(1)
+
+
+@model.command()
+@scenario_argument
+@click.option("--latex", is_flag=True, help="Print LaTeX (bmatrix) instead of text.")
+@click.option(
+    "--json",
+    "as_json",
+    is_flag=True,
+    help="Print JSON: each entry as a Python-evaluable expression (*, **, sin, cos).",
+)
+def show(scenario: str | None, overrides: tuple[str, ...], latex: bool, as_json: bool) -> None:
+    """Print the derived M(q), C(q, q̇), g(q), Φ and Λ of SCENARIO's arm, simplified.
+
+    The model of (1) as vatc derives it from the Lagrangian (C by Christoffel symbols) and
+    the split of P5 (9), M v + C(q, w) w + g = Φ(v, w, q) θ + Λ(v, w, q): entries are
+    sums of terms in the parameters (θ unknown, θ0 known, by name; known parameters equal
+    to 0 are dropped), the joint variables q1, dq1, v1, w1, ... and sin/cos of the angles,
+    so they can be checked against a model written by hand.
+    """
+    from vatc.model import model_of
+    from vatc.model.pretty import EXPRESSIONS, matrix, model_expressions
+
+    if latex and as_json:
+        raise VatcInputError("--latex/--json", "at most one of them", "both")
+    sc = load(scenario, overrides)
+    d = sc.model
+    m = model_of(d)
+    known = dict(zip(d.known_names(), m.theta0.tolist(), strict=True))
+    true_theta = dict(zip(d.unknown, m.theta.tolist(), strict=True))
+    dropped = [name for name, value in known.items() if value == 0]
+    exprs = model_expressions(m)
+    style = "plain" if as_json else "latex" if latex else "text"
+    entries = {key: matrix(e, style) for key, e in exprs.items()}
+    if as_json:
+        echo_json(
+            {
+                "scenario": sc.name,
+                "model": d.name,
+                "links": d.n,
+                "angles": d.angles,
+                "gravity": d.gravity,
+                "theta": true_theta,
+                "theta0": known,
+                "dropped": dropped,
+                "expressions": {EXPRESSIONS[k]: v for k, v in entries.items()},
+            }
+        )
+        return
+    values = ", ".join(f"{k} = {v:g}" for k, v in {**known, **true_theta}.items())
+    head = (
+        f"Model of scenario {sc.name}: {d.name}, {d.n} links, {d.angles} angles, "
+        f"g = {d.gravity:g} m/s²; θ = [{', '.join(d.unknown)}]"
+    )
+    if latex:
+        click.echo(f"% {head}\n% values: {values}")
+        if dropped:
+            click.echo(f"% dropped (= 0): {', '.join(dropped)}")
+        for key, rows in entries.items():
+            body = r" \\ ".join(" & ".join(row) for row in rows)
+            click.echo(f"{_LATEX_NAMES[key]} = \\begin{{bmatrix}} {body} \\end{{bmatrix}}")
+        return
+    click.echo(head)
+    click.echo(f"values: {values}" + (f" (dropped, = 0: {', '.join(dropped)})" if dropped else ""))
+    click.echo("P5 (9): M v + C(q, w) w + g = Φ θ + Λ")
+    for key, rows in entries.items():
+        click.echo(f"\n{_TEXT_NAMES[key]}:")
+        for i, row in enumerate(rows, start=1):
+            for j, entry in enumerate(row, start=1):
+                index = f"[{i},{j}]" if len(row) > 1 else f"[{i}]"
+                click.echo(f"  {index:7s} {entry}")
+
+
+_LATEX_NAMES = {
+    "M": "M(q)",
+    "C": r"C(q, \dot{q})",
+    "g": "g(q)",
+    "Phi": r"\Phi(v, w, q)",
+    "Lambda": r"\Lambda(v, w, q)",
+}
+_TEXT_NAMES = {
+    "M": "M(q)",
+    "C": "C(q, q̇)",
+    "g": "g(q)",
+    "Phi": "Φ(v, w, q)",
+    "Lambda": "Λ(v, w, q)",
+}

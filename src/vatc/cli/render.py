@@ -16,29 +16,71 @@ from typing import TYPE_CHECKING
 import click
 
 from vatc.outputs import to_json
-from vatc.simulation.metrics import METRIC_KEYS
+from vatc.simulation.metrics import EFFORT_KEYS, METRIC_KEYS, TAIL_KEYS
 
 if TYPE_CHECKING:
+    from vatc.scenarios import Scenario
     from vatc.simulation.results import SimulationResult
 
 # label, unit of each metric, for the printed table
 METRIC_LABELS = {
     "iae": ("IAE  ∫‖q̃‖dt", "rad·s"),
     "ise": ("ISE  ∫‖q̃‖²dt", "rad²·s"),
-    "max_error": ("max ‖q̃‖", "rad"),
+    "initial_error": ("initial ‖q̃(0)‖", "rad"),
+    "max_error": ("max ‖q̃‖ (t ≥ 0, with q̃(0))", "rad"),
     "settling_time": ("settling ‖q̃‖ < 0.01 rad", "s"),
     "final_error": ("final ‖q̃‖", "rad"),
     "theta_settling_time": ("settling θ̂ within 1% of θ", "s"),
     "max_theta_error": ("max |θ̂ − θ|", ""),
     "tail_rms_error": ("last 20%: RMS ‖q̃‖", "rad"),
+    "tail_max_error": ("last 20%: max ‖q̃‖", "rad"),
     "tail_max_theta_error": ("last 20%: max |θ̂ − θ|", ""),
+    "max_abs_tau": ("max |τ{i}|", "N·m"),
+    "rms_tau": ("RMS ‖τ‖", "N·m"),
+    "tau_ise": ("∫‖τ‖²dt", "N²·m²·s"),
 }
-TABLE_KEYS = (*METRIC_KEYS, "tail_rms_error", "tail_max_theta_error")
+TABLE_KEYS = (*METRIC_KEYS, *TAIL_KEYS, *EFFORT_KEYS)
 
 
 def echo_json(data: Mapping) -> None:
     """Print ``data`` as the one JSON shape of every command (indent 2, nan/inf → null)."""
     click.echo(to_json(data))
+
+
+def run_json(
+    law: str,
+    metrics: Mapping,
+    *,
+    max_speed: float | None,
+    diverged_at: float | None,
+    divergence_reason: str = "",
+    **extra: object,
+) -> dict:
+    """One run in the JSON of ``simulate``, ``compare`` and ``cosim``: its law, every metric
+    of the table (tracking, tail, effort), max ‖q̇‖, whether and why it stopped early."""
+    return {
+        "law": law,
+        "metrics": dict(metrics),
+        "max_speed": max_speed,
+        "diverged_at": diverged_at,
+        "divergence_reason": divergence_reason,
+        **extra,
+    }
+
+
+def scenario_json(scenario: Scenario, runs: Mapping[str, Mapping], **extra: object) -> dict:
+    """The one JSON shape of the run commands: the scenario, its grid, then ``runs`` by label
+    (``simulate``: one run, ``compare``: ``variant``, ``traditional`` [, ``sigma``],
+    ``cosim``: ``cosim``), each as :func:`run_json`."""
+    return {
+        "scenario": scenario.name,
+        "source": scenario.source,
+        "horizon": scenario.horizon,
+        "step": scenario.step,
+        "gamma_bar": scenario.gamma_bar,
+        **extra,
+        "runs": dict(runs),
+    }
 
 
 def _fmt(value: float | None) -> str:
@@ -54,19 +96,26 @@ def _pad(text: str, width: int) -> str:
 
 
 def metrics_table(columns: Mapping[str, Mapping]) -> str:
-    """Metrics side by side: one row per metric of :data:`TABLE_KEYS` that the runs have, one
-    column per run (``vatc simulate``, ``compare`` and ``cosim`` print their metrics with it)."""
-    names = {
-        key: (f"{lbl} [{unit}]" if unit else lbl) for key, (lbl, unit) in METRIC_LABELS.items()
-    }
-    width = 2 + max(map(len, names.values()))  # len counts combining marks: spare room
-    head = " " * width + "".join(f"{name:>16s}" for name in columns)
-    lines = [head]
+    """Metrics side by side: one row per metric of :data:`TABLE_KEYS` that the runs have (a
+    per-joint metric such as max |τ_i| gives one row per joint), one column per run (``vatc
+    simulate``, ``compare`` and ``cosim`` print their metrics with it)."""
+    rows: list[tuple[str, list]] = []
     for key in TABLE_KEYS:
         if all(key not in m for m in columns.values()):
             continue
-        name = _pad(names[key], width)
-        lines.append(name + "".join(f"{_fmt(m[key]):>16s}" for m in columns.values()))
+        label, unit = METRIC_LABELS[key]
+        name = f"{label} [{unit}]" if unit else label
+        values = [m.get(key) for m in columns.values()]
+        joints = max((len(v) for v in values if isinstance(v, (list, tuple))), default=0)
+        if not joints:
+            rows.append((name, values))
+        for i in range(joints):
+            per_joint = [v[i] if isinstance(v, (list, tuple)) else None for v in values]
+            rows.append((name.format(i=i + 1), per_joint))
+    width = 2 + max((len(name) for name, _ in rows), default=0)  # len counts combining marks
+    lines = [" " * width + "".join(f"{name:>16s}" for name in columns)]
+    for name, values in rows:
+        lines.append(_pad(name, width) + "".join(f"{_fmt(v):>16s}" for v in values))
     return "\n".join(lines)
 
 

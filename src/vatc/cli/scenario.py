@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import click
 
+from vatc.cli.render import echo_json, text_table
+
 
 @click.group()
 def scenario() -> None:
@@ -11,20 +13,42 @@ def scenario() -> None:
 
 
 @scenario.command("list")
-def list_scenarios() -> None:
+@click.option("--json", "as_json", is_flag=True, help="Print the scenarios as JSON.")
+def list_scenarios(as_json: bool) -> None:
     """List the scenarios shipped with vatc."""
     from vatc.scenarios import load_scenario, shipped_names
 
-    names = shipped_names()
-    width = max(map(len, names)) + 2
-    for name in names:
-        click.echo(f"{name:{width}s}{load_scenario(name).description}")
+    scenarios = [load_scenario(name) for name in shipped_names()]
+    if as_json:
+        echo_json(
+            {
+                "scenarios": [
+                    {
+                        "name": sc.name,
+                        "description": sc.description,
+                        "model": sc.model.name,
+                        "links": sc.model.n,
+                        "unknown": list(sc.model.unknown),
+                        "horizon": sc.horizon,
+                        "step": sc.step,
+                    }
+                    for sc in scenarios
+                ]
+            }
+        )
+        return
+    rows = [[sc.name, sc.description] for sc in scenarios]
+    click.echo(text_table(["scenario", "description"], rows))
 
 
 @scenario.command("show")
 @click.argument("name", required=False)
 def show(name: str | None) -> None:
-    """Print scenario NAME (a shipped name or a path) as TOML, to copy and edit."""
+    """Print scenario NAME (a shipped name or a path) as TOML, to copy and edit.
+
+    Shipped scenarios set no name: a copy saved as my.toml is the scenario "my", so its
+    outputs (figures, recordings) do not overwrite the shipped scenario's.
+    """
     from vatc.scenarios import load_scenario, scenario_text
 
     load_scenario(name)  # validate first: a bad file is reported, not printed

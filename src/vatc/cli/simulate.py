@@ -12,7 +12,14 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
-from vatc.cli.render import Progress, echo_json, max_speed_line, metrics_table
+from vatc.cli.options import (
+    grid_options,
+    load,
+    progress_options,
+    progress_reporter,
+    scenario_argument,
+)
+from vatc.cli.render import echo_json, max_speed_line, metrics_table, run_json, scenario_json
 from vatc.errors import VatcInputError
 
 if TYPE_CHECKING:  # imported lazily below: `vatc --help` loads neither casadi nor fmpy
@@ -22,8 +29,8 @@ if TYPE_CHECKING:  # imported lazily below: `vatc --help` loads neither casadi n
     from vatc.simulation.results import SimulationResult
 
 # CVODES tolerances of the reference run (vatc.simulation.reference.RTOL, ATOL)
-RTOL = 1e-10
-ATOL = 1e-10
+ODE_RTOL = 1e-10
+ODE_ATOL = 1e-10
 
 EXIT_DIVERGED = 1
 
@@ -45,18 +52,24 @@ def _run(
     *,
     dq_noise: float | None,
     seed: int,
-    rtol: float,
-    atol: float,
+    ode_rtol: float,
+    ode_atol: float,
     progress: bool | None,
+    quiet: bool,
 ) -> SimulationResult:
     """One reference run with the options of :func:`_run_options`."""
     from vatc.simulation import reference
 
     noise = _noise(dq_noise, seed)
-    bar = Progress(progress, f"{scenario.name} {label}")
+    bar = progress_reporter(progress, quiet, f"{scenario.name} {label}")
     try:
         return reference.simulate(
-            scenario, lambda_schedule=schedule, progress=bar, rtol=rtol, atol=atol, noise=noise
+            scenario,
+            lambda_schedule=schedule,
+            progress=bar,
+            rtol=ode_rtol,
+            atol=ode_atol,
+            noise=noise,
         )
     finally:
         bar.done()
@@ -71,7 +84,7 @@ def _report_divergence(label: str, result: SimulationResult) -> None:
 
 
 def _run_options(f: Callable[..., Any]) -> Callable[..., Any]:
-    """--dq-noise, --seed, --rtol, --atol, --progress: the keywords of :func:`_run`."""
+    """--dq-noise, --seed, --ode-rtol, --ode-atol, progress: the keywords of :func:`_run`."""
     options = [
         click.option(
             "--dq-noise",
@@ -88,24 +101,36 @@ def _run_options(f: Callable[..., Any]) -> Callable[..., Any]:
             help="Seed of the --dq-noise sequence.",
         ),
         click.option(
-            "--rtol", type=float, default=RTOL, show_default=True, help="CVODES relative tolerance."
+            "--ode-rtol",
+            type=float,
+            default=ODE_RTOL,
+            show_default=True,
+            help="CVODES relative tolerance.",
         ),
         click.option(
-            "--atol", type=float, default=ATOL, show_default=True, help="CVODES absolute tolerance."
-        ),
-        click.option(
-            "--progress/--no-progress",
-            default=None,
-            help="Show progress on stderr [default: only when stderr is a terminal].",
+            "--ode-atol",
+            type=float,
+            default=ODE_ATOL,
+            show_default=True,
+            help="CVODES absolute tolerance.",
         ),
     ]
     for option in reversed(options):  # as if written top to bottom above the command
         f = option(f)
-    return f
+    return progress_options(f)
+
+
+def _sigma(sigma: float) -> LambdaSchedule:
+    """σ-modification with σ = ``sigma``; a bad σ names --sigma."""
+    from vatc.control import LambdaSchedule
+    from vatc.validate import number
+
+    return LambdaSchedule.sigma(number(sigma, "--sigma", nonneg=True))
 
 
 @click.command("simulate")
-@click.argument("scenario", required=False)
+@scenario_argument
+@grid_options
 @click.option(
     "--csv",
     "csv_path",
@@ -118,6 +143,9 @@ def _run_options(f: Callable[..., Any]) -> Callable[..., Any]:
 @_run_options
 def simulate(
     scenario: str | None,
+    overrides: tuple[str, ...],
+    step: float | None,
+    horizon: float | None,
     csv_path: str | None,
     as_json: bool,
     traditional: bool,
@@ -127,46 +155,41 @@ def simulate(
     """Simulate SCENARIO (default: paper) with CVODES and print the tracking metrics.
 
     The closed loop of the control law (11) and the update law (12) with the scenario's
-    λ schedule, on the uniform grid of the scenario's step. Exit code 1 if the run
-    diverges (the records up to then are still written).
+    λ schedule, on the uniform grid of the scenario's step. Tracking, tail and control
+    effort metrics (max |τ_i|, RMS ‖τ‖, ∫‖τ‖²dt). Exit code 1 if the run diverges (the
+    records up to then are still written).
     """
     from vatc.control import LambdaSchedule
     from vatc.outputs import output_folder
-    from vatc.scenarios import load_scenario
     from vatc.simulation.results import write_csv
 
-    sc = load_scenario(scenario)
+    sc = load(scenario, overrides, step=step, horizon=horizon)
     if csv_path:
-        output_folder("--csv", csv_path)
+        output_folder("--csv", csv_path, create=True)
     if traditional and sigma is not None:
         raise VatcInputError("--traditional/--sigma", "at most one of them", "both")
     if traditional:
         schedule, label = LambdaSchedule.none(), "traditional"
     elif sigma is not None:
-        schedule, label = LambdaSchedule.sigma(sigma), "sigma"
+        schedule, label = _sigma(sigma), "sigma"
     else:
         schedule, label = sc.lambda_schedule, "scenario"
     result = _run(sc, schedule, label, **run_options)
     if csv_path:
         write_csv(csv_path, result.csv_columns())
-    metrics = result.metrics()
-    tail = result.tail_metrics()
+    metrics = result.all_metrics()
     if as_json:
-        echo_json(
-            {
-                "scenario": sc.name,
-                "law": schedule.describe(),
-                "metrics": metrics,
-                "tail": tail,
-                "max_speed": result.max_speed(),
-                "gamma_bar": sc.gamma_bar,
-                "diverged_at": result.diverged_at,
-                "divergence_reason": result.divergence_reason,
-            }
+        run = run_json(
+            schedule.describe(),
+            metrics,
+            max_speed=result.max_speed(),
+            diverged_at=result.diverged_at,
+            divergence_reason=result.divergence_reason,
         )
+        echo_json(scenario_json(sc, {label: run}, csv=csv_path))
     else:
         click.echo(f"scenario {sc.name}: {schedule.describe()}, horizon {sc.horizon:g} s")
-        click.echo(metrics_table({label: {**metrics, **tail}}))
+        click.echo(metrics_table({label: metrics}))
         click.echo(max_speed_line(result, sc.gamma_bar))
         if csv_path:
             click.echo(f"wrote {csv_path} ({len(result.time)} rows)")
@@ -186,13 +209,15 @@ def print_comparison(
 
 
 @click.command()
-@click.argument("scenario", required=False)
+@scenario_argument
+@grid_options
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics of both laws as JSON.")
 @click.option(
     "--plot",
     "plot_dir",
     type=click.Path(file_okay=False),
-    help="Write Fig. 2 (tracking error) and Fig. 3 (parameter estimate) PNGs into DIR.",
+    help="Write Fig. 2 (tracking error) and Fig. 3 (parameter estimate) PNGs into DIR, named "
+    "after the scenario.",
     metavar="DIR",
 )
 @click.option(
@@ -206,7 +231,7 @@ def print_comparison(
     "--cosim",
     is_flag=True,
     help="Run both laws as FMU co-simulations (as vatc cosim) instead of the reference "
-    "simulation; --plot, --sigma, --dq-noise and the tolerances do not apply.",
+    "simulation; --plot, --sigma, --dq-noise and the ODE tolerances do not apply.",
 )
 @click.option(
     "--rrd",
@@ -216,6 +241,9 @@ def print_comparison(
 )
 def compare(
     scenario: str | None,
+    overrides: tuple[str, ...],
+    step: float | None,
+    horizon: float | None,
     as_json: bool,
     plot_dir: str | None,
     sigma: float | None,
@@ -225,14 +253,15 @@ def compare(
 ) -> None:
     """Compare the variant law with the traditional one (λ ≡ 0) on SCENARIO (default: paper).
 
-    Both runs start from the same state; the table gives IAE and ISE of ‖q̃‖, max ‖q̃‖, the
-    settling time to ‖q̃‖ < 0.01 rad, the final ‖q̃‖, the settling time of θ̂ to within 1% of
-    θ and max |θ̂ − θ|. Exit code 1 if a run diverges.
+    Both runs start from the same state; the table gives IAE and ISE of ‖q̃‖, ‖q̃(0)‖ and
+    max ‖q̃‖, the settling time to ‖q̃‖ < 0.01 rad, the final ‖q̃‖, the settling time of θ̂
+    to within 1% of θ, max |θ̂ − θ|, the last 20% of the run, and the control effort. Exit
+    code 1 if a run diverges.
     """
     from vatc.control import LambdaSchedule
-    from vatc.scenarios import load_scenario
+    from vatc.outputs import output_dir, output_folder
 
-    sc = load_scenario(scenario)
+    sc = load(scenario, overrides, step=step, horizon=horizon)
     if rrd and not cosim:
         raise VatcInputError("--rrd", "to be used with --cosim", rrd)
     if cosim:
@@ -240,39 +269,44 @@ def compare(
             "--plot": plot_dir is not None,
             "--sigma": sigma is not None,
             "--dq-noise": run_options.get("dq_noise") is not None,
-            "--rtol": run_options.get("rtol") != RTOL,
-            "--atol": run_options.get("atol") != ATOL,
+            "--ode-rtol": run_options.get("ode_rtol") != ODE_RTOL,
+            "--ode-atol": run_options.get("ode_atol") != ODE_ATOL,
         }
         for option, given in reference_only.items():
             if given:
                 raise VatcInputError(
                     option, "to be used without --cosim (it applies to reference runs)"
                 )
-        _compare_cosim(sc, rrd, as_json)
+        if rrd:
+            output_folder("--rrd", rrd, create=True)
+        _compare_cosim(sc, rrd, as_json, run_options["progress"], run_options["quiet"])
         return
     if plot_dir:
         from vatc.simulation.plots import require_matplotlib
 
         require_matplotlib()  # fail before the runs, not after
+        output_dir("--plot", plot_dir)
     laws = {"variant": sc.lambda_schedule, "traditional": LambdaSchedule.none()}
     if sigma is not None:
-        laws["sigma"] = LambdaSchedule.sigma(sigma)
+        laws["sigma"] = _sigma(sigma)
     results = {key: _run(sc, schedule, key, **run_options) for key, schedule in laws.items()}
-    metrics = {key: {**r.metrics(), **r.tail_metrics()} for key, r in results.items()}
+    metrics = {key: r.all_metrics() for key, r in results.items()}
     if plot_dir:
         from vatc.simulation.plots import write_figures
 
         paths = write_figures(results, plot_dir)
     if as_json:
-        out = {
-            key: {
-                **m,
-                "max_speed": results[key].max_speed(),
-                "diverged_at": results[key].diverged_at,
-            }
+        runs = {
+            key: run_json(
+                laws[key].describe(),
+                m,
+                max_speed=results[key].max_speed(),
+                diverged_at=results[key].diverged_at,
+                divergence_reason=results[key].divergence_reason,
+            )
             for key, m in metrics.items()
         }
-        echo_json(out)
+        echo_json(scenario_json(sc, runs, plots=[str(p) for p in paths] if plot_dir else None))
     else:
         print_comparison(sc, laws, metrics)
         speeds = ", ".join(f"{k} {r.max_speed():.4g}" for k, r in results.items())
@@ -287,17 +321,36 @@ def compare(
         sys.exit(EXIT_DIVERGED)
 
 
-def _compare_cosim(sc: Scenario, rrd: str | None, as_json: bool) -> None:
+def _compare_cosim(
+    sc: Scenario, rrd: str | None, as_json: bool, progress: bool | None, quiet: bool
+) -> None:
     """``compare --cosim``: both laws as FMU co-simulations; exit 1 if one stopped early."""
     from vatc.control import LambdaSchedule
     from vatc.cosim.compare import TRADITIONAL, VARIANT, compare_cosim
 
-    report = compare_cosim(sc, rrd=rrd, spawn=False, connect=None)
+    report = compare_cosim(
+        sc,
+        rrd=rrd,
+        spawn=False,
+        connect=None,
+        progress=progress_reporter(progress, quiet, f"{sc.name} cosim"),
+    )
+    laws = {VARIANT: sc.lambda_schedule, TRADITIONAL: LambdaSchedule.none()}
     if as_json:
-        echo_json(report)
+        runs = {
+            key: run_json(
+                laws[key].describe(),
+                {k: v for k, v in m.items() if k not in ("diverged_at", "max_speed")},
+                max_speed=m.get("max_speed"),
+                diverged_at=m.get("diverged_at"),
+            )
+            for key, m in report.items()
+        }
+        echo_json(scenario_json(sc, runs, cosim=True, rrd=rrd))
     else:
-        laws = {VARIANT: sc.lambda_schedule, TRADITIONAL: LambdaSchedule.none()}
         print_comparison(sc, laws, report, ", FMU co-simulation")
+        if rrd:
+            click.echo(f"wrote {rrd} (both runs, side by side)")
     stopped = [key for key, m in report.items() if m.get("diverged_at") is not None]
     for key in stopped:
         click.echo(f"{key}: stopped early at t = {report[key]['diverged_at']:.6g} s", err=True)

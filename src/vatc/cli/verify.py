@@ -5,19 +5,26 @@ Exit codes: 0 every condition holds; 1 a condition fails; 2 bad input.
 
 from __future__ import annotations
 
-import os
 import sys
 
 import click
 
-from vatc.cli.render import Progress, echo_json
+from vatc.cli.options import (
+    grid_options,
+    load,
+    progress_options,
+    progress_reporter,
+    scenario_argument,
+)
+from vatc.cli.render import echo_json
 from vatc.errors import VatcInputError
 
 EXIT_FAILS = 1
 
 
 @click.command()
-@click.argument("scenario", required=False)
+@scenario_argument
+@grid_options
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 @click.option("--report", "report_path", metavar="FILE.md", help="Also write a Markdown report.")
 @click.option(
@@ -41,15 +48,19 @@ EXIT_FAILS = 1
     help="Relative tolerance of the branch and bound.",
 )
 @click.option("--no-run", is_flag=True, help="Skip the invariance check along the simulation.")
-@click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
+@progress_options
 def verify(
     scenario: str | None,
+    overrides: tuple[str, ...],
+    step: float | None,
+    horizon: float | None,
     as_json: bool,
     report_path: str | None,
     suggest: bool,
     samples: int,
     rtol: float,
     no_run: bool,
+    progress: bool | None,
     quiet: bool,
 ) -> None:
     """Check the theorem's conditions and the Lyapunov function for SCENARIO.
@@ -61,19 +72,17 @@ def verify(
     the paper's example. Exit 0 when every condition of the theorem holds, 1 when one
     fails, 2 on bad input.
     """
-    from vatc.outputs import write_text
-    from vatc.scenarios import load_scenario
+    from vatc.outputs import output_folder, write_text
     from vatc.verification import report as rep
     from vatc.verification import verify_scenario
     from vatc.verification.intervals import UnsupportedOperation
 
-    if report_path and not os.path.isdir(os.path.dirname(os.path.abspath(report_path))):
-        raise VatcInputError("--report", "a file in an existing directory", report_path)
-
-    sc = load_scenario(scenario)
-    progress = Progress(False if quiet else True, "vatc verify")
+    sc = load(scenario, overrides, step=step, horizon=horizon)
+    if report_path:
+        output_folder("--report", report_path, create=True)
+    bar = progress_reporter(progress, quiet, "vatc verify")
     try:
-        result = verify_scenario(sc, rtol=rtol, samples=samples, run=not no_run, progress=progress)
+        result = verify_scenario(sc, rtol=rtol, samples=samples, run=not no_run, progress=bar)
     except UnsupportedOperation as err:
         raise VatcInputError(
             "scenario",
@@ -82,7 +91,7 @@ def verify(
             sc.source,
         ) from None
     finally:
-        progress.done()
+        bar.done()
     if report_path:  # atomic: temporary file + os.replace
         write_text(report_path, rep.to_markdown(result, with_suggestion=suggest))
     if as_json:

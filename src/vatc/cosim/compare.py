@@ -9,7 +9,7 @@ chunk while the loop runs; a file sink gets them in one batch per run at the end
 from __future__ import annotations
 
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +32,7 @@ def record_runs(
     controller: str | Path | None = None,
     plant: str | Path | None = None,
     step: float | None = None,
-    progress: bool = True,
+    progress: Callable[[float, float], None] | None = None,
     build_scenario: Scenario | None = None,
 ) -> dict[str, CosimResult]:
     """Co-simulate each (label, scenario) of ``runs``; traces to the sinks asked for.
@@ -78,7 +78,11 @@ def record_runs(
 
 
 def _run_one(
-    rec: traces.Recording, label: str, scenario: Scenario, master: Master, progress: bool
+    rec: traces.Recording,
+    label: str,
+    scenario: Scenario,
+    master: Master,
+    progress: Callable[[float, float], None] | None,
 ) -> CosimResult:
     sent = 0
 
@@ -100,8 +104,13 @@ def traditional(scenario: Scenario) -> Scenario:
 
 
 def summary(result: CosimResult) -> dict:
-    """The compare metrics (tracking_metrics) of a run, with ``diverged_at`` (None if whole)."""
-    return {**result.metrics(), "diverged_at": result.diverged_at}
+    """The metrics of a run (tracking, tail, effort: ``all_metrics``), with ``max_speed`` and
+    ``diverged_at`` (None if whole)."""
+    return {
+        **result.all_metrics(),
+        "max_speed": result.max_speed(),
+        "diverged_at": result.diverged_at,
+    }
 
 
 def compare_cosim(

@@ -28,7 +28,6 @@ are kept (:attr:`CosimResult.fault` says why the run stopped).
 from __future__ import annotations
 
 import math
-import sys
 import time as _time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -203,7 +202,7 @@ class Master:
     def run(
         self,
         *,
-        progress: bool = True,
+        progress: Callable[[float, float], None] | None = None,
         on_chunk: Callable[[CosimResult, int, int], None] | None = None,
     ) -> CosimResult:
         """Run the fixed-step loop of the module docstring; never raises on an FMU fault."""
@@ -257,7 +256,7 @@ class Master:
         ctl_out_vr: np.ndarray,
         pl_out_vr: np.ndarray,
         pl_in_vr: np.ndarray,
-        progress: bool,
+        progress: Callable[[float, float], None] | None,
         on_chunk: Callable[[CosimResult, int, int], None] | None,
         times: np.ndarray,
     ) -> tuple[float, int, Fault | None]:
@@ -274,7 +273,6 @@ class Master:
         pov, piv = pl_out_vr.ctypes.data, pl_in_vr.ctypes.data
         start = _time.perf_counter()
         last_report = start
-        reported = False
         k = 0
         sent = 0
         try:
@@ -308,14 +306,8 @@ class Master:
                 self._check_divergence(U, Y, k0, k1)
                 now = _time.perf_counter()
                 if progress and (now - last_report > PROGRESS_AFTER) and k1 <= N:
-                    rate = k1 / (now - start)
-                    print(
-                        f"vatc cosim: t = {times[k1 - 1]:.3f} / {times[-1]:g} s "
-                        f"({100 * k1 / (N + 1):.0f}%), {rate:,.0f} steps/s",
-                        file=sys.stderr,
-                        flush=True,
-                    )
-                    last_report, reported = now, True
+                    progress(float(times[k1 - 1]), float(times[-1]))  # e.g. render.Progress
+                    last_report = now
                 if on_chunk is not None and k1 <= N:
                     pause = _time.perf_counter()
                     on_chunk(self._result(U, Y, times, k1, None, first=sent), sent, k1)
@@ -327,8 +319,6 @@ class Master:
         except KeyboardInterrupt:
             rows, fault = k, Fault(float(times[k]), "master", "interrupt", "interrupted")
         stepping = _time.perf_counter() - start
-        if reported and progress:
-            print(f"vatc cosim: {rows - 1} steps in {stepping:.2f} s", file=sys.stderr)
         return stepping, rows, fault
 
     def _status(self, fmu: LoadedFmu, status: int, call: str, k: int, rows: int) -> None:

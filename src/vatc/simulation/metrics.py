@@ -3,12 +3,17 @@
 With ‖q̃(t)‖ the Euclidean norm of the tracking error and the uniform grid of the run:
 
 - ``iae`` = ∫ ‖q̃‖ dt, ``ise`` = ∫ ‖q̃‖² dt over the run (trapezoidal rule);
-- ``max_error`` = max ‖q̃‖, ``final_error`` = ‖q̃(T)‖;
+- ``initial_error`` = ‖q̃(0)‖, ``max_error`` = max ‖q̃‖ over the whole run (with q̃(0): it
+  is the initial error whenever the loop only ever reduces it; ``tail_max_error`` below is
+  the peak after the transient), ``final_error`` = ‖q̃(T)‖;
 - ``settling_time``: the last grid time with ‖q̃‖ ≥ 0.01 rad (after it the error stays
   below); 0 if it is never reached, ``None`` if the error is still ≥ 0.01 rad at the end;
 - ``theta_settling_time``: the same for θ̂ with "within 1% of θ", i.e. the last grid time
   with max_j |θ̂_j − θ_j| / |θ_j| ≥ 0.01;
 - ``max_theta_error`` = max_t max_j |θ̂_j − θ_j|.
+
+Control effort of the torque τ of (11) (:func:`effort_metrics`): ``max_abs_tau`` =
+max_t |τ_i| per joint, ``rms_tau`` = √(1/T ∫ ‖τ‖² dt), ``tau_ise`` = ∫ ‖τ‖² dt.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ import numpy as np
 METRIC_KEYS = (
     "iae",
     "ise",
+    "initial_error",
     "max_error",
     "settling_time",
     "final_error",
@@ -76,6 +82,7 @@ def tracking_metrics(
     return {
         "iae": _trapezoid(err, time),
         "ise": _trapezoid(err**2, time),
+        "initial_error": float(err[0]),
         "max_error": float(np.max(err)),
         "settling_time": settling_time(time, err >= error_band),
         "final_error": float(err[-1]),
@@ -84,6 +91,7 @@ def tracking_metrics(
     }
 
 
+TAIL_KEYS = ("tail_rms_error", "tail_max_error", "tail_max_theta_error")
 TAIL_FRACTION = 0.2  # the last 20% of the run: behaviour once λ(t) of the variant has decayed
 
 
@@ -97,13 +105,31 @@ def tail_metrics(
 ) -> dict:
     """The residual behaviour over the last ``fraction`` of the run (robustness studies).
 
-    ``tail_rms_error`` = RMS of ‖q̃‖ and ``tail_max_theta_error`` = max_j |θ̂_j − θ_j| over
-    t ≥ (1 − fraction)·T.
+    ``tail_rms_error`` = RMS of ‖q̃‖, ``tail_max_error`` = max ‖q̃‖ and
+    ``tail_max_theta_error`` = max_j |θ̂_j − θ_j| over t ≥ (1 − fraction)·T.
     """
     time, e, theta_hat = _on_grid(time, e, theta_hat)
     tail = time >= (1.0 - fraction) * time[-1]
     err = np.linalg.norm(e[tail], axis=1)
     return {
         "tail_rms_error": float(np.sqrt(np.mean(err**2))),
+        "tail_max_error": float(np.max(err)),
         "tail_max_theta_error": float(np.max(np.abs(theta_hat[tail] - np.ravel(theta)))),
+    }
+
+
+EFFORT_KEYS = ("max_abs_tau", "rms_tau", "tau_ise")
+
+
+def effort_metrics(time: np.ndarray, tau: np.ndarray) -> dict:
+    """Control effort of the module docstring for τ (N, n) on the grid ``time`` (N,)."""
+    time = np.asarray(time, dtype=float)
+    tau = np.asarray(tau, dtype=float).reshape(len(time), -1)
+    square = np.sum(tau**2, axis=1)
+    integral = _trapezoid(square, time)
+    span = float(time[-1] - time[0]) if len(time) > 1 else 0.0
+    return {
+        "max_abs_tau": np.max(np.abs(tau), axis=0).tolist(),
+        "rms_tau": float(np.sqrt(integral / span)) if span > 0 else float(np.sqrt(square[0])),
+        "tau_ise": integral,
     }

@@ -7,7 +7,6 @@ matplotlib is the optional extra ``plot``; without it the functions raise
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from types import ModuleType
@@ -16,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from vatc.errors import VatcInputError
+from vatc.outputs import atomic_path, output_dir
 from vatc.simulation.metrics import ERROR_BAND, THETA_BAND
 from vatc.simulation.results import SimulationResult
 
@@ -70,20 +70,14 @@ def _style(label: str) -> dict:
 
 
 def _finish(plt: ModuleType, fig: Figure, title: str, path: str | os.PathLike) -> Path:
-    """Title, layout, then save atomically (temporary file + os.replace) and close."""
+    """Title, layout, then save atomically (:func:`vatc.outputs.atomic_path`) and close."""
     fig.suptitle(title)
     fig.tight_layout()
     out = Path(path)
-    # a unique temporary name beside the target: concurrent runs into one folder do not collide
-    fd, name = tempfile.mkstemp(prefix=f".{out.stem}.", suffix=".tmp.png", dir=out.parent)
-    os.close(fd)
-    tmp = Path(name)
     try:
-        fig.savefig(tmp, dpi=130)
-        os.replace(tmp, out)
+        with atomic_path(out, suffix=".tmp.png") as tmp:
+            fig.savefig(tmp, dpi=130)
     finally:
-        if tmp.exists():
-            tmp.unlink()
         plt.close(fig)
     return out
 
@@ -149,11 +143,7 @@ def write_figures(
 ) -> list[Path]:
     """Both figures into ``out_dir`` (created if needed): fig2/fig3 PNGs."""
     _pyplot()  # fail before creating anything when matplotlib is missing
-    folder = Path(out_dir)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise VatcInputError("--plot", "a folder that can be created", str(err)) from None
+    folder = output_dir("--plot", out_dir)
     name = next(iter(runs.values())).scenario_name
     stem = prefix or name
     return [

@@ -83,6 +83,18 @@ class SimulationResult:
             return {}
         return tail_metrics(self.time, self.e, self.theta_hat, self.theta)
 
+    def effort_metrics(self) -> dict:
+        """:func:`vatc.simulation.metrics.effort_metrics` of τ (``{}`` if empty)."""
+        from vatc.simulation.metrics import effort_metrics
+
+        if len(self.time) == 0:
+            return {}
+        return effort_metrics(self.time, self.tau)
+
+    def all_metrics(self) -> dict:
+        """Tracking, tail and effort metrics in one mapping (the rows of every table)."""
+        return {**self.metrics(), **self.tail_metrics(), **self.effort_metrics()}
+
     def rows(self, first: int) -> SimulationResult:
         """The same run (of the same type) from row ``first`` on: views of :attr:`traces`."""
         return replace(self, **{n: getattr(self, n)[first:] for n in self.traces})

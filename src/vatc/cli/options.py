@@ -1,0 +1,111 @@
+"""The options every command shares, written once: the scenario and ``--set``, the run grid
+(``--step``, ``--horizon``), progress (``--progress/--no-progress``, ``-q/--quiet``).
+
+One convention per idea:
+
+- ``SCENARIO`` is a shipped name or a TOML path; ``--set KEY=VALUE`` (repeatable) changes
+  any key of it before validation (dotted TOML key, TOML value); a bad one names ``--set``.
+- ``--step H`` and ``--horizon T`` on every command that runs the loop: the communication
+  step (output grid, FMU step) and the length of the run, in seconds.
+- progress goes to stderr, by default only when stderr is a terminal; ``--progress`` and
+  ``--no-progress`` force it; ``-q/--quiet`` prints neither progress nor stage lines.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
+
+import click
+
+from vatc.cli.render import Progress
+
+if TYPE_CHECKING:
+    from vatc.scenarios import Scenario
+
+F = Callable[..., Any]
+
+
+def _stack(f: F, options: Sequence[Callable[[F], F]]) -> F:
+    for option in reversed(options):  # as if written top to bottom above the command
+        f = option(f)
+    return f
+
+
+def scenario_argument(f: F) -> F:
+    """``[SCENARIO]`` and ``--set KEY=VALUE`` (parameters ``scenario``, ``overrides``)."""
+    return _stack(
+        f,
+        [
+            click.argument("scenario", required=False),
+            click.option(
+                "--set",
+                "overrides",
+                multiple=True,
+                metavar="KEY=VALUE",
+                help="Change a key of the scenario, e.g. --set gains.kp=200 (dotted TOML key, "
+                "TOML value; repeatable).",
+            ),
+        ],
+    )
+
+
+def grid_options(f: F) -> F:
+    """``--step H`` and ``--horizon T`` (parameters ``step``, ``horizon``)."""
+    return _stack(
+        f,
+        [
+            click.option(
+                "--step",
+                type=float,
+                metavar="H",
+                help="Communication step in s (output grid, FMU step) [default: the scenario's].",
+            ),
+            click.option(
+                "--horizon",
+                type=float,
+                metavar="T",
+                help="Length of the run in s [default: the scenario's].",
+            ),
+        ],
+    )
+
+
+def progress_options(f: F) -> F:
+    """``--progress/--no-progress`` and ``-q/--quiet`` (parameters ``progress``, ``quiet``)."""
+    return _stack(
+        f,
+        [
+            click.option(
+                "--progress/--no-progress",
+                default=None,
+                help="Show progress on stderr [default: only when stderr is a terminal].",
+            ),
+            click.option(
+                "--quiet", "-q", is_flag=True, help="No progress and no stage lines on stderr."
+            ),
+        ],
+    )
+
+
+def progress_reporter(progress: bool | None, quiet: bool, label: str) -> Progress:
+    """The reporter of :func:`progress_options`: off when quiet, else as ``--progress`` says."""
+    return Progress(False if quiet else progress, label)
+
+
+def load(
+    scenario: str | None,
+    overrides: Sequence[str] = (),
+    *,
+    step: float | None = None,
+    horizon: float | None = None,
+) -> Scenario:
+    """The scenario with ``--set``, ``--horizon`` and ``--step`` applied (in that order)."""
+    from vatc.scenarios import load_scenario
+
+    given: list[str | tuple[str, str]] = list(overrides)
+    if horizon is not None:
+        given.append(("--horizon", f"horizon={horizon!r}"))
+    if step is not None:
+        given.append(("--step", f"step={step!r}"))
+    return load_scenario(scenario, given)
