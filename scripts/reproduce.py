@@ -31,6 +31,7 @@ from pathlib import Path
 from click.testing import CliRunner
 
 from vatc.cli import main as vatc_main
+from vatc.outputs import write_text
 from vatc.scenarios import scenario_text
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -48,7 +49,11 @@ def compare(*args: str) -> dict:
     if result.exit_code not in (0, 1):
         sys.exit(f"vatc {shlex.join(argv)} failed ({result.exit_code}): {result.output}")
     print(f"  vatc {shlex.join(argv)}", file=sys.stderr)
-    return json.loads(result.stdout)
+    runs = json.loads(result.stdout)["runs"]  # the one JSON shape: runs by label
+    return {
+        label: {**run["metrics"], "max_speed": run["max_speed"], "diverged_at": run["diverged_at"]}
+        for label, run in runs.items()
+    }
 
 
 def fmt(x, digits: int = 4) -> str:
@@ -91,7 +96,6 @@ def grid_file(folder: Path, amplitude: float, omega: float, gravity: str) -> Pat
     w = "2pi" if math.isclose(omega, 2 * math.pi) else f"{omega:g}"
     name = f"grid-A{amplitude:g}-w{w}-{gravity}"
     subs = {
-        r'(?m)^name = "paper"': f'name = "{name}"',
         r"(?m)^horizon = 10.0 ": f"horizon = {GRID_HORIZON!r} ",
         r"(?m)^amplitude = .*$": f"amplitude = {amplitude!r}",
         r"(?m)^omega = .*$": f"omega = {omega!r}",
@@ -100,8 +104,8 @@ def grid_file(folder: Path, amplitude: float, omega: float, gravity: str) -> Pat
     for pattern, value in subs.items():
         text, count = re.subn(pattern, value, text)
         assert count == 1, pattern
-    path = folder / f"{name}.toml"
-    path.write_text(text)
+    path = folder / f"{name}.toml"  # the scenario is named after its file
+    write_text(path, text)
     return path
 
 
@@ -222,9 +226,7 @@ def main() -> None:
         doc = DOC.read_text(encoding="utf-8")
         for name, table in tables.items():
             doc = replace_table(doc, name, table)
-        tmp_doc = DOC.with_suffix(".md.tmp")
-        tmp_doc.write_text(doc, encoding="utf-8")
-        tmp_doc.replace(DOC)
+        write_text(DOC, doc)
         print(f"\nupdated {DOC}", file=sys.stderr)
 
 

@@ -3,7 +3,9 @@
 A writer fills a temporary file beside the target and renames it into place, so a reader
 never sees half a file and an existing file is replaced only by a whole new one. The
 temporary file is created with ``mkstemp`` (mode 0600) and given the mode a plain ``open``
-would (0666 less the umask) before the rename.
+would (0666 less the umask) before the rename. :func:`atomic_path` does both for a block;
+:func:`temporary_beside` and :func:`commit` are its two halves for writers whose file
+outlives one block (a rerun recording, the two FMUs renamed only once both compiled).
 """
 
 from __future__ import annotations
@@ -69,19 +71,32 @@ def file_mode() -> int:
     return 0o666 & ~_umask()
 
 
-@contextlib.contextmanager
-def atomic_path(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:
-    """A temporary path beside ``path``; on a clean exit it gets the umask's mode and is
-    renamed onto ``path``, on an error it is removed and ``path`` is left as it was."""
+def temporary_beside(path: str | os.PathLike, suffix: str = ".tmp") -> Path:
+    """A new, unique, empty temporary file in the folder of ``path`` (which must exist), to
+    be filled and then moved onto ``path`` by :func:`commit` (or removed)."""
     target = Path(path)
     folder = output_folder("output", target)
     fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=folder)
     os.close(fd)
-    tmp = Path(name)
+    return Path(name)
+
+
+def commit(tmp: str | os.PathLike, path: str | os.PathLike) -> Path:
+    """Give ``tmp`` the mode a new file gets (0666 less the umask; ``mkstemp`` made it 0600)
+    and rename it onto ``path``, atomically. Returns ``path``."""
+    os.chmod(tmp, file_mode())
+    os.replace(tmp, path)
+    return Path(path)
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:
+    """A temporary path beside ``path``; on a clean exit it gets the umask's mode and is
+    renamed onto ``path``, on an error it is removed and ``path`` is left as it was."""
+    tmp = temporary_beside(path, suffix)
     try:
         yield tmp
-        os.chmod(tmp, file_mode())
-        os.replace(tmp, target)
+        commit(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
 

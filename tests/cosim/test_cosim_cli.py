@@ -39,9 +39,25 @@ def test_csv_has_the_documented_columns(short_run):
     assert len(data["time"]) == 501 == report["steps"] + 1
     np.testing.assert_allclose(data["time"], np.arange(501) * 1e-3, atol=1e-12)
     np.testing.assert_allclose(data["e[1]"], data["q[1]"] - data["q_ref[1]"], atol=1e-12)
-    assert data["V"][0] == pytest.approx(report["V_initial"])
-    assert report["fault"] is None
-    assert set(report["metrics"]) >= {"iae", "ise", "max_error", "final_error"}
+    run = report["runs"]["cosim"]
+    assert data["V"][0] == pytest.approx(run["V_initial"])
+    assert run["fault"] is None
+    assert set(run["metrics"]) >= {"iae", "ise", "max_error", "final_error"}
+
+
+def test_effort_metrics_match_the_csv(short_run):
+    # max |τ_i|, ∫‖τ‖²dt and RMS ‖τ‖ recomputed from the CSV's tau columns (its own rule:
+    # the trapezoid written out here, max and sqrt by numpy)
+    report, csv, _ = short_run
+    data = read_csv(csv)
+    effort = report["runs"]["cosim"]["metrics"]
+    tau = np.column_stack([data["tau[1]"], data["tau[2]"]])
+    assert effort["max_abs_tau"] == [float(np.max(np.abs(tau[:, i]))) for i in range(2)]
+    square = (tau**2).sum(axis=1)
+    midpoints = np.sum(np.diff(data["time"]) * (square[1:] + square[:-1]) / 2)
+    assert effort["tau_ise"] == pytest.approx(midpoints, rel=1e-12)
+    assert effort["rms_tau"] == pytest.approx(np.sqrt(midpoints / 0.5), rel=1e-12)
+    assert effort["tau_ise"] > 0
 
 
 def test_rrd_holds_every_entity_with_one_row_per_step(short_run, rrd_rows, series):
@@ -121,7 +137,7 @@ def test_compare_cosim_puts_both_laws_side_by_side(tmp_path, paper, fmus, rrd_ro
     )  # fmt: skip
     assert set(report) == {"variant", "traditional"}
     for metrics in report.values():
-        assert metrics["diverged_at"] is None and metrics["iae"] > 0
+        assert metrics["diverged_at"] is None and metrics["iae"] > 0 and metrics["tau_ise"] > 0
     # the traditional law (λ ≡ 0, set into the same FMU) adapts differently
     assert report["variant"]["iae"] != report["traditional"]["iae"]
     rows = rrd_rows(rrd)

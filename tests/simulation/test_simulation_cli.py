@@ -153,7 +153,9 @@ def test_bad_options_exit_2(short_paper):
     assert run("compare", str(short_paper), "--rrd", "x.rrd").exit_code == 2
 
 
-@pytest.mark.parametrize("option", [["--sigma", "0.1"], ["--dq-noise", "0.05"], ["--ode-rtol", "1e-6"]])
+@pytest.mark.parametrize(
+    "option", [["--sigma", "0.1"], ["--dq-noise", "0.05"], ["--ode-rtol", "1e-6"]]
+)
 def test_compare_cosim_refuses_reference_only_options(short_paper, option):
     result = run("compare", str(short_paper), "--cosim", *option)
     assert result.exit_code == 2

@@ -120,9 +120,9 @@ def check(
             "model": sc.model.name,
             "samples": n_samples,
             "seed": seed_value,
-            "checks": [r.to_dict() for r in results],
+            "checks": results,
             "all_hold": all_hold,
-            "printed_vs_derived": [c.to_dict() for c in comparisons] or None,
+            "printed_vs_derived": comparisons or None,
         }
         echo_json(payload)
     else:

@@ -178,9 +178,10 @@ class Recording:
         import rerun as rr
 
         if self.rrd is not None:
-            from vatc.outputs import output_folder
+            from vatc.outputs import output_folder, temporary_beside
 
-            self._tmp = output_folder("--rrd", rrd) / f".{self.rrd.name}.{os.getpid()}.tmp"
+            output_folder("--rrd", self.rrd, create=True)
+            self._tmp = temporary_beside(self.rrd, ".rrd.tmp")
         spawn_url = f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"
         connect_sink = None
         if connect is not None and connect != (spawn_url if spawn else None):
@@ -345,7 +346,9 @@ class Recording:
             print(f"vatc cosim: warning: the viewer did not get everything: {err}", file=sys.stderr)
         stream.disconnect()  # closes the file sink (footer written)
         if self._tmp is not None and self.rrd is not None:
-            os.replace(self._tmp, self.rrd)
+            from vatc.outputs import commit
+
+            commit(self._tmp, self.rrd)
             self._tmp = None
 
     def abort(self) -> None:

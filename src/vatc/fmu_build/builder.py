@@ -39,6 +39,7 @@ from vatc.fmu_build.model_description import (
     plant_spec,
 )
 from vatc.model import model_of
+from vatc.outputs import commit, output_dir, temporary_beside
 from vatc.scenarios import Scenario
 
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -146,8 +147,7 @@ def _build_one(
         binary_dir / (spec.model_identifier + fmpy.sharedLibraryExtension),
         root / "sources",
     )
-    fd, tmp = tempfile.mkstemp(prefix=f".{spec.model_identifier}-", suffix=".fmu.tmp", dir=out_dir)
-    os.close(fd)
+    tmp = temporary_beside(out_dir / f"{spec.model_identifier}.fmu", ".fmu.tmp")
     try:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
             for path in sorted(root.rglob("*")):
@@ -199,11 +199,7 @@ def build_fmus_detailed(
     scenario: Scenario, out_dir: str | os.PathLike
 ) -> dict[str, tuple[Path, str]]:
     """Like :func:`build_fmus`; returns {"controller": (path, GUID), "plant": (path, GUID)}."""
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise VatcInputError("--out", "a writable folder", str(err)) from None
+    out = output_dir("--out", out_dir)
     ctrl = ControllerFunctions(model_of(scenario.model))
     plant = PlantFunctions(scenario.plant_model())
     ctrl_fmu, plant_fmu = fmu_specs(scenario, ctrl)
@@ -220,12 +216,7 @@ def build_fmus_detailed(
             for _, b in built:
                 b.archive.unlink(missing_ok=True)
             raise
-    mask = os.umask(0)
-    os.umask(mask)
     result = {}
     for role, b in built:
-        os.chmod(b.archive, 0o666 & ~mask)  # mkstemp makes 0600; an .fmu is a normal file
-        target = out / f"{role}.fmu"
-        os.replace(b.archive, target)
-        result[role] = (target, b.guid)
+        result[role] = (commit(b.archive, out / f"{role}.fmu"), b.guid)
     return result

@@ -18,7 +18,7 @@ same ``rtol`` works for arms of any size.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -52,9 +52,6 @@ class CheckResult:
     holds: bool
     samples: int
     detail: str = ""
-
-    def to_dict(self) -> dict:
-        return asdict(self)
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -199,9 +199,6 @@ class PrintedComparison:
 
     def differing(self) -> list[TermComparison]:
         return [t for t in self.terms if t.differs]
-
-    def to_dict(self) -> dict:
-        return asdict(self)
 
 
 def compare_printed(
