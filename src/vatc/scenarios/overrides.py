@@ -84,5 +84,7 @@ def blame(err: VatcInputError, settings: Iterable[Setting], source: str) -> Vatc
     """``err`` naming the override that set its field, else the file ``source``."""
     for setting in reversed(list(settings)):  # the last override of a key is the one in force
         if setting.blames(err.field):
-            return err.with_source(f"{setting.option} {setting.text}")
+            # --set names its KEY=VALUE (it may be given many times); --step, --horizon not
+            given = f" {setting.text}" if setting.option == "--set" else ""
+            return err.with_source(setting.option + given)
     return err.with_source(source)
