@@ -14,7 +14,7 @@ TIMES = np.linspace(0.0, 3.0, 17)
 
 
 def test_sine_cosine_closed_form():
-    """q_d = (A sin ωt, A cos ωt): q̇_d = Aω (cos, −sin), q̈_d = −Aω² (sin, cos) (NOTES.md)."""
+    """q_d = (A sin ωt, A cos ωt): q̇_d = Aω (cos, −sin), q̈_d = −Aω² (sin, cos) (docs/errata.md)."""
     a, w = 0.7, 2 * math.pi
     traj = Trajectory.sine_cosine(a, w)
     for t in TIMES:

@@ -52,7 +52,7 @@ def test_first_exchange_is_without_delay(paper, run_1ms):
 
 
 def test_lyapunov_trace_is_the_halved_v_of_24(paper, run_1ms):
-    """V(0) by hand with the closed-form M of the paper arm (NOTES.md)."""
+    """V(0) by hand with the closed-form M of the paper arm (docs/errata.md)."""
     m1, m2 = 1.0, 10.0
     q = np.array(paper.q0)
     c = math.cos(q[1] - q[0])

@@ -1,4 +1,4 @@
-"""P1, P2, P5 and linearity (vatc.model.checks) on random states; closed forms of NOTES.md."""
+"""P1, P2, P5 and linearity (vatc.model.checks) on random states; closed forms of docs/errata.md."""
 
 from __future__ import annotations
 
@@ -65,7 +65,7 @@ def test_p2_and_linearity_hold(results):
 
 
 def test_paper_mass_matrix_closed_form():
-    """NOTES.md: M(q) = [[m1 + m2, m2 c], [m2 c, m2]], c = cos(q2 − q1), l1 = l2 = 1."""
+    """docs/errata.md: M(q) = [[m1 + m2, m2 c], [m2 c, m2]], c = cos(q2 − q1), l1 = l2 = 1."""
     m1, m2 = 1.0, 10.0
     for direction in ("hanging", "upright"):
         model = ManipulatorModel(paper_arm(direction))
@@ -77,7 +77,7 @@ def test_paper_mass_matrix_closed_form():
 
 
 def test_paper_christoffel_and_gravity_closed_forms():
-    """NOTES.md: C(q, y) = m2 sin(q2 − q1) [[0, −y2], [y1, 0]];
+    """docs/errata.md: C(q, y) = m2 sin(q2 − q1) [[0, −y2], [y1, 0]];
     g(q) = ±g ((m1 + m2) sin q1, m2 sin q2), + hanging, − upright."""
     m1, m2, grav = 1.0, 10.0, 9.81
     for direction, sign in (("hanging", 1.0), ("upright", -1.0)):
@@ -94,7 +94,7 @@ def test_paper_christoffel_and_gravity_closed_forms():
 
 
 def test_paper_eigenvalue_range_approaches_closed_form():
-    """λm{M} = (21 − √401)/2, λM{M} = (21 + √401)/2, reached at c = ±1 (NOTES.md)."""
+    """λm{M} = (21 − √401)/2, λM{M} = (21 + √401)/2, reached at c = ±1 (docs/errata.md)."""
     model = ManipulatorModel(paper_arm())
     (p2_sym, p2_pd) = check_p2(model, sample_states(model, 2000, seed=1))
     lo, hi = (21 - math.sqrt(401)) / 2, (21 + math.sqrt(401)) / 2

@@ -1,4 +1,4 @@
-"""The printed Φ_d and Λ of section 3 against the derivation (NOTES.md, erratum 1).
+"""The printed Φ_d and Λ of section 3 against the derivation (docs/errata.md, erratum 1).
 
 The comparison is computed by vatc.model.printed_regressor; these tests assert its findings,
 and check the comparator itself: against a textbook closed form it must find no difference.

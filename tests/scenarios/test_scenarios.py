@@ -1,4 +1,4 @@
-"""Shipped scenarios (values of NOTES.md) and bad scenario files naming the key."""
+"""Shipped scenarios (values of docs/errata.md) and bad scenario files naming the key."""
 
 from __future__ import annotations
 

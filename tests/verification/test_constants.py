@@ -1,4 +1,4 @@
-"""Certified constants: the paper arm's closed forms (NOTES.md) and a 3-link arm by sampling."""
+"""Certified constants: the paper arm's closed forms (docs/errata.md), a 3-link arm by sampling."""
 
 from __future__ import annotations
 

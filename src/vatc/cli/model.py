@@ -44,7 +44,7 @@ def _comparison_text(c) -> str:
     g = math.degrees(c.gravity_angle)
     reading = {0.0: " (hanging)", 180.0: " (upright)"}.get(g, "")
     head = (
-        f"Printed vs derived (section 3; NOTES.md erratum 1): {c.arm}, l1 = {c.l1:g} m, "
+        f"Printed vs derived (section 3; docs/errata.md erratum 1): {c.arm}, l1 = {c.l1:g} m, "
         f"l2 = {c.l2:g} m, gravity_direction = {g:g} deg{reading}"
     )
     rows = [

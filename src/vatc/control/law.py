@@ -2,7 +2,7 @@
 
 - (11): τ = Λ(q̈_d, q̇_d, q_d, θ0) − Kp q̃ − Kv q̃̇ + Φ_d θ̂,  Φ_d = Φ(q̈_d, q̇_d, q_d),
   with Kp = kp I, Kv = kv I (13).
-- (12) in differential form (28), with s = q̃̇ + α q̃ (NOTES.md):
+- (12) in differential form (28), with s = q̃̇ + α q̃ (docs/errata.md):
   θ̂̇ = −λ(t)(θ̂ − θ̂_anchor) − Γ Φ_dᵀ s, where θ̂_anchor = θ̂(0) for the variant law and
   0 for σ-modification; λ(t) = a e^(−b t) (t+1)^(−p) (:mod:`vatc.control.schedules`).
 

@@ -5,7 +5,7 @@ Each trajectory is a CasADi expression in t; q̇_d and q̈_d are its exact deriv
 differences.
 
 - ``sine_cosine``: q_d,i = A_i sin(ω t + φ_i) with φ = (0, π/2, 0, π/2, ...), i.e. the paper's
-  q_d = (A sin ωt, A cos ωt) for two joints (NOTES.md).
+  q_d = (A sin ωt, A cos ωt) for two joints (docs/errata.md).
 - ``setpoint``: a constant q_d.
 - ``quintic``: a rest-to-rest quintic move from ``q_start`` to ``q_end`` over ``duration``
   seconds, starting at ``start_time``, holding the end point afterwards.
@@ -152,7 +152,7 @@ class Trajectory:
         """(sup ‖q̇_d‖, sup ‖q̈_d‖) over [0, horizon].
 
         Closed form for a two-joint ``sine_cosine``: A ω and A ω² with A = max |A_i|, since
-        ‖q̇_d‖² = ω²(A_1² cos² ωt + A_2² sin² ωt) (NOTES.md: A ω for equal amplitudes). A dense
+        ‖q̇_d‖² = ω²(A_1² cos² ωt + A_2² sin² ωt) (docs/errata.md: A ω for equal amplitudes). A dense
         sample otherwise (the quintic's peaks are at known fractions of the move, which a fine
         grid hits to within its spacing).
         """

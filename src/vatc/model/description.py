@@ -320,7 +320,7 @@ def paper_arm(gravity_direction: str = "hanging") -> ArmDescription:
 
     m1 = 1 kg, m2 = 10 kg, l1 = l2 = 1 m, point masses at the tips, absolute angles,
     theta = [m2]. ``gravity_direction`` is ``"hanging"`` (restoring, the ``paper``
-    scenario) or ``"upright"`` (the printed -g sin q, ``paper-literal``); see NOTES.md.
+    scenario) or ``"upright"`` (the printed -g sin q, ``paper-literal``); see docs/errata.md.
     """
     if gravity_direction not in GRAVITY_DIRECTIONS:
         raise VatcInputError("gravity_direction", '"hanging" or "upright"', gravity_direction)

@@ -2,7 +2,7 @@
 
 V(q̃, q̃̇, θ̃) = ½ q̃̇ᵀM(q)q̃̇ + α q̃̇ᵀM(q)q̃ + ½(kp + α kv) q̃ᵀq̃ + κ θ̃ᵀΓ⁻¹θ̃
 
-with κ = 1 as printed in (24), or κ = ½ (NOTES.md, erratum 2: the form in which the
+with κ = 1 as printed in (24), or κ = ½ (docs/errata.md erratum 2: the form in which the
 cross term of the update law (28) cancels). M is evaluated at the actual q = q_d + q̃.
 """
 

@@ -1,5 +1,5 @@
 """The paper's printed regressor Φ_d and known part Λ (section 3), and where they differ from
-the derivation (NOTES.md, erratum 1).
+the derivation (docs/errata.md, erratum 1).
 
 The printed forms are encoded ONCE here, as the claim under test (:func:`printed_regressor`,
 :func:`printed_known_part`); nothing about where they are wrong is written down. The
@@ -204,7 +204,7 @@ class PrintedComparison:
 def compare_printed(
     description: ArmDescription, samples: int = FIT_SAMPLES, seed: int = 0
 ) -> PrintedComparison:
-    """Compute where the derived Φ_d and Λ differ from the printed ones (NOTES.md erratum 1).
+    """Compute where the derived Φ_d and Λ differ from the printed ones (docs/errata.md erratum 1).
 
     The printed forms are evaluated with this arm's l1, l2, m1 and g.
     """
