@@ -112,7 +112,7 @@ def cosim(
 
 
 def _report(result: CosimResult, as_json: bool, csv_path: str | None, rrd: str | None) -> None:
-    from vatc.outputs import jsonable
+    import dataclasses
 
     metrics = result.all_metrics()
     fault = result.fault
@@ -127,7 +127,7 @@ def _report(result: CosimResult, as_json: bool, csv_path: str | None, rrd: str |
         V_final=float(result.V[-1]) if len(result.V) else None,
         theta_hat_final=result.theta_hat[-1].tolist() if len(result.time) else None,
         theta=result.theta.tolist(),
-        fault=None if fault is None else {**jsonable(fault), "text": str(fault)},
+        fault=None if fault is None else {**dataclasses.asdict(fault), "text": str(fault)},
     )
     data = scenario_json(
         sc,

@@ -124,8 +124,8 @@ class LambdaSchedule:
 
     def anchor(self, theta_hat0: Sequence[float]) -> np.ndarray:
         """θ̂_anchor of (28): θ̂(0) for the variant law, 0 for σ-modification."""
-        theta_hat0 = np.asarray(theta_hat0, dtype=float)
-        return theta_hat0.copy() if self.anchor_initial else np.zeros_like(theta_hat0)
+        start = np.asarray(theta_hat0, dtype=float)
+        return start.copy() if self.anchor_initial else np.zeros_like(start)
 
     def is_integrable(self) -> bool:
         """λ ∈ L1(0, ∞), the condition of Remark 2 for asymptotic tracking."""

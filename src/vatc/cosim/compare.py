@@ -55,6 +55,7 @@ def record_runs(
 
             paths = build_fmus(build_scenario or first, Path(tmp))
             controller, plant = paths.controller, paths.plant
+        assert controller is not None and plant is not None  # both given, or both built
         masters = []
         try:
             # Load (and so check) every FMU before the recording is opened or anything runs.

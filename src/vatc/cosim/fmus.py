@@ -20,7 +20,7 @@ from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -175,7 +175,7 @@ class LoadedFmu:
         self.messages: deque[tuple[str, str]] = deque(maxlen=20)
         self.instance_name = f"{role}#{next(_INSTANCES)}"
         self._dir: str | None = None
-        self.fmu = None
+        self.fmu: Any = None  # fmpy's FMU2Slave once loaded
         if not self.path.is_file():
             raise VatcInputError(option, "the path of an existing .fmu file", str(path))
         if not zipfile.is_zipfile(self.path):

@@ -80,7 +80,7 @@ def fmi_headers_dir() -> Path:
 
 
 def _template(name: str) -> str:
-    return resources.files("vatc.fmu_build").joinpath("templates", name).read_text()
+    return resources.files("vatc.fmu_build").joinpath("templates").joinpath(name).read_text()
 
 
 def compiler() -> list[str]:

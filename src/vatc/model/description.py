@@ -90,11 +90,9 @@ class ArmDescription:
         unknown = tuple(self.unknown)
         for p in unknown:
             if not isinstance(p, str) or _parse_name(p, len(links)) is None:
-                physical = ", ".join(
-                    f"{f}{i}" for i in range(1, len(links) + 1) for f in LINK_FIELDS
-                )
+                names = ", ".join(f"{f}{i}" for i in range(1, len(links) + 1) for f in LINK_FIELDS)
                 raise VatcInputError(
-                    "unknown", f"parameter names among {physical} (or mlc{{i}}, J{{i}})", p
+                    "unknown", f"parameter names among {names} (or mlc{{i}}, J{{i}})", p
                 )
         if len(set(unknown)) != len(unknown):
             raise VatcInputError("unknown", "each parameter named once", list(unknown))

@@ -65,6 +65,16 @@ def _lines(
         draw(run.time, np.maximum(y, 1e-12) if log else y, label=label, **kw, **_style(label))
 
 
+def _column(trace: str, i: int) -> Callable[[SimulationResult], np.ndarray]:
+    """Column ``i`` of a run's ``trace`` (e.g. q̃_i, θ̂_j)."""
+    return lambda run: getattr(run, trace)[:, i]
+
+
+def _relative_error(j: int, true: float) -> Callable[[SimulationResult], np.ndarray]:
+    """|θ̂_j − θ_j| / |θ_j| along a run (absolute where θ_j = 0)."""
+    return lambda run: np.abs(run.theta_hat[:, j] - true) / (abs(true) or 1.0)
+
+
 def _style(label: str) -> dict:
     return STYLES.get(label, {})
 
@@ -92,7 +102,7 @@ def figure_tracking_error(
     fig, axes = plt.subplots(n + 1, 1, figsize=(8, 2.4 * (n + 1)), sharex=True)
     for i in range(n):
         ax = axes[i]
-        _lines(ax, runs, lambda run, i=i: run.e[:, i], linewidth=1.3)
+        _lines(ax, runs, _column("e", i), linewidth=1.3)
         ax.axhline(0.0, color="0.6", linewidth=0.6)
         ax.set_ylabel(f"q̃{i + 1} [rad]")
         ax.grid(True, alpha=0.3)
@@ -119,13 +129,8 @@ def figure_parameter_estimate(
     for j in range(l):
         ax, ax_rel = axes[2 * j, 0], axes[2 * j + 1, 0]
         true = first.theta[j]
-        _lines(ax, runs, lambda run, j=j: run.theta_hat[:, j], linewidth=1.3)
-        _lines(
-            ax_rel,
-            runs,
-            lambda run, j=j, t=true: np.abs(run.theta_hat[:, j] - t) / (abs(t) or 1.0),
-            log=True,
-        )
+        _lines(ax, runs, _column("theta_hat", j), linewidth=1.3)
+        _lines(ax_rel, runs, _relative_error(j, true), log=True)
         ax.axhline(true, color="k", linewidth=1.0, label=f"true {names[j]} = {true:g}")
         ax.set_ylabel(f"estimate of {names[j]}")
         ax.legend(loc="best")

@@ -259,7 +259,7 @@ class _Integration:
         except RuntimeError as err:
             if count == 1:
                 return np.zeros((x_start.size, 0)), _short(err)
-        done = []
+        done: list[np.ndarray] = []
         x = x_start
         for j in range(count):
             try:

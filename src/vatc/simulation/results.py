@@ -9,11 +9,13 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import ClassVar, TextIO
+from typing import ClassVar, TextIO, TypeVar
 
 import numpy as np
 
 from vatc.outputs import atomic_write_text
+
+R = TypeVar("R", bound="SimulationResult")
 
 
 @dataclass
@@ -95,7 +97,7 @@ class SimulationResult:
         """Tracking, tail and effort metrics in one mapping (the rows of every table)."""
         return {**self.metrics(), **self.tail_metrics(), **self.effort_metrics()}
 
-    def rows(self, first: int) -> SimulationResult:
+    def rows(self: R, first: int) -> R:
         """The same run (of the same type) from row ``first`` on: views of :attr:`traces`."""
         return replace(self, **{n: getattr(self, n)[first:] for n in self.traces})
 

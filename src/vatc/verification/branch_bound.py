@@ -59,7 +59,9 @@ class Objective:
         self.lower[index] = self.upper[index] = value
         self.active[index] = False
 
-    def enclose(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def enclose(
+        self, lo: np.ndarray, hi: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Upper bound of f on each box (columns of lo, hi) and a lower bound at its centre.
 
         Returns (upper, centre_lower, centre_value, split_dim).
@@ -176,8 +178,9 @@ def maximize(
     )
 
 
-def polish(objective: Objective, starts: list[np.ndarray]) -> tuple[float, np.ndarray]:
-    """Local maximisation (IPOPT) from ``starts`` inside the box: the best value attained."""
+def polish(objective: Objective, starts: list[np.ndarray]) -> tuple[float, np.ndarray | None]:
+    """Local maximisation (IPOPT) from ``starts`` inside the box: the best value attained
+    (and where; ``None`` if IPOPT failed from every start)."""
     x, p = objective.x, objective.p
     solver = ca.nlpsol(
         f"{objective.name}_polish",

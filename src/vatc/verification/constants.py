@@ -251,7 +251,10 @@ def _sqrt_up(x: float) -> float:
 
 
 def _constant(
-    name: str, objective: Objective, result: BoundResult, polished: tuple[float, np.ndarray]
+    name: str,
+    objective: Objective,
+    result: BoundResult,
+    polished: tuple[float, np.ndarray | None],
 ) -> Constant:
     """The constant from the search: certified = bound, attained = a proven value at a point.
 
@@ -259,7 +262,7 @@ def _constant(
     best point found, so it never exceeds the true sup (by rounding either).
     """
     where_x = result.argmax
-    if polished[0] is not None and polished[0] >= result.attained:
+    if polished[1] is not None and polished[0] >= result.attained:
         where_x = polished[1]
     ((lo, _),) = objective._value_iv(
         iv.point(np.asarray(where_x)[:, None]), iv.point(objective.p_value)

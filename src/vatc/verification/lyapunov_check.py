@@ -275,7 +275,7 @@ def _refine(
     order = np.argsort(sampled if minimise else -sampled)[:starts]
     val, z = _optimise(cl, region, objective, [z_all[:, k] for k in order], minimise=minimise)
     k = int(order[0])
-    if val is not None and (val <= sampled[k] if minimise else val > sampled[k]):
+    if val is not None and z is not None and (val <= sampled[k] if minimise else val > sampled[k]):
         return float(val), z
     return float(sampled[k]), z_all[:, k]
 
