@@ -140,3 +140,15 @@ def test_arm_forward_kinematics():
     )
     p = arm_points(relative, [[math.pi / 2, -math.pi / 2]])[0]
     np.testing.assert_allclose(p, [[0, 0], [1, 0], [1, 1]], atol=1e-12)
+
+
+def test_result_theta_is_the_runs_own_copy(paper, run_1ms):
+    from vatc.model import model_of
+
+    shared = model_of(paper.plant_model()).theta
+    assert not np.shares_memory(run_1ms.theta, shared)
+    run_1ms.theta[0] = 99.0  # a caller may change its result ...
+    try:
+        assert shared[0] == 10.0  # ... and not the model every other run shares
+    finally:
+        run_1ms.theta[0] = 10.0

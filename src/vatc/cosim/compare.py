@@ -33,11 +33,10 @@ def record_runs(
     plant: str | Path | None = None,
     step: float | None = None,
     progress: Callable[[float, float], None] | None = None,
-    build_scenario: Scenario | None = None,
 ) -> dict[str, CosimResult]:
     """Co-simulate each (label, scenario) of ``runs``; traces to the sinks asked for.
 
-    The FMUs are built once (from ``build_scenario``, default the first run's) in a temporary
+    The FMUs are built once (from the first run's scenario) in a temporary
     folder unless both ``controller`` and ``plant`` are given; each run sets its scenario's
     parameters into them. A label of ``""`` logs at the root (a single run). A run that stops
     early (FMU fault, non-finite signal, divergence, Ctrl-C) keeps its traces; Ctrl-C skips
@@ -53,7 +52,7 @@ def record_runs(
         if built:
             from vatc.fmu_build import build_fmus
 
-            paths = build_fmus(build_scenario or first, Path(tmp))
+            paths = build_fmus(first, Path(tmp))
             controller, plant = paths.controller, paths.plant
         assert controller is not None and plant is not None  # both given, or both built
         masters = []

@@ -377,7 +377,7 @@ class Master:
             e=e,
             s=s_err,
             lam=lam,
-            theta=self.truth.theta,
+            theta=self.truth.theta.copy(),  # the run's own copy, not the shared model's
             V=self.lyapunov(q, e, dq - dq_ref, theta_hat),
             fault=fault,
             diverged_at=None if fault is None else fault.time,

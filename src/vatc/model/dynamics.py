@@ -226,13 +226,14 @@ class ManipulatorModel:
     # -- numeric conveniences with this description's parameter values --------------------
     @cached_property
     def theta(self) -> np.ndarray:
-        """True values of the unknown parameters θ."""
-        return np.array(self.description.theta(), dtype=float)
+        """True values of the unknown parameters θ (read-only: ``model_of`` shares one model
+        per description across the process; copy it to change it)."""
+        return _read_only(self.description.theta())
 
     @cached_property
     def theta0(self) -> np.ndarray:
-        """Values of the known parameters θ0."""
-        return np.array(self.description.theta0(), dtype=float)
+        """Values of the known parameters θ0 (read-only, as :attr:`theta`)."""
+        return _read_only(self.description.theta0())
 
     def M(self, q: ArrayLike) -> np.ndarray:
         """M(q) with the description's parameters."""
@@ -286,3 +287,10 @@ def model_of(description: ArmDescription) -> ManipulatorModel:
     (scenario loading, simulation, verification, FMU export, co-simulation) shares one.
     """
     return ManipulatorModel(description)
+
+
+def _read_only(values: object) -> np.ndarray:
+    """A new float array that refuses writes (shared by every user of a cached model)."""
+    out = np.array(values, dtype=float)
+    out.setflags(write=False)
+    return out

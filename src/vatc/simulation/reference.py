@@ -68,7 +68,6 @@ class ClosedLoop:
 
     n: int
     n_theta: int
-    n_known: int
     rhs: ca.Function
     outputs: ca.Function
 
@@ -138,7 +137,7 @@ def _closed_loop(
         names,
         ["q_ref", "dq_ref", "ddq_ref", "e", "tau", "lam"],
     )
-    return ClosedLoop(n=n, n_theta=l, n_known=k0, rhs=rhs, outputs=outputs)
+    return ClosedLoop(n=n, n_theta=l, rhs=rhs, outputs=outputs)
 
 
 @lru_cache(maxsize=64)

@@ -17,7 +17,7 @@ upper bound then still holds, only the gap is wider: it is reported, never hidde
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -39,7 +39,6 @@ class Objective:
     p_value: np.ndarray
     lower: np.ndarray  # box
     upper: np.ndarray
-    fixed: list = field(default_factory=list)  # coordinates a symmetry makes irrelevant
 
     def __post_init__(self) -> None:
         grad = ca.gradient(self.expr, self.x)

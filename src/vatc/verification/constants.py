@@ -171,7 +171,6 @@ class _Builder:
         # symmetries (absolute angles: only differences; relative: q1 unused) fix coordinates
         for i in iv.invariant_coordinates(obj.value_fn, 0, range(n)):
             obj.fix(i, 0.0)
-            obj.fixed.append(i)
         return obj
 
     def M(self, q: ca.SX) -> ca.SX:
