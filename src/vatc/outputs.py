@@ -34,12 +34,7 @@ def output_folder(option: str, path: str | os.PathLike, *, create: bool = False)
     target = Path(path)
     folder = target.parent if str(target.parent) else Path(".")
     if create:
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-        except OSError as err:
-            raise VatcInputError(
-                option, "a folder that can be created", f"{folder}: {err.strerror}"
-            ) from None
+        output_dir(option, folder)
     if not folder.is_dir():
         raise VatcInputError(option, "a path in an existing folder", str(path))
     if target.is_dir():

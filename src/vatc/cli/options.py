@@ -50,23 +50,21 @@ def scenario_argument(f: F) -> F:
     )
 
 
+def _seconds(name: str, metavar: str, help: str) -> Callable[[F], F]:
+    return click.option(name, type=float, metavar=metavar, help=help)
+
+
 def grid_options(f: F) -> F:
     """``--step H`` and ``--horizon T`` (parameters ``step``, ``horizon``)."""
     return _stack(
         f,
         [
-            click.option(
+            _seconds(
                 "--step",
-                type=float,
-                metavar="H",
-                help="Communication step in s (output grid, FMU step) [default: the scenario's].",
+                "H",
+                "Communication step in s (output grid, FMU step) [default: the scenario's].",
             ),
-            click.option(
-                "--horizon",
-                type=float,
-                metavar="T",
-                help="Length of the run in s [default: the scenario's].",
-            ),
+            _seconds("--horizon", "T", "Length of the run in s [default: the scenario's]."),
         ],
     )
 

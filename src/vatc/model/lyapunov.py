@@ -14,6 +14,8 @@ from vatc.model.dynamics import ManipulatorModel
 
 PRINTED = "printed"
 HALVED = "halved"
+#: κ, the coefficient of θ̃ᵀΓ⁻¹θ̃ in V, of each form
+KAPPA = {PRINTED: 1.0, HALVED: 0.5}
 
 
 def lyapunov_v(model: ManipulatorModel, form: str = HALVED) -> ca.Function:
@@ -25,7 +27,7 @@ def lyapunov_v(model: ManipulatorModel, form: str = HALVED) -> ca.Function:
     """
     if form not in (PRINTED, HALVED):
         raise ValueError(f"form: expected {PRINTED!r} or {HALVED!r}, got {form!r}")
-    kappa = 1.0 if form == PRINTED else 0.5
+    kappa = KAPPA[form]
     n, l = model.n, model.n_theta
     q, e, de = ca.SX.sym("q", n), ca.SX.sym("e", n), ca.SX.sym("de", n)
     theta_tilde, theta = ca.SX.sym("theta_tilde", l), ca.SX.sym("theta", l)

@@ -31,10 +31,10 @@ import numpy as np
 
 from vatc.control import AdaptiveLaw
 from vatc.model import ManipulatorModel, lyapunov_v
+from vatc.model.lyapunov import KAPPA
 from vatc.scenarios import Scenario
 
 FORMS = ("printed", "halved")
-KAPPA = {"printed": 1.0, "halved": 0.5}
 REL_TOL = 1e-9  # a violation counts when V̇ − bound > REL_TOL · (1 + |V̇| + |bound|)
 
 
