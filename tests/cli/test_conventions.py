@@ -240,7 +240,8 @@ def test_sigma_blames_sigma(short):
 def test_effort_metrics_match_an_independent_computation_from_the_csv(short, tmp_path):
     csv = tmp_path / "run.csv"
     data = json.loads(run("simulate", short, "--csv", csv, "--json").stdout)
-    assert list(data) == ["scenario", "source", "horizon", "step", "gamma_bar", "csv", "runs"]
+    head = ["scenario", "source", "horizon", "step", "gamma_bar", "csv", "summary", "runs"]
+    assert list(data) == head
     metrics = data["runs"]["scenario"]["metrics"]
     cols = read_csv(csv)
     t = cols["time"]
@@ -267,6 +268,23 @@ def test_compare_has_the_shape_of_simulate(short):
     for law in data["runs"].values():
         assert list(law) == ["law", "metrics", "max_speed", "diverged_at", "divergence_reason"]
         assert {"iae", "max_abs_tau", "rms_tau", "tau_ise", "tail_max_error"} <= set(law["metrics"])
+
+
+def test_summary_csv_is_the_json_metrics(short, tmp_path):
+    import csv
+
+    path = tmp_path / "out" / "summary.csv"
+    data = json.loads(run("compare", short, "--summary", path, "--json").stdout)
+    with open(path, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [r["label"] for r in rows] == ["variant", "traditional"]
+    for row in rows:
+        metrics = data["runs"][row["label"]]["metrics"]
+        assert float(row["iae"]) == metrics["iae"] and float(row["tau_ise"]) == metrics["tau_ise"]
+        assert float(row["max_abs_tau[2]"]) == metrics["max_abs_tau"][1]
+        if metrics["settling_time"] is None:
+            assert row["settling_time"] == ""  # never settled: an empty cell
+    assert "wrote" in run("simulate", short, "--summary", path).stdout
 
 
 # -- scenario list --------------------------------------------------------------------------------

@@ -17,6 +17,8 @@ from vatc.cli.options import (
     progress_options,
     progress_reporter,
     scenario_argument,
+    summary_option,
+    write_summary,
 )
 from vatc.cli.render import echo_json, max_speed_line, metrics_table, run_json, scenario_json
 
@@ -37,6 +39,7 @@ EXIT_INTERRUPTED = 130
     help="Write the traces as CSV (the columns of vatc simulate, plus V).",
 )
 @click.option("--rrd", type=click.Path(dir_okay=False), help="Save a rerun recording (.rrd).")
+@summary_option
 @click.option("--spawn", is_flag=True, help="Open a rerun viewer and stream to it.")
 @click.option(
     "--connect",
@@ -62,6 +65,7 @@ def cosim(
     horizon: float | None,
     csv_path: str | None,
     rrd: str | None,
+    summary: str | None,
     spawn: bool,
     connect: str | None,
     controller: str | None,
@@ -84,7 +88,7 @@ def cosim(
     # --step is the master's communication step (FMUs given with --controller/--plant keep
     # their build); --horizon and --set change the scenario
     sc = load(scenario, overrides, horizon=horizon)
-    for option, path in (("--csv", csv_path), ("--rrd", rrd)):
+    for option, path in (("--csv", csv_path), ("--rrd", rrd), ("--summary", summary)):
         if path is not None:
             output_folder(option, path, create=True)
     bar = progress_reporter(progress, quiet, f"vatc cosim {sc.name}")
@@ -102,7 +106,9 @@ def cosim(
     result = results[""]
     if csv_path is not None:
         write_csv(csv_path, result.csv_columns())
-    _report(result, as_json, csv_path, rrd)
+    if len(result.time):
+        write_summary(summary, {"cosim": result.all_metrics()})
+    _report(result, as_json, csv_path, rrd, summary)
     if result.fault is not None:
         code = EXIT_INTERRUPTED if result.fault.status == "interrupted" else EXIT_STOPPED
         click.echo(f"vatc: cosim stopped: {result.fault}", err=True)
@@ -111,7 +117,13 @@ def cosim(
         raise SystemExit(code)
 
 
-def _report(result: CosimResult, as_json: bool, csv_path: str | None, rrd: str | None) -> None:
+def _report(
+    result: CosimResult,
+    as_json: bool,
+    csv_path: str | None,
+    rrd: str | None,
+    summary: str | None,
+) -> None:
     import dataclasses
 
     metrics = result.all_metrics()
@@ -141,6 +153,7 @@ def _report(result: CosimResult, as_json: bool, csv_path: str | None, rrd: str |
         plant=result.info.get("plant"),
         csv=csv_path,
         rrd=rrd,
+        summary=summary,
     )
     if as_json:
         echo_json(data)
@@ -161,6 +174,6 @@ def _report(result: CosimResult, as_json: bool, csv_path: str | None, rrd: str |
         th = ", ".join(f"{x:.6g}" for x in run["theta_hat_final"])
         truth = ", ".join(f"{x:.6g}" for x in run["theta"])
         click.echo(f"θ̂(T) (true θ): {th} ({truth})")
-    for path in (csv_path, rrd):
+    for path in (csv_path, rrd, summary):
         if path:
             click.echo(f"wrote {path}")

@@ -13,7 +13,7 @@ One convention per idea:
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import click
@@ -84,6 +84,25 @@ def progress_options(f: F) -> F:
             ),
         ],
     )
+
+
+def summary_option(f: F) -> F:
+    """``--summary FILE.csv`` (parameter ``summary``): the metrics table as CSV."""
+    return click.option(
+        "--summary",
+        type=click.Path(dir_okay=False),
+        metavar="FILE.csv",
+        help="Write the metrics (tracking, tail, control effort) as CSV, one row per run.",
+    )(f)
+
+
+def write_summary(summary: str | None, runs: Mapping[str, Mapping]) -> None:
+    """Write ``--summary`` if given (its folder was checked before the runs)."""
+    if summary is None:
+        return
+    from vatc.simulation.results import write_summary_csv
+
+    write_summary_csv(summary, runs)
 
 
 def progress_reporter(progress: bool | None, quiet: bool, label: str) -> Progress:

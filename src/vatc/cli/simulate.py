@@ -18,6 +18,8 @@ from vatc.cli.options import (
     progress_options,
     progress_reporter,
     scenario_argument,
+    summary_option,
+    write_summary,
 )
 from vatc.cli.render import echo_json, max_speed_line, metrics_table, run_json, scenario_json
 from vatc.errors import VatcInputError
@@ -137,6 +139,7 @@ def _sigma(sigma: float) -> LambdaSchedule:
     type=click.Path(dir_okay=False),
     help="Write the run: time, q[i], dq[i], q_ref[i], e[i], tau[i], theta_hat[j].",
 )
+@summary_option
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics as JSON.")
 @click.option("--traditional", is_flag=True, help="Use the traditional law (λ ≡ 0) instead.")
 @click.option("--sigma", type=float, default=None, help="Use σ-modification with this σ instead.")
@@ -147,6 +150,7 @@ def simulate(
     step: float | None,
     horizon: float | None,
     csv_path: str | None,
+    summary: str | None,
     as_json: bool,
     traditional: bool,
     sigma: float | None,
@@ -164,8 +168,9 @@ def simulate(
     from vatc.simulation.results import write_csv
 
     sc = load(scenario, overrides, step=step, horizon=horizon)
-    if csv_path:
-        output_folder("--csv", csv_path, create=True)
+    for option, path in (("--csv", csv_path), ("--summary", summary)):
+        if path:
+            output_folder(option, path, create=True)
     if traditional and sigma is not None:
         raise VatcInputError("--traditional/--sigma", "at most one of them", "both")
     if traditional:
@@ -178,6 +183,7 @@ def simulate(
     if csv_path:
         write_csv(csv_path, result.csv_columns())
     metrics = result.all_metrics()
+    write_summary(summary, {label: metrics})
     if as_json:
         run = run_json(
             schedule.describe(),
@@ -186,13 +192,15 @@ def simulate(
             diverged_at=result.diverged_at,
             divergence_reason=result.divergence_reason,
         )
-        echo_json(scenario_json(sc, {label: run}, csv=csv_path))
+        echo_json(scenario_json(sc, {label: run}, csv=csv_path, summary=summary))
     else:
         click.echo(f"scenario {sc.name}: {schedule.describe()}, horizon {sc.horizon:g} s")
         click.echo(metrics_table({label: metrics}))
         click.echo(max_speed_line(result, sc.gamma_bar))
         if csv_path:
             click.echo(f"wrote {csv_path} ({len(result.time)} rows)")
+        if summary:
+            click.echo(f"wrote {summary} (1 run)")
     if result.diverged:
         _report_divergence(label, result)
         sys.exit(EXIT_DIVERGED)
@@ -211,6 +219,7 @@ def print_comparison(
 @click.command()
 @scenario_argument
 @grid_options
+@summary_option
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics of both laws as JSON.")
 @click.option(
     "--plot",
@@ -244,6 +253,7 @@ def compare(
     overrides: tuple[str, ...],
     step: float | None,
     horizon: float | None,
+    summary: str | None,
     as_json: bool,
     plot_dir: str | None,
     sigma: float | None,
@@ -264,6 +274,8 @@ def compare(
     sc = load(scenario, overrides, step=step, horizon=horizon)
     if rrd and not cosim:
         raise VatcInputError("--rrd", "to be used with --cosim", rrd)
+    if summary:
+        output_folder("--summary", summary, create=True)
     if cosim:
         reference_only = {
             "--plot": plot_dir is not None,
@@ -279,7 +291,7 @@ def compare(
                 )
         if rrd:
             output_folder("--rrd", rrd, create=True)
-        _compare_cosim(sc, rrd, as_json, run_options["progress"], run_options["quiet"])
+        _compare_cosim(sc, rrd, summary, as_json, run_options["progress"], run_options["quiet"])
         return
     if plot_dir:
         from vatc.simulation.plots import require_matplotlib
@@ -291,6 +303,7 @@ def compare(
         laws["sigma"] = _sigma(sigma)
     results = {key: _run(sc, schedule, key, **run_options) for key, schedule in laws.items()}
     metrics = {key: r.all_metrics() for key, r in results.items()}
+    write_summary(summary, metrics)
     if plot_dir:
         from vatc.simulation.plots import write_figures
 
@@ -306,7 +319,8 @@ def compare(
             )
             for key, m in metrics.items()
         }
-        echo_json(scenario_json(sc, runs, plots=[str(p) for p in paths] if plot_dir else None))
+        plots = [str(p) for p in paths] if plot_dir else None
+        echo_json(scenario_json(sc, runs, plots=plots, summary=summary))
     else:
         print_comparison(sc, laws, metrics)
         speeds = ", ".join(f"{k} {r.max_speed():.4g}" for k, r in results.items())
@@ -314,6 +328,8 @@ def compare(
         if plot_dir:
             for path in paths:
                 click.echo(f"wrote {path}")
+        if summary:
+            click.echo(f"wrote {summary} ({len(metrics)} runs)")
     diverged = [k for k, r in results.items() if r.diverged]
     for key in diverged:
         _report_divergence(key, results[key])
@@ -322,7 +338,12 @@ def compare(
 
 
 def _compare_cosim(
-    sc: Scenario, rrd: str | None, as_json: bool, progress: bool | None, quiet: bool
+    sc: Scenario,
+    rrd: str | None,
+    summary: str | None,
+    as_json: bool,
+    progress: bool | None,
+    quiet: bool,
 ) -> None:
     """``compare --cosim``: both laws as FMU co-simulations; exit 1 if one stopped early."""
     from vatc.control import LambdaSchedule
@@ -336,21 +357,28 @@ def _compare_cosim(
         progress=progress_reporter(progress, quiet, f"{sc.name} cosim"),
     )
     laws = {VARIANT: sc.lambda_schedule, TRADITIONAL: LambdaSchedule.none()}
+    metrics = {
+        key: {k: v for k, v in m.items() if k not in ("diverged_at", "max_speed")}
+        for key, m in report.items()
+    }
+    write_summary(summary, metrics)
     if as_json:
         runs = {
             key: run_json(
                 laws[key].describe(),
-                {k: v for k, v in m.items() if k not in ("diverged_at", "max_speed")},
+                metrics[key],
                 max_speed=m.get("max_speed"),
                 diverged_at=m.get("diverged_at"),
             )
             for key, m in report.items()
         }
-        echo_json(scenario_json(sc, runs, cosim=True, rrd=rrd))
+        echo_json(scenario_json(sc, runs, cosim=True, rrd=rrd, summary=summary))
     else:
         print_comparison(sc, laws, report, ", FMU co-simulation")
         if rrd:
             click.echo(f"wrote {rrd} (both runs, side by side)")
+        if summary:
+            click.echo(f"wrote {summary} ({len(metrics)} runs)")
     stopped = [key for key, m in report.items() if m.get("diverged_at") is not None]
     for key in stopped:
         click.echo(f"{key}: stopped early at t = {report[key]['diverged_at']:.6g} s", err=True)

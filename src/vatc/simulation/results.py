@@ -6,6 +6,7 @@ a half-written file (not even after an interrupted run).
 
 from __future__ import annotations
 
+import csv
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -139,6 +140,38 @@ def write_csv(path: str | os.PathLike, columns: Mapping[str, np.ndarray]) -> Non
     def write(handle: TextIO) -> None:
         handle.write(",".join(names) + "\n")
         np.savetxt(handle, table, fmt="%.17g", delimiter=",")
+
+    atomic_write_text(path, write)
+
+
+def write_summary_csv(path: str | os.PathLike, runs: Mapping[str, Mapping]) -> None:
+    """One row per run (``label``, then every metric; a per-joint metric such as
+    ``max_abs_tau`` gives ``max_abs_tau[1]``, ``max_abs_tau[2]``, ...), atomic. An empty
+    cell is a metric that has no value (e.g. a settling time never reached)."""
+    columns: list[str] = []
+    rows = []
+    for label, metrics in runs.items():
+        row: dict[str, object] = {"label": label}
+        for key, value in metrics.items():
+            if isinstance(value, (list, tuple, np.ndarray)):
+                row.update({f"{key}[{i + 1}]": v for i, v in enumerate(value)})
+            else:
+                row[key] = value
+        columns += [c for c in row if c not in columns]
+        rows.append(row)
+
+    def cell(value: object) -> str:
+        if value is None:
+            return ""
+        if isinstance(value, (float, np.floating)):
+            return f"{float(value):.17g}"
+        return str(value)
+
+    def write(handle: TextIO) -> None:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(columns)
+        for row in rows:
+            writer.writerow([cell(row.get(c)) for c in columns])
 
     atomic_write_text(path, write)
 
