@@ -52,3 +52,17 @@ def vector(
             raise VatcInputError(field, f"an array of {n} positive numbers", value)
         out.append(float(x))
     return tuple(out)
+
+
+def integer(value: object, field: str, *, minimum: int | None = None) -> int:
+    """``value`` (an int, or its decimal text from the command line) as an int >= minimum."""
+    what = "an integer" if minimum is None else f"an integer >= {minimum}"
+    if isinstance(value, bool):
+        raise VatcInputError(field, what, value)
+    try:
+        out = int(value) if isinstance(value, (int, str)) else None
+    except ValueError:
+        out = None
+    if out is None or (minimum is not None and out < minimum):
+        raise VatcInputError(field, what, value)
+    return out

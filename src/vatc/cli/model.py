@@ -18,16 +18,7 @@ import click
 from vatc.cli.options import load, scenario_argument
 from vatc.cli.render import echo_json, text_table
 from vatc.errors import VatcInputError
-
-
-def _positive_int(text: str, field: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise VatcInputError(field, "a positive integer", text) from None
-    if value < 1:
-        raise VatcInputError(field, "a positive integer", text)
-    return value
+from vatc.validate import integer
 
 
 def _checks_text(results) -> str:
@@ -99,13 +90,8 @@ def check(
     from vatc.model.dynamics import ManipulatorModel
     from vatc.model.printed_regressor import compare_printed, is_paper_form, length_variant
 
-    n_samples = _positive_int(samples, "--samples")
-    try:
-        seed_value = int(seed)
-    except ValueError:
-        raise VatcInputError("--seed", "an integer", seed) from None
-    if seed_value < 0:
-        raise VatcInputError("--seed", "a non-negative integer", seed)
+    n_samples = integer(samples, "--samples", minimum=1)
+    seed_value = integer(seed, "--seed", minimum=0)
     sc = load(scenario, overrides)  # rejects a θ the dynamics are not linear in (P5)
     manipulator = ManipulatorModel(sc.model)
     results = run_checks(manipulator, samples=n_samples, seed=seed_value)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import sys
 import time
-import unicodedata
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
@@ -17,6 +16,8 @@ import click
 
 from vatc.outputs import to_json
 from vatc.simulation.metrics import EFFORT_KEYS, METRIC_KEYS, TAIL_KEYS
+from vatc.text import pad
+from vatc.text import text_table as _text_table
 
 if TYPE_CHECKING:
     from vatc.scenarios import Scenario
@@ -89,12 +90,6 @@ def _fmt(value: float | None) -> str:
     return f"{value:.6g}"
 
 
-def _pad(text: str, width: int) -> str:
-    """Left-justify by displayed width (combining marks such as the tilde of q̃ take none)."""
-    shown = sum(0 if unicodedata.combining(ch) else 1 for ch in text)
-    return text + " " * max(0, width - shown)
-
-
 def metrics_table(columns: Mapping[str, Mapping]) -> str:
     """Metrics side by side: one row per metric of :data:`TABLE_KEYS` that the runs have (a
     per-joint metric such as max |τ_i| gives one row per joint), one column per run (``vatc
@@ -115,19 +110,13 @@ def metrics_table(columns: Mapping[str, Mapping]) -> str:
     width = 2 + max((len(name) for name, _ in rows), default=0)  # len counts combining marks
     lines = [" " * width + "".join(f"{name:>16s}" for name in columns)]
     for name, values in rows:
-        lines.append(_pad(name, width) + "".join(f"{_fmt(v):>16s}" for v in values))
+        lines.append(pad(name, width) + "".join(f"{_fmt(v):>16s}" for v in values))
     return "\n".join(lines)
 
 
 def text_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    """A plain aligned table with a dashed rule under the header."""
-    widths = [max(len(r[k]) for r in [header, *rows]) for k in range(len(header))]
-    lines = [
-        "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
-        for r in [header, *rows]
-    ]
-    lines.insert(1, "  ".join("-" * w for w in widths))
-    return "\n".join(lines)
+    """A plain aligned table with a dashed rule under the header (:func:`vatc.text.text_table`)."""
+    return "\n".join(_text_table(header, rows))
 
 
 class Progress:

@@ -7,9 +7,9 @@ same thing.
 from __future__ import annotations
 
 import math
-import unicodedata
 from collections.abc import Sequence
 
+from vatc.text import text_table
 from vatc.verification import VerificationResult
 from vatc.verification.branch_bound import RTOL
 from vatc.verification.conditions import KEYS
@@ -342,27 +342,8 @@ def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list
     return out
 
 
-def _width(text: str) -> int:
-    """Columns a string takes on a terminal (combining marks such as the dot of q̇ take none)."""
-    return sum(0 if unicodedata.combining(ch) else 1 for ch in text)
-
-
-def _pad(text: str, width: int) -> str:
-    return text + " " * (width - _width(text))
-
-
 def _text_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> list[str]:
-    cols = [header, *rows]
-    widths = [max(_width(str(r[i])) for r in cols) for i in range(len(header))]
-    lines = [
-        "  " + "  ".join(_pad(str(h), w) for h, w in zip(header, widths, strict=False)).rstrip()
-    ]
-    lines.append("  " + "  ".join("-" * w for w in widths))
-    for r in rows:
-        lines.append(
-            "  " + "  ".join(_pad(str(x), w) for x, w in zip(r, widths, strict=False)).rstrip()
-        )
-    return lines
+    return text_table(header, rows, indent="  ")
 
 
 def to_text(result: VerificationResult, *, with_suggestion: bool = False) -> str:
