@@ -11,15 +11,7 @@ from typing import TYPE_CHECKING
 
 import click
 
-from vatc.cli.options import (
-    grid_options,
-    load,
-    progress_options,
-    progress_reporter,
-    scenario_argument,
-    summary_option,
-    write_summary,
-)
+from vatc.cli import options
 from vatc.cli.render import echo_json, max_speed_line, metrics_table, run_json, scenario_json
 
 if TYPE_CHECKING:  # imported lazily below: the CLI starts without casadi/fmpy
@@ -30,8 +22,8 @@ EXIT_INTERRUPTED = 130
 
 
 @click.command()
-@scenario_argument
-@grid_options
+@options.scenario_argument
+@options.grid_options
 @click.option(
     "--csv",
     "csv_path",
@@ -39,7 +31,7 @@ EXIT_INTERRUPTED = 130
     help="Write the traces as CSV (the columns of vatc simulate, plus V).",
 )
 @click.option("--rrd", type=click.Path(dir_okay=False), help="Save a rerun recording (.rrd).")
-@summary_option
+@options.summary_option
 @click.option("--spawn", is_flag=True, help="Open a rerun viewer and stream to it.")
 @click.option(
     "--connect",
@@ -56,7 +48,7 @@ EXIT_INTERRUPTED = 130
     type=click.Path(dir_okay=False),
     help="Plant FMU to use (with --controller) instead of building one.",
 )
-@progress_options
+@options.progress_options
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def cosim(
     scenario: str | None,
@@ -87,11 +79,11 @@ def cosim(
 
     # --step is the master's communication step (FMUs given with --controller/--plant keep
     # their build); --horizon and --set change the scenario
-    sc = load(scenario, overrides, horizon=horizon)
+    sc = options.load(scenario, overrides, horizon=horizon)
     for option, path in (("--csv", csv_path), ("--rrd", rrd), ("--summary", summary)):
         if path is not None:
             output_folder(option, path, create=True)
-    bar = progress_reporter(progress, quiet, f"vatc cosim {sc.name}")
+    bar = options.progress_reporter(progress, quiet, f"vatc cosim {sc.name}")
     results = record_runs(
         [("", sc)],
         rrd=rrd,
@@ -107,7 +99,7 @@ def cosim(
     if csv_path is not None:
         write_csv(csv_path, result.csv_columns())
     if len(result.time):
-        write_summary(summary, {"cosim": result.all_metrics()})
+        options.write_summary(summary, {"cosim": result.all_metrics()})
     _report(result, as_json, csv_path, rrd, summary)
     if result.fault is not None:
         code = EXIT_INTERRUPTED if result.fault.status == "interrupted" else EXIT_STOPPED
