@@ -298,3 +298,29 @@ def test_scenario_list_json():
     assert paper["unknown"] == ["m2"] and paper["links"] == 2 and paper["horizon"] == 10.0
     text = run("scenario", "list").stdout
     assert all(name in text for name in names)
+
+
+# -- scenario show --set --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", shipped_names())
+def test_to_toml_reads_back_to_the_same_table(name):
+    from vatc.scenarios import to_toml
+
+    tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
+
+    data = tomllib.loads(scenario_text(name)[1])
+    assert tomllib.loads(to_toml(data)) == data
+
+
+def test_scenario_show_with_set_prints_the_changed_scenario(tmp_path):
+    result = run("scenario", "show", "study-disturbance", "--set", "gains.kp=250")
+    assert result.exit_code == 0, result.output
+    path = tmp_path / "stiffer.toml"
+    path.write_text(result.stdout)
+    saved = load_scenario(str(path))
+    assert saved.name == "stiffer"  # no name copied: named after the file it is saved as
+    expected = load_scenario("study-disturbance", ["gains.kp=250"])
+    assert saved.replace(name=expected.name, source=expected.source) == expected
+    line = one_error_line(run("scenario", "show", "paper", "--set", "gains.kp=-1"))
+    assert line.startswith("vatc: error: --set gains.kp=-1: gains.kp: expected")

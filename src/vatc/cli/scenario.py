@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 
+from vatc.cli.options import load, scenario_argument
 from vatc.cli.render import echo_json, text_table
 
 
@@ -42,14 +43,19 @@ def list_scenarios(as_json: bool) -> None:
 
 
 @scenario.command("show")
-@click.argument("name", required=False)
-def show(name: str | None) -> None:
-    """Print scenario NAME (a shipped name or a path) as TOML, to copy and edit.
+@scenario_argument
+def show(scenario: str | None, overrides: tuple[str, ...]) -> None:
+    """Print SCENARIO (a shipped name or a path) as TOML, to copy and edit.
 
     Shipped scenarios set no name: a copy saved as my.toml is the scenario "my", so its
-    outputs (figures, recordings) do not overwrite the shipped scenario's.
+    outputs (figures, recordings) do not overwrite the shipped scenario's. With --set the
+    changed table is printed (as TOML written by vatc: the file's comments are not kept).
     """
-    from vatc.scenarios import load_scenario, scenario_text
+    from vatc.scenarios import scenario_table, scenario_text, to_toml
 
-    load_scenario(name)  # validate first: a bad file is reported, not printed
-    click.echo(scenario_text(name)[1], nl=False)
+    load(scenario, overrides)  # validate first: a bad file or --set is reported, not printed
+    if not overrides:
+        click.echo(scenario_text(scenario)[1], nl=False)
+        return
+    _, table, _ = scenario_table(scenario, overrides)
+    click.echo(to_toml(table), nl=False)

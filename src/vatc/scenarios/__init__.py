@@ -17,9 +17,10 @@ from collections.abc import Sequence
 
 from vatc.errors import VatcInputError
 from vatc.scenarios.files import DEFAULT, scenario_text, shipped_names
-from vatc.scenarios.overrides import Override, apply_overrides, blame, parse_override
+from vatc.scenarios.overrides import Override, Setting, apply_overrides, blame, parse_override
 from vatc.scenarios.parse import scenario_from_mapping, scenario_name, validate
 from vatc.scenarios.scenario import PlantDeviation, Scenario, step_count
+from vatc.scenarios.toml_writer import to_toml
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -32,10 +33,26 @@ __all__ = [
     "Scenario",
     "load_scenario",
     "scenario_from_mapping",
+    "scenario_table",
+    "to_toml",
     "scenario_text",
     "shipped_names",
     "step_count",
 ]
+
+
+def scenario_table(
+    name_or_path: str | None = None, overrides: Sequence[Override] = ()
+) -> tuple[str, dict, list[Setting]]:
+    """(source, raw TOML table with the overrides applied, the parsed overrides): what
+    :func:`load_scenario` validates, and what ``vatc scenario show --set`` prints."""
+    source, text = scenario_text(name_or_path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise VatcInputError("toml", "valid TOML", str(err), source) from None
+    settings = [parse_override(o) for o in overrides]
+    return source, apply_overrides(data, settings), settings
 
 
 def load_scenario(name_or_path: str | None = None, overrides: Sequence[Override] = ()) -> Scenario:
@@ -47,17 +64,11 @@ def load_scenario(name_or_path: str | None = None, overrides: Sequence[Override]
     the option. A scenario with overrides is named ``<name>+<KEY=VALUE>...`` unless they set
     ``name``, so that its outputs do not overwrite those of the scenario it came from.
     """
-    source, text = scenario_text(name_or_path)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise VatcInputError("toml", "valid TOML", str(err), source) from None
-    settings = [parse_override(o) for o in overrides]
+    source, changed, settings = scenario_table(name_or_path, overrides)
     if not settings:
-        return scenario_from_mapping(data, source)
-    changed = apply_overrides(data, settings)
+        return scenario_from_mapping(changed, source)
     if not any(s.key == ("name",) for s in settings):
-        base = scenario_name(data, source)
+        base = scenario_name(changed, source)
         changed["name"] = "+".join([base, *(f"{s.dotted}={_slug(s.value)}" for s in settings)])
     try:
         return validate(changed, source)
