@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import stat
 import zipfile
 
 import numpy as np
@@ -69,6 +70,9 @@ def test_rrd_holds_every_entity_with_one_row_per_step(short_run, rrd_rows, serie
 
     assert RrdReader(rrd).blueprints(), "the recording carries its blueprint"
     assert not list(rrd.parent.glob(".*.tmp")), "no temporary file left"
+    from vatc.outputs import file_mode
+
+    assert stat.S_IMODE(rrd.stat().st_mode) == file_mode(), "the umask's mode, not mkstemp's"
 
 
 def test_plant_discard_stops_cleanly_with_traces_saved(tmp_path, fmus, rrd_rows):
