@@ -45,7 +45,8 @@ def main() -> None:
     co-simulation FMUs, and co-simulate them with traces in rerun.
 
     SCENARIO arguments take a shipped name (vatc scenario list) or a TOML file; the
-    default is the paper's numeric example. Start with: vatc verify
+    default is the paper's numeric example; --set KEY=VALUE changes any key of it (e.g.
+    --set gains.kp=200). Start with: vatc verify
     """
 
 

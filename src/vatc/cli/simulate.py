@@ -39,11 +39,10 @@ EXIT_DIVERGED = 1
 
 def _noise(std: float | None, seed: int) -> MeasurementNoise | None:
     from vatc.simulation.reference import MeasurementNoise
+    from vatc.validate import number
 
-    if std is None or std == 0:
+    if std is None or number(std, "--dq-noise", nonneg=True) == 0:
         return None
-    if std < 0:
-        raise VatcInputError("--dq-noise", "a non-negative standard deviation in rad/s", std)
     return MeasurementNoise(std=std, seed=seed)
 
 
