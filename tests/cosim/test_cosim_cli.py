@@ -112,7 +112,7 @@ def test_step_that_does_not_divide_the_horizon(fmus):
 
 
 def test_compare_cosim_puts_both_laws_side_by_side(tmp_path, paper, fmus, rrd_rows, series):
-    from vatc.cosim.compare import compare_cosim
+    from vatc.cosim.runs import compare_cosim
 
     rrd = tmp_path / "both.rrd"
     report = compare_cosim(
@@ -132,7 +132,7 @@ def test_compare_cosim_puts_both_laws_side_by_side(tmp_path, paper, fmus, rrd_ro
 
 
 def test_traditional_run_has_lambda_zero(paper, fmus):
-    from vatc.cosim.compare import traditional
+    from vatc.cosim.runs import traditional
     from vatc.cosim.master import Master
     from vatc.simulation.reference import simulate
 

@@ -29,6 +29,15 @@ EXIT_INTERRUPTED = 130
     help="Communication step in s (default: the scenario's step).",
 )
 @click.option(
+    "--order",
+    type=click.Choice(["gauss-seidel", "jacobi"]),
+    default="gauss-seidel",
+    show_default=True,
+    help="Exchange order: gauss-seidel (plant -> controller -> tau -> plant, then both step) "
+    "or jacobi (both step on the values exchanged at the start of the step, as libcosim and "
+    "ECOS do; docs/cosim.md).",
+)
+@click.option(
     "--csv",
     "csv_path",
     type=click.Path(dir_okay=False),
@@ -61,6 +70,7 @@ EXIT_INTERRUPTED = 130
 def cosim(
     scenario: str | None,
     step: float | None,
+    order: str,
     csv_path: str | None,
     rrd: str | None,
     spawn: bool,
@@ -74,10 +84,10 @@ def cosim(
 
     A fixed-step master at the communication step H: at each t_k the plant's q, dq go to the
     controller, the controller's tau (direct feedthrough) to the plant, then both FMUs step
-    by H. The traces (q, q_ref, e, tau, theta_hat and the true theta, lambda, |dq|, V of
+    by H (--order jacobi: both step on the values of the previous exchange). The traces (q, q_ref, e, tau, theta_hat and the true theta, lambda, |dq|, V of
     (24)) go to a CSV file and/or rerun (--rrd, --spawn, --connect); a summary table ends.
     """
-    from vatc.cosim.compare import record_runs
+    from vatc.cosim.runs import record_runs
     from vatc.outputs import output_folder
     from vatc.scenarios import load_scenario
     from vatc.simulation.results import write_csv
@@ -93,6 +103,7 @@ def cosim(
         controller=controller,
         plant=plant,
         step=step,
+        order=order,
         progress=progress,
     )
     result = results[""]
@@ -113,6 +124,7 @@ def _report(result: CosimResult, as_json: bool, csv_path: str | None, rrd: str |
     data = {
         "scenario": result.scenario.name,
         "step": result.step,
+        "order": result.order,
         "steps": result.steps,
         "stepping_time": result.stepping_time,
         "steps_per_second": result.steps_per_second,
@@ -143,7 +155,7 @@ def _report(result: CosimResult, as_json: bool, csv_path: str | None, rrd: str |
         return
     t_end = result.time[-1] if len(result.time) else 0.0
     click.echo(
-        f"vatc cosim: {result.scenario.name}, H = {result.step * 1e3:g} ms, "
+        f"vatc cosim: {result.scenario.name}, H = {result.step * 1e3:g} ms, {result.order}, "
         f"{result.steps} steps to t = {t_end:g} s"
     )
     click.echo(

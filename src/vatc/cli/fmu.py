@@ -33,12 +33,18 @@ def build(scenario: str | None, out_dir: str, as_json: bool) -> None:
     from vatc.fmu_build.builder import build_fmus_detailed
     from vatc.scenarios import load_scenario
 
-    built = build_fmus_detailed(load_scenario(scenario), out_dir)
+    from vatc.fmu_build.ssp import write_system_structure
+
+    sc = load_scenario(scenario)
+    built = build_fmus_detailed(sc, out_dir)
+    ssp = write_system_structure(sc, built["controller"][0], built["plant"][0])
     if as_json:
-        echo_json({role: {"path": str(p), "guid": g} for role, (p, g) in built.items()})
+        out = {role: {"path": str(p), "guid": g} for role, (p, g) in built.items()}
+        echo_json({**out, "system": {"path": str(ssp)}})
         return
     for role, (path, guid) in built.items():
         click.echo(f"{role:10s} {path}  {guid}")
+    click.echo(f"{'system':10s} {ssp}  (SSP 1.0: both FMUs and their connections)")
 
 
 @fmu.command()

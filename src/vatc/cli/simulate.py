@@ -290,7 +290,7 @@ def compare(
 def _compare_cosim(sc: Scenario, rrd: str | None, as_json: bool) -> None:
     """``compare --cosim``: both laws as FMU co-simulations; exit 1 if one stopped early."""
     from vatc.control import LambdaSchedule
-    from vatc.cosim.compare import TRADITIONAL, VARIANT, compare_cosim
+    from vatc.cosim.runs import TRADITIONAL, VARIANT, compare_cosim
 
     report = compare_cosim(sc, rrd=rrd, spawn=False, connect=None)
     if as_json:

@@ -1,6 +1,8 @@
 """A fixed-step FMI 2.0 co-simulation master over the controller and plant FMUs (fmpy).
 
-The loop at each communication point t_k = k·H (k = 0 … N, N·H = horizon):
+Two orders of the exchange at each communication point t_k = k·H (k = 0 … N, N·H = horizon):
+
+**Gauss–Seidel** (``order="gauss-seidel"``, the default):
 
 1. plant outputs q(t_k), q̇(t_k)  →  controller inputs q, dq (with q_d, q̇_d, q̈_d at t_k);
 2. controller output τ(t_k) of (11) (direct feedthrough: it already depends on the inputs just
@@ -13,6 +15,19 @@ its input is; the controller does (τ depends on q(t_k)). Reading the plant firs
 controller second is therefore the one ordering without an algebraic loop and without a step
 of delay in the feedback. With all inputs set at t_k, the two doSteps are independent (their
 order does not matter).
+
+**Jacobi** (``order="jacobi"``): what engines that step every FMU at once and exchange values
+afterwards produce (DNV's libcosim, ECOS: all FMUs step, then every connection is
+transferred). At t_k (k ≥ 1) the outputs of both FMUs are read *before* any input is set, so
+τ(t_k) is the controller's output computed from the inputs of t_{k−1}: q, q̇ one step old.
+Then controller ← q(t_k), q̇(t_k) and plant ← τ(t_k), and both step. At t_0 the exchange is
+the Gauss–Seidel one (such engines iterate the connections during initialisation, which gives
+the consistent τ(q(0))). An engine running ``system.ssp`` has nothing feeding the
+controller's reference inputs, so in this order the controller uses its built-in reference
+where it has one (sine–cosine trajectories: ``builtin_reference``), evaluated at its own time;
+for other trajectories the master feeds q_d(t_k) with q(t_k). The traces at t_k are the
+signals on the wires: τ, s, e, λ as the controller output them (so e(t_k) = q(t_{k−1}) −
+q_d(t_k) in this order), q, q̇ as the plant did.
 
 The master's own cost is kept small: the fmi2 functions of each FMU's shared library
 (``fmu.dll``, loaded by fmpy) are bound once with pointer arguments, and each step passes the
@@ -53,6 +68,9 @@ from vatc.scenarios import Scenario
 from vatc.simulation.divergence import first_divergence
 from vatc.simulation.results import SimulationResult
 
+GAUSS_SEIDEL = "gauss-seidel"
+JACOBI = "jacobi"
+ORDERS = (GAUSS_SEIDEL, JACOBI)
 CHUNK = 1000  # steps between progress reports, finiteness checks and live sends
 PROGRESS_AFTER = 1.0  # s of wall time before the first progress line
 
@@ -82,6 +100,7 @@ class CosimResult(SimulationResult):
     s: np.ndarray
     V: np.ndarray
     fault: Fault | None = None
+    order: str = GAUSS_SEIDEL
     steps: int = 0
     stepping_time: float = 0.0
 
@@ -120,12 +139,15 @@ def common_grid(rows: int, step: float, step_ref: float) -> tuple[np.ndarray, np
 FMU_NUMERICS = ("n_substeps", "extrapolate_inputs")
 
 
-def scenario_parameters(scenario: Scenario, role: str) -> dict[str, float | int | bool]:
+def scenario_parameters(
+    scenario: Scenario, role: str, *, builtin_reference: bool = False
+) -> dict[str, float | int | bool]:
     """The scenario's values of the FMU parameters (names and values as the FMU builder's).
 
     The master sets them into the FMUs before initialisation, so that the run is the
     scenario's whatever the FMUs were built with (one build serves both laws of ``vatc
-    compare``). The controller's built-in reference is switched off: the master feeds q_d.
+    compare``). The controller's built-in reference is switched off (the master feeds q_d)
+    unless ``builtin_reference``: then it is on where the scenario's trajectory has one.
     """
     from vatc.fmu_build.model_description import controller_spec, plant_spec
 
@@ -135,16 +157,22 @@ def scenario_parameters(scenario: Scenario, role: str) -> dict[str, float | int 
         for v in spec.variables
         if v.causality == "parameter" and v.start is not None and v.name not in FMU_NUMERICS
     }
-    if role == "controller":
+    if role == "controller" and not builtin_reference:
         values["builtin_reference"] = False
     return values
 
 
-def configure_from_scenario(scenario: Scenario) -> Callable[[LoadedFmu, LoadedFmu], None]:
-    """A ``configure`` hook for :class:`Master` that sets :func:`scenario_parameters`."""
+def configure_from_scenario(
+    scenario: Scenario, order: str = GAUSS_SEIDEL
+) -> Callable[[LoadedFmu, LoadedFmu], None]:
+    """A ``configure`` hook for :class:`Master` that sets :func:`scenario_parameters`
+    (with the built-in reference in the Jacobi order: the module docstring)."""
+    builtin = order == JACOBI
 
     def configure(controller: LoadedFmu, plant: LoadedFmu) -> None:
-        controller.set_parameters(scenario_parameters(scenario, "controller"))
+        controller.set_parameters(
+            scenario_parameters(scenario, "controller", builtin_reference=builtin)
+        )
         plant.set_parameters(scenario_parameters(scenario, "plant"))
 
     return configure
@@ -153,7 +181,8 @@ def configure_from_scenario(scenario: Scenario) -> Callable[[LoadedFmu, LoadedFm
 class Master:
     """The co-simulation of one scenario over a controller and a plant FMU.
 
-    ``Master(scenario, controller, plant, step=None)``; :meth:`run` returns a
+    ``Master(scenario, controller, plant, step=None, order="gauss-seidel")`` (``order``: the
+    module docstring); :meth:`run` returns a
     :class:`CosimResult`. ``on_chunk(rows, k0, k1)`` gets the rows k0 … k1−1 every
     :data:`CHUNK` steps (live streaming). ``configure(controller, plant)`` runs before
     initialisation (default: :func:`configure_from_scenario`); ``reference`` replaces the
@@ -170,7 +199,11 @@ class Master:
         step: float | None = None,
         configure: Callable[[LoadedFmu, LoadedFmu], None] | None = None,
         reference: Callable[[np.ndarray], Sequence] | None = None,
+        order: str = GAUSS_SEIDEL,
     ) -> None:
+        if order not in ORDERS:
+            raise VatcInputError("--order", " or ".join(ORDERS), order)
+        self.order = order
         self.scenario = scenario
         # The trajectory source: times (1, N+1) -> (q_ref, dq_ref, ddq_ref), each (n, N+1).
         self.reference = scenario.trajectory.function if reference is None else reference
@@ -194,7 +227,9 @@ class Master:
         except BaseException:
             self.controller.close()
             raise
-        self.configure = configure_from_scenario(scenario) if configure is None else configure
+        if configure is None:
+            configure = configure_from_scenario(scenario, order)
+        self.configure = configure
 
     def __enter__(self) -> Master:
         return self
@@ -272,6 +307,7 @@ class Master:
         H, N = self.step, self.n_steps
         ctl, plant = self.controller, self.plant
         cc, pc = ctl.component, plant.component
+        jacobi = self.order == JACOBI
         c_set, c_get, c_step = ctl.set_real, ctl.get_real, ctl.do_step
         p_set, p_get, p_step = plant.set_real, plant.get_real, plant.do_step
         n_in, n_out, n2 = U.shape[1], Y.shape[1], 2 * n
@@ -293,12 +329,17 @@ class Master:
                     s = p_get(pc, pov, n2, u)  # q(t_k), dq(t_k) into the controller's inputs
                     if s:
                         self._status(plant, s, "fmi2GetReal", k, k)
+                    if jacobi and k:  # tau(t_k) from the inputs of t_(k-1), then the exchange
+                        s = c_get(cc, cov, n_out, y)
+                        if s:
+                            self._status(ctl, s, "fmi2GetReal", k, k)
                     s = c_set(cc, civ, n_in, u)
                     if s:
                         self._status(ctl, s, "fmi2SetReal", k, k)
-                    s = c_get(cc, cov, n_out, y)  # tau(t_k) first: direct feedthrough
-                    if s:
-                        self._status(ctl, s, "fmi2GetReal", k, k)
+                    if not (jacobi and k):  # tau(t_k) from q(t_k): direct feedthrough
+                        s = c_get(cc, cov, n_out, y)
+                        if s:
+                            self._status(ctl, s, "fmi2GetReal", k, k)
                     s = p_set(pc, piv, n, y)
                     if s:
                         self._status(plant, s, "fmi2SetReal", k, k)
@@ -383,6 +424,7 @@ class Master:
             scenario_name=self.scenario.name,
             theta_names=tuple(self.scenario.model.unknown),
             step=self.step,
+            order=self.order,
             time=times[first:rows],
             q=q,
             dq=dq,
@@ -395,7 +437,7 @@ class Master:
             s=s_err,
             lam=lam,
             theta=self.truth.theta,
-            V=self.lyapunov(q, e, dq - dq_ref, theta_hat),
+            V=self.lyapunov(q, q - q_ref, dq - dq_ref, theta_hat),
             fault=fault,
             diverged_at=None if fault is None else fault.time,
             divergence_reason="" if fault is None else str(fault),

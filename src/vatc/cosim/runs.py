@@ -15,7 +15,7 @@ from typing import Any
 
 from vatc.control import LambdaSchedule
 from vatc.cosim import traces
-from vatc.cosim.master import CosimResult, Master
+from vatc.cosim.master import GAUSS_SEIDEL, CosimResult, Master
 from vatc.errors import VatcInputError
 from vatc.scenarios import Scenario
 
@@ -32,13 +32,13 @@ def record_runs(
     controller: str | Path | None = None,
     plant: str | Path | None = None,
     step: float | None = None,
+    order: str = GAUSS_SEIDEL,
     progress: bool = True,
-    build_scenario: Scenario | None = None,
 ) -> dict[str, CosimResult]:
     """Co-simulate each (label, scenario) of ``runs``; traces to the sinks asked for.
 
-    The FMUs are built once (from ``build_scenario``, default the first run's) in a temporary
-    folder unless both ``controller`` and ``plant`` are given; each run sets its scenario's
+    The FMUs are built once (from the first run's scenario) unless both ``controller`` and
+    ``plant`` are given; each run sets its scenario's
     parameters into them. A label of ``""`` logs at the root (a single run). A run that stops
     early (FMU fault, non-finite signal, divergence, Ctrl-C) keeps its traces; Ctrl-C skips
     the remaining runs.
@@ -53,13 +53,13 @@ def record_runs(
         if built:
             from vatc.fmu_build import build_fmus
 
-            paths = build_fmus(build_scenario or first, Path(tmp))
+            paths = build_fmus(first, Path(tmp))
             controller, plant = paths.controller, paths.plant
         masters = []
         try:
             # Load (and so check) every FMU before the recording is opened or anything runs.
             for _, scenario in runs:
-                masters.append(Master(scenario, controller, plant, step=step))
+                masters.append(Master(scenario, controller, plant, step=step, order=order))
             model = masters[0].model
             bp = traces.blueprint([label for label, _ in runs], model.n, traces.reach(model))
             with traces.Recording(rrd=rrd, spawn=spawn, connect=connect, blueprint=bp) as rec:
@@ -115,7 +115,7 @@ def compare_cosim(
 
     One FMU build, two runs, one recording with ``/variant/...`` and ``/traditional/...``
     side by side; ``options`` are the other keywords of :func:`record_runs` (``step``,
-    ``controller``, ``plant``, ``progress``). Returns ``{"variant": metrics, "traditional":
+    ``order``, ``controller``, ``plant``, ``progress``). Returns ``{"variant": metrics, "traditional":
     metrics}`` with the keys of :func:`vatc.simulation.metrics.tracking_metrics` plus
     ``diverged_at`` (the time a run stopped early, else None).
     """

@@ -1,0 +1,134 @@
+"""The system structure of the two FMUs: an SSP 1.0 package ``system.ssp``.
+
+``vatc fmu build`` writes ``system.ssp`` beside ``controller.fmu`` and ``plant.fmu``: a zip
+(SSP 1.0, "System Structure and Parameterization", Modelica Association) holding
+``SystemStructure.ssd`` and the two FMUs under ``resources/``. The SSD declares
+
+- one ``ssd:Component`` per FMU (``type="application/x-fmu-sharedlibrary"``), with a
+  ``ssd:Connector`` for each of its inputs and outputs, read from the FMU's own
+  ``modelDescription.xml`` (so the structure is that of the binaries, whatever built them);
+- the closed loop as ``ssd:Connection``\\ s: every plant output to the controller input of the
+  same name (q, dq) and every controller output to the plant input of the same name (tau);
+- ``ssd:DefaultExperiment`` with the scenario's horizon, and, as an annotation of type
+  ``com.opensimulationplatform``, DNV's fixed-step algorithm with the scenario's step (the
+  form libcosim reads).
+
+Nothing feeds the controller's reference inputs q_ref, dq_ref, ddq_ref: the controller's
+built-in reference (its ``builtin_reference`` parameter, on for sine–cosine trajectories)
+is the trajectory source of the system. An engine stepping this system exchanges the
+values after every FMU has stepped (Jacobi); ``vatc cosim --order jacobi`` gives the same
+run (docs/cosim.md).
+"""
+
+from __future__ import annotations
+
+import os
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+from vatc.outputs import atomic_path
+from vatc.scenarios import Scenario
+
+SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+SSD_NAME = "SystemStructure.ssd"
+SSP_NAME = "system.ssp"
+FMU_TYPE = "application/x-fmu-sharedlibrary"
+#: the FMI 2.0 variable types and their SSP connector type elements
+TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
+
+
+def fmu_ports(fmu: str | os.PathLike) -> list[tuple[str, str, str]]:
+    """(name, causality, type) of each input and output of the FMU at ``fmu``, in order."""
+    with zipfile.ZipFile(fmu) as zf:
+        root = ET.fromstring(zf.read("modelDescription.xml"))
+    ports = []
+    for var in root.iter("ScalarVariable"):
+        causality = var.get("causality", "local")
+        if causality not in ("input", "output"):
+            continue
+        kind = next((child.tag for child in var if child.tag in TYPES), "Real")
+        ports.append((var.get("name", ""), causality, kind))
+    return ports
+
+
+def system_structure(scenario: Scenario, fmus: dict[str, Path]) -> str:
+    """The text of ``SystemStructure.ssd`` for ``fmus`` = {"controller": path, "plant": path}."""
+    ET.register_namespace("ssd", SSD)
+    ET.register_namespace("ssc", SSC)
+    ET.register_namespace("osp", OSP)
+    root = ET.Element(
+        f"{{{SSD}}}SystemStructureDescription",
+        {"version": "1.0", "name": f"vatc {scenario.name}"},
+    )
+    system = ET.SubElement(
+        root,
+        f"{{{SSD}}}System",
+        {
+            "name": "closed_loop",
+            "description": "controller (11)-(12) and plant, closed by q, dq and tau",
+        },
+    )
+    elements = ET.SubElement(system, f"{{{SSD}}}Elements")
+    ports = {role: fmu_ports(path) for role, path in fmus.items()}
+    for role, path in fmus.items():
+        component = ET.SubElement(
+            elements,
+            f"{{{SSD}}}Component",
+            {"name": role, "type": FMU_TYPE, "source": f"resources/{Path(path).name}"},
+        )
+        connectors = ET.SubElement(component, f"{{{SSD}}}Connectors")
+        for name, causality, kind in ports[role]:
+            connector = ET.SubElement(
+                connectors, f"{{{SSD}}}Connector", {"name": name, "kind": causality}
+            )
+            ET.SubElement(connector, f"{{{SSC}}}{kind}")
+    connections = ET.SubElement(system, f"{{{SSD}}}Connections")
+    for source, target in (("plant", "controller"), ("controller", "plant")):
+        inputs = {name for name, causality, _ in ports[target] if causality == "input"}
+        for name, causality, _ in ports[source]:
+            if causality == "output" and name in inputs:
+                ET.SubElement(
+                    connections,
+                    f"{{{SSD}}}Connection",
+                    {
+                        "startElement": source,
+                        "startConnector": name,
+                        "endElement": target,
+                        "endConnector": name,
+                    },
+                )
+    experiment = ET.SubElement(
+        root,
+        f"{{{SSD}}}DefaultExperiment",
+        {"startTime": "0.0", "stopTime": repr(float(scenario.horizon))},
+    )
+    annotations = ET.SubElement(experiment, f"{{{SSD}}}Annotations")
+    annotation = ET.SubElement(
+        annotations, f"{{{SSC}}}Annotation", {"type": "com.opensimulationplatform"}
+    )
+    algorithm = ET.SubElement(annotation, f"{{{OSP}}}Algorithm")
+    ET.SubElement(
+        algorithm, f"{{{OSP}}}FixedStepAlgorithm", {"baseStepSize": repr(float(scenario.step))}
+    )
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode", xml_declaration=True) + "\n"
+
+
+def write_system_structure(
+    scenario: Scenario, controller: str | os.PathLike, plant: str | os.PathLike
+) -> Path:
+    """Write ``system.ssp`` (SSD + both FMUs under ``resources/``) beside ``controller``.
+
+    Atomic: the package is written to a temporary file and renamed into place.
+    """
+    fmus = {"controller": Path(controller), "plant": Path(plant)}
+    target = fmus["controller"].parent / SSP_NAME
+    text = system_structure(scenario, fmus)
+    with atomic_path(target) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr(SSD_NAME, text)
+        for path in fmus.values():
+            zf.write(path, f"resources/{path.name}")
+    return target
