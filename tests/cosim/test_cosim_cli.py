@@ -132,8 +132,8 @@ def test_compare_cosim_puts_both_laws_side_by_side(tmp_path, paper, fmus, rrd_ro
 
 
 def test_traditional_run_has_lambda_zero(paper, fmus):
-    from vatc.cosim.runs import traditional
     from vatc.cosim.master import Master
+    from vatc.cosim.runs import traditional
     from vatc.simulation.reference import simulate
 
     sc = traditional(paper.replace(horizon=0.5))

@@ -84,8 +84,9 @@ def cosim(
 
     A fixed-step master at the communication step H: at each t_k the plant's q, dq go to the
     controller, the controller's tau (direct feedthrough) to the plant, then both FMUs step
-    by H (--order jacobi: both step on the values of the previous exchange). The traces (q, q_ref, e, tau, theta_hat and the true theta, lambda, |dq|, V of
-    (24)) go to a CSV file and/or rerun (--rrd, --spawn, --connect); a summary table ends.
+    by H (--order jacobi: both step on the values of the previous exchange). The traces
+    (q, q_ref, e, tau, theta_hat and the true theta, lambda, |dq|, V of (24)) go to a CSV
+    file and/or rerun (--rrd, --spawn, --connect); a summary table ends.
     """
     from vatc.cosim.runs import record_runs
     from vatc.outputs import output_folder

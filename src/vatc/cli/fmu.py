@@ -31,9 +31,8 @@ def build(scenario: str | None, out_dir: str, as_json: bool) -> None:
     ($CC, else cc). Existing files are replaced only when both FMUs have compiled.
     """
     from vatc.fmu_build.builder import build_fmus_detailed
-    from vatc.scenarios import load_scenario
-
     from vatc.fmu_build.ssp import write_system_structure
+    from vatc.scenarios import load_scenario
 
     sc = load_scenario(scenario)
     built = build_fmus_detailed(sc, out_dir)

@@ -115,8 +115,8 @@ def compare_cosim(
 
     One FMU build, two runs, one recording with ``/variant/...`` and ``/traditional/...``
     side by side; ``options`` are the other keywords of :func:`record_runs` (``step``,
-    ``order``, ``controller``, ``plant``, ``progress``). Returns ``{"variant": metrics, "traditional":
-    metrics}`` with the keys of :func:`vatc.simulation.metrics.tracking_metrics` plus
+    ``order``, ``controller``, ``plant``, ``progress``). Returns ``{"variant": metrics,
+    "traditional": metrics}`` with the keys of :func:`vatc.simulation.metrics.tracking_metrics` plus
     ``diverged_at`` (the time a run stopped early, else None).
     """
     runs = [(VARIANT, scenario), (TRADITIONAL, traditional(scenario))]
