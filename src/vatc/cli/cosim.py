@@ -148,6 +148,7 @@ def _report(result: CosimResult, as_json: bool, csv_path: str | None, rrd: str |
         },
         "controller": result.info.get("controller"),
         "plant": result.info.get("plant"),
+        "fmu_cache": result.info.get("fmu_cache"),
         "csv": csv_path,
         "rrd": rrd,
     }

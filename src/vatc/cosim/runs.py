@@ -8,14 +8,13 @@ chunk while the loop runs; a file sink gets them in one batch per run at the end
 
 from __future__ import annotations
 
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from vatc.control import LambdaSchedule
 from vatc.cosim import traces
-from vatc.cosim.master import GAUSS_SEIDEL, CosimResult, Master
+from vatc.cosim.master import GAUSS_SEIDEL, CosimResult, Master, scenario_parameters
 from vatc.errors import VatcInputError
 from vatc.scenarios import Scenario
 
@@ -37,8 +36,9 @@ def record_runs(
 ) -> dict[str, CosimResult]:
     """Co-simulate each (label, scenario) of ``runs``; traces to the sinks asked for.
 
-    The FMUs are built once (from the first run's scenario) unless both ``controller`` and
-    ``plant`` are given; each run sets its scenario's
+    Unless both ``controller`` and ``plant`` are given, the FMUs are those of the first run's
+    scenario from the FMU cache (:mod:`vatc.fmu_build.cache`: built on the first use of a
+    model structure, reused after); each run sets its scenario's
     parameters into them. A label of ``""`` logs at the root (a single run). A run that stops
     early (FMU fault, non-finite signal, divergence, Ctrl-C) keeps its traces; Ctrl-C skips
     the remaining runs.
@@ -48,33 +48,38 @@ def record_runs(
         raise VatcInputError("--controller/--plant", "both FMUs or neither", f"only {given}")
     first = runs[0][1]
     results: dict[str, CosimResult] = {}
-    built = controller is None
-    with tempfile.TemporaryDirectory(prefix="vatc-fmus-") as tmp:
-        if built:
-            from vatc.fmu_build import build_fmus
-
-            paths = build_fmus(first, Path(tmp))
-            controller, plant = paths.controller, paths.plant
-        masters = []
-        try:
-            # Load (and so check) every FMU before the recording is opened or anything runs.
-            for _, scenario in runs:
-                masters.append(Master(scenario, controller, plant, step=step, order=order))
-            model = masters[0].model
-            bp = traces.blueprint([label for label, _ in runs], model.n, traces.reach(model))
-            with traces.Recording(rrd=rrd, spawn=spawn, connect=connect, blueprint=bp) as rec:
-                for (label, scenario), master in zip(runs, masters, strict=True):
-                    result = _run_one(rec, label, scenario, master, progress)
-                    results[label] = result
-                    if result.fault is not None and result.fault.status == "interrupted":
-                        break
-        finally:
-            for master in masters:
-                master.close()
-    if built:  # the temporary FMUs are gone: report no paths that do not exist
+    cache = None
+    if controller is None:
+        controller, plant, cache = _fmus_of(first)
+    masters = []
+    try:
+        # Load (and so check) every FMU before the recording is opened or anything runs.
+        for _, scenario in runs:
+            masters.append(Master(scenario, controller, plant, step=step, order=order))
+        model = masters[0].model
+        bp = traces.blueprint([label for label, _ in runs], model.n, traces.reach(model))
+        with traces.Recording(rrd=rrd, spawn=spawn, connect=connect, blueprint=bp) as rec:
+            for (label, scenario), master in zip(runs, masters, strict=True):
+                result = _run_one(rec, label, scenario, master, progress)
+                results[label] = result
+                if result.fault is not None and result.fault.status == "interrupted":
+                    break
+    finally:
+        for master in masters:
+            master.close()
+    if cache is not None:
         for result in results.values():
-            result.info.update(controller=None, plant=None)
+            result.info["fmu_cache"] = cache
     return results
+
+
+def _fmus_of(scenario: Scenario) -> tuple[Path, Path, str]:
+    """(controller, plant, "hit" | "built"): the scenario's FMUs from the FMU cache."""
+    from vatc.fmu_build.cache import ROLES, cached_fmus
+
+    settable = {role: set(scenario_parameters(scenario, role)) for role in ROLES}
+    paths, built = cached_fmus(scenario, settable)
+    return paths["controller"], paths["plant"], "built" if built else "hit"
 
 
 def _run_one(

@@ -1,0 +1,14 @@
+"""Fixtures for every test: no test writes the user's own caches."""
+
+from __future__ import annotations
+
+import pytest
+
+
+@pytest.fixture(scope="session", autouse=True)
+def fmu_cache_dir(tmp_path_factory):
+    """A private FMU cache (vatc.fmu_build.cache, $VATC_CACHE_DIR) for the whole session."""
+    with pytest.MonkeyPatch.context() as mp:
+        path = tmp_path_factory.mktemp("vatc-cache")
+        mp.setenv("VATC_CACHE_DIR", str(path))
+        yield path
