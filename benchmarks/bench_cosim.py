@@ -1,7 +1,9 @@
 """Co-simulation steps per second, and the accuracy of the co-simulation against CVODES.
 
     python benchmarks/bench_cosim.py              # speed: the paper run, 10 s at 1 ms
-    python benchmarks/bench_cosim.py --accuracy   # max |Δq|, |Δθ̂| vs CVODES for H = 10 … 0.1 ms
+    python benchmarks/bench_cosim.py --accuracy   # max |Δq|, |Δθ̂| vs CVODES for H = 10 … 0.1 ms,
+                                                  # both exchange orders
+    python benchmarks/bench_cosim.py --cache      # vatc cosim with a cold vs a warm FMU cache
 
 Speed, all in this process, on the same 10 000 steps:
 
@@ -16,6 +18,10 @@ Speed, all in this process, on the same 10 000 steps:
 
 Stepping time is the loop only (FMUs loaded and initialised, traces not yet sent); the best
 of several repeats is reported.
+
+Cache (``--cache``): ``vatc cosim paper`` (10 s at 1 ms) as a whole process and in process
+(``vatc.cosim.runs.record_runs``), first with an empty FMU cache (the FMUs are built) and
+then with the entry in place (the same FMUs reused), each in a fresh private cache folder.
 """
 
 from __future__ import annotations
@@ -38,8 +44,8 @@ from vatc.scenarios import load_scenario
 from vatc.simulation.reference import simulate
 
 
-def run_master(scenario, controller, plant, step=None):
-    with Master(scenario, controller, plant, step=step) as master:
+def run_master(scenario, controller, plant, step=None, order="gauss-seidel"):
+    with Master(scenario, controller, plant, step=step, order=order) as master:
         return master.run(progress=False)
 
 
@@ -138,35 +144,81 @@ def accuracy() -> None:
     sc = load_scenario("paper")
     ref = simulate(sc)
     steps_ms = [10, 5, 2, 1, 0.5, 0.1]
+    orders = ("gauss-seidel", "jacobi")
     rows = []
     with tempfile.TemporaryDirectory(prefix="vatc-acc-cosim-") as tmp:
         paths = build_fmus(sc, Path(tmp))
         for h_ms in steps_ms:
             h = h_ms * 1e-3
-            res = run_master(sc, paths.controller, paths.plant, step=h)
-            k, kr = common_grid(len(res.time), h, sc.step)
-            dq = float(np.max(np.abs(res.q[k] - ref.q[kr])))
-            dth = float(np.max(np.abs(res.theta_hat[k] - ref.theta_hat[kr])))
-            rows.append((h_ms, res.steps, dq, dth, res.fault))
+            row = [h_ms]
+            for order in orders:
+                res = run_master(sc, paths.controller, paths.plant, step=h, order=order)
+                k, kr = common_grid(len(res.time), h, sc.step)
+                dq = float(np.max(np.abs(res.q[k] - ref.q[kr])))
+                dth = float(np.max(np.abs(res.theta_hat[k] - ref.theta_hat[kr])))
+                row.append((dq, dth, float(res.theta_hat[-1, 0]), res.fault))
+            rows.append(row)
     print(f"paper scenario, {sc.horizon:g} s; reference: CVODES (rtol = atol = 1e-10) on the "
-          f"{sc.step * 1e3:g} ms grid; compared at the common grid points")  # fmt: skip
-    print("| H (ms) | steps | max abs Δq (rad) | order | max abs Δθ̂ (kg) | order |")
-    print("|---:|---:|---:|---:|---:|---:|")
+          f"{sc.step * 1e3:g} ms grid, θ̂(10) = {ref.theta_hat[-1, 0]:.4f}; compared at the "
+          "common grid points")  # fmt: skip
+    print("| H (ms) | Gauss–Seidel max abs Δq (rad) | order | max abs Δθ̂ | θ̂(10) "
+          "| Jacobi max abs Δq (rad) | order | max abs Δθ̂ | θ̂(10) |")  # fmt: skip
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     prev = None
-    for h_ms, steps, dq, dth, fault in rows:
-        if prev is None:
-            o_q = o_th = "–"
-        else:
-            ratio = math.log(prev[0] / h_ms)
-            o_q = f"{math.log(prev[2] / dq) / ratio:.2f}"
-            o_th = f"{math.log(prev[3] / dth) / ratio:.2f}"
-        note = "" if fault is None else f" (stopped: {fault})"
-        print(f"| {h_ms:g} | {steps} | {dq:.3e} | {o_q} | {dth:.3e} | {o_th} |{note}")
-        prev = (h_ms, steps, dq, dth)
+    for h_ms, *cols in rows:
+        cells = []
+        for j, (dq, dth, theta_end, fault) in enumerate(cols):
+            o_q = (
+                "–"
+                if prev is None
+                else f"{math.log(prev[1 + j][0] / dq) / math.log(prev[0] / h_ms):.2f}"
+            )
+            stop = "" if fault is None else f" (stopped: {fault.status} at {fault.time:g} s)"
+            cells += [f"{dq:.3e}{stop}", o_q, f"{dth:.3e}", f"{theta_end:.4f}"]
+        print(f"| {h_ms:g} | " + " | ".join(cells) + " |")
+        prev = (h_ms, *cols)
+
+
+def cache() -> None:
+    """vatc cosim with an empty FMU cache, then with the entry in place."""
+    import os
+    import subprocess
+
+    from vatc.cosim.runs import record_runs
+
+    sc = load_scenario("paper")
+    vatc = [sys.executable, "-m", "vatc", "cosim", "paper", "--no-progress"]
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="vatc-bench-cache-") as tmp:
+        for i in range(3):  # whole process: cold (fresh cache), then warm
+            env = {**os.environ, "VATC_CACHE_DIR": f"{tmp}/process{i}"}
+            times = []
+            for _ in range(2):
+                start = time.perf_counter()
+                subprocess.run(vatc, env=env, check=True, capture_output=True)
+                times.append(time.perf_counter() - start)
+            rows.append(("process", *times))
+        for i in range(3):  # in process (casadi, fmpy, the model already loaded)
+            os.environ["VATC_CACHE_DIR"] = f"{tmp}/inproc{i}"
+            times = []
+            for _ in range(2):
+                start = time.perf_counter()
+                record_runs([("", sc)], progress=False)
+                times.append(time.perf_counter() - start)
+            rows.append(("in process", *times))
+    print("vatc cosim paper (10 s at 1 ms): cold = empty FMU cache (both FMUs built), "
+          "warm = the cached FMUs; best of 3 fresh caches")  # fmt: skip
+    print("| run | cold (s) | warm (s) | speed-up |")
+    print("|---|---:|---:|---:|")
+    for what in ("process", "in process"):
+        cold = min(r[1] for r in rows if r[0] == what)
+        warm = min(r[2] for r in rows if r[0] == what)
+        print(f"| {what} | {cold:.3f} | {warm:.3f} | {cold / warm:.1f}× |")
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--accuracy", action="store_true", help="the accuracy table instead")
+    parser.add_argument("--cache", action="store_true", help="the FMU cache: cold vs warm")
     args = parser.parse_args()
-    sys.exit(accuracy() if args.accuracy else speed())
+    sys.exit(accuracy() if args.accuracy else cache() if args.cache else speed())
