@@ -121,6 +121,7 @@ def cosim(
 
 def _report(result: CosimResult, as_json: bool, csv_path: str | None, rrd: str | None) -> None:
     metrics = result.metrics()
+    tail = result.tail_metrics()
     fault = result.fault
     data = {
         "scenario": result.scenario.name,
@@ -131,6 +132,7 @@ def _report(result: CosimResult, as_json: bool, csv_path: str | None, rrd: str |
         "steps_per_second": result.steps_per_second,
         "wall_time": result.wall_time,
         "metrics": metrics,
+        "tail": tail,
         "max_speed": result.max_speed(),
         "V_initial": float(result.V[0]) if len(result.V) else None,
         "V_final": float(result.V[-1]) if len(result.V) else None,
@@ -165,7 +167,7 @@ def _report(result: CosimResult, as_json: bool, csv_path: str | None, rrd: str |
         f"wall {result.wall_time:.2f} s"
     )
     if len(result.time):
-        click.echo(metrics_table({"cosim": metrics}))
+        click.echo(metrics_table({"cosim": {**metrics, **tail}}))
         click.echo(max_speed_line(result, result.scenario.gamma_bar))
         click.echo(f"V(0) → V(T): {data['V_initial']:.6g} → {data['V_final']:.6g}")
         th = ", ".join(f"{x:.6g}" for x in data["theta_hat_final"])

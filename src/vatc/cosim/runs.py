@@ -33,6 +33,7 @@ def record_runs(
     step: float | None = None,
     order: str = GAUSS_SEIDEL,
     progress: bool = True,
+    command: str = "vatc cosim",
 ) -> dict[str, CosimResult]:
     """Co-simulate each (label, scenario) of ``runs``; traces to the sinks asked for.
 
@@ -41,12 +42,15 @@ def record_runs(
     model structure, reused after); each run sets its scenario's
     parameters into them. A label of ``""`` logs at the root (a single run). A run that stops
     early (FMU fault, non-finite signal, divergence, Ctrl-C) keeps its traces; Ctrl-C skips
-    the remaining runs.
+    the remaining runs. The recording is named ``<command> <scenario>`` and carries the
+    scenario, the runs' settings and their metrics as properties (:mod:`vatc.cosim.traces`).
     """
     if (controller is None) != (plant is None):
         given = "--controller" if plant is None else "--plant"
         raise VatcInputError("--controller/--plant", "both FMUs or neither", f"only {given}")
     first = runs[0][1]
+    if spawn:
+        traces.require_display()  # before anything is built or run
     results: dict[str, CosimResult] = {}
     cache = None
     if controller is None:
@@ -58,12 +62,21 @@ def record_runs(
             masters.append(Master(scenario, controller, plant, step=step, order=order))
         model = masters[0].model
         bp = traces.blueprint([label for label, _ in runs], model.n, traces.reach(model))
-        with traces.Recording(rrd=rrd, spawn=spawn, connect=connect, blueprint=bp) as rec:
+        recording = traces.Recording(
+            rrd=rrd,
+            spawn=spawn,
+            connect=connect,
+            blueprint=bp,
+            name=f"{command} {first.name}",
+            properties=_properties(runs, masters[0]),
+        )
+        with recording as rec:
             for (label, scenario), master in zip(runs, masters, strict=True):
                 result = _run_one(rec, label, scenario, master, progress)
                 results[label] = result
                 if result.fault is not None and result.fault.status == "interrupted":
                     break
+            rec.property("metrics", _tagged({k: summary(r) for k, r in results.items()}))
     finally:
         for master in masters:
             master.close()
@@ -71,6 +84,38 @@ def record_runs(
         for result in results.values():
             result.info["fmu_cache"] = cache
     return results
+
+
+def _tagged(per_run: dict[str, dict]) -> dict:
+    """{label: {key: value}} as one flat dict (``label_key``; plain keys for one run)."""
+    return {
+        f"{label}_{key}" if label else key: value
+        for label, values in per_run.items()
+        for key, value in values.items()
+    }
+
+
+def _properties(runs: Sequence[tuple[str, Scenario]], master: Master) -> dict[str, dict]:
+    """The recording's ``scenario`` and ``run`` properties."""
+    from vatc.scenarios import scenario_text
+
+    sc = runs[0][1]
+    try:
+        toml = scenario_text(sc.source or sc.name)[1]
+    except Exception:  # a scenario built in code, or its file gone: no text to store
+        toml = None
+    run = {
+        "step": master.step,
+        "order": master.order,
+        "horizon": sc.horizon,
+        "kp": sc.kp,
+        "kv": sc.kv,
+        "alpha": sc.alpha,
+        "gamma": list(sc.gamma),
+        "gamma_bar": sc.gamma_bar,
+        **_tagged({label: {"law": s.lambda_schedule.describe()} for label, s in runs}),
+    }
+    return {"scenario": {"name": sc.name, "source": sc.source, "toml": toml}, "run": run}
 
 
 def _fmus_of(scenario: Scenario) -> tuple[Path, Path, str]:
@@ -105,8 +150,9 @@ def traditional(scenario: Scenario) -> Scenario:
 
 
 def summary(result: CosimResult) -> dict:
-    """The compare metrics (tracking_metrics) of a run, with ``diverged_at`` (None if whole)."""
-    return {**result.metrics(), "diverged_at": result.diverged_at}
+    """The compare metrics (tracking and last-20 % metrics) of a run, with ``diverged_at``
+    (None if whole)."""
+    return {**result.metrics(), **result.tail_metrics(), "diverged_at": result.diverged_at}
 
 
 def compare_cosim(
@@ -125,5 +171,6 @@ def compare_cosim(
     ``diverged_at`` (the time a run stopped early, else None).
     """
     runs = [(VARIANT, scenario), (TRADITIONAL, traditional(scenario))]
+    options.setdefault("command", "vatc compare --cosim")
     results = record_runs(runs, rrd=rrd, spawn=spawn, connect=connect, **options)
     return {label: summary(result) for label, result in results.items()}

@@ -7,13 +7,23 @@ Entity paths (``P`` is empty for one run, ``variant`` / ``traditional`` for ``va
 ``P/error/e{i}``           q̃_i = q_i − q_d,i
 ``P/torque/tau{i}``        τ_i of (11)
 ``P/theta/theta_hat{j}``   θ̂_j, beside ``P/theta/theta{j}`` (the true θ_j)
-``P/lyapunov/V``           V of (24), halved form, with the plant's true parameters
+``P/filtered/s{i}``        s_i = q̃̇_i + α q̃_i, the filtered error of the control law (11)
+``P/lyapunov/V``           V of (24), halved form, with the plant's true parameters, beside
+                           ``P/lyapunov/bound``: W(t) of the invariance check (V ≤ W where
+                           the proof holds; :mod:`vatc.cosim.bound`)
+``P/lyapunov_rate/V_dot``  V̇ over each step, (V(t_k) − V(t_{k−1}))/H (from t_1 on)
 ``P/lambda/lambda``        λ(t) of (12)
 ``P/speed/dq_norm``        ‖q̇‖, beside ``P/speed/gamma_bar`` (the bound γ̄ of A2)
 ``P/arm/links``            the arm (line strip base → joint 1 → … → tip)
 ``P/arm/reference``        the reference pose q_d (a grey ghost)
 ``P/events``               why the run stopped, if it stopped early (text log)
 =========================  =====================================================
+
+The recording is named after the command and the scenario (``vatc cosim paper``) and
+carries as recording properties: ``scenario`` (name, source and the TOML text it was loaded
+from), ``run`` (step, order, horizon, gains and law of each run) and, once the runs are done,
+``metrics`` (the tracking metrics, per run for ``vatc compare --cosim``). With more than
+one run the blueprint has a tab with both laws on the same axes (q̃, τ, θ̂, V).
 
 The timeline is ``sim_time`` (simulated seconds). Every time-series entity has one row per
 communication point. Everything is sent in columns (``send_columns``) from the master's
@@ -32,7 +42,7 @@ import shutil
 import socket
 import sys
 import uuid
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from types import ModuleType, TracebackType
 from typing import TYPE_CHECKING
@@ -60,7 +70,11 @@ def sim_time_ns(t: float | Sequence[float] | np.ndarray) -> np.ndarray:
 APPLICATION = "vatc"
 DEFAULT_PORT = 9876
 FLUSH_TIMEOUT = 5.0  # s a live sink may take to deliver the last traces
-PROBE_TIMEOUT = 2.0  # s to find out whether anything listens at --connect
+PROBE_TIMEOUT = 2.0  # s to find out whether a gRPC server answers at --connect
+SPAWN_TIMEOUT = 15.0  # s for a spawned viewer to listen
+HOST = "127.0.0.1"  # what vatc starts listens here only
+#: live streams whose server stopped reading: kept (dropping one would wait for the server)
+_ABANDONED: list = []
 PALETTE = [
     (31, 119, 180),
     (255, 127, 14),
@@ -121,11 +135,33 @@ def run_views(
         series("error", "tracking error q̃ (rad)"),
         series("torque", "τ (N·m)"),
         series("theta", "θ_hat vs true θ"),
-        series("lyapunov", "V of (24), halved"),
+        series("lyapunov", "V of (24), halved, and the bound W"),
         series("lambda", "λ(t)"),
         series("speed", "‖q̇‖ (rad/s) and γ̄"),
+        series("filtered", "filtered error s"),
+        series("lyapunov_rate", "V̇ (per step)"),
     ]
     return arm, joints, rest
+
+
+OVERLAID = (
+    ("error", "q̃ (rad), both laws"),
+    ("torque", "τ (N·m), both laws"),
+    ("theta", "θ_hat, both laws"),
+    ("lyapunov", "V and W, both laws"),
+)
+
+
+def overlay_views(prefixes: Sequence[str]) -> list[rrb.TimeSeriesView]:
+    """One view per quantity of :data:`OVERLAID` with every run on the same axes."""
+    import rerun.blueprint as rrb
+
+    return [
+        rrb.TimeSeriesView(
+            origin="/", contents=[entity(p, path, "**") for p in prefixes], name=name
+        )
+        for path, name in OVERLAID
+    ]
 
 
 def blueprint(prefixes: Sequence[str], n: int, reach: float) -> rrb.Blueprint:
@@ -135,15 +171,19 @@ def blueprint(prefixes: Sequence[str], n: int, reach: float) -> rrb.Blueprint:
     columns = []
     for prefix in prefixes:
         arm, joints, rest = run_views(prefix, n, reach)
-        error, torque, theta, lyap, lam, speed = rest
-        grid = rrb.Grid(*joints, error, torque, lam, speed, grid_columns=2)
+        error, torque, theta, lyap, lam, speed, filtered, rate = rest
+        grid = rrb.Grid(*joints, error, filtered, torque, lam, speed, rate, grid_columns=2)
         if len(prefixes) == 1:
             left = rrb.Vertical(arm, theta, lyap, row_shares=[2, 1, 1])
             columns.append(rrb.Horizontal(left, grid, column_shares=[2, 3]))
         else:
             top = rrb.Horizontal(arm, theta, lyap)
             columns.append(rrb.Vertical(top, grid, row_shares=[2, 3], name=prefix))
-    root = columns[0] if len(columns) == 1 else rrb.Horizontal(*columns)
+    if len(columns) == 1:
+        root = columns[0]
+    else:
+        overlay = rrb.Grid(*overlay_views(prefixes), grid_columns=2, name="both laws")
+        root = rrb.Tabs(rrb.Horizontal(*columns, name="side by side"), overlay)
     return rrb.Blueprint(
         root,
         rrb.TimePanel(state="collapsed"),
@@ -156,7 +196,10 @@ class Recording:
     """A rerun recording with its sinks: an .rrd file, a spawned viewer, a running viewer.
 
     The .rrd is written to a temporary file beside the target and renamed on :meth:`close`
-    (no half-written recording). Nothing is opened if no sink is asked for.
+    (no half-written recording). Nothing is opened if no sink is asked for. The file and the
+    live sinks are two streams of the same recording (one application and recording id), so
+    that a live server that stops reading can be given up after :data:`FLUSH_TIMEOUT` without
+    holding up the file.
     """
 
     def __init__(
@@ -167,12 +210,17 @@ class Recording:
         connect: str | None = None,
         blueprint: rrb.Blueprint | None = None,
         name: str = "vatc cosim",
+        properties: dict[str, dict] | None = None,
     ) -> None:
         self.rrd = None if rrd is None else Path(rrd)
         self.live = False  # set below once a live sink is there
-        self.stream = None
+        self.stream: _Streams | None = None
+        self._file = None
+        self._live = None
         self._tmp: Path | None = None
-        self._styled: set[str] = set()
+        self._styled: list[str] = []
+        self._carry: dict[str, tuple[float, float, float, float]] = {}
+        self._terms: dict[str, object] = {}
         if self.rrd is None and not (spawn or connect):
             return
         import rerun as rr
@@ -181,37 +229,42 @@ class Recording:
             from vatc.outputs import output_folder
 
             self._tmp = output_folder("--rrd", rrd) / f".{self.rrd.name}.{os.getpid()}.tmp"
-        spawn_url = f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"
-        connect_sink = None
-        if connect is not None and connect != (spawn_url if spawn else None):
-            connect_sink = _connect_sink(rr, connect)
-        self.live = bool(spawn or connect_sink is not None)
-        if self.rrd is None and not self.live:  # nothing listens at --connect, no other sink
-            return
-        self.stream = rr.RecordingStream(APPLICATION, recording_id=str(uuid.uuid4()))
-        sinks = []
-        if self._tmp is not None:
-            sinks.append(rr.FileSink(str(self._tmp)))
+        spawn_url = f"rerun+http://{HOST}:{DEFAULT_PORT}/proxy"
+        live_sinks = []
         if spawn:
-            self._spawn(rr)
-            sinks.append(rr.GrpcSink(spawn_url))
-        if connect_sink is not None:
-            sinks.append(connect_sink)
-        self.stream.set_sinks(*sinks, default_blueprint=blueprint)
+            spawn_viewer(DEFAULT_PORT)
+            live_sinks.append(rr.GrpcSink(spawn_url))
+        if connect is not None and connect != (spawn_url if spawn else None):
+            sink = _connect_sink(rr, connect)
+            if sink is not None:
+                live_sinks.append(sink)
+        self.live = bool(live_sinks)
+        if self.rrd is None and not self.live:  # nothing answers at --connect, no other sink
+            return
+        recording_id = str(uuid.uuid4())
+        streams = []
+        if self._tmp is not None:
+            self._file = rr.RecordingStream(APPLICATION, recording_id=recording_id)
+            self._file.set_sinks(rr.FileSink(str(self._tmp)), default_blueprint=blueprint)
+            streams.append(self._file)
+        if live_sinks:
+            self._live = rr.RecordingStream(APPLICATION, recording_id=recording_id)
+            self._live.set_sinks(*live_sinks, default_blueprint=blueprint)
+            streams.append(self._live)
+        self.stream = _Streams(streams)
         self.stream.send_recording_name(name)
+        for key, values in (properties or {}).items():
+            self.property(key, values)
 
-    def _spawn(self, rr: ModuleType) -> None:
-        exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
-        if sys.platform.startswith("linux") and not (
-            os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
-        ):
-            print(
-                "vatc cosim: warning: no display; the spawned viewer may not open", file=sys.stderr
-            )
-        try:
-            rr.spawn(port=DEFAULT_PORT, connect=False, executable_path=exe, recording=self.stream)
-        except Exception as err:  # a viewer that cannot start must not lose the run
-            print(f"vatc cosim: warning: could not spawn the rerun viewer: {err}", file=sys.stderr)
+    def property(self, key: str, values: dict) -> None:
+        """A recording property (``/__properties/<key>``): plain values, None left out."""
+        if self.stream is None:
+            return
+        import rerun as rr
+
+        kept = {k: v for k, v in values.items() if v is not None}
+        if kept:
+            self.stream.send_property(key, rr.AnyValues(**kept))
 
     # -- content ---------------------------------------------------------------------------
     def style(self, prefix: str, model: ManipulatorModel, gamma_bar: float | None) -> None:
@@ -220,26 +273,34 @@ class Recording:
             return
         import rerun as rr
 
-        self._styled.add(prefix)
+        run = len(self._styled)  # runs get shifted colours and named legends (overlays)
+        self._styled.append(prefix)
+        tag = f"{prefix} " if prefix else ""
+
+        def c(i: int) -> tuple[int, int, int]:
+            return colour(i + 3 * run)
+
         # (entity parts, colour, legend name, line width)
         styles: list[tuple[tuple[str, ...], tuple, str, float]] = []
         for i in range(1, model.n + 1):
-            c = colour(i - 1)
             styles += [
-                ((f"joint{i}", "q"), c, f"q{i}", 2.0),
+                ((f"joint{i}", "q"), c(i - 1), f"q{i}", 2.0),
                 ((f"joint{i}", "q_ref"), GREY, f"q_d{i}", 1.5),
-                (("error", f"e{i}"), c, f"q̃{i}", 1.5),
-                (("torque", f"tau{i}"), c, f"τ{i}", 1.5),
+                (("error", f"e{i}"), c(i - 1), f"{tag}q̃{i}", 1.5),
+                (("filtered", f"s{i}"), c(i - 1), f"{tag}s{i}", 1.5),
+                (("torque", f"tau{i}"), c(i - 1), f"{tag}τ{i}", 1.5),
             ]
         for j, pname in enumerate(model.description.unknown, start=1):
             styles += [
-                (("theta", f"theta_hat{j}"), colour(j - 1), f"θ_hat{j} ({pname})", 2.0),
+                (("theta", f"theta_hat{j}"), c(j - 1), f"{tag}θ_hat{j} ({pname})", 2.0),
                 (("theta", f"theta{j}"), GREY, f"θ{j} = {pname} (true)", 1.5),
             ]
         styles += [
-            (("lyapunov", "V"), colour(4), "V", 1.5),
-            (("lambda", "lambda"), colour(2), "λ", 1.5),
-            (("speed", "dq_norm"), colour(0), "‖q̇‖", 1.5),
+            (("lyapunov", "V"), c(4), f"{tag}V", 1.5),
+            (("lyapunov", "bound"), GREY, f"{tag}W (invariance bound)", 1.5),
+            (("lyapunov_rate", "V_dot"), c(4), f"{tag}V̇", 1.5),
+            (("lambda", "lambda"), c(2), f"{tag}λ", 1.5),
+            (("speed", "dq_norm"), c(0), f"{tag}‖q̇‖", 1.5),
         ]
         if gamma_bar is not None:
             styles.append((("speed", "gamma_bar"), GREY, "γ̄ (A2)", 1.5))
@@ -291,7 +352,10 @@ class Recording:
             scalars(
                 entity(prefix, "theta", f"theta{j + 1}"), np.full(len(result.time), result.theta[j])
             )
+        for i in range(n):
+            scalars(entity(prefix, "filtered", f"s{i + 1}"), result.s[:, i])
         scalars(entity(prefix, "lyapunov", "V"), result.V)
+        self._send_bound(prefix, result, scalars)
         scalars(entity(prefix, "lambda", "lambda"), result.lam)
         scalars(entity(prefix, "speed", "dq_norm"), result.dq_norm)
         if gamma_bar is not None:
@@ -323,6 +387,34 @@ class Recording:
                 static=True,
             )
 
+    def _send_bound(self, prefix: str, result: CosimResult, scalars: Callable) -> None:
+        """W(t) of the invariance check and V̇ per step, continued across live chunks."""
+        import rerun as rr
+
+        from vatc.cosim.bound import bound_terms, continue_bound
+
+        if prefix not in self._terms:
+            self._terms[prefix] = bound_terms(result.scenario)
+        time, v, lam = result.time, result.V, result.lam
+        carry = self._carry.get(prefix)
+        head: list[float] = []
+        if carry is None:  # the first row: W(t_0) = V(t_0), and no V̇ yet
+            carry = (float(time[0]), float(v[0]), float(lam[0]), float(v[0]))
+            head, time, v, lam = [float(v[0])], time[1:], v[1:], lam[1:]
+        t0, w0, lam0, v0 = carry
+        w = continue_bound(self._terms[prefix], time, lam, (t0, w0, lam0))
+        scalars(entity(prefix, "lyapunov", "bound"), np.concatenate([head, w]))
+        if len(time) == 0:
+            self._carry[prefix] = carry
+            return
+        v_dot = np.diff(np.concatenate([[v0], v])) / np.diff(np.concatenate([[t0], time]))
+        self.stream.send_columns(
+            entity(prefix, "lyapunov_rate", "V_dot"),
+            indexes=[rr.TimeColumn(TIMELINE, duration=sim_time_ns(time))],
+            columns=rr.Scalars.columns(scalars=np.ascontiguousarray(v_dot)),
+        )
+        self._carry[prefix] = (float(time[-1]), float(w[-1]), float(lam[-1]), float(v[-1]))
+
     def event(self, prefix: str, t: float, text: str, level: str = "ERROR") -> None:
         """A text-log line at sim time t (why a run stopped)."""
         if self.stream is None:
@@ -334,28 +426,46 @@ class Recording:
         self.stream.reset_time()
 
     def close(self) -> None:
-        """Flush every sink; move the .rrd into place."""
+        """Close the file (footer written, moved into place), then flush the live sinks for at
+        most :data:`FLUSH_TIMEOUT` s: a server that does not take everything by then is left
+        with one warning line (the local outputs are complete)."""
         if self.stream is None:
             return
-        stream, self.stream = self.stream, None
+        self.stream = None
+        if self._file is not None:
+            self._file.flush()
+            self._file.disconnect()  # closes the file sink (footer written)
+            self._file = None
+            if self._tmp is not None and self.rrd is not None:
+                os.replace(self._tmp, self.rrd)
+                self._tmp = None
+        live, self._live = self._live, None
+        if live is None:
+            return
         try:
-            # a viewer that is not (or no longer) listening must not hang the run
-            stream.flush(timeout_sec=FLUSH_TIMEOUT if self.live else 1e38)
-        except RuntimeError as err:
-            print(f"vatc cosim: warning: the viewer did not get everything: {err}", file=sys.stderr)
-        stream.disconnect()  # closes the file sink (footer written)
-        if self._tmp is not None and self.rrd is not None:
-            os.replace(self._tmp, self.rrd)
-            self._tmp = None
+            live.flush(timeout_sec=FLUSH_TIMEOUT)
+        except RuntimeError:
+            print(
+                f"vatc cosim: warning: the rerun server did not take the traces within "
+                f"{FLUSH_TIMEOUT:g} s; gave up streaming (local outputs are complete)",
+                file=sys.stderr,
+            )
+            _abandon(live)
+            return
+        live.disconnect()
 
     def abort(self) -> None:
         """Drop the recording (remove the temporary .rrd)."""
-        if self.stream is not None:
-            try:
-                self.stream.disconnect()
-            except Exception:
-                pass
-            self.stream = None
+        self.stream = None
+        for attr in ("_file", "_live"):
+            stream = getattr(self, attr)
+            setattr(self, attr, None)
+            if stream is not None:
+                try:
+                    stream.flush(timeout_sec=FLUSH_TIMEOUT)
+                    stream.disconnect()
+                except Exception:
+                    _abandon(stream)
         if self._tmp is not None and self._tmp.exists():
             self._tmp.unlink()
         self._tmp = None
@@ -376,13 +486,139 @@ class Recording:
             self.abort()
 
 
-def _connect_sink(rr: ModuleType, url: str) -> rerun.GrpcSink | None:
-    """The gRPC sink of ``--connect URL``, or None (with a warning) if nothing listens there.
+class _Streams:
+    """The same calls on every stream of one recording (the file's and the live one)."""
 
-    A malformed URL is bad input (rerun's own RuntimeError would be a traceback). The TCP
-    probe is there because rerun 0.41's gRPC client, given a port where nothing listens,
-    blocks ``set_sinks`` for 5 s, ``disconnect`` for 5 s more, and logs three lines of its
-    own: about 11 s and four lines for a viewer that is not there, against none with it.
+    def __init__(self, streams: list) -> None:
+        self.streams = streams
+
+    def __getattr__(self, name: str) -> Callable:
+        calls = [getattr(stream, name) for stream in self.streams]
+
+        def fan_out(*args: object, **kwargs: object) -> None:
+            for call in calls:
+                call(*args, **kwargs)
+
+        return fan_out
+
+
+def _abandon(stream: object) -> None:
+    """Give up a live stream whose server stopped reading: keep it referenced (dropping or
+    disconnecting it waits for the server) and skip rerun's flush at exit (which would too)."""
+    import rerun as rr
+
+    _ABANDONED.append(stream)
+    rr.unregister_shutdown()
+
+
+def require_display() -> None:
+    """``--spawn`` needs a display (Linux: $DISPLAY or $WAYLAND_DISPLAY): else one line, now."""
+    if sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    ):
+        raise VatcInputError(
+            "--spawn",
+            "a display for the rerun viewer ($DISPLAY or $WAYLAND_DISPLAY; else use --rrd)",
+            "none set",
+        )
+
+
+def viewer_command(port: int) -> list[str]:
+    """The command that starts a rerun viewer listening on 127.0.0.1:``port`` only."""
+    exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    return [exe, "--bind", HOST, "--port", str(port), "--memory-limit", "75%"]
+
+
+def _listening(port: int, timeout: float = 0.2) -> bool:
+    try:
+        socket.create_connection((HOST, port), timeout=timeout).close()
+        return True
+    except OSError:
+        return False
+
+
+def spawn_viewer(port: int = DEFAULT_PORT) -> None:
+    """Start a rerun viewer on 127.0.0.1:``port`` (or use the one already there), detached.
+
+    A viewer that exits or does not listen within :data:`SPAWN_TIMEOUT` s is bad input of
+    ``--spawn`` (one line with its last message), before anything runs.
+    """
+    import subprocess
+    import tempfile
+    import time
+
+    require_display()
+    if _listening(port):
+        return
+    command = viewer_command(port)
+    with tempfile.TemporaryFile() as log:
+        try:
+            proc = subprocess.Popen(
+                command,
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                stderr=log,
+                start_new_session=True,  # the viewer outlives the run
+            )
+        except OSError as err:
+            raise VatcInputError("--spawn", "the rerun viewer", f"{command[0]}: {err}") from None
+        deadline = time.monotonic() + SPAWN_TIMEOUT
+        while not _listening(port):
+            code = proc.poll()
+            if code is not None or time.monotonic() > deadline:
+                if code is None:
+                    proc.kill()
+                    proc.wait()
+                log.seek(0)
+                lines = log.read().decode("utf-8", "replace").strip().splitlines()
+                why = lines[-1] if lines else "no message"
+                what = f"exited with code {code}" if code is not None else "did not listen"
+                raise VatcInputError(
+                    "--spawn", "a rerun viewer that starts", f"{what}: {why}"
+                ) from None
+            time.sleep(0.1)
+
+
+#: the client's opening of an HTTP/2 connection (gRPC runs on it): the preface and an empty
+#: SETTINGS frame; a server answers with its own SETTINGS frame (RFC 9113, section 3.4)
+_H2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + bytes([0, 0, 0, 4, 0, 0, 0, 0, 0])
+
+
+def _probe(host: str, port: int, speaks_h2: bool) -> str | None:
+    """None if a server at host:port answers within :data:`PROBE_TIMEOUT` s, else why not.
+
+    With ``speaks_h2`` (plain ``rerun+http``), the server must also answer the HTTP/2
+    opening: one that accepts the connection but never reads would otherwise leave rerun's
+    client waiting for ever when the run ends.
+    """
+    try:
+        with socket.create_connection((host, port), timeout=PROBE_TIMEOUT) as sock:
+            if not speaks_h2:
+                return None
+            sock.settimeout(PROBE_TIMEOUT)
+            sock.sendall(_H2_PREFACE)
+            head = b""
+            while len(head) < 9:
+                got = sock.recv(9 - len(head))
+                if not got:
+                    return "it closed the connection"
+                head += got
+    except TimeoutError:
+        return f"no answer within {PROBE_TIMEOUT:g} s"
+    except OSError as err:
+        return err.strerror or type(err).__name__
+    if head[3] != 4:  # frame type SETTINGS
+        return "it does not speak gRPC (HTTP/2)"
+    return None
+
+
+def _connect_sink(rr: ModuleType, url: str) -> rerun.GrpcSink | None:
+    """The gRPC sink of ``--connect URL``, or None (one warning) if no server answers there.
+
+    A malformed URL is bad input (rerun's own RuntimeError would be a traceback). The probe
+    bounds the connection wait: rerun's gRPC client, given a port where nothing listens,
+    blocks for seconds and logs lines of its own, and given a server that accepts but never
+    reads, waits for it without end when the stream is closed.
     """
     expected = "a rerun gRPC URL like rerun+http://127.0.0.1:9876/proxy"
     if not url.startswith(("rerun://", "rerun+http://", "rerun+https://")):
@@ -395,11 +631,8 @@ def _connect_sink(rr: ModuleType, url: str) -> rerun.GrpcSink | None:
     parts = urlsplit(url)
     if parts.hostname is None or parts.port is None:  # rerun's default port: let it try
         return sink
-    try:
-        with socket.create_connection((parts.hostname, parts.port), timeout=PROBE_TIMEOUT):
-            pass
-    except OSError as err:
-        why = err.strerror or type(err).__name__
+    why = _probe(parts.hostname, parts.port, speaks_h2=url.startswith("rerun+http://"))
+    if why is not None:
         print(
             f"vatc cosim: warning: no rerun viewer at {url} ({why}); not streaming there",
             file=sys.stderr,

@@ -91,6 +91,19 @@ def comparison_bound(
     return np.exp(-big_m) * (v0 + integral)
 
 
+def comparison_terms(
+    scenario: Scenario, lam1: float, lam2: float, lambda_max: float
+) -> tuple[bool, float, float]:
+    """(premises λ1, λ2 > 0 hold, μ1, r coefficient ½ dᵀΓ⁻¹d) of the module docstring:
+    μ(t) = min(μ1, λ(t)) and r(t) = λ(t) · r coefficient (the true plant's θ in d)."""
+    premises = lam1 > 0 and lam2 > 0
+    eps2 = epsilon2(scenario.kp, scenario.kv, scenario.alpha, lambda_max)
+    mu1 = min(lam1, lam2) / eps2 if premises else 0.0
+    d = theta_anchor(scenario) - model_of(scenario.plant_model()).theta
+    r_coeff = 0.5 * float(np.sum(d * d / np.asarray(scenario.gamma, dtype=float)))
+    return premises, mu1, r_coeff
+
+
 def check_invariance(
     scenario: Scenario,
     lam1: float,
@@ -127,11 +140,7 @@ def check_invariance(
             gamma,
         )
     ).ravel()
-    premises = lam1 > 0 and lam2 > 0
-    eps2 = epsilon2(scenario.kp, scenario.kv, scenario.alpha, lambda_max)
-    mu1 = min(lam1, lam2) / eps2 if premises else 0.0
-    d = theta_anchor(scenario) - theta
-    r_coeff = 0.5 * float(np.sum(d * d / gamma))
+    premises, mu1, r_coeff = comparison_terms(scenario, lam1, lam2, lambda_max)
     w = comparison_bound(run.time, v[0], run.lam, mu1, r_coeff)
     over = np.nonzero(v > w * (1 + SLACK_REL) + SLACK_ABS)[0]
     rises = np.nonzero(np.diff(v) > SLACK_REL * np.abs(v[:-1]) + SLACK_ABS)[0]
