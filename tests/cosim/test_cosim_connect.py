@@ -251,3 +251,76 @@ def test_bad_connect_url_is_one_line_and_exit_2(tmp_path, fmus, short_toml, url,
     assert lines[0].startswith("vatc: error: --connect: expected a rerun gRPC URL like ")
     assert why in lines[0]
     assert not csv.exists()
+
+
+class SilentServer:
+    """A TCP server on 127.0.0.1 that accepts connections and never reads from them.
+
+    ``answer``: first send the server's HTTP/2 SETTINGS frame (so that the client believes
+    the connection is up), then go silent. Bounded: the thread stops itself after
+    ``LIFETIME`` s, and :meth:`close` stops it at once.
+    """
+
+    def __init__(self, answer: bool):
+        import threading
+
+        self.sock = socket.socket()
+        self.sock.bind((HOST, 0))
+        self.sock.listen(4)
+        self.sock.settimeout(0.2)
+        self.url = f"rerun+http://{HOST}:{self.sock.getsockname()[1]}/proxy"
+        self.answer = answer
+        self.accepted: list[socket.socket] = []
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._serve, daemon=True)
+        self.thread.start()
+
+    def _serve(self):
+        deadline = time.monotonic() + LIFETIME
+        while not self.stop.is_set() and time.monotonic() < deadline:
+            try:
+                conn, _ = self.sock.accept()
+            except OSError:
+                continue
+            self.accepted.append(conn)
+            if self.answer:
+                conn.sendall(bytes([0, 0, 0, 4, 0, 0, 0, 0, 0]))  # SETTINGS, empty
+
+    def close(self):
+        self.stop.set()
+        self.thread.join(timeout=5)
+        for conn in self.accepted:
+            conn.close()
+        self.sock.close()
+
+
+@pytest.mark.parametrize("answer", [False, True], ids=["never-answers", "stalls-after-hello"])
+def test_connect_to_a_server_that_never_reads_is_bounded(
+    tmp_path, fmus, short_toml, series, rrd_rows, answer
+):
+    """One warning line, exit 0 and complete local outputs within seconds, never a hang."""
+    server = SilentServer(answer)
+    csv, rrd = tmp_path / "run.csv", tmp_path / "run.rrd"
+    try:
+        start = time.monotonic()
+        res = _cosim(fmus, short_toml, "--connect", server.url, "--csv", csv, "--rrd", rrd)
+        elapsed = time.monotonic() - start
+    finally:
+        server.close()
+    assert res.exit_code == 0, res.output
+    assert server.accepted, "vatc did connect"
+    assert elapsed < 15.0  # the probe (2 s) or the flush timeout (5 s), plus the run
+    lines = [ln for ln in res.stderr.strip().splitlines() if ln.startswith("vatc")]
+    if answer:  # the probe passes, the stream stalls: given up at the flush timeout
+        assert lines == [
+            "vatc cosim: warning: the rerun server did not take the traces within 5 s; "
+            "gave up streaming (local outputs are complete)"
+        ]
+    else:
+        assert lines == [
+            f"vatc cosim: warning: no rerun viewer at {server.url} (no answer within 2 s); "
+            "not streaming there"
+        ]
+    assert len(read_csv(csv)["time"]) == 501
+    rows = rrd_rows(rrd)
+    assert all(rows[path] == 501 for path in series)

@@ -503,11 +503,16 @@ class _Streams:
 
 
 def _abandon(stream: object) -> None:
-    """Give up a live stream whose server stopped reading: keep it referenced (dropping or
-    disconnecting it waits for the server) and skip rerun's flush at exit (which would too)."""
+    """Give up a live stream whose server stopped reading. Dropping or disconnecting it waits
+    for the server without end, so it is never dropped: one extra reference that nothing
+    releases (not even the interpreter's teardown, which would run its ``__del__``), and
+    rerun's flush at exit is skipped (it would wait too)."""
+    import ctypes
+
     import rerun as rr
 
     _ABANDONED.append(stream)
+    ctypes.pythonapi.Py_IncRef(ctypes.py_object(stream))
     rr.unregister_shutdown()
 
 
