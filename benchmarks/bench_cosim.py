@@ -27,7 +27,6 @@ then with the entry in place (the same FMUs reused), each in a fresh private cac
 from __future__ import annotations
 
 import argparse
-import math
 import shutil
 import sys
 import tempfile
@@ -44,8 +43,8 @@ from vatc.scenarios import load_scenario
 from vatc.simulation.reference import simulate
 
 
-def run_master(scenario, controller, plant, step=None, order="gauss-seidel"):
-    with Master(scenario, controller, plant, step=step, order=order) as master:
+def run_master(scenario, controller, plant, step=None):
+    with Master(scenario, controller, plant, step=step) as master:
         return master.run(progress=False)
 
 
@@ -140,19 +139,41 @@ def speed() -> None:
     )
 
 
+#: (label, order, controller's built-in reference): Jacobi uses it (what an engine running
+#: system.ssp does); Gauss–Seidel with it separates the effect of the order from the source
+#: of q_d (the master's, extrapolated over the step, or the controller's own, exact)
+ACCURACY_RUNS = (
+    ("Gauss–Seidel", "gauss-seidel", False),
+    ("Gauss–Seidel, built-in q_d", "gauss-seidel", True),
+    ("Jacobi", "jacobi", True),
+)
+
+
 def accuracy() -> None:
+    from vatc.cosim.master import scenario_parameters
+
     sc = load_scenario("paper")
     ref = simulate(sc)
     steps_ms = [10, 5, 2, 1, 0.5, 0.1]
-    orders = ("gauss-seidel", "jacobi")
     rows = []
+
+    def configure(builtin):
+        def set_all(controller, plant):
+            values = scenario_parameters(sc, "controller", builtin_reference=builtin)
+            controller.set_parameters(values)
+            plant.set_parameters(scenario_parameters(sc, "plant"))
+
+        return set_all
+
     with tempfile.TemporaryDirectory(prefix="vatc-acc-cosim-") as tmp:
         paths = build_fmus(sc, Path(tmp))
         for h_ms in steps_ms:
             h = h_ms * 1e-3
             row = [h_ms]
-            for order in orders:
-                res = run_master(sc, paths.controller, paths.plant, step=h, order=order)
+            for _, order, builtin in ACCURACY_RUNS:
+                with Master(sc, paths.controller, paths.plant, step=h, order=order,
+                            configure=configure(builtin)) as master:  # fmt: skip
+                    res = master.run(progress=False)
                 k, kr = common_grid(len(res.time), h, sc.step)
                 dq = float(np.max(np.abs(res.q[k] - ref.q[kr])))
                 dth = float(np.max(np.abs(res.theta_hat[k] - ref.theta_hat[kr])))
@@ -160,23 +181,15 @@ def accuracy() -> None:
             rows.append(row)
     print(f"paper scenario, {sc.horizon:g} s; reference: CVODES (rtol = atol = 1e-10) on the "
           f"{sc.step * 1e3:g} ms grid, θ̂(10) = {ref.theta_hat[-1, 0]:.4f}; compared at the "
-          "common grid points")  # fmt: skip
-    print("| H (ms) | Gauss–Seidel max abs Δq (rad) | order | max abs Δθ̂ | θ̂(10) "
-          "| Jacobi max abs Δq (rad) | order | max abs Δθ̂ | θ̂(10) |")  # fmt: skip
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-    prev = None
+          "common grid points; cells: max abs Δq (rad) / max abs Δθ̂ (kg) / θ̂(10)")  # fmt: skip
+    print("| H (ms) | " + " | ".join(label for label, _, _ in ACCURACY_RUNS) + " |")
+    print("|---:|" + "---:|" * len(ACCURACY_RUNS))
     for h_ms, *cols in rows:
         cells = []
-        for j, (dq, dth, theta_end, fault) in enumerate(cols):
-            o_q = (
-                "–"
-                if prev is None
-                else f"{math.log(prev[1 + j][0] / dq) / math.log(prev[0] / h_ms):.2f}"
-            )
+        for dq, dth, theta_end, fault in cols:
             stop = "" if fault is None else f" (stopped: {fault.status} at {fault.time:g} s)"
-            cells += [f"{dq:.3e}{stop}", o_q, f"{dth:.3e}", f"{theta_end:.4f}"]
+            cells.append(f"{dq:.3e} / {dth:.3e} / {theta_end:.4f}{stop}")
         print(f"| {h_ms:g} | " + " | ".join(cells) + " |")
-        prev = (h_ms, *cols)
 
 
 def cache() -> None:
