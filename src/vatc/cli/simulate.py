@@ -214,6 +214,13 @@ def print_comparison(
     metavar="FILE",
     help="With --cosim: save both runs, side by side, as a rerun recording (.rrd).",
 )
+@click.option(
+    "--order",
+    type=click.Choice(["gauss-seidel", "jacobi"]),
+    default=None,
+    help="With --cosim: the master's exchange order, as vatc cosim --order "
+    "[default: gauss-seidel].",
+)
 def compare(
     scenario: str | None,
     as_json: bool,
@@ -221,6 +228,7 @@ def compare(
     sigma: float | None,
     cosim: bool,
     rrd: str | None,
+    order: str | None,
     **run_options: Any,
 ) -> None:
     """Compare the variant law with the traditional one (λ ≡ 0) on SCENARIO (default: paper).
@@ -233,8 +241,9 @@ def compare(
     from vatc.scenarios import load_scenario
 
     sc = load_scenario(scenario)
-    if rrd and not cosim:
-        raise VatcInputError("--rrd", "to be used with --cosim", rrd)
+    for option, value in (("--rrd", rrd), ("--order", order)):
+        if value and not cosim:
+            raise VatcInputError(option, "to be used with --cosim", value)
     if cosim:
         reference_only = {
             "--plot": plot_dir is not None,
@@ -248,7 +257,7 @@ def compare(
                 raise VatcInputError(
                     option, "to be used without --cosim (it applies to reference runs)"
                 )
-        _compare_cosim(sc, rrd, as_json)
+        _compare_cosim(sc, rrd, as_json, order or "gauss-seidel")
         return
     if plot_dir:
         from vatc.simulation.plots import require_matplotlib
@@ -287,17 +296,19 @@ def compare(
         sys.exit(EXIT_DIVERGED)
 
 
-def _compare_cosim(sc: Scenario, rrd: str | None, as_json: bool) -> None:
+def _compare_cosim(sc: Scenario, rrd: str | None, as_json: bool, order: str) -> None:
     """``compare --cosim``: both laws as FMU co-simulations; exit 1 if one stopped early."""
     from vatc.control import LambdaSchedule
     from vatc.cosim.runs import TRADITIONAL, VARIANT, compare_cosim
 
-    report = compare_cosim(sc, rrd=rrd, spawn=False, connect=None)
+    report = compare_cosim(sc, rrd=rrd, spawn=False, connect=None, order=order)
     if as_json:
         echo_json(report)
     else:
         laws = {VARIANT: sc.lambda_schedule, TRADITIONAL: LambdaSchedule.none()}
-        print_comparison(sc, laws, report, ", FMU co-simulation")
+        print_comparison(sc, laws, report, f", FMU co-simulation ({order} order)")
+        if rrd:
+            click.echo(f"wrote {rrd}")
     stopped = [key for key, m in report.items() if m.get("diverged_at") is not None]
     for key in stopped:
         click.echo(f"{key}: stopped early at t = {report[key]['diverged_at']:.6g} s", err=True)
