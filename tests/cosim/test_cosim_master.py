@@ -52,7 +52,8 @@ def test_first_exchange_is_without_delay(paper, run_1ms):
 
 
 def test_lyapunov_trace_is_the_halved_v_of_24(paper, run_1ms):
-    """V(0) by hand with the closed-form M of the paper arm (NOTES.md)."""
+    """V(0) by hand with the closed-form M of the paper arm (point masses at the tips,
+    l1 = l2 = 1): M = [[m1 + m2, m2 c], [m2 c, m2]], c = cos(q2 − q1)."""
     m1, m2 = 1.0, 10.0
     q = np.array(paper.q0)
     c = math.cos(q[1] - q[0])

@@ -446,7 +446,7 @@ class Master:
     def lyapunov(
         self, q: np.ndarray, e: np.ndarray, de: np.ndarray, theta_hat: np.ndarray
     ) -> np.ndarray:
-        """V of (24), halved form (NOTES.md erratum 2), with the plant's true θ, θ0 and M(q)."""
+        """V of (24), halved form (docs/errata.md), with the plant's true θ, θ0 and M(q)."""
         rows = len(q)
         if rows == 0:
             return np.zeros(0)
