@@ -141,3 +141,35 @@ def test_arm_forward_kinematics():
     )
     p = arm_points(relative, [[math.pi / 2, -math.pi / 2]])[0]
     np.testing.assert_allclose(p, [[0, 0], [1, 0], [1, 1]], atol=1e-12)
+
+
+def test_jacobi_order_uses_the_values_of_the_previous_exchange(paper, fmus):
+    """τ(t_k), k ≥ 1, is the law (11) at q(t_{k−1}), q̇(t_{k−1}) with q_d(t_k), θ̂(t_k); τ(0)
+    is the Gauss–Seidel one (consistent initialisation)."""
+    sc = paper.replace(horizon=0.02)
+    jacobi = _run(sc, fmus, order="jacobi")
+    gauss_seidel = _run(sc, fmus)
+    model = ManipulatorModel(paper.model)
+    law = AdaptiveLaw(model)
+
+    def tau(q, dq, t, theta_hat):
+        qd, dqd, ddqd = paper.trajectory.evaluate(t)
+        out = law.control_law(q, dq, qd, dqd, ddqd, theta_hat, model.theta0,
+                              paper.kp, paper.kv, paper.alpha)  # fmt: skip
+        return np.array(out[0]).ravel()
+
+    np.testing.assert_allclose(jacobi.tau[0], gauss_seidel.tau[0], rtol=1e-14)
+    for k in (1, 7, 20):
+        t = jacobi.time[k]
+        expected = tau(jacobi.q[k - 1], jacobi.dq[k - 1], t, jacobi.theta_hat[k])
+        np.testing.assert_allclose(jacobi.tau[k], expected, rtol=1e-12)
+        not_gs = tau(jacobi.q[k], jacobi.dq[k], t, jacobi.theta_hat[k])
+        assert np.max(np.abs(jacobi.tau[k] - not_gs)) > 1e-3  # the delay is visible
+    assert jacobi.order == "jacobi" and np.max(np.abs(jacobi.q - gauss_seidel.q)) > 0
+
+
+def test_an_unknown_order_is_bad_input(paper, fmus):
+    from vatc.errors import VatcInputError
+
+    with pytest.raises(VatcInputError, match="--order"):
+        Master(paper, fmus.controller, fmus.plant, order="seidel")

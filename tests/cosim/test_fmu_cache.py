@@ -86,3 +86,28 @@ def test_unwritable_cache_folder_is_one_line(tmp_path, monkeypatch, short_toml):
     assert res.exit_code == 2
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("vatc: error: VATC_CACHE_DIR: expected"), lines
+
+
+def test_two_processes_filling_one_entry_at_once(cache, tmp_path):
+    """Both builds race for the rename: both get the same, valid entry, nothing left over."""
+    import subprocess
+    import sys
+
+    script = (
+        "import json; from vatc.scenarios import load_scenario; "
+        "from vatc.cosim.master import scenario_parameters; "
+        "from vatc.fmu_build.cache import ROLES, cached_fmus; sc = load_scenario('paper'); "
+        "paths, built = cached_fmus(sc, {r: set(scenario_parameters(sc, r)) for r in ROLES}); "
+        "print(json.dumps([str(paths['plant']), built]))"
+    )
+    env = {**os.environ, "VATC_CACHE_DIR": str(cache)}
+    procs = [
+        subprocess.Popen([sys.executable, "-c", script], env=env, stdout=subprocess.PIPE)
+        for _ in range(2)
+    ]
+    outs = [json.loads(p.communicate(timeout=120)[0]) for p in procs]
+    assert all(p.returncode == 0 for p in procs)
+    assert outs[0][0] == outs[1][0]
+    entries = list((cache / "fmus").iterdir())
+    assert len(entries) == 1 and entries[0].name == os.path.basename(os.path.dirname(outs[0][0]))
+    assert zipfile.is_zipfile(outs[0][0])
