@@ -43,7 +43,10 @@ def built(tmp_path_factory):
     res = CliRunner().invoke(main, ["fmu", "build", "paper", "--out", str(out), "--json"])
     assert res.exit_code == 0, res.output
     info = json.loads(res.stdout)
-    assert info["system"]["path"] == str(out / "system.ssp")
+    assert info["system"] == {
+        "ssp": str(out / "system.ssp"),
+        "osp": str(out / "OspSystemStructure.xml"),
+    }
     return out
 
 
@@ -76,10 +79,14 @@ def test_system_ssp_is_an_ssp_package_of_the_closed_loop(built):
     assert float(experiment.get("stopTime")) == 10.0
 
 
-def _run_libcosim(ssp, steps):
-    """libcosim configured from ``ssp`` alone: q, dq (plant), tau, theta_hat (controller)."""
+def _run_libcosim(structure, steps):
+    """libcosim configured from the structure file alone (system.ssp or
+    OspSystemStructure.xml): q, dq (plant), tau, theta_hat (controller) after each step."""
     CosimExecution, CosimObserver = _libcosim()
-    execution = CosimExecution.from_ssp_file(str(ssp))
+    if structure.suffix == ".ssp":
+        execution = CosimExecution.from_ssp_file(str(structure))
+    else:
+        execution = CosimExecution.from_osp_config_file(str(structure))
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
     index = {s.name.decode(): s.index for s in execution.slave_infos()}
@@ -129,3 +136,11 @@ def test_libcosim_runs_the_ssp_as_vatc_cosim_order_jacobi(built, tmp_path):
     assert lc["theta_hat"][-1, 0] == pytest.approx(9.852, abs=5e-4)  # θ̂(10) in this order
     gauss_seidel = _vatc_cosim(built, tmp_path, "gauss-seidel")
     assert abs(gauss_seidel["theta_hat"][-1, 0] - lc["theta_hat"][-1, 0]) > 0.05
+
+
+def test_libcosim_runs_the_osp_file_as_the_ssp(built):
+    """OspSystemStructure.xml describes the same system: the same run, step for step."""
+    osp = _run_libcosim(built / "OspSystemStructure.xml", 2000)
+    ssp = _run_libcosim(built / "system.ssp", 2000)
+    for key in ("q", "dq", "tau", "theta_hat"):
+        np.testing.assert_array_equal(osp[key][1:], ssp[key][1:], err_msg=key)

@@ -36,14 +36,15 @@ def build(scenario: str | None, out_dir: str, as_json: bool) -> None:
 
     sc = load_scenario(scenario)
     built = build_fmus_detailed(sc, out_dir)
-    ssp = write_system_structure(sc, built["controller"][0], built["plant"][0])
+    system = write_system_structure(sc, built["controller"][0], built["plant"][0])
     if as_json:
         out = {role: {"path": str(p), "guid": g} for role, (p, g) in built.items()}
-        echo_json({**out, "system": {"path": str(ssp)}})
+        echo_json({**out, "system": {key: str(path) for key, path in system.items()}})
         return
     for role, (path, guid) in built.items():
         click.echo(f"{role:10s} {path}  {guid}")
-    click.echo(f"{'system':10s} {ssp}  (SSP 1.0: both FMUs and their connections)")
+    click.echo(f"{'system':10s} {system['ssp']}  (SSP 1.0: both FMUs and their connections)")
+    click.echo(f"{'':10s} {system['osp']}  (the same for libcosim)")
 
 
 @fmu.command()

@@ -1,13 +1,15 @@
-"""The system structure of the two FMUs: an SSP 1.0 package ``system.ssp``.
+"""The system structure of the two FMUs: an SSP 1.0 package and libcosim's OSP file.
 
-``vatc fmu build`` writes ``system.ssp`` beside ``controller.fmu`` and ``plant.fmu``: a zip
+``vatc fmu build`` writes beside ``controller.fmu`` and ``plant.fmu``:
+
+``system.ssp``, a zip
 (SSP 1.0, "System Structure and Parameterization", Modelica Association) holding
 ``SystemStructure.ssd`` and the two FMUs under ``resources/``. The SSD declares
 
 - one ``ssd:Component`` per FMU (``type="application/x-fmu-sharedlibrary"``), with a
   ``ssd:Connector`` for each of its inputs and outputs, read from the FMU's own
   ``modelDescription.xml`` (so the structure is that of the binaries, whatever built them);
-- the closed loop as ``ssd:Connection``\\ s: every plant output to the controller input of the
+- the closed loop as ``ssd:Connection`` elements: every plant output to the controller input of the
   same name (q, dq) and every controller output to the plant input of the same name (tau);
 - ``ssd:DefaultExperiment`` with the scenario's horizon, and, as an annotation of type
   ``com.opensimulationplatform``, DNV's fixed-step algorithm with the scenario's step (the
@@ -18,6 +20,11 @@ built-in reference (its ``builtin_reference`` parameter, on for sine–cosine tr
 is the trajectory source of the system. An engine stepping this system exchanges the
 values after every FMU has stepped (Jacobi); ``vatc cosim --order jacobi`` gives the same
 run (docs/cosim.md).
+
+``OspSystemStructure.xml``, the same system in the format of DNV's Open Simulation Platform
+(libcosim, ``cosim`` CLI): the two FMUs by relative path as ``Simulator`` elements, the same
+connections as ``VariableConnection`` elements, the start and end time, the base step and the
+fixed-step algorithm.
 """
 
 from __future__ import annotations
@@ -27,12 +34,14 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
-from vatc.outputs import atomic_path
+from vatc.outputs import atomic_path, write_text
 from vatc.scenarios import Scenario
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+MSMI = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
+OSP_NAME = "OspSystemStructure.xml"
 SSD_NAME = "SystemStructure.ssd"
 SSP_NAME = "system.ssp"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
@@ -52,6 +61,48 @@ def fmu_ports(fmu: str | os.PathLike) -> list[tuple[str, str, str]]:
         kind = next((child.tag for child in var if child.tag in TYPES), "Real")
         ports.append((var.get("name", ""), causality, kind))
     return ports
+
+
+def closed_loop(ports: dict[str, list[tuple[str, str, str]]]) -> list[tuple[str, str, str]]:
+    """(source FMU, variable, target FMU): every output of one FMU that is an input of the
+    other under the same name (plant q, dq -> controller; controller tau -> plant)."""
+    links = []
+    for source, target in (("plant", "controller"), ("controller", "plant")):
+        inputs = {name for name, causality, _ in ports[target] if causality == "input"}
+        links += [
+            (source, name, target)
+            for name, causality, _ in ports[source]
+            if causality == "output" and name in inputs
+        ]
+    return links
+
+
+def osp_system_structure(scenario: Scenario, fmus: dict[str, Path]) -> str:
+    """The text of ``OspSystemStructure.xml`` (FMU paths relative to the file's folder)."""
+    ET.register_namespace("", MSMI)
+
+    def sub(parent: ET.Element, tag: str, attrs: dict | None = None, text: str = "") -> ET.Element:
+        element = ET.SubElement(parent, f"{{{MSMI}}}{tag}", attrs or {})
+        if text:
+            element.text = text
+        return element
+
+    root = ET.Element(f"{{{MSMI}}}OspSystemStructure", {"version": "0.1"})
+    sub(root, "StartTime", text="0.0")
+    sub(root, "EndTime", text=repr(float(scenario.horizon)))
+    sub(root, "BaseStepSize", text=repr(float(scenario.step)))
+    sub(root, "Algorithm", text="fixedStep")
+    simulators = sub(root, "Simulators")
+    for role, path in fmus.items():
+        sub(simulators, "Simulator", {"name": role, "source": Path(path).name})
+    connections = sub(root, "Connections")
+    ports = {role: fmu_ports(path) for role, path in fmus.items()}
+    for source, name, target in closed_loop(ports):
+        link = sub(connections, "VariableConnection")
+        sub(link, "Variable", {"simulator": source, "name": name})
+        sub(link, "Variable", {"simulator": target, "name": name})
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode", xml_declaration=True) + "\n"
 
 
 def system_structure(scenario: Scenario, fmus: dict[str, Path]) -> str:
@@ -86,20 +137,17 @@ def system_structure(scenario: Scenario, fmus: dict[str, Path]) -> str:
             )
             ET.SubElement(connector, f"{{{SSC}}}{kind}")
     connections = ET.SubElement(system, f"{{{SSD}}}Connections")
-    for source, target in (("plant", "controller"), ("controller", "plant")):
-        inputs = {name for name, causality, _ in ports[target] if causality == "input"}
-        for name, causality, _ in ports[source]:
-            if causality == "output" and name in inputs:
-                ET.SubElement(
-                    connections,
-                    f"{{{SSD}}}Connection",
-                    {
-                        "startElement": source,
-                        "startConnector": name,
-                        "endElement": target,
-                        "endConnector": name,
-                    },
-                )
+    for source, name, target in closed_loop(ports):
+        ET.SubElement(
+            connections,
+            f"{{{SSD}}}Connection",
+            {
+                "startElement": source,
+                "startConnector": name,
+                "endElement": target,
+                "endConnector": name,
+            },
+        )
     experiment = ET.SubElement(
         root,
         f"{{{SSD}}}DefaultExperiment",
@@ -119,16 +167,21 @@ def system_structure(scenario: Scenario, fmus: dict[str, Path]) -> str:
 
 def write_system_structure(
     scenario: Scenario, controller: str | os.PathLike, plant: str | os.PathLike
-) -> Path:
-    """Write ``system.ssp`` (SSD + both FMUs under ``resources/``) beside ``controller``.
+) -> dict[str, Path]:
+    """Write ``system.ssp`` (SSD + both FMUs under ``resources/``) and
+    ``OspSystemStructure.xml`` beside ``controller``; {"ssp": path, "osp": path}.
 
-    Atomic: the package is written to a temporary file and renamed into place.
+    Atomic: each file is written to a temporary file and renamed into place.
     """
     fmus = {"controller": Path(controller), "plant": Path(plant)}
-    target = fmus["controller"].parent / SSP_NAME
+    folder = fmus["controller"].parent
     text = system_structure(scenario, fmus)
-    with atomic_path(target) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+    with (
+        atomic_path(folder / SSP_NAME) as tmp,
+        zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf,
+    ):
         zf.writestr(SSD_NAME, text)
         for path in fmus.values():
             zf.write(path, f"resources/{path.name}")
-    return target
+    write_text(folder / OSP_NAME, osp_system_structure(scenario, fmus))
+    return {"ssp": folder / SSP_NAME, "osp": folder / OSP_NAME}
