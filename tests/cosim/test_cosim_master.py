@@ -52,7 +52,8 @@ def test_first_exchange_is_without_delay(paper, run_1ms):
 
 
 def test_lyapunov_trace_is_the_halved_v_of_24(paper, run_1ms):
-    """V(0) by hand with the closed-form M of the paper arm (docs/errata.md)."""
+    """V(0) by hand with the closed-form M of the paper arm (point masses at the tips,
+    l1 = l2 = 1): M = [[m1 + m2, m2 c], [m2 c, m2]], c = cos(q2 − q1)."""
     m1, m2 = 1.0, 10.0
     q = np.array(paper.q0)
     c = math.cos(q[1] - q[0])
@@ -152,3 +153,35 @@ def test_result_theta_is_the_runs_own_copy(paper, run_1ms):
         assert shared[0] == 10.0  # ... and not the model every other run shares
     finally:
         run_1ms.theta[0] = 10.0
+
+
+def test_jacobi_order_uses_the_values_of_the_previous_exchange(paper, fmus):
+    """τ(t_k), k ≥ 1, is the law (11) at q(t_{k−1}), q̇(t_{k−1}) with q_d(t_k), θ̂(t_k); τ(0)
+    is the Gauss–Seidel one (consistent initialisation)."""
+    sc = paper.replace(horizon=0.02)
+    jacobi = _run(sc, fmus, order="jacobi")
+    gauss_seidel = _run(sc, fmus)
+    model = ManipulatorModel(paper.model)
+    law = AdaptiveLaw(model)
+
+    def tau(q, dq, t, theta_hat):
+        qd, dqd, ddqd = paper.trajectory.evaluate(t)
+        out = law.control_law(q, dq, qd, dqd, ddqd, theta_hat, model.theta0,
+                              paper.kp, paper.kv, paper.alpha)  # fmt: skip
+        return np.array(out[0]).ravel()
+
+    np.testing.assert_allclose(jacobi.tau[0], gauss_seidel.tau[0], rtol=1e-14)
+    for k in (1, 7, 20):
+        t = jacobi.time[k]
+        expected = tau(jacobi.q[k - 1], jacobi.dq[k - 1], t, jacobi.theta_hat[k])
+        np.testing.assert_allclose(jacobi.tau[k], expected, rtol=1e-12)
+        not_gs = tau(jacobi.q[k], jacobi.dq[k], t, jacobi.theta_hat[k])
+        assert np.max(np.abs(jacobi.tau[k] - not_gs)) > 1e-3  # the delay is visible
+    assert jacobi.order == "jacobi" and np.max(np.abs(jacobi.q - gauss_seidel.q)) > 0
+
+
+def test_an_unknown_order_is_bad_input(paper, fmus):
+    from vatc.errors import VatcInputError
+
+    with pytest.raises(VatcInputError, match="--order"):
+        Master(paper, fmus.controller, fmus.plant, order="seidel")

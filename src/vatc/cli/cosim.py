@@ -25,6 +25,15 @@ EXIT_INTERRUPTED = 130
 @options.scenario_argument
 @options.grid_options
 @click.option(
+    "--order",
+    type=click.Choice(["gauss-seidel", "jacobi"]),
+    default="gauss-seidel",
+    show_default=True,
+    help="Exchange order: gauss-seidel (plant -> controller -> tau -> plant, then both step) "
+    "or jacobi (both step on the values exchanged at the start of the step, as libcosim and "
+    "ECOS do; docs/cosim.md).",
+)
+@click.option(
     "--csv",
     "csv_path",
     type=click.Path(dir_okay=False),
@@ -55,6 +64,7 @@ def cosim(
     overrides: tuple[str, ...],
     step: float | None,
     horizon: float | None,
+    order: str,
     csv_path: str | None,
     rrd: str | None,
     summary: str | None,
@@ -70,10 +80,11 @@ def cosim(
 
     A fixed-step master at the communication step H: at each t_k the plant's q, dq go to the
     controller, the controller's tau (direct feedthrough) to the plant, then both FMUs step
-    by H. The traces (q, q_ref, e, tau, theta_hat and the true theta, lambda, |dq|, V of
-    (24)) go to a CSV file and/or rerun (--rrd, --spawn, --connect); a summary table ends.
+    by H (--order jacobi: both step on the values of the previous exchange). The traces
+    (q, q_ref, e, tau, theta_hat and the true theta, lambda, |dq|, V of (24)) go to a CSV
+    file and/or rerun (--rrd, --spawn, --connect); a summary table ends.
     """
-    from vatc.cosim.compare import record_runs
+    from vatc.cosim.runs import record_runs
     from vatc.outputs import output_folder
     from vatc.simulation.results import write_csv
 
@@ -92,6 +103,7 @@ def cosim(
         controller=controller,
         plant=plant,
         step=step,
+        order=order,
         progress=bar,
     )
     bar.done()
@@ -137,12 +149,14 @@ def _report(
         sc,
         {"cosim": run},
         communication_step=result.step,
+        order=result.order,
         steps=result.steps,
         stepping_time=result.stepping_time,
         steps_per_second=result.steps_per_second,
         wall_time=result.wall_time,
         controller=result.info.get("controller"),
         plant=result.info.get("plant"),
+        fmu_cache=result.info.get("fmu_cache"),
         csv=csv_path,
         rrd=rrd,
         summary=summary,
@@ -152,7 +166,7 @@ def _report(
         return
     t_end = result.time[-1] if len(result.time) else 0.0
     click.echo(
-        f"vatc cosim: {sc.name}, H = {result.step * 1e3:g} ms, "
+        f"vatc cosim: {sc.name}, H = {result.step * 1e3:g} ms, {result.order}, "
         f"{result.steps} steps to t = {t_end:g} s"
     )
     click.echo(

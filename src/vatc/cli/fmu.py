@@ -32,15 +32,20 @@ def build(scenario: str | None, overrides: tuple[str, ...], out_dir: str, as_jso
     ($CC, else cc). Existing files are replaced only when both FMUs have compiled.
     """
     from vatc.fmu_build.builder import build_fmus_detailed
+    from vatc.fmu_build.ssp import write_system_structure
     from vatc.outputs import output_dir
 
     sc = load(scenario, overrides)
     built = build_fmus_detailed(sc, output_dir("--out", out_dir))
+    system = write_system_structure(sc, built["controller"][0], built["plant"][0])
     if as_json:
-        echo_json({role: {"path": str(p), "guid": g} for role, (p, g) in built.items()})
+        out = {role: {"path": str(p), "guid": g} for role, (p, g) in built.items()}
+        echo_json({**out, "system": {key: str(path) for key, path in system.items()}})
         return
     for role, (path, guid) in built.items():
         click.echo(f"{role:10s} {path}  {guid}")
+    click.echo(f"{'system':10s} {system['ssp']}  (SSP 1.0: both FMUs and their connections)")
+    click.echo(f"{'':10s} {system['osp']}  (the same for libcosim)")
 
 
 @fmu.command()

@@ -247,6 +247,13 @@ def print_comparison(
     metavar="FILE",
     help="With --cosim: save both runs, side by side, as a rerun recording (.rrd).",
 )
+@click.option(
+    "--order",
+    type=click.Choice(["gauss-seidel", "jacobi"]),
+    default=None,
+    help="With --cosim: the master's exchange order, as vatc cosim --order "
+    "[default: gauss-seidel].",
+)
 def compare(
     scenario: str | None,
     overrides: tuple[str, ...],
@@ -258,6 +265,7 @@ def compare(
     sigma: float | None,
     cosim: bool,
     rrd: str | None,
+    order: str | None,
     **run_options: Any,
 ) -> None:
     """Compare the variant law with the traditional one (λ ≡ 0) on SCENARIO (default: paper).
@@ -271,8 +279,9 @@ def compare(
     from vatc.outputs import output_dir, output_folder
 
     sc = load(scenario, overrides, step=step, horizon=horizon)
-    if rrd and not cosim:
-        raise VatcInputError("--rrd", "to be used with --cosim", rrd)
+    for option, value in (("--rrd", rrd), ("--order", order)):
+        if value and not cosim:
+            raise VatcInputError(option, "to be used with --cosim", value)
     if summary:
         output_folder("--summary", summary, create=True)
     if cosim:
@@ -290,7 +299,15 @@ def compare(
                 )
         if rrd:
             output_folder("--rrd", rrd, create=True)
-        _compare_cosim(sc, rrd, summary, as_json, run_options["progress"], run_options["quiet"])
+        _compare_cosim(
+            sc,
+            rrd,
+            summary,
+            as_json,
+            run_options["progress"],
+            run_options["quiet"],
+            order or "gauss-seidel",
+        )
         return
     if plot_dir:
         from vatc.simulation.plots import require_matplotlib
@@ -343,16 +360,18 @@ def _compare_cosim(
     as_json: bool,
     progress: bool | None,
     quiet: bool,
+    order: str,
 ) -> None:
     """``compare --cosim``: both laws as FMU co-simulations; exit 1 if one stopped early."""
     from vatc.control import LambdaSchedule
-    from vatc.cosim.compare import TRADITIONAL, VARIANT, compare_cosim
+    from vatc.cosim.runs import TRADITIONAL, VARIANT, compare_cosim
 
     report = compare_cosim(
         sc,
         rrd=rrd,
         spawn=False,
         connect=None,
+        order=order,
         progress=progress_reporter(progress, quiet, f"{sc.name} cosim"),
     )
     laws = {VARIANT: sc.lambda_schedule, TRADITIONAL: LambdaSchedule.none()}
@@ -373,7 +392,7 @@ def _compare_cosim(
         }
         echo_json(scenario_json(sc, runs, cosim=True, rrd=rrd, summary=summary))
     else:
-        print_comparison(sc, laws, report, ", FMU co-simulation")
+        print_comparison(sc, laws, report, f", FMU co-simulation ({order} order)")
         if rrd:
             click.echo(f"wrote {rrd} (both runs, side by side)")
         if summary:

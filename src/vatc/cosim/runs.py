@@ -1,0 +1,185 @@
+"""Runs of the master with their traces: one law (``vatc cosim``) or both (``vatc compare``).
+
+:func:`record_runs` co-simulates one or more (label, scenario) pairs over one FMU build and
+puts every run into one rerun recording, side by side (entity paths ``/<label>/...``, a
+blueprint column per run). Live sinks (``--spawn``, ``--connect``) get the traces chunk by
+chunk while the loop runs; a file sink gets them in one batch per run at the end.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from vatc.control import LambdaSchedule
+from vatc.cosim import traces
+from vatc.cosim.master import GAUSS_SEIDEL, CosimResult, Master, scenario_parameters
+from vatc.errors import VatcInputError
+from vatc.scenarios import Scenario
+
+VARIANT = "variant"
+TRADITIONAL = "traditional"
+
+
+def record_runs(
+    runs: Sequence[tuple[str, Scenario]],
+    *,
+    rrd: str | Path | None = None,
+    spawn: bool = False,
+    connect: str | None = None,
+    controller: str | Path | None = None,
+    plant: str | Path | None = None,
+    step: float | None = None,
+    order: str = GAUSS_SEIDEL,
+    progress: Callable[[float, float], None] | None = None,
+    command: str = "vatc cosim",
+) -> dict[str, CosimResult]:
+    """Co-simulate each (label, scenario) of ``runs``; traces to the sinks asked for.
+
+    Unless both ``controller`` and ``plant`` are given, the FMUs are those of the first run's
+    scenario from the FMU cache (:mod:`vatc.fmu_build.cache`: built on the first use of a
+    model structure, reused after); each run sets its scenario's
+    parameters into them. A label of ``""`` logs at the root (a single run). A run that stops
+    early (FMU fault, non-finite signal, divergence, Ctrl-C) keeps its traces; Ctrl-C skips
+    the remaining runs. The recording is named ``<command> <scenario>`` and carries the
+    scenario, the runs' settings and their metrics as properties (:mod:`vatc.cosim.traces`).
+    """
+    if (controller is None) != (plant is None):
+        given = "--controller" if plant is None else "--plant"
+        raise VatcInputError("--controller/--plant", "both FMUs or neither", f"only {given}")
+    first = runs[0][1]
+    if spawn:
+        traces.require_display()  # before anything is built or run
+    results: dict[str, CosimResult] = {}
+    cache = None
+    if controller is None:
+        controller, plant, cache = _fmus_of(first)
+    assert controller is not None and plant is not None  # both given, or both from the cache
+    masters = []
+    try:
+        # Load (and so check) every FMU before the recording is opened or anything runs.
+        for _, scenario in runs:
+            masters.append(Master(scenario, controller, plant, step=step, order=order))
+        model = masters[0].model
+        bp = traces.blueprint([label for label, _ in runs], model.n, traces.reach(model))
+        recording = traces.Recording(
+            rrd=rrd,
+            spawn=spawn,
+            connect=connect,
+            blueprint=bp,
+            name=f"{command} {first.name}",
+            properties=_properties(runs, masters[0]),
+        )
+        with recording as rec:
+            for (label, scenario), master in zip(runs, masters, strict=True):
+                result = _run_one(rec, label, scenario, master, progress)
+                results[label] = result
+                if result.fault is not None and result.fault.status == "interrupted":
+                    break
+            rec.property("metrics", _tagged({k: summary(r) for k, r in results.items()}))
+    finally:
+        for master in masters:
+            master.close()
+    if cache is not None:
+        for result in results.values():
+            result.info["fmu_cache"] = cache
+    return results
+
+
+def _tagged(per_run: dict[str, dict]) -> dict:
+    """{label: {key: value}} as one flat dict (``label_key``; plain keys for one run)."""
+    return {
+        f"{label}_{key}" if label else key: value
+        for label, values in per_run.items()
+        for key, value in values.items()
+    }
+
+
+def _properties(runs: Sequence[tuple[str, Scenario]], master: Master) -> dict[str, dict]:
+    """The recording's ``scenario`` and ``run`` properties."""
+    from vatc.scenarios import scenario_text
+
+    sc = runs[0][1]
+    try:
+        toml = scenario_text(sc.source or sc.name)[1]
+    except Exception:  # a scenario built in code, or its file gone: no text to store
+        toml = None
+    run = {
+        "step": master.step,
+        "order": master.order,
+        "horizon": sc.horizon,
+        "kp": sc.kp,
+        "kv": sc.kv,
+        "alpha": sc.alpha,
+        "gamma": list(sc.gamma),
+        "gamma_bar": sc.gamma_bar,
+        **_tagged({label: {"law": s.lambda_schedule.describe()} for label, s in runs}),
+    }
+    return {"scenario": {"name": sc.name, "source": sc.source, "toml": toml}, "run": run}
+
+
+def _fmus_of(scenario: Scenario) -> tuple[Path, Path, str]:
+    """(controller, plant, "hit" | "built"): the scenario's FMUs from the FMU cache."""
+    from vatc.fmu_build.cache import ROLES, cached_fmus
+
+    settable = {role: set(scenario_parameters(scenario, role)) for role in ROLES}
+    paths, built = cached_fmus(scenario, settable)
+    return paths["controller"], paths["plant"], "built" if built else "hit"
+
+
+def _run_one(
+    rec: traces.Recording,
+    label: str,
+    scenario: Scenario,
+    master: Master,
+    progress: Callable[[float, float], None] | None,
+) -> CosimResult:
+    sent = 0
+
+    def live(partial: CosimResult, k0: int, k1: int) -> None:
+        nonlocal sent
+        rec.send(label, partial, master.model, scenario.gamma_bar)
+        sent = k1
+
+    result = master.run(progress=progress, on_chunk=live if rec.live else None)
+    rec.send(label, result.rows(sent), master.model, scenario.gamma_bar)  # the rows not sent
+    if result.fault is not None:
+        rec.event(label, result.fault.time, str(result.fault))
+    return result
+
+
+def traditional(scenario: Scenario) -> Scenario:
+    """The same scenario with λ ≡ 0: the traditional adaptive law (Remark 1)."""
+    return scenario.replace(lambda_schedule=LambdaSchedule.none())
+
+
+def summary(result: CosimResult) -> dict:
+    """The metrics of a run (tracking, tail, effort: ``all_metrics``), with ``max_speed`` and
+    ``diverged_at`` (None if whole)."""
+    return {
+        **result.all_metrics(),
+        "max_speed": result.max_speed(),
+        "diverged_at": result.diverged_at,
+    }
+
+
+def compare_cosim(
+    scenario: Scenario,
+    rrd: Path | str | None = None,
+    spawn: bool = False,
+    connect: str | None = None,
+    **options: Any,
+) -> dict[str, dict]:
+    """The variant law of ``scenario`` and the traditional one (λ ≡ 0) as co-simulations.
+
+    One FMU build, two runs, one recording with ``/variant/...`` and ``/traditional/...``
+    side by side; ``options`` are the other keywords of :func:`record_runs` (``step``,
+    ``order``, ``controller``, ``plant``, ``progress``). Returns ``{"variant": metrics,
+    "traditional": metrics}`` with the keys of :func:`vatc.simulation.metrics.tracking_metrics` plus
+    ``diverged_at`` (the time a run stopped early, else None).
+    """
+    runs = [(VARIANT, scenario), (TRADITIONAL, traditional(scenario))]
+    options.setdefault("command", "vatc compare --cosim")
+    results = record_runs(runs, rrd=rrd, spawn=spawn, connect=connect, **options)
+    return {label: summary(result) for label, result in results.items()}
