@@ -4,6 +4,15 @@ A writer fills a temporary file beside the target and renames it into place, so 
 never sees half a file and an existing file is replaced only by a whole new one. The
 temporary file is created with ``mkstemp`` (mode 0600) and given the mode a plain ``open``
 would (0666 less the umask) before the rename.
+
+A target that cannot be written (a folder of that name, a read-only or virtual filesystem,
+a full disk) is one :class:`~vatc.errors.VatcOutputError` naming the option and the path:
+the temporary file is removed and an existing file at the target is left as it was. The
+option is the one the CLI named the path with (:func:`output_folder` remembers it).
+
+Temporary files and folders in use are kept in a registry (:func:`temporary`), so that a
+signal that cannot unwind the stack (a second Ctrl-C) still removes them
+(:func:`remove_temporaries`).
 """
 
 from __future__ import annotations
@@ -12,6 +21,8 @@ import contextlib
 import json
 import math
 import os
+import re
+import shutil
 import tempfile
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
@@ -19,14 +30,40 @@ from typing import TextIO
 
 import numpy as np
 
-from vatc.errors import VatcInputError
+from vatc import interrupts
+from vatc.errors import VatcInputError, VatcOutputError
+
+#: target path (absolute) -> the option that named it (for the messages of failed writes)
+_OPTIONS: dict[str, str] = {}
+#: temporary files and folders that exist now (removed on a hard exit)
+_TEMPORARIES: set[Path] = set()
+#: longest file name vatc derives from a (scenario) name; file systems allow 255 bytes
+MAX_NAME_BYTES = 120
 
 
-def output_folder(option: str, path: str | os.PathLike, *, create: bool = False) -> Path:
+def _key(path: str | os.PathLike) -> str:
+    return os.path.abspath(os.fspath(path))
+
+
+def option_for(path: str | os.PathLike, default: str = "output") -> str:
+    """The option that named ``path`` in :func:`output_folder`, else ``default``."""
+    return _OPTIONS.get(_key(path), default)
+
+
+def _reason(err: OSError) -> str:
+    return err.strerror or type(err).__name__
+
+
+def output_folder(
+    option: str, path: str | os.PathLike, *, create: bool = False, probe: bool = True
+) -> Path:
     """The folder ``path`` is to be written in; created when ``create``, else it must exist.
 
     Every option that names an output file checks it with this before any work is done,
-    so a bad path is one line (naming ``option``), exit 2, not an error after the run.
+    so a bad path is one line (naming ``option``), exit 2, not an error after the run: the
+    folder must exist (or be creatable), ``path`` must not be a folder, and (``probe``) a
+    file must be creatable in the folder (a read-only or virtual filesystem is refused
+    now). A full disk shows only when writing; the writers then report it the same way.
     """
     target = Path(path)
     folder = target.parent if str(target.parent) else Path(".")
@@ -35,13 +72,63 @@ def output_folder(option: str, path: str | os.PathLike, *, create: bool = False)
             folder.mkdir(parents=True, exist_ok=True)
         except OSError as err:
             raise VatcInputError(
-                option, "a folder that can be created", f"{folder}: {err.strerror}"
+                option, "a folder that can be created", f"{folder}: {_reason(err)}"
             ) from None
     if not folder.is_dir():
         raise VatcInputError(option, "a path in an existing folder", str(path))
     if target.is_dir():
         raise VatcInputError(option, "a file name, not a folder", str(path))
+    _OPTIONS[_key(target)] = option
+    if probe:
+        try:
+            fd, name = tempfile.mkstemp(prefix=".vatc-probe.", dir=folder)
+        except OSError as err:
+            raise VatcOutputError(option, path, _reason(err)) from None
+        os.close(fd)
+        os.unlink(name)
     return folder
+
+
+@contextlib.contextmanager
+def temporary(path: str | os.PathLike) -> Iterator[Path]:
+    """Register ``path`` (a temporary file or folder) while the block runs; remove it after
+    (whatever happens), unless it was renamed away."""
+    tmp = Path(path)
+    _TEMPORARIES.add(tmp)
+    try:
+        yield tmp
+    finally:
+        _remove(tmp)
+        _TEMPORARIES.discard(tmp)
+
+
+def _remove(path: Path) -> None:
+    try:
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
+    except OSError:
+        pass
+
+
+def remove_temporaries() -> None:
+    """Remove every registered temporary file and folder (the hard-exit path of a signal)."""
+    for path in list(_TEMPORARIES):
+        _remove(path)
+    _TEMPORARIES.clear()
+
+
+def safe_file_name(name: str, fallback: str = "vatc") -> str:
+    """``name`` as one file name: no path separators, no ``..``, no control or special
+    characters, no leading dot, at most :data:`MAX_NAME_BYTES` bytes; ``fallback`` if empty.
+
+    A scenario or model name reaches figure file names through this, so a hostile name
+    (``../../x``, a NUL, 300 characters) writes nowhere but in the folder the user gave.
+    """
+    text = re.sub(r"[^A-Za-z0-9._+-]+", "_", str(name)).strip("._")
+    text = text.encode("ascii")[:MAX_NAME_BYTES].decode("ascii").rstrip("._")
+    return text or fallback
 
 
 def _umask() -> int:
@@ -56,20 +143,34 @@ def file_mode() -> int:
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:
+def atomic_path(
+    path: str | os.PathLike, suffix: str = ".tmp", *, option: str | None = None
+) -> Iterator[Path]:
     """A temporary path beside ``path``; on a clean exit it gets the umask's mode and is
-    renamed onto ``path``, on an error it is removed and ``path`` is left as it was."""
+    renamed onto ``path``, on an error it is removed and ``path`` is left as it was.
+
+    An :class:`OSError` while writing (full disk, read-only filesystem) becomes a
+    :class:`VatcOutputError` naming ``option`` (default: the option that named ``path``).
+    """
     target = Path(path)
-    folder = output_folder("output", target)
-    fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=folder)
-    os.close(fd)
-    tmp = Path(name)
+    option = option or option_for(target)
+    folder = output_folder(option, target, probe=False)
+    prefix = f".{safe_file_name(target.name)[:60]}."
     try:
-        yield tmp
-        os.chmod(tmp, file_mode())
-        os.replace(tmp, target)
-    finally:
-        tmp.unlink(missing_ok=True)
+        fd, name = tempfile.mkstemp(prefix=prefix, suffix=suffix, dir=folder)
+    except OSError as err:
+        raise VatcOutputError(option, target, _reason(err)) from None
+    os.close(fd)
+    with temporary(name) as tmp:
+        try:
+            yield tmp
+            os.chmod(tmp, file_mode())
+            interrupts.checkpoint()  # a signal that arrived meanwhile: do not commit
+            os.replace(tmp, target)
+        except IsADirectoryError:  # the target became a folder meanwhile
+            raise VatcInputError(option, "a file name, not a folder", str(target)) from None
+        except OSError as err:
+            raise VatcOutputError(option, target, _reason(err)) from None
 
 
 def atomic_write_text(path: str | os.PathLike, write: Callable[[TextIO], object]) -> None:

@@ -20,7 +20,7 @@ ROOT = Path(vatc.__file__).parent
 
 # the data flow, lowest first; a stage may import itself and the stages before it
 LAYERS = [
-    {"errors", "outputs"},
+    {"errors", "outputs", "validate", "interrupts", "budget"},
     {"model"},
     {"control"},
     {"scenarios"},

@@ -251,9 +251,10 @@ def compare(
         _compare_cosim(sc, rrd, as_json)
         return
     if plot_dir:
-        from vatc.simulation.plots import require_matplotlib
+        from vatc.simulation.plots import figure_paths, require_matplotlib
 
         require_matplotlib()  # fail before the runs, not after
+        figure_paths(sc.name, plot_dir)
     laws = {"variant": sc.lambda_schedule, "traditional": LambdaSchedule.none()}
     if sigma is not None:
         laws["sigma"] = LambdaSchedule.sigma(sigma)

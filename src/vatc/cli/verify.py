@@ -5,7 +5,6 @@ Exit codes: 0 every condition holds; 1 a condition fails; 2 bad input.
 
 from __future__ import annotations
 
-import os
 import sys
 
 import click
@@ -61,14 +60,14 @@ def verify(
     the paper's example. Exit 0 when every condition of the theorem holds, 1 when one
     fails, 2 on bad input.
     """
-    from vatc.outputs import write_text
+    from vatc.outputs import output_folder, write_text
     from vatc.scenarios import load_scenario
     from vatc.verification import report as rep
     from vatc.verification import verify_scenario
     from vatc.verification.intervals import UnsupportedOperation
 
-    if report_path and not os.path.isdir(os.path.dirname(os.path.abspath(report_path))):
-        raise VatcInputError("--report", "a file in an existing directory", report_path)
+    if report_path:
+        output_folder("--report", report_path)
 
     sc = load_scenario(scenario)
     progress = Progress(False if quiet else True, "vatc verify")

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from vatc import validate
 from vatc.errors import VatcInputError
 
 KINDS = ("none", "exponential", "power", "sigma")
@@ -42,11 +43,7 @@ class LambdaSchedule:
         if self.kind not in KINDS:
             raise VatcInputError("lambda_schedule.kind", "one of " + ", ".join(KINDS), self.kind)
         for name in ("a", "b", "p"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise VatcInputError(f"lambda_schedule.{name}", "a number", value)
-            if not math.isfinite(value) or value < 0:
-                raise VatcInputError(f"lambda_schedule.{name}", "a non-negative number", value)
+            validate.number(getattr(self, name), f"lambda_schedule.{name}", nonneg=True)
 
     @classmethod
     def none(cls) -> LambdaSchedule:

@@ -21,6 +21,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
+from vatc import validate
 from vatc.errors import VatcInputError
 
 KINDS = ("sine_cosine", "setpoint", "quintic")
@@ -32,27 +33,11 @@ _KEYS = {
 
 
 def _vector(value: object, n: int, field: str, *, scalar_ok: bool = False) -> tuple[float, ...]:
-    if scalar_ok and isinstance(value, (int, float)) and not isinstance(value, bool):
-        value = [value] * n
-    if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != n:
-        what = f"a number or an array of {n} numbers" if scalar_ok else f"an array of {n} numbers"
-        raise VatcInputError(field, what, value)
-    out = []
-    for x in value:
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-            raise VatcInputError(field, f"an array of {n} finite numbers", value)
-        out.append(float(x))
-    return tuple(out)
+    return validate.numbers(value, field, n, scalar_ok=scalar_ok)
 
 
 def _number(value: object, field: str, *, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise VatcInputError(field, "a finite number", value)
-    if positive and value <= 0:
-        raise VatcInputError(field, "a positive number", value)
-    if value < 0:
-        raise VatcInputError(field, "a non-negative number", value)
-    return float(value)
+    return validate.number(value, field, positive=positive, nonneg=True)
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from vatc import budget
 from vatc.control import LambdaSchedule
 from vatc.cosim import traces
 from vatc.cosim.master import CosimResult, Master
@@ -47,6 +48,9 @@ def record_runs(
         given = "--controller" if plant is None else "--plant"
         raise VatcInputError("--controller/--plant", "both FMUs or neither", f"only {given}")
     first = runs[0][1]
+    budget.require_cosim(
+        first.model.n, first.model.n_theta, first.horizon, step or first.step, len(runs)
+    )
     results: dict[str, CosimResult] = {}
     built = controller is None
     with tempfile.TemporaryDirectory(prefix="vatc-fmus-") as tmp:

@@ -40,7 +40,7 @@ from urllib.parse import urlsplit
 
 import numpy as np
 
-from vatc.errors import VatcInputError
+from vatc.errors import VatcInputError, VatcOutputError
 from vatc.model import ManipulatorModel
 
 if TYPE_CHECKING:  # rerun is imported lazily at run time (its import is slow)
@@ -334,17 +334,33 @@ class Recording:
         self.stream.reset_time()
 
     def close(self) -> None:
-        """Flush every sink; move the .rrd into place."""
+        """Flush every sink; move the .rrd into place.
+
+        A recording that could not be written whole (a full disk: rerun's file writer stops)
+        is not renamed into place: the temporary file is removed and
+        :class:`~vatc.errors.VatcOutputError` names ``--rrd`` (never exit 0 with a lost file).
+        """
         if self.stream is None:
             return
         stream, self.stream = self.stream, None
+        failed = None
         try:
             # a viewer that is not (or no longer) listening must not hang the run
             stream.flush(timeout_sec=FLUSH_TIMEOUT if self.live else 1e38)
         except RuntimeError as err:
-            print(f"vatc cosim: warning: the viewer did not get everything: {err}", file=sys.stderr)
+            if self._tmp is not None and (not self.live or _disk_full(self._tmp)):
+                failed = str(err)
+            else:
+                print(
+                    f"vatc cosim: warning: the viewer did not get everything: {err}",
+                    file=sys.stderr,
+                )
         stream.disconnect()  # closes the file sink (footer written)
         if self._tmp is not None and self.rrd is not None:
+            failed = failed or ("No space left on device" if _disk_full(self._tmp) else None)
+            if failed:
+                self.abort()
+                raise VatcOutputError("--rrd", self.rrd, f"the recording was not saved ({failed})")
             os.replace(self._tmp, self.rrd)
             self._tmp = None
 
@@ -374,6 +390,15 @@ class Recording:
             self.close()
         else:
             self.abort()
+
+
+def _disk_full(path: Path) -> bool:
+    """Whether the filesystem of ``path`` has no room left (the .rrd writer then stopped)."""
+    try:
+        st = os.statvfs(path.parent)
+    except OSError:
+        return False
+    return st.f_bavail * st.f_frsize < 4096
 
 
 def _connect_sink(rr: ModuleType, url: str) -> rerun.GrpcSink | None:

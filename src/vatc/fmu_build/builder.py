@@ -24,7 +24,7 @@ from pathlib import Path
 import casadi as ca
 import fmpy
 
-from vatc.errors import VatcInputError
+from vatc.errors import VatcInputError, VatcOutputError
 from vatc.fmu_build.codegen import (
     CTRL_OUT_OUTPUTS,
     ControllerFunctions,
@@ -39,6 +39,7 @@ from vatc.fmu_build.model_description import (
     plant_spec,
 )
 from vatc.model import model_of
+from vatc.outputs import output_folder
 from vatc.scenarios import Scenario
 
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -146,13 +147,19 @@ def _build_one(
         binary_dir / (spec.model_identifier + fmpy.sharedLibraryExtension),
         root / "sources",
     )
-    fd, tmp = tempfile.mkstemp(prefix=f".{spec.model_identifier}-", suffix=".fmu.tmp", dir=out_dir)
-    os.close(fd)
+    tmp = out_dir / f".{spec.model_identifier}.unused"
     try:
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{spec.model_identifier}-", suffix=".fmu.tmp", dir=out_dir
+        )
+        os.close(fd)
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
             for path in sorted(root.rglob("*")):
                 if path.is_file():
                     zf.write(path, path.relative_to(root).as_posix())
+    except OSError as err:  # a full disk: one line, no archive left
+        Path(tmp).unlink(missing_ok=True)
+        raise VatcOutputError("--out", out_dir, err.strerror or type(err).__name__) from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -204,6 +211,8 @@ def build_fmus_detailed(
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise VatcInputError("--out", "a writable folder", str(err)) from None
+    for role in ("controller", "plant"):  # a target that is a folder, a read-only folder
+        output_folder("--out", out / f"{role}.fmu")
     ctrl = ControllerFunctions(model_of(scenario.model))
     plant = PlantFunctions(scenario.plant_model())
     ctrl_fmu, plant_fmu = fmu_specs(scenario, ctrl)

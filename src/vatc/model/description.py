@@ -28,6 +28,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+from vatc import validate
 from vatc.errors import VatcInputError
 
 LINK_FIELDS = ("m", "l", "lc", "I")  # a physically parametrised link
@@ -40,16 +41,7 @@ GRAVITY_DIRECTIONS = {"hanging": 0.0, "upright": math.pi}
 def _finite(
     value: object, field_name: str, *, positive: bool = False, nonneg: bool = False
 ) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise VatcInputError(field_name, "a number", value)
-    x = float(value)
-    if not math.isfinite(x):
-        raise VatcInputError(field_name, "a finite number", value)
-    if positive and x <= 0:
-        raise VatcInputError(field_name, "a positive number", value)
-    if nonneg and x < 0:
-        raise VatcInputError(field_name, "a non-negative number", value)
-    return x
+    return validate.number(value, field_name, positive=positive, nonneg=nonneg)
 
 
 @dataclass(frozen=True)
@@ -217,10 +209,9 @@ class ArmDescription:
 def _parse_name(name: str, n: int) -> tuple[str, int] | None:
     """(field, link) of a parameter name such as ``mlc2``, or None."""
     for f in sorted(ALL_FIELDS, key=len, reverse=True):
-        if name.startswith(f) and name[len(f) :].isdigit():
-            i = int(name[len(f) :])
-            if 1 <= i <= n:
-                return f, i
+        i = validate.index_name(name[len(f) :]) if name.startswith(f) else None
+        if i is not None and 1 <= i <= n:
+            return f, i
     return None
 
 

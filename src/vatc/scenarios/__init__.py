@@ -10,14 +10,14 @@ list``); the CLI takes a shipped name or a path. See ``vatc scenario show paper`
 from __future__ import annotations
 
 import dataclasses
-import math
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from vatc import validate
 from vatc.control.schedules import LambdaSchedule
 from vatc.control.trajectories import Trajectory
 from vatc.errors import VatcInputError
@@ -137,44 +137,36 @@ def load_scenario(name_or_path: str | None = None) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise VatcInputError("toml", "valid TOML", str(err), source) from None
+    except RecursionError:  # tomllib recurses per nesting level
+        raise VatcInputError(
+            "toml", f"tables and arrays nested at most {validate.MAX_DEPTH} deep", None, source
+        ) from None
     return scenario_from_mapping(data, source)
 
 
 def scenario_from_mapping(data: Mapping, source: str = "<scenario>") -> Scenario:
     """Validate TOML data into a :class:`Scenario` (errors name ``source`` and the key)."""
     try:
+        validate.shallow(data)
         return _parse(data, source)
     except VatcInputError as err:
         raise err.with_source(source) from None
+    except OverflowError as err:  # a product of valid numbers beyond float range
+        raise VatcInputError(
+            "scenario", "numbers whose products stay within float range", str(err), source
+        ) from None
 
 
 def _number(table: Mapping, key: str, where: str, *, positive: bool = True) -> float:
     if key not in table:
         raise VatcInputError(f"{where}{key}", "a number (missing)")
-    value = table[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise VatcInputError(f"{where}{key}", "a finite number", value)
-    if positive and value <= 0:
-        raise VatcInputError(f"{where}{key}", "a positive number", value)
-    return float(value)
+    return validate.number(table[key], f"{where}{key}", positive=positive)
 
 
 def _vector(table: Mapping, key: str, where: str, size: int, *, positive: bool = False) -> tuple:
     if key not in table:
         raise VatcInputError(f"{where}{key}", f"an array of {size} numbers (missing)")
-    value = table[key]
-    if isinstance(value, (int, float)) and not isinstance(value, bool) and size == 1:
-        value = [value]
-    if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != size:
-        raise VatcInputError(f"{where}{key}", f"an array of {size} numbers", value)
-    out = []
-    for x in value:
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-            raise VatcInputError(f"{where}{key}", f"an array of {size} finite numbers", value)
-        if positive and x <= 0:
-            raise VatcInputError(f"{where}{key}", f"an array of {size} positive numbers", value)
-        out.append(float(x))
-    return tuple(out)
+    return validate.numbers(table[key], f"{where}{key}", size, positive=positive)
 
 
 def _table(data: Mapping, key: str, allowed: set[str]) -> Mapping:
@@ -195,11 +187,7 @@ def _parse(data: Mapping, source: str) -> Scenario:
         if key not in data:
             raise VatcInputError(key, "a value (missing)")
     model = ArmDescription.from_mapping(data["model"])
-    try:
-        model_of(model)  # rejects a θ the dynamics are not linear in (P5), at load time
-    except VatcInputError as err:
-        raise err.with_prefix("model") from None
-    n, l = model.n, model.n_theta
+    n, l = model.n, model.n_theta  # every cheap check first: the model is derived last
     trajectory = Trajectory.from_mapping(data["trajectory"], n)
     gains = _table(data, "gains", {"kp", "kv", "alpha", "gamma"})
     initial = _table(data, "initial", {"q", "dq", "theta_hat"})
@@ -240,6 +228,10 @@ def _parse(data: Mapping, source: str) -> Scenario:
             "(assumption A2)",
             round(peak_speed, 6),
         )
+    try:
+        model_of(model)  # rejects a θ the dynamics are not linear in (P5), at load time
+    except VatcInputError as err:
+        raise err.with_prefix("model") from None
     return scenario
 
 

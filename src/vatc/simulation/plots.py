@@ -7,7 +7,6 @@ matplotlib is the optional extra ``plot``; without it the functions raise
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from types import ModuleType
@@ -16,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from vatc.errors import VatcInputError
+from vatc.outputs import atomic_path, output_folder, safe_file_name
 from vatc.simulation.metrics import ERROR_BAND, THETA_BAND
 from vatc.simulation.results import SimulationResult
 
@@ -75,15 +75,10 @@ def _finish(plt: ModuleType, fig: Figure, title: str, path: str | os.PathLike) -
     fig.tight_layout()
     out = Path(path)
     # a unique temporary name beside the target: concurrent runs into one folder do not collide
-    fd, name = tempfile.mkstemp(prefix=f".{out.stem}.", suffix=".tmp.png", dir=out.parent)
-    os.close(fd)
-    tmp = Path(name)
     try:
-        fig.savefig(tmp, dpi=130)
-        os.replace(tmp, out)
+        with atomic_path(out, suffix=".tmp.png") as tmp:
+            fig.savefig(tmp, dpi=130, format="png")
     finally:
-        if tmp.exists():
-            tmp.unlink()
         plt.close(fig)
     return out
 
@@ -147,16 +142,33 @@ def figure_parameter_estimate(
 def write_figures(
     runs: Mapping[str, SimulationResult], out_dir: str | os.PathLike, prefix: str = ""
 ) -> list[Path]:
-    """Both figures into ``out_dir`` (created if needed): fig2/fig3 PNGs."""
+    """Both figures into ``out_dir`` (created if needed): fig2/fig3 PNGs.
+
+    The file names start with ``prefix`` or the scenario's name made safe as a file name
+    (:func:`vatc.outputs.safe_file_name`): nothing is written outside ``out_dir``.
+    """
     _pyplot()  # fail before creating anything when matplotlib is missing
+    paths = figure_paths(next(iter(runs.values())).scenario_name, out_dir, prefix)
+    return [
+        figure_tracking_error(runs, paths[0]),
+        figure_parameter_estimate(runs, paths[1]),
+    ]
+
+
+def figure_paths(name: str, out_dir: str | os.PathLike, prefix: str = "") -> list[Path]:
+    """The two figure paths of :func:`write_figures` for scenario ``name``, checked as
+    ``--plot`` outputs (the folder is created; a figure name that is a folder, or a folder
+    that cannot be written in, is one line; call it before the runs)."""
     folder = Path(out_dir)
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise VatcInputError("--plot", "a folder that can be created", str(err)) from None
-    name = next(iter(runs.values())).scenario_name
-    stem = prefix or name
-    return [
-        figure_tracking_error(runs, folder / f"{stem}-fig2-tracking-error.png"),
-        figure_parameter_estimate(runs, folder / f"{stem}-fig3-parameter-estimate.png"),
+    stem = safe_file_name(prefix or name, "vatc")
+    paths = [
+        folder / f"{stem}-fig2-tracking-error.png",
+        folder / f"{stem}-fig3-parameter-estimate.png",
     ]
+    for path in paths:
+        output_folder("--plot", path)
+    return paths

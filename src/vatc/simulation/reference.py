@@ -27,6 +27,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
+from vatc import budget
 from vatc.control import AdaptiveLaw, LambdaSchedule, Trajectory
 from vatc.errors import VatcInputError
 from vatc.model import ArmDescription, model_of
@@ -177,6 +178,9 @@ def simulate(
     """
     if not (0 < rtol < 1 and 0 < atol):
         raise VatcInputError("tolerances", "0 < rtol < 1 and atol > 0", (rtol, atol))
+    budget.require_simulation(
+        scenario.model.n, scenario.model.n_theta, scenario.horizon, scenario.step
+    )
     started = _time.perf_counter()
     loop = closed_loop(scenario)
     schedule = scenario.lambda_schedule if lambda_schedule is None else lambda_schedule

@@ -19,6 +19,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from vatc import budget
 from vatc.control import Trajectory
 from vatc.model import ManipulatorModel, model_of
 from vatc.scenarios import Scenario
@@ -91,6 +92,7 @@ def verify_scenario(
     """Run every check of the module docstring on ``scenario``."""
     import time
 
+    budget.require_verification(scenario.model.n, scenario.model.n_theta, samples)
     timings = {}
     start = time.perf_counter()
     model = model_of(scenario.model)

@@ -1,0 +1,118 @@
+"""SIGINT and SIGTERM: stop promptly, unwind (so every ``finally`` cleans up), exit 130/143.
+
+:func:`handling_signals` installs a handler for both signals around a command. The first
+signal raises :class:`~vatc.errors.Interrupted` (a ``KeyboardInterrupt``) in the main thread,
+so temporary files, folders and FMU instances are removed by the code that made them, and
+outputs that are not complete are never renamed into place. The CLI turns it into one line
+and exit code 128 + signal number (130 for SIGINT, 143 for SIGTERM).
+
+CasADi calls Python's signal handlers from inside its numerical routines (CVODES right-hand
+sides, IPOPT callbacks) and turns an exception raised there into a ``RuntimeError`` or a
+failed solve: IPOPT would swallow Ctrl-C and the run go on, with solver messages on stderr.
+So when the signal arrives inside CasADi, the handler only records it and re-arms a short
+timer; the exception is raised at the first moment the interpreter is outside CasADi
+(vatc's own code between two calls), or at :func:`checkpoint` (called before an output is
+renamed into place). A second signal exits at once (status 128 + signal), after removing
+the registered temporary files (:func:`vatc.outputs.remove_temporaries`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import sys
+from collections.abc import Iterator
+from types import FrameType
+
+from vatc.errors import Interrupted
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: s between two attempts to raise a signal that arrived inside CasADi
+RETRY = 0.02
+_CASADI = f"{os.sep}casadi{os.sep}"
+
+_state: dict[str, int | bool | None] = {"received": None, "raised": False}
+
+
+def received() -> int | None:
+    """The signal that arrived during the current command, or None."""
+    return _state["received"]  # type: ignore[return-value]
+
+
+def checkpoint() -> None:
+    """Raise :class:`Interrupted` if a signal arrived and was not raised yet (a safe point)."""
+    signum = _state["received"]
+    if signum is not None and not _state["raised"]:
+        _state["raised"] = True
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        raise Interrupted(int(signum))
+
+
+def _inside_casadi(frame: FrameType | None) -> bool:
+    return frame is not None and _CASADI in frame.f_code.co_filename
+
+
+def _on_signal(signum: int, frame: FrameType | None) -> None:
+    if _state["received"] is not None:  # the second signal: no more unwinding
+        from vatc.outputs import remove_temporaries
+
+        remove_temporaries()
+        os._exit(128 + signum)
+    _state["received"] = signum
+    _raise_when_safe(frame)
+
+
+def _on_alarm(signum: int, frame: FrameType | None) -> None:
+    if _state["received"] is not None and not _state["raised"]:
+        _raise_when_safe(frame)
+
+
+def _raise_when_safe(frame: FrameType | None) -> None:
+    if not _inside_casadi(frame):
+        checkpoint()
+        return
+    # Inside CasADi: raise in the nearest caller outside it, at its next line (a trace hook
+    # on that frame only), and retry on a timer in case that frame never gets control back.
+    caller = frame
+    while caller is not None and _inside_casadi(caller):
+        caller = caller.f_back
+    if caller is not None:
+        previous = sys.gettrace()
+
+        def at_next_line(traced: FrameType, event: str, arg: object) -> object:
+            traced.f_trace = None
+            sys.settrace(previous)
+            checkpoint()
+            return None
+
+        caller.f_trace = at_next_line
+        caller.f_trace_lines = True
+        if previous is None:
+            sys.settrace(_no_new_frames)  # tracing on, so that the caller's hook runs
+    signal.setitimer(signal.ITIMER_REAL, RETRY)
+
+
+def _no_new_frames(frame: FrameType, event: str, arg: object) -> None:
+    return None
+
+
+@contextlib.contextmanager
+def handling_signals() -> Iterator[None]:
+    """Handle SIGINT and SIGTERM (and the retry timer) while the block runs; restore the
+    previous handlers after. Only in the main thread (elsewhere: a no-op)."""
+    try:
+        previous = {s: signal.signal(s, _on_signal) for s in SIGNALS}
+        previous[signal.SIGALRM] = signal.signal(signal.SIGALRM, _on_alarm)
+    except ValueError:  # not the main thread
+        yield
+        return
+    _state.update(received=None, raised=False)
+    trace = sys.gettrace()
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        sys.settrace(trace)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
