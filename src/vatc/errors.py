@@ -73,11 +73,12 @@ class VatcInputError(ValueError):
         return type(self)(f"{prefix}.{self.field}", self.expected, self.got, self.source)
 
 
-class VatcOutputError(VatcInputError):
+class VatcOutputError(VatcInputError, OSError):
     """An output that cannot be written: the option, the path and the system's reason.
 
     ``vatc: error: --csv: cannot write /x/run.csv: No space left on device``; exit 2 like
-    other bad input, nothing left behind.
+    other bad input, nothing left behind. An :class:`OSError` too, for callers that catch
+    failed writes as such.
     """
 
     def __init__(self, option: str, path: object, reason: str) -> None:

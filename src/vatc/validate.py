@@ -84,7 +84,7 @@ def numbers(
         try:
             out.append(number(x, field, positive=positive, nonneg=nonneg))
         except VatcInputError as err:
-            raise VatcInputError(f"{field}[{i}]", what + f": {err.expected}", x) from None
+            raise VatcInputError(field, f"{what} (item {i}: {err.expected})", x) from None
     return tuple(out)
 
 
@@ -95,31 +95,34 @@ def integer(value: object, field: str, *, low: int = 0, high: int = 2**63 - 1) -
     return value
 
 
-def depth(data: object) -> int:
-    """How deeply ``data`` nests mappings and sequences (0 for a scalar); iterative, so a
-    hostile nesting cannot exhaust the stack. Stops counting past :data:`MAX_DEPTH` + 1."""
-    deepest = 0
-    stack = [(data, 0)]
+def too_deep(data: object) -> str | None:
+    """The path (``model.links[1]``) of the first place where ``data`` nests mappings and
+    sequences deeper than :data:`MAX_DEPTH`, or None. Iterative, so a hostile nesting
+    cannot exhaust the stack."""
+    stack: list[tuple[object, tuple]] = [(data, ())]
     while stack:
-        item, level = stack.pop()
+        item, path = stack.pop()
         if isinstance(item, Mapping):
-            children = list(item.values())
+            children = [(v, (*path, str(k))) for k, v in item.items()]
         elif isinstance(item, Sequence) and not isinstance(item, (str, bytes)):
-            children = list(item)
+            children = [(v, (*path, f"[{i}]")) for i, v in enumerate(item, start=1)]
         else:
             continue
-        deepest = max(deepest, level + 1)
-        if deepest > MAX_DEPTH:
-            return deepest
-        stack.extend((child, level + 1) for child in children)
-    return deepest
+        if len(path) >= MAX_DEPTH:
+            return ".".join(path[:3]).replace(".[", "[") or "scenario"
+        stack.extend(children)
+    return None
 
 
 def shallow(data: object, field: str = "scenario") -> None:
-    """Refuse data nested deeper than :data:`MAX_DEPTH` (a scenario needs 3 levels)."""
-    if depth(data) > MAX_DEPTH:
+    """Refuse data nested deeper than :data:`MAX_DEPTH` (a scenario needs 3 levels), naming
+    the key where it happens."""
+    where = too_deep(data)
+    if where is not None:
         raise VatcInputError(
-            field, f"tables and arrays nested at most {MAX_DEPTH} deep", "deeper nesting"
+            where if where != "scenario" else field,
+            f"tables and arrays nested at most {MAX_DEPTH} deep",
+            "deeper nesting",
         )
 
 

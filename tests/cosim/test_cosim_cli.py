@@ -56,12 +56,12 @@ def test_rrd_holds_every_entity_with_one_row_per_step(short_run, rrd_rows, serie
 
 
 def test_plant_discard_stops_cleanly_with_traces_saved(tmp_path, fmus, rrd_rows):
-    """A torque disturbance of 1e300 N·m: the plant's state overflows, it returns fmi2Discard."""
+    """A torque disturbance of 1e100 N·m (the largest a scenario takes): the plant's state overflows, it returns fmi2Discard."""
     from vatc.scenarios import scenario_text
 
     _, text = scenario_text("paper")
     bad = tmp_path / "bad.toml"
-    bad.write_text(text + "\n[plant.disturbance]\namplitude = [1e300, 0.0]\nomega = 1.0\n")
+    bad.write_text(text + "\n[plant.disturbance]\namplitude = [1e100, 0.0]\nomega = 1.0\n")
     csv, rrd = tmp_path / "bad.csv", tmp_path / "bad.rrd"
     res = _invoke(bad, "--csv", csv, "--rrd", rrd)
     assert res.exit_code == 1, res.output
