@@ -56,7 +56,8 @@ def test_rrd_holds_every_entity_with_one_row_per_step(short_run, rrd_rows, serie
 
 
 def test_plant_discard_stops_cleanly_with_traces_saved(tmp_path, fmus, rrd_rows):
-    """A torque disturbance of 1e100 N·m (the largest a scenario takes): the plant's state overflows, it returns fmi2Discard."""
+    """A torque disturbance of 1e100 N·m (the largest a scenario takes): the plant's state
+    overflows, it returns fmi2Discard."""
     from vatc.scenarios import scenario_text
 
     _, text = scenario_text("paper")

@@ -8,7 +8,7 @@ import math
 import time
 
 import pytest
-from conftest import base_scenarios, dotted, numeric_leaves, replaced
+from hostile import base_scenarios, dotted, numeric_leaves, replaced
 
 from vatc import validate
 from vatc.errors import MAX_ECHO, VatcInputError

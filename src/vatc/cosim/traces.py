@@ -197,8 +197,16 @@ class Recording:
             sinks.append(rr.GrpcSink(spawn_url))
         if connect_sink is not None:
             sinks.append(connect_sink)
-        self.stream.set_sinks(*sinks, default_blueprint=blueprint)
-        self.stream.send_recording_name(name)
+        try:
+            self.stream.set_sinks(*sinks, default_blueprint=blueprint)
+            self.stream.send_recording_name(name)
+        except RuntimeError:  # the file sink cannot write its header (a full disk)
+            if self._tmp is None or not _disk_full(self._tmp):
+                raise
+            self.abort()
+            raise VatcOutputError(
+                "--rrd", self.rrd, "No space left on device; the recording was not saved"
+            ) from None
 
     def _spawn(self, rr: ModuleType) -> None:
         exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
@@ -357,10 +365,11 @@ class Recording:
                 )
         stream.disconnect()  # closes the file sink (footer written)
         if self._tmp is not None and self.rrd is not None:
-            failed = failed or ("No space left on device" if _disk_full(self._tmp) else None)
+            if _disk_full(self._tmp):
+                failed = "No space left on device"
             if failed:
                 self.abort()
-                raise VatcOutputError("--rrd", self.rrd, f"the recording was not saved ({failed})")
+                raise VatcOutputError("--rrd", self.rrd, f"{failed}; the recording was not saved")
             os.replace(self._tmp, self.rrd)
             self._tmp = None
 
