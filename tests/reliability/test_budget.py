@@ -1,0 +1,109 @@
+"""Issue 14.2 / 15.4: a run too large for the machine is refused before anything is derived
+or allocated, as one line naming the option and the estimate and how to proceed; the
+estimate is checked against the memory a real run takes."""
+
+from __future__ import annotations
+
+import tracemalloc
+
+import numpy as np
+import pytest
+from hostile import error_lines, run_vatc, short_scenario
+
+from vatc import budget
+from vatc.errors import VatcInputError
+from vatc.scenarios import load_scenario
+
+
+def test_sizes_parse():
+    assert budget.parse_size("512M") == 512 * 2**20
+    assert budget.parse_size("1.5g") == int(1.5 * 2**30)
+    assert budget.parse_size("2048") == 2048
+    for bad in ("", "x", "-1G", "1e400", "nanG", "1Q"):
+        with pytest.raises(VatcInputError):
+            budget.parse_size(bad)
+
+
+def test_the_limit_is_half_the_memory_unless_set(monkeypatch):
+    monkeypatch.delenv(budget.ENV, raising=False)
+    memory = budget.physical_memory()
+    assert budget.limit() == (memory // 2 if memory else 8 * 2**30)
+    monkeypatch.setenv(budget.ENV, "3G")
+    assert budget.limit() == 3 * 2**30
+    budget.set_limit(2**20)
+    try:
+        assert budget.limit() == 2**20
+    finally:
+        budget.set_limit(None)
+
+
+def test_the_simulation_estimate_bounds_the_memory_a_run_takes():
+    """tracemalloc sees numpy's allocations: the peak of a 5 s run (5001 points) against the
+    estimate. Within a factor of 3 either way: an estimate, not a count."""
+    from vatc.simulation.reference import simulate
+
+    sc = load_scenario("paper").replace(horizon=5.0)
+    simulate(sc.replace(horizon=0.01))  # derive and compile outside the measurement
+    tracemalloc.start()
+    try:
+        result = simulate(sc)
+        # the CSV writer's table, the last copy a `simulate --csv` makes
+        np.column_stack([np.asarray(c, dtype=float) for c in result.csv_columns().values()])
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    estimate = budget.simulation_bytes(2, 1, 3 * 1 + 9 * 2 + 7, sc.n_steps + 1)
+    print(f"peak {peak / 2**20:.2f} MiB, estimate {estimate / 2**20:.2f} MiB")
+    assert peak / 3 < estimate < 3 * peak, (peak, estimate)
+
+
+def test_an_estimate_past_the_limit_is_refused_naming_the_option():
+    budget.set_limit(2**30)
+    try:
+        with pytest.raises(VatcInputError) as err:
+            budget.require_cosim(2, 1, 10.0, 1e-9)
+    finally:
+        budget.set_limit(None)
+    text = str(err.value)
+    assert err.value.field == "--step"
+    assert "1e+10 steps" in text and "TiB" in text and "vatc --max-memory" in text
+
+
+def test_the_refusal_comes_before_the_model_is_derived(monkeypatch):
+    import vatc.simulation.reference as reference
+
+    def no_derivation(scenario):
+        raise AssertionError("derived before the size check")
+
+    monkeypatch.setattr(reference, "closed_loop", no_derivation)
+    sc = load_scenario("paper").replace(horizon=1e6, step=1e-6)
+    with pytest.raises(VatcInputError, match="memory limit"):
+        reference.simulate(sc)
+
+
+# (arguments, option named) — each refused as one line, exit 2, before any run
+TOO_LARGE = {
+    "cosim --step 1e-9": (["cosim", "{scenario}", "--step", "1e-9"], "--step"),
+    "simulate, tiny step in the file": (["simulate", "{tiny}"], "step"),
+    "compare, tiny step in the file": (["compare", "{tiny}"], "step"),
+    "verify --samples at a 100M limit": (
+        ["--max-memory", "100M", "verify", "{scenario}", "--samples", "10000000"],
+        "--samples",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(TOO_LARGE))
+def test_too_large_runs_are_one_line(work, case):
+    cwd, tmpdir = work
+    args, option = TOO_LARGE[case]
+    scenario = short_scenario(cwd, horizon=10.0)
+    tiny = cwd / "tiny.toml"
+    tiny.write_text(scenario.read_text().replace("step = 0.001", "step = 1e-10"))
+    args = [a.replace("{scenario}", str(scenario)).replace("{tiny}", str(tiny)) for a in args]
+    out = run_vatc(args, cwd, tmpdir)
+    assert out.returncode == 2, out.stderr[-2000:]
+    lines = error_lines(out.stderr)
+    assert len(lines) == 1 and "Traceback" not in out.stderr, out.stderr[-2000:]
+    assert f": {option}: " in lines[0] or lines[0].startswith(f"vatc: error: {option}:")
+    assert "needing about" in lines[0] and "--max-memory" in lines[0], lines[0]
