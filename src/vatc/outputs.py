@@ -23,6 +23,7 @@ import math
 import os
 import re
 import shutil
+import signal
 import tempfile
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
@@ -102,6 +103,39 @@ def temporary(path: str | os.PathLike) -> Iterator[Path]:
         _TEMPORARIES.discard(tmp)
 
 
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM wait while the block runs (between creating a temporary file and
+    registering it, where a signal would leave it behind); delivered right after."""
+    held = {signal.SIGINT, signal.SIGTERM}
+    try:
+        previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    except (AttributeError, OSError, ValueError):  # no pthread_sigmask here
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def make_temporary_folder(prefix: str = "vatc-") -> Path:
+    """A new folder in TMPDIR (``tempfile.mkdtemp``), registered at once: the CLI removes
+    it when the command ends if its owner did not (an exception in the owner's set-up)."""
+    with _signals_held():
+        folder = Path(tempfile.mkdtemp(prefix=prefix))
+        _TEMPORARIES.add(folder)
+    return folder
+
+
+@contextlib.contextmanager
+def temporary_folder(prefix: str = "vatc-") -> Iterator[Path]:
+    """:func:`make_temporary_folder`, removed after the block whatever happens (like
+    ``TemporaryDirectory``, without the window in which a signal leaves it behind)."""
+    with temporary(make_temporary_folder(prefix)) as folder:
+        yield folder
+
+
 def _remove(path: Path) -> None:
     try:
         if path.is_dir() and not path.is_symlink():
@@ -113,7 +147,8 @@ def _remove(path: Path) -> None:
 
 
 def remove_temporaries() -> None:
-    """Remove every registered temporary file and folder (the hard-exit path of a signal)."""
+    """Remove every registered temporary file and folder (at the end of a command, and on
+    the hard-exit path of a second signal)."""
     for path in list(_TEMPORARIES):
         _remove(path)
     _TEMPORARIES.clear()
@@ -156,11 +191,13 @@ def atomic_path(
     option = option or option_for(target)
     folder = output_folder(option, target, probe=False)
     prefix = f".{safe_file_name(target.name)[:60]}."
-    try:
-        fd, name = tempfile.mkstemp(prefix=prefix, suffix=suffix, dir=folder)
-    except OSError as err:
-        raise VatcOutputError(option, target, _reason(err)) from None
-    os.close(fd)
+    with _signals_held():
+        try:
+            fd, name = tempfile.mkstemp(prefix=prefix, suffix=suffix, dir=folder)
+        except OSError as err:
+            raise VatcOutputError(option, target, _reason(err)) from None
+        os.close(fd)
+        _TEMPORARIES.add(Path(name))
     with temporary(name) as tmp:
         try:
             yield tmp

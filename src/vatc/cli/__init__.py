@@ -29,6 +29,7 @@ from vatc.cli.scenario import scenario
 from vatc.cli.simulate import compare, simulate
 from vatc.cli.verify import verify
 from vatc.errors import Interrupted, VatcInputError, VatcOutputError, one_line
+from vatc.outputs import remove_temporaries
 
 EXIT_BAD_INPUT = 2
 
@@ -85,6 +86,7 @@ class VatcGroup(click.Group):
                 code = getattr(stop, "exit_code", getattr(stop, "code", 1))
             finally:
                 signum = interrupts.received()
+                remove_temporaries()  # what an owner could not remove (a signal in its set-up)
         if signum is not None:  # a signal decides the exit code, even if the run completed
             if message is None and code == 0:
                 message = _interrupted(signum)

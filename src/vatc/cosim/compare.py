@@ -8,7 +8,6 @@ chunk while the loop runs; a file sink gets them in one batch per run at the end
 
 from __future__ import annotations
 
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -18,6 +17,7 @@ from vatc.control import LambdaSchedule
 from vatc.cosim import traces
 from vatc.cosim.master import CosimResult, Master
 from vatc.errors import VatcInputError
+from vatc.outputs import temporary_folder
 from vatc.scenarios import Scenario
 
 VARIANT = "variant"
@@ -53,7 +53,7 @@ def record_runs(
     )
     results: dict[str, CosimResult] = {}
     built = controller is None
-    with tempfile.TemporaryDirectory(prefix="vatc-fmus-") as tmp:
+    with temporary_folder(prefix="vatc-fmus-") as tmp:
         if built:
             from vatc.fmu_build import build_fmus
 

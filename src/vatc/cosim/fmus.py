@@ -14,7 +14,6 @@ import ctypes
 import itertools
 import shutil
 import sys
-import tempfile
 import zipfile
 from collections import deque
 from collections.abc import Sequence
@@ -25,6 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from vatc.errors import VatcInputError
+from vatc.outputs import make_temporary_folder
 
 if TYPE_CHECKING:  # fmpy is imported when the first FMU is loaded
     from fmpy.fmi2 import fmi2CallbackFunctions
@@ -198,7 +198,7 @@ class LoadedFmu:
         self._check_variables(inputs, "input", option)
         self._check_variables(outputs, "output", option)
 
-        self._dir = tempfile.mkdtemp(prefix=f"vatc-{role}-")
+        self._dir = str(make_temporary_folder(prefix=f"vatc-{role}-"))
         try:
             fmpy.extract(str(self.path), self._dir)
             self.fmu = FMU2Slave(

@@ -39,7 +39,7 @@ from vatc.fmu_build.model_description import (
     plant_spec,
 )
 from vatc.model import model_of
-from vatc.outputs import output_folder
+from vatc.outputs import output_folder, temporary_folder
 from vatc.scenarios import Scenario
 
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -116,7 +116,10 @@ def _sources(spec: FmuSpec, model_file: str, casadi_c: str, sizes: dict) -> tupl
 def _compile(source: Path, target: Path, include: Path) -> None:
     cmd = [*compiler(), *CFLAGS, f"-I{include}", str(source), "-o", str(target), "-lm"]
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+        # the compiler's own temporary files go into the build's work folder (include is
+        # <work>/<model>/sources): a compiler killed by a signal leaves nothing in TMPDIR
+        env = {**os.environ, "TMPDIR": str(include.parent.parent)}
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
     except FileNotFoundError:
         raise FmuBuildError(
             f"C compiler {cmd[0]!r} not found: install gcc (or clang) or set $CC"
@@ -221,7 +224,7 @@ def build_fmus_detailed(
         ("plant", plant_fmu, "plant.c", [plant.step]),
     ]
     built: list[tuple[str, BuiltFmu]] = []
-    with tempfile.TemporaryDirectory(prefix="vatc-fmu-") as work:
+    with temporary_folder(prefix="vatc-fmu-") as work:
         try:
             for role, spec, model_file, functions in jobs:
                 built.append((role, _build_one(spec, model_file, functions, Path(work), out)))
