@@ -9,7 +9,8 @@ every failure into one line on stderr and an exit code (docs/errors.md):
   be written, a run too large for the memory limit): exit 2;
 - SIGINT / SIGTERM (:mod:`vatc.interrupts`): the run unwinds, temporary files go, exit 130 /
   143 (whatever the command was about to answer);
-- an ``OSError`` or ``MemoryError`` no stage turned into one of these: one line, exit 2.
+- an ``OSError``, ``OverflowError`` or ``MemoryError`` no stage turned into one of these:
+  one line, exit 2.
 """
 
 from __future__ import annotations
@@ -74,6 +75,12 @@ class VatcGroup(click.Group):
                 message, code = _interrupted(2), 130
             except OSError as err:
                 message, code = f"vatc: error: {_os_error(err)}", EXIT_BAD_INPUT
+            except OverflowError as err:  # valid numbers whose products leave float range
+                message = (
+                    f"vatc: error: a computation left float range ({one_line(str(err), 200)}): "
+                    "the scenario's numbers are too large together"
+                )
+                code = EXIT_BAD_INPUT
             except MemoryError:
                 message = (
                     "vatc: error: out of memory: the run needs more memory than is free "

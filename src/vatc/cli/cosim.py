@@ -85,6 +85,8 @@ def cosim(
     sc = load_scenario(scenario)
     if csv_path is not None:
         output_folder("--csv", csv_path)
+    if rrd is not None:  # before the FMUs are built
+        output_folder("--rrd", rrd)
     results = record_runs(
         [("", sc)],
         rrd=rrd,

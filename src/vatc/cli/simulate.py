@@ -292,7 +292,10 @@ def _compare_cosim(sc: Scenario, rrd: str | None, as_json: bool) -> None:
     """``compare --cosim``: both laws as FMU co-simulations; exit 1 if one stopped early."""
     from vatc.control import LambdaSchedule
     from vatc.cosim.compare import TRADITIONAL, VARIANT, compare_cosim
+    from vatc.outputs import output_folder
 
+    if rrd is not None:  # before the FMUs are built
+        output_folder("--rrd", rrd)
     report = compare_cosim(sc, rrd=rrd, spawn=False, connect=None)
     if as_json:
         echo_json(report)
