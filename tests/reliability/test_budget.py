@@ -57,6 +57,28 @@ def test_the_simulation_estimate_bounds_the_memory_a_run_takes():
     assert peak / 3 < estimate < 3 * peak, (peak, estimate)
 
 
+def test_the_cosim_estimate_bounds_the_memory_a_run_takes(tmp_path):
+    """The same for the co-simulation master over real FMUs (4 s, 4001 points)."""
+    from vatc.cosim.master import Master
+    from vatc.fmu_build import build_fmus
+
+    sc = load_scenario("paper").replace(horizon=4.0)
+    paths = build_fmus(sc, tmp_path)
+    with Master(sc.replace(horizon=0.01), paths.controller, paths.plant) as master:
+        master.run(progress=False)  # load and warm up outside the measurement
+    tracemalloc.start()
+    try:
+        with Master(sc, paths.controller, paths.plant) as master:
+            result = master.run(progress=False)
+            np.column_stack([np.asarray(c, dtype=float) for c in result.csv_columns().values()])
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    estimate = budget.cosim_bytes(2, 1, sc.n_steps + 1)
+    print(f"peak {peak / 2**20:.2f} MiB, estimate {estimate / 2**20:.2f} MiB")
+    assert peak / 3 < estimate < 3 * peak, (peak, estimate)
+
+
 def test_an_estimate_past_the_limit_is_refused_naming_the_option():
     budget.set_limit(2**30)
     try:
