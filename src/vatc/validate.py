@@ -17,6 +17,7 @@ Every failure is a :class:`~vatc.errors.VatcInputError` naming the field.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping, Sequence
 
 from vatc.errors import VatcInputError
@@ -27,6 +28,8 @@ MAX_MAGNITUDE = 1e100
 MIN_MAGNITUDE = 1e-100
 #: deepest nesting of tables and arrays in scenario data (a scenario needs 3)
 MAX_DEPTH = 16
+#: largest input file read whole (a scenario is a few KiB; 500 000 numbers are ~3 MiB)
+MAX_FILE_BYTES = 64 * 2**20
 
 
 def _kind(positive: bool, nonneg: bool) -> str:
@@ -123,6 +126,15 @@ def shallow(data: object, field: str = "scenario") -> None:
             where if where != "scenario" else field,
             f"tables and arrays nested at most {MAX_DEPTH} deep",
             "deeper nesting",
+        )
+
+
+def file_size(path: os.PathLike | str, field: str) -> None:
+    """Refuse a file larger than :data:`MAX_FILE_BYTES` before reading it whole."""
+    size = os.stat(path).st_size
+    if size > MAX_FILE_BYTES:
+        raise VatcInputError(
+            field, f"a file of at most {MAX_FILE_BYTES // 2**20} MiB", f"{path}: {size} bytes"
         )
 
 

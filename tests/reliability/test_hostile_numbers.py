@@ -121,6 +121,14 @@ def test_error_lines_are_bounded(path, value):
     assert len(text) < 3 * MAX_ECHO + 600, len(text)
 
 
+def test_a_huge_file_is_refused_before_it_is_read(tmp_path):
+    path = tmp_path / "huge.toml"
+    with open(path, "wb") as f:
+        f.truncate(validate.MAX_FILE_BYTES + 1)  # sparse: costs no disk
+    with pytest.raises(VatcInputError, match="a file of at most"):
+        load_scenario(str(path))
+
+
 def test_a_long_file_name_with_a_newline_stays_one_line():
     err = VatcInputError("horizon", "a number", 1, "/x/" + "a\nb" * 1000 + ".toml")
     assert "\n" not in str(err) and len(str(err)) < 1000

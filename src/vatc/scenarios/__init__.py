@@ -123,6 +123,7 @@ def scenario_text(name_or_path: str | None) -> tuple[str, str]:
             name_or_path,
         )
     try:
+        validate.file_size(path, "scenario")
         return str(path), path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
         raise VatcInputError(
