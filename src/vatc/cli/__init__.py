@@ -111,8 +111,8 @@ def _interrupted(signum: int) -> str:
 def _os_error(err: OSError) -> str:
     from vatc.outputs import option_for
 
-    if err.filename is None:
-        return one_line(str(err), 300)
+    if err.filename is None:  # e.g. stdout on a full disk
+        return one_line(f"cannot write the output: {err.strerror or err}", 300)
     option = option_for(err.filename, "")
     if option:
         return str(VatcOutputError(option, err.filename, err.strerror or str(err)))
