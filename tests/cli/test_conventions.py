@@ -126,10 +126,10 @@ def test_set_on_the_command_line_changes_the_run(short):
 @pytest.mark.parametrize(
     "setting, field, expected",
     [
-        ("gains.kp=abc", "gains.kp", "a number"),
+        ("gains.kp=abc", "gains.kp", "a positive finite number"),
         ("gains.kp=-5", "gains.kp", "a positive number"),
         ("gains.kq=1", "gains.kq", "one of alpha, gamma, kp, kv"),
-        ("initial.q=[1]", "initial.q", "an array of 2 numbers"),
+        ("initial.q=[1]", "initial.q", "an array of 2 finite numbers"),
         ("model.links=3", "model.links", "a non-empty array of link tables"),
     ],
 )

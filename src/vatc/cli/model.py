@@ -90,8 +90,8 @@ def check(
     from vatc.model.dynamics import ManipulatorModel
     from vatc.model.printed_regressor import compare_printed, is_paper_form, length_variant
 
-    n_samples = integer(samples, "--samples", minimum=1)
-    seed_value = integer(seed, "--seed", minimum=0)
+    n_samples = integer(samples, "--samples", low=1, high=10**9)
+    seed_value = integer(seed, "--seed", high=2**32 - 1)
     sc = load(scenario, overrides)  # rejects a θ the dynamics are not linear in (P5)
     manipulator = ManipulatorModel(sc.model)
     results = run_checks(manipulator, samples=n_samples, seed=seed_value)

@@ -276,7 +276,7 @@ def compare(
     code 1 if a run diverges.
     """
     from vatc.control import LambdaSchedule
-    from vatc.outputs import output_dir, output_folder
+    from vatc.outputs import output_folder
 
     sc = load(scenario, overrides, step=step, horizon=horizon)
     for option, value in (("--rrd", rrd), ("--order", order)):
@@ -310,10 +310,10 @@ def compare(
         )
         return
     if plot_dir:
-        from vatc.simulation.plots import require_matplotlib
+        from vatc.simulation.plots import figure_paths, require_matplotlib
 
         require_matplotlib()  # fail before the runs, not after
-        output_dir("--plot", plot_dir)
+        figure_paths(sc.name, plot_dir)
     laws = {"variant": sc.lambda_schedule, "traditional": LambdaSchedule.none()}
     if sigma is not None:
         laws["sigma"] = _sigma(sigma)

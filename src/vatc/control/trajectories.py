@@ -22,7 +22,7 @@ import casadi as ca
 import numpy as np
 
 from vatc.errors import VatcInputError
-from vatc.validate import number, vector
+from vatc.validate import number, numbers
 
 KINDS = ("sine_cosine", "setpoint", "quintic")
 _KEYS = {
@@ -45,14 +45,14 @@ class Trajectory:
         cls, amplitude: float | Sequence[float], omega: float, n: int = 2
     ) -> Trajectory:
         """q_d = (A sin ωt, A cos ωt, ...): the paper's reference."""
-        amp = vector(amplitude, n, "trajectory.amplitude", scalar_ok=True)
+        amp = numbers(amplitude, "trajectory.amplitude", n, scalar_ok=True)
         omega = number(omega, "trajectory.omega", nonneg=True)
         return cls("sine_cosine", n, (("amplitude", amp), ("omega", omega)))
 
     @classmethod
     def setpoint(cls, q: Sequence[float]) -> Trajectory:
         """A constant reference."""
-        qv = vector(q, len(q) if isinstance(q, Sequence) else 0, "trajectory.q")
+        qv = numbers(q, "trajectory.q", len(q) if isinstance(q, Sequence) else 0)
         return cls("setpoint", len(qv), (("q", qv),))
 
     @classmethod
@@ -70,8 +70,8 @@ class Trajectory:
             n,
             (
                 ("duration", number(duration, "trajectory.duration", positive=True)),
-                ("q_end", vector(q_end, n, "trajectory.q_end")),
-                ("q_start", vector(q_start, n, "trajectory.q_start")),
+                ("q_end", numbers(q_end, "trajectory.q_end", n)),
+                ("q_start", numbers(q_start, "trajectory.q_start", n)),
                 ("start_time", number(start_time, "trajectory.start_time", nonneg=True)),
             ),
         )
@@ -96,9 +96,9 @@ class Trajectory:
         if kind == "sine_cosine":
             return cls.sine_cosine(data["amplitude"], data["omega"], n)
         if kind == "setpoint":
-            return cls.setpoint(vector(data["q"], n, "trajectory.q"))
+            return cls.setpoint(numbers(data["q"], "trajectory.q", n))
         return cls.quintic(
-            vector(data["q_start"], n, "trajectory.q_start"),
+            numbers(data["q_start"], "trajectory.q_start", n),
             data["q_end"],
             data["duration"],
             data.get("start_time", 0.0),

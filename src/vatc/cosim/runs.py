@@ -12,6 +12,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from vatc import budget
 from vatc.control import LambdaSchedule
 from vatc.cosim import traces
 from vatc.cosim.master import GAUSS_SEIDEL, CosimResult, Master, scenario_parameters
@@ -49,6 +50,9 @@ def record_runs(
         given = "--controller" if plant is None else "--plant"
         raise VatcInputError("--controller/--plant", "both FMUs or neither", f"only {given}")
     first = runs[0][1]
+    budget.require_cosim(
+        first.model.n, first.model.n_theta, first.horizon, step or first.step, len(runs)
+    )
     if spawn:
         traces.require_display()  # before anything is built or run
     results: dict[str, CosimResult] = {}

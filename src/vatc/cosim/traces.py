@@ -50,7 +50,7 @@ from urllib.parse import urlsplit
 
 import numpy as np
 
-from vatc.errors import VatcInputError
+from vatc.errors import VatcInputError, VatcOutputError
 from vatc.model import ManipulatorModel
 
 if TYPE_CHECKING:  # rerun is imported lazily at run time (its import is slow)
@@ -247,7 +247,16 @@ class Recording:
         streams = []
         if self._tmp is not None:
             self._file = rr.RecordingStream(APPLICATION, recording_id=recording_id)
-            self._file.set_sinks(rr.FileSink(str(self._tmp)), default_blueprint=blueprint)
+            try:
+                self._file.set_sinks(rr.FileSink(str(self._tmp)), default_blueprint=blueprint)
+                self._file.send_recording_name(name)
+            except RuntimeError:  # the file sink cannot write its header (a full disk)
+                if not _disk_full(self._tmp):
+                    raise
+                self.abort()
+                raise VatcOutputError(
+                    "--rrd", self.rrd, "No space left on device; the recording was not saved"
+                ) from None
             streams.append(self._file)
         if live_sinks:
             self._live = rr.RecordingStream(APPLICATION, recording_id=recording_id)
@@ -436,14 +445,7 @@ class Recording:
             return
         self.stream = None
         if self._file is not None:
-            self._file.flush()
-            self._file.disconnect()  # closes the file sink (footer written)
-            self._file = None
-            if self._tmp is not None and self.rrd is not None:
-                from vatc.outputs import commit
-
-                commit(self._tmp, self.rrd)
-                self._tmp = None
+            self._close_file()
         live, self._live = self._live, None
         if live is None:
             return
@@ -458,6 +460,31 @@ class Recording:
             _abandon(live)
             return
         live.disconnect()
+
+    def _close_file(self) -> None:
+        """Flush and close the file stream, then move the .rrd into place. A recording that
+        could not be written whole (a full disk: rerun's file writer stops) is not renamed
+        into place: the temporary file is removed and :class:`~vatc.errors.VatcOutputError`
+        names ``--rrd`` (never exit 0 with a lost file)."""
+        from vatc.outputs import commit
+
+        assert self._file is not None
+        failed = None
+        try:
+            self._file.flush()
+        except RuntimeError as err:
+            failed = str(err)
+        self._file.disconnect()  # closes the file sink (footer written)
+        self._file = None
+        if self._tmp is None or self.rrd is None:
+            return
+        if _disk_full(self._tmp):
+            failed = "No space left on device"
+        if failed:
+            self.abort()
+            raise VatcOutputError("--rrd", self.rrd, f"{failed}; the recording was not saved")
+        commit(self._tmp, self.rrd, option="--rrd")
+        self._tmp = None
 
     def abort(self) -> None:
         """Drop the recording (remove the temporary .rrd)."""
@@ -489,6 +516,15 @@ class Recording:
             self.close()
         else:
             self.abort()
+
+
+def _disk_full(path: Path) -> bool:
+    """Whether the filesystem of ``path`` has no room left (the .rrd writer then stopped)."""
+    try:
+        st = os.statvfs(path.parent)
+    except OSError:
+        return False
+    return st.f_bavail * st.f_frsize < 4096
 
 
 class _Streams:

@@ -14,7 +14,6 @@ import hashlib
 import os
 import shlex
 import subprocess
-import tempfile
 import uuid
 import zipfile
 from dataclasses import dataclass
@@ -24,7 +23,7 @@ from pathlib import Path
 import casadi as ca
 import fmpy
 
-from vatc.errors import VatcInputError
+from vatc.errors import VatcInputError, VatcOutputError
 from vatc.fmu_build.codegen import (
     CTRL_OUT_OUTPUTS,
     ControllerFunctions,
@@ -39,7 +38,14 @@ from vatc.fmu_build.model_description import (
     plant_spec,
 )
 from vatc.model import model_of
-from vatc.outputs import commit, output_dir, temporary_beside
+from vatc.outputs import (
+    commit,
+    discard,
+    output_dir,
+    output_folder,
+    temporary_beside,
+    temporary_folder,
+)
 from vatc.scenarios import Scenario
 
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -116,7 +122,10 @@ def _sources(spec: FmuSpec, model_file: str, casadi_c: str, sizes: dict) -> tupl
 def _compile(source: Path, target: Path, include: Path) -> None:
     cmd = [*compiler(), *CFLAGS, f"-I{include}", str(source), "-o", str(target), "-lm"]
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+        # the compiler's own temporary files go into the build's work folder (include is
+        # <work>/<model>/sources): a compiler killed by a signal leaves nothing in TMPDIR
+        env = {**os.environ, "TMPDIR": str(include.parent.parent)}
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
     except FileNotFoundError:
         raise FmuBuildError(
             f"C compiler {cmd[0]!r} not found: install gcc (or clang) or set $CC"
@@ -147,14 +156,17 @@ def _build_one(
         binary_dir / (spec.model_identifier + fmpy.sharedLibraryExtension),
         root / "sources",
     )
-    tmp = temporary_beside(out_dir / f"{spec.model_identifier}.fmu", ".fmu.tmp")
+    tmp = temporary_beside(out_dir / f"{spec.model_identifier}.fmu", ".fmu.tmp", option="--out")
     try:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
             for path in sorted(root.rglob("*")):
                 if path.is_file():
                     zf.write(path, path.relative_to(root).as_posix())
+    except OSError as err:  # a full disk: one line, no archive left
+        discard(tmp)
+        raise VatcOutputError("--out", out_dir, err.strerror or type(err).__name__) from None
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        discard(tmp)
         raise
     return BuiltFmu(guid=guid, archive=Path(tmp))
 
@@ -200,6 +212,8 @@ def build_fmus_detailed(
 ) -> dict[str, tuple[Path, str]]:
     """Like :func:`build_fmus`; returns {"controller": (path, GUID), "plant": (path, GUID)}."""
     out = output_dir("--out", out_dir)
+    for role in ("controller", "plant"):  # a target that is a folder, a read-only folder
+        output_folder("--out", out / f"{role}.fmu")
     ctrl = ControllerFunctions(model_of(scenario.model))
     plant = PlantFunctions(scenario.plant_model())
     ctrl_fmu, plant_fmu = fmu_specs(scenario, ctrl)
@@ -208,15 +222,15 @@ def build_fmus_detailed(
         ("plant", plant_fmu, "plant.c", [plant.step]),
     ]
     built: list[tuple[str, BuiltFmu]] = []
-    with tempfile.TemporaryDirectory(prefix="vatc-fmu-") as work:
+    with temporary_folder(prefix="vatc-fmu-") as work:
         try:
             for role, spec, model_file, functions in jobs:
                 built.append((role, _build_one(spec, model_file, functions, Path(work), out)))
         except BaseException:
             for _, b in built:
-                b.archive.unlink(missing_ok=True)
+                discard(b.archive)
             raise
     result = {}
     for role, b in built:
-        result[role] = (commit(b.archive, out / f"{role}.fmu"), b.guid)
+        result[role] = (commit(b.archive, out / f"{role}.fmu", option="--out"), b.guid)
     return result

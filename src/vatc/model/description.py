@@ -29,7 +29,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from vatc.errors import VatcInputError
-from vatc.validate import number
+from vatc.validate import index_name, number
 
 LINK_FIELDS = ("m", "l", "lc", "I")  # a physically parametrised link
 BASE_FIELDS = ("m", "l", "mlc", "J")  # a link parametrised by its base (linear) parameters
@@ -201,10 +201,9 @@ class ArmDescription:
 def _parse_name(name: str, n: int) -> tuple[str, int] | None:
     """(field, link) of a parameter name such as ``mlc2``, or None."""
     for f in sorted(ALL_FIELDS, key=len, reverse=True):
-        if name.startswith(f) and name[len(f) :].isdigit():
-            i = int(name[len(f) :])
-            if 1 <= i <= n:
-                return f, i
+        i = index_name(name[len(f) :]) if name.startswith(f) else None
+        if i is not None and 1 <= i <= n:
+            return f, i
     return None
 
 

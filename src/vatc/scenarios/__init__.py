@@ -21,6 +21,7 @@ from vatc.scenarios.overrides import Override, Setting, apply_overrides, blame, 
 from vatc.scenarios.parse import scenario_from_mapping, scenario_name, validate
 from vatc.scenarios.scenario import PlantDeviation, Scenario, step_count
 from vatc.scenarios.toml_writer import to_toml
+from vatc.validate import MAX_DEPTH
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -51,6 +52,10 @@ def scenario_table(
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise VatcInputError("toml", "valid TOML", str(err), source) from None
+    except RecursionError:  # tomllib recurses per nesting level
+        raise VatcInputError(
+            "toml", f"tables and arrays nested at most {MAX_DEPTH} deep", None, source
+        ) from None
     settings = [parse_override(o) for o in overrides]
     return source, apply_overrides(data, settings), settings
 

@@ -6,6 +6,7 @@ from importlib import resources
 from pathlib import Path
 
 from vatc.errors import VatcInputError
+from vatc.validate import file_size
 
 DEFAULT = "paper"
 _PACKAGE = "vatc.scenarios"
@@ -33,6 +34,7 @@ def scenario_text(name_or_path: str | None) -> tuple[str, str]:
             name_or_path,
         )
     try:
+        file_size(path, "scenario")
         return str(path), path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
         raise VatcInputError(

@@ -17,7 +17,7 @@ from vatc.model.description import ArmDescription
 from vatc.model.dynamics import model_of
 from vatc.scenarios.files import shipped_names
 from vatc.scenarios.scenario import PlantDeviation, Scenario, step_count
-from vatc.validate import number, vector
+from vatc.validate import number, numbers, shallow
 
 _TOP_KEYS = {
     "name",
@@ -52,7 +52,7 @@ def _number(table: Mapping, key: str, where: str, *, positive: bool = True) -> f
 def _vector(table: Mapping, key: str, where: str, size: int, *, positive: bool = False) -> tuple:
     if key not in table:
         raise VatcInputError(f"{where}{key}", f"an array of {size} numbers (missing)")
-    return vector(table[key], size, f"{where}{key}", positive=positive)
+    return numbers(table[key], f"{where}{key}", size, positive=positive)
 
 
 def scenario_name(data: Mapping, source: str) -> str:
@@ -81,7 +81,20 @@ def _table(data: Mapping, key: str, allowed: set[str]) -> Mapping:
 
 
 def validate(data: Mapping, source: str) -> Scenario:
-    """TOML data to a :class:`Scenario`; errors name the key (the caller adds the file)."""
+    """TOML data to a :class:`Scenario`; errors name the key (the caller adds the file).
+
+    Every cheap check runs before the model is derived (a 50-link file with a wrong length
+    is refused at once); a product of valid numbers beyond float range is bad input too."""
+    shallow(data)
+    try:
+        return _validate(data, source)
+    except OverflowError as err:
+        raise VatcInputError(
+            "scenario", "numbers whose products stay within float range", str(err)
+        ) from None
+
+
+def _validate(data: Mapping, source: str) -> Scenario:
     for key in data:
         if key not in _TOP_KEYS:
             raise VatcInputError(key, "a known key: " + ", ".join(sorted(_TOP_KEYS)), key)
@@ -89,11 +102,7 @@ def validate(data: Mapping, source: str) -> Scenario:
         if key not in data:
             raise VatcInputError(key, "a value (missing)")
     model = ArmDescription.from_mapping(data["model"])
-    try:
-        model_of(model)  # rejects a θ the dynamics are not linear in (P5), at load time
-    except VatcInputError as err:
-        raise err.with_prefix("model") from None
-    n, l = model.n, model.n_theta
+    n, l = model.n, model.n_theta  # every cheap check first: the model is derived last
     trajectory = Trajectory.from_mapping(data["trajectory"], n)
     gains = _table(data, "gains", {"kp", "kv", "alpha", "gamma"})
     initial = _table(data, "initial", {"q", "dq", "theta_hat"})
@@ -130,6 +139,10 @@ def validate(data: Mapping, source: str) -> Scenario:
             "(assumption A2)",
             round(peak_speed, 6),
         )
+    try:
+        model_of(model)  # rejects a θ the dynamics are not linear in (P5), at load time
+    except VatcInputError as err:
+        raise err.with_prefix("model") from None
     return scenario
 
 

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from vatc.errors import VatcInputError
-from vatc.outputs import atomic_path, output_dir
+from vatc.outputs import atomic_path, output_dir, output_folder, safe_file_name
 from vatc.simulation.metrics import ERROR_BAND, THETA_BAND
 from vatc.simulation.results import SimulationResult
 
@@ -86,7 +86,7 @@ def _finish(plt: ModuleType, fig: Figure, title: str, path: str | os.PathLike) -
     out = Path(path)
     try:
         with atomic_path(out, suffix=".tmp.png") as tmp:
-            fig.savefig(tmp, dpi=130)
+            fig.savefig(tmp, dpi=130, format="png")
     finally:
         plt.close(fig)
     return out
@@ -146,12 +146,29 @@ def figure_parameter_estimate(
 def write_figures(
     runs: Mapping[str, SimulationResult], out_dir: str | os.PathLike, prefix: str = ""
 ) -> list[Path]:
-    """Both figures into ``out_dir`` (created if needed): fig2/fig3 PNGs."""
+    """Both figures into ``out_dir`` (created if needed): fig2/fig3 PNGs.
+
+    The file names start with ``prefix`` or the scenario's name made safe as a file name
+    (:func:`vatc.outputs.safe_file_name`): nothing is written outside ``out_dir``.
+    """
     _pyplot()  # fail before creating anything when matplotlib is missing
-    folder = output_dir("--plot", out_dir)
-    name = next(iter(runs.values())).scenario_name
-    stem = prefix or name
+    paths = figure_paths(next(iter(runs.values())).scenario_name, out_dir, prefix)
     return [
-        figure_tracking_error(runs, folder / f"{stem}-fig2-tracking-error.png"),
-        figure_parameter_estimate(runs, folder / f"{stem}-fig3-parameter-estimate.png"),
+        figure_tracking_error(runs, paths[0]),
+        figure_parameter_estimate(runs, paths[1]),
     ]
+
+
+def figure_paths(name: str, out_dir: str | os.PathLike, prefix: str = "") -> list[Path]:
+    """The two figure paths of :func:`write_figures` for scenario ``name``, checked as
+    ``--plot`` outputs (the folder is created; a figure name that is a folder, or a folder
+    that cannot be written in, is one line; call it before the runs)."""
+    folder = output_dir("--plot", out_dir)
+    stem = safe_file_name(prefix or name, "vatc")
+    paths = [
+        folder / f"{stem}-fig2-tracking-error.png",
+        folder / f"{stem}-fig3-parameter-estimate.png",
+    ]
+    for path in paths:
+        output_folder("--plot", path)
+    return paths
