@@ -128,7 +128,10 @@ def cases(ctrl: Path, plant: Path):
     yield (
         "non-finite controller step",
         ctrl,
-        lambda s: (s.set_one("dq[1]", 1e307), s.set_one("dq[2]", -1e307), s.step(0.0, 1e-3))[2],
+        lambda s: (
+            s.set_values({"dq[1]": 1e307, "dq[2]": -1e307, "dq_ref[1]": -1e307}),
+            s.step(0.0, 1e-3),
+        )[1],
         True,
     )
     yield (

@@ -108,7 +108,7 @@ def test_sources_cmake_build(paper_fmus, tmp_path):
     for cmd in (["cmake", "-S", str(src), "-B", str(build)], ["cmake", "--build", str(build)]):
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert (build / "vatc_plant.so").is_file()
+    assert (build / "vatc_paper_plant.so").is_file()
 
 
 def test_failed_compile_leaves_no_partial_fmu(paper_fmus, tmp_path, monkeypatch):

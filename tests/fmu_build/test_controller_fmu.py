@@ -125,7 +125,7 @@ def _theta_run(built, *, extrapolate, builtin, n_substeps, steps=20) -> float:
     slave = Slave(built.controller_dir)
     slave.init(
         builtin_reference=builtin, extrapolate_inputs=extrapolate, lambda_kind=2,
-        n_substeps=n_substeps, **params,
+        n_substeps=n_substeps, max_step=1.0, **params,
     )  # fmt: skip
     theta_hat = np.array([params[f"theta_hat0[{j}]"] for j in range(1, l + 1)])
     t, h = 0.0, 2e-3
@@ -166,7 +166,7 @@ def test_builtin_reference_and_lambda(paper_fmus):
     sc = paper_fmus.scenario
     n = sc.model.n
     slave = Slave(paper_fmus.controller_dir)
-    slave.init()
+    slave.init(builtin_reference=True)
     q = np.array([0.3, -0.2])
     t, h = 0.0, sc.step
     for k in range(50):

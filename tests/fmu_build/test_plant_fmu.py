@@ -31,17 +31,32 @@ def _plant_params(description) -> dict:
     return dict(description.parameter_values())
 
 
+def _rk4_reference(dynamics, t, h, x, tau, params, n) -> np.ndarray:
+    """One classical RK4 step in numpy, q̈ from M q̈ = rhs by numpy's LU solve (the FMU uses
+    its own Cholesky in C)."""
+
+    def f(tt, xx):
+        M, rhs = (np.array(a) for a in dynamics(tt, xx, tau, params, np.zeros(n), 0.0))
+        return np.concatenate([xx[n:], np.linalg.solve(M, rhs.ravel())])
+
+    k1 = f(t, x)
+    k2 = f(t + h / 2, x + h / 2 * k1)
+    k3 = f(t + h / 2, x + h / 2 * k2)
+    k4 = f(t + h, x + h * k3)
+    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
 @pytest.mark.parametrize("which", ["paper_fmus", "two_theta_fmus", "base_parameter_fmus"])
-def test_plant_step_equals_casadi_rk4(which, request):
-    """One fmi2DoStep = the same RK4 Function evaluated by CasADi in Python (≤ 1e-14)."""
+def test_plant_step_equals_rk4_of_the_dynamics(which, request):
+    """One fmi2DoStep (one sub-step) = RK4 of PlantFunctions.dynamics in numpy (≤ 1e-13)."""
     built = request.getfixturevalue(which)
     sc = built.scenario
     d = sc.plant_model()
     n = d.n
-    step = PlantFunctions(d).step
+    dynamics = PlantFunctions(d).dynamics
     rng = np.random.default_rng(3)
     slave = Slave(built.plant_dir)
-    slave.init(n_substeps=1)
+    slave.init(n_substeps=1, max_step=1.0)
     x = np.array(list(sc.q0) + list(sc.dq0))
     params = np.array(list(_plant_params(d).values()))
     t, h = 0.0, 1e-3
@@ -50,18 +65,19 @@ def test_plant_step_equals_casadi_rk4(which, request):
         tau = rng.uniform(-50, 50, n)
         slave.set_array("tau", tau)
         assert slave.step(t, h) == OK
-        expected = np.array(step(t, h, x, tau, params, np.zeros(n), 0.0)).ravel()
+        expected = _rk4_reference(dynamics, t, h, x, tau, params, n)
         got = np.array(slave.get_array("q", n) + slave.get_array("dq", n))
         worst = max(worst, float(np.max(np.abs(got - expected))))
         x, t = expected, t + h
-    assert worst <= 1e-14
-    print(f"max |FMU - CasADi RK4| = {worst:.1e}")
+    assert worst <= 1e-13
+    print(f"max |FMU - numpy RK4| = {worst:.1e}")
     slave.free()
 
 
 @pytest.mark.parametrize("which", ["paper_fmus", "two_theta_fmus", "base_parameter_fmus"])
 def test_plant_matches_cvodes_with_disturbance_and_parameters(which, request):
-    """Held τ, a disturbance and changed true parameters: RK4 (4 sub-steps) = CVODES to 1e-9."""
+    """Held τ, a disturbance and changed true parameters: RK4 (max_step = step / 4, so 4
+    sub-steps) = CVODES to 1e-9."""
     built = request.getfixturevalue(which)
     sc = built.scenario
     d = sc.plant_model()
@@ -75,7 +91,7 @@ def test_plant_matches_cvodes_with_disturbance_and_parameters(which, request):
     start.update({f"disturbance_amplitude[{i + 1}]": amp[i] for i in range(n)})
     start["disturbance_omega"] = omega
     slave.init(**start)
-    assert slave.get_one("n_substeps") == 4
+    assert slave.get_one("max_step") == sc.step / 4  # 4 RK4 steps per 1 ms step
     rng = np.random.default_rng(11)
     x = np.array(list(sc.q0) + list(sc.dq0))
     assert slave.get_array("q", n) + slave.get_array("dq", n) == pytest.approx(x, abs=0)

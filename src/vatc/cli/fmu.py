@@ -22,8 +22,16 @@ def fmu() -> None:
     type=click.Path(file_okay=False),
     help="Folder for controller.fmu and plant.fmu.",
 )
+@click.option(
+    "--model-identifier",
+    "model_identifier",
+    default=None,
+    metavar="NAME",
+    help="Base of the modelIdentifiers, NAME_controller and NAME_plant (a C identifier; "
+    "default vatc_<scenario name>).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the paths and GUIDs as JSON.")
-def build(scenario: str | None, out_dir: str, as_json: bool) -> None:
+def build(scenario: str | None, out_dir: str, model_identifier: str | None, as_json: bool) -> None:
     """Build controller.fmu and plant.fmu for SCENARIO (default: paper).
 
     The controller is (11)-(12) with the scenario's gains, schedule and reference as start
@@ -33,7 +41,7 @@ def build(scenario: str | None, out_dir: str, as_json: bool) -> None:
     from vatc.fmu_build.builder import build_fmus_detailed
     from vatc.scenarios import load_scenario
 
-    built = build_fmus_detailed(load_scenario(scenario), out_dir)
+    built = build_fmus_detailed(load_scenario(scenario), out_dir, model_identifier)
     if as_json:
         echo_json({role: {"path": str(p), "guid": g} for role, (p, g) in built.items()})
         return
@@ -47,7 +55,7 @@ def build(scenario: str | None, out_dir: str, as_json: bool) -> None:
 def variables(scenario: str | None, as_json: bool) -> None:
     """Print the variable tables of both FMUs for SCENARIO (as in docs/fmu.md)."""
     from vatc.fmu_build.builder import fmu_specs
-    from vatc.fmu_build.model_description import variables_markdown
+    from vatc.fmu_build.markdown import variables_markdown
     from vatc.scenarios import load_scenario
 
     specs = dict(zip(("controller", "plant"), fmu_specs(load_scenario(scenario)), strict=True))
@@ -61,6 +69,8 @@ def variables(scenario: str | None, as_json: bool) -> None:
                     "causality": v.causality,
                     "variability": v.variability,
                     "start": v.start,
+                    "min": v.minimum,
+                    "max": v.maximum,
                     "unit": v.unit,
                     "description": v.description,
                 }

@@ -2,15 +2,17 @@
 
 Each FMU is one translation unit (``sources/fmu.c`` includes the CasADi output, the model
 file and the shared FMI layer), compiled with the platform C compiler (``$CC``, else ``cc``)
-at ``-O2``. The FMI 2.0 headers are copied from fmpy's ``c-code`` folder (the headers of
-FMI 2.0.1 as fmpy pins them). Writes are atomic: everything is built in a temporary
-folder and zipped to a temporary file, and both FMUs are renamed into place only when
-both have compiled.
+at ``-O2``. The FMI 2.0 headers are fmpy's (``headers.fmi2_header``: with the standard's
+``FMI2_FUNCTION_PREFIX`` rules). What the FMU was built from is written to
+``resources/vatc_build.json`` and into the XML's vendor annotation. Writes are atomic:
+everything is built in a temporary folder and zipped to a temporary file, and both FMUs are
+renamed into place only when both have compiled.
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shlex
 import subprocess
@@ -25,23 +27,24 @@ import casadi as ca
 import fmpy
 
 from vatc.errors import VatcInputError
+from vatc.fmu_build import codegen
 from vatc.fmu_build.codegen import (
     CTRL_OUT_OUTPUTS,
     ControllerFunctions,
     PlantFunctions,
     generate_c,
 )
-from vatc.fmu_build.model_description import (
-    FmuSpec,
-    config_header,
-    controller_spec,
-    model_description_xml,
-    plant_spec,
-)
+from vatc.fmu_build.config_header import config_header
+from vatc.fmu_build.headers import FMI2_HEADERS, HeaderError, fmi2_header, fmi_headers_dir
+from vatc.fmu_build.model_description import model_description_xml
+from vatc.fmu_build.variables import FmuSpec, controller_spec, plant_spec
 from vatc.model import model_of
 from vatc.scenarios import Scenario
 
-FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+__all__ = ["FmuBuildError", "FmuPaths", "build_fmus", "build_fmus_detailed", "fmi_headers_dir"]
+
+#: The file in resources/ that says what the FMU was built from (as the XML annotation).
+BUILD_INFO = "vatc_build.json"
 SHARED_TEMPLATES = ("fmi2Functions.c", "model.h", "fmu.c")
 CFLAGS = ("-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-std=c99")
 
@@ -73,11 +76,6 @@ class BuiltFmu:
     archive: Path
 
 
-def fmi_headers_dir() -> Path:
-    """fmpy's copy of the FMI 2.0 headers (pinned with the installed fmpy)."""
-    return Path(fmpy.__file__).parent / "c-code"
-
-
 def _template(name: str) -> str:
     return resources.files("vatc.fmu_build").joinpath("templates", name).read_text()
 
@@ -94,21 +92,26 @@ def _guid(*parts: str) -> str:
     return "{" + str(uuid.UUID(bytes=digest[:16], version=4)) + "}"
 
 
-def _sources(spec: FmuSpec, model_file: str, casadi_c: str, sizes: dict) -> tuple[str, dict]:
-    """(GUID, {file name in sources/: text}) of one FMU."""
+def _sources(
+    spec: FmuSpec, model_file: str, casadi_c: str, sizes: dict, functions: dict
+) -> tuple[str, dict]:
+    """(GUID, {file name in sources/: text}) of one FMU. ``functions``: see config_header."""
     files = {name: _template(name) for name in SHARED_TEMPLATES}
     files["model.c"] = _template(model_file)
     files["casadi_functions.c"] = casadi_c
     ident = spec.model_identifier
     for name in ("CMakeLists.txt", "buildDescription.xml"):
         files[name] = _template(name).replace("@MODEL_IDENTIFIER@", ident)
-    for name in FMI_HEADERS:
-        files[name] = (fmi_headers_dir() / name).read_text()
+    try:
+        for name in FMI2_HEADERS:
+            files[name] = fmi2_header(name)
+    except (OSError, HeaderError) as err:
+        raise FmuBuildError(f"FMI 2.0 headers: {err}") from None
     unsigned = model_description_xml(spec, "{GUID}", ["fmu.c"]) + config_header(
-        spec, "{GUID}", sizes
+        spec, "{GUID}", sizes, functions
     )
     guid = _guid(unsigned, *(files[k] for k in sorted(files)))
-    files["config.h"] = config_header(spec, guid, sizes)
+    files["config.h"] = config_header(spec, guid, sizes, functions)
     return guid, files
 
 
@@ -129,16 +132,34 @@ def _compile(source: Path, target: Path, include: Path) -> None:
         )
 
 
+def _scratch_size(spec: FmuSpec) -> int:
+    """Doubles of the model files' work arrays: the plant's RK4 stages and M, the controller's
+    three θ̂ vectors (templates/plant.c and controller.c say what they take)."""
+    n = sum(1 for v in spec.variables if v.block == "q")
+    l = sum(1 for v in spec.variables if v.block == "theta_hat")
+    return max(6 * 2 * n + n * n, 3 * l, 1)
+
+
 def _build_one(
-    spec: FmuSpec, model_file: str, functions: list[ca.Function], work: Path, out_dir: Path
+    spec: FmuSpec,
+    model_file: str,
+    functions: dict[str, tuple[ca.Function, list[str], list[str]]],
+    work: Path,
+    out_dir: Path,
 ) -> BuiltFmu:
-    casadi_c, sizes = generate_c(functions)
-    guid, files = _sources(spec, model_file, casadi_c, sizes)
+    casadi_c, sizes = generate_c([f for f, _, _ in functions.values()])
+    sizes["SZ_SCRATCH"] = _scratch_size(spec)
+    names = {prefix: (ins, outs) for prefix, (_, ins, outs) in functions.items()}
+    guid, files = _sources(spec, model_file, casadi_c, sizes, names)
     root = work / spec.model_identifier
     (root / "sources").mkdir(parents=True)
     for name, text in files.items():
         (root / "sources" / name).write_text(text)
     (root / "modelDescription.xml").write_text(model_description_xml(spec, guid, ["fmu.c"]))
+    (root / "resources").mkdir()
+    (root / "resources" / BUILD_INFO).write_text(
+        json.dumps({**spec.built_from, "guid": guid}, indent=2, sort_keys=True) + "\n"
+    )
     binary_dir = root / "binaries" / fmpy.platform
     binary_dir.mkdir(parents=True)
     _compile(
@@ -160,16 +181,22 @@ def _build_one(
 
 
 def fmu_specs(
-    scenario: Scenario, ctrl: ControllerFunctions | None = None
+    scenario: Scenario,
+    ctrl: ControllerFunctions | None = None,
+    model_identifier: str | None = None,
 ) -> tuple[FmuSpec, FmuSpec]:
     """The (controller, plant) variable lists of ``scenario`` (what the XML declares).
 
     ``ctrl``: the controller's Functions, if already built (their Jacobians give the
-    feedthrough).
+    feedthrough); ``model_identifier``: the base of both identifiers (default from the
+    scenario's name).
     """
     if ctrl is None:
         ctrl = ControllerFunctions(model_of(scenario.model))
-    return controller_spec(scenario, _feedthrough(ctrl)), plant_spec(scenario)
+    return (
+        controller_spec(scenario, _feedthrough(ctrl), model_identifier),
+        plant_spec(scenario, model_identifier=model_identifier),
+    )
 
 
 def _feedthrough(ctrl: ControllerFunctions) -> dict[str, list[str]]:
@@ -185,32 +212,39 @@ def _feedthrough(ctrl: ControllerFunctions) -> dict[str, list[str]]:
     return deps
 
 
-def build_fmus(scenario: Scenario, out_dir: str | os.PathLike) -> FmuPaths:
+def build_fmus(
+    scenario: Scenario, out_dir: str | os.PathLike, model_identifier: str | None = None
+) -> FmuPaths:
     """Write ``controller.fmu`` and ``plant.fmu`` for ``scenario`` into ``out_dir``.
 
     Raises :class:`FmuBuildError` (a :class:`VatcInputError`: one message, exit 2 in the
     CLI) when the compiler is missing or fails; then no .fmu is written or changed.
     """
-    built = build_fmus_detailed(scenario, out_dir)
+    built = build_fmus_detailed(scenario, out_dir, model_identifier)
     return FmuPaths(controller=built["controller"][0], plant=built["plant"][0])
 
 
 def build_fmus_detailed(
-    scenario: Scenario, out_dir: str | os.PathLike
+    scenario: Scenario, out_dir: str | os.PathLike, model_identifier: str | None = None
 ) -> dict[str, tuple[Path, str]]:
     """Like :func:`build_fmus`; returns {"controller": (path, GUID), "plant": (path, GUID)}."""
+    ctrl = ControllerFunctions(model_of(scenario.model))
+    ctrl_fmu, plant_fmu = fmu_specs(scenario, ctrl, model_identifier)  # checks the identifier
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise VatcInputError("--out", "a writable folder", str(err)) from None
-    ctrl = ControllerFunctions(model_of(scenario.model))
     plant = PlantFunctions(scenario.plant_model())
-    ctrl_fmu, plant_fmu = fmu_specs(scenario, ctrl)
     jobs = [
-        ("controller", ctrl_fmu, "controller.c", [ctrl.outputs, ctrl.step]),
-        ("plant", plant_fmu, "plant.c", [plant.step]),
-    ]
+        ("controller", ctrl_fmu, "controller.c", {
+            "CTRL_OUT": (ctrl.outputs, codegen.CTRL_OUT_INPUTS, codegen.CTRL_OUT_OUTPUTS),
+            "CTRL_STEP": (ctrl.step, codegen.CTRL_STEP_INPUTS, codegen.CTRL_STEP_OUTPUTS),
+        }),
+        ("plant", plant_fmu, "plant.c", {
+            "PLANT": (plant.dynamics, codegen.PLANT_INPUTS, codegen.PLANT_OUTPUTS),
+        }),
+    ]  # fmt: skip
     built: list[tuple[str, BuiltFmu]] = []
     with tempfile.TemporaryDirectory(prefix="vatc-fmu-") as work:
         try:

@@ -9,10 +9,13 @@ Everything here is built from the core's symbolic expressions; nothing is re-der
   with the inputs of the communication point extrapolated to first order over the step
   (q + τ q̇, q_d + τ q̇_d + ½ τ² q̈_d; ``extrapolate_inputs = false`` holds them instead) and the
   built-in reference evaluated exactly at each RK4 stage;
-- plant step: one RK4 step of ``ManipulatorModel.forward_dynamics`` with τ held and the
-  disturbance d(t) = amplitude ⊙ sin(ω t) evaluated at each stage.
+- plant dynamics: M(q) and the right-hand side τ + d(t) − C(q, q̇) q̇ − g(q) of (1), with the
+  disturbance d(t) = amplitude ⊙ sin(ω t); the plant's model file solves M q̈ = rhs by
+  Cholesky and integrates by RK4 in C (no symbolic M⁻¹, so the code stays small for any n).
 
-The C layer (templates/) calls each step Function ``n_substeps`` times per communication step.
+The C layer (templates/) calls each step ``max(n_substeps, ceil(h / max_step))`` times per
+communication step h. The argument order of every Function is one of the lists below; the
+builder generates their indices into config.h (``CTRL_OUT_ARG_q``), which the C files use.
 """
 
 from __future__ import annotations
@@ -38,7 +41,10 @@ CTRL_OUT_OUTPUTS = "tau e s lambda".split()
 CTRL_STEP_INPUTS = (
     f"t0 tau0 h extrapolate {_INPUTS} theta_hat theta_anchor theta0 alpha gamma lambda_abp"
 ).split()
-PLANT_STEP_INPUTS = "t h x tau params dist_amplitude dist_omega".split()
+PLANT_INPUTS = "t x tau params dist_amplitude dist_omega".split()
+PLANT_OUTPUTS = ["M", "rhs"]
+#: Step Function results.
+CTRL_STEP_OUTPUTS = ["theta_hat_next"]
 
 
 def sine_cosine_reference(n: int) -> ca.Function:
@@ -161,7 +167,7 @@ class ControllerFunctions:
             [s[k] for k in CTRL_STEP_INPUTS],
             [ca.densify(nxt)],
             CTRL_STEP_INPUTS,
-            ["theta_hat_next"],
+            CTRL_STEP_OUTPUTS,
         )
 
     def elementwise_dependencies(self, output: str) -> list[list[tuple[str, int]]]:
@@ -178,7 +184,7 @@ class ControllerFunctions:
 
 @dataclass
 class PlantFunctions:
-    """The plant FMU's RK4 step for one arm (true parameters as inputs, by name)."""
+    """The plant FMU's dynamics for one arm (true parameters as inputs, by name)."""
 
     description: ArmDescription
 
@@ -187,35 +193,33 @@ class PlantFunctions:
         return model_of(self.description)
 
     @cached_property
-    def step(self) -> ca.Function:
-        """One RK4 step of q̈ = M⁻¹(τ + d(t) − C q̇ − g) from t to t + h, τ held."""
+    def dynamics(self) -> ca.Function:
+        """(t, x, τ, params, amplitude, ω) -> (M(q), τ + d(t) − C(q, q̇) q̇ − g(q)) of (1)."""
         d = self.description
         n = d.n
         names = d.parameter_names()
         sx = ca.SX.sym
-        t, h, x, tau = sx("t"), sx("h"), sx("x", 2 * n), sx("tau", n)
+        t, x, tau = sx("t"), sx("x", 2 * n), sx("tau", n)
         params, amp, omega = sx("params", len(names)), sx("dist_amplitude", n), sx("dist_omega")
         theta = ca.vertcat(*[params[names.index(p)] for p in d.unknown])
         theta0 = ca.vertcat(*[params[names.index(p)] for p in d.known_names()])
-
-        def f(tt: ca.SX, xx: ca.SX) -> ca.SX:
-            torque = tau + amp * ca.sin(omega * tt)
-            ddq = self.model.forward_dynamics(xx[:n], xx[n:], torque, theta, theta0)
-            return ca.vertcat(xx[n:], ddq)
-
+        q, dq = x[:n], x[n:]
+        bias = self.model.inverse_dynamics(q, dq, ca.SX.zeros(n), theta, theta0)  # C q̇ + g
+        rhs = tau + amp * ca.sin(omega * t) - bias
         return ca.Function(
-            "vatc_plant_rk4",
-            [t, h, x, tau, params, amp, omega],
-            [ca.densify(rk4(f, t, x, h))],
-            PLANT_STEP_INPUTS,
-            ["x_next"],
+            "vatc_plant_dynamics",
+            [t, x, tau, params, amp, omega],
+            [ca.densify(self.model.mass_matrix(q, theta, theta0)), ca.densify(rhs)],
+            PLANT_INPUTS,
+            PLANT_OUTPUTS,
         )
 
 
 def generate_c(functions: list[ca.Function]) -> tuple[str, dict[str, int]]:
     """C source of ``functions`` (CasADi CodeGenerator) and the largest work sizes."""
+    # with_export: every Function is CASADI_SYMBOL_EXPORT, which fmu.c defines as static
     cg = ca.CodeGenerator(
-        "casadi_functions.c", {"with_header": False, "with_export": False, "casadi_int": "int"}
+        "casadi_functions.c", {"with_header": False, "with_export": True, "casadi_int": "int"}
     )
     for f in functions:
         cg.add(f)

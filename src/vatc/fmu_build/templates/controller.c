@@ -7,7 +7,7 @@
                      amplitude, omega, theta_hat, theta_anchor, theta0, alpha, gamma,
                      lambda_abp) -> theta_hat_next
    Vectors are passed in place: the variables of one block have consecutive value
-   references (config.h). */
+   references (config.h), and the argument positions are config.h's CTRL_*_ARG_* indices. */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -26,21 +26,23 @@ static void model_initial_state(ModelInstance *S) {
     memcpy(&S->d.r[VR_theta_hat], &S->d.r[VR_theta_hat0], N_theta_hat * sizeof(double));
 }
 
-/* the inputs and the built-in reference, in the order both Functions take them after their
-   time arguments (codegen._INPUTS): q, dq, q_ref, dq_ref, ddq_ref, builtin, amplitude, omega;
-   *builtin (the caller's, alive while the Function runs) gets the switch as 1.0 or 0.0 */
-static void pass_inputs(ModelInstance *S, const double **arg, double *builtin) {
-    double *r = S->d.r;
-    *builtin = S->d.b[VR_builtin_reference] ? 1.0 : 0.0;
-    arg[0] = &r[VR_q];
-    arg[1] = &r[VR_dq];
-    arg[2] = &r[VR_q_ref];
-    arg[3] = &r[VR_dq_ref];
-    arg[4] = &r[VR_ddq_ref];
-    arg[5] = builtin;
-    arg[6] = &r[VR_reference_amplitude];
-    arg[7] = &r[VR_reference_omega];
-}
+/* the inputs and the built-in reference, which both Functions take (codegen._INPUTS); their
+   indices in each Function's argument list are generated into config.h (CTRL_OUT_ARG_q,
+   CTRL_STEP_ARG_q, ...). *builtin (the caller's, alive while the Function runs) gets the
+   switch as 1.0 or 0.0. */
+#define PASS_INPUTS(F, S, arg, builtin)                                 \
+    do {                                                                \
+        double *r_ = (S)->d.r;                                          \
+        *(builtin) = (S)->d.b[VR_builtin_reference] ? 1.0 : 0.0;        \
+        (arg)[F##_ARG_q] = &r_[VR_q];                                   \
+        (arg)[F##_ARG_dq] = &r_[VR_dq];                                 \
+        (arg)[F##_ARG_q_ref] = &r_[VR_q_ref];                           \
+        (arg)[F##_ARG_dq_ref] = &r_[VR_dq_ref];                         \
+        (arg)[F##_ARG_ddq_ref] = &r_[VR_ddq_ref];                       \
+        (arg)[F##_ARG_builtin] = (builtin);                             \
+        (arg)[F##_ARG_amplitude] = &r_[VR_reference_amplitude];         \
+        (arg)[F##_ARG_omega] = &r_[VR_reference_omega];                 \
+    } while (0)
 
 static int model_calculate(ModelInstance *S, const char **why) {
     double *r = S->d.r;
@@ -49,18 +51,18 @@ static int model_calculate(ModelInstance *S, const char **why) {
     double **res = S->res;
     int k;
     lambda_coefficients(S, abp);
-    arg[0] = &t;
-    pass_inputs(S, arg + 1, &builtin); /* arg[1] .. arg[8] */
-    arg[9] = &r[VR_theta_hat];
-    arg[10] = &r[VR_theta0];
-    arg[11] = &r[VR_kp];
-    arg[12] = &r[VR_kv];
-    arg[13] = &r[VR_alpha];
-    arg[14] = abp;
-    res[0] = &r[VR_tau];
-    res[1] = &r[VR_e];
-    res[2] = &r[VR_s];
-    res[3] = &r[VR_lambda];
+    arg[CTRL_OUT_ARG_t] = &t;
+    PASS_INPUTS(CTRL_OUT, S, arg, &builtin);
+    arg[CTRL_OUT_ARG_theta_hat] = &r[VR_theta_hat];
+    arg[CTRL_OUT_ARG_theta0] = &r[VR_theta0];
+    arg[CTRL_OUT_ARG_kp] = &r[VR_kp];
+    arg[CTRL_OUT_ARG_kv] = &r[VR_kv];
+    arg[CTRL_OUT_ARG_alpha] = &r[VR_alpha];
+    arg[CTRL_OUT_ARG_lambda_abp] = abp;
+    res[CTRL_OUT_RES_tau] = &r[VR_tau];
+    res[CTRL_OUT_RES_e] = &r[VR_e];
+    res[CTRL_OUT_RES_s] = &r[VR_s];
+    res[CTRL_OUT_RES_lambda] = &r[VR_lambda];
     if (vatc_ctrl_out(arg, res, S->iw, S->w, 0) != 0) {
         *why = "evaluation of the control law failed";
         return 1;
@@ -75,12 +77,12 @@ static int model_calculate(ModelInstance *S, const char **why) {
     return 0;
 }
 
-/* theta_hat from t to t + h: n_substeps RK4 steps of (28) with the inputs of t extrapolated
+/* theta_hat from t to t + h: n RK4 steps of (28) with the inputs of t extrapolated
    (extrapolate_inputs) or held; the step is committed only if every sub-step is finite */
-static int model_do_step(ModelInstance *S, double t, double h, const char **why) {
+static int model_do_step(ModelInstance *S, double t, double h, int n, const char **why) {
     double *r = S->d.r;
-    double *theta = S->scratch, *next = S->scratch + N_theta_hat, *anchor = S->scratch + 2 * N_theta_hat;
-    const int n = S->d.i[VR_n_substeps];
+    double *theta = S->scratch, *next = S->scratch + N_theta_hat;
+    double *anchor = S->scratch + 2 * N_theta_hat; /* SZ_SCRATCH >= 3 N_theta_hat */
     double hs = h / n, tau0, abp[3];
     double builtin;
     double extrapolate = S->d.b[VR_extrapolate_inputs] ? 1.0 : 0.0;
@@ -91,18 +93,18 @@ static int model_do_step(ModelInstance *S, double t, double h, const char **why)
         theta[j] = r[VR_theta_hat + j];
         anchor[j] = S->d.b[VR_lambda_anchor_initial] ? r[VR_theta_hat0 + j] : 0.0;
     }
-    arg[0] = &t;
-    arg[1] = &tau0;
-    arg[2] = &hs;
-    arg[3] = &extrapolate;
-    pass_inputs(S, arg + 4, &builtin); /* arg[4] .. arg[11] */
-    arg[12] = theta;
-    arg[13] = anchor;
-    arg[14] = &r[VR_theta0];
-    arg[15] = &r[VR_alpha];
-    arg[16] = &r[VR_gamma];
-    arg[17] = abp;
-    S->res[0] = next;
+    arg[CTRL_STEP_ARG_t0] = &t;
+    arg[CTRL_STEP_ARG_tau0] = &tau0;
+    arg[CTRL_STEP_ARG_h] = &hs;
+    arg[CTRL_STEP_ARG_extrapolate] = &extrapolate;
+    PASS_INPUTS(CTRL_STEP, S, arg, &builtin);
+    arg[CTRL_STEP_ARG_theta_hat] = theta;
+    arg[CTRL_STEP_ARG_theta_anchor] = anchor;
+    arg[CTRL_STEP_ARG_theta0] = &r[VR_theta0];
+    arg[CTRL_STEP_ARG_alpha] = &r[VR_alpha];
+    arg[CTRL_STEP_ARG_gamma] = &r[VR_gamma];
+    arg[CTRL_STEP_ARG_lambda_abp] = abp;
+    S->res[CTRL_STEP_RES_theta_hat_next] = next;
     for (k = 0; k < n; k++) {
         tau0 = k * hs;
         if (vatc_theta_rk4(arg, S->res, S->iw, S->w, 0) != 0) {

@@ -2,13 +2,18 @@
    Reference-FMUs). Every call checks the instance, the state machine (FMI 2.0.4, 4.2.4)
    and its arguments; every error is logged through the logger callback and returns
    fmi2Error (the instance then enters the error state, as the standard says), never crashes.
+   A step that cannot be done (too long for max_step, non-finite or absurd results) is
+   fmi2Discard with the state left at the step's start.
    The model itself lives in model.c; variables are described by the generated config.h. */
 #include <math.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <string.h>
 
 #include "model.h"
+
+static int calculate_outputs(ModelInstance *S, const char **why);
 
 #define ALL_STATES_BUT_START \
     (Instantiated | InitializationMode | StepComplete | StepFailed | Terminated | ErrorState)
@@ -76,6 +81,8 @@ static void set_start_values(ModelInstance *S) {
     memcpy(S->d.b, BOOLEAN_START, sizeof S->d.b);
     S->d.time = 0.0;
     S->d.dirty = 1;
+    S->d.stop_defined = 0;
+    S->d.stop_time = 0.0;
     model_initial_state(S);
 }
 
@@ -159,6 +166,8 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
     if (stopTimeDefined && !(stopTime >= startTime))
         return fail(S, FN, "stopTime %g is before startTime %g", stopTime, startTime);
     S->d.time = startTime;
+    S->d.stop_defined = stopTimeDefined ? 1 : 0;
+    S->d.stop_time = stopTimeDefined ? stopTime : 0.0;
     S->d.dirty = 1;
     return fmi2OK;
 }
@@ -174,7 +183,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     const char *why = NULL;
     BEGIN(fmi2ExitInitializationMode, InitializationMode)
     model_initial_state(S);
-    if (model_calculate(S, &why) != 0) return fail(S, FN, "%s", why);
+    if (calculate_outputs(S, &why) != 0) return fail(S, FN, "%s", why);
     S->d.dirty = 0;
     S->d.state = StepComplete;
     return fmi2OK;
@@ -194,11 +203,31 @@ fmi2Status fmi2Reset(fmi2Component c) {
 }
 
 /* ---- getting and setting values ------------------------------------------------------ */
+/* every output finite and within OUTPUT_LIMIT (as they are now); 0 = ok, else 1 and *why */
+static int check_outputs(ModelInstance *S, const char **why) {
+    size_t k;
+    for (k = 0; k < N_REAL; k++) {
+        const double x = S->d.r[k];
+        if (REAL_CAUSALITY[k] == CAUS_OUTPUT && !(fabs(x) <= OUTPUT_LIMIT)) {
+            snprintf(S->why, sizeof S->why, "output %s = %g at t = %.17g is %s", REAL_NAMES[k],
+                     x, S->d.time, isfinite(x) ? "beyond 1e12 (absurd)" : "not finite");
+            *why = S->why;
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* the outputs: model_calculate, then check_outputs */
+static int calculate_outputs(ModelInstance *S, const char **why) {
+    return model_calculate(S, why) != 0 || check_outputs(S, why);
+}
+
 static fmi2Status refresh(ModelInstance *S, const char *FN) {
     const char *why = NULL;
     if (!S->d.dirty) return fmi2OK;
     if (S->d.state & (Instantiated | InitializationMode)) model_initial_state(S);
-    if (model_calculate(S, &why) != 0) return fail(S, FN, "%s", why);
+    if (calculate_outputs(S, &why) != 0) return fail(S, FN, "%s", why);
     S->d.dirty = 0;
     return fmi2OK;
 }
@@ -240,11 +269,15 @@ static fmi2Status check_reference(ModelInstance *S, const char *FN, const Variab
     return fmi2OK;
 }
 
-/* the values each type refuses: non-finite Reals, Integers outside [min, max] */
+/* the values each type refuses: non-finite Reals, Reals and Integers outside [min, max]
+   (the physical bounds of modelDescription.xml) */
 static fmi2Status check_Real(ModelInstance *S, const char *FN, fmi2ValueReference vr,
                              fmi2Real value) {
     if (!isfinite(value))
         return fail(S, FN, "%s (vr %u): value %g is not finite", REAL_NAMES[vr], vr, value);
+    if (value < REAL_MIN[vr] || value > REAL_MAX[vr])
+        return fail(S, FN, "%s (vr %u): value %.17g is outside [%g, %g]", REAL_NAMES[vr], vr,
+                    value, REAL_MIN[vr], REAL_MAX[vr]);
     return fmi2OK;
 }
 
@@ -346,48 +379,96 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     return no_strings(S, FN, vr, nvr);
 }
 
-/* ---- FMU state: the ModelData block, tagged so that foreign pointers are refused -------- */
+/* ---- FMU state: the ModelData block, tagged with the FMU's identity ------------------------
+   An FMU state starts with its marker, the GUID and the size of its ModelData: a state of
+   another FMU (another GUID, or another model of the same layout) is refused before its
+   data is read. A serialized state also carries a checksum of the whole byte string. */
 #define STATE_MAGIC 0x56415443u /* "VATC" */
+#define GUID_CAPACITY 40
 typedef struct {
     unsigned magic;
+    char guid[GUID_CAPACITY]; /* MODEL_GUID */
+    unsigned long long size;  /* sizeof(ModelData) */
     ModelData d;
 } SavedState;
 
 typedef struct {
-    char tag[8];           /* "vatcFMU\0" */
-    char guid[40];         /* MODEL_GUID */
-    unsigned long size;    /* sizeof(ModelData) */
+    char tag[8];              /* "vatcFMU\0" */
+    char guid[GUID_CAPACITY]; /* MODEL_GUID */
+    unsigned long long size;  /* sizeof(ModelData) */
+    unsigned long long checksum; /* FNV-1a 64 of the header (checksum = 0) and the data */
 } SerialHeader;
 
 #define SERIALIZED_SIZE (sizeof(SerialHeader) + sizeof(ModelData))
+
+static void tag_identity(char guid[GUID_CAPACITY], unsigned long long *size) {
+    memset(guid, 0, GUID_CAPACITY);
+    strncpy(guid, MODEL_GUID, GUID_CAPACITY - 1);
+    *size = (unsigned long long)sizeof(ModelData);
+}
+
+static int same_identity(const char guid[GUID_CAPACITY], unsigned long long size) {
+    char mine[GUID_CAPACITY];
+    unsigned long long my_size;
+    tag_identity(mine, &my_size);
+    return memcmp(guid, mine, GUID_CAPACITY) == 0 && size == my_size;
+}
+
+static uint64_t fnv1a(uint64_t hash, const unsigned char *p, size_t n) {
+    size_t k;
+    for (k = 0; k < n; k++) hash = (hash ^ p[k]) * 0x100000001b3ull;
+    return hash;
+}
+
+static uint64_t serial_checksum(const SerialHeader *header, const ModelData *d) {
+    SerialHeader h = *header;
+    h.checksum = 0;
+    return fnv1a(fnv1a(0xcbf29ce484222325ull, (const unsigned char *)&h, sizeof h),
+                 (const unsigned char *)d, sizeof *d);
+}
 
 static int valid_state_value(int state) {
     return state == Instantiated || state == InitializationMode || state == StepComplete ||
            state == StepFailed || state == Terminated || state == ErrorState;
 }
 
-static int is_saved_state(const SavedState *saved) {
-    return saved && saved->magic == STATE_MAGIC;
+/* NULL if saved is an FMU state of this FMU, else why not */
+static const char *foreign_state(const SavedState *saved) {
+    if (!saved) return "NULL FMU state";
+    if (saved->magic != STATE_MAGIC) return "not an FMU state of a vatc FMU";
+    if (!same_identity(saved->guid, saved->size))
+        return "an FMU state of another FMU (GUID or size differs from " MODEL_GUID ")";
+    return NULL;
 }
 
 /* the FMU state to write into: *FMUstate if given (it must be one of ours), else a new one;
    NULL after a logged error */
 static SavedState *writable_state(ModelInstance *S, const char *FN, fmi2FMUstate *FMUstate) {
     SavedState *saved = (SavedState *)*FMUstate;
-    if (saved && saved->magic != STATE_MAGIC) {
-        fail(S, FN, "*FMUstate is not an FMU state of this FMU");
-        return NULL;
-    }
-    if (!saved) {
-        saved = (SavedState *)S->allocateMemory(1, sizeof(SavedState));
-        if (!saved) {
-            fail(S, FN, "out of memory");
+    const char *why;
+    if (saved) {
+        why = foreign_state(saved);
+        if (why) {
+            fail(S, FN, "*FMUstate is %s", why);
             return NULL;
         }
-        saved->magic = STATE_MAGIC;
+        return saved;
     }
+    saved = (SavedState *)S->allocateMemory(1, sizeof(SavedState));
+    if (!saved) {
+        fail(S, FN, "out of memory");
+        return NULL;
+    }
+    saved->magic = STATE_MAGIC;
+    tag_identity(saved->guid, &saved->size);
     return saved;
 }
+
+#define CHECK_STATE(saved)                                                \
+    {                                                                     \
+        const char *why_ = foreign_state(saved);                          \
+        if (why_) return fail(S, FN, "FMUstate is %s", why_);             \
+    }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     SavedState *saved;
@@ -403,7 +484,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     const SavedState *saved = (const SavedState *)FMUstate;
     BEGIN(fmi2SetFMUstate, ALL_STATES_BUT_START)
-    if (!is_saved_state(saved)) return fail(S, FN, "not an FMU state of this FMU");
+    CHECK_STATE(saved)
     S->d = saved->d;
     return fmi2OK;
 }
@@ -414,7 +495,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     if (!FMUstate) return fail(S, FN, "NULL FMUstate pointer");
     saved = (SavedState *)*FMUstate;
     if (!saved) return fmi2OK;
-    if (!is_saved_state(saved)) return fail(S, FN, "not an FMU state of this FMU");
+    CHECK_STATE(saved)
     saved->magic = 0;
     S->freeMemory(saved);
     *FMUstate = NULL;
@@ -424,7 +505,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     const SavedState *saved = (const SavedState *)FMUstate;
     BEGIN(fmi2SerializedFMUstateSize, ALL_STATES_BUT_START)
-    if (!is_saved_state(saved)) return fail(S, FN, "not an FMU state of this FMU");
+    CHECK_STATE(saved)
     if (!size) return fail(S, FN, "NULL size pointer");
     *size = SERIALIZED_SIZE;
     return fmi2OK;
@@ -435,15 +516,15 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate,
     const SavedState *saved = (const SavedState *)FMUstate;
     SerialHeader header;
     BEGIN(fmi2SerializeFMUstate, ALL_STATES_BUT_START)
-    if (!is_saved_state(saved)) return fail(S, FN, "not an FMU state of this FMU");
+    CHECK_STATE(saved)
     if (!serializedState) return fail(S, FN, "NULL buffer");
     if (size < SERIALIZED_SIZE)
         return fail(S, FN, "buffer of %lu bytes is too small (%lu needed)", (unsigned long)size,
                     (unsigned long)SERIALIZED_SIZE);
     memset(&header, 0, sizeof header);
     memcpy(header.tag, "vatcFMU", 8);
-    strncpy(header.guid, MODEL_GUID, sizeof header.guid - 1);
-    header.size = (unsigned long)sizeof(ModelData);
+    tag_identity(header.guid, &header.size);
+    header.checksum = serial_checksum(&header, &saved->d);
     memcpy(serializedState, &header, sizeof header);
     memcpy(serializedState + sizeof header, &saved->d, sizeof(ModelData));
     return fmi2OK;
@@ -461,9 +542,10 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
                     (unsigned long)SERIALIZED_SIZE);
     memcpy(&header, serializedState, sizeof header);
     memcpy(&d, serializedState + sizeof header, sizeof d);
-    if (memcmp(header.tag, "vatcFMU", 8) != 0 || header.size != sizeof(ModelData) ||
-        strncmp(header.guid, MODEL_GUID, sizeof header.guid) != 0)
+    if (memcmp(header.tag, "vatcFMU", 8) != 0 || !same_identity(header.guid, header.size))
         return fail(S, FN, "serialized state does not belong to this FMU (GUID %s)", MODEL_GUID);
+    if (header.checksum != serial_checksum(&header, &d))
+        return fail(S, FN, "serialized state is corrupt (checksum mismatch)");
     if (!valid_state_value(d.state)) return fail(S, FN, "serialized state is corrupt");
     saved = writable_state(S, FN, FMUstate);
     if (!saved) return fmi2Error;
@@ -499,11 +581,29 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     return fail(S, FN, "not supported (maxOutputDerivativeOrder = 0)");
 }
 
+/* the RK4 steps of a communication step h: max(n_substeps, ceil(h / max_step)); 0 if more
+   than MAX_SUBSTEPS would be needed (the step is then discarded) */
+static int substeps(const ModelInstance *S, double h) {
+    const double needed = ceil(h / S->d.r[VR_max_step] * (1.0 - 1e-12));
+    const int least = S->d.i[VR_n_substeps];
+    if (!(needed <= (double)INTEGER_MAX[VR_n_substeps])) return 0;
+    return (int)needed > least ? (int)needed : least;
+}
+
+static fmi2Status discard(ModelInstance *S, const char *FN, double t, double h, const char *why) {
+    /* the state stays at t (nothing committed); the master may read it and terminate */
+    logMessage(S, fmi2Discard, "logStatusDiscard", "%s: step from t = %.17g by %g: %s", FN, t,
+               h, why);
+    S->d.state = StepFailed;
+    return fmi2Discard;
+}
+
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     const char *why = NULL;
     const double t = currentCommunicationPoint, h = communicationStepSize;
+    int n;
     BEGIN(fmi2DoStep, StepComplete)
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!(h > 0.0) || !isfinite(h))
@@ -511,15 +611,30 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     if (!isfinite(t) || fabs(t - S->d.time) > 1e-9 * fmax(1.0, fabs(t)))
         return fail(S, FN, "currentCommunicationPoint = %.17g differs from the FMU time %.17g",
                     t, S->d.time);
-    if (model_do_step(S, t, h, &why) != 0) {
-        /* the state stays at t (nothing committed); the master may read it and terminate */
-        logMessage(S, fmi2Discard, "logStatusDiscard", "%s: step from t = %.17g by %g: %s", FN,
-                   t, h, why);
-        S->d.state = StepFailed;
-        return fmi2Discard;
+    if (S->d.stop_defined && t + h > S->d.stop_time + 1e-9 * fmax(1.0, fabs(S->d.stop_time)))
+        return fail(S, FN, "step from t = %.17g by %g passes stopTime = %.17g", t, h,
+                    S->d.stop_time);
+    n = substeps(S, h);
+    if (n == 0) {
+        snprintf(S->why, sizeof S->why,
+                 "a step of %g s needs more than %d RK4 steps of max_step = %g s", h,
+                 INTEGER_MAX[VR_n_substeps], S->d.r[VR_max_step]);
+        return discard(S, FN, t, h, S->why);
     }
-    S->d.time = t + h;
-    S->d.dirty = 1;
+    {
+        ModelData before = S->d; /* restored if the step fails */
+        if (model_do_step(S, t, h, n, &why) != 0) {
+            S->d = before;
+            return discard(S, FN, t, h, why);
+        }
+        /* the state outputs (theta_hat, q, dq) are new; the others are computed when read */
+        if (check_outputs(S, &why) != 0) {
+            S->d = before;
+            return discard(S, FN, t, h, why);
+        }
+        S->d.time = t + h;
+        S->d.dirty = 1;
+    }
     return fmi2OK;
 }
 
@@ -528,39 +643,49 @@ fmi2Status fmi2CancelStep(fmi2Component c) {
     return fmi2Error; /* unreachable: no asynchronous steps, so no state allows it */
 }
 
+/* a status kind this FMU does not provide: fmi2Discard, the instance stays usable (FMI 2.0,
+   4.2.3: the status functions may answer fmi2Discard) */
+static fmi2Status unavailable(ModelInstance *S, const char *FN, int kind, const char *type) {
+    logMessage(S, fmi2Discard, "logStatusDiscard",
+               "%s: status kind %d is not provided as a %s status (no asynchronous steps)", FN,
+               kind, type);
+    return fmi2Discard;
+}
+
+#define STATUS_STATES (StepComplete | StepFailed | Terminated)
+
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    BEGIN(fmi2GetStatus, StepComplete | StepFailed | Terminated)
-    (void)value;
-    return fail(S, FN, "status kind %d is not provided (no asynchronous steps)", (int)s);
+    BEGIN(fmi2GetStatus, STATUS_STATES)
+    if (!value) return fail(S, FN, "NULL value");
+    return unavailable(S, FN, (int)s, "fmi2Status");
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
-    BEGIN(fmi2GetRealStatus, StepComplete | StepFailed | Terminated)
+    BEGIN(fmi2GetRealStatus, STATUS_STATES)
     if (!value) return fail(S, FN, "NULL value");
-    if (s != fmi2LastSuccessfulTime)
-        return fail(S, FN, "status kind %d is not a Real status", (int)s);
+    if (s != fmi2LastSuccessfulTime) return unavailable(S, FN, (int)s, "Real");
     *value = S->d.time;
     return fmi2OK;
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    BEGIN(fmi2GetIntegerStatus, StepComplete | StepFailed | Terminated)
-    (void)value;
-    return fail(S, FN, "status kind %d is not an Integer status", (int)s);
+    BEGIN(fmi2GetIntegerStatus, STATUS_STATES)
+    if (!value) return fail(S, FN, "NULL value");
+    return unavailable(S, FN, (int)s, "Integer");
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    BEGIN(fmi2GetBooleanStatus, StepComplete | StepFailed | Terminated)
+    BEGIN(fmi2GetBooleanStatus, STATUS_STATES)
     if (!value) return fail(S, FN, "NULL value");
-    if (s != fmi2Terminated) return fail(S, FN, "status kind %d is not a Boolean status", (int)s);
+    if (s != fmi2Terminated) return unavailable(S, FN, (int)s, "Boolean");
     *value = fmi2False; /* the FMU never asks to end the simulation */
     return fmi2OK;
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    BEGIN(fmi2GetStringStatus, StepComplete | StepFailed | Terminated)
-    (void)value;
-    return fail(S, FN, "status kind %d is not a String status", (int)s);
+    BEGIN(fmi2GetStringStatus, STATUS_STATES)
+    if (!value) return fail(S, FN, "NULL value");
+    return unavailable(S, FN, (int)s, "String");
 }
 
 /* ---- model exchange: not supported; exported so that every importer finds the symbols -- */

@@ -12,11 +12,11 @@
 
 #include "fmi2Functions.h"
 
-/* causality codes used by the generated tables in config.h */
-#define CAUS_PARAMETER 1
-#define CAUS_INPUT 2
-#define CAUS_OUTPUT 3
+/* outputs of larger magnitude are refused as absurd (fmi2Discard after a step, fmi2Error
+   when read): no physical torque, angle, speed or estimate of this model comes near */
+#define OUTPUT_LIMIT 1e12
 
+/* config.h: identifiers, sizes, value references, variable tables, causality codes */
 #include "config.h"
 
 /* FMI 2.0 co-simulation states (FMI 2.0.4, section 4.2.4), as bit masks so that each
@@ -37,6 +37,8 @@ typedef struct {
     int state;          /* ModelState */
     double time;        /* current communication point */
     int dirty;          /* outputs must be recomputed before they are read */
+    int stop_defined;   /* fmi2SetupExperiment gave a stopTime */
+    double stop_time;
     double r[N_REAL];   /* Real variables, indexed by value reference */
     /* at least one element each: ISO C (and MSVC) forbid zero-size arrays */
     int i[N_INTEGER > 0 ? N_INTEGER : 1];   /* Integer and Enumeration variables */
@@ -57,7 +59,7 @@ typedef struct {
     double *res[SZ_RES];
     int iw[SZ_IW];
     double w[SZ_W];
-    double scratch[2 * N_REAL];
+    double scratch[SZ_SCRATCH]; /* the model file's work arrays (config.h sizes them) */
     char why[512];          /* the reason of the last failed step */
 } ModelInstance;
 
@@ -77,6 +79,8 @@ static int first_nonfinite(const double *x, int n) {
 /* implemented by model.c */
 static void model_initial_state(ModelInstance *S);  /* state := its start parameters */
 static int model_calculate(ModelInstance *S, const char **why);  /* outputs; 0 = ok */
-static int model_do_step(ModelInstance *S, double t, double h, const char **why);
+/* from t to t + h in n RK4 steps (the FMI layer bounds h / n by max_step); commits the new
+   state only on success, else sets *why and returns 1 */
+static int model_do_step(ModelInstance *S, double t, double h, int n, const char **why);
 
 #endif

@@ -1,0 +1,423 @@
+"""The variables of the two FMUs: one list of :class:`Variable` per FMU.
+
+This list is the single source for ``modelDescription.xml`` (:mod:`.model_description`), the
+generated ``config.h`` the C layer checks every call against (:mod:`.config_header`) and
+the variable tables of ``docs/fmu.md`` (:mod:`.markdown`). Scenario values become the start
+values of the parameters; physical bounds become ``min``/``max``; what the FMU was built
+from (:func:`built_from`) is carried in the XML and in ``resources/``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from vatc import __version__
+from vatc.control.schedules import KINDS as LAMBDA_KINDS
+from vatc.errors import VatcInputError
+from vatc.fmu_build.names import MAX_IDENTIFIER, c_identifier, xml_text
+from vatc.model.description import ArmDescription
+from vatc.scenarios import Scenario
+
+#: FMI unit name -> SI base-unit exponents (FMI 2.0 section 2.2.2).
+UNITS = {
+    "rad": {"rad": 1},
+    "rad/s": {"rad": 1, "s": -1},
+    "rad/s2": {"rad": 1, "s": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
+    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
+    "kg": {"kg": 1},
+    "m": {"m": 1},
+    "kg.m": {"kg": 1, "m": 1},
+    "kg.m2": {"kg": 1, "m": 2},
+    "1/s": {"s": -1},
+    "s": {"s": 1},
+}
+#: Unit of a dynamic parameter by its field name (ArmDescription naming: m1, l1, lc1, I1,
+#: and for a link parametrised by base parameters mlc1, J1).
+PARAMETER_UNITS = {"m": "kg", "l": "m", "lc": "m", "I": "kg.m2", "mlc": "kg.m", "J": "kg.m2"}
+#: Physical lower bound (min) of a dynamic parameter by its field name: masses, lengths and
+#: inertias are not negative (lc and m·lc may be, for a centre of mass behind the joint).
+PARAMETER_MIN = {"m": 0.0, "l": 0.0, "I": 0.0, "J": 0.0}
+PARAMETER_TEXT = {
+    "m": "mass of link {i}",
+    "l": "length of link {i}",
+    "lc": "distance from joint {i} to the centre of mass of link {i}",
+    "I": "inertia of link {i} about its centre of mass",
+    "mlc": "first moment m{i}·lc{i} of link {i} about joint {i}",
+    "J": "inertia of link {i} about joint {i}",
+}
+LAMBDA_KIND_TYPE = "LambdaKind"
+#: Most RK4 sub-steps of one communication step (the bound on a step's work).
+MAX_SUBSTEPS = 100000
+#: The plant's default max_step is the scenario's step over this (RK4 at 0.25 ms at 1 ms).
+PLANT_STEPS_PER_STEP = 4
+#: Causality codes shared with templates/model.h.
+CAUSALITY_CODE = {"parameter": "CAUS_PARAMETER", "input": "CAUS_INPUT", "output": "CAUS_OUTPUT"}
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One FMI ScalarVariable. ``block`` groups the elements of an array (q[1], q[2], ...)."""
+
+    name: str
+    type: str  # Real, Integer, Boolean, Enumeration
+    causality: str  # parameter, input, output
+    description: str
+    start: float | int | bool | None = None
+    unit: str | None = None
+    block: str = ""
+    minimum: float | int | None = None
+    maximum: float | int | None = None
+    value_reference: int = -1
+
+    @property
+    def variability(self) -> str:
+        if self.causality == "parameter":
+            return "fixed"
+        return "continuous" if self.type == "Real" else "discrete"
+
+    @property
+    def initial(self) -> str | None:
+        return "calculated" if self.causality == "output" else None
+
+    @property
+    def api_type(self) -> str:
+        """The fmi2Get/Set family: Enumerations go through fmi2GetInteger."""
+        return "Integer" if self.type == "Enumeration" else self.type
+
+
+@dataclass
+class FmuSpec:
+    """What one FMU declares: identifiers, variables, feedthrough, default experiment."""
+
+    model_identifier: str
+    model_name: str
+    description: str
+    variables: list[Variable]
+    #: output name -> names of the inputs it depends on at the same instant
+    dependencies: dict[str, list[str]] = field(default_factory=dict)
+    default_experiment: tuple[float, float, float] = (0.0, 1.0, 1e-3)
+    #: what the FMU was built from (:func:`built_from`): checked by ``vatc cosim``
+    built_from: dict = field(default_factory=dict)
+    #: C name -> (first variable, count): runs of consecutive Reals the model file passes to
+    #: CasADi as one vector (e.g. theta0 = the known parameters in ``known_names`` order)
+    groups: dict[str, tuple[str, int]] = field(default_factory=dict)
+
+    def by_name(self) -> dict[str, Variable]:
+        return {v.name: v for v in self.variables}
+
+    def of_type(self, api_type: str) -> list[Variable]:
+        return [v for v in self.variables if v.api_type == api_type]
+
+
+def _array(
+    block: str,
+    size: int,
+    description: str,
+    starts: Sequence[float | int | bool] | None = None,
+    units: Sequence[str] | None = None,
+    of: Sequence[str] | None = None,
+    **kw: Any,
+) -> list[Variable]:
+    """block[1] … block[size]. ``description`` is formatted with i (1-based) and p = of[i - 1]
+    (e.g. the unknown parameter of theta_hat[i]); ``starts`` and ``units`` are per element."""
+    return [
+        Variable(
+            name=f"{block}[{i}]",
+            block=block,
+            description=description.format(i=i, p=None if of is None else of[i - 1]),
+            start=None if starts is None else starts[i - 1],
+            **({} if units is None else {"unit": units[i - 1]}),
+            **kw,
+        )
+        for i in range(1, size + 1)
+    ]
+
+
+def _scalar(name: str, **kw: Any) -> Variable:
+    return Variable(name=name, block=name, **kw)
+
+
+def _switch(name: str, start: bool, description: str) -> Variable:
+    """A Boolean parameter."""
+    return _scalar(
+        name, type="Boolean", causality="parameter", start=start, description=description
+    )
+
+
+def _integration(start: int, max_step: float, of_what: str) -> list[Variable]:
+    """n_substeps (Integer, 1 … 100000) and max_step (s): the RK4 steps of ``of_what`` per
+    communication step h are max(n_substeps, ceil(h / max_step)), at most 100000."""
+    return [
+        _scalar(
+            "n_substeps",
+            type="Integer",
+            causality="parameter",
+            start=start,
+            minimum=1,
+            maximum=MAX_SUBSTEPS,
+            description=f"least number of RK4 steps of {of_what} per communication step",
+        ),
+        _scalar(
+            "max_step",
+            type="Real",
+            causality="parameter",
+            start=float(max_step),
+            unit="s",
+            minimum=1e-9,
+            maximum=1.0,
+            description=f"longest RK4 step of {of_what}: a communication step h is cut into "
+            f"max(n_substeps, ceil(h / max_step)) steps (at most {MAX_SUBSTEPS}; "
+            "a longer h is discarded)",
+        ),
+    ]
+
+
+def _parameter(name: str, value: float, role: str) -> Variable:
+    field_name = name.rstrip("0123456789")
+    i = name[len(field_name) :]
+    return _scalar(
+        name,
+        type="Real",
+        causality="parameter",
+        start=float(value),
+        unit=PARAMETER_UNITS[field_name],
+        minimum=PARAMETER_MIN.get(field_name),
+        description=f"{PARAMETER_TEXT[field_name].format(i=i)} ({role})",
+    )
+
+
+def _theta_units(model: ArmDescription) -> list[str]:
+    return [PARAMETER_UNITS[p.rstrip("0123456789")] for p in model.unknown]
+
+
+def _numbered(variables: list[Variable]) -> list[Variable]:
+    """Value references: consecutive per fmi2Get/Set type, in declaration order."""
+    counters: dict[str, int] = {}
+    out = []
+    for v in variables:
+        vr = counters.get(v.api_type, 0)
+        counters[v.api_type] = vr + 1
+        out.append(Variable(**{**v.__dict__, "value_reference": vr}))
+    return out
+
+
+def controller_spec(
+    scenario: Scenario, dependencies: dict[str, list[str]], model_identifier: str | None = None
+) -> FmuSpec:
+    """The controller FMU (11)–(12): inputs, outputs, parameters with the scenario's values.
+
+    ``model_identifier``: the base of :func:`model_identifiers` (default from the scenario).
+    """
+    model = scenario.model
+    n, l = model.n, model.n_theta
+    traj = scenario.trajectory
+    builtin = traj.kind == "sine_cosine"
+    amplitude = traj.get("amplitude") if builtin else (0.0,) * n
+    omega = traj.get("omega") if builtin else 0.0
+    sched = scenario.lambda_schedule
+    a, b, p = sched.coefficients()
+    th_units = _theta_units(model)
+    theta_names = ", ".join(model.unknown)
+    v: list[Variable] = []
+    real_in = {"type": "Real", "causality": "input", "starts": [0.0] * n}
+    v += _array("q", n, unit="rad", description="measured joint angle q{i}", **real_in)
+    v += _array("dq", n, unit="rad/s", description="measured joint speed dq{i}/dt", **real_in)
+    unused = " (used unless builtin_reference = true)"
+    v += _array("q_ref", n, unit="rad", description="reference angle q_d{i}" + unused, **real_in)
+    v += _array("dq_ref", n, unit="rad/s", description="reference speed dq_d{i}/dt" + unused,
+                **real_in)  # fmt: skip
+    v += _array("ddq_ref", n, unit="rad/s2",
+                description="reference acceleration d2q_d{i}/dt2" + unused, **real_in)  # fmt: skip
+    out = {"type": "Real", "causality": "output"}
+    v += _array("tau", n, unit="N.m", description="joint torque tau{i} of the control law (11)",
+                **out)  # fmt: skip
+    v += _array("theta_hat", l, units=th_units, of=model.unknown,
+                description="estimate of the unknown parameter {p} (update law (12))",
+                **out)  # fmt: skip
+    v += _array("e", n, unit="rad", description="tracking error q{i} - q_d{i}", **out)
+    v += _array("s", n, unit="rad/s", description="filtered error s{i} = de{i}/dt + alpha e{i}",
+                **out)  # fmt: skip
+    v.append(_scalar("lambda", unit="1/s", description="lambda(t) of the update law", **out))
+    par = {"type": "Real", "causality": "parameter"}
+    v.append(_scalar("kp", start=scenario.kp, unit="N.m/rad", minimum=0.0,
+                     description="Kp = kp I (13)", **par))  # fmt: skip
+    v.append(_scalar("kv", start=scenario.kv, unit="N.m.s/rad", minimum=0.0,
+                     description="Kv = kv I (13)",
+                     **par))  # fmt: skip
+    v.append(_scalar("alpha", start=scenario.alpha, unit="1/s", minimum=0.0,
+                     description="alpha of s = de/dt + alpha e", **par))  # fmt: skip
+    v += _array("gamma", l, starts=list(scenario.gamma), minimum=0.0,
+                description="diagonal entry {i} of the adaptation gain Gamma", **par)  # fmt: skip
+    v += _array("theta_hat0", l, starts=scenario.theta_hat0, units=th_units, of=model.unknown,
+                description="initial estimate of {p}", **par)  # fmt: skip
+    v.append(
+        _scalar(
+            "lambda_kind",
+            type="Enumeration",
+            causality="parameter",
+            start=LAMBDA_KINDS.index(sched.kind) + 1,
+            minimum=1,
+            maximum=len(LAMBDA_KINDS),
+            description="lambda schedule: none (lambda = 0), exponential (a exp(-b t)), "
+            "power (a (t+1)^-p), sigma (constant a, leak to 0)",
+        )  # fmt: skip
+    )
+    for name, value, unit in (("lambda_a", a, "1/s"), ("lambda_b", b, "1/s"), ("lambda_p", p, None)):
+        v.append(_scalar(name, start=value, unit=unit, minimum=0.0,
+                         description=f"{name[-1]} of lambda(t)", **par))  # fmt: skip
+    v.append(
+        _switch(
+            "lambda_anchor_initial",
+            sched.anchor_initial,
+            "true: theta_hat leaks towards theta_hat0 (variant law); false: to 0",
+        )
+    )
+    for name, value in zip(model.known_names(), model.theta0(), strict=True):
+        v.append(_parameter(name, value, f"known, theta0; {theta_names} unknown"))
+    v.append(
+        _switch(
+            "builtin_reference",
+            False,
+            "false (default): the reference is the q_ref, dq_ref, ddq_ref inputs; true: the "
+            "built-in sine-cosine reference (reference_amplitude, reference_omega) and the "
+            "reference inputs are ignored",
+        )
+    )
+    v += _array("reference_amplitude", n, starts=list(amplitude), unit="rad",
+                description="amplitude A{i} of the built-in reference", **par)  # fmt: skip
+    v.append(_scalar("reference_omega", start=omega, unit="rad/s",
+                     description="omega of the built-in reference", **par))  # fmt: skip
+    v.append(
+        _switch(
+            "extrapolate_inputs",
+            True,
+            "true: inside a step, q and the reference inputs follow their "
+            "first-order Taylor extrapolation; false: they are held",
+        )
+    )
+    v += _integration(1, scenario.step, "the update law")
+    return FmuSpec(
+        model_identifier=model_identifiers(scenario, model_identifier)["controller"],
+        model_name=xml_text(f"vatc controller ({scenario.name})"),
+        description=xml_text(
+            f"Variant adaptive tracking controller (11)-(12): {model.name}, "
+            f"theta = [{theta_names}]"
+        ),
+        built_from=built_from(scenario, "controller"),
+        variables=_numbered(v),
+        dependencies=dependencies,
+        groups={"theta0": (model.known_names()[0], len(model.known_names()))},
+        default_experiment=(0.0, scenario.horizon, scenario.step),
+    )
+
+
+def plant_spec(
+    scenario: Scenario, n_substeps: int = 1, model_identifier: str | None = None
+) -> FmuSpec:
+    """The manipulator FMU: the true plant (``scenario.plant_model()``) with RK4 sub-steps.
+
+    The RK4 step is at most ``max_step`` (default a quarter of the scenario's step), whatever
+    the master's communication step.
+    """
+    truth = scenario.plant_model()
+    n = truth.n
+    dist = scenario.plant
+    amp = list(dist.disturbance_amplitude) or [0.0] * n
+    v: list[Variable] = []
+    v += _array("tau", n, type="Real", causality="input", starts=[0.0] * n, unit="N.m",
+                description="applied joint torque tau{i}")  # fmt: skip
+    out = {"type": "Real", "causality": "output"}
+    v += _array("q", n, unit="rad", description="joint angle q{i}", **out)
+    v += _array("dq", n, unit="rad/s", description="joint speed dq{i}/dt", **out)
+    for name, value in truth.parameter_values().items():
+        role = "unknown to the controller" if name in truth.unknown else "known"
+        v.append(_parameter(name, value, f"true value, {role}"))
+    par = {"type": "Real", "causality": "parameter"}
+    v += _array("q0", n, starts=list(scenario.q0), unit="rad",
+                description="initial joint angle q{i}(0)", **par)  # fmt: skip
+    v += _array("dq0", n, starts=list(scenario.dq0), unit="rad/s",
+                description="initial joint speed dq{i}(0)", **par)  # fmt: skip
+    v += _array("disturbance_amplitude", n, starts=amp, unit="N.m",
+                description="amplitude of the torque disturbance d{i}(t) = a{i} sin(omega t)",
+                **par)  # fmt: skip
+    v.append(_scalar("disturbance_omega", start=dist.disturbance_omega, unit="rad/s",
+                     description="omega of the torque disturbance", **par))  # fmt: skip
+    v += _integration(n_substeps, scenario.step / PLANT_STEPS_PER_STEP, "the dynamics")
+    return FmuSpec(
+        model_identifier=model_identifiers(scenario, model_identifier)["plant"],
+        model_name=xml_text(f"vatc plant ({scenario.name})"),
+        description=xml_text(
+            f"Planar {n}-link manipulator {truth.name}: Lagrangian dynamics, "
+            f"gravity {truth.gravity} m/s2 at {math.degrees(truth.gravity_angle):g} deg, "
+            f"{truth.angles} angles"
+        ),
+        built_from=built_from(scenario, "plant"),
+        variables=_numbered(v),
+        dependencies={f"{b}[{i}]": [] for b in ("q", "dq") for i in range(1, n + 1)},
+        groups={
+            "x": ("q[1]", 2 * n),
+            "params": (truth.parameter_names()[0], len(truth.parameter_names())),
+        },
+        default_experiment=(0.0, scenario.horizon, scenario.step),
+    )
+
+
+
+
+# -- identity: the model identifiers and what the FMU was built from ------------------------
+ROLES = ("controller", "plant")
+
+
+def model_identifiers(scenario: Scenario, base: str | None = None) -> dict[str, str]:
+    """{"controller": ..., "plant": ...}: ``<base>_controller`` and ``<base>_plant``.
+
+    ``base`` (``--model-identifier``) must be a C identifier; by default it is made from the
+    scenario's name (``vatc_paper_literal``), so that two scenarios' FMUs do not clash in one
+    importing tool.
+    """
+    longest = MAX_IDENTIFIER - len("_controller")
+    if base is None:
+        base = c_identifier(f"vatc_{scenario.name}", longest)
+    elif c_identifier(base, longest) != base:
+        raise VatcInputError(
+            "--model-identifier",
+            f"a C identifier (letter first, then letters, digits, _; at most {longest} "
+            "characters)",
+            base,
+        )
+    return {role: f"{base}_{role}" for role in ROLES}
+
+
+def arm_structure(arm: ArmDescription) -> dict[str, Any]:
+    """What of ``arm`` is compiled into an FMU's equations (not settable as a parameter)."""
+    return {
+        "n": arm.n,
+        "angles": arm.angles,
+        "gravity": float(arm.gravity),
+        "gravity_angle": float(arm.gravity_angle),
+        "unknown": list(arm.unknown),
+        "parameters": list(arm.parameter_names()),
+    }
+
+
+def built_from(scenario: Scenario, role: str) -> dict[str, Any]:
+    """What the ``role`` FMU of ``scenario`` is built from: the vatc version, the scenario's
+    name, the arm's structure (:func:`arm_structure`) and its parameter values.
+
+    The controller holds the scenario's model (known parameters, the unknowns' nominal
+    values), the plant the true arm (``scenario.plant_model()``).
+    """
+    arm = scenario.model if role == "controller" else scenario.plant_model()
+    return {
+        "generator": f"vatc {__version__}",
+        "fmu": role,
+        "scenario": scenario.name,
+        "arm": arm.name,
+        "structure": arm_structure(arm),
+        "parameter_values": {k: float(v) for k, v in arm.parameter_values().items()},
+    }
