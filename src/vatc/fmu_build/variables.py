@@ -267,7 +267,8 @@ def controller_spec(
             "power (a (t+1)^-p), sigma (constant a, leak to 0)",
         )  # fmt: skip
     )
-    for name, value, unit in (("lambda_a", a, "1/s"), ("lambda_b", b, "1/s"), ("lambda_p", p, None)):
+    for name, value, unit in (("lambda_a", a, "1/s"), ("lambda_b", b, "1/s"),
+                              ("lambda_p", p, None)):  # fmt: skip
         v.append(_scalar(name, start=value, unit=unit, minimum=0.0,
                          description=f"{name[-1]} of lambda(t)", **par))  # fmt: skip
     v.append(
@@ -305,8 +306,7 @@ def controller_spec(
         model_identifier=model_identifiers(scenario, model_identifier)["controller"],
         model_name=xml_text(f"vatc controller ({scenario.name})"),
         description=xml_text(
-            f"Variant adaptive tracking controller (11)-(12): {model.name}, "
-            f"theta = [{theta_names}]"
+            f"Variant adaptive tracking controller (11)-(12): {model.name}, theta = [{theta_names}]"
         ),
         built_from=built_from(scenario, "controller"),
         variables=_numbered(v),
@@ -367,8 +367,6 @@ def plant_spec(
     )
 
 
-
-
 # -- identity: the model identifiers and what the FMU was built from ------------------------
 ROLES = ("controller", "plant")
 
@@ -386,8 +384,7 @@ def model_identifiers(scenario: Scenario, base: str | None = None) -> dict[str, 
     elif c_identifier(base, longest) != base:
         raise VatcInputError(
             "--model-identifier",
-            f"a C identifier (letter first, then letters, digits, _; at most {longest} "
-            "characters)",
+            f"a C identifier (letter first, then letters, digits, _; at most {longest} characters)",
             base,
         )
     return {role: f"{base}_{role}" for role in ROLES}
