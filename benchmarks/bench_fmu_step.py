@@ -30,13 +30,21 @@ from pathlib import Path
 
 from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
+from harness_wiring import block_size, first_references
 from pythonfmu_controller import build_pythonfmu_controller
 
 from vatc.fmu_build.builder import build_fmus_detailed, fmi_headers_dir
 from vatc.scenarios import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-N_IN, FIRST_OUT, N_OUT = 10, 10, 8
+
+
+def io_references(unzipped: Path) -> tuple[int, int, int, int]:
+    """(first input vr, inputs, first output vr, outputs) of the controller: the inputs
+    q … ddq_ref and the outputs tau … lambda are consecutive (from its modelDescription)."""
+    n, l = block_size(unzipped, "q"), block_size(unzipped, "theta_hat")
+    first = first_references(unzipped, "q", "tau")
+    return first["q"], 5 * n, first["tau"], 3 * n + l + 1
 
 
 def _unzip(fmu: Path, into: Path) -> Path:
@@ -54,8 +62,9 @@ def fmpy_step_cost(unzipped: Path, steps: int, repeats: int = 3) -> tuple[float,
         modelIdentifier=md.coSimulation.modelIdentifier,
         instanceName="bench",
     )
-    vr_in = (ctypes.c_uint * N_IN)(*range(N_IN))
-    vr_out = (ctypes.c_uint * N_OUT)(*range(FIRST_OUT, FIRST_OUT + N_OUT))
+    first_in, N_IN, first_out, N_OUT = io_references(unzipped)
+    vr_in = (ctypes.c_uint * N_IN)(*range(first_in, first_in + N_IN))
+    vr_out = (ctypes.c_uint * N_OUT)(*range(first_out, first_out + N_OUT))
     u = (ctypes.c_double * N_IN)()
     y = (ctypes.c_double * N_OUT)()
     best = float("inf")
@@ -85,8 +94,9 @@ def harness_cost(exe: Path, unzipped: Path, steps: int, env: dict | None = None)
     md = read_model_description(str(unzipped))
     ident = md.coSimulation.modelIdentifier
     so = unzipped / "binaries" / "linux64" / f"{ident}.so"
-    cmd = [str(exe), "bench", str(so), md.guid, "0", str(N_IN), str(FIRST_OUT), str(N_OUT),
-           str(steps), (unzipped / "resources").as_uri()]  # fmt: skip
+    refs = [str(x) for x in io_references(unzipped)]
+    cmd = [str(exe), "bench", str(so), md.guid, *refs, str(steps),
+           (unzipped / "resources").as_uri()]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
     lines = [x for x in proc.stdout.splitlines() if x.startswith("{")]
     if proc.returncode != 0 and lines:
@@ -110,8 +120,8 @@ def main() -> None:
         work = Path(tmp)
         built = build_fmus_detailed(load_scenario("paper"), work / "native")
         native = _unzip(built["controller"][0], work / "native_x")
-        # the native FMU's default for paper: the built-in reference
-        py_fmu = build_pythonfmu_controller("paper", work / "py", builtin_reference=True)
+        # the native FMU's default: the reference inputs
+        py_fmu = build_pythonfmu_controller("paper", work / "py", builtin_reference=False)
         pyfmu = _unzip(py_fmu, work / "py_x")
 
         py_steps = max(args.steps // 20, 500)

@@ -6,11 +6,18 @@
    bench MODEL.so GUID FIRST_IN N_IN FIRST_OUT N_OUT STEPS [RESOURCES_URI]
        per communication step: fmi2SetReal of N_IN inputs (vr FIRST_IN...), fmi2GetReal of
        N_OUT outputs, fmi2DoStep(h = 1 ms); prints the best of 5 runs in ns per step.
-   loop CONTROLLER.so CGUID PLANT.so PGUID N STEPS
-       the closed loop controller <-> plant (value references of docs/fmu.md for n joints),
-       with an FMU state saved, serialized, restored and replayed, and a few misuse calls;
-       prints q, theta_hat at the end and exits 1 on any unexpected status. Used under
-       valgrind by scripts/valgrind_fmu.sh.
+   loop CONTROLLER.so CGUID PLANT.so PGUID STEPS N CQ CDQ CTAU CTHETA PTAU PQ PDQ
+       the closed loop controller <-> plant for N joints, wired by the first value reference
+       of each block (controller q, dq, tau, theta_hat; plant tau, q, dq) as
+       benchmarks/harness_wiring.py reads them from the modelDescription.xml files; with an
+       FMU state saved, serialized, restored and replayed, and misuse calls (a foreign FMU
+       state, a corrupted serialized state, NaN, a negative step); prints q, theta_hat at the
+       end and exits 1 on any unexpected status. Used under valgrind by
+       scripts/valgrind_fmu.sh.
+   Built with -DHARNESS_STATIC -DCTRL_PREFIX=<c>_ -DPLANT_PREFIX=<p>_ and linked with the
+   two FMUs' sources compiled with -DFMI2_FUNCTION_PREFIX=<c>_ and <p>_ (one program, no
+   dlopen), `loop` runs the same closed loop on the statically linked FMUs (the .so and
+   GUID arguments are then only the GUIDs' carriers: pass "-" for the paths).
    $HARNESS_PRELOAD: a library to dlopen first with RTLD_GLOBAL (libpython, for FMUs such as
    pythonfmu's that expect the host process to provide it). */
 #include <dlfcn.h>
@@ -66,35 +73,57 @@ static void *sym(void *dll, const char *name) {
     return f;
 }
 
+/* the fmi2 functions the harness calls: (field of Fmu, FMI name) */
+#define FMI_CALLS(X)                                                                      \
+    X(instantiate, fmi2Instantiate) X(freeInstance, fmi2FreeInstance)                     \
+    X(setupExperiment, fmi2SetupExperiment) X(enterInit, fmi2EnterInitializationMode)     \
+    X(exitInit, fmi2ExitInitializationMode) X(terminate, fmi2Terminate)                   \
+    X(setReal, fmi2SetReal) X(getReal, fmi2GetReal) X(doStep, fmi2DoStep)                 \
+    X(getState, fmi2GetFMUstate) X(setState, fmi2SetFMUstate)                             \
+    X(freeState, fmi2FreeFMUstate) X(stateSize, fmi2SerializedFMUstateSize)               \
+    X(serialize, fmi2SerializeFMUstate) X(deserialize, fmi2DeSerializeFMUstate)
+
+#define BIND_DL(field, name) f->field = (name##TYPE *)sym(f->dll, #name);
+
+#ifdef HARNESS_STATIC
+#define PASTE_(a, b) a##b
+#define PASTE(a, b) PASTE_(a, b)
+#define DECLARE_CTRL(field, name) extern name##TYPE PASTE(CTRL_PREFIX, name);
+#define DECLARE_PLANT(field, name) extern name##TYPE PASTE(PLANT_PREFIX, name);
+#define BIND_CTRL(field, name) f->field = PASTE(CTRL_PREFIX, name);
+#define BIND_PLANT(field, name) f->field = PASTE(PLANT_PREFIX, name);
+FMI_CALLS(DECLARE_CTRL)
+FMI_CALLS(DECLARE_PLANT)
+#endif
+
 static fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
 static const char *resources = "file:///tmp";
 
-static void load(Fmu *f, const char *path, const char *guid, const char *name) {
+/* role: 0 controller, 1 plant (which statically linked FMU, in a HARNESS_STATIC build) */
+static void load(Fmu *f, const char *path, const char *guid, const char *name, int role) {
     const char *preload = getenv("HARNESS_PRELOAD");
+    const char *global = getenv("HARNESS_RTLD_GLOBAL"); /* load the FMUs with RTLD_GLOBAL */
+    f->dll = NULL;
+#ifdef HARNESS_STATIC
+    (void)preload, (void)global;
+    if (role == 0) {
+        FMI_CALLS(BIND_CTRL)
+    } else {
+        FMI_CALLS(BIND_PLANT)
+    }
+#else
+    (void)role;
     if (preload && *preload && !dlopen(preload, RTLD_NOW | RTLD_GLOBAL)) {
         fprintf(stderr, "dlopen %s: %s\n", preload, dlerror());
         exit(2);
     }
-    f->dll = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    f->dll = dlopen(path, RTLD_NOW | (global && *global ? RTLD_GLOBAL : RTLD_LOCAL));
     if (!f->dll) {
         fprintf(stderr, "dlopen %s: %s\n", path, dlerror());
         exit(2);
     }
-    f->instantiate = (fmi2InstantiateTYPE *)sym(f->dll, "fmi2Instantiate");
-    f->freeInstance = (fmi2FreeInstanceTYPE *)sym(f->dll, "fmi2FreeInstance");
-    f->setupExperiment = (fmi2SetupExperimentTYPE *)sym(f->dll, "fmi2SetupExperiment");
-    f->enterInit = (fmi2EnterInitializationModeTYPE *)sym(f->dll, "fmi2EnterInitializationMode");
-    f->exitInit = (fmi2ExitInitializationModeTYPE *)sym(f->dll, "fmi2ExitInitializationMode");
-    f->terminate = (fmi2TerminateTYPE *)sym(f->dll, "fmi2Terminate");
-    f->setReal = (fmi2SetRealTYPE *)sym(f->dll, "fmi2SetReal");
-    f->getReal = (fmi2GetRealTYPE *)sym(f->dll, "fmi2GetReal");
-    f->doStep = (fmi2DoStepTYPE *)sym(f->dll, "fmi2DoStep");
-    f->getState = (fmi2GetFMUstateTYPE *)sym(f->dll, "fmi2GetFMUstate");
-    f->setState = (fmi2SetFMUstateTYPE *)sym(f->dll, "fmi2SetFMUstate");
-    f->freeState = (fmi2FreeFMUstateTYPE *)sym(f->dll, "fmi2FreeFMUstate");
-    f->stateSize = (fmi2SerializedFMUstateSizeTYPE *)sym(f->dll, "fmi2SerializedFMUstateSize");
-    f->serialize = (fmi2SerializeFMUstateTYPE *)sym(f->dll, "fmi2SerializeFMUstate");
-    f->deserialize = (fmi2DeSerializeFMUstateTYPE *)sym(f->dll, "fmi2DeSerializeFMUstate");
+    FMI_CALLS(BIND_DL)
+#endif
     f->c = f->instantiate(name, fmi2CoSimulation, guid, resources, &callbacks, fmi2False,
                           fmi2False);
     if (!f->c) {
@@ -136,7 +165,7 @@ static int bench(int argc, char **argv) {
     if (n_in > 64 || n_out > 64) return 2;
     for (k = 0; k < n_in; k++) vin[k] = first_in + k;
     for (k = 0; k < n_out; k++) vout[k] = first_out + k;
-    load(&f, argv[2], argv[3], "bench");
+    load(&f, argv[2], argv[3], "bench", 0);
     for (run = 0; run < 5; run++) {
         double t0, t = 0.0, dt;
         if (run > 0) f.freeInstance(f.c);
@@ -163,7 +192,7 @@ static int bench(int argc, char **argv) {
     return 0;
 }
 
-/* the value references that connect the controller and the plant (docs/fmu.md, n joints) */
+/* the value references that connect the controller and the plant (n joints) */
 typedef struct {
     int n;
     fmi2ValueReference vq[32], vtau_c[16], vtau_p[16], vx_p[32];
@@ -192,26 +221,32 @@ static int loop(int argc, char **argv) {
     int n, k;
     long steps;
     double h = 1e-3, t, q[16], theta, theta_replay, x_after[32], x_replay[32];
-    fmi2ValueReference vth;
+    fmi2ValueReference vth, cq, cdq, ctau, ptau, pq, pdq;
     fmi2FMUstate saved = NULL, copy = NULL;
     size_t size;
     fmi2Byte *blob;
-    if (argc != 8) return 2;
-    n = atoi(argv[6]);
-    steps = atol(argv[7]);
+    if (argc != 15) return 2;
+    steps = atol(argv[6]);
+    n = atoi(argv[7]);
     if (n < 1 || n > 16) return 2;
+    cq = (fmi2ValueReference)atol(argv[8]);
+    cdq = (fmi2ValueReference)atol(argv[9]);
+    ctau = (fmi2ValueReference)atol(argv[10]);
+    vth = (fmi2ValueReference)atol(argv[11]);
+    ptau = (fmi2ValueReference)atol(argv[12]);
+    pq = (fmi2ValueReference)atol(argv[13]);
+    pdq = (fmi2ValueReference)atol(argv[14]);
     w.n = n;
-    for (k = 0; k < 2 * n; k++) {
-        w.vq[k] = k;            /* controller: q[1..n], dq[1..n] */
-        w.vx_p[k] = n + k;      /* plant: q[1..n], dq[1..n] after tau[1..n] */
-    }
     for (k = 0; k < n; k++) {
-        w.vtau_c[k] = 5 * n + k; /* controller tau after the 5 input blocks */
-        w.vtau_p[k] = k;
+        w.vq[k] = cq + k; /* controller: q[1..n], then dq[1..n] */
+        w.vq[n + k] = cdq + k;
+        w.vx_p[k] = pq + k; /* plant: q[1..n], then dq[1..n] */
+        w.vx_p[n + k] = pdq + k;
+        w.vtau_c[k] = ctau + k;
+        w.vtau_p[k] = ptau + k;
     }
-    vth = 6 * n;                /* controller theta_hat[1] */
-    load(&ctrl, argv[2], argv[3], "controller");
-    load(&plant, argv[4], argv[5], "plant");
+    load(&ctrl, argv[2], argv[3], "controller", 0);
+    load(&plant, argv[4], argv[5], "plant", 1);
     CHECK(ctrl.setupExperiment(ctrl.c, fmi2False, 0.0, 0.0, fmi2False, 0.0), fmi2OK);
     CHECK(plant.setupExperiment(plant.c, fmi2False, 0.0, 0.0, fmi2False, 0.0), fmi2OK);
     CHECK(ctrl.enterInit(ctrl.c), fmi2OK);
@@ -247,11 +282,28 @@ static int loop(int argc, char **argv) {
     {
         fmi2ValueReference bad = 100000;
         double nan_value = NAN, h_bad = -1.0;
+        fmi2FMUstate foreign = NULL;
         CHECK(plant.getReal(plant.c, &bad, 1, q), fmi2Error);
         CHECK(plant.setState(plant.c, copy), fmi2OK); /* restore from the error state */
         CHECK(ctrl.setReal(ctrl.c, w.vq, 1, &nan_value), fmi2Error);
         CHECK(ctrl.setState(ctrl.c, saved), fmi2OK); /* restore from the error state */
         CHECK(ctrl.doStep(ctrl.c, (steps / 2) * h, h_bad, fmi2True), fmi2Error);
+        /* a state of the other FMU, either way round (the controller's block is the larger) */
+        CHECK(plant.setState(plant.c, saved), fmi2Error);
+        CHECK(ctrl.setState(ctrl.c, copy), fmi2Error);
+        CHECK(ctrl.stateSize(ctrl.c, copy, &size), fmi2Error);
+        CHECK(plant.getState(plant.c, &saved), fmi2Error); /* not overwritten */
+        CHECK(plant.setState(plant.c, copy), fmi2OK);
+        CHECK(ctrl.setState(ctrl.c, saved), fmi2OK);
+        /* a serialized state with one payload byte flipped */
+        CHECK(ctrl.stateSize(ctrl.c, saved, &size), fmi2OK);
+        blob = (fmi2Byte *)malloc(size);
+        CHECK(ctrl.serialize(ctrl.c, saved, blob, size), fmi2OK);
+        blob[size - 9] ^= 0x10;
+        CHECK(ctrl.deserialize(ctrl.c, blob, size, &foreign), fmi2Error);
+        CHECK(ctrl.deserialize(ctrl.c, blob, size - 1, &foreign), fmi2Error);
+        free(blob);
+        if (foreign) return 1;
     }
     quiet = 0;
     CHECK(ctrl.freeState(ctrl.c, &saved), fmi2OK);
@@ -259,8 +311,8 @@ static int loop(int argc, char **argv) {
     CHECK(plant.terminate(plant.c), fmi2OK);
     ctrl.freeInstance(ctrl.c);
     plant.freeInstance(plant.c);
-    dlclose(ctrl.dll);
-    dlclose(plant.dll);
+    if (ctrl.dll) dlclose(ctrl.dll);
+    if (plant.dll) dlclose(plant.dll);
     printf("{\"t\": %.6f, \"q\": [", t);
     for (k = 0; k < n; k++) printf("%s%.17g", k ? ", " : "", x_after[k]);
     printf("], \"theta_hat\": %.17g}\n", theta);
@@ -272,7 +324,8 @@ int main(int argc, char **argv) {
     if (argc >= 2 && strcmp(argv[1], "loop") == 0) return loop(argc, argv);
     fprintf(stderr,
             "usage: %s bench MODEL.so GUID FIRST_IN N_IN FIRST_OUT N_OUT STEPS [RESOURCES_URI]\n"
-            "       %s loop CONTROLLER.so CGUID PLANT.so PGUID N STEPS\n",
+            "       %s loop CONTROLLER.so CGUID PLANT.so PGUID STEPS N CQ CDQ CTAU CTHETA PTAU PQ "
+            "PDQ\n",
             argv[0], argv[0]);
     return 2;
 }

@@ -17,11 +17,11 @@ for role in controller plant; do
   mkdir -p "$WORK/$role" && (cd "$WORK/$role" && "$PY" -m zipfile -e "../$role.fmu" .)
 done
 guid() { sed -n 's/.*guid="\([^"]*\)".*/\1/p' "$WORK/$1/modelDescription.xml" | head -1; }
-N="$("$PY" -c "from vatc.scenarios import load_scenario as l; print(l('$SCENARIO').model.n)")"
+binary() { ls "$WORK/$1"/binaries/linux64/*.so; }
+WIRING="$("$PY" benchmarks/harness_wiring.py "$WORK/controller" "$WORK/plant")"
 HEADERS="$("$PY" -c 'from vatc.fmu_build.builder import fmi_headers_dir; print(fmi_headers_dir())')"
 ${CC:-cc} -O2 -g -I"$HEADERS" benchmarks/fmu_step_harness.c -o "$WORK/harness" -ldl -lm
 valgrind --error-exitcode=3 --leak-check=full --errors-for-leak-kinds=definite,indirect -q \
-  "$WORK/harness" loop \
-  "$WORK/controller/binaries/linux64/vatc_controller.so" "$(guid controller)" \
-  "$WORK/plant/binaries/linux64/vatc_plant.so" "$(guid plant)" "$N" "$STEPS"
+  "$WORK/harness" loop "$(binary controller)" "$(guid controller)" \
+  "$(binary plant)" "$(guid plant)" "$STEPS" $WIRING  # WIRING: several words on purpose
 echo "valgrind: no errors, no leaks ($STEPS closed-loop steps, scenario $SCENARIO)"

@@ -22,8 +22,8 @@ class Built:
     guids: dict
 
 
-def _build(scenario: Scenario, root: Path) -> Built:
-    built = build_fmus_detailed(scenario, root / "out")
+def _build(scenario: Scenario, root: Path, model_identifier: str | None = None) -> Built:
+    built = build_fmus_detailed(scenario, root / "out", model_identifier)
     (ctrl, g1), (plant, g2) = built["controller"], built["plant"]
     return Built(
         scenario=scenario,
@@ -39,6 +39,13 @@ def _build(scenario: Scenario, root: Path) -> Built:
 def paper_fmus(tmp_path_factory) -> Built:
     """controller.fmu and plant.fmu of the shipped ``paper`` scenario."""
     return _build(load_scenario("paper"), tmp_path_factory.mktemp("paper_fmus"))
+
+
+@pytest.fixture(scope="session")
+def literal_fmus(tmp_path_factory) -> Built:
+    """``paper-literal`` (the arm upright: gravity at 180°) under paper's modelIdentifiers."""
+    root = tmp_path_factory.mktemp("literal_fmus")
+    return _build(load_scenario("paper-literal"), root, model_identifier="vatc_paper")
 
 
 @pytest.fixture(scope="session")

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -13,7 +14,10 @@ from fmu_build_driver import OK, Slave
 
 from vatc.fmu_build.builder import fmi_headers_dir
 
-HARNESS = Path(__file__).parents[2] / "benchmarks" / "fmu_step_harness.c"
+BENCHMARKS = Path(__file__).parents[2] / "benchmarks"
+HARNESS = BENCHMARKS / "fmu_step_harness.c"
+sys.path.insert(0, str(BENCHMARKS))
+from harness_wiring import loop_wiring  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +35,7 @@ def _loop_args(built, steps: int) -> list[str]:
           ("controller", "plant")}  # fmt: skip
     return [
         "loop", str(so["controller"]), built.guids["controller"], str(so["plant"]),
-        built.guids["plant"], str(built.scenario.model.n), str(steps),
+        built.guids["plant"], str(steps), *loop_wiring(built.controller_dir, built.plant_dir),
     ]  # fmt: skip
 
 

@@ -5,7 +5,8 @@ master needs (names as FMI arrays, ``q[1]``), binds ``fmi2SetReal``/``fmi2GetRea
 ``fmi2DoStep`` of its shared library once with pointer arguments, and files every log
 message under the instance's name, so that a failing call can be reported with the FMU's own
 words (:class:`Fault`). A wrong path, a file that is not an FMU or a missing variable is a
-:class:`~vatc.errors.VatcInputError` (one line, exit 2).
+:class:`~vatc.errors.VatcInputError` (one line, exit 2), and so is a vatc FMU built from an
+arm whose compiled-in structure differs from the scenario's (:func:`check_built_from`).
 """
 
 from __future__ import annotations
@@ -26,7 +27,10 @@ import numpy as np
 
 from vatc.errors import VatcInputError
 
-if TYPE_CHECKING:  # fmpy is imported when the first FMU is loaded
+if TYPE_CHECKING:
+    from vatc.scenarios import Scenario
+
+    # fmpy is imported when the first FMU is loaded
     from fmpy.fmi2 import fmi2CallbackFunctions
 
 FMI2_WARNING = 1
@@ -194,6 +198,8 @@ class LoadedFmu:
                 option, "an FMI 2.0 co-simulation FMU", f"{path}: FMI {md.fmiVersion}"
             )
         self.model_description = md
+        self.option = option
+        self.built_from = _read_built_from(self.path)
         self.variables = {v.name: v for v in md.modelVariables}
         self._check_variables(inputs, "input", option)
         self._check_variables(outputs, "output", option)
@@ -362,3 +368,54 @@ def _bases(names: Sequence[str]) -> list[str]:
         if base not in out:
             out.append(base)
     return out
+
+
+def _read_built_from(path: Path) -> dict | None:
+    """The ``BuiltFrom`` annotation of a vatc FMU (None for other FMUs or unreadable XML)."""
+    from vatc.fmu_build.model_description import read_built_from
+
+    try:
+        with zipfile.ZipFile(path) as zf:
+            return read_built_from(zf.read("modelDescription.xml").decode("utf-8"))
+    except Exception:  # not ours to judge here: fmpy has read the file already
+        return None
+
+
+def structure_differences(built: dict, expected: dict) -> list[str]:
+    """``key: FMU <value> vs scenario <value>`` for each compiled-in item that differs."""
+    out = []
+    for key, want in expected.items():
+        got = built.get(key)
+        same = (
+            abs(float(got) - float(want)) <= 1e-12 * max(1.0, abs(float(want)))
+            if isinstance(want, float) and isinstance(got, (int, float))
+            else got == want
+        )
+        if not same:
+            out.append(f"{key}: FMU {got!r} vs scenario {want!r}")
+    return out
+
+
+def check_built_from(fmu: LoadedFmu, scenario: Scenario) -> None:
+    """Refuse (exit 2) a vatc FMU whose compiled-in arm differs from ``scenario``'s.
+
+    A vatc FMU records what it was built from (``vatc.fmu_build.variables.built_from``): the
+    arm's structure (joints, angle convention, gravity and its direction, the unknowns, the
+    parameter names) is compiled into its equations, unlike the parameter values, which the
+    master sets from the scenario. The controller is compared with ``scenario.model``, the
+    plant with ``scenario.plant_model()``. FMUs without the record (not vatc's) pass.
+    """
+    from vatc.fmu_build.variables import arm_structure
+
+    built = fmu.built_from
+    if not built or "structure" not in built:
+        return
+    arm = scenario.model if fmu.role == "controller" else scenario.plant_model()
+    diff = structure_differences(built["structure"], arm_structure(arm))
+    if diff:
+        raise VatcInputError(
+            fmu.option,
+            f"a {fmu.role} FMU built for scenario {scenario.name!r} (same arm structure)",
+            f"{fmu.path.name} was built from scenario {built.get('scenario')!r}: "
+            + "; ".join(diff),
+        )

@@ -42,6 +42,7 @@ from vatc.cosim.fmus import (
     Fault,
     FmuCallError,
     LoadedFmu,
+    check_built_from,
     controller_inputs,
     controller_outputs,
     plant_inputs,
@@ -193,6 +194,12 @@ class Master:
             )
         except BaseException:
             self.controller.close()
+            raise
+        try:  # FMUs built from another arm: one line, exit 2 (issue 9)
+            check_built_from(self.controller, scenario)
+            check_built_from(self.plant, scenario)
+        except BaseException:
+            self.close()
             raise
         self.configure = configure_from_scenario(scenario) if configure is None else configure
 
