@@ -98,8 +98,9 @@ def test_glibc_baseline_2_17(paper_fmus, role):
 
 def _compile_object(unzipped: Path, prefix: str, out: Path) -> Path:
     src = unzipped / "sources"
-    subprocess.run(["cc", "-O2", "-c", "-fPIC", f"-DFMI2_FUNCTION_PREFIX={prefix}", f"-I{src}",
-                    str(src / "fmu.c"), "-o", str(out)], check=True, capture_output=True)  # fmt: skip
+    cmd = ["cc", "-O2", "-c", "-fPIC", f"-DFMI2_FUNCTION_PREFIX={prefix}", f"-I{src}",
+           str(src / "fmu.c"), "-o", str(out)]  # fmt: skip
+    subprocess.run(cmd, check=True, capture_output=True)
     return out
 
 
