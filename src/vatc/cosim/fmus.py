@@ -28,10 +28,10 @@ import numpy as np
 from vatc.errors import VatcInputError
 
 if TYPE_CHECKING:
-    from vatc.scenarios import Scenario
-
     # fmpy is imported when the first FMU is loaded
     from fmpy.fmi2 import fmi2CallbackFunctions
+
+    from vatc.scenarios import Scenario
 
 FMI2_WARNING = 1
 STATUS_NAMES = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
