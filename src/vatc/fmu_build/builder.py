@@ -45,7 +45,7 @@ __all__ = ["FmuBuildError", "FmuPaths", "build_fmus", "build_fmus_detailed", "fm
 
 #: The file in resources/ that says what the FMU was built from (as the XML annotation).
 BUILD_INFO = "vatc_build.json"
-SHARED_TEMPLATES = ("fmi2Functions.c", "model.h", "fmu.c")
+SHARED_TEMPLATES = ("fmi2Functions.c", "fmuCommon.c", "model.h", "fmu.c")
 CFLAGS = ("-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-std=c99")
 
 

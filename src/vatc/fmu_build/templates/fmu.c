@@ -1,6 +1,6 @@
 /* vatc FMU: the single translation unit (unity build) listed in modelDescription.xml.
    casadi_functions.c: the CasADi-generated equations; model.c: the model file;
-   fmi2Functions.c: the shared FMI 2.0 layer. Build on any platform, e.g.
+   fmi2Functions.c: the FMI 2.0 layer (with fmuCommon.c). Build on any platform, e.g.
      cc -O2 -shared -fPIC -I. fmu.c -o <modelIdentifier>.so -lm
    or with the CMakeLists.txt beside it, or `fmpy compile`. Only the fmi2 functions are
    exported: every other function is static, or (the CasADi helpers) carries the per-FMU

@@ -1,5 +1,6 @@
-/* vatc FMU: the interface between the shared FMI 2.0 layer (fmi2Functions.c) and one
-   model file (model.c), after the structure of the Modelica Reference-FMUs.
+/* vatc FMU: the interface between the FMI layers (fmuCommon.c shared by fmi2Functions.c
+   and fmi3Functions.c) and one model file (model.c), after the structure of the Modelica
+   Reference-FMUs. Nothing here depends on the FMI version.
 
    Template shipped with vatc (src/vatc/fmu_build/templates). config.h is generated from
    the same variable list as modelDescription.xml; the equations are CasADi-generated
@@ -10,17 +11,21 @@
 #include <math.h>
 #include <stddef.h>
 
-#include "fmi2Functions.h"
-
-/* outputs of larger magnitude are refused as absurd (fmi2Discard after a step, fmi2Error
-   when read): no physical torque, angle, speed or estimate of this model comes near */
+/* outputs of larger magnitude are refused as absurd (Discard after a step, Error when
+   read): no physical torque, angle, speed or estimate of this model comes near */
 #define OUTPUT_LIMIT 1e12
 
 /* config.h: identifiers, sizes, value references, variable tables, causality codes */
 #include "config.h"
 
-/* FMI 2.0 co-simulation states (FMI 2.0.4, section 4.2.4), as bit masks so that each
-   function can list the states it is allowed in. */
+/* status codes: the values of fmi2Status and fmi3Status alike */
+#define STATUS_OK 0
+#define STATUS_WARNING 1
+#define STATUS_DISCARD 2
+#define STATUS_ERROR 3
+
+/* co-simulation states (FMI 2.0.4 section 4.2.4; FMI 3.0 section 4.2: StepComplete is
+   Step Mode), as bit masks so that each function can list the states it is allowed in */
 typedef enum {
     StartAndEnd = 1 << 0,
     Instantiated = 1 << 1,
@@ -31,27 +36,33 @@ typedef enum {
     ErrorState = 1 << 6
 } ModelState;
 
-/* Everything an FMU state (fmi2GetFMUstate) holds: plain data, copied with memcpy and
-   serialized byte for byte. */
+/* Everything an FMU state holds: plain data, copied with memcpy and serialized byte for
+   byte. */
 typedef struct {
     int state;          /* ModelState */
     double time;        /* current communication point */
     int dirty;          /* outputs must be recomputed before they are read */
-    int stop_defined;   /* fmi2SetupExperiment gave a stopTime */
+    int stop_defined;   /* the importer gave a stopTime */
     double stop_time;
-    double r[N_REAL];   /* Real variables, indexed by value reference */
+    double r[N_REAL];   /* Real variables, indexed by FMI 2.0 value reference */
     /* at least one element each: ISO C (and MSVC) forbid zero-size arrays */
     int i[N_INTEGER > 0 ? N_INTEGER : 1];   /* Integer and Enumeration variables */
     int b[N_BOOLEAN > 0 ? N_BOOLEAN : 1];   /* Boolean variables */
 } ModelData;
 
-typedef struct {
+struct ModelInstance;
+/* the FMI layer's adapter to the importer's logger callback */
+typedef void (*LogFunction)(struct ModelInstance *S, int status, const char *category,
+                            const char *message);
+typedef void (*AnyFunction)(void);
+
+typedef struct ModelInstance {
     ModelData d;
-    /* callbacks (copied at instantiation) */
-    fmi2CallbackLogger logger;
-    fmi2CallbackAllocateMemory allocateMemory;
-    fmi2CallbackFreeMemory freeMemory;
-    fmi2ComponentEnvironment environment;
+    LogFunction log;
+    AnyFunction logger;     /* the importer's logger (type of the FMI version) */
+    void *(*allocateMemory)(size_t, size_t);
+    void (*freeMemory)(void *);
+    void *environment;
     char *instanceName;
     int loggingOn;
     /* work space of the CasADi functions: allocated once, no allocation while stepping */
@@ -62,10 +73,6 @@ typedef struct {
     double scratch[SZ_SCRATCH]; /* the model file's work arrays (config.h sizes them) */
     char why[512];          /* the reason of the last failed step */
 } ModelInstance;
-
-/* the FMI layer's logger: errors are always logged, everything else with loggingOn */
-static void logMessage(ModelInstance *S, fmi2Status status, const char *category,
-                       const char *format, ...);
 
 /* the index of the first non-finite entry of x[0 .. n-1], or -1: both model files refuse
    a step or an output that is not finite */
