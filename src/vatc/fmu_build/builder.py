@@ -35,8 +35,14 @@ from vatc.fmu_build.codegen import (
     generate_c,
 )
 from vatc.fmu_build.config_header import config_header
-from vatc.fmu_build.headers import FMI2_HEADERS, HeaderError, fmi2_header, fmi_headers_dir
-from vatc.fmu_build.model_description import model_description_xml
+from vatc.fmu_build.headers import (
+    FMI2_HEADERS,
+    FMI3_HEADERS,
+    HeaderError,
+    fmi_header,
+    fmi_headers_dir,
+)
+from vatc.fmu_build.model_description import model_description_xml, model_description_xml3
 from vatc.fmu_build.variables import FmuSpec, controller_spec, plant_spec
 from vatc.model import model_of
 from vatc.scenarios import Scenario
@@ -45,7 +51,13 @@ __all__ = ["FmuBuildError", "FmuPaths", "build_fmus", "build_fmus_detailed", "fm
 
 #: The file in resources/ that says what the FMU was built from (as the XML annotation).
 BUILD_INFO = "vatc_build.json"
-SHARED_TEMPLATES = ("fmi2Functions.c", "fmuCommon.c", "model.h", "fmu.c")
+SHARED_TEMPLATES = ("fmuCommon.c", "model.h", "fmu.c")
+#: FMI version -> (its layer, its headers, the binaries/ folder, the .fmu file suffix)
+FMI_LAYERS = {
+    "2": ("fmi2Functions.c", FMI2_HEADERS, fmpy.platform, ""),
+    "3": ("fmi3Functions.c", FMI3_HEADERS, fmpy.platform_tuple, "-fmi3"),
+}
+FMI_VERSIONS = tuple(FMI_LAYERS)
 CFLAGS = ("-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-std=c99")
 
 
@@ -92,26 +104,33 @@ def _guid(*parts: str) -> str:
     return "{" + str(uuid.UUID(bytes=digest[:16], version=4)) + "}"
 
 
+def _model_description(spec: FmuSpec, guid: str, fmi: str) -> str:
+    if fmi == "3":
+        return model_description_xml3(spec, guid)
+    return model_description_xml(spec, guid, ["fmu.c"])
+
+
 def _sources(
-    spec: FmuSpec, model_file: str, casadi_c: str, sizes: dict, functions: dict
+    spec: FmuSpec, model_file: str, casadi_c: str, sizes: dict, functions: dict, fmi: str
 ) -> tuple[str, dict]:
     """(GUID, {file name in sources/: text}) of one FMU. ``functions``: see config_header."""
-    files = {name: _template(name) for name in SHARED_TEMPLATES}
+    layer, headers, _, _ = FMI_LAYERS[fmi]
+    files = {name: _template(name) for name in (*SHARED_TEMPLATES, layer)}
     files["model.c"] = _template(model_file)
     files["casadi_functions.c"] = casadi_c
     ident = spec.model_identifier
     for name in ("CMakeLists.txt", "buildDescription.xml"):
         files[name] = _template(name).replace("@MODEL_IDENTIFIER@", ident)
     try:
-        for name in FMI2_HEADERS:
-            files[name] = fmi2_header(name)
+        for name in headers:
+            files[name] = fmi_header(name)
     except (OSError, HeaderError) as err:
-        raise FmuBuildError(f"FMI 2.0 headers: {err}") from None
-    unsigned = model_description_xml(spec, "{GUID}", ["fmu.c"]) + config_header(
-        spec, "{GUID}", sizes, functions
+        raise FmuBuildError(f"FMI {fmi} headers: {err}") from None
+    unsigned = _model_description(spec, "{GUID}", fmi) + config_header(
+        spec, "{GUID}", sizes, functions, int(fmi)
     )
     guid = _guid(unsigned, *(files[k] for k in sorted(files)))
-    files["config.h"] = config_header(spec, guid, sizes, functions)
+    files["config.h"] = config_header(spec, guid, sizes, functions, int(fmi))
     return guid, files
 
 
@@ -146,21 +165,22 @@ def _build_one(
     functions: dict[str, tuple[ca.Function, list[str], list[str]]],
     work: Path,
     out_dir: Path,
+    fmi: str = "2",
 ) -> BuiltFmu:
     casadi_c, sizes = generate_c([f for f, _, _ in functions.values()])
     sizes["SZ_SCRATCH"] = _scratch_size(spec)
     names = {prefix: (ins, outs) for prefix, (_, ins, outs) in functions.items()}
-    guid, files = _sources(spec, model_file, casadi_c, sizes, names)
-    root = work / spec.model_identifier
+    guid, files = _sources(spec, model_file, casadi_c, sizes, names, fmi)
+    root = work / f"{spec.model_identifier}-fmi{fmi}"
     (root / "sources").mkdir(parents=True)
     for name, text in files.items():
         (root / "sources" / name).write_text(text)
-    (root / "modelDescription.xml").write_text(model_description_xml(spec, guid, ["fmu.c"]))
+    (root / "modelDescription.xml").write_text(_model_description(spec, guid, fmi))
     (root / "resources").mkdir()
     (root / "resources" / BUILD_INFO).write_text(
         json.dumps({**spec.built_from, "guid": guid}, indent=2, sort_keys=True) + "\n"
     )
-    binary_dir = root / "binaries" / fmpy.platform
+    binary_dir = root / "binaries" / FMI_LAYERS[fmi][2]
     binary_dir.mkdir(parents=True)
     _compile(
         root / "sources" / "fmu.c",
@@ -214,7 +234,7 @@ def _feedthrough(ctrl: ControllerFunctions) -> dict[str, list[str]]:
 
 def build_fmus(
     scenario: Scenario, out_dir: str | os.PathLike, model_identifier: str | None = None
-) -> FmuPaths:
+) -> FmuPaths:  # the FMI 2.0 pair
     """Write ``controller.fmu`` and ``plant.fmu`` for ``scenario`` into ``out_dir``.
 
     Raises :class:`FmuBuildError` (a :class:`VatcInputError`: one message, exit 2 in the
@@ -225,9 +245,18 @@ def build_fmus(
 
 
 def build_fmus_detailed(
-    scenario: Scenario, out_dir: str | os.PathLike, model_identifier: str | None = None
+    scenario: Scenario,
+    out_dir: str | os.PathLike,
+    model_identifier: str | None = None,
+    fmi_versions: tuple[str, ...] = ("2",),
 ) -> dict[str, tuple[Path, str]]:
-    """Like :func:`build_fmus`; returns {"controller": (path, GUID), "plant": (path, GUID)}."""
+    """Like :func:`build_fmus`; returns {"controller": (path, GUID), "plant": (path, GUID)}
+    for FMI 2.0 and {"controller-fmi3": ..., "plant-fmi3": ...} for FMI 3.0 (``fmi_versions``
+    "2", "3" or both): written as ``controller.fmu``, ``plant.fmu``, ``controller-fmi3.fmu``,
+    ``plant-fmi3.fmu``."""
+    unknown = [v for v in fmi_versions if v not in FMI_LAYERS]
+    if unknown or not fmi_versions:
+        raise VatcInputError("--fmi", "2, 3 or both", ", ".join(unknown) or "nothing")
     ctrl = ControllerFunctions(model_of(scenario.model))
     ctrl_fmu, plant_fmu = fmu_specs(scenario, ctrl, model_identifier)  # checks the identifier
     out = Path(out_dir)
@@ -248,8 +277,10 @@ def build_fmus_detailed(
     built: list[tuple[str, BuiltFmu]] = []
     with tempfile.TemporaryDirectory(prefix="vatc-fmu-") as work:
         try:
-            for role, spec, model_file, functions in jobs:
-                built.append((role, _build_one(spec, model_file, functions, Path(work), out)))
+            for fmi in fmi_versions:
+                for role, spec, model_file, functions in jobs:
+                    one = _build_one(spec, model_file, functions, Path(work), out, fmi)
+                    built.append((role + FMI_LAYERS[fmi][3], one))
         except BaseException:
             for _, b in built:
                 b.archive.unlink(missing_ok=True)

@@ -16,11 +16,14 @@ from collections.abc import Mapping, Sequence
 from vatc import __version__
 from vatc.fmu_build.model_description import number
 from vatc.fmu_build.names import c_comment, c_identifier, c_string
-from vatc.fmu_build.variables import FmuSpec, Variable
+from vatc.fmu_build.variables import FmuSpec, Variable, fmi3_variables
 
 #: Causality codes of the generated tables (used by templates/fmi2Functions.c).
 CAUSALITY_CODE = {"parameter": "CAUS_PARAMETER", "input": "CAUS_INPUT", "output": "CAUS_OUTPUT"}
 _CTYPE = {"Real": "double", "Integer": "int", "Boolean": "int"}
+#: FMI 3.0 variable kinds of the FMI3_KIND table (time is value reference 0).
+FMI3_KINDS = {"time": "KIND_TIME", "Float64": "KIND_FLOAT64", "Int32": "KIND_INT32",
+              "Enumeration": "KIND_ENUMERATION", "Boolean": "KIND_BOOLEAN"}  # fmt: skip
 
 
 class ConfigError(ValueError):
@@ -75,14 +78,33 @@ def _table(api: str, vs: list[Variable]) -> list[str]:
     return out
 
 
+def _fmi3_table(spec: FmuSpec) -> list[str]:
+    """FMI 3.0 value reference -> (kind, index of its first element in the table of its type,
+    number of elements): fmi3Get/Set copy whole arrays through it."""
+    rows = [("time", 0, 1)] + [(f.type, f.first.value_reference, len(f.elements))
+                               for f in fmi3_variables(spec)]  # fmt: skip
+    n = len(rows)
+    return [
+        *[f"#define {code} {k}" for k, code in enumerate(FMI3_KINDS.values())],
+        f"#define FMI3_N_VARIABLES {n}",
+        f"static const unsigned char FMI3_KIND[{n}] = "
+        f"{{{', '.join(FMI3_KINDS[kind] for kind, _, _ in rows)}}};",
+        f"static const unsigned FMI3_FIRST[{n}] = {{{', '.join(str(i) for _, i, _ in rows)}}};",
+        f"static const unsigned FMI3_SIZE[{n}] = {{{', '.join(str(c) for _, _, c in rows)}}};",
+        "",
+    ]
+
+
 def config_header(
     spec: FmuSpec,
     guid: str,
     sizes: Mapping[str, int],
     functions: Mapping[str, tuple[Sequence[str], Sequence[str]]],
+    fmi_version: int = 2,
 ) -> str:
     """``config.h`` of ``spec``. ``functions``: C prefix (``CTRL_OUT``) -> (input names,
-    output names) of a CasADi Function, in the order it takes them."""
+    output names) of a CasADi Function, in the order it takes them; ``fmi_version``: the FMI
+    layer fmu.c compiles (2 or 3)."""
     ident = c_identifier(spec.model_identifier)
     if ident != spec.model_identifier:
         raise ConfigError(f"modelIdentifier {spec.model_identifier!r} is not a C identifier")
@@ -97,6 +119,7 @@ def config_header(
         "",
         *[f"#define {code} {k}" for k, code in enumerate(CAUSALITY_CODE.values(), start=1)],
         "",
+        f"#define VATC_FMI_VERSION {int(fmi_version)}",
         f"#define MODEL_IDENTIFIER {ident}",
         f"#define MODEL_IDENTIFIER_STRING {c_string(ident)}",
         f"#define MODEL_GUID {c_string(guid)}",
@@ -124,5 +147,5 @@ def config_header(
     out.append("")
     for api in _CTYPE:
         out += [*_table(api, spec.of_type(api)), ""]
-    out += ["#endif", ""]
+    out += [*_fmi3_table(spec), "#endif", ""]
     return "\n".join(out)

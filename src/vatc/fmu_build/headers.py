@@ -2,7 +2,7 @@
 
 fmpy's ``c-code/fmi2Functions.h`` is the FMI 2.0.1 header with two blocks changed so that it
 always exports the functions and ignores ``FMI2_FUNCTION_PREFIX`` (fmpy builds shared
-libraries only). :func:`fmi2_header` puts the standard's two blocks back: with
+libraries only). :func:`fmi_header` puts the standard's two blocks back: with
 ``FMI2_FUNCTION_PREFIX`` defined, every fmi2 function gets the prefix and no export
 attribute (static linking of several FMUs into one program); without it, the plain names
 are exported. The other two headers are fmpy's as they are.
@@ -16,6 +16,8 @@ from pathlib import Path
 import fmpy
 
 FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+#: fmpy's FMI 3.0 headers are the standard's as they are (FMI3_FUNCTION_PREFIX honoured).
+FMI3_HEADERS = ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")
 
 # The FMI 2.0.1 standard's definitions of FMI2_Export and fmi2FullName.
 _STANDARD_EXPORT = """/*
@@ -65,8 +67,8 @@ def fmi_headers_dir() -> Path:
     return Path(fmpy.__file__).parent / "c-code"
 
 
-def fmi2_header(name: str) -> str:
-    """The text of FMI 2.0 header ``name`` as shipped in an FMU's sources/."""
+def fmi_header(name: str) -> str:
+    """The text of FMI header ``name`` as shipped in an FMU's sources/."""
     text = (fmi_headers_dir() / name).read_text()
     if name != "fmi2Functions.h" or "fmi2PasteB" in text:
         return text  # already the standard's prefix rules

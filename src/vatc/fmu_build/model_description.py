@@ -1,9 +1,11 @@
-"""``modelDescription.xml`` (FMI 2.0 co-simulation) of one :class:`~.variables.FmuSpec`,
-written with ``xml.etree.ElementTree`` (every attribute and text escaped by the library;
-free text passed through :func:`vatc.fmu_build.names.xml_text` first).
+"""``modelDescription.xml`` (FMI 2.0 or FMI 3.0 co-simulation) of one
+:class:`~.variables.FmuSpec`, written with ``xml.etree.ElementTree`` (every attribute and
+text escaped by the library; free text passed through :func:`vatc.fmu_build.names.xml_text`
+first).
 
 What the FMU was built from (:func:`vatc.fmu_build.variables.built_from`) is stored as JSON
-in ``<VendorAnnotations><Tool name="vatc"><BuiltFrom>`` (and in ``resources/``).
+in ``<VendorAnnotations><Tool name="vatc"><BuiltFrom>`` (FMI 2.0),
+``<Annotations><Annotation type="vatc"><BuiltFrom>`` (FMI 3.0), and in ``resources/``.
 """
 
 from __future__ import annotations
@@ -16,14 +18,19 @@ from vatc.control.schedules import KINDS as LAMBDA_KINDS
 from vatc.fmu_build.variables import (
     LAMBDA_KIND_TYPE,
     UNITS,
+    Fmi3Variable,
     FmuSpec,
     Variable,
     controller_spec,
+    fmi3_variables,
     plant_spec,
 )
 
 # controller_spec and plant_spec are imported from here by vatc.cosim.master
 __all__ = ["controller_spec", "model_description_xml", "number", "plant_spec"]
+
+#: FMI 3.0 value reference of the independent variable (time).
+FMI3_TIME_VR = 0
 
 #: The vendor annotation tool name under which vatc stores what the FMU was built from.
 TOOL = "vatc"
@@ -88,27 +95,28 @@ def _scalar_variable(parent: ET.Element, v: Variable) -> None:
     )
 
 
-def model_description_xml(spec: FmuSpec, guid: str, source_files: list[str]) -> str:
-    """modelDescription.xml (FMI 2.0 co-simulation) for ``spec``."""
-    root = ET.Element(
-        "fmiModelDescription",
-        {
-            "fmiVersion": "2.0",
-            "modelName": spec.model_name,
-            "guid": guid,
-            "description": spec.description,
-            "generationTool": f"vatc {__version__} (CasADi code generation)",
-            "variableNamingConvention": "structured",
-            "numberOfEventIndicators": "0",
-        },
-    )
-    _co_simulation(root, spec, source_files)
+def _root(spec: FmuSpec, version: str, token: tuple[str, str]) -> ET.Element:
+    attrs = {
+        "fmiVersion": version,
+        "modelName": spec.model_name,
+        token[0]: token[1],
+        "description": spec.description,
+        "generationTool": f"vatc {__version__} (CasADi code generation)",
+        "variableNamingConvention": "structured",
+    }
+    return ET.Element("fmiModelDescription", attrs)
+
+
+def _units_types_categories(root: ET.Element, spec: FmuSpec, enumeration: tuple) -> None:
+    """UnitDefinitions, TypeDefinitions, LogCategories, DefaultExperiment (both versions).
+    ``enumeration``: the (type element, item parent) tags of the λ kind enumeration."""
     units = _sub(root, "UnitDefinitions")
     for u in sorted({v.unit for v in spec.variables if v.unit}):
         _sub(_sub(units, "Unit", name=u), "BaseUnit", **{k: str(e) for k, e in UNITS[u].items()})
     if any(v.type == "Enumeration" for v in spec.variables):
-        enum = _sub(_sub(_sub(root, "TypeDefinitions"), "SimpleType", name=LAMBDA_KIND_TYPE),
-                    "Enumeration")  # fmt: skip
+        enum = _sub(_sub(root, "TypeDefinitions"), enumeration[0], name=LAMBDA_KIND_TYPE)
+        if enumeration[1]:
+            enum = _sub(enum, enumeration[1])
         for i, kind in enumerate(LAMBDA_KINDS, start=1):
             _sub(enum, "Item", name=kind, value=str(i))
     categories = _sub(root, "LogCategories")
@@ -116,9 +124,26 @@ def model_description_xml(spec: FmuSpec, guid: str, source_files: list[str]) -> 
         _sub(categories, "Category", name=name, description=text)
     start, stop, step = map(number, spec.default_experiment)
     _sub(root, "DefaultExperiment", startTime=start, stopTime=stop, stepSize=step)
+
+
+def _built_from(parent: ET.Element, spec: FmuSpec) -> None:
+    node = _sub(parent, "BuiltFrom", format="json")
+    node.text = json.dumps(spec.built_from, sort_keys=True)
+
+
+def _text(root: ET.Element) -> str:
+    ET.indent(root, space="  ")
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, "unicode") + "\n"
+
+
+def model_description_xml(spec: FmuSpec, guid: str, source_files: list[str]) -> str:
+    """modelDescription.xml (FMI 2.0 co-simulation) for ``spec``."""
+    root = _root(spec, "2.0", ("guid", guid))
+    root.set("numberOfEventIndicators", "0")
+    _co_simulation(root, spec, source_files)
+    _units_types_categories(root, spec, ("SimpleType", "Enumeration"))
     if spec.built_from:
-        tool = _sub(_sub(root, "VendorAnnotations"), "Tool", name=TOOL)
-        _sub(tool, "BuiltFrom", format="json").text = json.dumps(spec.built_from, sort_keys=True)
+        _built_from(_sub(_sub(root, "VendorAnnotations"), "Tool", name=TOOL), spec)
     variables = _sub(root, "ModelVariables")
     index = {}
     for k, v in enumerate(spec.variables, start=1):
@@ -134,15 +159,72 @@ def model_description_xml(spec: FmuSpec, guid: str, source_files: list[str]) -> 
     block = _sub(structure, "InitialUnknowns")
     for v in outputs:
         _sub(block, "Unknown", index=str(index[v.name]))
-    ET.indent(root, space="  ")
-    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, "unicode") + "\n"
+    return _text(root)
+
+
+def _fmi3_variable(parent: ET.Element, f: Fmi3Variable) -> None:
+    v = f.first
+    starts = [e.start for e in f.elements]
+    node = _sub(
+        parent,
+        f.type,
+        name=f.name,
+        valueReference=str(f.value_reference),
+        description=f.description,
+        causality=v.causality,
+        variability=v.variability,
+        initial=v.initial,
+        declaredType=LAMBDA_KIND_TYPE if v.type == "Enumeration" else None,
+        unit=v.unit,
+        min=None if v.minimum is None else number(v.minimum),
+        max=None if v.maximum is None else number(v.maximum),
+        start=None if starts[0] is None else " ".join(number(x) for x in starts),
+    )
+    for size in f.shape:
+        _sub(node, "Dimension", start=str(size))
+
+
+def model_description_xml3(spec: FmuSpec, token: str) -> str:
+    """modelDescription.xml (FMI 3.0 co-simulation) for ``spec``: Float64, Int32, Boolean and
+    Enumeration variables, blocks as arrays where they fit (:func:`fmi3_variables`)."""
+    root = _root(spec, "3.0", ("instantiationToken", token))
+    _sub(
+        root,
+        "CoSimulation",
+        modelIdentifier=spec.model_identifier,
+        canHandleVariableCommunicationStepSize="true",
+        canGetAndSetFMUState="true",
+        canSerializeFMUState="true",
+    )
+    _units_types_categories(root, spec, ("EnumerationType", None))
+    variables = _sub(root, "ModelVariables")
+    _sub(variables, "Float64", name="time", valueReference=str(FMI3_TIME_VR),
+         causality="independent", variability="continuous",
+         description="simulation time")  # fmt: skip
+    fmi3 = fmi3_variables(spec)
+    vr_of = {e.name: f.value_reference for f in fmi3 for e in f.elements}
+    for f in fmi3:
+        _fmi3_variable(variables, f)
+    structure = _sub(root, "ModelStructure")
+    outputs = [f for f in fmi3 if f.first.causality == "output"]
+    for f in outputs:
+        deps = sorted({vr_of[d] for e in f.elements for d in spec.dependencies.get(e.name, [])})
+        _sub(structure, "Output", valueReference=str(f.value_reference),
+             dependencies=" ".join(map(str, deps)))  # fmt: skip
+    for f in outputs:
+        _sub(structure, "InitialUnknown", valueReference=str(f.value_reference))
+    if spec.built_from:
+        _built_from(_sub(_sub(root, "Annotations"), "Annotation", type=TOOL), spec)
+    return _text(root)
 
 
 def read_built_from(xml_text: str) -> dict | None:
     """The ``BuiltFrom`` annotation of a modelDescription.xml, or None if it has none."""
     root = ET.fromstring(xml_text)
-    for tool in root.iterfind("VendorAnnotations/Tool"):
+    tools = [(t.get("name"), t) for t in root.iterfind("VendorAnnotations/Tool")]
+    tools += [(a.get("type"), a) for a in root.iterfind("Annotations/Annotation")]
+    for name, tool in tools:
         node = tool.find("BuiltFrom")
-        if tool.get("name") == TOOL and node is not None and node.text:
+        if name == TOOL and node is not None and node.text:
             return json.loads(node.text)
     return None

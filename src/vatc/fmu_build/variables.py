@@ -73,6 +73,8 @@ class Variable:
     minimum: float | int | None = None
     maximum: float | int | None = None
     value_reference: int = -1
+    #: the description of the whole block (an FMI 3.0 array), "" for a scalar
+    block_description: str = ""
 
     @property
     def variability(self) -> str:
@@ -125,10 +127,12 @@ def _array(
 ) -> list[Variable]:
     """block[1] … block[size]. ``description`` is formatted with i (1-based) and p = of[i - 1]
     (e.g. the unknown parameter of theta_hat[i]); ``starts`` and ``units`` are per element."""
+    whole = description.format(i="_i", p=None if of is None else ", ".join(of))
     return [
         Variable(
             name=f"{block}[{i}]",
             block=block,
+            block_description=whole,
             description=description.format(i=i, p=None if of is None else of[i - 1]),
             start=None if starts is None else starts[i - 1],
             **({} if units is None else {"unit": units[i - 1]}),
@@ -418,3 +422,55 @@ def built_from(scenario: Scenario, role: str) -> dict[str, Any]:
         "structure": arm_structure(arm),
         "parameter_values": {k: float(v) for k, v in arm.parameter_values().items()},
     }
+
+
+# -- FMI 3.0: blocks of equal elements become arrays --------------------------------------
+#: The FMI 3.0 type of each FMI 2.0 type.
+FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Enumeration": "Enumeration",
+              "Boolean": "Boolean"}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Fmi3Variable:
+    """One FMI 3.0 variable: a block of ``elements`` (an array if ``shape``), vr from 1 (0 is
+    the independent variable time)."""
+
+    name: str
+    value_reference: int
+    elements: tuple[Variable, ...]
+    shape: tuple[int, ...] = ()
+
+    @property
+    def first(self) -> Variable:
+        return self.elements[0]
+
+    @property
+    def type(self) -> str:
+        return FMI3_TYPES[self.first.type]
+
+    @property
+    def description(self) -> str:
+        return self.first.block_description if self.shape else self.first.description
+
+
+def _fits_array(elements: list[Variable]) -> bool:
+    """A block (even of one element) is one FMI 3.0 array when its elements differ only in
+    name and start, so that its name does not depend on the arm."""
+    keys = {(v.type, v.causality, v.unit, v.minimum, v.maximum) for v in elements}
+    return len(keys) == 1 and all(v.name.endswith("]") for v in elements)
+
+
+def fmi3_variables(spec: FmuSpec) -> list[Fmi3Variable]:
+    """The FMI 3.0 variables of ``spec``: each block an array where it fits (same type,
+    causality, unit and bounds: q, tau, gamma, ...), else its elements as scalars (e.g. the
+    θ̂ of unknowns with different units)."""
+    blocks: dict[str, list[Variable]] = {}
+    for v in spec.variables:
+        blocks.setdefault(v.block or v.name, []).append(v)
+    out: list[Fmi3Variable] = []
+    for name, elements in blocks.items():
+        if _fits_array(elements):
+            out.append(Fmi3Variable(name, len(out) + 1, tuple(elements), (len(elements),)))
+        else:
+            out += [Fmi3Variable(v.name, len(out) + 1 + k, (v,)) for k, v in enumerate(elements)]
+    return out

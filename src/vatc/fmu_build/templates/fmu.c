@@ -1,11 +1,13 @@
 /* vatc FMU: the single translation unit (unity build) listed in modelDescription.xml.
    casadi_functions.c: the CasADi-generated equations; model.c: the model file;
-   fmi2Functions.c: the FMI 2.0 layer (with fmuCommon.c). Build on any platform, e.g.
+   fmi2Functions.c or fmi3Functions.c: the FMI 2.0 or 3.0 layer (config.h says which; both
+   on fmuCommon.c). Build on any platform, e.g.
      cc -O2 -shared -fPIC -I. fmu.c -o <modelIdentifier>.so -lm
    or with the CMakeLists.txt beside it, or `fmpy compile`. Only the fmi2 functions are
    exported: every other function is static, or (the CasADi helpers) carries the per-FMU
-   prefix of config.h and hidden visibility. With -DFMI2_FUNCTION_PREFIX=<prefix>_ the fmi2
-   functions are <prefix>_fmi2DoStep etc., so that several FMUs link into one program. */
+   prefix of config.h and hidden visibility. With -DFMI2_FUNCTION_PREFIX=<prefix>_ (FMI 3.0:
+   -DFMI3_FUNCTION_PREFIX=<prefix>_) the FMI functions are <prefix>_fmi2DoStep etc., so that
+   several FMUs link into one program. */
 #include "config.h"
 
 #include <math.h>
@@ -36,4 +38,8 @@ __asm__(".symver pow,pow@" VATC_GLIBC_BASE);
 #endif
 
 #include "model.c"
+#if VATC_FMI_VERSION == 3
+#include "fmi3Functions.c"
+#else
 #include "fmi2Functions.c"
+#endif
