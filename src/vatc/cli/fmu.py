@@ -9,7 +9,7 @@ from vatc.cli.render import echo_json
 
 @click.group()
 def fmu() -> None:
-    """Export the controller and the plant as FMI 2.0 co-simulation FMUs."""
+    """Export the controller and the plant as FMI 2.0 and 3.0 co-simulation FMUs."""
 
 
 @fmu.command()
@@ -30,23 +30,35 @@ def fmu() -> None:
     help="Base of the modelIdentifiers, NAME_controller and NAME_plant (a C identifier; "
     "default vatc_<scenario name>).",
 )
+@click.option(
+    "--fmi",
+    "fmi",
+    type=click.Choice(["2", "3", "both"]),
+    default="both",
+    show_default=True,
+    help="FMI version: controller.fmu, plant.fmu (2.0) and/or controller-fmi3.fmu, "
+    "plant-fmi3.fmu (3.0).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the paths and GUIDs as JSON.")
-def build(scenario: str | None, out_dir: str, model_identifier: str | None, as_json: bool) -> None:
-    """Build controller.fmu and plant.fmu for SCENARIO (default: paper).
+def build(
+    scenario: str | None, out_dir: str, model_identifier: str | None, fmi: str, as_json: bool
+) -> None:
+    """Build controller.fmu and plant.fmu for SCENARIO (default: paper), FMI 2.0 and 3.0.
 
     The controller is (11)-(12) with the scenario's gains, schedule and reference as start
     values; the plant is the true arm (with [plant] deviations). Needs a C compiler
-    ($CC, else cc). Existing files are replaced only when both FMUs have compiled.
+    ($CC, else cc). Existing files are replaced only when every FMU has compiled.
     """
     from vatc.fmu_build.builder import build_fmus_detailed
     from vatc.scenarios import load_scenario
 
-    built = build_fmus_detailed(load_scenario(scenario), out_dir, model_identifier)
+    versions = ("2", "3") if fmi == "both" else (fmi,)
+    built = build_fmus_detailed(load_scenario(scenario), out_dir, model_identifier, versions)
     if as_json:
         echo_json({role: {"path": str(p), "guid": g} for role, (p, g) in built.items()})
         return
     for role, (path, guid) in built.items():
-        click.echo(f"{role:10s} {path}  {guid}")
+        click.echo(f"{role:15s} {path}  {guid}")
 
 
 @fmu.command()

@@ -42,6 +42,43 @@ _SET_GET = ctypes.CFUNCTYPE(
 _DO_STEP = ctypes.CFUNCTYPE(
     ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int
 )
+# FMI 3.0: fmi3Set/GetFloat64(instance, vrs, nvr, values, nValues), fmi3DoStep with outputs
+_SET_GET3 = ctypes.CFUNCTYPE(
+    ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p,
+    ctypes.c_size_t,
+)  # fmt: skip
+_DO_STEP3 = ctypes.CFUNCTYPE(
+    ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_bool,
+    ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Element:
+    """One element of an FMI 3.0 variable, named as in FMI 2.0 (``q[1]``): the master and
+    the checks address elements; the FMI 3.0 calls address whole arrays."""
+
+    name: str
+    causality: str
+    type: str
+    valueReference: int  # of the whole variable  # noqa: N815 (fmpy's attribute name)
+    index: int  # 0-based element of the array (0 for a scalar)
+    size: int  # elements of the whole variable
+    start: str | None
+
+
+def _fmi3_elements(md: object) -> dict[str, Element]:
+    """{element name: Element} of an FMI 3.0 model description (arrays as ``name[k]``)."""
+    out: dict[str, Element] = {}
+    for v in md.modelVariables:  # type: ignore[attr-defined]
+        sizes = [int(d.start) for d in getattr(v, "dimensions", []) or [] if d.start]
+        size = sizes[0] if len(sizes) == 1 else 1
+        starts = str(v.start).split() if v.start is not None else None
+        for k in range(size):
+            name = f"{v.name}[{k + 1}]" if sizes else v.name
+            start = starts[k] if starts and len(starts) == size else (starts or [None])[0]
+            out[name] = Element(name, v.causality, v.type, v.valueReference, k, size, start)
+    return out
 
 
 def status_name(status: int) -> str:
@@ -155,10 +192,15 @@ def _shared_callbacks() -> fmi2CallbackFunctions:
 
 
 class LoadedFmu:
-    """One FMI 2.0 co-simulation FMU, extracted, instantiated with fmpy's ``FMU2Slave``.
+    """One FMI 2.0 or 3.0 co-simulation FMU, extracted, instantiated with fmpy's
+    ``FMU2Slave`` or ``FMU3Slave``.
+
+    For FMI 3.0 the element names of FMI 2.0 (``q[1]``) address the elements of its arrays:
+    :meth:`value_references` returns element references the loop passes back to
+    :attr:`set_real`/:attr:`get_real`, which call ``fmi3Set/GetFloat64`` on the whole arrays.
 
     Checks on load (each a one-line :class:`VatcInputError`): the file exists, is an FMU (a zip
-    with ``modelDescription.xml``), is FMI 2.0 co-simulation, and has the ``inputs`` and
+    with ``modelDescription.xml``), is FMI 2.0 or 3.0 co-simulation, and has the ``inputs`` and
     ``outputs`` the master needs, with that causality. The FMU's log messages go to
     :attr:`messages` (the last ones) instead of stdout.
     """
@@ -180,6 +222,7 @@ class LoadedFmu:
         self.instance_name = f"{role}#{next(_INSTANCES)}"
         self._dir: str | None = None
         self.fmu = None
+        self.fmi3 = False
         if not self.path.is_file():
             raise VatcInputError(option, "the path of an existing .fmu file", str(path))
         if not zipfile.is_zipfile(self.path):
@@ -193,18 +236,28 @@ class LoadedFmu:
             raise VatcInputError(
                 option, "an FMU with a readable modelDescription.xml", f"{path}: {reason}"
             ) from None
-        if md.fmiVersion != "2.0" or md.coSimulation is None:
+        if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
             raise VatcInputError(
-                option, "an FMI 2.0 co-simulation FMU", f"{path}: FMI {md.fmiVersion}"
+                option,
+                "an FMI 2.0 or 3.0 co-simulation FMU",
+                f"{path}: FMI {md.fmiVersion}" + ("" if md.coSimulation else ", no co-simulation"),
             )
         self.model_description = md
+        self.fmi3 = md.fmiVersion == "3.0"
         self.option = option
         self.built_from = _read_built_from(self.path)
-        self.variables = {v.name: v for v in md.modelVariables}
+        self._groups: dict[int, tuple[ctypes.Array, int]] = {}
+        if self.fmi3:
+            self.variables = _fmi3_elements(md)
+        else:
+            self.variables = {v.name: v for v in md.modelVariables}
         self._check_variables(inputs, "input", option)
         self._check_variables(outputs, "output", option)
 
         self._dir = tempfile.mkdtemp(prefix=f"vatc-{role}-")
+        if self.fmi3:
+            self._open_fmi3(md, option)
+            return
         try:
             fmpy.extract(str(self.path), self._dir)
             self.fmu = FMU2Slave(
@@ -233,6 +286,58 @@ class LoadedFmu:
         self.get_real = _SET_GET(("fmi2GetReal", dll))
         self.do_step = _DO_STEP(("fmi2DoStep", dll))
 
+    def _open_fmi3(self, md: object, option: str) -> None:
+        """Extract, load and instantiate an FMI 3.0 FMU; bind the calls the loop makes."""
+        import fmpy
+        from fmpy.fmi3 import FMU3Slave
+
+        assert self._dir is not None
+        try:
+            fmpy.extract(str(self.path), self._dir)
+            self.fmu = FMU3Slave(
+                guid=md.guid,  # type: ignore[attr-defined]
+                unzipDirectory=self._dir,
+                modelIdentifier=md.coSimulation.modelIdentifier,  # type: ignore[attr-defined]
+                instanceName=self.instance_name,
+            )
+        except Exception as err:
+            self.close()
+            raise VatcInputError(
+                option, "an FMU with a binary for this platform", f"{self.path}: {err}"
+            ) from None
+
+        def log(env: object, status: int, category: bytes, message: bytes) -> None:
+            self.messages.append((status_name(status), message.decode("utf-8", "replace")))
+
+        try:
+            self.fmu.instantiate(loggingOn=False, logMessage=log)
+        except Exception as err:
+            self.close()
+            raise VatcInputError(
+                option, "an FMU that instantiates", f"{self.path}: {err}"
+            ) from None
+        self.component = int(self.fmu.component)
+        dll = self.fmu.dll
+        set3, get3 = _SET_GET3(("fmi3SetFloat64", dll)), _SET_GET3(("fmi3GetFloat64", dll))
+        step3 = _DO_STEP3(("fmi3DoStep", dll))
+        # fmi3DoStep's outputs: kept alive with the instance (the loop passes their addresses)
+        self._step_outputs = flags, last = (ctypes.c_bool * 3)(), ctypes.c_double()
+        groups = self._groups
+        event, terminate, early = (ctypes.addressof(flags) + k for k in range(3))
+
+        def set_real(c: int, vr: int, n: int, values: int) -> int:
+            vrs, nvr = groups[vr]
+            return set3(c, vrs, nvr, values, n)
+
+        def get_real(c: int, vr: int, n: int, values: int) -> int:
+            vrs, nvr = groups[vr]
+            return get3(c, vrs, nvr, values, n)
+
+        def do_step(c: int, t: float, h: float, no_set: int) -> int:
+            return step3(c, t, h, bool(no_set), event, terminate, early, ctypes.addressof(last))
+
+        self.set_real, self.get_real, self.do_step = set_real, get_real, do_step
+
     def _check_variables(self, names: Sequence[str], causality: str, option: str) -> None:
         missing = [v for v in names if v not in self.variables]
         if missing:
@@ -260,14 +365,37 @@ class LoadedFmu:
             )
 
     def value_references(self, names: Sequence[str]) -> np.ndarray:
-        """The value references of ``names`` as a C array of fmi2ValueReference (uint32)."""
-        return np.array([self.variables[v].valueReference for v in names], dtype=np.uint32)
+        """The value references of ``names`` as a C array of fmi2ValueReference (uint32).
+
+        FMI 3.0: ``names`` must cover whole arrays, in order; the returned array (kept alive
+        by the caller) is the key under which :attr:`set_real`/:attr:`get_real` find the
+        arrays' value references.
+        """
+        vrs = np.array([self.variables[v].valueReference for v in names], dtype=np.uint32)
+        if self.fmi3:
+            whole: list[int] = []
+            k = 0
+            while k < len(names):
+                e = self.variables[names[k]]
+                run = [self.variables[x] for x in names[k : k + e.size]]
+                if (
+                    e.index != 0
+                    or [x.index for x in run] != list(range(e.size))
+                    or any(x.valueReference != e.valueReference for x in run)
+                ):
+                    raise ValueError(f"{names[k]}: the names do not cover whole FMI 3.0 arrays")
+                whole.append(e.valueReference)
+                k += e.size
+            self._groups[vrs.ctypes.data] = ((ctypes.c_uint32 * len(whole))(*whole), len(whole))
+        return vrs
 
     def set_parameters(self, values: dict[str, float | int | bool]) -> list[str]:
         """Set those of ``values`` that are parameters of this FMU, by their declared type.
 
         Called after instantiation, before initialisation (FMI 2.0: fixed parameters).
         """
+        if self.fmi3:
+            return self._set_parameters3(values)
         done = []
         for name, value in values.items():
             var = self.variables.get(name)
@@ -289,6 +417,40 @@ class LoadedFmu:
             done.append(name)
         return done
 
+    def _set_parameters3(self, values: dict[str, float | int | bool]) -> list[str]:
+        """FMI 3.0: whole arrays, the elements not in ``values`` at their start values."""
+        arrays: dict[int, list] = {}
+        kinds: dict[int, str] = {}
+        done = []
+        for name, value in values.items():
+            e = self.variables.get(name)
+            if e is None or e.causality != "parameter":
+                continue
+            if e.valueReference not in arrays:
+                same = sorted(
+                    (x for x in self.variables.values() if x.valueReference == e.valueReference),
+                    key=lambda x: x.index,
+                )
+                arrays[e.valueReference] = [x.start for x in same]
+                kinds[e.valueReference] = e.type
+            arrays[e.valueReference][e.index] = value
+            done.append(name)
+        setters = {"Float64": ("setFloat64", float), "Int32": ("setInt32", int),
+                   "Enumeration": ("setInt64", int), "Boolean": ("setBoolean", None)}  # fmt: skip
+        for vr, elements in arrays.items():
+            method, convert = setters[kinds[vr]]
+            if convert is None:
+                items = [x in (True, "true", "1", 1) for x in elements]
+            else:
+                items = [convert(float(x)) if convert is int else convert(x) for x in elements]
+            try:
+                getattr(self.fmu, method)([vr], items)
+            except Exception as err:
+                status = int(getattr(err, "status", 3))
+                raise FmuCallError(self.fault(status, f"fmi3{method[0].upper()}{method[1:]}",
+                                              0.0)) from None  # fmt: skip
+        return done
+
     def last_message(self) -> str:
         """The FMU's most recent log message of status warning or worse (else the last one)."""
         for label, text in reversed(self.messages):
@@ -302,8 +464,15 @@ class LoadedFmu:
         )
 
     def initialize(self, start: float, stop: float) -> None:
-        """fmi2SetupExperiment, then enter and exit initialisation mode."""
-        for call, fn in (
+        """fmi2SetupExperiment, then enter and exit initialisation mode (FMI 3.0: enter with
+        the start and stop time, exit)."""
+        calls = (
+            (
+                "fmi3EnterInitializationMode",
+                lambda: self.fmu.enterInitializationMode(startTime=start, stopTime=stop),
+            ),
+            ("fmi3ExitInitializationMode", lambda: self.fmu.exitInitializationMode()),
+        ) if self.fmi3 else (
             (
                 "fmi2SetupExperiment",
                 lambda: self.fmu.fmi2SetupExperiment(self.fmu.component, 0, 0.0, start, 1, stop),
@@ -316,7 +485,8 @@ class LoadedFmu:
                 "fmi2ExitInitializationMode",
                 lambda: self.fmu.fmi2ExitInitializationMode(self.fmu.component),
             ),
-        ):
+        )  # fmt: skip
+        for call, fn in calls:
             try:
                 fn()
             except Exception as err:
@@ -329,7 +499,10 @@ class LoadedFmu:
         if fmu is not None:
             if getattr(fmu, "component", None):
                 try:
-                    fmu.fmi2Terminate(fmu.component)
+                    if self.fmi3:
+                        fmu.terminate()
+                    else:
+                        fmu.fmi2Terminate(fmu.component)
                 except Exception:
                     pass  # a faulted FMU may refuse: free it anyway
                 try:
