@@ -41,6 +41,31 @@ def paper_fmus(tmp_path_factory) -> Built:
     return _build(load_scenario("paper"), tmp_path_factory.mktemp("paper_fmus"))
 
 
+@dataclass
+class Built3:
+    scenario: Scenario
+    controller: Path  # .fmu (FMI 3.0)
+    plant: Path
+    controller_dir: Path
+    plant_dir: Path
+    guids: dict
+    fmi2: Built  # the FMI 2.0 units of the same build
+
+
+@pytest.fixture(scope="session")
+def fmi3_fmus(tmp_path_factory) -> Built3:
+    """The FMI 3.0 and 2.0 units of ``paper`` from one build."""
+    root = tmp_path_factory.mktemp("fmi3_fmus")
+    sc = load_scenario("paper")
+    built = build_fmus_detailed(sc, root / "out", fmi_versions=("2", "3"))
+    (c2, g1), (p2, g2) = built["controller"], built["plant"]
+    (c3, g3), (p3, g4) = built["controller-fmi3"], built["plant-fmi3"]
+    fmi2 = Built(sc, c2, p2, unzip(c2, root / "c2"), unzip(p2, root / "p2"),
+                 {"controller": g1, "plant": g2})  # fmt: skip
+    return Built3(sc, c3, p3, unzip(c3, root / "c3"), unzip(p3, root / "p3"),
+                  {"controller": g3, "plant": g4}, fmi2)  # fmt: skip
+
+
 @pytest.fixture(scope="session")
 def literal_fmus(tmp_path_factory) -> Built:
     """``paper-literal`` (the arm upright: gravity at 180°) under paper's modelIdentifiers."""
