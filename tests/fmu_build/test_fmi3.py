@@ -157,8 +157,9 @@ def test_fmi3_binaries_export_only_fmi3_and_need_glibc_2_17(fmi3_fmus):
 def test_fmi3_sources_honour_the_function_prefix(fmi3_fmus, tmp_path):
     src = fmi3_fmus.controller_dir / "sources"
     obj = tmp_path / "c.o"
-    subprocess.run(["cc", "-O2", "-c", "-DFMI3_FUNCTION_PREFIX=ctl_", f"-I{src}",
-                    str(src / "fmu.c"), "-o", str(obj)], check=True, capture_output=True)  # fmt: skip
+    cmd = ["cc", "-O2", "-c", "-DFMI3_FUNCTION_PREFIX=ctl_", f"-I{src}", str(src / "fmu.c"),
+           "-o", str(obj)]  # fmt: skip
+    subprocess.run(cmd, check=True, capture_output=True)
     names = subprocess.run(["nm", "-g", "--defined-only", str(obj)], capture_output=True,
                            text=True, check=True).stdout.split()[2::3]  # fmt: skip
     assert "ctl_fmi3DoStep" in names
