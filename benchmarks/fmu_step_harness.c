@@ -14,6 +14,9 @@
        state, a corrupted serialized state, NaN, a negative step); prints q, theta_hat at the
        end and exits 1 on any unexpected status. Used under valgrind by
        scripts/valgrind_fmu.sh.
+   loop3 CONTROLLER.so CTOKEN PLANT.so PTOKEN STEPS N CQ CDQ CTAU CTHETA PTAU PQ PDQ
+       the same for the FMI 3.0 units (fmi3 calls; the value references name whole arrays,
+       as benchmarks/harness_wiring.py --fmi3 reads them).
    Built with -DHARNESS_STATIC -DCTRL_PREFIX=<c>_ -DPLANT_PREFIX=<p>_ and linked with the
    two FMUs' sources compiled with -DFMI2_FUNCTION_PREFIX=<c>_ and <p>_ (one program, no
    dlopen), `loop` runs the same closed loop on the statically linked FMUs (the .so and
@@ -29,6 +32,7 @@
 #include <math.h>
 
 #include "fmi2Functions.h"
+#include "fmi3Functions.h"
 
 typedef struct {
     void *dll;
@@ -134,8 +138,8 @@ static void load(Fmu *f, const char *path, const char *guid, const char *name, i
 
 #define CHECK(call, expected)                                                     \
     do {                                                                          \
-        fmi2Status st_ = (call);                                                  \
-        if (st_ != (expected)) {                                                  \
+        int st_ = (int)(call); /* fmi2Status or fmi3Status: the same values */    \
+        if (st_ != (int)(expected)) {                                             \
             fprintf(stderr, "%s:%d: %s returned %d\n", __FILE__, __LINE__, #call, \
                     (int)st_);                                                    \
             return 1;                                                             \
@@ -319,13 +323,156 @@ static int loop(int argc, char **argv) {
     return 0;
 }
 
+/* ---- FMI 3.0 ---------------------------------------------------------------------------- */
+#define FMI3_CALLS(X)                                                                     \
+    X(instantiate, fmi3InstantiateCoSimulation) X(freeInstance, fmi3FreeInstance)         \
+    X(enterInit, fmi3EnterInitializationMode) X(exitInit, fmi3ExitInitializationMode)     \
+    X(terminate, fmi3Terminate) X(setFloat64, fmi3SetFloat64) X(getFloat64, fmi3GetFloat64) \
+    X(doStep, fmi3DoStep) X(getState, fmi3GetFMUState) X(setState, fmi3SetFMUState)       \
+    X(freeState, fmi3FreeFMUState) X(stateSize, fmi3SerializedFMUStateSize)               \
+    X(serialize, fmi3SerializeFMUState) X(deserialize, fmi3DeserializeFMUState)
+
+typedef struct {
+    void *dll;
+#define FIELD3(field, name) name##TYPE *field;
+    FMI3_CALLS(FIELD3)
+    fmi3Instance c;
+} Fmu3;
+
+static void logger3(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category,
+                    fmi3String message) {
+    (void)env;
+    if (!quiet) fprintf(stderr, "[fmi3] %d %s: %s\n", (int)status, category, message);
+}
+
+static void load3(Fmu3 *f, const char *path, const char *token, const char *name) {
+    f->dll = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!f->dll) {
+        fprintf(stderr, "dlopen %s: %s\n", path, dlerror());
+        exit(2);
+    }
+#define BIND3(field, name) f->field = (name##TYPE *)sym(f->dll, #name);
+    FMI3_CALLS(BIND3)
+    f->c = f->instantiate(name, token, "/tmp/", fmi3False, fmi3False, fmi3False, fmi3False, NULL,
+                          0, NULL, logger3, NULL);
+    if (!f->c) {
+        fprintf(stderr, "fmi3InstantiateCoSimulation of %s failed\n", path);
+        exit(2);
+    }
+}
+
+typedef struct {
+    int n;
+    fmi3ValueReference cx[2], ctau, cth, ptau, px[2];
+} Wiring3;
+
+static int step3(Fmu3 *f, double t, double h) {
+    fmi3Boolean event, stop, early;
+    fmi3Float64 last;
+    return f->doStep(f->c, t, h, fmi3True, &event, &stop, &early, &last);
+}
+
+static int closed_loop3(Fmu3 *ctrl, Fmu3 *plant, const Wiring3 *w, long first, long last,
+                        double h) {
+    double x[32], tau[16];
+    long i;
+    for (i = first; i < last; i++) {
+        CHECK(plant->getFloat64(plant->c, w->px, 2, x, 2 * w->n), fmi3OK);
+        CHECK(ctrl->setFloat64(ctrl->c, w->cx, 2, x, 2 * w->n), fmi3OK);
+        CHECK(ctrl->getFloat64(ctrl->c, &w->ctau, 1, tau, w->n), fmi3OK);
+        CHECK(plant->setFloat64(plant->c, &w->ptau, 1, tau, w->n), fmi3OK);
+        CHECK(step3(ctrl, i * h, h), fmi3OK);
+        CHECK(step3(plant, i * h, h), fmi3OK);
+    }
+    return 0;
+}
+
+static int loop3(int argc, char **argv) {
+    Fmu3 ctrl, plant;
+    Wiring3 w;
+    long steps;
+    int k;
+    double h = 1e-3, x_after[32], x_replay[32], theta, theta_replay, nan_value = NAN;
+    fmi3FMUState saved = NULL, copy = NULL, foreign = NULL;
+    size_t size;
+    fmi3Byte *blob;
+    if (argc != 15) return 2;
+    steps = atol(argv[6]);
+    w.n = atoi(argv[7]);
+    if (w.n < 1 || w.n > 16) return 2;
+    w.cx[0] = (fmi3ValueReference)atol(argv[8]);
+    w.cx[1] = (fmi3ValueReference)atol(argv[9]);
+    w.ctau = (fmi3ValueReference)atol(argv[10]);
+    w.cth = (fmi3ValueReference)atol(argv[11]);
+    w.ptau = (fmi3ValueReference)atol(argv[12]);
+    w.px[0] = (fmi3ValueReference)atol(argv[13]);
+    w.px[1] = (fmi3ValueReference)atol(argv[14]);
+    load3(&ctrl, argv[2], argv[3], "controller");
+    load3(&plant, argv[4], argv[5], "plant");
+    CHECK(ctrl.enterInit(ctrl.c, fmi3False, 0.0, 0.0, fmi3False, 0.0), fmi3OK);
+    CHECK(plant.enterInit(plant.c, fmi3False, 0.0, 0.0, fmi3False, 0.0), fmi3OK);
+    CHECK(ctrl.exitInit(ctrl.c), fmi3OK);
+    CHECK(plant.exitInit(plant.c), fmi3OK);
+    if (closed_loop3(&ctrl, &plant, &w, 0, steps / 2, h)) return 1;
+    CHECK(ctrl.getState(ctrl.c, &saved), fmi3OK);
+    CHECK(plant.getState(plant.c, &copy), fmi3OK);
+    if (closed_loop3(&ctrl, &plant, &w, steps / 2, steps, h)) return 1;
+    CHECK(plant.getFloat64(plant.c, w.px, 2, x_after, 2 * w.n), fmi3OK);
+    CHECK(ctrl.getFloat64(ctrl.c, &w.cth, 1, &theta, 1), fmi3OK);
+    /* replay the second half, the controller's state through serialization */
+    CHECK(ctrl.stateSize(ctrl.c, saved, &size), fmi3OK);
+    blob = (fmi3Byte *)malloc(size);
+    CHECK(ctrl.serialize(ctrl.c, saved, blob, size), fmi3OK);
+    CHECK(ctrl.freeState(ctrl.c, &saved), fmi3OK);
+    CHECK(ctrl.deserialize(ctrl.c, blob, size, &saved), fmi3OK);
+    CHECK(ctrl.setState(ctrl.c, saved), fmi3OK);
+    CHECK(plant.setState(plant.c, copy), fmi3OK);
+    if (closed_loop3(&ctrl, &plant, &w, steps / 2, steps, h)) return 1;
+    CHECK(plant.getFloat64(plant.c, w.px, 2, x_replay, 2 * w.n), fmi3OK);
+    CHECK(ctrl.getFloat64(ctrl.c, &w.cth, 1, &theta_replay, 1), fmi3OK);
+    if (memcmp(x_after, x_replay, 2 * w.n * sizeof(double)) != 0 || theta != theta_replay) {
+        fprintf(stderr, "FMI 3.0 replay from the saved FMU state differs\n");
+        return 1;
+    }
+    /* misuse: each returns fmi3Error, nothing crashes or leaks */
+    quiet = 1;
+    CHECK(ctrl.setFloat64(ctrl.c, &w.ctau, 1, &nan_value, 1), fmi3Error); /* output, 1 of n */
+    CHECK(ctrl.setState(ctrl.c, saved), fmi3OK);
+    CHECK(plant.setState(plant.c, saved), fmi3Error); /* the controller's state */
+    CHECK(ctrl.setState(ctrl.c, copy), fmi3Error);    /* the plant's state */
+    CHECK(plant.setState(plant.c, copy), fmi3OK);
+    CHECK(ctrl.setState(ctrl.c, saved), fmi3OK);
+    blob[size - 9] ^= 0x10;
+    CHECK(ctrl.deserialize(ctrl.c, blob, size, &foreign), fmi3Error);
+    CHECK(plant.deserialize(plant.c, blob, size, &foreign), fmi3Error);
+    free(blob);
+    if (foreign) return 1;
+    quiet = 0;
+    CHECK(ctrl.setState(ctrl.c, saved), fmi3OK); /* both out of the error state */
+    CHECK(plant.setState(plant.c, copy), fmi3OK);
+    CHECK(ctrl.freeState(ctrl.c, &saved), fmi3OK);
+    CHECK(plant.freeState(plant.c, &copy), fmi3OK);
+    CHECK(ctrl.terminate(ctrl.c), fmi3OK);
+    CHECK(plant.terminate(plant.c), fmi3OK);
+    ctrl.freeInstance(ctrl.c);
+    plant.freeInstance(plant.c);
+    dlclose(ctrl.dll);
+    dlclose(plant.dll);
+    printf("{\"t\": %.6f, \"q\": [", steps * h);
+    for (k = 0; k < w.n; k++) printf("%s%.17g", k ? ", " : "", x_after[k]);
+    printf("], \"theta_hat\": %.17g}\n", theta);
+    return 0;
+}
+
 int main(int argc, char **argv) {
     if (argc >= 2 && strcmp(argv[1], "bench") == 0) return bench(argc, argv);
     if (argc >= 2 && strcmp(argv[1], "loop") == 0) return loop(argc, argv);
+    if (argc >= 2 && strcmp(argv[1], "loop3") == 0) return loop3(argc, argv);
     fprintf(stderr,
             "usage: %s bench MODEL.so GUID FIRST_IN N_IN FIRST_OUT N_OUT STEPS [RESOURCES_URI]\n"
             "       %s loop CONTROLLER.so CGUID PLANT.so PGUID STEPS N CQ CDQ CTAU CTHETA PTAU PQ "
-            "PDQ\n",
-            argv[0], argv[0]);
+            "PDQ\n"
+            "       %s loop3 (the same arguments, FMI 3.0 units)\n",
+            argv[0], argv[0], argv[0]);
     return 2;
 }

@@ -5,7 +5,8 @@ FMUs' modelDescription.xml (nothing hard-coded in C: issue 9).
 
 prints ``N CTRL_Q CTRL_DQ CTRL_TAU CTRL_THETA PLANT_TAU PLANT_Q PLANT_DQ``: the number of
 joints and the first value reference of each block (the elements of a block have
-consecutive value references, as vatc's FMUs declare them). Used by the tests, the
+consecutive value references, as vatc's FMUs declare them); for FMI 3.0 units the value
+references of the arrays themselves. Used by the tests, the
 benchmark and scripts/valgrind_fmu.sh.
 """
 
@@ -36,8 +37,21 @@ def block_size(unzipped: str | Path, block: str) -> int:
     return sum(1 for v in md.modelVariables if v.name.startswith(block + "["))
 
 
+def fmi3_references(unzipped: str | Path, *names: str) -> list[int]:
+    """The FMI 3.0 value references of the variables ``names`` (whole arrays)."""
+    vr = {v.name: v.valueReference for v in read_model_description(str(unzipped)).modelVariables}
+    return [vr[name] for name in names]
+
+
 def loop_wiring(controller: str | Path, plant: str | Path) -> list[str]:
-    """The wiring arguments of ``fmu_step_harness loop`` (see the module docstring)."""
+    """The wiring arguments of ``fmu_step_harness loop`` (see the module docstring), or of
+    ``loop3`` for FMI 3.0 units."""
+    if read_model_description(str(controller)).fmiVersion == "3.0":
+        c = fmi3_references(controller, "q", "dq", "tau", "theta_hat")
+        p = fmi3_references(plant, "tau", "q", "dq")
+        n = int(next(v for v in read_model_description(str(plant)).modelVariables
+                     if v.name == "q").dimensions[0].start)  # fmt: skip
+        return [str(x) for x in (n, *c, *p)]
     c = first_references(controller, "q", "dq", "tau", "theta_hat")
     p = first_references(plant, "tau", "q", "dq")
     n = block_size(plant, "q")

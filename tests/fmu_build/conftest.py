@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 from fmu_build_driver import unzip
 
-from vatc.fmu_build.builder import build_fmus_detailed
+from vatc.fmu_build.builder import build_fmus_detailed, fmi_headers_dir
 from vatc.scenarios import Scenario, load_scenario
 
 
@@ -106,3 +107,17 @@ def base_parameter_fmus(tmp_path_factory) -> Built:
         name="base-parameters", model=arm, gamma=(2.0, 1.0, 0.5), theta_hat0=(3.0, 1.0, 0.4)
     )
     return _build(scenario, tmp_path_factory.mktemp("base_fmus"))
+
+
+HARNESS = Path(__file__).parents[2] / "benchmarks" / "fmu_step_harness.c"
+
+
+@pytest.fixture(scope="session")
+def harness(tmp_path_factory) -> Path:
+    """The C master benchmarks/fmu_step_harness.c, compiled once."""
+    exe = tmp_path_factory.mktemp("harness") / "fmu_step_harness"
+    subprocess.run(
+        ["cc", "-O2", "-g", f"-I{fmi_headers_dir()}", str(HARNESS), "-o", str(exe), "-ldl", "-lm"],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    return exe

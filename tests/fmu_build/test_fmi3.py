@@ -7,6 +7,7 @@ from __future__ import annotations
 import ctypes
 import json
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -164,3 +165,36 @@ def test_fmi3_sources_honour_the_function_prefix(fmi3_fmus, tmp_path):
                            text=True, check=True).stdout.split()[2::3]  # fmt: skip
     assert "ctl_fmi3DoStep" in names
     assert all(n.startswith(("ctl_fmi3", "vatc_paper_controller_casadi_")) for n in names), names
+
+
+def _loop3_args(fmi3_fmus, steps: int) -> list[str]:
+    from harness_wiring import loop_wiring
+
+    so = {r: str(next((getattr(fmi3_fmus, f"{r}_dir") / "binaries").rglob("*.so")))
+          for r in ("controller", "plant")}  # fmt: skip
+    return ["loop3", so["controller"], fmi3_fmus.guids["controller"], so["plant"],
+            fmi3_fmus.guids["plant"], str(steps),
+            *loop_wiring(fmi3_fmus.controller_dir, fmi3_fmus.plant_dir)]  # fmt: skip
+
+
+def test_fmi3_c_master_loop_equals_the_fmi2_one(harness, fmi3_fmus):
+    """The C master's FMI 3.0 closed loop (with state replay and misuse) = its FMI 2.0 loop."""
+    from test_harness_valgrind import _loop_args
+
+    runs = []
+    for args in (_loop3_args(fmi3_fmus, 400), _loop_args(fmi3_fmus.fmi2, 400)):
+        proc = subprocess.run([str(harness), *args], capture_output=True, text=True, timeout=60)
+        assert proc.returncode == 0, proc.stderr
+        runs.append(json.loads(proc.stdout))
+    assert runs[0] == runs[1]
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")
+def test_fmi3_valgrind_closed_loop_is_clean(harness, fmi3_fmus):
+    proc = subprocess.run(
+        ["valgrind", "--error-exitcode=3", "--leak-check=full",
+         "--errors-for-leak-kinds=definite,indirect", "-q", str(harness),
+         *_loop3_args(fmi3_fmus, 1000)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]

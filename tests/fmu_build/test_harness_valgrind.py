@@ -12,22 +12,9 @@ from pathlib import Path
 import pytest
 from fmu_build_driver import OK, Slave
 
-from vatc.fmu_build.builder import fmi_headers_dir
-
 BENCHMARKS = Path(__file__).parents[2] / "benchmarks"
-HARNESS = BENCHMARKS / "fmu_step_harness.c"
 sys.path.insert(0, str(BENCHMARKS))
 from harness_wiring import loop_wiring  # noqa: E402
-
-
-@pytest.fixture(scope="module")
-def harness(tmp_path_factory) -> Path:
-    exe = tmp_path_factory.mktemp("harness") / "fmu_step_harness"
-    subprocess.run(
-        ["cc", "-O2", "-g", f"-I{fmi_headers_dir()}", str(HARNESS), "-o", str(exe), "-ldl", "-lm"],
-        check=True, capture_output=True,
-    )  # fmt: skip
-    return exe
 
 
 def _loop_args(built, steps: int) -> list[str]:

@@ -16,7 +16,10 @@ import sys
 from pathlib import Path
 
 import pytest
-from test_harness_valgrind import HARNESS, _fmpy_loop, _loop_args
+from conftest import HARNESS
+from test_harness_valgrind import _fmpy_loop, _loop_args
+
+from vatc.fmu_build.builder import fmi_headers_dir
 
 FMI2_COSIM = {
     "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate",
@@ -126,6 +129,7 @@ def test_both_sources_link_into_one_program(paper_fmus, tmp_path):
     subprocess.run(
         ["cc", "-O2", "-DHARNESS_STATIC", f"-DCTRL_PREFIX={prefixes['controller']}",
          f"-DPLANT_PREFIX={prefixes['plant']}", f"-I{built.controller_dir / 'sources'}",
+         f"-I{fmi_headers_dir()}",
          str(HARNESS), *map(str, objects), "-o", str(exe), "-ldl", "-lm"],
         check=True, capture_output=True,
     )  # fmt: skip
