@@ -5,6 +5,9 @@ log messages collected from the logger callback."""
 from __future__ import annotations
 
 import ctypes
+import json
+import subprocess
+import sys
 import zipfile
 from pathlib import Path
 
@@ -122,3 +125,14 @@ class Slave:
 
     def free(self) -> None:
         self.fmu.freeInstance()  # fmpy's freeInstance also unloads (dlclose) the library
+
+
+def run_cases(script: Path, *dirs: Path) -> dict:
+    """Run a misuse script (``script DIR...``) in a subprocess, so that a crash shows as a
+    failure; {case name: its JSON row}. The script's last row is {"case": "done"}."""
+    proc = subprocess.run([sys.executable, str(script), *map(str, dirs)], capture_output=True,
+                          text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
+    assert rows and rows[-1]["case"] == "done", proc.stdout[-2000:] + proc.stderr[-2000:]
+    return {r["case"]: r for r in rows[:-1]}

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
+from fmu_build_driver import run_cases
 
 from vatc.cosim.master import Master
 from vatc.fmu_build.model_description import read_built_from
@@ -68,15 +69,8 @@ def test_cosim_master_runs_fmi3_units_as_fmi2(fmi3_fmus):
 
 @pytest.fixture(scope="module")
 def misuse3(fmi3_fmus) -> dict:
-    script = Path(__file__).with_name("fmi3_misuse_cases.py")
-    proc = subprocess.run(
-        [sys.executable, str(script), str(fmi3_fmus.controller_dir), str(fmi3_fmus.plant_dir)],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    rows = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
-    assert rows and rows[-1]["case"] == "done", proc.stdout[-2000:] + proc.stderr[-2000:]
-    return {r["case"]: r for r in rows[:-1]}
+    return run_cases(Path(__file__).with_name("fmi3_misuse_cases.py"), fmi3_fmus.controller_dir,
+                     fmi3_fmus.plant_dir)  # fmt: skip
 
 
 EXPECTED = {
@@ -191,10 +185,6 @@ def test_fmi3_c_master_loop_equals_the_fmi2_one(harness, fmi3_fmus):
 
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")
 def test_fmi3_valgrind_closed_loop_is_clean(harness, fmi3_fmus):
-    proc = subprocess.run(
-        ["valgrind", "--error-exitcode=3", "--leak-check=full",
-         "--errors-for-leak-kinds=definite,indirect", "-q", str(harness),
-         *_loop3_args(fmi3_fmus, 1000)],
-        capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    from test_harness_valgrind import assert_valgrind_clean
+
+    assert_valgrind_clean(harness, _loop3_args(fmi3_fmus, 1000))

@@ -52,13 +52,17 @@ def test_harness_closed_loop_equals_fmpy(harness, paper_fmus):
     assert res["q"] == q and res["theta_hat"] == theta  # bit for bit
 
 
-@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")
-def test_valgrind_closed_loop_is_clean(harness, paper_fmus):
+def assert_valgrind_clean(harness, args: list[str]) -> None:
+    """The C master under valgrind memcheck: no error, no definite or indirect leak."""
     proc = subprocess.run(
         ["valgrind", "--error-exitcode=3", "--leak-check=full",
-         "--errors-for-leak-kinds=definite,indirect", "-q", str(harness),
-         *_loop_args(paper_fmus, 1000)],
+         "--errors-for-leak-kinds=definite,indirect", "-q", str(harness), *args],
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "ERROR SUMMARY" not in proc.stderr or "0 errors" in proc.stderr
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")
+def test_valgrind_closed_loop_is_clean(harness, paper_fmus):
+    assert_valgrind_clean(harness, _loop_args(paper_fmus, 1000))

@@ -5,12 +5,11 @@ instead of killing pytest."""
 
 from __future__ import annotations
 
-import json
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from fmu_build_driver import run_cases
 
 DISCARD, ERROR = 2, 3
 EXPECTED_DISCARD = {"non-finite controller step", "non-finite plant step"}
@@ -18,15 +17,8 @@ EXPECTED_DISCARD = {"non-finite controller step", "non-finite plant step"}
 
 @pytest.fixture(scope="module")
 def misuse_results(paper_fmus) -> dict:
-    script = Path(__file__).with_name("misuse_cases.py")
-    proc = subprocess.run(
-        [sys.executable, str(script), str(paper_fmus.controller_dir), str(paper_fmus.plant_dir)],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    rows = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
-    assert rows and rows[-1]["case"] == "done", proc.stdout[-2000:] + proc.stderr[-2000:]
-    return {r["case"]: r for r in rows[:-1]}
+    return run_cases(Path(__file__).with_name("misuse_cases.py"), paper_fmus.controller_dir,
+                     paper_fmus.plant_dir)  # fmt: skip
 
 
 def _case_names() -> list[str]:

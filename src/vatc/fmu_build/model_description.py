@@ -73,26 +73,32 @@ def _co_simulation(root: ET.Element, spec: FmuSpec, source_files: list[str]) -> 
         _sub(files, "File", name=name)
 
 
+def _identity(name: str, vr: int, description: str, v: Variable) -> dict[str, str | None]:
+    """The attributes that name a variable and its causality (both FMI versions)."""
+    return {
+        "name": name,
+        "valueReference": str(vr),
+        "description": description,
+        "causality": v.causality,
+        "variability": v.variability,
+        "initial": v.initial,
+    }
+
+
+def _value_attributes(v: Variable, start: str | None) -> dict[str, str | None]:
+    """The attributes of a variable's type: declared type, unit, bounds, start."""
+    return {
+        "declaredType": LAMBDA_KIND_TYPE if v.type == "Enumeration" else None,
+        "unit": v.unit,
+        "min": None if v.minimum is None else number(v.minimum),
+        "max": None if v.maximum is None else number(v.maximum),
+        "start": start,
+    }
+
+
 def _scalar_variable(parent: ET.Element, v: Variable) -> None:
-    sv = _sub(
-        parent,
-        "ScalarVariable",
-        name=v.name,
-        valueReference=str(v.value_reference),
-        description=v.description,
-        causality=v.causality,
-        variability=v.variability,
-        initial=v.initial,
-    )
-    _sub(
-        sv,
-        v.type,
-        declaredType=LAMBDA_KIND_TYPE if v.type == "Enumeration" else None,
-        unit=v.unit,
-        min=None if v.minimum is None else number(v.minimum),
-        max=None if v.maximum is None else number(v.maximum),
-        start=None if v.start is None else number(v.start),
-    )
+    sv = _sub(parent, "ScalarVariable", **_identity(v.name, v.value_reference, v.description, v))
+    _sub(sv, v.type, **_value_attributes(v, None if v.start is None else number(v.start)))
 
 
 def _root(spec: FmuSpec, version: str, token: tuple[str, str]) -> ET.Element:
@@ -165,21 +171,9 @@ def model_description_xml(spec: FmuSpec, guid: str, source_files: list[str]) -> 
 def _fmi3_variable(parent: ET.Element, f: Fmi3Variable) -> None:
     v = f.first
     starts = [e.start for e in f.elements]
-    node = _sub(
-        parent,
-        f.type,
-        name=f.name,
-        valueReference=str(f.value_reference),
-        description=f.description,
-        causality=v.causality,
-        variability=v.variability,
-        initial=v.initial,
-        declaredType=LAMBDA_KIND_TYPE if v.type == "Enumeration" else None,
-        unit=v.unit,
-        min=None if v.minimum is None else number(v.minimum),
-        max=None if v.maximum is None else number(v.maximum),
-        start=None if starts[0] is None else " ".join(number(x) for x in starts),
-    )
+    start = None if starts[0] is None else " ".join(number(x) for x in starts)
+    attrs = _identity(f.name, f.value_reference, f.description, v)
+    node = _sub(parent, f.type, **attrs, **_value_attributes(v, start))
     for size in f.shape:
         _sub(node, "Dimension", start=str(size))
 
