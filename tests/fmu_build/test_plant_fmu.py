@@ -114,3 +114,44 @@ def test_plant_initial_state_from_parameters(paper_fmus):
     assert slave.get_array("q", 2) == [-0.4, 0.25]
     assert slave.get_array("dq", 2) == [1.5, -2.0]
     slave.free()
+
+
+def test_plant_of_a_five_link_arm_matches_cvodes(tmp_path):
+    """n = 5: the plant solves M q̈ = rhs by its Cholesky in C (no symbolic M⁻¹); 20 steps
+    with τ held per step agree with CVODES to 1e-9."""
+    from fmu_build_driver import unzip
+
+    from vatc.fmu_build.builder import _build_one
+    from vatc.fmu_build.codegen import PLANT_INPUTS, PLANT_OUTPUTS
+    from vatc.fmu_build.variables import plant_spec
+    from vatc.model.description import ArmDescription, Link
+    from vatc.scenarios import load_scenario
+
+    n = 5
+    arm = ArmDescription(
+        links=tuple(Link.uniform_rod(1.0 + 0.5 * i, 0.5 - 0.05 * i) for i in range(n)),
+        angles="relative", unknown=("m5",), name="five",
+    )  # fmt: skip
+    base = load_scenario("paper")
+    sc = base.replace(name="five", model=arm, q0=(0.3,) * n, dq0=(0.0,) * n)  # the plant's
+    spec = plant_spec(sc)
+    functions = {"PLANT": (PlantFunctions(arm).dynamics, PLANT_INPUTS, PLANT_OUTPUTS)}
+    built = _build_one(spec, "plant.c", functions, tmp_path / "work", tmp_path)
+    d = unzip(built.archive, tmp_path / "plant")
+    source = (d / "sources" / "casadi_functions.c").read_text()
+    assert len(source) < 200_000  # M and the bias terms only
+    slave = Slave(d)
+    slave.init()
+    rng = np.random.default_rng(5)
+    x = np.array(list(sc.q0) + list(sc.dq0))
+    params = _plant_params(arm)
+    t, h = 0.0, 1e-3
+    for _ in range(20):
+        tau = rng.uniform(-5, 5, n)
+        slave.set_array("tau", tau)
+        expected = _cvodes_step(arm, params, x, tau, t, h, np.zeros(n), 0.0)
+        assert slave.step(t, h) == OK
+        got = np.array(slave.get_array("q", n) + slave.get_array("dq", n))
+        assert got == pytest.approx(expected, rel=0, abs=1e-9)
+        x, t = got, t + h
+    slave.free()
