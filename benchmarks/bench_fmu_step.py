@@ -89,12 +89,21 @@ def fmpy_step_cost(unzipped: Path, steps: int, repeats: int = 3) -> tuple[float,
     return best, list(y)
 
 
-def harness_cost(exe: Path, unzipped: Path, steps: int, env: dict | None = None) -> float | None:
+def plant_io(unzipped: Path) -> tuple[int, int, int, int]:
+    """(first input vr, inputs, first output vr, outputs) of the plant: tau in, q, dq out."""
+    n = block_size(unzipped, "q")
+    first = first_references(unzipped, "tau", "q")
+    return first["tau"], n, first["q"], 2 * n
+
+
+def harness_cost(
+    exe: Path, unzipped: Path, steps: int, env: dict | None = None, refs: tuple | None = None
+) -> float | None:
     """ns per step from the C master, or None if the binary cannot run there."""
     md = read_model_description(str(unzipped))
     ident = md.coSimulation.modelIdentifier
     so = unzipped / "binaries" / "linux64" / f"{ident}.so"
-    refs = [str(x) for x in io_references(unzipped)]
+    refs = [str(x) for x in (refs or io_references(unzipped))]
     cmd = [str(exe), "bench", str(so), md.guid, *refs, str(steps),
            (unzipped / "resources").as_uri()]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
@@ -138,6 +147,8 @@ def main() -> None:
             check=True,
         )  # fmt: skip
         c_native = harness_cost(exe, native, args.steps * 10)
+        plant = _unzip(built["plant"][0], work / "plant_x")
+        c_plant = harness_cost(exe, plant, args.steps * 10, refs=plant_io(plant))
         libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
         env = dict(os.environ)
         env["HARNESS_PRELOAD"] = str(libpython)
@@ -160,6 +171,8 @@ def main() -> None:
     print(f"(b) C harness: native {c_native:.0f} ns/step (goal <= 1000), "
           f"pythonfmu {ref_ns / 1e3:.1f} µs/step [{source}], ratio {ref_ns / c_native:.0f}x "
           "(goal >= 20x)")  # fmt: skip
+    print(f"(c) C harness, plant FMU (set 2 torques, get q, dq, doStep of 1 ms = 4 RK4 steps "
+          f"with a Cholesky solve of M each stage): {c_plant:.0f} ns/step")  # fmt: skip
 
 
 if __name__ == "__main__":
