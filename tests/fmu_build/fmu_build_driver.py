@@ -28,6 +28,7 @@ except ImportError:  # pragma: no cover
 from fmpy import calloc, free
 
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
+_LOGGERS: list = []
 
 
 def unzip(fmu: Path, into: Path) -> Path:
@@ -73,7 +74,10 @@ class Slave:
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         if addLoggerProxy is not None:
             addLoggerProxy(ctypes.byref(cb))
-        self._keep = logger  # the ctypes callback must outlive the instance
+        # fmpy's logger proxy keeps one process-wide target: the last one set. Keep every
+        # logger alive for the process, so that an FMU logging later (e.g. one loaded by
+        # vatc.cosim.fmus in the same test process) never calls a freed callback.
+        _LOGGERS.append((logger, cb))
         return cb
 
     # -- by name ---------------------------------------------------------------------------

@@ -136,7 +136,8 @@ def test_cli_build_json_and_errors(tmp_path, monkeypatch):
     res = runner.invoke(main, ["fmu", "build", "paper", "--out", str(tmp_path), "--json"])
     assert res.exit_code == 0, res.output
     info = json.loads(res.output)
-    for role in ("controller", "plant"):
+    assert sorted(info) == ["controller", "controller-fmi3", "plant", "plant-fmi3"]  # both
+    for role in info:
         path = Path(info[role]["path"])
         assert path.is_file() and path.name == f"{role}.fmu"
         assert read_model_description(str(path)).guid == info[role]["guid"]

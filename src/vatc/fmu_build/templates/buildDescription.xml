@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- Build description in the FMI 3.0 format that FMI 2.0.4 recommends for sources/:
-     one translation unit, the FMI 2.0 headers beside it. -->
+<!-- Build description in the format FMI 3.0 defines (and FMI 2.0.4 recommends) for sources/:
+     one translation unit, the FMI headers beside it. -->
 <fmiBuildDescription fmiVersion="3.0">
   <BuildConfiguration modelIdentifier="@MODEL_IDENTIFIER@">
     <SourceFileSet language="C99">
