@@ -57,6 +57,11 @@ def _rebuild(unzipped: Path, into: Path, how: str) -> Path:
     if how == "compiler line":  # the line in sources/fmu.c, without -fvisibility=hidden
         subprocess.run(["cc", "-O2", "-shared", "-fPIC", f"-I{src}", str(src / "fmu.c"), "-o",
                         str(so), "-lm"], check=True, capture_output=True)  # fmt: skip
+    elif how == "cmake":  # the CMakeLists.txt in sources/
+        build = into.parent / f"{into.name}-build"
+        for cmd in (["cmake", "-S", str(src), "-B", str(build)], ["cmake", "--build", str(build)]):
+            subprocess.run(cmd, check=True, capture_output=True, timeout=120)
+        shutil.copy(build / so.name, so)
     else:  # `fmpy compile`: CMake with fmpy's CMakeLists and our buildDescription.xml
         from fmpy.build import build_platform_binary
 
@@ -78,7 +83,7 @@ def test_binaries_export_only_the_fmi_functions(paper_fmus, role):
 
 @needs_binutils
 @pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake not installed")
-@pytest.mark.parametrize("how", ["compiler line", "fmpy compile"])
+@pytest.mark.parametrize("how", ["compiler line", "cmake", "fmpy compile"])
 def test_rebuilt_binaries_export_only_the_fmi_functions(paper_fmus, tmp_path, how):
     copy = _rebuild(paper_fmus.plant_dir, tmp_path / "plant", how)
     exported = _exported(_so(copy))
