@@ -30,13 +30,21 @@ from pathlib import Path
 
 from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
+from harness_wiring import block_size, first_references
 from pythonfmu_controller import build_pythonfmu_controller
 
 from vatc.fmu_build.builder import build_fmus_detailed, fmi_headers_dir
 from vatc.scenarios import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-N_IN, FIRST_OUT, N_OUT = 10, 10, 8
+
+
+def io_references(unzipped: Path) -> tuple[int, int, int, int]:
+    """(first input vr, inputs, first output vr, outputs) of the controller: the inputs
+    q … ddq_ref and the outputs tau … lambda are consecutive (from its modelDescription)."""
+    n, l = block_size(unzipped, "q"), block_size(unzipped, "theta_hat")
+    first = first_references(unzipped, "q", "tau")
+    return first["q"], 5 * n, first["tau"], 3 * n + l + 1
 
 
 def _unzip(fmu: Path, into: Path) -> Path:
@@ -54,8 +62,9 @@ def fmpy_step_cost(unzipped: Path, steps: int, repeats: int = 3) -> tuple[float,
         modelIdentifier=md.coSimulation.modelIdentifier,
         instanceName="bench",
     )
-    vr_in = (ctypes.c_uint * N_IN)(*range(N_IN))
-    vr_out = (ctypes.c_uint * N_OUT)(*range(FIRST_OUT, FIRST_OUT + N_OUT))
+    first_in, N_IN, first_out, N_OUT = io_references(unzipped)
+    vr_in = (ctypes.c_uint * N_IN)(*range(first_in, first_in + N_IN))
+    vr_out = (ctypes.c_uint * N_OUT)(*range(first_out, first_out + N_OUT))
     u = (ctypes.c_double * N_IN)()
     y = (ctypes.c_double * N_OUT)()
     best = float("inf")
@@ -80,13 +89,23 @@ def fmpy_step_cost(unzipped: Path, steps: int, repeats: int = 3) -> tuple[float,
     return best, list(y)
 
 
-def harness_cost(exe: Path, unzipped: Path, steps: int, env: dict | None = None) -> float | None:
+def plant_io(unzipped: Path) -> tuple[int, int, int, int]:
+    """(first input vr, inputs, first output vr, outputs) of the plant: tau in, q, dq out."""
+    n = block_size(unzipped, "q")
+    first = first_references(unzipped, "tau", "q")
+    return first["tau"], n, first["q"], 2 * n
+
+
+def harness_cost(
+    exe: Path, unzipped: Path, steps: int, env: dict | None = None, refs: tuple | None = None
+) -> float | None:
     """ns per step from the C master, or None if the binary cannot run there."""
     md = read_model_description(str(unzipped))
     ident = md.coSimulation.modelIdentifier
     so = unzipped / "binaries" / "linux64" / f"{ident}.so"
-    cmd = [str(exe), "bench", str(so), md.guid, "0", str(N_IN), str(FIRST_OUT), str(N_OUT),
-           str(steps), (unzipped / "resources").as_uri()]  # fmt: skip
+    refs = [str(x) for x in (refs or io_references(unzipped))]
+    cmd = [str(exe), "bench", str(so), md.guid, *refs, str(steps),
+           (unzipped / "resources").as_uri()]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
     lines = [x for x in proc.stdout.splitlines() if x.startswith("{")]
     if proc.returncode != 0 and lines:
@@ -110,8 +129,8 @@ def main() -> None:
         work = Path(tmp)
         built = build_fmus_detailed(load_scenario("paper"), work / "native")
         native = _unzip(built["controller"][0], work / "native_x")
-        # the native FMU's default for paper: the built-in reference
-        py_fmu = build_pythonfmu_controller("paper", work / "py", builtin_reference=True)
+        # the native FMU's default: the reference inputs
+        py_fmu = build_pythonfmu_controller("paper", work / "py", builtin_reference=False)
         pyfmu = _unzip(py_fmu, work / "py_x")
 
         py_steps = max(args.steps // 20, 500)
@@ -128,6 +147,8 @@ def main() -> None:
             check=True,
         )  # fmt: skip
         c_native = harness_cost(exe, native, args.steps * 10)
+        plant = _unzip(built["plant"][0], work / "plant_x")
+        c_plant = harness_cost(exe, plant, args.steps * 10, refs=plant_io(plant))
         libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
         env = dict(os.environ)
         env["HARNESS_PRELOAD"] = str(libpython)
@@ -150,6 +171,8 @@ def main() -> None:
     print(f"(b) C harness: native {c_native:.0f} ns/step (goal <= 1000), "
           f"pythonfmu {ref_ns / 1e3:.1f} µs/step [{source}], ratio {ref_ns / c_native:.0f}x "
           "(goal >= 20x)")  # fmt: skip
+    print(f"(c) C harness, plant FMU (set 2 torques, get q, dq, doStep of 1 ms = 4 RK4 steps "
+          f"with a Cholesky solve of M each stage): {c_plant:.0f} ns/step")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -130,7 +130,9 @@ def test_libcosim_runs_the_ssp_as_vatc_cosim_order_jacobi(built, tmp_path):
     jacobi = _vatc_cosim(built, tmp_path, "jacobi")
     for key in ("q", "dq", "tau", "theta_hat"):
         assert jacobi[key].shape == lc[key].shape, key
-        diff = np.max(np.abs(jacobi[key][1:] - lc[key][1:]))
+        # relative to the signal's peak: τ (hundreds of N·m) amplifies q's last digits by kp·α
+        diff = np.max(np.abs(jacobi[key][1:] - lc[key][1:])) / np.max(np.abs(lc[key][1:]))
+        print(f"libcosim vs vatc cosim --order jacobi: {key} {diff:.2e} (relative to peak)")
         assert diff < 1e-9, (key, diff)
     np.testing.assert_allclose(jacobi["q"][0], [1.0, 0.1])  # q(0) of the paper
     assert lc["theta_hat"][-1, 0] == pytest.approx(9.852, abs=5e-4)  # θ̂(10) in this order

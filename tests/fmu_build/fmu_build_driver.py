@@ -5,6 +5,9 @@ log messages collected from the logger callback."""
 from __future__ import annotations
 
 import ctypes
+import json
+import subprocess
+import sys
 import zipfile
 from pathlib import Path
 
@@ -25,6 +28,7 @@ except ImportError:  # pragma: no cover
 from fmpy import calloc, free
 
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
+_LOGGERS: list = []
 
 
 def unzip(fmu: Path, into: Path) -> Path:
@@ -70,7 +74,10 @@ class Slave:
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         if addLoggerProxy is not None:
             addLoggerProxy(ctypes.byref(cb))
-        self._keep = logger  # the ctypes callback must outlive the instance
+        # fmpy's logger proxy keeps one process-wide target: the last one set. Keep every
+        # logger alive for the process, so that an FMU logging later (e.g. one loaded by
+        # vatc.cosim.fmus in the same test process) never calls a freed callback.
+        _LOGGERS.append((logger, cb))
         return cb
 
     # -- by name ---------------------------------------------------------------------------
@@ -122,3 +129,14 @@ class Slave:
 
     def free(self) -> None:
         self.fmu.freeInstance()  # fmpy's freeInstance also unloads (dlclose) the library
+
+
+def run_cases(script: Path, *dirs: Path) -> dict:
+    """Run a misuse script (``script DIR...``) in a subprocess, so that a crash shows as a
+    failure; {case name: its JSON row}. The script's last row is {"case": "done"}."""
+    proc = subprocess.run([sys.executable, str(script), *map(str, dirs)], capture_output=True,
+                          text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
+    assert rows and rows[-1]["case"] == "done", proc.stdout[-2000:] + proc.stderr[-2000:]
+    return {r["case"]: r for r in rows[:-1]}

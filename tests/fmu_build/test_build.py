@@ -108,7 +108,7 @@ def test_sources_cmake_build(paper_fmus, tmp_path):
     for cmd in (["cmake", "-S", str(src), "-B", str(build)], ["cmake", "--build", str(build)]):
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert (build / "vatc_plant.so").is_file()
+    assert (build / "vatc_paper_plant.so").is_file()
 
 
 def test_failed_compile_leaves_no_partial_fmu(paper_fmus, tmp_path, monkeypatch):
@@ -136,7 +136,10 @@ def test_cli_build_json_and_errors(tmp_path, monkeypatch):
     res = runner.invoke(main, ["fmu", "build", "paper", "--out", str(tmp_path), "--json"])
     assert res.exit_code == 0, res.output
     info = json.loads(res.output)
-    for role in ("controller", "plant"):
+    system = info.pop("system")  # SSP and OSP files of the FMI 2.0 pair (tests/cosim)
+    assert sorted(system) == ["osp", "ssp"] and all(Path(p).is_file() for p in system.values())
+    assert sorted(info) == ["controller", "controller-fmi3", "plant", "plant-fmi3"]  # both
+    for role in info:
         path = Path(info[role]["path"])
         assert path.is_file() and path.name == f"{role}.fmu"
         assert read_model_description(str(path)).guid == info[role]["guid"]

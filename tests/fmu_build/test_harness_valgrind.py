@@ -6,24 +6,15 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 from fmu_build_driver import OK, Slave
 
-from vatc.fmu_build.builder import fmi_headers_dir
-
-HARNESS = Path(__file__).parents[2] / "benchmarks" / "fmu_step_harness.c"
-
-
-@pytest.fixture(scope="module")
-def harness(tmp_path_factory) -> Path:
-    exe = tmp_path_factory.mktemp("harness") / "fmu_step_harness"
-    subprocess.run(
-        ["cc", "-O2", "-g", f"-I{fmi_headers_dir()}", str(HARNESS), "-o", str(exe), "-ldl", "-lm"],
-        check=True, capture_output=True,
-    )  # fmt: skip
-    return exe
+BENCHMARKS = Path(__file__).parents[2] / "benchmarks"
+sys.path.insert(0, str(BENCHMARKS))
+from harness_wiring import loop_wiring  # noqa: E402
 
 
 def _loop_args(built, steps: int) -> list[str]:
@@ -31,7 +22,7 @@ def _loop_args(built, steps: int) -> list[str]:
           ("controller", "plant")}  # fmt: skip
     return [
         "loop", str(so["controller"]), built.guids["controller"], str(so["plant"]),
-        built.guids["plant"], str(built.scenario.model.n), str(steps),
+        built.guids["plant"], str(steps), *loop_wiring(built.controller_dir, built.plant_dir),
     ]  # fmt: skip
 
 
@@ -61,13 +52,17 @@ def test_harness_closed_loop_equals_fmpy(harness, paper_fmus):
     assert res["q"] == q and res["theta_hat"] == theta  # bit for bit
 
 
-@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")
-def test_valgrind_closed_loop_is_clean(harness, paper_fmus):
+def assert_valgrind_clean(harness, args: list[str]) -> None:
+    """The C master under valgrind memcheck: no error, no definite or indirect leak."""
     proc = subprocess.run(
         ["valgrind", "--error-exitcode=3", "--leak-check=full",
-         "--errors-for-leak-kinds=definite,indirect", "-q", str(harness),
-         *_loop_args(paper_fmus, 1000)],
+         "--errors-for-leak-kinds=definite,indirect", "-q", str(harness), *args],
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "ERROR SUMMARY" not in proc.stderr or "0 errors" in proc.stderr
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")
+def test_valgrind_closed_loop_is_clean(harness, paper_fmus):
+    assert_valgrind_clean(harness, _loop_args(paper_fmus, 1000))

@@ -56,6 +56,7 @@ from vatc.cosim.fmus import (
     Fault,
     FmuCallError,
     LoadedFmu,
+    check_built_from,
     controller_inputs,
     controller_outputs,
     plant_inputs,
@@ -150,8 +151,10 @@ def scenario_parameters(
         for v in spec.variables
         if v.causality == "parameter" and v.start is not None and v.name not in FMU_NUMERICS
     }
-    if role == "controller" and not builtin_reference:
-        values["builtin_reference"] = False
+    if role == "controller":
+        values["builtin_reference"] = (
+            builtin_reference and scenario.trajectory.kind == "sine_cosine"
+        )
     return values
 
 
@@ -219,6 +222,12 @@ class Master:
             )
         except BaseException:
             self.controller.close()
+            raise
+        try:  # FMUs built from another arm: one line, exit 2 (issue 9)
+            check_built_from(self.controller, scenario)
+            check_built_from(self.plant, scenario)
+        except BaseException:
+            self.close()
             raise
         if configure is None:
             configure = configure_from_scenario(scenario, order)

@@ -110,7 +110,7 @@ def cache_key(scenario: Scenario, settable: Mapping[str, Collection[str]]) -> st
         "compiler": _compiler_identity(tuple(builder.compiler())),
         "cflags": list(builder.CFLAGS),
         "controller_c": generate_c([ctrl.outputs, ctrl.step])[0],
-        "plant_c": generate_c([plant.step])[0],
+        "plant_c": generate_c([plant.dynamics])[0],
         "specs": {role: _masked_spec(specs[role], settable.get(role, ())) for role in ROLES},
     }
     text = json.dumps(content, sort_keys=True, default=repr)

@@ -16,10 +16,11 @@
   form libcosim reads).
 
 Nothing feeds the controller's reference inputs q_ref, dq_ref, ddq_ref: the controller's
-built-in reference (its ``builtin_reference`` parameter, on for sine–cosine trajectories)
-is the trajectory source of the system. An engine stepping this system exchanges the
-values after every FMU has stepped (Jacobi); ``vatc cosim --order jacobi`` gives the same
-run (docs/cosim.md).
+built-in reference is the trajectory source of the system, switched on by a parameter
+binding ``builtin_reference = true`` (SSD ``ssd:ParameterBindings``, OSP ``InitialValues``)
+for sine–cosine trajectories (the FMU's own default is off: its ports say what it uses).
+An engine stepping this system exchanges the values after every FMU has stepped (Jacobi);
+``vatc cosim --order jacobi`` gives the same run (docs/cosim.md).
 
 ``OspSystemStructure.xml``, the same system in the format of DNV's Open Simulation Platform
 (libcosim, ``cosim`` CLI): the two FMUs by relative path as ``Simulator`` elements, the same
@@ -39,6 +40,7 @@ from vatc.scenarios import Scenario
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 MSMI = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
 OSP_NAME = "OspSystemStructure.xml"
@@ -77,6 +79,14 @@ def closed_loop(ports: dict[str, list[tuple[str, str, str]]]) -> list[tuple[str,
     return links
 
 
+def _parameters(scenario: Scenario, role: str) -> dict[str, str]:
+    """The parameter values the system sets on ``role``: the controller's built-in
+    reference where the trajectory has one (nothing else feeds its reference inputs)."""
+    if role == "controller" and scenario.trajectory.kind == "sine_cosine":
+        return {"builtin_reference": "true"}
+    return {}
+
+
 def osp_system_structure(scenario: Scenario, fmus: dict[str, Path]) -> str:
     """The text of ``OspSystemStructure.xml`` (FMU paths relative to the file's folder)."""
     ET.register_namespace("", MSMI)
@@ -94,7 +104,10 @@ def osp_system_structure(scenario: Scenario, fmus: dict[str, Path]) -> str:
     sub(root, "Algorithm", text="fixedStep")
     simulators = sub(root, "Simulators")
     for role, path in fmus.items():
-        sub(simulators, "Simulator", {"name": role, "source": Path(path).name})
+        simulator = sub(simulators, "Simulator", {"name": role, "source": Path(path).name})
+        for name, value in _parameters(scenario, role).items():
+            initial = sub(sub(simulator, "InitialValues"), "InitialValue", {"variable": name})
+            sub(initial, "Boolean", {"value": value})
     connections = sub(root, "Connections")
     ports = {role: fmu_ports(path) for role, path in fmus.items()}
     for source, name, target in closed_loop(ports):
@@ -109,6 +122,7 @@ def system_structure(scenario: Scenario, fmus: dict[str, Path]) -> str:
     """The text of ``SystemStructure.ssd`` for ``fmus`` = {"controller": path, "plant": path}."""
     ET.register_namespace("ssd", SSD)
     ET.register_namespace("ssc", SSC)
+    ET.register_namespace("ssv", SSV)
     ET.register_namespace("osp", OSP)
     root = ET.Element(
         f"{{{SSD}}}SystemStructureDescription",
@@ -136,6 +150,20 @@ def system_structure(scenario: Scenario, fmus: dict[str, Path]) -> str:
                 connectors, f"{{{SSD}}}Connector", {"name": name, "kind": causality}
             )
             ET.SubElement(connector, f"{{{SSC}}}{kind}")
+        parameters = _parameters(scenario, role)
+        if parameters:
+            binding = ET.SubElement(
+                ET.SubElement(component, f"{{{SSD}}}ParameterBindings"),
+                f"{{{SSD}}}ParameterBinding",
+            )
+            values = ET.SubElement(binding, f"{{{SSD}}}ParameterValues")
+            parameter_set = ET.SubElement(
+                values, f"{{{SSV}}}ParameterSet", {"version": "1.0", "name": f"{role}_values"}
+            )
+            listed = ET.SubElement(parameter_set, f"{{{SSV}}}Parameters")
+            for name, value in parameters.items():
+                parameter = ET.SubElement(listed, f"{{{SSV}}}Parameter", {"name": name})
+                ET.SubElement(parameter, f"{{{SSV}}}Boolean", {"value": value})
     connections = ET.SubElement(system, f"{{{SSD}}}Connections")
     for source, name, target in closed_loop(ports):
         ET.SubElement(
