@@ -39,6 +39,11 @@ from vatc.control import Trajectory
 from vatc.model import ManipulatorModel
 from vatc.verification import intervals as iv
 from vatc.verification.branch_bound import RTOL, BoundResult, Objective, maximize, polish
+from vatc.verification.matrix_bounds import (
+    MatrixObjective,
+    all_flattenings,
+    tensor_entries,
+)
 
 _EDGE = 1e-9  # boxes reach a little past ±π so rounding of π cannot leave a gap
 Q_LOWER, Q_UPPER = -math.pi - _EDGE, math.pi + _EDGE
@@ -360,3 +365,52 @@ def _with_sampled_speed(c: Constant, trajectory: Trajectory, horizon: float, nam
     if sampled <= c.certified:  # speed_bounds may be a closed form equal to the true sup
         c.attained = max(c.attained, sampled)
     return c
+
+
+def matrix_objectives(model: ManipulatorModel) -> dict[str, MatrixObjective]:
+    """The configuration-space constants as norms of arrays of q (:mod:`.matrix_bounds`)."""
+    n = model.n
+    b = _Builder(model)
+    q = ca.SX.sym("q", n)
+    eye = [ca.DM.eye(n)[:, k] for k in range(n)]
+    m_q = b.M(q)
+    c_k = [b.C(q, e) for e in eye]  # C(q, e_k): T[k, i, j] = C(q, e_k)_ij
+    arrays = {
+        "lambda_M": ([m_q], (n, n), "lmax", ((0,),)),
+        "lambda_m": ([-m_q], (n, n), "lmax", ((0,),)),
+        # D[k, i, j] = ∂_k M_ij
+        "alpha_M": ([ca.jacobian(m_q[:, j], q).T for j in range(n)], (n, n, n), "norm", None),
+        "c1": (c_k, (n, n, n), "norm", None),
+        # E[l, k, i, j] = ∂_l C(q, e_k)_ij
+        "c2": (
+            [ca.jacobian(ca.reshape(ck.T, n * n, 1), q).T for ck in c_k],
+            (n, n, n, n),
+            "norm",
+            None,
+        ),
+        "c_g": ([ca.jacobian(b.g(q), q)], (n, n), "norm", ((0,),)),
+    }
+    out = {}
+    for name, (parts, shape, functional, flats) in arrays.items():
+        if len(shape) == 2:
+            entries = ca.reshape(parts[0].T, n * n, 1)
+        else:
+            entries = tensor_entries(parts)
+        lower, upper = np.full(n, Q_LOWER), np.full(n, Q_UPPER)
+        # symmetries (absolute angles: only differences; relative: q1 unused) fix coordinates
+        f = ca.Function(f"{name}_entries", [q, b.p], [entries])
+        for i in iv.invariant_coordinates(f, 0, range(n)):
+            lower[i] = upper[i] = 0.0
+        out[name] = MatrixObjective(
+            name=name,
+            x=q,
+            entries=entries,
+            shape=shape,
+            functional=functional,
+            flattenings=flats or all_flattenings(len(shape)),
+            p=b.p,
+            p_value=b.p_value,
+            lower=lower,
+            upper=upper,
+        )
+    return out

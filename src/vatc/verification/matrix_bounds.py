@@ -1,0 +1,486 @@
+"""Certified sup of a matrix or tensor norm over boxes of the configuration space only.
+
+The constants of P2–P4 are norms, over unit vectors, of arrays that depend on q alone:
+
+========  ======================================  ========================  ==========
+constant  array T(q)                               functional                 paper
+========  ======================================  ========================  ==========
+λM{M}     M(q)                                     λmax                       (3)
+λm{M}     −M(q)                                    λmax (= −λmin M)           (3)
+αM        ∂_k M_ij (3-tensor)                      spectral norm              (4)
+c1        C(q, e_k)_ij (3-tensor)                  spectral norm              (5)
+c2        ∂_l C(q, e_k)_ij (4-tensor)              spectral norm              (7)
+cg        ∂_k g_i (matrix)                         spectral norm              (8)
+========  ======================================  ========================  ==========
+
+(the spectral norm of a tensor is the sup of the multilinear form over unit vectors, e.g.
+c1 = sup ‖C(q, y) z‖ over unit y, z). So the box has the dimension of q only (minus the
+coordinates a symmetry removes), whatever the number of unit vectors: the search no longer
+grows by n − 1 dimensions per unit vector.
+
+Bound on a box Q = c ± r. Each entry of T is expanded about the centre,
+T(c + δ) = T(c) + Σ_k δ_k ∂_k T(c) + R(δ), with |R_ij(δ)| ≤ E_ij = Σ_k r_k·dev_ijk, where
+dev_ijk bounds |∂_k T_ij(ξ) − ∂_k T_ij(c)| over the box (interval enclosure of ∂_k T on Q,
+:mod:`.intervals`), so E is O(|r|²). For a matrix functional φ that is convex and
+1-Lipschitz in the spectral norm (λmax of a symmetric matrix; the spectral norm):
+
+    sup_Q φ(T) ≤ max over the 2^d vertices δ ∈ {±r} of φ(T(c) + Σ δ_k ∂_k T(c)) + ‖E‖₂,
+
+because an affine function of δ composed with a convex φ attains its max on a vertex, and
+‖R‖₂ ≤ ‖E‖₂ ≤ min(‖E‖_F, √(‖E‖₁‖E‖∞)) (Weyl: λ(A + R) ≤ λ(A) + ‖R‖₂). The bound is exact
+in the limit of small boxes, its overestimate O(|r|²). For d > :data:`VERTEX_DIMS` the
+vertices are replaced by the centre and the first-order terms join E (overestimate O(|r|)).
+
+Tensors: the spectral norm of a tensor is bounded by the spectral norm of each of its
+flattenings (a grouping of the indices into rows and columns: ‖T(u, v, …)‖ ≤ ‖T_(rows;cols)‖
+because u ⊗ v ⊗ … is a unit vector); the bound is the least over the flattenings. It is
+exact for matrices, and for the tensors of planar arms with absolute angles most of the time
+(c1 and c2 exactly; αM within a few per cent, docs/verification.md); the report prints the
+pointwise looseness as the method gap.
+
+Rounding: entries and derivatives at the centre are interval enclosures (their radius joins
+E); forming the vertex matrices adds at most (d + 2) ulp per entry (added to E); the
+eigenvalue/singular value routines of LAPACK are backward stable, their error is covered by
+a margin of 64·max(rows, cols)·ε·‖A‖_F per evaluated matrix.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from vatc.verification import intervals as iv
+from vatc.verification.interrupt import check_interrupt
+
+VERTEX_DIMS = 6  # up to 2^6 vertices per box
+_EPS = np.finfo(float).eps
+
+
+@dataclass
+class MatrixObjective:
+    """sup over a box of x of φ(T(x)) with T a tensor (``shape``) of CasADi entries.
+
+    ``flattenings``: the row-index groups (each a tuple of axes; the other axes make the
+    columns); ``functional``: "lmax" (T a symmetric matrix) or "norm".
+    """
+
+    name: str
+    x: ca.SX
+    entries: ca.SX  # T's entries in C order, a column
+    shape: tuple[int, ...]
+    functional: str
+    flattenings: tuple[tuple[int, ...], ...]
+    p: ca.SX
+    p_value: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def __post_init__(self) -> None:
+        self.active = np.array(
+            [ca.depends_on(self.entries, self.x[i]) for i in range(self.x.numel())], dtype=bool
+        ) & (np.asarray(self.upper) > np.asarray(self.lower))
+        xa = ca.vertcat(*[self.x[i] for i in np.nonzero(self.active)[0]])
+        jac = ca.jacobian(self.entries, xa) if self.active.any() else ca.SX(0, 1)
+        self.value_fn = ca.Function(f"{self.name}_T", [self.x, self.p], [self.entries])
+        self._tj = iv.IntervalFunction(
+            ca.Function(f"{self.name}_TJ", [self.x, self.p], [self.entries, jac])
+        )
+
+    @property
+    def label(self) -> str:
+        return f"closed-form norm bound over q-boxes ({len(self.flattenings)} flattening(s))"
+
+
+def flatten(t: np.ndarray, rows: tuple[int, ...]) -> np.ndarray:
+    """The flattening of a batch of tensors ``t`` (B, *shape): axes ``rows`` make the rows."""
+    order = len(t.shape) - 1
+    cols = tuple(a for a in range(order) if a not in rows)
+    perm = (0, *(1 + a for a in rows), *(1 + a for a in cols))
+    nr = int(np.prod([t.shape[1 + a] for a in rows]))
+    return np.transpose(t, perm).reshape(t.shape[0], nr, -1)
+
+
+def all_flattenings(order: int) -> tuple[tuple[int, ...], ...]:
+    """Every grouping of ``order`` axes into rows and columns, up to transposition."""
+    out = []
+    for r in range(1, order // 2 + 1):
+        for g in itertools.combinations(range(order), r):
+            if r * 2 == order and 0 not in g:
+                continue  # the transpose of one already listed
+            out.append(g)
+    return tuple(out)
+
+
+def _phi(functional: str, a: np.ndarray) -> np.ndarray:
+    """φ of each matrix of the batch a (B, r, c), rounded up by the margin of the docstring.
+
+    The spectral norm comes from the Gram matrix of the shorter side: σ² = λmax(A Aᵀ), whose
+    rounding (≤ c·ε·‖A‖_F² for the product, 64·r·ε·‖G‖_F for the eigenvalues) is added before
+    the root.
+    """
+    if functional == "lmax":
+        values = np.linalg.eigvalsh(0.5 * (a + np.swapaxes(a, 1, 2)))[:, -1]
+        return values + _margin(a)
+    if a.shape[1] > a.shape[2]:
+        a = np.swapaxes(a, 1, 2)
+    gram = a @ np.swapaxes(a, 1, 2)
+    fro2 = np.sum(a * a, axis=(1, 2))
+    top = np.linalg.eigvalsh(gram)[:, -1]
+    err = (a.shape[2] + 2) * _EPS * fro2 + _margin(gram)
+    return np.sqrt(np.maximum(top + err, 0.0)) * (1 + 2 * _EPS)
+
+
+def _top_vectors(functional: str, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit u, v with uᵀ A v = φ(A) for each matrix of the batch (top eigen/singular pair)."""
+    if functional == "lmax":
+        v = np.linalg.eigh(0.5 * (a + np.swapaxes(a, 1, 2)))[1][:, :, -1]
+        return v, v
+    u = np.linalg.eigh(a @ np.swapaxes(a, 1, 2))[1][:, :, -1]
+    v = (np.swapaxes(a, 1, 2) @ u[:, :, None])[:, :, 0]
+    return u, v / np.maximum(np.linalg.norm(v, axis=1), 1e-300)[:, None]
+
+
+def _margin(a: np.ndarray) -> np.ndarray:
+    """The rounding margin of one LAPACK eigenvalue evaluation (module docstring)."""
+    return 64.0 * max(a.shape[1:]) * _EPS * np.sqrt(np.sum(a * a, axis=(1, 2))) + 1e-300
+
+
+def _norm_bound(e: np.ndarray) -> np.ndarray:
+    """An upper bound of ‖E‖₂ for entrywise non-negative E (B, r, c), rounded up."""
+    fro = np.sqrt(np.sum(e * e, axis=(1, 2)))
+    mixed = np.sqrt(np.max(np.sum(e, axis=2), axis=1) * np.max(np.sum(e, axis=1), axis=1))
+    return np.minimum(fro, mixed) * (1 + 1e-12)
+
+
+def lower_value(t: np.ndarray, functional: str, sweeps: int = 6) -> np.ndarray:
+    """A value the tensor norm reaches (≤ the norm): alternating maximisation over unit vectors.
+
+    For a matrix this is its top singular value / eigenvalue; for tensors a few sweeps of
+    higher-order power iteration from :func:`_start_vectors`.
+    """
+    if t.ndim == 3:
+        return _phi(functional, t)
+    vs = _start_vectors(t)
+    value = np.zeros(t.shape[0])
+    for _ in range(sweeps):
+        for a in range(t.ndim - 1):
+            x = _contract_except(t, vs, a)
+            value = np.linalg.norm(x, axis=1)
+            vs[a] = x / np.maximum(value, 1e-300)[:, None]
+    return value
+
+
+def _start_vectors(t: np.ndarray) -> list[np.ndarray]:
+    """Unit vectors axis by axis: the top left singular vector of what is left, contracted.
+
+    Never all zero for a non-zero tensor (each step keeps the top singular value).
+    """
+    b, order = t.shape[0], t.ndim - 1
+    vs = []
+    rest = t
+    for _ in range(order - 1):
+        flat = rest.reshape(b, rest.shape[1], -1)
+        u = np.linalg.svd(flat, full_matrices=False)[0][:, :, 0]
+        vs.append(u)
+        rest = np.einsum("bi,bi...->b...", u, rest)
+    norm = np.linalg.norm(rest, axis=1)
+    vs.append(rest / np.maximum(norm, 1e-300)[:, None])
+    return vs
+
+
+def _contract_except(t: np.ndarray, vs: list[np.ndarray], keep: int) -> np.ndarray:
+    x = t
+    for k in reversed(range(t.ndim - 1)):
+        if k == keep:
+            continue
+        x = np.moveaxis(x, 1 + k, -1)
+        x = np.einsum("b...i,bi->b...", x, vs[k])
+    return x.reshape(t.shape[0], -1)
+
+
+@dataclass
+class MatrixBoundResult:
+    """Certified sup, the method's pointwise value and a reached value, and the cost."""
+
+    upper: float
+    pointwise: float  # max over the box centres of the closed-form bound at the point
+    attained: float  # max over the box centres of a value the functional reaches
+    argmax: np.ndarray
+    boxes: int
+    converged: bool
+
+
+class _Enclosure:
+    """The bound on a batch of boxes (module docstring)."""
+
+    def __init__(self, obj: MatrixObjective) -> None:
+        self.obj = obj
+        self.act = np.nonzero(obj.active)[0]
+        self.d = self.act.size
+        self.p = iv.point(obj.p_value)
+        if self.d <= VERTEX_DIMS:
+            signs = np.array(list(itertools.product((-1.0, 1.0), repeat=self.d)))
+            self.signs = signs.reshape(-1, self.d) if self.d else np.zeros((1, 0))
+        else:
+            self.signs = None
+
+    def __call__(
+        self, lo: np.ndarray, hi: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        obj, d, shape = self.obj, self.d, self.obj.shape
+        b = lo.shape[1]
+        c = 0.5 * (lo + hi)
+        r = np.maximum(hi - c, c - lo)[self.act]  # (d, B), rounded: c is not exactly central
+        # the centres (point intervals) and the boxes in one pass of the interpreter
+        (t_lo, t_hi), (j_lo, j_hi) = self._tj(
+            (np.concatenate([c, lo], axis=1), np.concatenate([c, hi], axis=1)), self.p
+        )
+        jb_lo, jb_hi = j_lo[:, b:], j_hi[:, b:]
+        t_lo, t_hi, j_lo, j_hi = t_lo[:, :b], t_hi[:, :b], j_lo[:, :b], j_hi[:, :b]
+        t_mid = 0.5 * (t_lo + t_hi)  # (m, B)
+        t_rad = 0.5 * (t_hi - t_lo)
+        m = t_mid.shape[0]
+        j_mid = self._jac(j_lo, j_hi, m, b, mid=True)
+        j_rad = self._jac(j_lo, j_hi, m, b, mid=False)
+        dev = np.maximum(
+            np.abs(self._jac(jb_hi, jb_hi, m, b, mid=True) - j_mid),
+            np.abs(self._jac(jb_lo, jb_lo, m, b, mid=True) - j_mid),
+        )
+        dev = np.where(np.isnan(dev), np.inf, dev) + j_rad
+        e = t_rad + np.einsum("kb,kmb->mb", r, dev)  # remainder bound per entry
+        first = np.abs(j_mid) * r[:, None, :]  # (d, m, B): |δ_k ∂_k T|
+        scale = np.abs(t_mid) + np.sum(first, axis=0)
+        e_round = (d + 2) * _EPS * scale
+        e = e + e_round
+        if self.signs is None:  # centre only; first-order terms join the remainder
+            e = e + np.sum(first, axis=0)
+            vertices = t_mid.T[:, None, :]  # (B, 1, m)
+        else:
+            steps = self.signs[None, :, :] @ (r.T[:, :, None] * np.moveaxis(j_mid, 2, 0))
+            vertices = t_mid.T[:, None, :] + steps  # (B, V, m)
+        nv = vertices.shape[1]
+        centre = t_mid.T.reshape(b, *shape)
+        e_t = e.T.reshape(b, *shape)
+        # the closed form at the centre for every flattening; the vertex bound for the
+        # flattening that is least there (any flattening gives a valid bound)
+        pointwise = np.full(b, np.inf)
+        choice = np.zeros(b, dtype=int)
+        for f, rows in enumerate(obj.flattenings):
+            value = _phi(obj.functional, flatten(centre, rows))
+            choice = np.where(value < pointwise, f, choice)
+            pointwise = np.minimum(pointwise, value)
+        upper = np.full(b, np.inf)
+        for f, rows in enumerate(obj.flattenings):
+            sel = np.nonzero(choice == f)[0]
+            if not sel.size:
+                continue
+            fv = flatten(vertices[sel].reshape(sel.size * nv, *shape), rows)
+            fe = flatten(e_t[sel], rows)
+            if len(shape) == 2:  # a matrix: the eigenbasis bound at each vertex (convex in δ)
+                ev = np.repeat(fe, nv, axis=0)
+                if obj.functional == "norm":
+                    fv, ev = _dilate(fv), _dilate(ev)
+                else:
+                    fv = 0.5 * (fv + np.swapaxes(fv, 1, 2))
+                ub = eigenbasis_bound(fv, ev).reshape(sel.size, nv).max(axis=1)
+                weyl = _phi(obj.functional, fv[:, : shape[0], shape[0] :] if obj.functional == "norm" else fv)
+                ub = np.minimum(ub, weyl.reshape(sel.size, nv).max(axis=1) + _norm_bound(fe))
+            else:
+                vals = _phi(obj.functional, fv).reshape(sel.size, nv).max(axis=1)
+                ub = vals + _norm_bound(fe)
+            upper[sel] = np.where(np.isnan(ub), np.inf, ub)
+        reached = lower_value(centre, obj.functional) - _margin(
+            centre.reshape(b, centre.shape[1], -1)
+        )
+        if obj.functional == "norm" and centre.ndim == 3:  # rounding of the Gram route
+            reached = reached - 2 * _margin(centre) - 1e-300
+        reached = reached - _norm_bound(t_rad.T.reshape(b, shape[0], -1))
+        split = self._split(centre, j_mid, dev, r, b)
+        return upper, pointwise, reached, split
+
+    def _split(
+        self, centre: np.ndarray, j_mid: np.ndarray, dev: np.ndarray, r: np.ndarray, b: int
+    ) -> np.ndarray:
+        """Split along the coordinate with the largest r_k·(|∂_k φ| + ‖dev_k‖₂).
+
+        ∂_k φ = uᵀ ∂_k A v from the top singular (eigen) vectors u, v of the first flattening
+        at the centre: the spread of the vertex values along k; dev_k drives the remainder.
+        """
+        if not self.d:
+            return np.zeros(b, dtype=int)
+        rows = self.obj.flattenings[0]
+        u0, v0 = _top_vectors(self.obj.functional, flatten(centre, rows))
+        shape = self.obj.shape
+        jk = flatten(np.moveaxis(j_mid, 2, 1).reshape(self.d * b, *shape), rows)
+        jk = jk.reshape(self.d, b, *jk.shape[1:])
+        grad = np.abs(((u0[None, :, None, :] @ jk) @ v0[None, :, :, None])[:, :, 0, 0])
+        dk = flatten(np.moveaxis(dev, 2, 1).reshape(self.d * b, *shape), rows)
+        dk = dk.reshape(self.d, b, *dk.shape[1:])
+        # the remainder as the top vectors see it (what moves the eigenbasis bound)
+        left = np.linalg.norm((np.abs(u0)[None, :, None, :] @ dk)[:, :, 0, :], axis=2)
+        right = np.linalg.norm((dk @ np.abs(v0)[None, :, :, None])[:, :, :, 0], axis=2)
+        full = _norm_bound(dk.reshape(self.d * b, *dk.shape[2:])).reshape(self.d, b)
+        rem = 0.5 * (left + right) + 0.25 * full
+        weight = r * (grad + np.where(np.isfinite(rem), rem, np.inf))
+        return self.act[np.argmax(weight, axis=0)]
+
+    def _tj(self, x: iv.Interval, p: iv.Interval) -> list[iv.Interval]:
+        return self.obj._tj(x, p)
+
+    def _jac(self, lo: np.ndarray, hi: np.ndarray, m: int, b: int, *, mid: bool) -> np.ndarray:
+        """Jacobian (m·d column-major rows, B) as (d, m, B): midpoint or radius."""
+        x = 0.5 * (lo + hi) if mid else 0.5 * (hi - lo)
+        return x.reshape(self.d, m, b) if self.d else np.zeros((0, m, b))
+
+
+def eigenbasis_bound(a: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """An upper bound of λmax(A + R) over every symmetric R with |R| ≤ e (entrywise).
+
+    With A = V Λ Vᵀ and B = Vᵀ(A + R)V = [[β, cᵀ], [c, D]] split at the top eigenvalue λ_t,
+    F = |V|ᵀ e |V| bounds |VᵀRV| entrywise, so β ≤ b = λ_t + F_tt, ‖c‖ ≤ ‖F_t,rest‖,
+    D ≤ d·I with d = λ_second + ‖F_rest‖₂ (Weyl); xᵀBx ≤ [|x_t|, ‖y‖] [[b, ‖c‖], [‖c‖, d]]
+    [|x_t|, ‖y‖]ᵀ gives λmax ≤ ½(b + d) + √(¼(b − d)² + ‖c‖²). Only the top eigenvector's
+    share of R enters at first order, so this is much tighter than Weyl's λ_t + ‖e‖₂ when
+    R lives where v_t is small (λm{M} of long arms: its eigenvector sits on the light distal
+    links, and the large entries of the remainder are proximal). V is orthogonal to rounding:
+    δ = ‖VᵀV − I‖_F, and (2δ + δ² + 64 n ε)·(‖A‖_F + ‖F‖_F) is added.
+    """
+    n = a.shape[-1]
+    w, v = np.linalg.eigh(a)
+    av = np.abs(v)
+    f = np.swapaxes(av, 1, 2) @ e @ av
+    top = n - 1
+    beta = w[:, top] + f[:, top, top]
+    c = np.sqrt(np.sum(f[:, top, :top] ** 2, axis=1))
+    d = w[:, top - 1] + _norm_bound(f[:, :top, :top]) if n > 1 else beta
+    bound = 0.5 * (beta + d) + np.sqrt(0.25 * (beta - d) ** 2 + c * c)
+    delta = np.sqrt(np.sum((np.swapaxes(v, 1, 2) @ v - np.eye(n)) ** 2, axis=(1, 2)))
+    size = np.sqrt(np.sum(a * a, axis=(1, 2))) + np.sqrt(np.sum(f * f, axis=(1, 2)))
+    return (bound + (2 * delta + delta * delta + 64 * n * _EPS) * size) * (1 + 4 * _EPS)
+
+
+def _dilate(a: np.ndarray) -> np.ndarray:
+    """[[0, A], [Aᵀ, 0]] over the last two axes."""
+    rows, cols = a.shape[-2], a.shape[-1]
+    out = np.zeros(a.shape[:-2] + (rows + cols, rows + cols))
+    out[..., :rows, rows:] = a
+    out[..., rows:, :rows] = np.swapaxes(a, -1, -2)
+    return out
+
+
+def maximize_matrix(
+    obj: MatrixObjective,
+    *,
+    rtol: float,
+    atol: float = 1e-9,
+    budget: int = 200_000,
+    deadline: float | None = None,
+    batch: int = 512,
+    progress: Callable[[str], None] | None = None,
+) -> MatrixBoundResult:
+    """Branch and bound on boxes of x with the bound of the module docstring.
+
+    Converged when the largest bound over the boxes alive is within rtol of the largest
+    pointwise bound at a box centre (the method cannot do better than its pointwise value);
+    boxes whose bound is below a value reached are dropped. At the budget (boxes, or the
+    ``deadline`` of time.monotonic) the bound still holds: it is returned, not converged.
+    """
+    import time
+
+    enclose = _Enclosure(obj)
+    lo = np.asarray(obj.lower, dtype=float)[:, None].copy()
+    hi = np.asarray(obj.upper, dtype=float)[:, None].copy()
+    mid = 0.5 * (lo + hi)
+    inactive = ~obj.active
+    lo[inactive], hi[inactive] = mid[inactive], mid[inactive]
+    ub, pw, reached, split = enclose(lo, hi)
+    best_pw, best = float(pw[0]), float(reached[0])
+    argmax = mid[:, 0].copy()
+    evaluated, converged = 1, False
+    while True:
+        check_interrupt()
+        keep = ub >= best
+        lo, hi, ub, split = lo[:, keep], hi[:, keep], ub[keep], split[keep]
+        top = float(np.max(ub)) if ub.size else best
+        if top - best_pw <= rtol * abs(best_pw) + atol:
+            converged = True
+            break
+        if evaluated >= budget or (deadline is not None and time.monotonic() > deadline):
+            break
+        order = np.argsort(-ub)
+        chosen, rest = order[:batch], order[batch:]
+        clo, chi, cdim = lo[:, chosen], hi[:, chosen], split[chosen]
+        cols = np.arange(chosen.size)
+        cut = 0.5 * (clo[cdim, cols] + chi[cdim, cols])
+        left_hi, right_lo = chi.copy(), clo.copy()
+        left_hi[cdim, cols] = cut
+        right_lo[cdim, cols] = cut
+        nlo = np.concatenate([clo, right_lo], axis=1)
+        nhi = np.concatenate([left_hi, chi], axis=1)
+        nub, npw, nreached, nsplit = enclose(nlo, nhi)
+        evaluated += nlo.shape[1]
+        k = int(np.argmax(nreached))
+        if nreached[k] > best:
+            best = float(nreached[k])
+            argmax = 0.5 * (nlo[:, k] + nhi[:, k])
+        best_pw = max(best_pw, float(np.max(npw)))
+        lo = np.concatenate([lo[:, rest], nlo], axis=1)
+        hi = np.concatenate([hi[:, rest], nhi], axis=1)
+        ub = np.concatenate([ub[rest], nub])
+        split = np.concatenate([split[rest], nsplit])
+        if progress is not None:
+            progress(
+                f"{obj.name}: {evaluated} boxes, {ub.size} alive, "
+                f"bound {float(np.max(ub)):.6g}, reached {best:.6g}"
+            )
+    top = float(np.max(ub)) if ub.size else best
+    maximize_matrix.alive = (lo, hi, ub)  # the frontier, for inspection
+    return MatrixBoundResult(
+        upper=max(top, best),
+        pointwise=best_pw,
+        attained=best,
+        argmax=argmax,
+        boxes=evaluated,
+        converged=converged,
+    )
+
+
+def tensor_entries(arrays: Sequence[ca.SX]) -> ca.SX:
+    """Stack matrices A_k (each r×c) into the entries of a tensor T[k, i, j] in C order."""
+    return ca.vertcat(*[ca.reshape(a.T, a.numel(), 1) for a in arrays])
+
+
+def unit_vectors_at(obj: MatrixObjective, x: np.ndarray, sweeps: int = 30) -> list[np.ndarray]:
+    """Unit vectors (one per axis) where T(x)'s multilinear form is largest (local search)."""
+    t = np.array(obj.value_fn(x, obj.p_value), dtype=float).reshape(1, *obj.shape)
+    if t.ndim == 3:
+        if obj.functional == "lmax":
+            w, v = np.linalg.eigh(0.5 * (t[0] + t[0].T))
+            return [v[:, -1], v[:, -1]]
+        u, _, vt = np.linalg.svd(t[0])
+        return [u[:, 0], vt[0]]
+    vs = [np.linalg.svd(flatten(t, (a,))[0], full_matrices=False)[0][:, 0] for a in range(t.ndim - 1)]
+    vs = [v[None, :] for v in vs]
+    for _ in range(sweeps):
+        for a in range(t.ndim - 1):
+            y = _contract_except(t, vs, a)
+            vs[a] = y / max(float(np.linalg.norm(y)), 1e-300)
+    return [v[0] for v in vs]
+
+
+def sphere_angles(v: np.ndarray) -> np.ndarray:
+    """Hyperspherical angles (all in [0, π]) of ±v, inverse of constants.unit_vector."""
+    v = np.asarray(v, dtype=float)
+    n = v.size
+    if v[-1] < 0:
+        v = -v  # the last angle lives in [0, π]: the half sphere with sin ≥ 0 there
+    angles = np.zeros(max(n - 1, 0))
+    for k in range(n - 1):
+        tail = float(np.linalg.norm(v[k:]))
+        angles[k] = math.acos(max(-1.0, min(1.0, v[k] / tail))) if tail > 0 else 0.0
+    return angles
