@@ -16,12 +16,15 @@ upper bound then still holds, only the gap is wider: it is reported, never hidde
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
 
+from vatc.verification.interrupt import check_interrupt
 from vatc.verification.intervals import IntervalFunction, point
 
 RTOL = 1e-3  # default relative tolerance of the branch and bound
@@ -39,18 +42,29 @@ class Objective:
     p_value: np.ndarray
     lower: np.ndarray  # box
     upper: np.ndarray
-    fixed: list = field(default_factory=list)  # coordinates a symmetry makes irrelevant
 
     def __post_init__(self) -> None:
-        grad = ca.gradient(self.expr, self.x)
         self.value_fn = ca.Function(f"{self.name}_f", [self.x, self.p], [self.expr])
-        self.full_fn = ca.Function(f"{self.name}_fg", [self.x, self.p], [self.expr, grad])
-        self._value_iv = IntervalFunction(self.value_fn)
-        self._full_iv = IntervalFunction(self.full_fn)
         # coordinates the expression depends on: the others are fixed at the box centre
         self.active = np.array(
             [ca.depends_on(self.expr, self.x[i]) for i in range(self.x.numel())], dtype=bool
         ) & (np.asarray(self.upper) > np.asarray(self.lower))
+
+    @cached_property
+    def _value_iv(self) -> IntervalFunction:
+        return IntervalFunction(self.value_fn)
+
+    @cached_property
+    def _full_iv(self) -> IntervalFunction:
+        grad = ca.gradient(self.expr, self.x)
+        return IntervalFunction(
+            ca.Function(f"{self.name}_fg", [self.x, self.p], [self.expr, grad])
+        )
+
+    def value_at(self, x: np.ndarray) -> float:
+        """A proven lower bound of f at the point x (interval evaluation, lower end)."""
+        ((lo, _),) = self._value_iv(point(np.asarray(x, dtype=float)[:, None]), point(self.p_value))
+        return float(lo[0, 0])
 
     def fix(self, index: int, value: float) -> None:
         """Hold coordinate ``index`` at ``value`` (a symmetry makes it irrelevant)."""
@@ -59,7 +73,9 @@ class Objective:
         self.lower[index] = self.upper[index] = value
         self.active[index] = False
 
-    def enclose(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def enclose(
+        self, lo: np.ndarray, hi: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Upper bound of f on each box (columns of lo, hi) and a lower bound at its centre.
 
         Returns (upper, centre_lower, centre_value, split_dim).
@@ -111,10 +127,14 @@ def maximize(
     rtol: float = RTOL,
     atol: float = ATOL,
     budget: int = 200_000,
+    deadline: float | None = None,
     batch: int = 4096,
     progress: Callable[[str], None] | None = None,
 ) -> BoundResult:
-    """Certified sup of ``objective`` over its box (see the module docstring)."""
+    """Certified sup of ``objective`` over its box (see the module docstring).
+
+    Stops at ``budget`` boxes or at ``deadline`` (a time.monotonic() value), not converged.
+    """
     active = objective.active
     lo = objective.lower.astype(float)[:, None].copy()
     hi = objective.upper.astype(float)[:, None].copy()
@@ -128,13 +148,14 @@ def maximize(
     evaluated = 1
     converged = False
     while True:
+        check_interrupt()
         keep = ub >= best_lb
         lo, hi, ub, split = lo[:, keep], hi[:, keep], ub[keep], split[keep]
         top = float(np.max(ub)) if ub.size else best_lb
         if top - best <= rtol * abs(best) + atol:
             converged = True
             break
-        if evaluated >= budget:
+        if evaluated >= budget or (deadline is not None and time.monotonic() > deadline):
             break
         # bisect the boxes with the largest upper bounds (all of them if the batch allows)
         order = np.argsort(-ub)
@@ -176,8 +197,14 @@ def maximize(
     )
 
 
-def polish(objective: Objective, starts: list[np.ndarray]) -> tuple[float, np.ndarray]:
-    """Local maximisation (IPOPT) from ``starts`` inside the box: the best value attained."""
+def polish(
+    objective: Objective, starts: list[np.ndarray], *, exact_hessian: bool = True
+) -> tuple[float, np.ndarray]:
+    """Local maximisation (IPOPT) from ``starts`` inside the box: the best value attained.
+
+    Each start is one short native solve; a signal that arrives during one stops the loop
+    after it (:func:`check_interrupt`).
+    """
     x, p = objective.x, objective.p
     solver = ca.nlpsol(
         f"{objective.name}_polish",
@@ -189,13 +216,14 @@ def polish(objective: Objective, starts: list[np.ndarray]) -> tuple[float, np.nd
             "print_time": False,
             "ipopt.max_iter": 100,
             "ipopt.tol": 1e-12,
-            "ipopt.hessian_approximation": "exact",
+            "ipopt.hessian_approximation": "exact" if exact_hessian else "limited-memory",
         },
     )
     best_val, best_x = -np.inf, None
     for x0 in starts:
+        check_interrupt()
         try:
-            sol = solver(x0=x0, lbx=objective.lower, ubx=objective.upper)
+            sol = solver(x0=np.clip(x0, objective.lower, objective.upper), lbx=objective.lower, ubx=objective.upper)
         except RuntimeError:
             continue
         xs = np.clip(np.array(sol["x"]).ravel(), objective.lower, objective.upper)

@@ -24,6 +24,18 @@ cg        ‖∂g/∂q · u‖,  ‖u‖ = 1                                (8),
 αM: ∂M/∂q · u is symmetric, so its 2-norm is sup_v |vᵀ(Σ u_k ∂_k M)v| = sup_v |u · g(v)| with
 g_k = vᵀ ∂_k M v, and the sup over unit u is ‖g(v)‖: one unit vector fewer than the
 definition, and no looser. Norms are maximised squared (smooth), the root taken at the end.
+
+Two methods certify a configuration-space constant; the report names the one used:
+
+- ``exact``: the scalar search above, over q and the unit vectors' angles, used when that
+  box has at most :data:`EXACT_DIMS` free coordinates, for two links and for the tensors
+  (:func:`use_exact`; the paper's two-link arm: its 0.1 % gaps, in about a second);
+- ``q-box``: :mod:`.matrix_bounds`, boxes of q only with the norms over the unit vectors
+  bounded in closed form (eigenvalue enclosures, flattenings), for everything larger. Its
+  cost grows with the dimension of q, not with the number of unit vectors.
+
+Either way the attained value is the objective of the table evaluated in interval
+arithmetic at a point (q and unit vectors) found by the search and polished by IPOPT.
 """
 
 from __future__ import annotations
@@ -42,7 +54,10 @@ from vatc.verification.branch_bound import RTOL, BoundResult, Objective, maximiz
 from vatc.verification.matrix_bounds import (
     MatrixObjective,
     all_flattenings,
+    maximize_matrix,
+    sphere_angles,
     tensor_entries,
+    unit_vectors_at,
 )
 
 _EDGE = 1e-9  # boxes reach a little past ±π so rounding of π cannot leave a gap
@@ -65,6 +80,9 @@ class Constant:
     converged: bool = True
     boxes: int = 0
     where: dict = field(default_factory=dict)
+    method: str = "exact"
+    method_gap: float = 0.0  # the closed form's own looseness at the best point (q-box)
+    seconds: float = 0.0
 
     @property
     def upper(self) -> float:
@@ -88,7 +106,16 @@ class Constant:
             "relative_gap": self.gap,
             "converged": self.converged,
             "boxes": self.boxes,
+            "method": self.method,
+            "method_gap": self.method_gap,
+            "seconds": self.seconds,
         }
+
+    @property
+    def usable(self) -> bool:
+        """Finite, and for λm a positive certified lower bound (a PD M needs one)."""
+        ok = math.isfinite(self.certified) and math.isfinite(self.attained)
+        return ok and (self.kind == "upper" or self.certified > 0)
 
 
 @dataclass
@@ -105,6 +132,11 @@ class Constants:
     ddqd: Constant  # sup ‖q̈_d‖
     eta: Constant
     rtol: float = RTOL
+    budget: Budget | None = None
+
+    @property
+    def converged(self) -> bool:
+        return all(c.converged for c in self.items())
 
     def items(self) -> list[Constant]:
         return [
@@ -123,6 +155,30 @@ class Constants:
         """[lower, upper] holding the true value of constant ``name``."""
         c = getattr(self, name)
         return c.lower, c.upper
+
+
+@dataclass(frozen=True)
+class Budget:
+    """When a search stops unconverged: ``boxes`` per constant, ``seconds`` for all of them.
+
+    ``seconds`` is shared: every constant's search stops at the same deadline (the bounds
+    found by then still hold; the constants are reported as not converged).
+    """
+
+    boxes: int = 200_000
+    seconds: float | None = None
+
+    def describe(self) -> str:
+        if self.seconds is not None:
+            return f"{self.seconds:g} s"
+        return f"{self.boxes} boxes per constant"
+
+    def to_json(self) -> dict:
+        return {"boxes": self.boxes, "seconds": self.seconds}
+
+
+EXACT_DIMS = 4  # the exact search when its box has at most this many free coordinates
+N_UNITS = {"lambda_M": 1, "lambda_m": 1, "alpha_M": 1, "c1": 2, "c2": 3, "c_g": 1}
 
 
 def unit_vector(angles: ca.SX, n: int) -> ca.SX:
@@ -176,7 +232,6 @@ class _Builder:
         # symmetries (absolute angles: only differences; relative: q1 unused) fix coordinates
         for i in iv.invariant_coordinates(obj.value_fn, 0, range(n)):
             obj.fix(i, 0.0)
-            obj.fixed.append(i)
         return obj
 
     def M(self, q: ca.SX) -> ca.SX:
@@ -266,10 +321,7 @@ def _constant(
     where_x = result.argmax
     if polished[0] is not None and polished[0] >= result.attained:
         where_x = polished[1]
-    ((lo, _),) = objective._value_iv(
-        iv.point(np.asarray(where_x)[:, None]), iv.point(objective.p_value)
-    )
-    attained = float(lo[0, 0])
+    attained = objective.value_at(where_x)
     upper = result.upper
     if name in _SQUARED:
         cert = _sqrt_up(upper)
@@ -295,18 +347,104 @@ def certify(
     *,
     rtol: float = RTOL,
     budget: int = 200_000,
+    deadline: float | None = None,
     progress: Callable[[str], None] | None = None,
     extra_starts: int = 2,
     seed: int = 0,
 ) -> Constant:
-    """Branch and bound for the certified value, then IPOPT from the best points found."""
-    result = maximize(objective, rtol=rtol, budget=budget, progress=progress)
+    """The exact search: branch and bound for the certified value, then IPOPT polish."""
+    import time
+
+    start = time.perf_counter()
+    result = maximize(objective, rtol=rtol, budget=budget, deadline=deadline, progress=progress)
     rng = np.random.default_rng(seed)
     starts = [result.argmax] + [
         rng.uniform(objective.lower, objective.upper) for _ in range(extra_starts)
     ]
     polished = polish(objective, starts)
-    return _constant(objective.name, objective, result, polished)
+    c = _constant(objective.name, objective, result, polished)
+    c.seconds = time.perf_counter() - start
+    return c
+
+
+def certify_matrix(
+    matrix: MatrixObjective,
+    scalar: Objective,
+    *,
+    rtol: float = RTOL,
+    budget: int = 200_000,
+    deadline: float | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> Constant:
+    """The q-box method (:mod:`.matrix_bounds`); attained value on the scalar objective.
+
+    ``scalar`` is the same constant as an exact-search objective (squared norm, or ±vᵀMv):
+    the unit vectors at the best q are polished with IPOPT on it and its interval value at
+    the polished point is the attained value.
+    """
+    import time
+
+    start = time.perf_counter()
+    res = maximize_matrix(matrix, rtol=rtol, budget=budget, deadline=deadline, progress=progress)
+    name = matrix.name
+    units = unit_vectors_at(matrix, res.argmax)
+    angles = [sphere_angles(units[k]) for k in _UNIT_AXES[name]]
+    x0 = np.concatenate([res.argmax, *angles])
+    best, where = scalar.value_at(np.clip(x0, scalar.lower, scalar.upper)), x0
+    value, x = polish(scalar, [x0], exact_hessian=False)
+    if x is not None and np.isfinite(value):
+        proven = scalar.value_at(x)
+        if proven > best:
+            best, where = proven, x
+    if name == "lambda_m":  # the scalar is −vᵀMv, the matrix method's value −λmin
+        cert, att = -res.upper, -best
+        att = min(att, -res.attained)
+    elif name == "lambda_M":
+        cert, att = res.upper, max(best, res.attained)
+    else:  # the scalar is the squared norm
+        cert = res.upper
+        att = max(float(iv.sqrt(iv.point(max(best, 0.0)))[0]), res.attained)
+    method_gap = abs(res.pointwise - res.attained) / max(abs(res.attained), 1e-300)
+    return Constant(
+        name=name,
+        symbol=_SYMBOLS[name],
+        certified=float(cert),
+        attained=float(min(att, cert) if name != "lambda_m" else max(att, cert)),
+        kind="lower" if name == "lambda_m" else "upper",
+        converged=res.converged,
+        boxes=res.boxes,
+        where={"x": [float(v) for v in np.asarray(where).ravel()]},
+        method="q-box",
+        method_gap=float(method_gap),
+        seconds=time.perf_counter() - start,
+    )
+
+
+# which axes of the matrix method's tensor give the scalar objective's unit vectors
+_UNIT_AXES = {
+    "lambda_M": (0,),
+    "lambda_m": (0,),
+    "alpha_M": (0,),  # T[j, k, i] = ∂_k M_ij: v = the vector of axis j (= that of axis i)
+    "c1": (0, 2),  # T[k, i, j] = C(q, e_k)_ij: y on axis k, z on axis j
+    "c2": (0, 3, 1),  # T[k, l, i, j] = ∂_l C(q, e_k)_ij: y on k, z on j, u on l
+    "c_g": (1,),  # T[i, k] = ∂_k g_i: u on axis k
+}
+
+
+def use_exact(model: ManipulatorModel, matrix: MatrixObjective, name: str) -> bool:
+    """The exact search for two links, and for tensors whose exact box is small.
+
+    The q-box bound of a matrix (λM, λm, cg) has no looseness of its own and beats the
+    exact search from three links on; that of a tensor (αM, c1, c2) is the least
+    flattening, which can be loose, so the exact search keeps those while it is cheap.
+    """
+    small = exact_dimensions(model, matrix, name) <= EXACT_DIMS
+    return small and (model.n <= 2 or len(matrix.shape) > 2)
+
+
+def exact_dimensions(model: ManipulatorModel, matrix: MatrixObjective, name: str) -> int:
+    """Free coordinates of the exact search's box: q's (after symmetries) and the angles."""
+    return int(np.sum(matrix.upper > matrix.lower)) + N_UNITS[name] * (model.n - 1)
 
 
 def eta_constant(
@@ -327,6 +465,7 @@ def eta_constant(
         certified=cert,
         attained=att,
         converged=all(c.converged for c in (alpha_m, c2, c_g, dqd, ddqd)),
+        method="from αM, c2, cg, sup‖q̇_d‖, sup‖q̈_d‖",
     )
 
 
@@ -336,27 +475,53 @@ def compute_constants(
     horizon: float,
     *,
     rtol: float = RTOL,
-    budget: int = 200_000,
+    budget: Budget | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> Constants:
-    """Every constant of P2–P4, the trajectory bounds and η (certified and attained)."""
+    """Every constant of P2–P4, the trajectory bounds and η (certified and attained).
+
+    Each configuration-space constant by the exact search where its box is small
+    (:data:`EXACT_DIMS`), else by the q-box method (module docstring).
+    """
+    import time
+
+    budget = budget or Budget()
+    deadline = None if budget.seconds is None else time.monotonic() + budget.seconds
     found = {}
-    for name, obj in objectives(model).items():
-        found[name] = certify(obj, rtol=rtol, budget=budget, progress=progress)
+    scalars = objectives(model)
+    matrices = matrix_objectives(model)
+    for name, obj in scalars.items():
+        matrix = matrices[name]
+        if use_exact(model, matrix, name):
+            found[name] = certify(
+                obj, rtol=rtol, budget=budget.boxes, deadline=deadline, progress=progress
+            )
+        else:
+            found[name] = certify_matrix(
+                matrix, obj, rtol=rtol, budget=budget.boxes, deadline=deadline, progress=progress
+            )
         _done(progress, found[name])
     for name, obj in trajectory_objectives(trajectory, horizon).items():
-        c = certify(obj, rtol=rtol, budget=budget, progress=progress, extra_starts=0)
+        c = certify(
+            obj,
+            rtol=rtol,
+            budget=budget.boxes,
+            deadline=deadline,
+            progress=progress,
+            extra_starts=0,
+        )
         found[name] = _with_sampled_speed(c, trajectory, horizon, name)
         _done(progress, found[name])
     found["eta"] = eta_constant(
         found["alpha_M"], found["c2"], found["c_g"], found["dqd"], found["ddqd"]
     )
-    return Constants(**found, rtol=rtol)
+    return Constants(**found, rtol=rtol, budget=budget)
 
 
 def _done(progress: Callable[[str], None] | None, c: Constant) -> None:
     if progress is not None:
-        progress(f"certified {c.symbol} = {c.certified:.7g} ({c.boxes} boxes)")
+        state = "" if c.converged else ", NOT converged (budget)"
+        progress(f"certified {c.symbol} = {c.certified:.7g} ({c.method}, {c.boxes} boxes{state})")
 
 
 def _with_sampled_speed(c: Constant, trajectory: Trajectory, horizon: float, name: str) -> Constant:

@@ -167,11 +167,6 @@ def _int_power(a: Interval, k: int) -> Interval:
     return result
 
 
-def hull(a: Interval, b: Interval) -> Interval:
-    """The smallest interval holding a and b."""
-    return np.minimum(a[0], b[0]), np.maximum(a[1], b[1])
-
-
 def _compare(a: Interval, b: Interval, strict: bool) -> Interval:
     if strict:  # a < b
         true, false = a[1] < b[0], a[0] >= b[1]
