@@ -1,10 +1,13 @@
 """``vatc verify``: the theorem's conditions and the Lyapunov function, checked and certified.
 
-Exit codes: 0 every condition holds; 1 a condition fails; 2 bad input.
+Exit codes: 0 every condition holds; 1 a condition fails (with the attained constants too);
+3 undecided (holds with the attained constants, fails with the certified bounds); 2 bad
+input; 130 / 143 interrupted by SIGINT / SIGTERM (no report written).
 """
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 
@@ -13,7 +16,43 @@ import click
 from vatc.cli.render import Progress, echo_json
 from vatc.errors import VatcInputError
 
-EXIT_FAILS = 1
+EXIT_CODES = {"holds": 0, "fails": 1, "undecided": 3}
+RTOL_RANGE = (1e-8, 0.5)
+
+
+def _rtol(ctx: click.Context, param: click.Parameter, value: str | None) -> float | None:
+    if value is None:
+        return None
+    try:
+        x = float(value)
+    except ValueError:
+        x = math.nan
+    lo, hi = RTOL_RANGE
+    if not (math.isfinite(x) and lo <= x <= hi):
+        raise VatcInputError("--rtol", f"a number in [{lo:g}, {hi:g}]", value)
+    return x
+
+
+def _budget(ctx: click.Context, param: click.Parameter, value: str | None) -> object:
+    """``N`` boxes per constant, or ``Ns`` seconds for all the constants."""
+    from vatc.verification.constants import Budget
+
+    if value is None:
+        return Budget()
+    text = value.strip().lower()
+    expected = "a number of boxes (e.g. 500000) or of seconds (e.g. 30s), positive"
+    try:
+        if text.endswith("s"):
+            seconds = float(text[:-1])
+            if not (math.isfinite(seconds) and seconds > 0):
+                raise ValueError
+            return Budget(seconds=seconds)
+        boxes = int(text)
+        if boxes < 1:
+            raise ValueError
+        return Budget(boxes=boxes)
+    except ValueError:
+        raise VatcInputError("--budget", expected, value) from None
 
 
 @click.command()
@@ -35,22 +74,37 @@ EXIT_FAILS = 1
 )
 @click.option(
     "--rtol",
-    default=1e-3,
-    show_default=True,
-    type=click.FloatRange(1e-8, 0.5),
-    help="Relative tolerance of the branch and bound.",
+    callback=_rtol,
+    metavar="R",
+    help="Relative tolerance of the branch and bound, in [1e-8, 0.5] "
+    "[default: 1e-3 for two links, 1e-2 from three on].",
+)
+@click.option(
+    "--budget",
+    callback=_budget,
+    metavar="N|Ts",
+    help="When a constant's search stops unconverged: N boxes per constant, or T seconds "
+    "for all of them (e.g. 30s) [default: 200000 boxes]. Its bound still holds; an "
+    "unconverged constant can leave a condition undecided.",
 )
 @click.option("--no-run", is_flag=True, help="Skip the invariance check along the simulation.")
-@click.option("--quiet", "-q", is_flag=True, help="No progress on stderr.")
+@click.option("--quiet", "-q", is_flag=True, help="No progress and no stage lines on stderr.")
+@click.option(
+    "--progress/--no-progress",
+    default=None,
+    help="Show progress on stderr [default: only when stderr is a terminal].",
+)
 def verify(
     scenario: str | None,
     as_json: bool,
     report_path: str | None,
     suggest: bool,
     samples: int,
-    rtol: float,
+    rtol: float | None,
+    budget: object,
     no_run: bool,
     quiet: bool,
+    progress: bool | None,
 ) -> None:
     """Check the theorem's conditions and the Lyapunov function for SCENARIO.
 
@@ -58,22 +112,30 @@ def verify(
     (18) and λ1, λ2 > 0, searches for violations of the decrease bound (32) for the printed
     and the halved V of (24), checks V(t) and A2 along the reference run, and warns when the
     loop sampled at the scenario's step (τ held, as in the FMU) is unstable. No SCENARIO:
-    the paper's example. Exit 0 when every condition of the theorem holds, 1 when one
-    fails, 2 on bad input.
+    the paper's example.
+
+    Three answers: exit 0 when every condition holds (certified bounds), 1 when one fails
+    (even with the attained constants: a real counterexample), 3 when it is undecided
+    (holds with the attained constants, fails with the certified bounds: a smaller --rtol
+    or a larger --budget may decide it); 2 on bad input; 130/143 on SIGINT/SIGTERM.
     """
     from vatc.outputs import write_text
     from vatc.scenarios import load_scenario
     from vatc.verification import report as rep
     from vatc.verification import verify_scenario
+    from vatc.verification.interrupt import Interrupted, watch
     from vatc.verification.intervals import UnsupportedOperation
 
     if report_path and not os.path.isdir(os.path.dirname(os.path.abspath(report_path))):
         raise VatcInputError("--report", "a file in an existing directory", report_path)
 
     sc = load_scenario(scenario)
-    progress = Progress(False if quiet else True, "vatc verify")
+    bar = Progress(False if quiet else progress, "vatc verify")
     try:
-        result = verify_scenario(sc, rtol=rtol, samples=samples, run=not no_run, progress=progress)
+        with watch():
+            result = verify_scenario(
+                sc, rtol=rtol, budget=budget, samples=samples, run=not no_run, progress=bar
+            )
     except UnsupportedOperation as err:
         raise VatcInputError(
             "scenario",
@@ -81,12 +143,16 @@ def verify(
             str(err),
             sc.source,
         ) from None
+    except Interrupted as stop:
+        bar.done()
+        click.echo(f"vatc verify: interrupted ({stop}); no report written", err=True)
+        sys.exit(stop.exit_code)
     finally:
-        progress.done()
+        bar.done()
     if report_path:  # atomic: temporary file + os.replace
         write_text(report_path, rep.to_markdown(result, with_suggestion=suggest))
     if as_json:
         echo_json(rep.to_json(result))
     else:
         click.echo(rep.to_text(result, with_suggestion=suggest), nl=False)
-    sys.exit(0 if result.holds else EXIT_FAILS)
+    sys.exit(EXIT_CODES[result.status])

@@ -11,7 +11,7 @@
 4. whether V(t) stays within the proof's bound along the reference run and A2 holds there
    (:mod:`.invariance`);
 5. whether the loop stays stable when the controller is sampled at the FMU step h with τ held
-   (:mod:`.sampling`: a frozen-inertia linearisation, indicative, not a certificate).
+   (:mod:`.sampled_data`: a frozen-inertia linearisation, indicative, not a certificate).
 """
 
 from __future__ import annotations
@@ -23,11 +23,19 @@ from vatc.control import Trajectory
 from vatc.model import ManipulatorModel, model_of
 from vatc.scenarios import Scenario
 from vatc.verification.branch_bound import RTOL
-from vatc.verification.conditions import Condition, check_conditions, forms_summary
-from vatc.verification.constants import Constants, compute_constants
+from vatc.verification.conditions import (
+    FAILS,
+    HOLDS,
+    UNDECIDED,
+    Condition,
+    check_conditions,
+    forms_summary,
+    overall,
+)
+from vatc.verification.constants import Budget, Constants, compute_constants
 from vatc.verification.invariance import InvarianceResult, check_invariance
 from vatc.verification.lyapunov_check import FormResult, Region, check_lyapunov
-from vatc.verification.sampling import SampledData, check_sampled_data
+from vatc.verification.sampled_data import SampledData, check_sampled_data
 from vatc.verification.synthesis import Suggestion, suggest
 
 
@@ -46,12 +54,20 @@ class VerificationResult:
     timings: dict = field(default_factory=dict)
 
     @property
+    def status(self) -> str:
+        """holds, fails or undecided (:func:`.conditions.overall`)."""
+        return overall(self.conditions)
+
+    @property
     def holds(self) -> bool:
         """Every condition holds."""
-        return all(c.holds for c in self.conditions.values())
+        return self.status == HOLDS
 
     def failed(self) -> list[str]:
-        return [k for k, c in self.conditions.items() if not c.holds]
+        return [k for k, c in self.conditions.items() if c.status == FAILS]
+
+    def undecided(self) -> list[str]:
+        return [k for k, c in self.conditions.items() if c.status == UNDECIDED]
 
     def forms(self) -> list[str]:
         return forms_summary(self.conditions)
@@ -59,10 +75,15 @@ class VerificationResult:
     @property
     def positive_definite_certified(self) -> bool:
         """V of (24) is positive definite by (25): (16) holds and λm{M} > 0 (certified)."""
-        return self.conditions["16"].holds and self.constants.lambda_m.certified > 0
+        return self.conditions["16"].holds and self.constants.lambda_m.usable
 
 
 _CACHE: dict = {}
+
+
+def default_rtol(n: int) -> float:
+    """The default branch-and-bound tolerance: 1e-3 for two links, 1e-2 from three on."""
+    return RTOL if n <= 2 else 1e-2
 
 
 def _constants(
@@ -70,31 +91,42 @@ def _constants(
     trajectory: Trajectory,
     horizon: float,
     rtol: float,
+    budget: Budget,
     progress: Callable[[str], None] | None,
 ) -> Constants:
-    """The certified constants, cached per (arm, trajectory, horizon, rtol) in this process."""
-    key = (model.description, trajectory, float(horizon), float(rtol))
+    """The certified constants, cached per (arm, trajectory, horizon, rtol, budget)."""
+    key = (model.description, trajectory, float(horizon), float(rtol), budget)
     if key not in _CACHE:
-        _CACHE[key] = compute_constants(model, trajectory, horizon, rtol=rtol, progress=progress)
+        _CACHE[key] = compute_constants(
+            model, trajectory, horizon, rtol=rtol, budget=budget, progress=progress
+        )
     return _CACHE[key]
 
 
 def verify_scenario(
     scenario: Scenario,
     *,
-    rtol: float = RTOL,
+    rtol: float | None = None,
+    budget: Budget | None = None,
     samples: int = 20000,
     lyapunov: bool = True,
     run: bool = True,
     progress: Callable[[str], None] | None = None,
 ) -> VerificationResult:
-    """Run every check of the module docstring on ``scenario``."""
+    """Run every check of the module docstring on ``scenario``.
+
+    ``rtol``: None for :func:`default_rtol`; ``budget``: None for :class:`Budget`'s default.
+    A SIGINT or SIGTERM raises :class:`vatc.verification.interrupt.Interrupted` between two
+    native calls (when :func:`vatc.verification.interrupt.watch` is active).
+    """
     import time
 
     timings = {}
     start = time.perf_counter()
     model = model_of(scenario.model)
-    constants = _constants(model, scenario.trajectory, scenario.horizon, rtol, progress)
+    rtol = default_rtol(model.n) if rtol is None else float(rtol)
+    budget = budget or Budget()
+    constants = _constants(model, scenario.trajectory, scenario.horizon, rtol, budget, progress)
     timings["certification"] = time.perf_counter() - start
     conditions = check_conditions(scenario, constants)
     suggestion = suggest(constants, scenario.alpha, scenario.kp, scenario.kv, scenario.gamma_bar)
@@ -116,7 +148,9 @@ def verify_scenario(
         if progress:
             progress("invariance: reference simulation")
         t0 = time.perf_counter()
-        inv = check_invariance(scenario, lam1, lam2, constants.lambda_M.upper)
+        inv = check_invariance(
+            scenario, lam1, lam2, constants.lambda_M.upper, progress=progress
+        )
         timings["invariance"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - start
     return VerificationResult(
@@ -132,4 +166,4 @@ def verify_scenario(
     )
 
 
-__all__ = ["VerificationResult", "verify_scenario"]
+__all__ = ["Budget", "VerificationResult", "default_rtol", "verify_scenario"]

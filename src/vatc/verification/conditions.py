@@ -9,43 +9,77 @@
 
 Each side is evaluated in interval arithmetic with every constant in [attained, certified]
 (both are proven: the attained value is the function at a point, the certified one a bound on
-its sup), and a condition *holds* only if it holds for every value in those intervals:
-lhs_lower > rhs_upper. For (16), λ1 and λ2 every constant enters with a positive sign, so this
-is simply the condition at the certified values. The printed (17), (18) subtract c1 and η, so
-there the conservative side uses their attained values.
+its sup), so the true lhs − rhs lies in [lhs_lower − rhs_upper, lhs_upper − rhs_lower]. Three
+answers, never two:
+
+- *holds*: lhs_lower > rhs_upper — for every value the constants can take;
+- *fails*: lhs_upper ≤ rhs_lower — even with the attained values, which the true constants
+  reach, the condition is false: a real counterexample;
+- *undecided*: neither — it holds with the attained values and fails with the certified
+  ones. Only tighter bounds decide it (a smaller ``--rtol``, a larger ``--budget``).
+
+For (16), λ1 and λ2 every constant enters with a positive sign, so the conservative side is
+the condition at the certified values and the optimistic one at the attained values. The
+printed (17), (18) subtract c1 and η, so there the sides swap for those constants.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from vatc.scenarios import Scenario
 from vatc.verification import intervals as iv
 from vatc.verification.constants import Constants
 
 KEYS = ("16", "17", "18", "lambda1", "lambda2")
+HOLDS, FAILS, UNDECIDED = "holds", "fails", "undecided"
+# the constants each condition uses (η through αM, c2, cg, sup‖q̇_d‖, sup‖q̈_d‖)
+USES = {
+    "16": ("lambda_M",),
+    "17": ("lambda_M", "c1", "dqd", "eta"),
+    "18": ("c1", "dqd", "eta"),
+    "lambda1": ("lambda_M", "c1", "dqd", "eta"),
+    "lambda2": ("c1", "dqd", "eta"),
+}
 
 
 @dataclass
 class Condition:
-    """One condition lhs > rhs with its margin lhs − rhs (conservative ends)."""
+    """One condition lhs > rhs: conservative ends (lhs, rhs), optimistic ends, the answer.
+
+    ``margin`` = lhs − rhs at the conservative ends (> 0: holds); ``margin_attained`` at the
+    optimistic ends (≤ 0: fails). The true margin lies between them.
+    """
 
     key: str
     label: str
     lhs: float
     rhs: float
-    holds: bool
-    note: str = ""
+    lhs_attained: float
+    rhs_attained: float
+    status: str
+
+    @property
+    def holds(self) -> bool:
+        return self.status == HOLDS
 
     @property
     def margin(self) -> float:
         return self.lhs - self.rhs
+
+    @property
+    def margin_attained(self) -> float:
+        return self.lhs_attained - self.rhs_attained
 
     def to_json(self) -> dict:
         return {
             "lhs": self.lhs,
             "rhs": self.rhs,
             "margin": self.margin,
+            "margin_attained": self.margin_attained,
+            "status": self.status,
             "holds": self.holds,
             "label": self.label,
         }
@@ -106,14 +140,37 @@ def check_conditions(scenario: Scenario, constants: Constants) -> dict[str, Cond
 
 def _make(key: str, label: str, lhs: iv.Interval, rhs: iv.Interval) -> Condition:
     lo, hi = float(lhs[0]), float(rhs[1])
-    return Condition(key=key, label=label, lhs=lo, rhs=hi, holds=bool(lo > hi))
+    best_lhs, best_rhs = float(lhs[1]), float(rhs[0])
+    if lo > hi:
+        status = HOLDS
+    elif not best_lhs > best_rhs:  # also when a bound is nan: never "holds" on nan
+        status = FAILS if np.isfinite([best_lhs, best_rhs]).all() else UNDECIDED
+    else:
+        status = UNDECIDED
+    return Condition(
+        key=key,
+        label=label,
+        lhs=lo,
+        rhs=hi,
+        lhs_attained=best_lhs,
+        rhs_attained=best_rhs,
+        status=status,
+    )
+
+
+def overall(conditions: dict[str, Condition]) -> str:
+    """The verdict: fails if one fails, else undecided if one is, else holds."""
+    states = {c.status for c in conditions.values()}
+    if FAILS in states:
+        return FAILS
+    return UNDECIDED if UNDECIDED in states else HOLDS
 
 
 def forms_summary(conditions: dict[str, Condition]) -> list[str]:
     """Which form of (17) and (18) holds: as printed, or as the proof needs (λ1, λ2 > 0)."""
 
     def word(c: Condition) -> str:
-        return "holds" if c.holds else "fails"
+        return c.status
 
     return [
         f"(17) as printed {word(conditions['17'])}; (17) as the proof needs it "

@@ -20,12 +20,14 @@ V(0) + ∫ r, reported as an observation only.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from vatc.model import lyapunov_v, model_of
 from vatc.scenarios import Scenario
+from vatc.verification.interrupt import check_interrupt
 from vatc.verification.lyapunov_check import theta_anchor
 
 SLACK_REL = 1e-6
@@ -96,6 +98,7 @@ def check_invariance(
     lam1: float,
     lam2: float,
     lambda_max: float,
+    progress: Callable[[float, float], None] | None = None,
 ) -> InvarianceResult:
     """Run the reference simulation and compare V(t) with W(t), ‖q̇(t)‖ with γ̄.
 
@@ -105,7 +108,12 @@ def check_invariance(
     """
     from vatc.simulation.reference import simulate
 
-    run = simulate(scenario)
+    def step(t: float, horizon: float) -> None:  # between CVODES output intervals
+        check_interrupt()
+        if progress is not None:
+            progress(t, horizon)
+
+    run = simulate(scenario, progress=step)
     model = model_of(scenario.plant_model())
     theta = model.theta
     tt = run.theta_hat - theta[None, :]

@@ -32,6 +32,7 @@ import numpy as np
 from vatc.control import AdaptiveLaw
 from vatc.model import ManipulatorModel, lyapunov_v
 from vatc.scenarios import Scenario
+from vatc.verification.interrupt import check_interrupt
 
 FORMS = ("printed", "halved")
 KAPPA = {"printed": 1.0, "halved": 0.5}
@@ -210,8 +211,15 @@ def _optimise(
     starts: Sequence[np.ndarray],
     *,
     minimise: bool,
+    on_sphere: bool = False,
 ) -> tuple[float | None, np.ndarray | None]:
-    """IPOPT over the region (A2 as a constraint) from each start; best point found."""
+    """IPOPT over the region (A2 as a constraint) from each start; best point found.
+
+    ``on_sphere``: also hold ‖x‖ at the start's own norm. The positivity search minimises
+    V/‖x‖², which is nearly constant along rays x ↦ s·x (exactly so where M does not move
+    with q̃): unconstrained, IPOPT wanders along the ray and stops at its iteration cap.
+    On the sphere the problem is well posed and the ratio the same.
+    """
     n = cl.n
     z = ca.vertcat(cl.x, cl.t)
     sign = 1.0 if minimise else -1.0
@@ -220,10 +228,12 @@ def _optimise(
     ubx = np.concatenate(
         [np.full(n, region.e_max), np.full(n, big), region.theta_max, [region.horizon]]
     )
+    norm_sq = ca.sumsqr(cl.x)
+    g = ca.vertcat(cl.dq_sq, norm_sq) if on_sphere else cl.dq_sq
     solver = ca.nlpsol(
         f"search_{cl.form}",
         "ipopt",
-        {"x": z, "f": sign * objective, "g": cl.dq_sq},
+        {"x": z, "f": sign * objective, "g": g},
         {
             "ipopt.print_level": 0,
             "ipopt.sb": "yes",
@@ -235,8 +245,13 @@ def _optimise(
     f_eval = ca.Function("obj", [z], [objective, cl.dq_sq])
     best_val, best_z = None, None
     for z0 in starts:
+        check_interrupt()  # one short native solve per start
+        lbg, ubg = -np.inf, region.gamma_bar**2
+        if on_sphere:
+            rho2 = float(np.sum(np.asarray(z0)[:-1] ** 2))
+            lbg, ubg = [-np.inf, rho2], [region.gamma_bar**2, rho2]
         try:
-            sol = solver(x0=z0, lbx=lbx, ubx=ubx, lbg=-np.inf, ubg=region.gamma_bar**2)
+            sol = solver(x0=z0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         except RuntimeError:
             continue
         zs = np.clip(np.array(sol["x"]).ravel(), lbx, ubx)
@@ -267,13 +282,16 @@ def _refine(
     starts: int,
     *,
     minimise: bool,
+    on_sphere: bool = False,
 ) -> tuple[float, np.ndarray]:
     """The best sample, or IPOPT's point from the ``starts`` best samples where it does better.
 
     (For a minimum a tie goes to IPOPT's point, for a maximum to the sample.)
     """
     order = np.argsort(sampled if minimise else -sampled)[:starts]
-    val, z = _optimise(cl, region, objective, [z_all[:, k] for k in order], minimise=minimise)
+    val, z = _optimise(
+        cl, region, objective, [z_all[:, k] for k in order], minimise=minimise, on_sphere=on_sphere
+    )
     k = int(order[0])
     if val is not None and (val <= sampled[k] if minimise else val > sampled[k]):
         return float(val), z
@@ -312,7 +330,9 @@ def check_form(
     counter = worst.violation > REL_TOL * (1 + abs(worst.vdot) + abs(worst.bound))
     # positivity: smallest V/‖x‖² (a scale-free measure of positive definiteness)
     ratio_expr = cl.v / (ca.sumsqr(cl.x) + 1e-12)
-    min_val, min_z = _refine(cl, region, ratio_expr, ratio, z_all, starts, minimise=True)
+    min_val, min_z = _refine(
+        cl, region, ratio_expr, ratio, z_all, starts, minimise=True, on_sphere=True
+    )
     return FormResult(
         form=form,
         samples=count,

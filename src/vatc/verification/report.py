@@ -10,10 +10,9 @@ import math
 import unicodedata
 from collections.abc import Sequence
 
-from vatc.verification import VerificationResult
-from vatc.verification.branch_bound import RTOL
-from vatc.verification.conditions import KEYS
-from vatc.verification.sampling import GRID, SampledLoop
+from vatc.verification import VerificationResult, default_rtol
+from vatc.verification.conditions import FAILS, HOLDS, KEYS, USES
+from vatc.verification.sampled_data import GRID, SampledLoop
 
 CONSTANT_KEYS = ("lambda_m", "lambda_M", "alpha_M", "c1", "c2", "c_g", "eta")
 
@@ -52,7 +51,7 @@ def _step_advice(loop: SampledLoop) -> str:
 def sampling_warning(result: VerificationResult) -> str | None:
     """The warning of the verdict when the loop sampled at the scenario's step is unstable."""
     sd = result.sampled_data
-    if sd is None or sd.stable:
+    if sd is None or sd.stable is not False:
         return None
     c = sd.certified
     rho = _g(c.spectral_radius, 4)
@@ -63,17 +62,70 @@ def sampling_warning(result: VerificationResult) -> str | None:
     )
 
 
+MARKS = {"holds": "✓", "fails": "✗", "undecided": "?"}
+NAMES = {"16": "(16)", "17": "(17)", "18": "(18)", "lambda1": "λ1 > 0", "lambda2": "λ2 > 0"}
+
+
+def undecided_advice(result: VerificationResult) -> list[str]:
+    """For each undecided condition: the range of its margin and what would decide it."""
+    c = result.constants
+    lines = []
+    for key in result.undecided():
+        cond = result.conditions[key]
+        names = set(USES[key])
+        if "eta" in names:
+            names |= {"alpha_M", "c2", "c_g", "dqd", "ddqd"}
+        used = [getattr(c, k) for k in names if k != "eta"]
+        loose = sorted(used, key=lambda x: -x.gap)
+        parts = []
+        stopped = [x.symbol for x in used if not x.converged]
+        if stopped:
+            parts.append(f"{', '.join(stopped)} stopped at the budget: a larger --budget")
+        flat = [x for x in loose if x.method_gap > c.rtol]
+        if flat:
+            parts.append(
+                ", ".join(f"{x.symbol} (closed form loose by {100 * x.method_gap:.2g} %)" for x in flat)
+                + ": not decided by --rtol"
+            )
+        worst = ", ".join(f"{x.symbol} {100 * x.gap:.2g} %" for x in loose[:3])
+        parts.append(f"a tighter --rtol (now {c.rtol:g}; widest gaps: {worst})")
+        lines.append(
+            f"{NAMES[key]} is UNDECIDED: its margin lies in [{_g(cond.margin, 6)}, "
+            f"{_g(cond.margin_attained, 6)}] (certified constants: {_g(cond.margin, 6)} ≤ 0; "
+            f"attained constants: {_g(cond.margin_attained, 6)} > 0). "
+            "What would decide it: " + "; ".join(parts) + "."
+        )
+    return lines
+
+
+def _not_pd_reason(result: VerificationResult) -> str:
+    c16 = result.conditions["16"]
+    if not c16.holds:
+        return f"not certified: (16) is {c16.status}, so (25) does not give V ≥ 0."
+    lam = result.constants.lambda_m
+    return (
+        f"not certified: the certified lower bound of λm{{M}} is {_g(lam.certified, 6)}, not "
+        "positive (a larger --budget would give one), so (25) does not give V ≥ 0."
+    )
+
+
 def verdict(result: VerificationResult) -> str:
-    """One line: do the gains satisfy the theorem, and what the Lyapunov checks found."""
+    """One line: holds / fails / undecided, and what the Lyapunov checks found."""
     name = result.scenario.name
-    names = {"16": "(16)", "17": "(17)", "18": "(18)", "lambda1": "λ1 > 0", "lambda2": "λ2 > 0"}
-    if result.holds:
+    status = result.status
+    if status == HOLDS:
         head = f"VERDICT: {name}: every condition holds — the theorem applies to these gains"
-    else:
-        failed = ", ".join(names[k] for k in result.failed())
+    elif status == FAILS:
+        failed = ", ".join(NAMES[k] for k in result.failed())
         head = (
-            f"VERDICT: {name}: the theorem's conditions FAIL ({failed}) — "
-            "the theorem does not cover these gains"
+            f"VERDICT: {name}: the theorem's conditions FAIL ({failed}, with the attained "
+            "constants too) — the theorem does not cover these gains"
+        )
+    else:
+        open_ = ", ".join(NAMES[k] for k in result.undecided())
+        head = (
+            f"VERDICT: {name}: UNDECIDED ({open_} hold with the attained constants and fail "
+            "with the certified bounds) — tighter bounds would decide it"
         )
     if result.lyapunov:
         p, h = result.lyapunov["printed"], result.lyapunov["halved"]
@@ -84,6 +136,9 @@ def verdict(result: VerificationResult) -> str:
     warning = sampling_warning(result)
     if warning:
         head += "; " + warning
+    sd = result.sampled_data
+    if sd is not None and sd.stable is None:
+        head += "; sampled-data check UNDECIDED: " + str(sd.note)
     return head
 
 
@@ -101,8 +156,8 @@ def _sampled_row(label: str, loop: SampledLoop, which: str) -> list[str]:
 
 def _sampled_blocks(result: VerificationResult, with_suggestion: bool) -> list:
     sd = result.sampled_data
-    c = sd.certified
-    h = _ms(c.step)
+    c = sd.certified or sd.attained
+    h = _ms(result.scenario.step)
     out: list = [
         ("h", "Sampled-data implementation (FMU step h)"),
         (
@@ -116,26 +171,31 @@ def _sampled_blocks(result: VerificationResult, with_suggestion: bool) -> list:
             "not a certificate.",
         ),
     ]
-    rows = [
-        _sampled_row(f"kp = {_g(c.kp)}, kv = {_g(c.kv)}", c, "certified"),
-        _sampled_row(f"kp = {_g(c.kp)}, kv = {_g(c.kv)}", sd.attained, "attained"),
-    ]
+    rows = []
+    if sd.certified is not None:
+        rows.append(_sampled_row(f"kp = {_g(c.kp)}, kv = {_g(c.kv)}", sd.certified, "certified"))
+    if sd.attained is not None:
+        rows.append(_sampled_row(f"kp = {_g(c.kp)}, kv = {_g(c.kv)}", sd.attained, "attained"))
     if with_suggestion and sd.suggested is not None:
         sg = sd.suggested
         rows.append(_sampled_row(f"suggested kp = {_g(sg.kp)}, kv = {_g(sg.kv)}", sg, "certified"))
-    out.append(
-        (
-            "table",
-            ["gains", "m range", f"ρ at h = {h}", "worst m", "ρ < 1", "largest stable h"],
-            rows,
+    if rows:
+        out.append(
+            (
+                "table",
+                ["gains", "m range", f"ρ at h = {h}", "worst m", "ρ < 1", "largest stable h"],
+                rows,
+            )
         )
-    )
-    if c.stable:
+    if sd.stable is None:
+        out.append(("p", f"UNDECIDED on the certified range: {sd.note}."))
+    elif sd.stable:
+        cc = sd.certified
         out.append(
             (
                 "p",
-                f"At h = {h} the sampled loop is stable (ρ = {_g(c.spectral_radius, 7)} < 1); "
-                f"stable for h ≤ {_ms(c.max_stable_step, down=True)}.",
+                f"At h = {h} the sampled loop is stable (ρ = {_g(cc.spectral_radius, 7)} < 1); "
+                f"stable for h ≤ {_ms(cc.max_stable_step, down=True)}.",
             )
         )
     else:
@@ -166,17 +226,28 @@ def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list
                 mark,
                 _g(item.attained, 7),
                 f"{100 * item.gap:.3f} %",
-                "yes" if item.converged else "budget",
+                "yes" if item.converged else "NO (budget)",
+                item.method,
+                str(item.boxes) if item.boxes else "–",
             ]
         )
-    out.append(("table", ["constant", "certified", "", "attained", "gap", "converged"], rows))
+    out.append(
+        (
+            "table",
+            ["constant", "certified", "", "attained", "gap", "converged", "method", "boxes"],
+            rows,
+        )
+    )
+    budget = c.budget.describe() if c.budget is not None else "default"
     out.append(
         (
             "p",
             f"certified: interval branch and bound over the model's CasADi expressions, "
-            f"q ∈ [−π, π]^{s.model.n}, relative tolerance {c.rtol:g} on the maximised "
-            "quantity (squared norms); attained: best point of the search polished by IPOPT. "
-            "The conditions use the certified values.",
+            f"q ∈ [−π, π]^{s.model.n}, relative tolerance {c.rtol:g}, budget {budget}; "
+            "method exact: over q and the unit vectors (squared norms); method q-box: over q "
+            "only, the norms over the unit vectors bounded in closed form (eigenvalue "
+            "enclosures, flattenings of the tensors). attained: a value at a point, polished "
+            "by IPOPT. A constant that did not converge keeps a valid bound, only a wider gap.",
         )
     )
     out.append(("h", "Conditions"))
@@ -190,11 +261,28 @@ def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list
                 _g(cond.lhs, 7),
                 _g(cond.rhs, 7),
                 _g(cond.margin, 7),
-                "✓" if cond.holds else "✗",
+                _g(cond.margin_attained, 7),
+                f"{MARKS[cond.status]} {cond.status}",
             ]
         )
-    out.append(("table", ["", "condition", "lhs", "rhs", "margin", ""], rows))
+    out.append(
+        (
+            "table",
+            ["", "condition", "lhs", "rhs", "margin", "margin (attained)", ""],
+            rows,
+        )
+    )
+    out.append(
+        (
+            "p",
+            "lhs, rhs, margin: with the certified bounds (the conservative ends); margin "
+            "(attained): with the attained values. holds: margin > 0; fails: margin (attained) "
+            "≤ 0, a real counterexample; undecided: in between.",
+        )
+    )
     for line in result.forms():
+        out.append(("p", line))
+    for line in undecided_advice(result):
         out.append(("p", line))
     if with_suggestion:
         sg = result.suggestion
@@ -251,7 +339,7 @@ def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list
                 + (
                     "certified by (16) via (25) (λm{M} > 0, kp + α kv > α² λM{M})."
                     if pos
-                    else "not certified: (16) fails, so (25) does not give V ≥ 0."
+                    else _not_pd_reason(result)
                 ),
             )
         )
@@ -410,14 +498,21 @@ def to_json(result: VerificationResult) -> dict:
         },
         "constants": {k: getattr(c, k).to_json() for k in CONSTANT_KEYS},
         "trajectory": {"dqd_sup": c.dqd.to_json(), "ddqd_sup": c.ddqd.to_json()},
-        "branch_and_bound": {"rtol": c.rtol, "default_rtol": RTOL},
+        "branch_and_bound": {
+            "rtol": c.rtol,
+            "default_rtol": default_rtol(result.scenario.model.n),
+            "budget": None if c.budget is None else c.budget.to_json(),
+            "converged": c.converged,
+        },
         "conditions": {k: result.conditions[k].to_json() for k in KEYS},
         "forms": result.forms(),
         "suggestion": result.suggestion.to_json(),
         "lyapunov": None,
         "invariance": None if result.invariance is None else result.invariance.to_json(),
         "sampled_data": None if result.sampled_data is None else result.sampled_data.to_json(),
+        "status": result.status,
         "holds": result.holds,
+        "undecided": result.undecided(),
         "verdict": verdict(result),
         "timings": result.timings,
     }

@@ -84,6 +84,8 @@ def alpha_range(
 ) -> tuple[float, float] | None:
     """Open interval of α > 0 for which (16), λ1 > 0 and λ2 > 0 hold, or None."""
     lam, c1, v, eta = (_upper(constants, k) for k in ("lambda_M", "c1", "dqd", "eta"))
+    if not all(math.isfinite(x) for x in (lam, c1, v, eta, kp, kv)) or lam <= 0:
+        return None  # no usable bounds: no range is claimed
     spread = 0.5 * c1 * (v + gamma_bar)
     a16 = (kv + math.sqrt(kv * kv + 4 * lam * kp)) / (2 * lam)
     num1 = kv - c1 * v - 0.5 * eta

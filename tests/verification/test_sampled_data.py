@@ -14,7 +14,7 @@ from scipy.linalg import expm
 from vatc.cli import main
 from vatc.scenarios import load_scenario
 from vatc.verification import report as rep
-from vatc.verification.sampling import (
+from vatc.verification.sampled_data import (
     check_sampled_data,
     closed_loop_matrix,
     max_stable_step,

@@ -163,6 +163,18 @@ def sampled_loop(kp: float, kv: float, m_lo: float, m_hi: float, h: float) -> Sa
     )
 
 
+def _inertia_problem(m_lo: float, m_hi: float, which: str) -> str | None:
+    """Why [m_lo, m_hi] cannot be used as a range of modal inertias, or None."""
+    if not (math.isfinite(m_lo) and math.isfinite(m_hi)):
+        return f"the {which} range of modal inertias [{m_lo:g}, {m_hi:g}] is not finite"
+    if m_lo <= 0:
+        return (
+            f"the {which} lower bound of λm{{M}} is {m_lo:.6g}, not positive (the search "
+            "stopped at its budget?): a larger --budget or --rtol gives a usable bound"
+        )
+    return None
+
+
 @dataclass
 class SampledData:
     """The sampled-data check of ``vatc verify``.
@@ -170,29 +182,40 @@ class SampledData:
     ``certified``: m over [certified λm, certified λM] ⊇ the true eigenvalue range of M(q);
     ``attained``: m over [attained λm, attained λM] ⊆ it (eigenvalues M really has). The
     reported figures are the certified range's (the wider one: the worse ρ); ``suggested``
-    is the same for the gains of ``--suggest``.
+    is the same for the gains of ``--suggest``. Where a range is unusable (a certified λm
+    that is not positive: a search stopped at its budget) that loop is None and ``note``
+    says why; the check is then undecided, never a crash.
     """
 
-    certified: SampledLoop
-    attained: SampledLoop
+    certified: SampledLoop | None
+    attained: SampledLoop | None
     suggested: SampledLoop | None = None
+    note: str | None = None
 
     @property
-    def stable(self) -> bool:
-        return self.certified.stable
+    def stable(self) -> bool | None:
+        """True/False on the certified range; None when that range is unusable."""
+        return None if self.certified is None else self.certified.stable
+
+    @property
+    def status(self) -> str:
+        return {True: "stable", False: "unstable", None: "undecided"}[self.stable]
 
     def to_json(self) -> dict:
-        c = self.certified.to_json()
+        main = self.certified or self.attained
+        c = main.to_json() if main is not None else {}
         return {
-            "step": c["step"],
-            "spectral_radius": c["spectral_radius"],
-            "stable": c["stable"],
-            "max_stable_step": c["max_stable_step"],
-            "worst_inertia": c["worst_inertia"],
-            "inertia_range": c["inertia_range"],
-            "gains": {"kp": c["kp"], "kv": c["kv"]},
-            "attained": self.attained.to_json(),
+            "status": self.status,
+            "step": c.get("step"),
+            "spectral_radius": c.get("spectral_radius") if self.certified else None,
+            "stable": self.stable,
+            "max_stable_step": c.get("max_stable_step") if self.certified else None,
+            "worst_inertia": c.get("worst_inertia") if self.certified else None,
+            "inertia_range": c.get("inertia_range") if self.certified else None,
+            "gains": {"kp": c.get("kp"), "kv": c.get("kv")},
+            "attained": None if self.attained is None else self.attained.to_json(),
             "suggested": None if self.suggested is None else self.suggested.to_json(),
+            "note": self.note,
             "model": MODEL_NOTE,
         }
 
@@ -207,12 +230,17 @@ def check_sampled_data(
     """The sampled-data check at ``step`` for (kp, kv) and, if given, the suggested (kp, kv).
 
     ``constants``: :class:`vatc.verification.constants.Constants` (λm{M}, λM{M}, certified and
-    attained).
+    attained), for any number of links (only the range of modal inertias enters).
     """
     cert = (constants.lambda_m.certified, constants.lambda_M.certified)
     att = (constants.lambda_m.attained, constants.lambda_M.attained)
+    cert_problem = _inertia_problem(*cert, "certified")
+    att_problem = _inertia_problem(*att, "attained")
+    certified = None if cert_problem else sampled_loop(kp, kv, *cert, step)
+    usable = suggested is not None and certified is not None and min(suggested) > 0
     return SampledData(
-        certified=sampled_loop(kp, kv, *cert, step),
-        attained=sampled_loop(kp, kv, *att, step),
-        suggested=None if suggested is None else sampled_loop(*suggested, *cert, step),
+        certified=certified,
+        attained=None if att_problem else sampled_loop(kp, kv, *att, step),
+        suggested=sampled_loop(*suggested, *cert, step) if usable else None,
+        note=cert_problem or att_problem,
     )
