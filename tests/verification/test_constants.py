@@ -1,4 +1,9 @@
-"""Certified constants: the paper arm's closed forms (NOTES.md) and a 3-link arm by sampling."""
+"""Certified constants, both methods: the paper arm's closed forms and arms by dense evaluation.
+
+The q-box method (matrix_bounds.py): every certified bound is checked against values the
+functions attain (independent numpy evaluation: eigenvalues, SVDs, multilinear forms at
+sampled points) and, for the paper arm, against the closed forms.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +14,15 @@ import pytest
 
 from vatc.control import Trajectory
 from vatc.model import ArmDescription, Link, ManipulatorModel, paper_arm
-from vatc.verification.constants import certify, compute_constants, objectives
+from vatc.verification import matrix_bounds as mb
+from vatc.verification.constants import (
+    Budget,
+    certify,
+    certify_matrix,
+    compute_constants,
+    matrix_objectives,
+    objectives,
+)
 
 CLOSED_FORMS = {
     "lambda_M": (21 + math.sqrt(401)) / 2,
@@ -130,3 +143,104 @@ def test_quintic_reference_bounds():
         assert c.converged, name
         assert sampled[k] * (1 - 1e-9) <= c.certified <= sampled[k] * 1.001
         assert c.attained <= c.certified
+
+
+
+def test_flattenings_cover_every_grouping_once():
+    assert mb.all_flattenings(2) == ((0,),)
+    assert len(mb.all_flattenings(3)) == 3
+    assert len(mb.all_flattenings(4)) == 7  # 4 singletons + 3 pairs up to transposition
+
+
+def test_flattening_bounds_the_multilinear_form():
+    rng = np.random.default_rng(3)
+    t = rng.standard_normal((1, 3, 4, 2))
+    reached = mb.lower_value(t, "norm")[0]
+    for rows in mb.all_flattenings(3):
+        norm = np.linalg.norm(mb.flatten(t, rows)[0], 2)
+        assert reached <= norm * (1 + 1e-12)
+    for _ in range(200):  # the form at random unit vectors never beats the power iteration
+        u, v, w = (rng.standard_normal(k) for k in (3, 4, 2))
+        u, v, w = (x / np.linalg.norm(x) for x in (u, v, w))
+        assert np.einsum("ijk,i,j,k->", t[0], u, v, w) <= reached * (1 + 1e-12)
+
+
+def test_eigenbasis_bound_holds_for_every_perturbation():
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        n = int(rng.integers(2, 6))
+        a = rng.standard_normal((n, n))
+        a = a + a.T
+        e = np.abs(rng.standard_normal((n, n))) * 10.0 ** rng.uniform(-4, 0)
+        e = 0.5 * (e + e.T)
+        bound = mb.eigenbasis_bound(a[None], e[None])[0]
+        for _ in range(200):
+            r = rng.uniform(-1, 1, (n, n)) * e
+            r = 0.5 * (r + r.T)
+            assert np.linalg.eigvalsh(a + r)[-1] <= bound
+
+
+def _dense_tensor_norm(obj: mb.MatrixObjective, qs: np.ndarray) -> float:
+    """max over sampled q of the tensor's multilinear norm (power iteration, many starts)."""
+    t = np.array([np.array(obj.value_fn(q, obj.p_value)).ravel() for q in qs])
+    t = t.reshape(len(qs), *obj.shape)
+    if len(obj.shape) == 2 and obj.functional == "lmax":
+        return float(np.max(np.linalg.eigvalsh(0.5 * (t + np.swapaxes(t, 1, 2)))[:, -1]))
+    return float(np.max(mb.lower_value(t, obj.functional, sweeps=30)))
+
+
+@pytest.mark.parametrize("angles", ["absolute", "relative"])
+def test_three_link_q_box_bounds_bracket_dense_evaluation(angles):
+    model = _three_link(angles)
+    sampled = _sampled(model, count=1500)
+    scalars = objectives(model)
+    qs = np.random.default_rng(5).uniform(-math.pi, math.pi, (1500, 3))
+    for name, matrix in matrix_objectives(model).items():
+        c = certify_matrix(matrix, scalars[name], rtol=1e-2, budget=20000)
+        dense = _dense_tensor_norm(matrix, qs)
+        if name == "lambda_m":  # matrix = −M: dense = sup(−λmin)
+            assert c.certified <= -dense * (1 - 1e-12) and c.certified <= c.attained
+            assert c.certified <= sampled[name] * (1 + 1e-9)
+        else:
+            assert c.attained <= c.certified, name
+            assert dense <= c.certified * (1 + 1e-12), (name, dense, c.certified)
+            assert sampled[name] <= c.certified * (1 + 1e-3), name
+            assert c.attained >= 0.97 * max(dense, sampled[name]), (name, c.attained)
+        assert c.method == "q-box"
+
+
+def test_paper_arm_q_box_brackets_the_closed_forms():
+    """The q-box method forced on the two-link arm: the closed forms of the paper arm."""
+    model = ManipulatorModel(paper_arm())
+    scalars = objectives(model)
+    for name, matrix in matrix_objectives(model).items():
+        c = certify_matrix(matrix, scalars[name], rtol=1e-3, budget=50000)
+        true = CLOSED_FORMS[name]
+        assert c.converged, name
+        if name == "lambda_m":
+            assert 0.99 * true <= c.certified <= true <= c.attained * (1 + 1e-12)
+        else:
+            assert c.attained <= true * (1 + 1e-12) <= c.certified * (1 + 1e-12) <= 1.01 * true
+
+
+def test_unconverged_lower_bound_stays_a_lower_bound():
+    """Stopped at a tiny budget, λm's certified value is ≤ the true inf (never overstated)."""
+    model = ManipulatorModel(
+        ArmDescription(
+            links=tuple(Link.uniform_rod(m, l) for m, l in ((5, 0.6), (3, 0.5), (2, 0.4), (1, 0.3))),
+            unknown=("m4",),
+        )
+    )
+    matrix = matrix_objectives(model)["lambda_m"]
+    c = certify_matrix(matrix, objectives(model)["lambda_m"], rtol=1e-3, budget=500)
+    qs = np.random.default_rng(6).uniform(-math.pi, math.pi, (3000, 4))
+    dense = min(np.linalg.eigvalsh(model.M(q))[0] for q in qs)
+    assert not c.converged
+    assert c.certified <= c.attained <= dense * (1 + 1e-12) or c.certified <= dense
+    assert c.certified <= dense
+
+
+def test_budget_parsing_and_defaults():
+    assert Budget().boxes_for("exact") == 200_000
+    assert Budget().boxes_for("q-box") == 50_000
+    assert Budget(boxes=7).boxes_for("q-box") == 7

@@ -84,7 +84,8 @@ def _budget(ctx: click.Context, param: click.Parameter, value: str | None) -> ob
     callback=_budget,
     metavar="N|Ts",
     help="When a constant's search stops unconverged: N boxes per constant, or T seconds "
-    "for all of them (e.g. 30s) [default: 200000 boxes]. Its bound still holds; an "
+    "for all of them (e.g. 30s) [default: 200000 boxes for the exact search, 50000 for "
+    "q-boxes]. Its bound still holds; an "
     "unconverged constant can leave a condition undecided.",
 )
 @click.option("--no-run", is_flag=True, help="Skip the invariance check along the simulation.")

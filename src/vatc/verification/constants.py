@@ -165,12 +165,20 @@ class Budget:
     found by then still hold; the constants are reported as not converged).
     """
 
-    boxes: int = 200_000
+    boxes: int | None = None  # None: 200 000 for the exact search, 50 000 for q-boxes
     seconds: float | None = None
+
+    def boxes_for(self, method: str) -> int:
+        """The box budget of one search (a q-box costs far more than an exact-search box)."""
+        if self.boxes is not None:
+            return self.boxes
+        return 200_000 if method == "exact" else 50_000
 
     def describe(self) -> str:
         if self.seconds is not None:
             return f"{self.seconds:g} s"
+        if self.boxes is None:
+            return "200000 boxes per constant (exact), 50000 (q-box)"
         return f"{self.boxes} boxes per constant"
 
     def to_json(self) -> dict:
@@ -494,18 +502,27 @@ def compute_constants(
         matrix = matrices[name]
         if use_exact(model, matrix, name):
             found[name] = certify(
-                obj, rtol=rtol, budget=budget.boxes, deadline=deadline, progress=progress
+                obj,
+                rtol=rtol,
+                budget=budget.boxes_for("exact"),
+                deadline=deadline,
+                progress=progress,
             )
         else:
             found[name] = certify_matrix(
-                matrix, obj, rtol=rtol, budget=budget.boxes, deadline=deadline, progress=progress
+                matrix,
+                obj,
+                rtol=rtol,
+                budget=budget.boxes_for("q-box"),
+                deadline=deadline,
+                progress=progress,
             )
         _done(progress, found[name])
     for name, obj in trajectory_objectives(trajectory, horizon).items():
         c = certify(
             obj,
             rtol=rtol,
-            budget=budget.boxes,
+            budget=budget.boxes_for("exact"),
             deadline=deadline,
             progress=progress,
             extra_starts=0,
