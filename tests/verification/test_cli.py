@@ -44,3 +44,57 @@ def test_verify_bad_input_exit_two(tmp_path):
     assert res.exit_code == 2
     res = CliRunner().invoke(main, ["verify", "-q", "--report", str(tmp_path / "no/dir/x.md")])
     assert res.exit_code == 2
+
+
+def test_verify_rtol_and_budget_refused_as_one_line():
+    for args in (
+        ["--rtol", "nan"],
+        ["--rtol", "2"],
+        ["--rtol", "abc"],
+        ["--budget", "0"],
+        ["--budget", "-3s"],
+        ["--budget", "ten"],
+    ):
+        res = CliRunner().invoke(main, ["verify", "-q", *args])
+        assert res.exit_code == 2, (args, res.output)
+        lines = res.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("vatc: error:") and args[0] in lines[0]
+
+
+def test_verify_three_link_holds_every_constant_converged():
+    res = CliRunner().invoke(
+        main, ["verify", "study-3link", "--json", "-q", "--samples", "1000", "--no-run"]
+    )
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["status"] == "holds" and doc["holds"] is True
+    assert all(c["converged"] for c in doc["constants"].values())
+    assert {c["method"] for c in doc["constants"].values()} >= {"q-box"}
+    assert all(c["status"] == "holds" for c in doc["conditions"].values())
+    assert doc["sampled_data"]["status"] == "stable"
+
+
+def test_verify_four_link_fails_at_a_small_budget_without_crashing():
+    """A tiny budget: constants unconverged (valid bounds), λ1 < 0 even when attained."""
+    res = CliRunner().invoke(
+        main,
+        [
+            "verify",
+            "study-4link",
+            "--json",
+            "-q",
+            "--samples",
+            "500",
+            "--no-run",
+            "--budget",
+            "300",
+        ],
+    )
+    assert res.exit_code == 1, res.output
+    doc = json.loads(res.stdout)
+    assert doc["status"] == "fails"
+    assert doc["conditions"]["lambda1"]["status"] == "fails"
+    assert doc["conditions"]["lambda1"]["margin_attained"] <= 0
+    assert not doc["branch_and_bound"]["converged"]
+    for c in doc["constants"].values():
+        assert c["lower"] <= c["upper"]

@@ -83,3 +83,51 @@ def test_suggest_is_consistent_with_scenario_file(paper_result):
     sc = load_scenario("paper-suggested")
     sg = suggest(paper_result.constants, sc.alpha, sc.kp, sc.kv, sc.gamma_bar)
     assert sc.kp >= sg.kp_min and sc.kv >= sg.kv_min
+
+
+def test_three_answers_on_a_borderline_kv(paper_result):
+    """kv = 1691 (paper-suggested's kv − 1): λ1 ≈ +0.48 with the exact constants.
+
+    At the default tolerance the certified λ1 is negative while the attained one is
+    positive: undecided, never "fails"; a tighter tolerance decides it.
+    """
+    from vatc.verification.conditions import overall
+
+    sc = load_scenario("paper-suggested").replace(kv=1691.0)
+    conds = check_conditions(sc, paper_result.constants)
+    lam1 = conds["lambda1"]
+    assert lam1.status == "undecided" and lam1.margin <= 0 < lam1.margin_attained
+    assert overall(conds) == "undecided"
+    # the exact λ1 from the closed forms lies in the reported range
+    lam_m, c1, v = (21 + math.sqrt(401)) / 2, 10.0, 2 * math.pi
+    eta = 10 * math.sqrt(2) * v**2 * 2 + 107.91
+    exact = 1691.0 - 8 * lam_m - c1 * v - 0.5 * (eta + 8 * c1 * (v + 15.0))
+    assert lam1.margin <= exact <= lam1.margin_attained and exact > 0
+    # far from the edge the answers are holds and fails
+    assert check_conditions(sc.replace(kv=1800.0), paper_result.constants)["lambda1"].holds
+    far = check_conditions(sc.replace(kv=1500.0), paper_result.constants)["lambda1"]
+    assert far.status == "fails"
+
+
+def test_tighter_rtol_decides_the_borderline():
+    from click.testing import CliRunner
+
+    from vatc.cli import main
+
+    path_args = ["verify", "paper-suggested", "-q", "--no-run", "--samples", "500"]
+    # the override mechanism of the cli helper may not be merged yet: write a scenario file
+    import tempfile
+    from importlib import resources
+
+    text = (resources.files("vatc.scenarios") / "paper-suggested.toml").read_text()
+    text = text.replace("kv = 1692.0", "kv = 1691.0")
+    with tempfile.TemporaryDirectory() as tmp:
+        path = f"{tmp}/borderline.toml"
+        with open(path, "w") as f:
+            f.write(text)
+        path_args[1] = path
+        loose = CliRunner().invoke(main, path_args)
+        tight = CliRunner().invoke(main, [*path_args, "--rtol", "1e-5"])
+    assert loose.exit_code == 3, loose.output
+    assert "UNDECIDED" in loose.stdout and "--rtol" in loose.stdout
+    assert tight.exit_code == 0, tight.output

@@ -145,7 +145,6 @@ def test_quintic_reference_bounds():
         assert c.attained <= c.certified
 
 
-
 def test_flattenings_cover_every_grouping_once():
     assert mb.all_flattenings(2) == ((0,),)
     assert len(mb.all_flattenings(3)) == 3
@@ -227,7 +226,9 @@ def test_unconverged_lower_bound_stays_a_lower_bound():
     """Stopped at a tiny budget, λm's certified value is ≤ the true inf (never overstated)."""
     model = ManipulatorModel(
         ArmDescription(
-            links=tuple(Link.uniform_rod(m, l) for m, l in ((5, 0.6), (3, 0.5), (2, 0.4), (1, 0.3))),
+            links=tuple(
+                Link.uniform_rod(m, l) for m, l in ((5, 0.6), (3, 0.5), (2, 0.4), (1, 0.3))
+            ),
             unknown=("m4",),
         )
     )

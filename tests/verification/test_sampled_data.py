@@ -193,3 +193,20 @@ def test_cosim_agrees(fmus, step, diverges):
     assert (result.diverged_at is not None) == diverges
     if not diverges:
         assert math.isfinite(result.max_speed()) and result.max_speed() < sc.gamma_bar
+
+
+def test_unusable_lambda_m_is_undecided_not_a_crash(paper_result):
+    """A search stopped at its budget may certify λm ≤ 0 (a valid, useless lower bound)."""
+    consts = dataclasses.replace(
+        paper_result.constants,
+        lambda_m=dataclasses.replace(paper_result.constants.lambda_m, certified=-0.406),
+    )
+    sd = check_sampled_data(consts, 1409.0, 1692.0, 5e-4, (1409.0, 1692.0))
+    assert sd.stable is None and sd.status == "undecided"
+    assert sd.certified is None and sd.suggested is None and "not positive" in sd.note
+    assert sd.attained is not None and sd.attained.stable  # the attained range still works
+    result = dataclasses.replace(paper_result, constants=consts, sampled_data=sd)
+    text = rep.to_text(result, with_suggestion=True)
+    assert "sampled-data check UNDECIDED" in text
+    assert rep.to_json(result)["sampled_data"]["status"] == "undecided"
+    assert "not positive" in text  # positive definiteness not claimed either

@@ -148,9 +148,7 @@ def verify_scenario(
         if progress:
             progress("invariance: reference simulation")
         t0 = time.perf_counter()
-        inv = check_invariance(
-            scenario, lam1, lam2, constants.lambda_M.upper, progress=progress
-        )
+        inv = check_invariance(scenario, lam1, lam2, constants.lambda_M.upper, progress=progress)
         timings["invariance"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - start
     return VerificationResult(

@@ -57,9 +57,7 @@ class Objective:
     @cached_property
     def _full_iv(self) -> IntervalFunction:
         grad = ca.gradient(self.expr, self.x)
-        return IntervalFunction(
-            ca.Function(f"{self.name}_fg", [self.x, self.p], [self.expr, grad])
-        )
+        return IntervalFunction(ca.Function(f"{self.name}_fg", [self.x, self.p], [self.expr, grad]))
 
     def value_at(self, x: np.ndarray) -> float:
         """A proven lower bound of f at the point x (interval evaluation, lower end)."""
@@ -121,43 +119,60 @@ class BoundResult:
     converged: bool
 
 
-def maximize(
-    objective: Objective,
+@dataclass
+class Search:
+    """What :func:`search` found: the bound over every box alive, the best values, the cost."""
+
+    upper: float  # ≥ the sup over the whole box
+    proven: float  # the best proven lower bound of the sup at a point
+    target: float  # the best value the convergence test compares with
+    argmax: np.ndarray  # centre of the box with the best target
+    boxes: int
+    converged: bool
+
+
+Enclose = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+
+
+def search(
+    enclose: Enclose,
+    box: Objective,
     *,
-    rtol: float = RTOL,
+    rtol: float,
     atol: float = ATOL,
     budget: int = 200_000,
     deadline: float | None = None,
     batch: int = 4096,
     progress: Callable[[str], None] | None = None,
-) -> BoundResult:
-    """Certified sup of ``objective`` over its box (see the module docstring).
+) -> Search:
+    """The one branch-and-bound loop of vatc (the exact search and the q-box method).
 
-    Stops at ``budget`` boxes or at ``deadline`` (a time.monotonic() value), not converged.
+    ``box``: anything with ``lower``, ``upper``, ``active`` and ``name`` (an
+    :class:`Objective` or a ``MatrixObjective``). ``enclose(lo, hi)`` → (upper bound, proven
+    value, target value, split coordinate) per box (columns). Boxes whose bound is below the
+    best proven value are dropped; the boxes with the largest bounds are bisected, ``batch`` at a time; converged when the largest
+    bound is within rtol·|best target| + atol of the best target; stopped, not converged,
+    at ``budget`` boxes or at ``deadline`` (time.monotonic()). The bound holds either way.
     """
-    active = objective.active
-    lo = objective.lower.astype(float)[:, None].copy()
-    hi = objective.upper.astype(float)[:, None].copy()
-    inactive = ~active
-    mid = 0.5 * (objective.lower + objective.upper)
-    lo[inactive, 0] = hi[inactive, 0] = mid[inactive]  # f does not depend on them
-    ub, clb, cval, split = objective.enclose(lo, hi)
-    best = float(cval[0])
-    best_lb = float(clb[0])
-    argmax = 0.5 * (lo[:, 0] + hi[:, 0])
-    evaluated = 1
-    converged = False
+    lo = np.asarray(box.lower, dtype=float)[:, None].copy()
+    hi = np.asarray(box.upper, dtype=float)[:, None].copy()
+    mid = 0.5 * (lo + hi)
+    off = ~box.active
+    lo[off], hi[off] = mid[off], mid[off]  # f does not depend on them
+    ub, proven, target, split = enclose(lo, hi)
+    best, best_proven = float(target[0]), float(proven[0])
+    argmax = mid[:, 0].copy()
+    evaluated, converged = 1, False
     while True:
         check_interrupt()
-        keep = ub >= best_lb
+        keep = ub >= best_proven
         lo, hi, ub, split = lo[:, keep], hi[:, keep], ub[keep], split[keep]
-        top = float(np.max(ub)) if ub.size else best_lb
+        top = float(np.max(ub)) if ub.size else best_proven
         if top - best <= rtol * abs(best) + atol:
             converged = True
             break
         if evaluated >= budget or (deadline is not None and time.monotonic() > deadline):
             break
-        # bisect the boxes with the largest upper bounds (all of them if the batch allows)
         order = np.argsort(-ub)
         chosen, rest = order[:batch], order[batch:]
         clo, chi, cdim = lo[:, chosen], hi[:, chosen], split[chosen]
@@ -168,32 +183,48 @@ def maximize(
         right_lo[cdim, cols] = cut
         nlo = np.concatenate([clo, right_lo], axis=1)
         nhi = np.concatenate([left_hi, chi], axis=1)
-        nub, nclb, ncval, nsplit = objective.enclose(nlo, nhi)
+        nub, nproven, ntarget, nsplit = enclose(nlo, nhi)
         evaluated += nlo.shape[1]
-        k = int(np.argmax(ncval))
-        if ncval[k] > best:
-            best = float(ncval[k])
+        k = int(np.argmax(ntarget))
+        if ntarget[k] > best:
+            best = float(ntarget[k])
             argmax = 0.5 * (nlo[:, k] + nhi[:, k])
-        best_lb = max(best_lb, float(np.max(nclb)))
+        best_proven = max(best_proven, float(np.max(nproven)))
         lo = np.concatenate([lo[:, rest], nlo], axis=1)
         hi = np.concatenate([hi[:, rest], nhi], axis=1)
         ub = np.concatenate([ub[rest], nub])
         split = np.concatenate([split[rest], nsplit])
         if progress is not None:
             progress(
-                f"{objective.name}: {evaluated} boxes, {ub.size} alive, "
-                f"bound {float(np.max(ub)):.6g}, attained {best:.6g}"
+                f"{box.name}: {evaluated} boxes, {ub.size} alive, "
+                f"bound {float(np.max(ub)):.6g}, attained {max(best, best_proven):.6g}"
             )
-    top = float(np.max(ub)) if ub.size else best_lb
-    top = max(top, best_lb)
-    return BoundResult(
-        upper=top,
-        attained=best,
+    top = float(np.max(ub)) if ub.size else best_proven
+    return Search(
+        upper=max(top, best_proven),
+        proven=best_proven,
+        target=best,
         argmax=argmax,
-        gap=top - best,
-        rtol=rtol,
         boxes=evaluated,
         converged=converged,
+    )
+
+
+def maximize(objective: Objective, *, rtol: float = RTOL, **options: object) -> BoundResult:
+    """Certified sup of ``objective`` over its box (see the module docstring).
+
+    ``options``: those of :func:`search` (atol, budget, deadline, batch, progress); at the
+    budget or the deadline the result is not converged, its bound still holds.
+    """
+    res = search(objective.enclose, objective, rtol=rtol, **options)
+    return BoundResult(
+        upper=res.upper,
+        attained=res.target,
+        argmax=res.argmax,
+        gap=res.upper - res.target,
+        rtol=rtol,
+        boxes=res.boxes,
+        converged=res.converged,
     )
 
 
@@ -223,7 +254,11 @@ def polish(
     for x0 in starts:
         check_interrupt()
         try:
-            sol = solver(x0=np.clip(x0, objective.lower, objective.upper), lbx=objective.lower, ubx=objective.upper)
+            sol = solver(
+                x0=np.clip(x0, objective.lower, objective.upper),
+                lbx=objective.lower,
+                ubx=objective.upper,
+            )
         except RuntimeError:
             continue
         xs = np.clip(np.array(sol["x"]).ravel(), objective.lower, objective.upper)

@@ -48,14 +48,14 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
 from vatc.verification import intervals as iv
-from vatc.verification.interrupt import check_interrupt
+from vatc.verification.branch_bound import search
 
 VERTEX_DIMS = 6  # up to 2^6 vertices per box
 _EPS = np.finfo(float).eps
@@ -237,7 +237,7 @@ class _Enclosure:
         c = 0.5 * (lo + hi)
         r = np.maximum(hi - c, c - lo)[self.act]  # (d, B), rounded: c is not exactly central
         # the centres (point intervals) and the boxes in one pass of the interpreter
-        (t_lo, t_hi), (j_lo, j_hi) = self._tj(
+        (t_lo, t_hi), (j_lo, j_hi) = self.obj._tj(
             (np.concatenate([c, lo], axis=1), np.concatenate([c, hi], axis=1)), self.p
         )
         jb_lo, jb_hi = j_lo[:, b:], j_hi[:, b:]
@@ -288,7 +288,10 @@ class _Enclosure:
                 else:
                     fv = 0.5 * (fv + np.swapaxes(fv, 1, 2))
                 ub = eigenbasis_bound(fv, ev).reshape(sel.size, nv).max(axis=1)
-                weyl = _phi(obj.functional, fv[:, : shape[0], shape[0] :] if obj.functional == "norm" else fv)
+                weyl = _phi(
+                    obj.functional,
+                    fv[:, : shape[0], shape[0] :] if obj.functional == "norm" else fv,
+                )
                 ub = np.minimum(ub, weyl.reshape(sel.size, nv).max(axis=1) + _norm_bound(fe))
             else:
                 vals = _phi(obj.functional, fv).reshape(sel.size, nv).max(axis=1)
@@ -328,9 +331,6 @@ class _Enclosure:
         rem = 0.5 * (left + right) + 0.25 * full
         weight = r * (grad + np.where(np.isfinite(rem), rem, np.inf))
         return self.act[np.argmax(weight, axis=0)]
-
-    def _tj(self, x: iv.Interval, p: iv.Interval) -> list[iv.Interval]:
-        return self.obj._tj(x, p)
 
     def _jac(self, lo: np.ndarray, hi: np.ndarray, m: int, b: int, *, mid: bool) -> np.ndarray:
         """Jacobian (m·d column-major rows, B) as (d, m, B): midpoint or radius."""
@@ -374,79 +374,30 @@ def _dilate(a: np.ndarray) -> np.ndarray:
 
 
 def maximize_matrix(
-    obj: MatrixObjective,
-    *,
-    rtol: float,
-    atol: float = 1e-9,
-    budget: int = 200_000,
-    deadline: float | None = None,
-    batch: int = 512,
-    progress: Callable[[str], None] | None = None,
+    obj: MatrixObjective, *, rtol: float, batch: int = 512, **options: object
 ) -> MatrixBoundResult:
     """Branch and bound on boxes of x with the bound of the module docstring.
 
     Converged when the largest bound over the boxes alive is within rtol of the largest
     pointwise bound at a box centre (the method cannot do better than its pointwise value);
-    boxes whose bound is below a value reached are dropped. At the budget (boxes, or the
-    ``deadline`` of time.monotonic) the bound still holds: it is returned, not converged.
+    boxes whose bound is below a value reached are dropped. ``options``: those of
+    :func:`.branch_bound.search` (budget, deadline, progress); at the budget the bound
+    still holds: it is returned, not converged.
     """
-    import time
-
     enclose = _Enclosure(obj)
-    lo = np.asarray(obj.lower, dtype=float)[:, None].copy()
-    hi = np.asarray(obj.upper, dtype=float)[:, None].copy()
-    mid = 0.5 * (lo + hi)
-    inactive = ~obj.active
-    lo[inactive], hi[inactive] = mid[inactive], mid[inactive]
-    ub, pw, reached, split = enclose(lo, hi)
-    best_pw, best = float(pw[0]), float(reached[0])
-    argmax = mid[:, 0].copy()
-    evaluated, converged = 1, False
-    while True:
-        check_interrupt()
-        keep = ub >= best
-        lo, hi, ub, split = lo[:, keep], hi[:, keep], ub[keep], split[keep]
-        top = float(np.max(ub)) if ub.size else best
-        if top - best_pw <= rtol * abs(best_pw) + atol:
-            converged = True
-            break
-        if evaluated >= budget or (deadline is not None and time.monotonic() > deadline):
-            break
-        order = np.argsort(-ub)
-        chosen, rest = order[:batch], order[batch:]
-        clo, chi, cdim = lo[:, chosen], hi[:, chosen], split[chosen]
-        cols = np.arange(chosen.size)
-        cut = 0.5 * (clo[cdim, cols] + chi[cdim, cols])
-        left_hi, right_lo = chi.copy(), clo.copy()
-        left_hi[cdim, cols] = cut
-        right_lo[cdim, cols] = cut
-        nlo = np.concatenate([clo, right_lo], axis=1)
-        nhi = np.concatenate([left_hi, chi], axis=1)
-        nub, npw, nreached, nsplit = enclose(nlo, nhi)
-        evaluated += nlo.shape[1]
-        k = int(np.argmax(nreached))
-        if nreached[k] > best:
-            best = float(nreached[k])
-            argmax = 0.5 * (nlo[:, k] + nhi[:, k])
-        best_pw = max(best_pw, float(np.max(npw)))
-        lo = np.concatenate([lo[:, rest], nlo], axis=1)
-        hi = np.concatenate([hi[:, rest], nhi], axis=1)
-        ub = np.concatenate([ub[rest], nub])
-        split = np.concatenate([split[rest], nsplit])
-        if progress is not None:
-            progress(
-                f"{obj.name}: {evaluated} boxes, {ub.size} alive, "
-                f"bound {float(np.max(ub)):.6g}, reached {best:.6g}"
-            )
-    top = float(np.max(ub)) if ub.size else best
-    maximize_matrix.alive = (lo, hi, ub)  # the frontier, for inspection
+
+    def boxes(lo: np.ndarray, hi: np.ndarray) -> tuple:
+        upper, pointwise, reached, split = enclose(lo, hi)
+        return upper, reached, pointwise, split
+
+    res = search(boxes, obj, rtol=rtol, batch=batch, **options)
     return MatrixBoundResult(
-        upper=max(top, best),
-        pointwise=best_pw,
-        attained=best,
-        argmax=argmax,
-        boxes=evaluated,
-        converged=converged,
+        upper=res.upper,
+        pointwise=res.target,
+        attained=res.proven,
+        argmax=res.argmax,
+        boxes=res.boxes,
+        converged=res.converged,
     )
 
 
@@ -464,7 +415,9 @@ def unit_vectors_at(obj: MatrixObjective, x: np.ndarray, sweeps: int = 30) -> li
             return [v[:, -1], v[:, -1]]
         u, _, vt = np.linalg.svd(t[0])
         return [u[:, 0], vt[0]]
-    vs = [np.linalg.svd(flatten(t, (a,))[0], full_matrices=False)[0][:, 0] for a in range(t.ndim - 1)]
+    vs = [
+        np.linalg.svd(flatten(t, (a,))[0], full_matrices=False)[0][:, 0] for a in range(t.ndim - 1)
+    ]
     vs = [v[None, :] for v in vs]
     for _ in range(sweeps):
         for a in range(t.ndim - 1):

@@ -84,7 +84,9 @@ def undecided_advice(result: VerificationResult) -> list[str]:
         flat = [x for x in loose if x.method_gap > c.rtol]
         if flat:
             parts.append(
-                ", ".join(f"{x.symbol} (closed form loose by {100 * x.method_gap:.2g} %)" for x in flat)
+                ", ".join(
+                    f"{x.symbol} (closed form loose by {100 * x.method_gap:.2g} %)" for x in flat
+                )
                 + ": not decided by --rtol"
             )
         worst = ", ".join(f"{x.symbol} {100 * x.gap:.2g} %" for x in loose[:3])
