@@ -152,7 +152,8 @@ def search(
     value, target value, split coordinate) per box (columns). Boxes whose bound is below the
     best proven value are dropped; the boxes with the largest bounds are bisected, ``batch``
     at a time; converged when the largest bound is within rtol·|best target| + atol of the
-    best target; stopped, not converged, at ``budget`` boxes or at ``deadline`` (time.monotonic()). The bound holds either way.
+    best target; stopped, not converged, at ``budget`` boxes or at ``deadline``
+    (time.monotonic()). The bound holds either way.
     """
     lo = np.asarray(box.lower, dtype=float)[:, None].copy()
     hi = np.asarray(box.upper, dtype=float)[:, None].copy()
