@@ -1,84 +1,150 @@
-"""Cold ``vatc verify`` on the paper scenario, whole process, and where the time goes.
+"""Cold ``vatc verify``, whole process: the paper arm and planar arms of 3, 4 and 6 links.
 
-    python benchmarks/bench_verify.py [--repeats 5]
+    python benchmarks/bench_verify.py [--repeats 3] [--links 2,3,4,6] [--paper-only]
 
-Each run is a fresh interpreter (``python -m vatc verify --json -q``): imports, model
-construction, certification of the constants (interval branch and bound + IPOPT polish),
-conditions, the Lyapunov search (sampling + IPOPT) and the reference simulation for the
-invariance check. The process reports its own stage timings in ``--json``; the peers,
-measured in the same run, are
+Each run is a fresh interpreter (``python -m vatc verify SCENARIO --json -q``): imports,
+model construction, certification of the constants, conditions, the Lyapunov search and the
+reference simulation for the invariance check. The process reports its own stage timings
+and, per constant, the method, the boxes and the seconds of its search (``--json``). Arms:
 
-- ``import``: ``python -c "import vatc.cli"`` (interpreter, casadi, numpy, click start-up),
-- ``--no-run``: the same verification without the invariance simulation.
+- n = 2: the shipped ``paper`` scenario (exact search; goal ≤ 3 s, gaps ≤ 0.1 %);
+- n = 3, 4: the shipped ``study-3link``, ``study-4link`` (uniform rods; goal < 20 s for 4);
+- n = 6: six uniform rods written to a temporary scenario here (goal < 120 s).
 
-Goal: the whole process under 5 s on the 2-core CI machine. The median of the repeats is
-reported (first run included: the page cache is warm after the first anyway).
+Targets of issue 10: every constant converged, certified-to-attained gap ≤ 2 % (3, 4 links)
+and ≤ 5 % (6 links). The peer measured in the same run is the interpreter start-up
+(``python -c "import vatc.cli"``). The machine is shared: each figure is the minimum over
+the repeats (the run least disturbed by the other processes).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
-GOAL_SECONDS = 5.0
+GOALS = {2: 3.0, 3: 20.0, 4: 20.0, 6: 120.0}
+GAP_GOALS = {2: 0.001, 3: 0.02, 4: 0.02, 6: 0.05}
+KEYS = ("lambda_m", "lambda_M", "alpha_M", "c1", "c2", "c_g")
+
+SIX_LINKS = """
+name = "bench-6link"
+description = "six uniform rods (bench_verify.py)"
+horizon = 10.0
+step = 0.0002
+gamma_bar = 3.0
+
+[model]
+name = "rods-6"
+angles = "absolute"
+gravity = 9.81
+gravity_direction = "hanging"
+unknown = ["m6"]
+links = [
+    { m = 6.0, l = 0.5, shape = "uniform_rod" },
+    { m = 4.0, l = 0.45, shape = "uniform_rod" },
+    { m = 3.0, l = 0.4, shape = "uniform_rod" },
+    { m = 2.0, l = 0.35, shape = "uniform_rod" },
+    { m = 1.5, l = 0.3, shape = "uniform_rod" },
+    { m = 1.0, l = 0.25, shape = "uniform_rod" },
+]
+
+[trajectory]
+kind = "sine_cosine"
+amplitude = 0.5
+omega = 1.0
+
+[gains]
+kp = 200.0
+kv = 150.0
+alpha = 4.0
+gamma = [1.0]
+
+[initial]
+q = [0.1, 0.5, 0.0, 0.5, 0.0, 0.5]
+dq = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+theta_hat = [0.7]
+
+[lambda_schedule]
+kind = "exponential"
+a = 5.0
+b = 1.0
+"""
 
 
 def _run(args: list[str]) -> tuple[float, str]:
     start = time.perf_counter()
     proc = subprocess.run(args, capture_output=True, text=True)
     wall = time.perf_counter() - start
-    if proc.returncode not in (0, 1):
+    if proc.returncode not in (0, 1, 3):
         raise SystemExit(f"{' '.join(args)} failed ({proc.returncode}): {proc.stderr.strip()}")
     return wall, proc.stdout
 
 
+def _scenario(n: int, tmp: Path) -> str:
+    if n == 2:
+        return "paper"
+    if n in (3, 4):
+        return f"study-{n}link"
+    path = tmp / "bench-6link.toml"
+    path.write_text(SIX_LINKS)
+    return str(path)
+
+
+def measure(n: int, repeats: int, tmp: Path) -> dict:
+    """min over the repeats of the wall time, and the JSON of the fastest run."""
+    py = sys.executable
+    verify = [py, "-m", "vatc", "verify", _scenario(n, tmp), "--json", "-q"]
+    best_wall, best_doc = float("inf"), None
+    for _ in range(repeats):
+        wall, out = _run(verify)
+        if wall < best_wall:
+            best_wall, best_doc = wall, json.loads(out)
+    return {"wall": best_wall, "doc": best_doc}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--scenario", default="paper")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--links", default="2,3,4,6")
     ns = parser.parse_args()
+    links = [int(x) for x in ns.links.split(",")]
     py = sys.executable
-    verify = [py, "-m", "vatc", "verify", ns.scenario, "--json", "-q"]
-    rows: dict[str, list[float]] = {"full": [], "no_run": [], "import": []}
-    stages: dict[str, list[float]] = {}
-    for _ in range(ns.repeats):
-        wall, out = _run(verify)
-        rows["full"].append(wall)
-        for key, value in json.loads(out)["timings"].items():
-            stages.setdefault(key, []).append(value)
-        rows["no_run"].append(_run([*verify, "--no-run"])[0])
-        rows["import"].append(_run([py, "-c", "import vatc.cli"])[0])
-    med = {k: statistics.median(v) for k, v in rows.items()}
-    smed = {k: statistics.median(v) for k, v in stages.items()}
-    full = med["full"]
-    print(f"`vatc verify {ns.scenario}`, cold, whole process: median of {ns.repeats} runs\n")
-    print("| what | seconds | share of the whole process |")
-    print("|---|---|---|")
-    print(f"| whole process (`vatc verify --json`) | {full:.2f} | 100 % |")
-    print(
-        f"| interpreter + imports (`python -c 'import vatc.cli'`) | {med['import']:.2f} "
-        f"| {100 * med['import'] / full:.0f} % |"
-    )
-    for key, label in (
-        ("certification", "certification of the constants (B&B + IPOPT polish)"),
-        ("lyapunov", "Lyapunov search (sampling + IPOPT), both forms"),
-        ("invariance", "invariance: reference simulation + V(t)"),
-    ):
-        if key in smed:
-            print(f"| {label} | {smed[key]:.2f} | {100 * smed[key] / full:.0f} % |")
-    print(
-        f"| peer: whole process with `--no-run` | {med['no_run']:.2f} "
-        f"| {100 * med['no_run'] / full:.0f} % |"
-    )
-    print()
-    print(f"whole process / import start-up: {full / med['import']:.1f}×")
-    print(
-        f"goal < {GOAL_SECONDS:g} s: {'met' if full < GOAL_SECONDS else 'NOT met'} ({full:.2f} s)"
-    )
+    start_up = min(_run([py, "-c", "import vatc.cli"])[0] for _ in range(ns.repeats))
+    with tempfile.TemporaryDirectory() as tmp:
+        runs = {n: measure(n, ns.repeats, Path(tmp)) for n in links}
+    print(f"cold `vatc verify`, whole process, min of {ns.repeats} runs (shared machine)\n")
+    print("| links | scenario | verdict | whole process (s) | goal | certification (s) |")
+    print("|---|---|---|---|---|---|")
+    for n, r in runs.items():
+        doc, wall = r["doc"], r["wall"]
+        goal = GOALS.get(n, float("inf"))
+        met = "met" if wall < goal else "NOT met"
+        cert = doc["timings"]["certification"]
+        print(
+            f"| {n} | {doc['scenario']} | {doc['status']} | {wall:.2f} | < {goal:g} s: {met} "
+            f"| {cert:.2f} |"
+        )
+    print(f"\ninterpreter + imports (peer): {start_up:.2f} s\n")
+    print("per constant: method, boxes, seconds, certified-to-attained gap, converged\n")
+    header = " | ".join(f"{k}" for k in KEYS)
+    print(f"| links | {header} |")
+    print("|---|" + "---|" * len(KEYS))
+    for n, r in runs.items():
+        cells = []
+        for k in KEYS:
+            c = r["doc"]["constants"][k]
+            mark = "" if c["converged"] else " **not converged**"
+            over = " (> goal)" if c["relative_gap"] > GAP_GOALS.get(n, 1) else ""
+            cells.append(
+                f"{c['method']}, {c['boxes']} boxes, {c['seconds']:.2f} s, "
+                f"{100 * c['relative_gap']:.2f} %{over}{mark}"
+            )
+        print(f"| {n} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":

@@ -53,7 +53,7 @@ def test_v_is_taken_on_the_true_plant():
     q = np.array(sc.q0)
     qd, dqd, _ = sc.trajectory.evaluate(0.0)
     e, de = q - qd, np.array(sc.dq0) - dqd
-    m1, m2, c = 1.1, 10.0, np.cos(q[1] - q[0])  # M of NOTES.md with l1 = l2 = 1, m1 = 1.1
+    m1, m2, c = 1.1, 10.0, np.cos(q[1] - q[0])  # M of docs/errata.md with l1 = l2 = 1, m1 = 1.1
     M = np.array([[m1 + m2, m2 * c], [m2 * c, m2]])
     tt = sc.theta_hat0[0] - 10.0
     v0 = (0.5 * de @ M @ de + sc.alpha * de @ M @ e + 0.5 * (sc.kp + sc.alpha * sc.kv) * e @ e

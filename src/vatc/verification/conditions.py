@@ -4,7 +4,7 @@
 - (17) as printed: kv > α λM − c1‖q̇_d‖ − ½[η + α c1(‖q̇_d‖ + γ̄)].
 - (18) as printed: kp > η − (1/(2α))[η + α c1(‖q̇_d‖ + γ̄)].
 - λ1 > 0 (defined after (32)): λ1 = kv − α λM − c1‖q̇_d‖ − ½[η + α c1(‖q̇_d‖ + γ̄)], i.e. (17)
-  with the signs the proof derives (NOTES.md, erratum 3).
+  with the signs the proof derives (docs/errata.md, erratum 3).
 - λ2 > 0: λ2 = α(kp − η) − ½[η + α c1(‖q̇_d‖ + γ̄)], i.e. kp > η + (1/(2α))[...].
 
 Each side is evaluated in interval arithmetic with every constant in [attained, certified]

@@ -2,7 +2,7 @@
 
 From the scenario's initial state the reference simulation (``vatc.simulation.reference``)
 gives q̃, q̃̇, θ̃ on the uniform grid; V(t) is the halved V of (24) (the form the proof works
-with, NOTES.md erratum 2) evaluated there.
+with, docs/errata.md erratum 2) evaluated there.
 
 What the proof gives. With d = θ̂_anchor − θ, Young's inequality on the last term of (32)
 (θ̃ᵀΓ⁻¹d ≤ ½θ̃ᵀΓ⁻¹θ̃ + ½dᵀΓ⁻¹d) and V_a ≤ ε2‖(q̃, q̃̇)‖², where ε2 is the largest eigenvalue

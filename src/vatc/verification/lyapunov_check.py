@@ -8,7 +8,7 @@ q_d(t) in M(q) and through λ(t).
 
 The bound checked is (32):
   V̇ ≤ −λ1‖q̃̇‖² − λ2‖q̃‖² − 2κ λ(t) θ̃ᵀΓ⁻¹θ̃ + 2κ λ(t) θ̃ᵀΓ⁻¹(θ̂_anchor − θ)
-with κ the coefficient of θ̃ᵀΓ⁻¹θ̃ in V: κ = ½ gives (32) as printed (NOTES.md erratum 2),
+with κ the coefficient of θ̃ᵀΓ⁻¹θ̃ in V: κ = ½ gives (32) as printed (docs/errata.md erratum 2),
 κ = 1 (the printed V) its own coefficients. λ1, λ2 are the certified lower bounds of the
 conditions, so a violation found here is a violation of (32) for the true constants too.
 

@@ -382,7 +382,7 @@ def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list
                 f"{result.lyapunov['halved'].samples} samples per form; the last column is "
                 "over the samples only (≤ 0: room left by (32); > 0: violated). "
                 "The λ-terms of (32) "
-                "are those of the halved V (NOTES.md erratum 2); for the printed V its own "
+                "are those of the halved V (docs/errata.md erratum 2); for the printed V its own "
                 "(doubled) λ-terms are used.",
             )
         )
