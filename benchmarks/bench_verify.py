@@ -1,6 +1,6 @@
 """Cold ``vatc verify``, whole process: the paper arm and planar arms of 3, 4 and 6 links.
 
-    python benchmarks/bench_verify.py [--repeats 3] [--links 2,3,4,6] [--paper-only]
+    python benchmarks/bench_verify.py [--repeats 3] [--links 2,3,4,6] [--six-budget 60s]
 
 Each run is a fresh interpreter (``python -m vatc verify SCENARIO --json -q``): imports,
 model construction, certification of the constants, conditions, the Lyapunov search and the
@@ -9,7 +9,8 @@ and, per constant, the method, the boxes and the seconds of its search (``--json
 
 - n = 2: the shipped ``paper`` scenario (exact search; goal ≤ 3 s, gaps ≤ 0.1 %);
 - n = 3, 4: the shipped ``study-3link``, ``study-4link`` (uniform rods; goal < 20 s for 4);
-- n = 6: six uniform rods written to a temporary scenario here (goal < 120 s).
+- n = 6: six uniform rods written to a temporary scenario here (goal < 120 s); run once,
+  with ``--budget 60s`` by default (the searches do not converge in reach: see the table).
 
 Targets of issue 10: every constant converged, certified-to-attained gap ≤ 2 % (3, 4 links)
 and ≤ 5 % (6 links). The peer measured in the same run is the interpreter start-up
@@ -95,10 +96,12 @@ def _scenario(n: int, tmp: Path) -> str:
     return str(path)
 
 
-def measure(n: int, repeats: int, tmp: Path) -> dict:
+def measure(n: int, repeats: int, tmp: Path, six_budget: str) -> dict:
     """min over the repeats of the wall time, and the JSON of the fastest run."""
     py = sys.executable
     verify = [py, "-m", "vatc", "verify", _scenario(n, tmp), "--json", "-q"]
+    if n == 6 and six_budget:
+        verify += ["--budget", six_budget]
     best_wall, best_doc = float("inf"), None
     for _ in range(repeats):
         wall, out = _run(verify)
@@ -111,12 +114,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--links", default="2,3,4,6")
+    parser.add_argument(
+        "--six-budget",
+        default="60s",
+        help="--budget of the 6-link run ('' for the default box budget)",
+    )
     ns = parser.parse_args()
     links = [int(x) for x in ns.links.split(",")]
     py = sys.executable
     start_up = min(_run([py, "-c", "import vatc.cli"])[0] for _ in range(ns.repeats))
     with tempfile.TemporaryDirectory() as tmp:
-        runs = {n: measure(n, ns.repeats, Path(tmp)) for n in links}
+        runs = {n: measure(n, 1 if n == 6 else ns.repeats, Path(tmp), ns.six_budget) for n in links}
     print(f"cold `vatc verify`, whole process, min of {ns.repeats} runs (shared machine)\n")
     print("| links | scenario | verdict | whole process (s) | goal | certification (s) |")
     print("|---|---|---|---|---|---|")
@@ -140,9 +148,10 @@ def main() -> None:
             c = r["doc"]["constants"][k]
             mark = "" if c["converged"] else " **not converged**"
             over = " (> goal)" if c["relative_gap"] > GAP_GOALS.get(n, 1) else ""
+            gap = 100 * c["relative_gap"]
+            gap_text = f"{gap:.2f} %" if gap < 1000 else "> 1000 %"
             cells.append(
-                f"{c['method']}, {c['boxes']} boxes, {c['seconds']:.2f} s, "
-                f"{100 * c['relative_gap']:.2f} %{over}{mark}"
+                f"{c['method']}, {c['boxes']} boxes, {c['seconds']:.2f} s, {gap_text}{over}{mark}"
             )
         print(f"| {n} | " + " | ".join(cells) + " |")
 

@@ -161,8 +161,9 @@ class Constants:
 class Budget:
     """When a search stops unconverged: ``boxes`` per constant, ``seconds`` for all of them.
 
-    ``seconds`` is shared: every constant's search stops at the same deadline (the bounds
-    found by then still hold; the constants are reported as not converged).
+    ``seconds`` is shared: each search gets an equal share of the time left when it starts
+    (time a quick one does not use passes to the next); the bounds found by then still
+    hold, the constants are reported as not converged.
     """
 
     boxes: int | None = None  # None: 200 000 for the exact search, 50 000 for q-boxes
@@ -494,10 +495,22 @@ def compute_constants(
     import time
 
     budget = budget or Budget()
-    deadline = None if budget.seconds is None else time.monotonic() + budget.seconds
-    found = {}
+    end = None if budget.seconds is None else time.monotonic() + budget.seconds
     scalars = objectives(model)
     matrices = matrix_objectives(model)
+    trajectory_objs = trajectory_objectives(trajectory, horizon)
+    left = len(scalars) + len(trajectory_objs)
+
+    def deadline() -> float | None:
+        """A fair share of the time left for the next search (``--budget Ts``)."""
+        nonlocal left
+        left -= 1
+        if end is None:
+            return None
+        now = time.monotonic()
+        return now + max(end - now, 0.0) / (left + 1)
+
+    found = {}
     for name, obj in scalars.items():
         matrix = matrices[name]
         if use_exact(model, matrix, name):
@@ -505,7 +518,7 @@ def compute_constants(
                 obj,
                 rtol=rtol,
                 budget=budget.boxes_for("exact"),
-                deadline=deadline,
+                deadline=deadline(),
                 progress=progress,
             )
         else:
@@ -514,16 +527,16 @@ def compute_constants(
                 obj,
                 rtol=rtol,
                 budget=budget.boxes_for("q-box"),
-                deadline=deadline,
+                deadline=deadline(),
                 progress=progress,
             )
         _done(progress, found[name])
-    for name, obj in trajectory_objectives(trajectory, horizon).items():
+    for name, obj in trajectory_objs.items():
         c = certify(
             obj,
             rtol=rtol,
             budget=budget.boxes_for("exact"),
-            deadline=deadline,
+            deadline=deadline(),
             progress=progress,
             extra_starts=0,
         )

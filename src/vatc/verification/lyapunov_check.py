@@ -218,7 +218,8 @@ def _optimise(
     ``on_sphere``: also hold ‖x‖ at the start's own norm. The positivity search minimises
     V/‖x‖², which is nearly constant along rays x ↦ s·x (exactly so where M does not move
     with q̃): unconstrained, IPOPT wanders along the ray and stops at its iteration cap.
-    On the sphere the problem is well posed and the ratio the same.
+    On the sphere the problem is well posed and the ratio is V/ρ²; ``objective`` must then
+    be V/‖x‖² (what the result is evaluated with).
     """
     n = cl.n
     z = ca.vertcat(cl.x, cl.t)
@@ -228,12 +229,17 @@ def _optimise(
     ubx = np.concatenate(
         [np.full(n, region.e_max), np.full(n, big), region.theta_max, [region.horizon]]
     )
-    norm_sq = ca.sumsqr(cl.x)
-    g = ca.vertcat(cl.dq_sq, norm_sq) if on_sphere else cl.dq_sq
+    # on the sphere: ‖x‖²/ρ² = 1 and the objective V/ρ² (ρ² a parameter per start), both
+    # of order one whatever the start's radius
+    rho2 = ca.SX.sym("rho2")
+    if on_sphere:
+        f, g = sign * cl.v / rho2, ca.vertcat(cl.dq_sq, ca.sumsqr(cl.x) / rho2)
+    else:
+        f, g = sign * objective, cl.dq_sq
     solver = ca.nlpsol(
         f"search_{cl.form}",
         "ipopt",
-        {"x": z, "f": sign * objective, "g": g},
+        {"x": z, "f": f, "g": g, "p": rho2},
         {
             "ipopt.print_level": 0,
             "ipopt.sb": "yes",
@@ -247,11 +253,11 @@ def _optimise(
     for z0 in starts:
         check_interrupt()  # one short native solve per start
         lbg, ubg = -np.inf, region.gamma_bar**2
+        radius2 = max(float(np.sum(np.asarray(z0)[:-1] ** 2)), 1e-300)
         if on_sphere:
-            rho2 = float(np.sum(np.asarray(z0)[:-1] ** 2))
-            lbg, ubg = [-np.inf, rho2], [region.gamma_bar**2, rho2]
+            lbg, ubg = [-np.inf, 1.0], [region.gamma_bar**2, 1.0]
         try:
-            sol = solver(x0=z0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            sol = solver(x0=z0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=radius2)
         except RuntimeError:
             continue
         zs = np.clip(np.array(sol["x"]).ravel(), lbx, ubx)

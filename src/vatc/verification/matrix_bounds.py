@@ -91,10 +91,6 @@ class MatrixObjective:
             ca.Function(f"{self.name}_TJ", [self.x, self.p], [self.entries, jac])
         )
 
-    @property
-    def label(self) -> str:
-        return f"closed-form norm bound over q-boxes ({len(self.flattenings)} flattening(s))"
-
 
 def flatten(t: np.ndarray, rows: tuple[int, ...]) -> np.ndarray:
     """The flattening of a batch of tensors ``t`` (B, *shape): axes ``rows`` make the rows."""
