@@ -126,7 +126,7 @@ def verdict(result: VerificationResult) -> str:
     else:
         open_ = ", ".join(NAMES[k] for k in result.undecided())
         head = (
-            f"VERDICT: {name}: UNDECIDED ({open_} hold with the attained constants and fail "
+            f"VERDICT: {name}: UNDECIDED ({open_}: true with the attained constants, not "
             "with the certified bounds) — tighter bounds would decide it"
         )
     if result.lyapunov:
