@@ -157,10 +157,13 @@ def lower_value(t: np.ndarray, functional: str, sweeps: int = 6) -> np.ndarray:
     """A value the tensor norm reaches (≤ the norm): alternating maximisation over unit vectors.
 
     For a matrix this is its top singular value / eigenvalue; for tensors a few sweeps of
-    higher-order power iteration from :func:`_start_vectors`.
+    higher-order power iteration from :func:`_start_vectors`. Plain floating point: the
+    caller subtracts the rounding margin.
     """
     if t.ndim == 3:
-        return _phi(functional, t)
+        if functional == "lmax":
+            return np.linalg.eigvalsh(0.5 * (t + np.swapaxes(t, 1, 2)))[:, -1]
+        return np.linalg.svd(t, compute_uv=False)[:, 0]
     vs = _start_vectors(t)
     value = np.zeros(t.shape[0])
     for _ in range(sweeps):
@@ -293,11 +296,10 @@ class _Enclosure:
                 vals = _phi(obj.functional, fv).reshape(sel.size, nv).max(axis=1)
                 ub = vals + _norm_bound(fe)
             upper[sel] = np.where(np.isnan(ub), np.inf, ub)
-        reached = lower_value(centre, obj.functional) - _margin(
-            centre.reshape(b, centre.shape[1], -1)
-        )
-        if obj.functional == "norm" and centre.ndim == 3:  # rounding of the Gram route
-            reached = reached - 2 * _margin(centre) - 1e-300
+        # a value φ takes at the centre, rounded down: LAPACK / power-iteration rounding
+        # (twice the margin) and the centre's own enclosure radius (Weyl)
+        as_matrix = centre.reshape(b, shape[0], -1)
+        reached = lower_value(centre, obj.functional) - 2 * _margin(as_matrix)
         reached = reached - _norm_bound(t_rad.T.reshape(b, shape[0], -1))
         split = self._split(centre, j_mid, dev, r, b)
         return upper, pointwise, reached, split
