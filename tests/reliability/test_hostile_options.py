@@ -40,7 +40,8 @@ def _cases():
 
 def test_the_walk_finds_the_numeric_options():
     found = {(" ".join(p), o) for p, o, _ in NUMERIC}
-    for expected in [("verify", "--rtol"), ("verify", "--samples"), ("cosim", "--step")]:
+    # (verify --rtol is text checked by its own callback: tests/verification/test_cli.py)
+    for expected in [("verify", "--samples"), ("cosim", "--step"), ("simulate", "--ode-rtol")]:
         assert expected in found, sorted(found)
     assert any(o == "--seed" for _, o, _ in NUMERIC)
     assert len(found) >= 10

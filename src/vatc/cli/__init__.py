@@ -123,9 +123,9 @@ def _os_error(err: OSError) -> str:
 
 
 def _set_memory_limit(ctx: click.Context, param: click.Parameter, value: str | None) -> None:
-    from vatc import budget
+    from vatc import memory
 
-    budget.set_limit(None if value is None else budget.parse_size(value))
+    memory.set_limit(None if value is None else memory.parse_size(value))
 
 
 @click.group(cls=VatcGroup, context_settings={"help_option_names": ["-h", "--help"]})

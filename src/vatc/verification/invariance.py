@@ -20,10 +20,12 @@ V(0) + ∫ r, reported as an observation only.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from vatc.interrupts import checkpoint
 from vatc.model import lyapunov_v, model_of
 from vatc.scenarios import Scenario
 from vatc.verification.lyapunov_check import theta_anchor
@@ -109,6 +111,7 @@ def check_invariance(
     lam1: float,
     lam2: float,
     lambda_max: float,
+    progress: Callable[..., None] | None = None,
 ) -> InvarianceResult:
     """Run the reference simulation and compare V(t) with W(t), ‖q̇(t)‖ with γ̄.
 
@@ -118,7 +121,12 @@ def check_invariance(
     """
     from vatc.simulation.reference import simulate
 
-    run = simulate(scenario)
+    def step(t: float, horizon: float) -> None:  # between CVODES output intervals
+        checkpoint()
+        if progress is not None:
+            progress(t, horizon)
+
+    run = simulate(scenario, progress=step)
     model = model_of(scenario.plant_model())
     theta = model.theta
     tt = run.theta_hat - theta[None, :]

@@ -30,6 +30,7 @@ import casadi as ca
 import numpy as np
 
 from vatc.control import AdaptiveLaw
+from vatc.interrupts import checkpoint
 from vatc.model import ManipulatorModel, lyapunov_v
 from vatc.model.lyapunov import KAPPA
 from vatc.scenarios import Scenario
@@ -210,8 +211,16 @@ def _optimise(
     starts: Sequence[np.ndarray],
     *,
     minimise: bool,
+    on_sphere: bool = False,
 ) -> tuple[float | None, np.ndarray | None]:
-    """IPOPT over the region (A2 as a constraint) from each start; best point found."""
+    """IPOPT over the region (A2 as a constraint) from each start; best point found.
+
+    ``on_sphere``: also hold ‖x‖ at the start's own norm. The positivity search minimises
+    V/‖x‖², which is nearly constant along rays x ↦ s·x (exactly so where M does not move
+    with q̃): unconstrained, IPOPT wanders along the ray and stops at its iteration cap.
+    On the sphere the problem is well posed and the ratio is V/ρ²; ``objective`` must then
+    be V/‖x‖² (what the result is evaluated with).
+    """
     n = cl.n
     z = ca.vertcat(cl.x, cl.t)
     sign = 1.0 if minimise else -1.0
@@ -220,10 +229,17 @@ def _optimise(
     ubx = np.concatenate(
         [np.full(n, region.e_max), np.full(n, big), region.theta_max, [region.horizon]]
     )
+    # on the sphere: ‖x‖²/ρ² = 1 and the objective V/ρ² (ρ² a parameter per start), both
+    # of order one whatever the start's radius
+    rho2 = ca.SX.sym("rho2")
+    if on_sphere:
+        f, g = sign * cl.v / rho2, ca.vertcat(cl.dq_sq, ca.sumsqr(cl.x) / rho2)
+    else:
+        f, g = sign * objective, cl.dq_sq
     solver = ca.nlpsol(
         f"search_{cl.form}",
         "ipopt",
-        {"x": z, "f": sign * objective, "g": cl.dq_sq},
+        {"x": z, "f": f, "g": g, "p": rho2},
         {
             "ipopt.print_level": 0,
             "ipopt.sb": "yes",
@@ -235,8 +251,14 @@ def _optimise(
     f_eval = ca.Function("obj", [z], [objective, cl.dq_sq])
     best_val, best_z = None, None
     for z0 in starts:
+        checkpoint()  # one short native solve per start
+        lbg: float | list[float] = -np.inf
+        ubg: float | list[float] = region.gamma_bar**2
+        radius2 = max(float(np.sum(np.asarray(z0)[:-1] ** 2)), 1e-300)
+        if on_sphere:
+            lbg, ubg = [-np.inf, 1.0], [region.gamma_bar**2, 1.0]
         try:
-            sol = solver(x0=z0, lbx=lbx, ubx=ubx, lbg=-np.inf, ubg=region.gamma_bar**2)
+            sol = solver(x0=z0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=radius2)
         except RuntimeError:
             continue
         zs = np.clip(np.array(sol["x"]).ravel(), lbx, ubx)
@@ -267,13 +289,16 @@ def _refine(
     starts: int,
     *,
     minimise: bool,
+    on_sphere: bool = False,
 ) -> tuple[float, np.ndarray]:
     """The best sample, or IPOPT's point from the ``starts`` best samples where it does better.
 
     (For a minimum a tie goes to IPOPT's point, for a maximum to the sample.)
     """
     order = np.argsort(sampled if minimise else -sampled)[:starts]
-    val, z = _optimise(cl, region, objective, [z_all[:, k] for k in order], minimise=minimise)
+    val, z = _optimise(
+        cl, region, objective, [z_all[:, k] for k in order], minimise=minimise, on_sphere=on_sphere
+    )
     k = int(order[0])
     if val is not None and z is not None and (val <= sampled[k] if minimise else val > sampled[k]):
         return float(val), z
@@ -312,7 +337,9 @@ def check_form(
     counter = worst.violation > REL_TOL * (1 + abs(worst.vdot) + abs(worst.bound))
     # positivity: smallest V/‖x‖² (a scale-free measure of positive definiteness)
     ratio_expr = cl.v / (ca.sumsqr(cl.x) + 1e-12)
-    min_val, min_z = _refine(cl, region, ratio_expr, ratio, z_all, starts, minimise=True)
+    min_val, min_z = _refine(
+        cl, region, ratio_expr, ratio, z_all, starts, minimise=True, on_sphere=True
+    )
     return FormResult(
         form=form,
         samples=count,

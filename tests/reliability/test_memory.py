@@ -10,31 +10,31 @@ import numpy as np
 import pytest
 from hostile import error_lines, run_vatc, short_scenario
 
-from vatc import budget
+from vatc import memory
 from vatc.errors import VatcInputError
 from vatc.scenarios import load_scenario
 
 
 def test_sizes_parse():
-    assert budget.parse_size("512M") == 512 * 2**20
-    assert budget.parse_size("1.5g") == int(1.5 * 2**30)
-    assert budget.parse_size("2048") == 2048
+    assert memory.parse_size("512M") == 512 * 2**20
+    assert memory.parse_size("1.5g") == int(1.5 * 2**30)
+    assert memory.parse_size("2048") == 2048
     for bad in ("", "x", "-1G", "1e400", "nanG", "1Q"):
         with pytest.raises(VatcInputError):
-            budget.parse_size(bad)
+            memory.parse_size(bad)
 
 
 def test_the_limit_is_half_the_memory_unless_set(monkeypatch):
-    monkeypatch.delenv(budget.ENV, raising=False)
-    memory = budget.physical_memory()
-    assert budget.limit() == (memory // 2 if memory else 8 * 2**30)
-    monkeypatch.setenv(budget.ENV, "3G")
-    assert budget.limit() == 3 * 2**30
-    budget.set_limit(2**20)
+    monkeypatch.delenv(memory.ENV, raising=False)
+    physical = memory.physical_memory()
+    assert memory.limit() == (physical // 2 if physical else 8 * 2**30)
+    monkeypatch.setenv(memory.ENV, "3G")
+    assert memory.limit() == 3 * 2**30
+    memory.set_limit(2**20)
     try:
-        assert budget.limit() == 2**20
+        assert memory.limit() == 2**20
     finally:
-        budget.set_limit(None)
+        memory.set_limit(None)
 
 
 def test_the_simulation_estimate_bounds_the_memory_a_run_takes():
@@ -52,7 +52,7 @@ def test_the_simulation_estimate_bounds_the_memory_a_run_takes():
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
-    estimate = budget.simulation_bytes(2, 1, 3 * 1 + 9 * 2 + 7, sc.n_steps + 1)
+    estimate = memory.simulation_bytes(2, 1, 3 * 1 + 9 * 2 + 7, sc.n_steps + 1)
     print(f"peak {peak / 2**20:.2f} MiB, estimate {estimate / 2**20:.2f} MiB")
     assert peak / 3 < estimate < 3 * peak, (peak, estimate)
 
@@ -74,18 +74,18 @@ def test_the_cosim_estimate_bounds_the_memory_a_run_takes(tmp_path):
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
-    estimate = budget.cosim_bytes(2, 1, sc.n_steps + 1)
+    estimate = memory.cosim_bytes(2, 1, sc.n_steps + 1)
     print(f"peak {peak / 2**20:.2f} MiB, estimate {estimate / 2**20:.2f} MiB")
     assert peak / 3 < estimate < 3 * peak, (peak, estimate)
 
 
 def test_an_estimate_past_the_limit_is_refused_naming_the_option():
-    budget.set_limit(2**30)
+    memory.set_limit(2**30)
     try:
         with pytest.raises(VatcInputError) as err:
-            budget.require_cosim(2, 1, 10.0, 1e-9)
+            memory.require_cosim(2, 1, 10.0, 1e-9)
     finally:
-        budget.set_limit(None)
+        memory.set_limit(None)
     text = str(err.value)
     assert err.value.field == "--step"
     assert "1e+10 steps" in text and "TiB" in text and "vatc --max-memory" in text
