@@ -1,4 +1,4 @@
-"""The reference closed loop against closed forms and independent integrations."""
+"""The monolithic closed loop (CVODES) against closed forms and independent integrations."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ from scipy.integrate import solve_ivp
 from vatc.control import LambdaSchedule
 from vatc.model import ManipulatorModel
 from vatc.scenarios import PlantDeviation, load_scenario
-from vatc.simulation import reference
-from vatc.simulation.reference import MeasurementNoise, closed_loop, simulate
+from vatc.simulation import monolithic
+from vatc.simulation.monolithic import MeasurementNoise, closed_loop, simulate
 
 ARRAYS = ("time", "q", "dq", "q_ref", "dq_ref", "ddq_ref", "e", "tau", "theta_hat", "lam")
 
@@ -153,19 +153,52 @@ def test_divergence_stops_with_time_and_keeps_records():
 
 
 def test_integrator_failure_keeps_the_steps_before(paper, monkeypatch):
-    """A CVODES failure inside a chunk: the chunk is redone step by step up to the failure."""
-    real = reference._Integration.call
+    """A CVODES failure inside a chunk: the chunk is halved down to the failing step, and
+    every step before it is kept."""
+    real = monolithic._Integration.call
+    calls = []
 
-    def failing(run, k, count, x_start):
+    def failing(run, k, count):
+        calls.append((k, count))
         if (k + count) * run.step > 0.2505:
-            raise RuntimeError("CVODES: simulated failure")
-        return real(run, k, count, x_start)
+            return 0, "CVODES: simulated failure"
+        return real(run, k, count)
 
-    monkeypatch.setattr(reference._Integration, "call", failing)
+    monkeypatch.setattr(monolithic._Integration, "call", failing)
     r = simulate(paper.replace(horizon=1.0))
     assert r.time[-1] == pytest.approx(0.25)
     assert r.diverged_at == pytest.approx(0.251)
     assert "simulated failure" in r.divergence_reason
+    assert calls[-1] == (250, 1)  # the single failing step, found by halving
+    assert len(calls) < 40  # halving, not step by step
+
+
+def test_chunks_grow_inside_the_operating_bound_only(paper):
+    """Inside ‖q̇‖ ≤ γ̄ the chunks double up to MAX_CHUNK_SECONDS; after a chunk that left it
+    the next is FIRST_CHUNK_SECONDS again, so a diverging run is never integrated far past its
+    divergence."""
+    seen = []
+    real = monolithic._Integration.call
+
+    def recording(run, k, count):
+        seen.append((k, count))
+        return real(run, k, count)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(monolithic._Integration, "call", recording)
+        simulate(paper.replace(horizon=5.0))
+        calm = [count for _, count in seen]
+        seen.clear()
+        fast = simulate(paper.replace(horizon=5.0, gamma_bar=11.0))  # peaks at 14.3 > γ̄
+    assert calm == [100, 200, 400, 800, 1600, 1900]  # 0.1 s doubling, then the rest
+    speed = fast.dq_norm
+    outside = 0
+    for (k, count), (_, following) in zip(seen, seen[1:]):
+        left = speed[k + 1 : k + 1 + count].max() > 11.0
+        outside += left
+        rest = 5000 - (k + count)
+        assert following == min(100 if left else min(2 * count, 2000), rest)
+    assert outside == 1 and seen[3] == (700, 100)
 
 
 def test_sigma_modification_leaks_to_zero(paper_2s):
