@@ -193,7 +193,7 @@ def test_chunks_grow_inside_the_operating_bound_only(paper):
     assert calm == [100, 200, 400, 800, 1600, 1900]  # 0.1 s doubling, then the rest
     speed = fast.dq_norm
     outside = 0
-    for (k, count), (_, following) in zip(seen, seen[1:]):
+    for (k, count), (_, following) in zip(seen[:-1], seen[1:], strict=True):
         left = speed[k + 1 : k + 1 + count].max() > 11.0
         outside += left
         rest = 5000 - (k + count)
