@@ -87,7 +87,7 @@ class ClosedLoop:
     def parameters(self, scenario: Scenario, schedule: LambdaSchedule | None = None) -> np.ndarray:
         """p = (kp, kv, α, Γ, λ_a, λ_b, λ_p, θ̂_anchor, θ0_model, θ_plant, θ0_plant, d_amp, d_ω)."""
         schedule = scenario.lambda_schedule if schedule is None else schedule
-        plant = model_of(scenario.plant_model())
+        plant = scenario.plant_model()  # its values only: the structure is the loop's
         model = model_of(scenario.model)
         anchor = schedule.anchor(scenario.theta_hat0)
         amp = np.asarray(scenario.plant.disturbance_amplitude or (0.0,) * self.n, dtype=float)
@@ -98,8 +98,8 @@ class ClosedLoop:
                 schedule.coefficients(),
                 anchor,
                 model.theta0,
-                plant.theta,
-                plant.theta0,
+                plant.theta(),
+                plant.theta0(),
                 amp,
                 [scenario.plant.disturbance_omega],
             ]
@@ -111,7 +111,17 @@ def closed_loop(scenario: Scenario) -> ClosedLoop:
     plant = scenario.plant_model()
     if plant.n != scenario.model.n:
         raise VatcInputError("plant", "a plant with the model's joints", plant.n)
-    return _closed_loop(scenario.model, plant, scenario.trajectory)
+    return _closed_loop(scenario.model, _structure(scenario.model, plant), scenario.trajectory)
+
+
+def _structure(model: ArmDescription, plant: ArmDescription) -> ArmDescription:
+    """The plant's structure: ``model`` itself when the plant differs from it only in the values
+    of parameters (which reach the loop through p), so a Monte-Carlo over the true plant's
+    parameters builds one loop, not one per draw."""
+    values = model.parameter_values()
+    if plant.parameter_names() != model.parameter_names():
+        return plant
+    return model if plant.with_parameters(**values) == model else plant
 
 
 @lru_cache(maxsize=16)
@@ -256,7 +266,6 @@ def simulate(
             [q_ref[rows], dq_ref[rows], ddq_ref[rows], e[rows], tau[rows], lam[rows]],
         )
         evaluate()
-    plant = model_of(scenario.plant_model())
     return SimulationResult(
         scenario_name=scenario.name,
         time=time,
@@ -269,7 +278,7 @@ def simulate(
         tau=tau,
         theta_hat=x[:, 2 * n :].copy(),
         lam=lam,
-        theta=plant.theta.copy(),
+        theta=np.asarray(scenario.plant_model().theta(), dtype=float),
         theta_names=tuple(scenario.model.unknown),
         diverged_at=diverged_at,
         divergence_reason=reason,

@@ -1,0 +1,173 @@
+"""Run a sweep on Dask: a LocalCluster on this machine, or an existing scheduler.
+
+With no scheduler address, :func:`run_sweep` starts a ``dask.distributed.LocalCluster``
+bound to 127.0.0.1: ``workers`` worker *processes* with one thread each (CasADi and CVODES
+hold the GIL; processes are what runs points in parallel), the dashboard on 127.0.0.1 at a
+free port if bokeh is installed, else none. With an address (``tcp://host:port``) it
+submits to that scheduler and its workers (started with ``dask scheduler`` and
+``dask worker``), which must have vatc installed.
+
+Points are submitted as they are expanded, at most ``WINDOW_PER_WORKER`` per worker in
+flight, so a sweep of 10⁶ points holds only its window in memory. Each finished point is
+handed to the :class:`vatc.sweep.results.ResultStore`, which writes it within
+``FLUSH_SECONDS``. A worker that dies takes its running point with it: the scheduler
+reschedules that point on another worker (up to ``distributed.scheduler.allowed-failures``
+times, then the point is an ``error`` row); a point that raises is retried ``retries``
+times. On Ctrl-C the finished points are flushed and the cluster shut down.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import logging
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from vatc.sweep.points import draw_table, expand
+from vatc.sweep.results import ResultStore
+from vatc.sweep.run import run_point
+from vatc.sweep.spec import SweepSpec
+
+WINDOW_PER_WORKER = 16
+CONNECT_TIMEOUT = "10s"
+
+
+@dataclass
+class SweepSummary:
+    """What one ``run_sweep`` call did."""
+
+    points: int
+    skipped: int = 0
+    counts: dict = field(default_factory=lambda: {"ok": 0, "diverged": 0, "error": 0})
+    seconds: float = 0.0
+    workers: int = 0
+    dashboard: str | None = None
+    address: str = ""
+
+    @property
+    def ran(self) -> int:
+        return sum(self.counts.values())
+
+    @property
+    def rate(self) -> float:
+        return self.ran / self.seconds if self.seconds > 0 else 0.0
+
+
+def default_workers() -> int:
+    """One worker per CPU this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _client(scheduler: str | None, workers: int | None, dashboard: bool):
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler:
+        return Client(scheduler, timeout=CONNECT_TIMEOUT), None
+    with_dashboard = dashboard and importlib.util.find_spec("bokeh") is not None
+    cluster = LocalCluster(
+        n_workers=workers or default_workers(),
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address="127.0.0.1:0" if with_dashboard else None,
+        silence_logs=logging.ERROR,
+    )
+    return Client(cluster), cluster
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: str | os.PathLike,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    resume: bool = False,
+    dashboard: bool = True,
+    retries: int = 1,
+    progress: Callable[[SweepSummary, str], None] | None = None,
+) -> SweepSummary:
+    """Run every point of ``spec`` not yet in ``out``; rows written as they finish.
+
+    ``progress(summary, message)`` is called when the cluster is up (message ``"started"``)
+    and after each finished point (``"point"``).
+    """
+    from dask.distributed import as_completed
+
+    draws = draw_table(spec)
+    store = ResultStore(out, spec, draws if spec.draws else ())
+    done = store.open(resume=resume)
+    summary = SweepSummary(points=spec.size)
+    client, cluster = _client(scheduler, workers, dashboard)
+    started = time.perf_counter()
+    try:
+        info = client.scheduler_info()
+        summary.workers = len(info.get("workers", {}))
+        summary.address = client.scheduler.address
+        summary.dashboard = client.dashboard_link if (cluster is None or dashboard) else None
+        if cluster is not None and importlib.util.find_spec("bokeh") is None:
+            summary.dashboard = None
+        if progress:
+            progress(summary, "started")
+        window = WINDOW_PER_WORKER * max(summary.workers, 1)
+        pending = iter(expand(spec))
+        futures = {}
+
+        def submit() -> bool:
+            for point in pending:
+                if point.hash in done:
+                    summary.skipped += 1
+                    continue
+                future = client.submit(
+                    run_point,
+                    point.payload(),
+                    key=f"vatc-point-{point.index}-{point.hash[:12]}",
+                    pure=False,
+                    retries=retries,
+                )
+                futures[future.key] = point
+                queue.add(future)
+                return True
+            return False
+
+        queue = as_completed([])
+        for _ in range(window):
+            if not submit():
+                break
+        for future in queue:
+            point = futures.pop(future.key)
+            try:
+                row = future.result()
+            except Exception as err:  # the worker died too often, or Dask failed it
+                row = {
+                    "point": point.index,
+                    "hash": point.hash,
+                    **point.values,
+                    "status": "error",
+                    "reason": f"{type(err).__name__}: {err}"[:300],
+                    "wall_time": None,
+                    "worker": "",
+                }
+            store.add(row)
+            summary.counts[row["status"]] = summary.counts.get(row["status"], 0) + 1
+            summary.seconds = time.perf_counter() - started
+            if progress:
+                progress(summary, "point")
+            submit()
+    finally:
+        store.flush()
+        summary.seconds = time.perf_counter() - started
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return summary
+
+
+def output_folder_default(spec: SweepSpec) -> Path:
+    """``sweeps/<name>`` in the working directory."""
+    return Path("sweeps") / spec.name

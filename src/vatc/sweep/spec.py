@@ -1,0 +1,416 @@
+"""A sweep spec: a base scenario, axes over its keys, what to run per point, what to keep.
+
+A spec is a TOML file (shipped specs live in ``vatc/sweep/specs``, ``vatc sweep list``)::
+
+    name = "gain-grid"
+    description = "IAE of both laws over kp and the amplitude"
+    scenario = "paper"                 # a shipped scenario or a path (relative to the spec)
+    set = { horizon = 5.0 }            # fixed settings of every point (dotted keys)
+
+    [[axes]]                           # grid axes: their Cartesian product
+    key = "gains.kp"                   # a scenario key as for --set KEY=VALUE, or run.<option>
+    logspace = { start = 1, stop = 3, num = 5 }   # or values = [...], linspace = {...}
+
+    [random]                           # Monte-Carlo draws, ``samples`` per grid point
+    samples = 100
+    seed = 1
+    [[random.draws]]
+    key = "plant.parameters.m1"
+    distribution = "uniform"           # uniform (low, high), normal (mean, std), integers
+    low = 0.8
+    high = 1.2
+    relative = true                    # the draw multiplies the base scenario's value
+
+    [run]
+    what = "compare"                   # simulate | compare | cosim | verify
+    laws = ["variant", "traditional"]  # variant (the scenario's λ), traditional, sigma
+    metrics = ["iae", "settling_time"] # kept per law (default: all)
+
+    [report]
+    heatmap = { x = "gains.kp", y = "trajectory.amplitude", metric = "variant.iae",
+                over = "traditional.iae" }
+    histograms = ["variant.iae"]
+
+Keys under ``run.`` (``run.seed``, ``run.dq_noise``, ``run.sigma``) make an axis or a draw of
+an option of the run rather than of the scenario. Errors name the spec file and the key.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+from vatc.errors import VatcInputError
+from vatc.scenarios import scenario_text
+from vatc.scenarios import shipped_names as shipped_scenarios
+from vatc.sweep.overrides import check_key
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+KINDS = ("simulate", "compare", "cosim", "verify")
+LAWS = ("variant", "traditional", "sigma")
+VERIFY_PARTS = ("constants", "conditions", "lyapunov", "invariance")
+#: metrics of one run of one law (simulate, compare, cosim)
+RUN_METRICS = (
+    "iae",
+    "ise",
+    "max_error",
+    "settling_time",
+    "final_error",
+    "theta_settling_time",
+    "max_theta_error",
+    "tail_rms_error",
+    "tail_max_theta_error",
+    "max_speed",
+    "diverged_at",
+)
+#: options of ``[run]`` and their defaults; ``run.<name>`` axes and draws may set the numbers
+RUN_DEFAULTS: dict[str, object] = {
+    "what": "compare",
+    "laws": None,  # simulate/cosim: ["variant"]; compare: variant, traditional (+ sigma)
+    "sigma": None,
+    "dq_noise": 0.0,
+    "seed": 0,
+    "ode_rtol": 1e-10,
+    "ode_atol": 1e-10,
+    "step": None,  # cosim: the FMU communication step (default: the scenario's)
+    "verify": ["constants", "conditions"],
+    "metrics": None,
+}
+RUN_NUMBERS = ("sigma", "dq_noise", "seed", "ode_rtol", "ode_atol", "step")
+_TOP = {"name", "description", "scenario", "set", "axes", "random", "run", "report"}
+_AXIS = {"key", "values", "linspace", "logspace", "label"}
+_DRAW = {"key", "distribution", "low", "high", "mean", "std", "relative", "label"}
+DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "integers": ("low", "high")}
+MAX_POINTS = 10_000_000
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One grid axis: a key and its values (in order)."""
+
+    key: str
+    values: tuple
+    label: str = ""
+
+
+@dataclass(frozen=True)
+class Draw:
+    """One random key: drawn from ``distribution`` with ``params``; ``relative`` multiplies the
+    base value."""
+
+    key: str
+    distribution: str
+    params: tuple[float, float]
+    relative: bool = False
+    label: str = ""
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A validated sweep spec (see the module docstring)."""
+
+    name: str
+    description: str
+    scenario: str
+    base: Mapping  # the base scenario's raw table
+    settings: tuple[tuple[str, object], ...]
+    axes: tuple[Axis, ...]
+    draws: tuple[Draw, ...]
+    samples: int
+    seed: int
+    run: Mapping
+    report: Mapping = field(default_factory=dict)
+    source: str = ""
+    text: str = ""
+
+    @property
+    def size(self) -> int:
+        """The number of points: the grid's size times the samples per grid point."""
+        return math.prod(len(a.values) for a in self.axes) * max(self.samples, 1)
+
+    @property
+    def keys(self) -> list[str]:
+        """The varied keys, grid axes first, then the draws."""
+        return [a.key for a in self.axes] + [d.key for d in self.draws]
+
+    def laws(self) -> list[str]:
+        """The laws each point runs (simulate, compare, cosim); ``[]`` for verify."""
+        return list(self.run["laws"])
+
+    def metric_columns(self) -> list[str]:
+        """The metric columns of a result row, ``<law>.<metric>`` or the verify metrics."""
+        if self.run["what"] == "verify":
+            from vatc.sweep.run import verify_columns
+
+            return verify_columns(self.run["verify"], self.run["metrics"])
+        return [f"{law}.{m}" for law in self.laws() for m in self.run["metrics"]]
+
+
+def shipped_names() -> list[str]:
+    """Names of the sweep specs shipped inside the package."""
+    folder = resources.files("vatc.sweep").joinpath("specs")
+    return sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def spec_text(name_or_path: str) -> tuple[str, str, Path | None]:
+    """(source label, TOML text, folder of the file or None if shipped)."""
+    if name_or_path in shipped_names():
+        text = resources.files("vatc.sweep").joinpath("specs", f"{name_or_path}.toml").read_text()
+        return name_or_path, text, None
+    path = Path(name_or_path)
+    if not path.is_file():
+        raise VatcInputError(
+            "spec",
+            f"a shipped sweep ({', '.join(shipped_names())}) or the path of a TOML file",
+            name_or_path,
+        )
+    try:
+        return str(path), path.read_text(encoding="utf-8"), path.resolve().parent
+    except (OSError, UnicodeDecodeError) as err:
+        raise VatcInputError("spec", "a readable UTF-8 TOML file", str(err), str(path)) from None
+
+
+def load_spec(name_or_path: str) -> SweepSpec:
+    """Read and validate a sweep spec; errors name the file and the key."""
+    source, text, folder = spec_text(name_or_path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise VatcInputError("toml", "valid TOML", str(err), source) from None
+    try:
+        spec = _parse(data, source, text, folder)
+    except VatcInputError as err:
+        raise (err if err.source else err.with_source(source)) from None
+    from vatc.sweep.points import check_first_point
+
+    check_first_point(spec)
+    return spec
+
+
+def flatten(table: Mapping, prefix: str = "") -> list[tuple[str, object]]:
+    """A (nested) TOML table as (dotted key, leaf value) pairs."""
+    out: list[tuple[str, object]] = []
+    for key, value in table.items():
+        dotted = f"{prefix}{key}"
+        if isinstance(value, Mapping) and value:
+            out += flatten(value, dotted + ".")
+        else:
+            out.append((dotted, value))
+    return out
+
+
+def _parse(data: Mapping, source: str, text: str, folder: Path | None) -> SweepSpec:
+    for key in data:
+        if key not in _TOP:
+            raise VatcInputError(key, "a known key: " + ", ".join(sorted(_TOP)), key)
+    scenario = data.get("scenario", "paper")
+    if not isinstance(scenario, str):
+        raise VatcInputError("scenario", "a shipped scenario name or a path", scenario)
+    if scenario not in shipped_scenarios() and folder is not None and not Path(scenario).is_absolute():
+        scenario = str(folder / scenario)
+    try:
+        _, base_text = scenario_text(scenario)
+        base = tomllib.loads(base_text)
+    except tomllib.TOMLDecodeError as err:
+        raise VatcInputError("scenario", "a valid TOML scenario", str(err), source) from None
+    except VatcInputError as err:
+        raise VatcInputError("scenario", err.expected, err.got, source) from None
+    fixed = data.get("set", {})
+    if not isinstance(fixed, Mapping):
+        raise VatcInputError("set", "a table of scenario key = value", fixed)
+    settings = tuple(flatten(fixed))
+    for key, _ in settings:
+        check_key(key, f"set.{key}", source)
+    axes = _axes(data.get("axes", []))
+    draws, samples, seed = _random(data.get("random"))
+    keys = [a.key for a in axes] + [d.key for d in draws]
+    for key in keys:
+        if keys.count(key) > 1:
+            raise VatcInputError("axes", "each key varied once", key)
+    run = _run(data.get("run", {}))
+    for key in keys:
+        if key.startswith("run.") and key[4:] not in RUN_NUMBERS:
+            raise VatcInputError(key, "run." + " | run.".join(RUN_NUMBERS), key)
+    report = data.get("report", {})
+    if not isinstance(report, Mapping):
+        raise VatcInputError("report", "a table", report)
+    spec = SweepSpec(
+        name=str(data.get("name", Path(source).stem)),
+        description=str(data.get("description", "")),
+        scenario=scenario,
+        base=base,
+        settings=settings,
+        axes=axes,
+        draws=draws,
+        samples=samples,
+        seed=seed,
+        run=run,
+        report=report,
+        source=source,
+        text=text,
+    )
+    if spec.size > MAX_POINTS:
+        raise VatcInputError("axes", f"at most {MAX_POINTS} points", spec.size)
+    _check_report(spec)
+    return spec
+
+
+def _number(value: object, field: str, *, integer: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise VatcInputError(field, "a finite number", value)
+    if integer and not float(value).is_integer():
+        raise VatcInputError(field, "an integer", value)
+    return value
+
+
+def _space(table: object, field: str) -> tuple[float, float, int]:
+    if not isinstance(table, Mapping) or set(table) != {"start", "stop", "num"}:
+        raise VatcInputError(field, "a table { start = ..., stop = ..., num = ... }", table)
+    num = int(_number(table["num"], f"{field}.num", integer=True))
+    if num < 1:
+        raise VatcInputError(f"{field}.num", "a positive integer", num)
+    return _number(table["start"], f"{field}.start"), _number(table["stop"], f"{field}.stop"), num
+
+
+def _axes(items: object) -> tuple[Axis, ...]:
+    if not isinstance(items, Sequence) or isinstance(items, str):
+        raise VatcInputError("axes", "an array of tables ([[axes]])", items)
+    out = []
+    for i, item in enumerate(items):
+        where = f"axes[{i}]"
+        if not isinstance(item, Mapping):
+            raise VatcInputError(where, "a table with key and values", item)
+        for k in item:
+            if k not in _AXIS:
+                raise VatcInputError(f"{where}.{k}", "one of " + ", ".join(sorted(_AXIS)), k)
+        key = check_key(item.get("key"), f"{where}.key", "")
+        given = [k for k in ("values", "linspace", "logspace") if k in item]
+        if len(given) != 1:
+            raise VatcInputError(where, "exactly one of values, linspace, logspace", given)
+        if "values" in item:
+            values = item["values"]
+            if not isinstance(values, Sequence) or isinstance(values, str) or not values:
+                raise VatcInputError(f"{where}.values", "a non-empty array", values)
+            values = tuple(values)
+        else:
+            import numpy as np
+
+            kind = given[0]
+            start, stop, num = _space(item[kind], f"{where}.{kind}")
+            grid = np.linspace(start, stop, num)
+            values = tuple(float(v) for v in (grid if kind == "linspace" else 10.0**grid))
+        out.append(Axis(key=key, values=values, label=str(item.get("label", ""))))
+    return tuple(out)
+
+
+def _random(table: object) -> tuple[tuple[Draw, ...], int, int]:
+    if table is None:
+        return (), 0, 0
+    if not isinstance(table, Mapping):
+        raise VatcInputError("random", "a table with samples, seed and [[random.draws]]", table)
+    for k in table:
+        if k not in {"samples", "seed", "draws"}:
+            raise VatcInputError(f"random.{k}", "one of draws, samples, seed", k)
+    samples = int(_number(table.get("samples", 0), "random.samples", integer=True))
+    if samples < 1:
+        raise VatcInputError("random.samples", "a positive integer", samples)
+    seed = int(_number(table.get("seed", 0), "random.seed", integer=True))
+    items = table.get("draws", [])
+    if not isinstance(items, Sequence) or not items:
+        raise VatcInputError("random.draws", "a non-empty array of tables", items)
+    draws = []
+    for i, item in enumerate(items):
+        where = f"random.draws[{i}]"
+        if not isinstance(item, Mapping):
+            raise VatcInputError(where, "a table with key and distribution", item)
+        for k in item:
+            if k not in _DRAW:
+                raise VatcInputError(f"{where}.{k}", "one of " + ", ".join(sorted(_DRAW)), k)
+        key = check_key(item.get("key"), f"{where}.key", "")
+        dist = item.get("distribution")
+        if dist not in DISTRIBUTIONS:
+            raise VatcInputError(f"{where}.distribution", " | ".join(DISTRIBUTIONS), dist)
+        names = DISTRIBUTIONS[dist]
+        extra = set(item) - {"key", "distribution", "relative", "label", *names}
+        if extra:
+            raise VatcInputError(f"{where}.{sorted(extra)[0]}", f"{dist}: {', '.join(names)}")
+        params = tuple(
+            float(_number(item.get(n), f"{where}.{n}", integer=dist == "integers")) for n in names
+        )
+        if dist != "normal" and params[1] < params[0]:
+            raise VatcInputError(f"{where}.high", f"at least low = {params[0]}", params[1])
+        if dist == "normal" and params[1] < 0:
+            raise VatcInputError(f"{where}.std", "a non-negative number", params[1])
+        relative = item.get("relative", False)
+        if not isinstance(relative, bool):
+            raise VatcInputError(f"{where}.relative", "true or false", relative)
+        draws.append(Draw(key, dist, params, relative, str(item.get("label", ""))))  # type: ignore[arg-type]
+    return tuple(draws), samples, seed
+
+
+def _run(table: object) -> dict:
+    if not isinstance(table, Mapping):
+        raise VatcInputError("run", "a table", table)
+    for k in table:
+        if k not in RUN_DEFAULTS:
+            raise VatcInputError(f"run.{k}", "one of " + ", ".join(RUN_DEFAULTS), k)
+    run = {**RUN_DEFAULTS, **table}
+    if run["what"] not in KINDS:
+        raise VatcInputError("run.what", " | ".join(KINDS), run["what"])
+    for k in RUN_NUMBERS:
+        if run[k] is not None:
+            _number(run[k], f"run.{k}", integer=k == "seed")
+    if run["laws"] is None:
+        if run["what"] == "compare":
+            run["laws"] = ["variant", "traditional"] + (["sigma"] if run["sigma"] else [])
+        else:
+            run["laws"] = [] if run["what"] == "verify" else ["variant"]
+    laws = run["laws"]
+    if not isinstance(laws, Sequence) or isinstance(laws, str) or any(x not in LAWS for x in laws):
+        raise VatcInputError("run.laws", "an array of " + ", ".join(LAWS), laws)
+    if run["what"] == "cosim" and "sigma" in laws:
+        raise VatcInputError("run.laws", "variant and/or traditional for cosim", laws)
+    if "sigma" in laws and run["sigma"] is None:
+        raise VatcInputError("run.sigma", "a number for the sigma law (missing)")
+    if run["what"] != "verify" and not laws:
+        raise VatcInputError("run.laws", "at least one law", laws)
+    parts = run["verify"]
+    if not isinstance(parts, Sequence) or any(p not in VERIFY_PARTS for p in parts):
+        raise VatcInputError("run.verify", "an array of " + ", ".join(VERIFY_PARTS), parts)
+    if run["what"] != "verify":
+        metrics = RUN_METRICS if run["metrics"] is None else run["metrics"]
+        if not isinstance(metrics, Sequence) or any(m not in RUN_METRICS for m in metrics):
+            raise VatcInputError("run.metrics", "an array of " + ", ".join(RUN_METRICS), metrics)
+        run["metrics"] = list(metrics)
+    run["laws"], run["verify"] = list(laws), list(parts)
+    return run
+
+
+def _check_report(spec: SweepSpec) -> None:
+    allowed = {"heatmap", "histograms", "table"}
+    for k in spec.report:
+        if k not in allowed:
+            raise VatcInputError(f"report.{k}", "one of " + ", ".join(sorted(allowed)), k)
+    columns = set(spec.metric_columns()) | {"status", "wall_time"}
+    heat = spec.report.get("heatmap")
+    if heat is not None:
+        if not isinstance(heat, Mapping) or not {"x", "y", "metric"} <= set(heat):
+            raise VatcInputError("report.heatmap", "a table with x, y, metric (and over)", heat)
+        for k in ("x", "y"):
+            if heat[k] not in [a.key for a in spec.axes]:
+                raise VatcInputError(f"report.heatmap.{k}", "a grid axis key", heat[k])
+        for k in ("metric", "over"):
+            if k in heat and heat[k] not in columns:
+                raise VatcInputError(f"report.heatmap.{k}", "a metric column", heat[k])
+    for k in ("histograms", "table"):
+        names = spec.report.get(k, [])
+        if not isinstance(names, Sequence) or any(n not in columns for n in names):
+            raise VatcInputError(f"report.{k}", "an array of metric columns", names)
