@@ -18,6 +18,7 @@ from vatc.cli.fmu import fmu
 from vatc.cli.model import model
 from vatc.cli.scenario import scenario
 from vatc.cli.simulate import compare, simulate
+from vatc.cli.sweep import sweep
 from vatc.cli.verify import verify
 from vatc.errors import VatcInputError
 
@@ -49,5 +50,5 @@ def main() -> None:
     """
 
 
-for command in (verify, simulate, compare, fmu, cosim, scenario, model):
+for command in (verify, simulate, compare, fmu, cosim, scenario, model, sweep):
     main.add_command(command)

@@ -23,10 +23,14 @@ import os
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from vatc.errors import VatcInputError
 from vatc.outputs import atomic_path, atomic_write_text
 from vatc.sweep.spec import SweepSpec
+
+if TYPE_CHECKING:  # pyarrow is imported when rows are written or read
+    import pyarrow as pa
 
 FLUSH_SECONDS = 0.5
 PARTS = "parts"
@@ -44,7 +48,7 @@ def _key_type(values: Sequence):
     return pa.string()  # arrays, booleans, mixed: JSON text
 
 
-def schema(spec: SweepSpec, draws: Sequence[Sequence] = ()):
+def schema(spec: SweepSpec, draws: Sequence[Sequence] = ()) -> pa.Schema:
     """The Parquet schema of ``spec``'s rows (``draws``: the values of each random key)."""
     import pyarrow as pa
 
@@ -74,6 +78,36 @@ def _cell(value: object, kind) -> object:
     return value
 
 
+def manifest_of(spec: SweepSpec) -> dict:
+    """What ``sweep.json`` records: enough for ``vatc sweep report DIR`` without the spec's
+    base scenario (name, points, axes with their values and labels, draws, laws, metric
+    columns, the ``[report]`` table)."""
+    return {
+        "name": spec.name,
+        "description": spec.description,
+        "source": spec.source,
+        "points": spec.size,
+        "what": spec.run["what"],
+        "laws": spec.laws(),
+        "axes": [{"key": a.key, "label": a.label, "values": list(a.values)} for a in spec.axes],
+        "draws": [{"key": d.key, "label": d.label} for d in spec.draws],
+        "samples": spec.samples,
+        "metrics": spec.metric_columns(),
+        "report": dict(spec.report),
+    }
+
+
+def read_manifest(folder: str | os.PathLike) -> dict:
+    """``DIR/sweep.json`` (see :func:`manifest_of`)."""
+    path = Path(folder) / "sweep.json"
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        raise VatcInputError(
+            "DIR", "a sweep output folder (with sweep.json)", str(folder)
+        ) from None
+
+
 class ResultStore:
     """Writes rows of one sweep into ``folder`` (see the module docstring)."""
 
@@ -100,15 +134,9 @@ class ResultStore:
             raise VatcInputError("--out", "a folder that can be created", str(err)) from None
         done = done_hashes(self.folder) if resume else set()
         atomic_write_text(self.folder / "spec.toml", lambda f: f.write(self.spec.text))
-        manifest = {
-            "name": self.spec.name,
-            "source": self.spec.source,
-            "points": self.spec.size,
-            "keys": self.spec.keys,
-            "metrics": self.spec.metric_columns(),
-            "what": self.spec.run["what"],
-        }
-        atomic_write_text(self.folder / "sweep.json", lambda f: f.write(json.dumps(manifest)))
+        manifest = manifest_of(self.spec)
+        text = json.dumps(manifest, indent=2)
+        atomic_write_text(self.folder / "sweep.json", lambda f: f.write(text))
         return done
 
     def add(self, row: Mapping) -> None:
@@ -137,7 +165,7 @@ class ResultStore:
         self.pending = []
 
 
-def read_results(folder: str | os.PathLike):
+def read_results(folder: str | os.PathLike) -> pa.Table:
     """Every row in ``folder`` as one pyarrow Table (a point computed twice: the last row)."""
     import pyarrow as pa
     import pyarrow.parquet as pq

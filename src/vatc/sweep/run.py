@@ -136,7 +136,10 @@ def _simulate(scenario, run: Mapping) -> tuple[dict, str, str]:
 def _cosim(scenario, run: Mapping) -> tuple[dict, str, str]:
     from vatc.cosim.compare import record_runs
 
-    runs = [(law, scenario.replace(lambda_schedule=_schedule(law, scenario, run))) for law in run["laws"]]
+    runs = [
+        (law, scenario.replace(lambda_schedule=_schedule(law, scenario, run)))
+        for law in run["laws"]
+    ]
     step = run.get("step")
     results = record_runs(runs, step=None if step is None else float(step), progress=False)
     metrics: dict = {}

@@ -214,7 +214,11 @@ def _parse(data: Mapping, source: str, text: str, folder: Path | None) -> SweepS
     scenario = data.get("scenario", "paper")
     if not isinstance(scenario, str):
         raise VatcInputError("scenario", "a shipped scenario name or a path", scenario)
-    if scenario not in shipped_scenarios() and folder is not None and not Path(scenario).is_absolute():
+    if (
+        scenario not in shipped_scenarios()
+        and folder is not None
+        and not Path(scenario).is_absolute()
+    ):
         scenario = str(folder / scenario)
     try:
         _, base_text = scenario_text(scenario)
