@@ -1,17 +1,21 @@
-"""Regenerate the tables and figures of docs/reproduction.md from `vatc compare --json`.
+"""Regenerate the tables and figures of docs/reproduction.md through the sweep machinery.
 
-Every number comes from the command line itself (run in-process through click's runner),
-so the tables are exactly what a user gets from the commands listed beside them:
+Every table comes from the rows of a shipped sweep spec run on a Dask LocalCluster on
+127.0.0.1 (``vatc sweep SPEC`` runs the same), one point per case, each point the same run
+as the ``vatc compare ... --json`` command named beside its table:
 
-1. ``paper`` and ``paper-literal``: the comparison table and Fig. 2 / Fig. 3 PNGs
-   (docs/figures/);
-2. the grid over what the paper leaves open: A ∈ {0.5, 1} rad, ω ∈ {1, 2π} rad/s, the arm
-   hanging / upright (scenario files written from ``paper.toml`` into --grid-dir);
-3. the robustness study of Remark 2 on the 30 s ``study-*`` scenarios: a torque disturbance,
-   q̇ measurement noise, a 10% error in m1; variant vs traditional vs σ-modification.
+1. ``reproduction-paper``: ``paper`` and ``paper-literal`` (the arm hanging / upright); the
+   Fig. 2 / Fig. 3 PNGs (time series of one run) come from ``vatc compare NAME --plot``;
+2. ``reproduction-grid``: the grid over what the paper leaves open, A ∈ {0.5, 1} rad,
+   ω ∈ {1, 2π} rad/s, the arm hanging / upright, 30 s; its heatmap (``vatc sweep report``)
+   goes to docs/figures/reproduction-grid-heatmap.png;
+3. ``reproduction-robustness``: the robustness study of Remark 2 on the 30 s ``study-long``
+   scenario with one deviation each: a torque disturbance, q̇ measurement noise, a 10% error
+   in m1; variant vs traditional vs σ-modification.
 
-    python scripts/reproduce.py            # rewrite the tables in the doc
-    python scripts/reproduce.py --dry-run  # print them only
+    python scripts/reproduce.py                # rewrite the tables in the doc
+    python scripts/reproduce.py --dry-run      # print them only
+    python scripts/reproduce.py --out DIR      # keep the sweeps' result folders in DIR
 
 The doc's tables sit between ``<!-- table:NAME -->`` and ``<!-- /table:NAME -->`` markers;
 the prose around them is not touched.
@@ -20,10 +24,10 @@ the prose around them is not touched.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import re
 import shlex
+import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -31,24 +35,53 @@ from pathlib import Path
 from click.testing import CliRunner
 
 from vatc.cli import main as vatc_main
-from vatc.scenarios import scenario_text
 
 ROOT = Path(__file__).resolve().parent.parent
 DOC = ROOT / "docs" / "reproduction.md"
 FIGURES = ROOT / "docs" / "figures"
-SIGMA = 0.1  # σ of the σ-modification runs (see docs/reproduction.md for why)
-GRID_HORIZON = 30.0  # s, the grid's horizon: long enough to see late divergences
-NOISE = (0.05, 0.5)  # rad/s, std of the q̇ measurement noise, seed 0
+WORKERS = 2
+PAPER_CASES = {"hanging": "paper", "upright": "paper-literal"}  # reproduction-paper's points
 
 
-def compare(*args: str) -> dict:
-    """``vatc compare ARGS --json``, parsed; exit code 1 (a divergence) is reported, not fatal."""
-    argv = ["compare", *args, "--json"]
+def run_specs(names: list[str], out: Path, workers: int = WORKERS) -> dict[str, list[dict]]:
+    """Run the shipped sweep specs ``names`` on one LocalCluster; their rows, by spec."""
+    from dask.distributed import Client, LocalCluster
+
+    from vatc.sweep.driver import run_sweep
+    from vatc.sweep.results import read_results
+    from vatc.sweep.spec import load_spec
+
+    out_rows = {}
+    with (
+        LocalCluster(
+            n_workers=workers, threads_per_worker=1, host="127.0.0.1", dashboard_address=None
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        for name in names:
+            spec = load_spec(name)
+            summary = run_sweep(spec, out / name, client=client, resume=True)
+            print(
+                f"  vatc sweep {name}: {summary.ran} points in {summary.seconds:.1f} s",
+                file=sys.stderr,
+            )
+            out_rows[name] = read_results(out / name).to_pylist()
+    return out_rows
+
+
+def law(row: dict, name: str) -> dict:
+    """The metrics of one law of a compare row (``variant.iae`` -> ``iae``)."""
+    prefix = f"{name}."
+    return {k[len(prefix) :]: v for k, v in row.items() if k.startswith(prefix)}
+
+
+def figures(name: str) -> None:
+    """Fig. 2 / Fig. 3 of one run: ``vatc compare NAME --plot docs/figures``."""
+    argv = ["compare", name, "--plot", str(FIGURES)]
     result = CliRunner().invoke(vatc_main, argv)
     if result.exit_code not in (0, 1):
         sys.exit(f"vatc {shlex.join(argv)} failed ({result.exit_code}): {result.output}")
     print(f"  vatc {shlex.join(argv)}", file=sys.stderr)
-    return json.loads(result.stdout)
 
 
 def fmt(x, digits: int = 4) -> str:
@@ -63,8 +96,9 @@ def settle(x) -> str:
     return "not settled" if x is None else f"{x:.3f}"
 
 
-def paper_table(name: str) -> str:
-    data = compare(name, "--plot", str(FIGURES))
+def paper_table(name: str, row: dict) -> str:
+    """Section 1 or 2: one scenario, both laws, every metric."""
+    data = {key: law(row, key) for key in ("variant", "traditional")}
     rows = [
         ("IAE ∫‖q̃‖dt [rad·s]", "iae", fmt),
         ("ISE ∫‖q̃‖²dt [rad²·s]", "ise", fmt),
@@ -84,25 +118,6 @@ def paper_table(name: str) -> str:
     for label, key, f in rows:
         out.append(f"| {label} | {f(data['variant'][key])} | {f(data['traditional'][key])} |")
     return "\n".join(out)
-
-
-def grid_file(folder: Path, amplitude: float, omega: float, gravity: str) -> Path:
-    text = scenario_text("paper")[1]
-    w = "2pi" if math.isclose(omega, 2 * math.pi) else f"{omega:g}"
-    name = f"grid-A{amplitude:g}-w{w}-{gravity}"
-    subs = {
-        r'(?m)^name = "paper"': f'name = "{name}"',
-        r"(?m)^horizon = 10.0 ": f"horizon = {GRID_HORIZON!r} ",
-        r"(?m)^amplitude = .*$": f"amplitude = {amplitude!r}",
-        r"(?m)^omega = .*$": f"omega = {omega!r}",
-        r'(?m)^gravity_direction = "hanging"': f'gravity_direction = "{gravity}"',
-    }
-    for pattern, value in subs.items():
-        text, count = re.subn(pattern, value, text)
-        assert count == 1, pattern
-    path = folder / f"{name}.toml"
-    path.write_text(text)
-    return path
 
 
 def outcome(m: dict) -> str:
@@ -135,7 +150,8 @@ def verdict(v: dict, t: dict) -> str:
     return "mixed"
 
 
-def grid_table(folder: Path) -> str:
+def grid_table(rows: list[dict]) -> str:
+    """Section 3: one line per point of ``reproduction-grid``."""
     out = [
         "| gravity | A [rad] | ω [rad/s] | IAE var / trad "
         "| settling (or divergence) var / trad [s] "
@@ -143,53 +159,63 @@ def grid_table(folder: Path) -> str:
         "| transient |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---|",
     ]
-    for gravity in ("hanging", "upright"):
-        for amplitude in (0.5, 1.0):
-            for omega in (1.0, 2 * math.pi):
-                data = compare(str(grid_file(folder, amplitude, omega, gravity)))
-                v, t = data["variant"], data["traditional"]
-                w = "2π" if math.isclose(omega, 2 * math.pi) else f"{omega:g}"
-                out.append(
-                    f"| {gravity} | {amplitude:g} | {w} "
-                    f"| {fmt(v['iae'])} / {fmt(t['iae'])} "
-                    f"| {outcome(v)} / {outcome(t)} "
-                    f"| {fmt(v['final_error'])} / {fmt(t['final_error'])} "
-                    f"| {settle(v['theta_settling_time'])} / {settle(t['theta_settling_time'])} "
-                    f"| {fmt(v['max_speed'])} / {fmt(t['max_speed'])} "
-                    f"| {verdict(v, t)} |"
-                )
+    for row in rows:
+        v, t = law(row, "variant"), law(row, "traditional")
+        omega = row["trajectory.omega"]
+        w = "2π" if math.isclose(omega, 2 * math.pi) else f"{omega:g}"
+        out.append(
+            f"| {row['model.gravity_direction']} | {row['trajectory.amplitude']:g} | {w} "
+            f"| {fmt(v['iae'])} / {fmt(t['iae'])} "
+            f"| {outcome(v)} / {outcome(t)} "
+            f"| {fmt(v['final_error'])} / {fmt(t['final_error'])} "
+            f"| {settle(v['theta_settling_time'])} / {settle(t['theta_settling_time'])} "
+            f"| {fmt(v['max_speed'])} / {fmt(t['max_speed'])} "
+            f"| {verdict(v, t)} |"
+        )
     return "\n".join(out)
 
 
-def robustness_table() -> str:
-    cases = [
-        ("none (baseline)", ["study-long"]),
-        ("torque disturbance (10, 10) sin 3t N·m", ["study-disturbance"]),
-        *[(f"q̇ noise, std {s:g} rad/s", ["study-long", "--dq-noise", f"{s:g}"]) for s in NOISE],
-        ("true m1 = 1.1 kg (model: 1 kg)", ["study-m1-error"]),
-    ]
+ROBUSTNESS_COMMANDS = [  # the commands each case of reproduction-robustness runs
+    "vatc compare study-long --sigma 0.1",
+    "vatc compare study-disturbance --sigma 0.1",
+    "vatc compare study-long --dq-noise 0.05 --sigma 0.1",
+    "vatc compare study-long --dq-noise 0.5 --sigma 0.1",
+    "vatc compare study-m1-error --sigma 0.1",
+]
+
+
+def robustness_table(rows: list[dict]) -> str:
+    """Section 4: three laws per case of ``reproduction-robustness``."""
     out = [
         "| deviation | law | IAE [rad·s] | settling [s] | RMS ‖q̃‖, last 6 s [rad] "
         "| max \\|θ̂ − θ\\|, last 6 s [kg] | max \\|θ̂ − θ\\| [kg] | max ‖q̇‖ [rad/s] |",
         "|---|---|---:|---:|---:|---:|---:|---:|",
     ]
-    commands = []
-    for label, args in cases:
-        data = compare(*args, "--sigma", f"{SIGMA:g}")
-        commands.append(f"vatc compare {shlex.join(args)} --sigma {SIGMA:g}")
-        for law, name in (
+    for row in rows:
+        for key, name in (
             ("variant", "variant"),
             ("traditional", "traditional"),
-            ("sigma", f"σ-mod σ = {SIGMA:g}"),
+            ("sigma", "σ-mod σ = 0.1"),
         ):
-            m = data[law]
+            m = law(row, key)
             out.append(
-                f"| {label} | {name} | {fmt(m['iae'])} | {settle(m['settling_time'])} "
+                f"| {row['deviation']} | {name} | {fmt(m['iae'])} | {settle(m['settling_time'])} "
                 f"| {fmt(m['tail_rms_error'])} | {fmt(m['tail_max_theta_error'])} "
                 f"| {fmt(m['max_theta_error'])} | {fmt(m['max_speed'])} |"
             )
-    out += ["", "Commands:", "", "```sh", *commands, "```"]
+    out += ["", "Commands:", "", "```sh", *ROBUSTNESS_COMMANDS, "```"]
     return "\n".join(out)
+
+
+def tables(rows: dict[str, list[dict]]) -> dict[str, str]:
+    """Every table of the doc from the rows of the three specs."""
+    paper = {r["model.gravity_direction"]: r for r in rows["reproduction-paper"]}
+    return {
+        "paper": paper_table("paper", paper["hanging"]),
+        "paper-literal": paper_table("paper-literal", paper["upright"]),
+        "grid": grid_table(rows["reproduction-grid"]),
+        "robustness": robustness_table(rows["reproduction-robustness"]),
+    }
 
 
 def replace_table(doc: str, name: str, table: str) -> str:
@@ -202,25 +228,31 @@ def replace_table(doc: str, name: str, table: str) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dry-run", action="store_true", help="print the tables only")
-    parser.add_argument("--grid-dir", help="keep the grid's scenario files in this folder")
+    parser.add_argument("--out", help="keep the sweeps' result folders in this folder")
+    parser.add_argument("--workers", type=int, default=WORKERS)
     args = parser.parse_args()
     FIGURES.mkdir(parents=True, exist_ok=True)
-    tables = {}
-    print("paper and paper-literal", file=sys.stderr)
-    tables["paper"] = paper_table("paper")
-    tables["paper-literal"] = paper_table("paper-literal")
-    print("grid", file=sys.stderr)
+    specs = ["reproduction-paper", "reproduction-grid", "reproduction-robustness"]
     with tempfile.TemporaryDirectory() as tmp:
-        folder = Path(args.grid_dir or tmp)
-        folder.mkdir(parents=True, exist_ok=True)
-        tables["grid"] = grid_table(folder)
-    print("robustness", file=sys.stderr)
-    tables["robustness"] = robustness_table()
-    for name, table in tables.items():
+        out = Path(args.out or tmp)
+        print("sweeps", file=sys.stderr)
+        rows = run_specs(specs, out, args.workers)
+        made = tables(rows)
+        if not args.dry_run:
+            from vatc.sweep.report import write_report
+
+            print("figures", file=sys.stderr)
+            for name in PAPER_CASES.values():
+                figures(name)
+            for path in write_report(out / "reproduction-grid"):
+                if path.suffix == ".png":
+                    shutil.copyfile(path, FIGURES / path.name)
+                    print(f"  {FIGURES / path.name}", file=sys.stderr)
+    for name, table in made.items():
         print(f"\n## {name}\n\n{table}")
     if not args.dry_run:
         doc = DOC.read_text(encoding="utf-8")
-        for name, table in tables.items():
+        for name, table in made.items():
             doc = replace_table(doc, name, table)
         tmp_doc = DOC.with_suffix(".md.tmp")
         tmp_doc.write_text(doc, encoding="utf-8")

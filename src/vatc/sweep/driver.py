@@ -25,11 +25,15 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from vatc.sweep.points import draw_table, expand
 from vatc.sweep.results import ResultStore
 from vatc.sweep.run import run_point
 from vatc.sweep.spec import SweepSpec
+
+if TYPE_CHECKING:
+    from dask.distributed import Client
 
 WINDOW_PER_WORKER = 16
 CONNECT_TIMEOUT = "10s"
@@ -91,11 +95,14 @@ def run_sweep(
     dashboard: bool = True,
     retries: int = 1,
     progress: Callable[[SweepSummary, str], None] | None = None,
+    client: Client | None = None,
 ) -> SweepSummary:
     """Run every point of ``spec`` not yet in ``out``; rows written as they finish.
 
     ``progress(summary, message)`` is called when the cluster is up (message ``"started"``)
-    and after each finished point (``"point"``).
+    and after each finished point (``"point"``). ``client``: a connected
+    ``dask.distributed.Client`` to use (and leave open) instead of ``scheduler``/``workers``,
+    for several sweeps on one cluster.
     """
     from dask.distributed import as_completed
 
@@ -103,15 +110,19 @@ def run_sweep(
     store = ResultStore(out, spec, draws if spec.draws else ())
     done = store.open(resume=resume)
     summary = SweepSummary(points=spec.size)
-    client, cluster = _client(scheduler, workers, dashboard)
+    own = client is None
+    if own:
+        client, cluster = _client(scheduler, workers, dashboard)
+    else:
+        cluster = None
     started = time.perf_counter()
     try:
         info = client.scheduler_info()
         summary.workers = len(info.get("workers", {}))
         summary.address = client.scheduler.address
         summary.dashboard = client.dashboard_link if (cluster is None or dashboard) else None
-        if cluster is not None and importlib.util.find_spec("bokeh") is None:
-            summary.dashboard = None
+        if importlib.util.find_spec("bokeh") is None:
+            summary.dashboard = None  # without bokeh the scheduler serves no dashboard
         if progress:
             progress(summary, "started")
         window = WINDOW_PER_WORKER * max(summary.workers, 1)
@@ -162,9 +173,10 @@ def run_sweep(
     finally:
         store.flush()
         summary.seconds = time.perf_counter() - started
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        if own:
+            client.close()
+            if cluster is not None:
+                cluster.close()
     return summary
 
 

@@ -134,25 +134,36 @@ def expand(spec: SweepSpec) -> Iterator[Point]:
 
 def resolve(spec: SweepSpec, index: int, values: Mapping) -> Point:
     """The point with ``values``: scenario table, run options and hash."""
-    scenario_settings = [(k, v) for k, v in values.items() if not k.startswith("run.")]
-    table = overrides.apply(spec.base, [*spec.settings, *scenario_settings])
+    settings = [s for axis in spec.axes for s in axis.settings(values[axis.key])]
+    settings += [(d.key, values[d.key]) for d in spec.draws]
+    table = overrides.apply(spec.base, [*spec.settings, *[s for s in settings if not _run(s)]])
     table["name"] = f"{spec.name}[{index}]"
     run = dict(spec.run)
-    for k, v in values.items():
-        if k.startswith("run."):
-            run[k[4:]] = v
+    for key, value in settings:
+        if _run((key, value)):
+            run[key[4:]] = value
     return Point(index, dict(values), point_hash(table, run), table, run, spec.source)
 
 
-def check_first_point(spec: SweepSpec) -> None:
-    """Validate the first point's scenario (exit 2 on a spec that can produce no valid point:
-    an unknown key, a wrong type); later points with bad values become error rows."""
+def _run(setting: tuple[str, object]) -> bool:
+    return setting[0].startswith("run.")
+
+
+def check_first_point(spec: SweepSpec, tries: int = 64) -> None:
+    """Exit 2 on a spec none of whose first ``tries`` points validates (an unknown key, a
+    wrong type everywhere): the first point's error, naming the keys that set it. A spec with
+    some valid points runs; its invalid points become ``error`` rows."""
     from vatc.scenarios import scenario_from_mapping
 
-    first = next(expand(spec))
-    try:
-        scenario_from_mapping(first.scenario, spec.source)
-    except VatcInputError as err:
-        varied = [k for k in first.values if err.field.startswith(k)]
-        where = f"{spec.source} (point 0, set by {', '.join(varied)})" if varied else spec.source
-        raise VatcInputError(err.field, err.expected, err.got, where) from None
+    first: VatcInputError | None = None
+    for point in itertools.islice(expand(spec), tries):
+        try:
+            scenario_from_mapping(point.scenario, spec.source)
+            return
+        except VatcInputError as err:
+            if first is None:
+                varied = [k for k in point.values if err.field.startswith(k)]
+                by = f" (point 0, set by {', '.join(varied)})" if varied else ""
+                first = VatcInputError(err.field, err.expected, err.got, spec.source + by)
+    if first is not None:
+        raise first

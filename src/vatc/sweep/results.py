@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 import os
 import time
+import uuid
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -118,7 +119,8 @@ class ResultStore:
         self.pending: list[dict] = []
         self.written = 0
         self._last = time.monotonic()
-        self._run_id = f"{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}"
+        # unique per store: a resumed sweep never overwrites an earlier part
+        self._run_id = f"{time.strftime('%Y%m%dT%H%M%S')}-{uuid.uuid4().hex[:8]}"
         self._seq = 0
 
     def open(self, *, resume: bool) -> set[str]:

@@ -11,6 +11,10 @@ A spec is a TOML file (shipped specs live in ``vatc/sweep/specs``, ``vatc sweep 
     key = "gains.kp"                   # a scenario key as for --set KEY=VALUE, or run.<option>
     logspace = { start = 1, stop = 3, num = 5 }   # or values = [...], linspace = {...}
 
+    [[axes]]                           # an axis of cases: each sets several keys at once
+    key = "deviation"                  # the column of the case's label
+    cases = [{ label = "none" }, { label = "m1 + 10 %", "plant.parameters.m1" = 1.1 }]
+
     [random]                           # Monte-Carlo draws, ``samples`` per grid point
     samples = 100
     seed = 1
@@ -86,7 +90,7 @@ RUN_DEFAULTS: dict[str, object] = {
 }
 RUN_NUMBERS = ("sigma", "dq_noise", "seed", "ode_rtol", "ode_atol", "step")
 _TOP = {"name", "description", "scenario", "set", "axes", "random", "run", "report"}
-_AXIS = {"key", "values", "linspace", "logspace", "label"}
+_AXIS = {"key", "values", "linspace", "logspace", "cases", "label"}
 _DRAW = {"key", "distribution", "low", "high", "mean", "std", "relative", "label"}
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "integers": ("low", "high")}
 MAX_POINTS = 10_000_000
@@ -94,11 +98,20 @@ MAX_POINTS = 10_000_000
 
 @dataclass(frozen=True)
 class Axis:
-    """One grid axis: a key and its values (in order)."""
+    """One grid axis: a key and its values (in order). An axis of ``cases`` has the cases'
+    labels as values, and each case's (dotted key, value) settings; its key names the
+    column only."""
 
     key: str
     values: tuple
     label: str = ""
+    cases: tuple[tuple[tuple[str, object], ...], ...] = ()
+
+    def settings(self, value: object) -> list[tuple[str, object]]:
+        """The (dotted key, value) settings this axis makes at one of its values."""
+        if not self.cases:
+            return [(self.key, value)]
+        return list(self.cases[self.values.index(value)])
 
 
 @dataclass(frozen=True)
@@ -240,7 +253,8 @@ def _parse(data: Mapping, source: str, text: str, folder: Path | None) -> SweepS
         if keys.count(key) > 1:
             raise VatcInputError("axes", "each key varied once", key)
     run = _run(data.get("run", {}))
-    for key in keys:
+    set_keys = [k for a in axes for case in a.cases for k, _ in case] + keys
+    for key in set_keys:
         if key.startswith("run.") and key[4:] not in RUN_NUMBERS:
             raise VatcInputError(key, "run." + " | run.".join(RUN_NUMBERS), key)
     report = data.get("report", {})
@@ -296,9 +310,13 @@ def _axes(items: object) -> tuple[Axis, ...]:
             if k not in _AXIS:
                 raise VatcInputError(f"{where}.{k}", "one of " + ", ".join(sorted(_AXIS)), k)
         key = check_key(item.get("key"), f"{where}.key", "")
-        given = [k for k in ("values", "linspace", "logspace") if k in item]
+        given = [k for k in ("values", "linspace", "logspace", "cases") if k in item]
         if len(given) != 1:
-            raise VatcInputError(where, "exactly one of values, linspace, logspace", given)
+            raise VatcInputError(where, "exactly one of values, linspace, logspace, cases", given)
+        if "cases" in item:
+            labels, cases = _cases(item["cases"], f"{where}.cases")
+            out.append(Axis(key, labels, str(item.get("label", "")), cases))
+            continue
         if "values" in item:
             values = item["values"]
             if not isinstance(values, Sequence) or isinstance(values, str) or not values:
@@ -313,6 +331,23 @@ def _axes(items: object) -> tuple[Axis, ...]:
             values = tuple(float(v) for v in (grid if kind == "linspace" else 10.0**grid))
         out.append(Axis(key=key, values=values, label=str(item.get("label", ""))))
     return tuple(out)
+
+
+def _cases(items: object, where: str) -> tuple[tuple, tuple]:
+    if not isinstance(items, Sequence) or isinstance(items, str) or not items:
+        raise VatcInputError(where, "a non-empty array of tables", items)
+    labels, cases = [], []
+    for i, case in enumerate(items):
+        if not isinstance(case, Mapping) or not isinstance(case.get("label"), str):
+            raise VatcInputError(f"{where}[{i}]", "a table with a label and settings", case)
+        if case["label"] in labels:
+            raise VatcInputError(f"{where}[{i}].label", "a label used once", case["label"])
+        labels.append(case["label"])
+        settings = flatten({k: v for k, v in case.items() if k != "label"})
+        for key, _ in settings:
+            check_key(key, f"{where}[{i}].{key}", "")
+        cases.append(tuple(settings))
+    return tuple(labels), tuple(cases)
 
 
 def _random(table: object) -> tuple[tuple[Draw, ...], int, int]:
