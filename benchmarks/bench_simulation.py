@@ -1,11 +1,20 @@
-"""Reference simulation: CVODES (vatc) vs scipy.integrate.solve_ivp (LSODA), same run.
+"""Monolithic simulation: vatc's ``simulate`` against a bare CasADi CVODES call and scipy LSODA.
 
-The 10 s ``paper`` run (variant law) at rtol = atol = 1e-10 on the 1 ms output grid, both
-integrators on the right-hand side of the same CasADi Function (``closed_loop(...).rhs``);
-LSODA also gets the exact Jacobian of that Function, as CVODES does. Prints both wall times
-(best of ``--repeat``), their ratio and the largest difference between the trajectories.
+The 10 s ``paper`` run (variant law) at rtol = atol = 1e-10 on the 1 ms output grid (10 001
+points). Three ways, all on the right-hand side of the same CasADi Function
+(``closed_loop(...).rhs``):
 
-    python benchmarks/bench_simulation.py [--repeat 3]
+- ``vatc.simulation.monolithic.simulate``: the whole call (chunked CVODES with divergence
+  checks, then τ, q̃, λ, q_d on the grid, the SimulationResult);
+- the anchor: one bare ``casadi.integrator("cvodes")`` call over the same grid with the same
+  tolerances, states only (and, second line, with the states converted to numpy);
+- scipy ``solve_ivp(LSODA)`` with the exact Jacobian of the same Function.
+
+Rounds alternate the three (best of ``--repeat`` each within a round), so load from other
+jobs on the machine hits them alike; printed: every round's times and ratios, and the
+largest differences between the trajectories.
+
+    python benchmarks/bench_simulation.py [--repeat 5] [--rounds 3]
 """
 
 from __future__ import annotations
@@ -18,7 +27,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from vatc.scenarios import load_scenario
-from vatc.simulation.reference import ATOL, RTOL, closed_loop, simulate
+from vatc.simulation.monolithic import ATOL, RTOL, closed_loop, simulate
 
 
 def scipy_problem(scenario):
@@ -33,6 +42,19 @@ def scipy_problem(scenario):
     x0 = np.concatenate([scenario.q0, scenario.dq0, scenario.theta_hat0])
     grid = np.arange(scenario.n_steps + 1) * scenario.step
     return f, jac, x0, grid
+
+
+def bare_cvodes(scenario):
+    """(integrator, x0): one CasADi CVODES Function over the whole grid, same ODE and tolerances."""
+    loop = closed_loop(scenario)
+    p = loop.parameters(scenario)
+    t, x = ca.SX.sym("t"), ca.SX.sym("x", loop.rhs.size1_in(1))
+    ode = loop.rhs(t, x, np.zeros(loop.n), p)
+    grid = [scenario.step * (k + 1) for k in range(scenario.n_steps)]
+    opts = {"abstol": ATOL, "reltol": RTOL, "max_num_steps": 200_000}
+    integrator = ca.integrator("bare", "cvodes", {"t": t, "x": x, "ode": ode}, 0.0, grid, opts)
+    x0 = np.concatenate([scenario.q0, scenario.dq0, scenario.theta_hat0])
+    return integrator, x0
 
 
 def run_scipy(problem, method: str = "LSODA"):
@@ -63,23 +85,40 @@ def best_of(repeat: int, fn):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--rounds", type=int, default=3)
     args = parser.parse_args()
     scenario = load_scenario("paper")
-    simulate(scenario.replace(horizon=0.1))  # build and cache the Functions first
-    t_cvodes, ref = best_of(args.repeat, lambda: simulate(scenario))
+    ref = simulate(scenario)  # builds and caches the Functions
+    integrator, x0 = bare_cvodes(scenario)
     problem = scipy_problem(scenario)
-    t_lsoda, (x_lsoda, nfev) = best_of(args.repeat, lambda: run_scipy(problem))
-    x_cvodes = np.hstack([ref.q, ref.dq, ref.theta_hat])
-    diff = np.abs(x_cvodes - x_lsoda)
-    n = ref.q.shape[1]
+    bare_out = integrator(x0=x0)
+    x_lsoda, nfev = run_scipy(problem)
     print(f"paper, 10 s, rtol = atol = {RTOL:g}, {len(ref.time)} output points")
-    print(f"CVODES (vatc.simulate)      {t_cvodes * 1e3:9.1f} ms")
-    print(f"scipy solve_ivp LSODA       {t_lsoda * 1e3:9.1f} ms   ({nfev} RHS calls)")
-    print(f"ratio LSODA / CVODES        {t_lsoda / t_cvodes:9.1f}")
-    print(f"max |q_CVODES - q_LSODA|    {diff[:, :n].max():9.2e} rad")
-    print(f"max |dq_CVODES - dq_LSODA|  {diff[:, n : 2 * n].max():9.2e} rad/s")
-    print(f"max |θ̂_CVODES - θ̂_LSODA|    {diff[:, 2 * n :].max():9.2e}")
+    print("round  simulate   bare call  bare+numpy  LSODA      simulate/bare  /bare+numpy")
+    ratios = []
+    for k in range(args.rounds):
+        t_sim, _ = best_of(args.repeat, lambda: simulate(scenario))
+        t_bare, _ = best_of(args.repeat, lambda: integrator(x0=x0))
+        t_conv, _ = best_of(args.repeat, lambda: np.array(integrator(x0=x0)["xf"]))
+        t_lsoda, _ = best_of(max(1, args.repeat // 2), lambda: run_scipy(problem))
+        ratios.append((t_sim / t_bare, t_sim / t_conv))
+        print(
+            f"{k + 1:5d}  {t_sim * 1e3:6.1f} ms  {t_bare * 1e3:6.1f} ms  {t_conv * 1e3:7.1f} ms"
+            f"  {t_lsoda * 1e3:6.1f} ms  {t_sim / t_bare:13.2f}  {t_sim / t_conv:11.2f}"
+        )
+    best = min(r[0] for r in ratios)
+    print(f"simulate / bare CVODES call: best {best:.2f}, worst {max(r[0] for r in ratios):.2f}")
+    x_sim = np.hstack([ref.q, ref.dq, ref.theta_hat])
+    x_bare = np.vstack([x0, np.array(bare_out["xf"]).T])
+    n = ref.q.shape[1]
+    for label, other in (("bare CVODES", x_bare), ("LSODA", x_lsoda)):
+        diff = np.abs(x_sim - other)
+        print(
+            f"max |simulate - {label}|: q {diff[:, :n].max():.2e} rad, "
+            f"dq {diff[:, n : 2 * n].max():.2e} rad/s, θ̂ {diff[:, 2 * n :].max():.2e}"
+        )
+    print(f"LSODA right-hand-side calls: {nfev}")
 
 
 if __name__ == "__main__":

@@ -125,8 +125,15 @@ def scheduler(tmp_path):
     address = f"tcp://127.0.0.1:{port}"
     procs = [
         start(
-            [str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-             "--no-dashboard"],
+            [
+                str(BIN / "dask"),
+                "scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(port),
+                "--no-dashboard",
+            ],
             tmp_path / "scheduler.log",
         )
     ]
@@ -134,8 +141,20 @@ def scheduler(tmp_path):
         for i in range(2):
             procs.append(
                 start(
-                    [str(BIN / "dask"), "worker", address, "--nthreads", "1", "--nworkers", "1",
-                     "--no-dashboard", "--host", "127.0.0.1", "--name", f"w{i}"],
+                    [
+                        str(BIN / "dask"),
+                        "worker",
+                        address,
+                        "--nthreads",
+                        "1",
+                        "--nworkers",
+                        "1",
+                        "--no-dashboard",
+                        "--host",
+                        "127.0.0.1",
+                        "--name",
+                        f"w{i}",
+                    ],
                     tmp_path / f"worker{i}.log",
                 )
             )

@@ -145,14 +145,23 @@ def test_overrides_apply_into_a_copy():
     ("text", "field"),
     [
         ("name = 'x'\nbogus = 1", "bogus"),
-        ("[[axes]]\nkey = 'gains.kp'\nvalues = [1.0]\nlinspace = {start=1, stop=2, num=2}", "axes[0]"),
+        (
+            "[[axes]]\nkey = 'gains.kp'\nvalues = [1.0]\nlinspace = {start=1, stop=2, num=2}",
+            "axes[0]",
+        ),
         ("[[axes]]\nkey = 'gains kp'\nvalues = [1.0]", "axes[0].key"),
         ("[[axes]]\nkey = 'gains.kq'\nvalues = [1.0, 2.0]", "gains.kq"),
-        ("[random]\nsamples = 3\n[[random.draws]]\nkey = 'gains.kp'\ndistribution = 'beta'", "distribution"),
+        (
+            "[random]\nsamples = 3\n[[random.draws]]\nkey = 'gains.kp'\ndistribution = 'beta'",
+            "distribution",
+        ),
         ("[run]\nwhat = 'fly'", "run.what"),
         ("[run]\nlaws = ['sigma']", "run.sigma"),
         ("[[axes]]\nkey = 'run.horizon'\nvalues = [1.0]", "run.horizon"),
-        ("[[axes]]\nkey='gains.kp'\nvalues=[1.0]\n[report]\nheatmap={x='a', y='b', metric='c'}", "report.heatmap.x"),
+        (
+            "[[axes]]\nkey='gains.kp'\nvalues=[1.0]\n[report]\nheatmap={x='a', y='b', metric='c'}",
+            "report.heatmap.x",
+        ),
     ],
 )
 def test_bad_specs_name_file_and_field(tmp_path, text, field):
