@@ -119,3 +119,22 @@ def test_store_writes_parts_and_resume_reads_hashes(spec, rows, tmp_path):
     write_csv(table, tmp_path / "out" / "results.csv")
     header = (tmp_path / "out" / "results.csv").read_text().splitlines()[0]
     assert header.startswith('"point","hash","gains.kp","run.dq_noise","variant.iae"')
+
+
+def test_cosim_point_agrees_with_the_monolithic_run(tmp_path):
+    """A cosim point (FMUs built for it, sampled at 1 ms) against the CVODES run of the same
+    scenario: the IAE agrees to first order in the step (here within 2 %)."""
+    path = tmp_path / "cosim.toml"
+    path.write_text(
+        SPEC.replace("values = [-5.0, 60.0]", "values = [100.0]")
+        .replace("values = [0.0, 0.02]", "values = [0.0]")
+        .replace('what = "compare"', 'what = "cosim"\nlaws = ["variant"]')
+        .replace("horizon = 0.5", "horizon = 0.3"),
+        encoding="utf-8",
+    )
+    (point,) = expand(load_spec(str(path)))
+    row = run_point(point.payload())
+    assert row["status"] == "ok", row["reason"]
+    reference = simulate(scenario_from_mapping(point.scenario)).metrics()
+    assert row["variant.iae"] == pytest.approx(reference["iae"], rel=0.02)
+    assert row["variant.iae"] != reference["iae"]  # a different (sampled) run
