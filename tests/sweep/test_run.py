@@ -66,16 +66,26 @@ def test_a_bad_point_is_a_row_with_its_reason(rows):
     assert "positive" in bad["reason"] and "variant.iae" not in bad
 
 
-def test_a_diverging_point_is_a_row(tmp_path):
-    path = tmp_path / "div.toml"
-    path.write_text(
-        SPEC.replace("values = [-5.0, 60.0]", "values = [0.01]")
-        .replace("values = [0.0, 0.02]", "values = [0.0]")
-        .replace('scenario = "paper"', 'scenario = "paper-literal"')
-        .replace("horizon = 0.5", "horizon = 3.0, gains.kv = 0.01"),
-        encoding="utf-8",
+def one_point(tmp_path, kp: str, *changes: tuple[str, str]):
+    """The single point of SPEC with kp = ``kp``, no noise and the text ``changes``."""
+    text = SPEC.replace("values = [-5.0, 60.0]", f"values = [{kp}]").replace(
+        "values = [0.0, 0.02]", "values = [0.0]"
     )
+    for old, new in changes:
+        text = text.replace(old, new)
+    path = tmp_path / "one.toml"
+    path.write_text(text, encoding="utf-8")
     (point,) = expand(load_spec(str(path)))
+    return point
+
+
+def test_a_diverging_point_is_a_row(tmp_path):
+    point = one_point(
+        tmp_path,
+        "0.01",
+        ('scenario = "paper"', 'scenario = "paper-literal"'),
+        ("horizon = 0.5", "horizon = 3.0, gains.kv = 0.01"),
+    )
     row = run_point(point.payload())
     assert row["status"] == "diverged"
     assert 2.5 < row["variant.diverged_at"] < 2.6  # as tests/simulation: paper-literal, kp=kv=0.01
@@ -124,15 +134,12 @@ def test_store_writes_parts_and_resume_reads_hashes(spec, rows, tmp_path):
 def test_cosim_point_agrees_with_the_monolithic_run(tmp_path):
     """A cosim point (FMUs built for it, sampled at 1 ms) against the CVODES run of the same
     scenario: the IAE agrees to first order in the step (here within 2 %)."""
-    path = tmp_path / "cosim.toml"
-    path.write_text(
-        SPEC.replace("values = [-5.0, 60.0]", "values = [100.0]")
-        .replace("values = [0.0, 0.02]", "values = [0.0]")
-        .replace('what = "compare"', 'what = "cosim"\nlaws = ["variant"]')
-        .replace("horizon = 0.5", "horizon = 0.3"),
-        encoding="utf-8",
+    point = one_point(
+        tmp_path,
+        "100.0",
+        ('what = "compare"', 'what = "cosim"\nlaws = ["variant"]'),
+        ("horizon = 0.5", "horizon = 0.3"),
     )
-    (point,) = expand(load_spec(str(path)))
     row = run_point(point.payload())
     assert row["status"] == "ok", row["reason"]
     reference = simulate(scenario_from_mapping(point.scenario)).metrics()

@@ -51,6 +51,7 @@ from pathlib import Path
 from vatc.errors import VatcInputError
 from vatc.scenarios import scenario_text
 from vatc.scenarios import shipped_names as shipped_scenarios
+from vatc.simulation.metrics import METRIC_KEYS
 from vatc.sweep.overrides import check_key
 
 if sys.version_info >= (3, 11):
@@ -62,19 +63,7 @@ KINDS = ("simulate", "compare", "cosim", "verify")
 LAWS = ("variant", "traditional", "sigma")
 VERIFY_PARTS = ("constants", "conditions", "lyapunov", "invariance")
 #: metrics of one run of one law (simulate, compare, cosim)
-RUN_METRICS = (
-    "iae",
-    "ise",
-    "max_error",
-    "settling_time",
-    "final_error",
-    "theta_settling_time",
-    "max_theta_error",
-    "tail_rms_error",
-    "tail_max_theta_error",
-    "max_speed",
-    "diverged_at",
-)
+RUN_METRICS = (*METRIC_KEYS, "tail_rms_error", "tail_max_theta_error", "max_speed", "diverged_at")
 #: options of ``[run]`` and their defaults; ``run.<name>`` axes and draws may set the numbers
 RUN_DEFAULTS: dict[str, object] = {
     "what": "compare",
@@ -298,18 +287,26 @@ def _space(table: object, field: str) -> tuple[float, float, int]:
     return _number(table["start"], f"{field}.start"), _number(table["stop"], f"{field}.stop"), num
 
 
-def _axes(items: object) -> tuple[Axis, ...]:
+def _tables(items: object, where: str, allowed: set[str]) -> list[tuple[str, Mapping, str]]:
+    """(field, table, key) of each table of an array such as [[axes]]: tables with a dotted
+    ``key`` and only ``allowed`` keys."""
     if not isinstance(items, Sequence) or isinstance(items, str):
-        raise VatcInputError("axes", "an array of tables ([[axes]])", items)
+        raise VatcInputError(where, "an array of tables", items)
     out = []
     for i, item in enumerate(items):
-        where = f"axes[{i}]"
+        field = f"{where}[{i}]"
         if not isinstance(item, Mapping):
-            raise VatcInputError(where, "a table with key and values", item)
+            raise VatcInputError(field, "a table with a key", item)
         for k in item:
-            if k not in _AXIS:
-                raise VatcInputError(f"{where}.{k}", "one of " + ", ".join(sorted(_AXIS)), k)
-        key = check_key(item.get("key"), f"{where}.key", "")
+            if k not in allowed:
+                raise VatcInputError(f"{field}.{k}", "one of " + ", ".join(sorted(allowed)), k)
+        out.append((field, item, check_key(item.get("key"), f"{field}.key", "")))
+    return out
+
+
+def _axes(items: object) -> tuple[Axis, ...]:
+    out = []
+    for where, item, key in _tables(items, "axes", _AXIS):
         given = [k for k in ("values", "linspace", "logspace", "cases") if k in item]
         if len(given) != 1:
             raise VatcInputError(where, "exactly one of values, linspace, logspace, cases", given)
@@ -363,17 +360,10 @@ def _random(table: object) -> tuple[tuple[Draw, ...], int, int]:
         raise VatcInputError("random.samples", "a positive integer", samples)
     seed = int(_number(table.get("seed", 0), "random.seed", integer=True))
     items = table.get("draws", [])
-    if not isinstance(items, Sequence) or not items:
+    if not items:
         raise VatcInputError("random.draws", "a non-empty array of tables", items)
     draws = []
-    for i, item in enumerate(items):
-        where = f"random.draws[{i}]"
-        if not isinstance(item, Mapping):
-            raise VatcInputError(where, "a table with key and distribution", item)
-        for k in item:
-            if k not in _DRAW:
-                raise VatcInputError(f"{where}.{k}", "one of " + ", ".join(sorted(_DRAW)), k)
-        key = check_key(item.get("key"), f"{where}.key", "")
+    for where, item, key in _tables(items, "random.draws", _DRAW):
         dist = item.get("distribution")
         if dist not in DISTRIBUTIONS:
             raise VatcInputError(f"{where}.distribution", " | ".join(DISTRIBUTIONS), dist)
