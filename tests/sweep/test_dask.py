@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+import psutil
 import pytest
 from click.testing import CliRunner
 
@@ -198,6 +199,15 @@ def test_killed_driver_loses_no_finished_point(tmp_path):
     driver = start(argv, tmp_path / "first.log")
     try:
         wait_for_rows(out, 3)
+        # the LocalCluster (driver, scheduler, nannies, workers) listens on 127.0.0.1 only
+        family = psutil.Process(driver.pid)
+        listening = [
+            c.laddr.ip
+            for proc in [family, *family.children(recursive=True)]
+            for c in proc.net_connections(kind="inet")
+            if c.status == psutil.CONN_LISTEN
+        ]
+        assert len(listening) >= 5 and set(listening) == {"127.0.0.1"}, listening
     finally:
         kill_group(driver)
     before = done_hashes(out)

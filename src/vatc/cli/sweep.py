@@ -3,12 +3,13 @@
 ``vatc sweep SPEC`` runs the sweep spec SPEC (a shipped name or a TOML file) on a Dask
 LocalCluster bound to 127.0.0.1, or on the scheduler given with ``--scheduler``; results go
 to ``--out DIR`` as Parquet parts. Exit codes: 0 every point ran (diverged points included:
-they are results); 1 some points are ``error`` rows; 2 bad input; 130 on Ctrl-C (the
-finished points are kept: run again with ``--resume``).
+they are results); 1 some points are ``error`` rows; 2 bad input; 130 on Ctrl-C, 143 on
+SIGTERM (the finished points are written first: run again with ``--resume``).
 """
 
 from __future__ import annotations
 
+import signal
 import sys
 import time
 from typing import Any
@@ -20,6 +21,15 @@ from vatc.errors import VatcInputError
 
 EXIT_POINT_ERRORS = 1
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
+
+
+class _Terminated(Exception):
+    """SIGTERM, raised in the main thread so the sweep flushes and shuts its cluster down."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise _Terminated()
 
 
 class _SweepGroup(click.Group):
@@ -101,6 +111,7 @@ def run(
         require_matplotlib()
     folder = out or str(output_folder_default(sweep_spec))
     reporter = _Reporter(sweep_spec.name, False if quiet else progress, quiet=quiet)
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         summary = run_sweep(
             sweep_spec,
@@ -111,12 +122,15 @@ def run(
             dashboard=dashboard,
             progress=reporter,
         )
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, _Terminated) as err:
         reporter.done()
-        click.echo(f"vatc: interrupted; finished points are in {folder} (--resume)", err=True)
-        sys.exit(EXIT_INTERRUPTED)
+        what = "interrupted" if isinstance(err, KeyboardInterrupt) else "terminated"
+        click.echo(f"vatc: {what}; finished points are in {folder} (--resume)", err=True)
+        sys.exit(EXIT_INTERRUPTED if isinstance(err, KeyboardInterrupt) else EXIT_TERMINATED)
     except OSError as err:
         raise VatcInputError("--scheduler", "a reachable Dask scheduler", str(err)) from None
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     reporter.done()
     outputs = _finish(folder, csv, plot)
     data = {

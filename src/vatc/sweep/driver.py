@@ -2,10 +2,11 @@
 
 With no scheduler address, :func:`run_sweep` starts a ``dask.distributed.LocalCluster``
 bound to 127.0.0.1: ``workers`` worker *processes* with one thread each (CasADi and CVODES
-hold the GIL; processes are what runs points in parallel), the dashboard on 127.0.0.1 at a
-free port if bokeh is installed, else none. With an address (``tcp://host:port``) it
-submits to that scheduler and its workers (started with ``dask scheduler`` and
-``dask worker``), which must have vatc installed.
+hold the GIL; processes are what runs points in parallel); the scheduler's HTTP server
+(the dashboard, if bokeh is installed) listens on 127.0.0.1 at a free port, or not at all
+with ``dashboard=False``. Every socket the cluster opens is on 127.0.0.1. With an address
+(``tcp://host:port``) it submits to that scheduler and its workers (started with
+``dask scheduler`` and ``dask worker``), which must have vatc installed.
 
 Points are submitted as they are expanded, at most ``WINDOW_PER_WORKER`` per worker in
 flight, so a sweep of 10⁶ points holds only its window in memory. Each finished point is
@@ -73,13 +74,13 @@ def _client(scheduler: str | None, workers: int | None, dashboard: bool):
 
     if scheduler:
         return Client(scheduler, timeout=CONNECT_TIMEOUT), None
-    with_dashboard = dashboard and importlib.util.find_spec("bokeh") is not None
     cluster = LocalCluster(
         n_workers=workers or default_workers(),
         threads_per_worker=1,
         processes=True,
         host="127.0.0.1",
-        dashboard_address="127.0.0.1:0" if with_dashboard else None,
+        # the scheduler's HTTP server (the dashboard when bokeh is installed) on a free port
+        dashboard_address="127.0.0.1:0" if dashboard else None,
         silence_logs=logging.ERROR,
     )
     return Client(cluster), cluster
@@ -120,7 +121,7 @@ def run_sweep(
         info = client.scheduler_info()
         summary.workers = len(info.get("workers", {}))
         summary.address = client.scheduler.address
-        summary.dashboard = client.dashboard_link if (cluster is None or dashboard) else None
+        summary.dashboard = client.dashboard_link if dashboard else None
         if importlib.util.find_spec("bokeh") is None:
             summary.dashboard = None  # without bokeh the scheduler serves no dashboard
         if progress:
