@@ -15,11 +15,20 @@ jobs on the machine hits them alike; printed: every round's times and ratios, an
 largest differences between the trajectories.
 
     python benchmarks/bench_simulation.py [--repeat 5] [--rounds 3]
+    python benchmarks/bench_simulation.py --startup   # what `vatc simulate` imports
+
+``--startup`` runs ``python -X importtime -m vatc simulate paper --json`` in a fresh process
+(best of ``--repeat``) and prints its wall time, the cumulative import time of each
+top-level package it loaded, and whether fmpy, rerun, the verification package, dask,
+pyarrow or matplotlib were loaded (they should not be).
 """
 
 from __future__ import annotations
 
 import argparse
+import re
+import subprocess
+import sys
 import time
 
 import casadi as ca
@@ -83,11 +92,43 @@ def best_of(repeat: int, fn):
     return min(times), out
 
 
+MONOLITHIC = "vatc.simulation.monolithic"
+NOT_FOR_SIMULATE = ("fmpy", "rerun", "vatc.verification", "dask", "pyarrow", "matplotlib")
+
+
+def startup(repeat: int) -> None:
+    """Wall time and top-level imports of ``vatc simulate paper --json`` in a fresh process."""
+    argv = [sys.executable, "-X", "importtime", "-m", "vatc", "simulate", "paper", "--json"]
+    best, log = float("inf"), ""
+    for _ in range(repeat):
+        start = time.perf_counter()
+        done = subprocess.run(argv, capture_output=True, text=True, check=True)
+        wall = time.perf_counter() - start
+        if wall < best:
+            best, log = wall, done.stderr
+    cumulative: dict[str, int] = {}
+    for line in log.splitlines():
+        m = re.match(r"import time:\s+\d+ \|\s+(\d+) \|\s*(\S+)", line)
+        if m:
+            cumulative.setdefault(m.group(2), int(m.group(1)))  # a module is imported once
+    loaded = set(cumulative)
+    print(f"vatc simulate paper --json, fresh process: {best:.2f} s (best of {repeat})")
+    for name in ("vatc.cli", "click", "numpy", "casadi", "vatc.scenarios", MONOLITHIC):
+        print(f"  import {name:28s} {cumulative.get(name, 0) / 1e3:7.1f} ms (cumulative)")
+    for name in NOT_FOR_SIMULATE:
+        hit = any(m == name or m.startswith(name + ".") for m in loaded)
+        print(f"  {name:20s} {'LOADED' if hit else 'not loaded'}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--startup", action="store_true", help="measure the start-up instead")
     args = parser.parse_args()
+    if args.startup:
+        startup(args.repeat)
+        return
     scenario = load_scenario("paper")
     ref = simulate(scenario)  # builds and caches the Functions
     integrator, x0 = bare_cvodes(scenario)

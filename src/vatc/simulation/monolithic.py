@@ -49,6 +49,7 @@ ATOL = 1e-10
 FIRST_CHUNK_SECONDS = 0.1  # the first CVODES call, and every call outside ‖q̇‖ ≤ γ̄
 MAX_CHUNK_SECONDS = 2.0  # the longest CVODES call (chunks double up to it inside ‖q̇‖ ≤ γ̄)
 MAX_STEPS_PER_STEP = 5000  # CVODES steps allowed per grid step (h ≥ step / 5000)
+GROWTH = 2  # factor from one chunk to the next inside ‖q̇‖ ≤ γ̄
 OUTPUT_BLOCK = 512  # grid points per evaluation of the mapped output Function
 
 
@@ -118,10 +119,9 @@ def _structure(model: ArmDescription, plant: ArmDescription) -> ArmDescription:
     """The plant's structure: ``model`` itself when the plant differs from it only in the values
     of parameters (which reach the loop through p), so a Monte-Carlo over the true plant's
     parameters builds one loop, not one per draw."""
-    values = model.parameter_values()
-    if plant.parameter_names() != model.parameter_names():
+    if plant == model or plant.parameter_names() != model.parameter_names():
         return plant
-    return model if plant.with_parameters(**values) == model else plant
+    return model if plant.with_parameters(**model.parameter_values()) == model else plant
 
 
 @lru_cache(maxsize=16)
@@ -239,6 +239,7 @@ def simulate(
         done, failure = run.advance(k, min(chunk, n_steps - k))
         block = states[k + 1 : k + 1 + done]
         found = first_divergence(block, block[:, n : 2 * n], gamma_bar)
+        kept = block[: done if found is None else found.index + 1, n : 2 * n]
         if found is not None:
             j = found.index
             diverged_at, reason = (k + j + 1) * step, found.reason
@@ -247,8 +248,8 @@ def simulate(
         k += done
         if diverged_at is None and failure:
             diverged_at, reason = (k + 1) * step, f"integrator failed ({failure})"
-        inside = done > 0 and np.linalg.norm(block[:done, n : 2 * n], axis=1).max() <= gamma_bar
-        chunk = min(2 * chunk, longest) if inside else first
+        inside = done > 0 and float(np.einsum("ij,ij->i", kept, kept).max()) <= gamma_bar**2
+        chunk = min(GROWTH * chunk, longest) if inside else first
         if progress is not None:
             progress(k * step, n_steps * step)
 
