@@ -206,3 +206,44 @@ def test_sigma_modification_leaks_to_zero(paper_2s):
     r = simulate(paper_2s.replace(gamma=(1e-12,)), lambda_schedule=LambdaSchedule.sigma(0.5))
     np.testing.assert_allclose(r.theta_hat[:, 0], 7.0 * np.exp(-0.5 * r.time), rtol=1e-7)
     assert math.isclose(r.lam[0], 0.5)
+
+
+def test_column_function_equals_casadi_pointwise(paper):
+    """The numpy evaluation of the loop's Functions against CasADi's own, point by point."""
+    from vatc.simulation.vectorized import ColumnFunction
+
+    loop = closed_loop(paper)
+    p = loop.parameters(paper)
+    rng = np.random.default_rng(5)
+    m = 40
+    t = rng.uniform(0, 10, (m, 1))
+    x = rng.normal(0, 2, (m, 5))
+    u = rng.normal(0, 0.1, (m, 2))
+    for f in (loop.outputs, loop.rhs):
+        columns = ColumnFunction(f)(t, x, u, p)
+        for j in range(m):
+            expected = f(t[j], x[j], u[j], p)
+            expected = expected if isinstance(expected, (list, tuple)) else [expected]
+            for got, want in zip(columns, expected, strict=True):
+                np.testing.assert_allclose(got[j], want.full().ravel(), rtol=1e-14, atol=1e-14)
+
+
+def test_outputs_without_the_column_function_are_the_same(paper_2s, variant_2s, monkeypatch):
+    """The fallback (CasADi map in blocks) gives the same records."""
+    monkeypatch.setattr(monolithic, "_column_outputs", lambda loop: None)
+    r = simulate(paper_2s)
+    for name in ("q_ref", "dq_ref", "ddq_ref", "e", "tau", "lam"):
+        np.testing.assert_allclose(getattr(r, name), getattr(variant_2s, name), rtol=1e-13)
+    assert np.array_equal(r.q, variant_2s.q)
+
+
+def test_column_function_refuses_what_it_cannot_run():
+    import casadi as ca
+
+    from vatc.simulation.vectorized import ColumnFunction, UnsupportedOperation
+
+    x = ca.SX.sym("x")
+    with pytest.raises(UnsupportedOperation):
+        ColumnFunction(ca.Function("f", [x], [ca.erf(x)]))
+    with pytest.raises(UnsupportedOperation):
+        ColumnFunction(ca.Function("g", [ca.MX.sym("y")], [ca.MX(1)]))

@@ -23,8 +23,10 @@ one CVODES call with the integrator's own output on the grid; a chunk doubles (f
 operating bound ‖q̇‖ ≤ γ̄ of A2, and falls back to ``FIRST_CHUNK_SECONDS`` outside it, so a
 run that heads for a divergence is never integrated far past it. A failing chunk is halved
 until the failing step is found. States and outputs are written by CasADi straight into the
-result arrays (``Function.buffer``), and the outputs are evaluated by one mapped Function
-per block of ``OUTPUT_BLOCK`` grid points with the parameter vector as a broadcast column.
+result arrays (``Function.buffer``); the outputs (q_d, q̇_d, q̈_d, q̃, τ, λ) are evaluated
+on all grid points at once, one numpy operation per instruction of their Function
+(:mod:`vatc.simulation.vectorized`; a Function it cannot run goes through ``map`` in blocks of
+``OUTPUT_BLOCK`` points), with the parameter vector as a broadcast column.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ from vatc.model import ArmDescription, model_of
 from vatc.scenarios import Scenario
 from vatc.simulation.divergence import first_divergence
 from vatc.simulation.results import SimulationResult
+from vatc.simulation.vectorized import ColumnFunction, UnsupportedOperation
 
 RTOL = 1e-10
 ATOL = 1e-10
@@ -184,6 +187,15 @@ def _integrator(loop: ClosedLoop, step: float, count: int, rtol: float, atol: fl
 
 
 @lru_cache(maxsize=16)
+def _column_outputs(loop: ClosedLoop) -> ColumnFunction | None:
+    """``loop.outputs`` over all grid points at once (numpy), or None if it cannot."""
+    try:
+        return ColumnFunction(loop.outputs)
+    except UnsupportedOperation:
+        return None
+
+
+@lru_cache(maxsize=16)
 def _output_map(loop: ClosedLoop, count: int) -> ca.Function:
     """``loop.outputs`` over ``count`` grid points; p (input 3) is one broadcast column."""
     return loop.outputs.map(f"closed_loop_outputs_{count}", "serial", count, [3], [])
@@ -255,18 +267,19 @@ def simulate(
 
     x = states[: k + 1]
     time = np.arange(k + 1) * step
-    q_ref, dq_ref, ddq_ref, e, tau = (np.empty((k + 1, n)) for _ in range(5))
-    lam = np.empty(k + 1)
-    for i in range(0, k + 1, OUTPUT_BLOCK):
-        rows = slice(i, min(i + OUTPUT_BLOCK, k + 1))
-        outputs = _output_map(loop, rows.stop - rows.start)
-        buffer, evaluate = outputs.buffer()
-        _bind(
-            buffer,
-            [time[rows], x[rows], noise_seq[rows], run.params],
-            [q_ref[rows], dq_ref[rows], ddq_ref[rows], e[rows], tau[rows], lam[rows]],
-        )
-        evaluate()
+    q_ref, dq_ref, ddq_ref, e, tau = (np.zeros((k + 1, n)) for _ in range(5))
+    lam = np.zeros(k + 1)
+    results = [q_ref, dq_ref, ddq_ref, e, tau, lam[:, None]]
+    columns = _column_outputs(loop)
+    if columns is not None:
+        columns(time[:, None], x, noise_seq[: k + 1], run.params, out=results)
+    else:
+        for i in range(0, k + 1, OUTPUT_BLOCK):
+            rows = slice(i, min(i + OUTPUT_BLOCK, k + 1))
+            buffer, evaluate = _output_map(loop, rows.stop - rows.start).buffer()
+            inputs = [time[rows], x[rows], noise_seq[rows], run.params]
+            _bind(buffer, inputs, [r[rows] for r in results])
+            evaluate()
     return SimulationResult(
         scenario_name=scenario.name,
         time=time,
