@@ -10,8 +10,9 @@ points). Three ways, all on the right-hand side of the same CasADi Function
   tolerances, states only (and, second line, with the states converted to numpy);
 - scipy ``solve_ivp(LSODA)`` with the exact Jacobian of the same Function.
 
-Rounds alternate the three (best of ``--repeat`` each within a round), so load from other
-jobs on the machine hits them alike; printed: every round's times and ratios, and the
+Each round times simulate, the bare call and the bare call with conversion back to back,
+``--repeat`` times, and keeps the best of each (LSODA: best of a third as many), so load from
+other jobs on the machine hits them alike; printed: every round's times and ratios, and the
 largest differences between the trajectories.
 
     python benchmarks/bench_simulation.py [--repeat 5] [--rounds 3]
@@ -139,10 +140,18 @@ def main() -> None:
     print("round  simulate   bare call  bare+numpy  LSODA      simulate/bare  /bare+numpy")
     ratios = []
     for k in range(args.rounds):
-        t_sim, _ = best_of(args.repeat, lambda: simulate(scenario))
-        t_bare, _ = best_of(args.repeat, lambda: integrator(x0=x0))
-        t_conv, _ = best_of(args.repeat, lambda: np.array(integrator(x0=x0)["xf"]))
-        t_lsoda, _ = best_of(max(1, args.repeat // 2), lambda: run_scipy(problem))
+        sim, bare, conv = [], [], []
+        for _ in range(args.repeat):  # paired: each repeat times all three back to back
+            for times, fn in (
+                (sim, lambda: simulate(scenario)),
+                (bare, lambda: integrator(x0=x0)),
+                (conv, lambda: np.array(integrator(x0=x0)["xf"])),
+            ):
+                start = time.perf_counter()
+                fn()
+                times.append(time.perf_counter() - start)
+        t_sim, t_bare, t_conv = min(sim), min(bare), min(conv)
+        t_lsoda, _ = best_of(max(1, args.repeat // 3), lambda: run_scipy(problem))
         ratios.append((t_sim / t_bare, t_sim / t_conv))
         print(
             f"{k + 1:5d}  {t_sim * 1e3:6.1f} ms  {t_bare * 1e3:6.1f} ms  {t_conv * 1e3:7.1f} ms"
