@@ -108,6 +108,8 @@ def test_verify_point_margins():
 def test_store_writes_parts_and_resume_reads_hashes(spec, rows, tmp_path):
     store = ResultStore(tmp_path / "out", spec)
     assert store.open(resume=False) == set()
+    assert not (tmp_path / "out").exists()  # nothing written before the sweep starts
+    store.start()
     store.add(rows[0])
     store.add(rows[1])
     store.flush()

@@ -118,6 +118,7 @@ def run_sweep(
         cluster = None
     started = time.perf_counter()
     try:
+        store.start()
         info = client.scheduler_info()
         summary.workers = len(info.get("workers", {}))
         summary.address = client.scheduler.address

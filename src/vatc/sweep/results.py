@@ -124,22 +124,26 @@ class ResultStore:
         self._seq = 0
 
     def open(self, *, resume: bool) -> set[str]:
-        """Create the folder (or check it for ``resume``); the hashes already in it."""
+        """Check the folder (a folder with results needs ``resume``); the hashes already in
+        it. Nothing is written yet: a sweep that fails to start leaves no folder behind."""
         parts = self.folder / PARTS
         if parts.is_dir() and any(parts.glob("part-*.parquet")) and not resume:
             raise VatcInputError(
                 "--out", "a folder without results (or --resume to continue it)", str(self.folder)
             )
+        if self.folder.exists() and not self.folder.is_dir():
+            raise VatcInputError("--out", "a folder", str(self.folder))
+        return done_hashes(self.folder) if resume and parts.is_dir() else set()
+
+    def start(self) -> None:
+        """Create the folder and write ``spec.toml`` and ``sweep.json``."""
         try:
-            parts.mkdir(parents=True, exist_ok=True)
+            (self.folder / PARTS).mkdir(parents=True, exist_ok=True)
         except OSError as err:
             raise VatcInputError("--out", "a folder that can be created", str(err)) from None
-        done = done_hashes(self.folder) if resume else set()
         atomic_write_text(self.folder / "spec.toml", lambda f: f.write(self.spec.text))
-        manifest = manifest_of(self.spec)
-        text = json.dumps(manifest, indent=2)
+        text = json.dumps(manifest_of(self.spec), indent=2)
         atomic_write_text(self.folder / "sweep.json", lambda f: f.write(text))
-        return done
 
     def add(self, row: Mapping) -> None:
         """Queue one row; flush if the last flush is ``FLUSH_SECONDS`` old."""
