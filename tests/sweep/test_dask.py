@@ -240,3 +240,26 @@ def test_reproduction_grid_through_the_sweep_equals_the_doc(tmp_path):
     expected = re.search(r"<!-- table:grid -->\n(.*?)\n<!-- /table:grid -->", doc, re.S)
     assert table == expected.group(1)
     assert shutil.which("dask", path=str(BIN))  # the CLI the scheduler tests start
+
+
+def test_sigterm_flushes_and_exits_143(tmp_path):
+    """SIGTERM to the driver alone: the finished rows are written, the cluster's processes
+    end with it, exit code 143."""
+    spec = spec_file(tmp_path, SLOW, "slow")
+    out = tmp_path / "out"
+    driver = start(
+        [str(BIN / "vatc"), "sweep", spec, "--workers", "1", "--out", str(out)],
+        tmp_path / "term.log",
+    )
+    try:
+        wait_for_rows(out, 1)
+        children = psutil.Process(driver.pid).children(recursive=True)
+        driver.send_signal(signal.SIGTERM)
+        assert driver.wait(timeout=60) == 143, (tmp_path / "term.log").read_text()[-2000:]
+        gone, alive = psutil.wait_procs(children, timeout=20)
+        assert not alive, alive
+    finally:
+        kill_group(driver)
+    assert "terminated; finished points are in" in (tmp_path / "term.log").read_text()
+    rows = read_results(out).to_pylist()
+    assert 1 <= len(rows) < 12 and all(r["status"] == "ok" for r in rows)
