@@ -111,6 +111,10 @@ def run_sweep(
     store = ResultStore(out, spec, draws if spec.draws else ())
     done = store.open(resume=resume)
     summary = SweepSummary(points=spec.size)
+    if len(done) >= spec.size and all(p.hash in done for p in expand(spec)):
+        summary.skipped = spec.size  # a finished sweep resumed: no cluster to start
+        store.start()
+        return summary
     own = client is None
     if own:
         client, cluster = _client(scheduler, workers, dashboard)
