@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from vatc.errors import VatcInputError
 from vatc.sweep.points import draw_table, expand
 from vatc.sweep.results import ResultStore
 from vatc.sweep.run import run_point
@@ -38,6 +39,7 @@ if TYPE_CHECKING:
 
 WINDOW_PER_WORKER = 16
 CONNECT_TIMEOUT = "10s"
+WORKER_TIMEOUT = 60  # s to wait for a first worker of an existing scheduler
 
 
 @dataclass
@@ -123,9 +125,18 @@ def run_sweep(
     started = time.perf_counter()
     try:
         store.start()
+        if not client.scheduler_info().get("workers"):
+            try:  # a scheduler whose workers are still starting, or that has none
+                client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
+            except TimeoutError:
+                raise VatcInputError(
+                    "--scheduler",
+                    f"a scheduler with workers (none within {WORKER_TIMEOUT} s)",
+                    _address(client),
+                ) from None
         info = client.scheduler_info()
         summary.workers = len(info.get("workers", {}))
-        summary.address = client.scheduler.address
+        summary.address = _address(client)
         summary.dashboard = client.dashboard_link if dashboard else None
         if importlib.util.find_spec("bokeh") is None:
             summary.dashboard = None  # without bokeh the scheduler serves no dashboard
@@ -184,6 +195,11 @@ def run_sweep(
             if cluster is not None:
                 cluster.close()
     return summary
+
+
+def _address(client: Client) -> str:
+    """The scheduler's address as the client knows it."""
+    return str(client.scheduler.address)
 
 
 def output_folder_default(spec: SweepSpec) -> Path:
