@@ -183,3 +183,20 @@ def test_sweep_list_and_show():
     assert "     8 points" in listing.output
     shown = runner.invoke(main, ["sweep", "show", "reproduction-grid"])
     assert shown.exit_code == 0 and 'name = "reproduction-grid"' in shown.output
+
+
+def test_documented_examples_load(tmp_path):
+    """The spec of docs/sweeps.md and of the spec module's docstring are valid specs."""
+    import re
+    from pathlib import Path
+
+    import vatc.sweep.spec as spec_module
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "sweeps.md").read_text()
+    example = re.search(r"## The spec\n\n```toml\n(.*?)```", doc, re.S).group(1)
+    assert load_spec(write(tmp_path, example, "doc.toml")).size == 7 * 3
+    text = spec_module.__doc__
+    block = text[text.index('    name = "gain-grid"') : text.index("Keys under")]
+    example = "\n".join(line[4:] for line in block.splitlines())
+    spec = load_spec(write(tmp_path, example, "docstring.toml"))
+    assert spec.size == 5 * 2 * 100 and spec.report["heatmap"]["y"] == "deviation"

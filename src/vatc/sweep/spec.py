@@ -31,9 +31,12 @@ A spec is a TOML file (shipped specs live in ``vatc/sweep/specs``, ``vatc sweep 
     metrics = ["iae", "settling_time"] # kept per law (default: all)
 
     [report]
-    heatmap = { x = "gains.kp", y = "trajectory.amplitude", metric = "variant.iae",
-                over = "traditional.iae" }
     histograms = ["variant.iae"]
+    [report.heatmap]                   # IAE variant / IAE traditional over two grid axes
+    x = "gains.kp"
+    y = "deviation"
+    metric = "variant.iae"
+    over = "traditional.iae"
 
 Keys under ``run.`` (``run.seed``, ``run.dq_noise``, ``run.sigma``) make an axis or a draw of
 an option of the run rather than of the scenario. Errors name the spec file and the key.
