@@ -3,7 +3,7 @@
 CasADi's virtual machine (also behind ``Function.map``) runs the whole instruction list once
 per point; for the ~10⁴ grid points of a run that is ~4 ns per instruction and point.
 :class:`ColumnFunction` runs the instruction list once, each instruction a numpy operation
-on a row of all points, which is 2-3 times faster for the closed loop's outputs and gives
+on a row of all points, which is about twice as fast for the closed loop's outputs and gives
 the same numbers (the same IEEE operations; libm and numpy may differ in the last bit of a
 ``pow`` or ``exp``). Functions with an operation it does not know raise
 :class:`UnsupportedOperation` at construction, so callers can fall back to ``map``.
