@@ -14,7 +14,7 @@ Speed, all in this process, on the same 10 000 steps:
   (benchmarks/pythonfmu_controller.py: the CasADi Functions of the native controller, its
   RK4 step with the first-order input extrapolation, evaluated in Python) and the native
   plant;
-- ``CVODES``: the monolithic reference ``vatc.simulation.reference.simulate`` (no FMUs).
+- ``CVODES``: the monolithic reference ``vatc.simulation.monolithic.simulate`` (no FMUs).
 
 Stepping time is the loop only (FMUs loaded and initialised, traces not yet sent); the best
 of several repeats is reported.
@@ -40,7 +40,7 @@ from vatc.cosim.fmus import controller_inputs, controller_outputs, plant_inputs,
 from vatc.cosim.master import Master, common_grid
 from vatc.fmu_build import build_fmus
 from vatc.scenarios import load_scenario
-from vatc.simulation.reference import simulate
+from vatc.simulation.monolithic import simulate
 
 
 def run_master(scenario, controller, plant, step=None):

@@ -49,6 +49,17 @@ def checkpoint() -> None:
         raise Interrupted(int(signum))
 
 
+def reraise() -> None:
+    """Raise :class:`Interrupted` if a signal arrived, even if it was raised once already: for
+    a native call (a CasADi ``Function.buffer`` evaluation, called from vatc's own frame) that
+    caught the handler's exception and turned it into a failed solve."""
+    signum = _state["received"]
+    if signum is not None:
+        _state["raised"] = True
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        raise Interrupted(int(signum))
+
+
 def _inside_casadi(frame: FrameType | None) -> bool:
     return frame is not None and _CASADI in frame.f_code.co_filename
 

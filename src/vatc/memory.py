@@ -78,7 +78,7 @@ def grid_points(horizon: float, step: float) -> float:
 
 
 def simulation_bytes(n: int, l: int, parameters: int, points: float) -> float:
-    """The reference simulation (:func:`vatc.simulation.reference.simulate`) of an arm with
+    """The reference simulation (:func:`vatc.simulation.monolithic.simulate`) of an arm with
     n joints and l unknown parameters on ``points`` grid points: the states (2n + l) as
     chunks and stacked, the noise (n), the parameter vector per point (``parameters``),
     the outputs (5n + 1) from CasADi and as arrays, the result's copies and the CSV table."""

@@ -155,7 +155,7 @@ def test_compare_cosim_puts_both_laws_side_by_side(tmp_path, paper, fmus, rrd_ro
 def test_traditional_run_has_lambda_zero(paper, fmus):
     from vatc.cosim.master import Master
     from vatc.cosim.runs import traditional
-    from vatc.simulation.reference import simulate
+    from vatc.simulation.monolithic import simulate
 
     sc = traditional(paper.replace(horizon=0.5))
     with Master(sc, fmus.controller, fmus.plant) as master:

@@ -11,7 +11,7 @@ from vatc.control import AdaptiveLaw
 from vatc.cosim.master import Master, common_grid
 from vatc.cosim.traces import arm_points
 from vatc.model import ArmDescription, Link, ManipulatorModel
-from vatc.simulation.reference import simulate
+from vatc.simulation.monolithic import simulate
 
 
 @pytest.fixture(scope="module")

@@ -40,7 +40,7 @@ def test_the_limit_is_half_the_memory_unless_set(monkeypatch):
 def test_the_simulation_estimate_bounds_the_memory_a_run_takes():
     """tracemalloc sees numpy's allocations: the peak of a 5 s run (5001 points) against the
     estimate. Within a factor of 3 either way: an estimate, not a count."""
-    from vatc.simulation.reference import simulate
+    from vatc.simulation.monolithic import simulate
 
     sc = load_scenario("paper").replace(horizon=5.0)
     simulate(sc.replace(horizon=0.01))  # derive and compile outside the measurement
@@ -92,7 +92,7 @@ def test_an_estimate_past_the_limit_is_refused_naming_the_option():
 
 
 def test_the_refusal_comes_before_the_model_is_derived(monkeypatch):
-    import vatc.simulation.reference as reference
+    import vatc.simulation.monolithic as reference
 
     def no_derivation(scenario):
         raise AssertionError("derived before the size check")

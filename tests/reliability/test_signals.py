@@ -34,14 +34,15 @@ LONG = 300.0  # s of simulated time: every phase lasts long enough to be signall
 # id: (arguments, when to signal, signal, outputs, partial traces expected)
 PHASES = {
     "simulate: integration": (
-        ["simulate", "{long}", "--progress", "--csv", "out.csv"],
+        # q̇ noise: one CVODES call per held step, so the run lasts long enough to be signalled
+        ["simulate", "{long}", "--progress", "--dq-noise", "0.01", "--csv", "out.csv"],
         _stderr_has("t ="),
         signal.SIGINT,
         ["out.csv"],
         False,
     ),
     "compare: integration": (
-        ["compare", "{long}", "--progress", "--plot", "figs"],
+        ["compare", "{long}", "--progress", "--dq-noise", "0.01", "--plot", "figs"],
         _stderr_has("t ="),
         signal.SIGTERM,
         ["figs"],

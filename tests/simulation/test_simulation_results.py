@@ -46,7 +46,7 @@ def test_rejects_ragged_columns_and_missing_folder(tmp_path):
 def test_metrics_of_an_empty_run_are_empty():
     # A run cut before its first row (e.g. a co-simulation whose first exchange failed).
     from vatc.scenarios import load_scenario
-    from vatc.simulation.reference import simulate
+    from vatc.simulation.monolithic import simulate
 
     run = simulate(load_scenario("paper").replace(horizon=0.01))
     empty = run.rows(len(run.time))

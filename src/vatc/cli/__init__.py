@@ -29,6 +29,7 @@ from vatc.cli.fmu import fmu
 from vatc.cli.model import model
 from vatc.cli.scenario import scenario
 from vatc.cli.simulate import compare, simulate
+from vatc.cli.sweep import sweep
 from vatc.cli.verify import verify
 from vatc.errors import Interrupted, VatcInputError, VatcOutputError, one_line
 from vatc.outputs import remove_temporaries
@@ -210,6 +211,6 @@ def _harden(command: click.Command) -> None:
         _harden(sub)
 
 
-for command in (verify, simulate, compare, fmu, cosim, scenario, model):
+for command in (verify, simulate, compare, fmu, cosim, scenario, model, sweep):
     main.add_command(command)
 _harden(main)

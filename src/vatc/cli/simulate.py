@@ -27,10 +27,10 @@ from vatc.errors import VatcInputError
 if TYPE_CHECKING:  # imported lazily below: `vatc --help` loads neither casadi nor fmpy
     from vatc.control import LambdaSchedule
     from vatc.scenarios import Scenario
-    from vatc.simulation.reference import MeasurementNoise
+    from vatc.simulation.monolithic import MeasurementNoise
     from vatc.simulation.results import SimulationResult
 
-# CVODES tolerances of the reference run (vatc.simulation.reference.RTOL, ATOL)
+# CVODES tolerances of the monolithic run (vatc.simulation.monolithic.RTOL, ATOL)
 ODE_RTOL = 1e-10
 ODE_ATOL = 1e-10
 
@@ -38,7 +38,7 @@ EXIT_DIVERGED = 1
 
 
 def _noise(std: float | None, seed: int) -> MeasurementNoise | None:
-    from vatc.simulation.reference import MeasurementNoise
+    from vatc.simulation.monolithic import MeasurementNoise
     from vatc.validate import number
 
     if std is None or number(std, "--dq-noise", nonneg=True) == 0:
@@ -59,12 +59,12 @@ def _run(
     quiet: bool,
 ) -> SimulationResult:
     """One reference run with the options of :func:`_run_options`."""
-    from vatc.simulation import reference
+    from vatc.simulation import monolithic
 
     noise = _noise(dq_noise, seed)
     bar = progress_reporter(progress, quiet, f"{scenario.name} {label}")
     try:
-        return reference.simulate(
+        return monolithic.simulate(
             scenario,
             lambda_schedule=schedule,
             progress=bar,

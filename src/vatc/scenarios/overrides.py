@@ -24,7 +24,8 @@ else:  # pragma: no cover
 #: an override is "KEY=VALUE" (given with --set) or (option, "KEY=VALUE") for options such as
 #: --step and --horizon that set one key
 Override = str | tuple[str, str]
-_KEY = re.compile(r"[A-Za-z0-9_-]+(\.[A-Za-z0-9_-]+)*")
+#: a dotted TOML key (``gains.kp``)
+KEY = re.compile(r"[A-Za-z0-9_-]+(\.[A-Za-z0-9_-]+)*")
 
 
 @dataclass(frozen=True)
@@ -51,7 +52,7 @@ def parse_override(override: Override) -> Setting:
     option, text = ("--set", override) if isinstance(override, str) else override
     key, sep, raw = text.partition("=")
     key = key.strip()
-    if not sep or not _KEY.fullmatch(key):
+    if not sep or not KEY.fullmatch(key):
         raise VatcInputError(option, "KEY=VALUE with a dotted TOML key, e.g. gains.kp=200", text)
     raw = raw.strip()
     try:
@@ -59,6 +60,18 @@ def parse_override(override: Override) -> Setting:
     except tomllib.TOMLDecodeError:
         value = raw  # not a TOML value: the string itself (validation says if it fits)
     return Setting(option, text, tuple(key.split(".")), value)
+
+
+def check_key(key: object, field: str, source: str) -> str:
+    """``key`` if it is a dotted TOML key, else a :class:`VatcInputError` naming ``field``."""
+    if not isinstance(key, str) or not KEY.fullmatch(key):
+        raise VatcInputError(field, "a dotted scenario key such as gains.kp", key, source)
+    return key
+
+
+def settings_of(pairs: Iterable[tuple[str, object]], option: str) -> list[Setting]:
+    """(dotted key, value already read) pairs, e.g. a sweep point's, as :class:`Setting`."""
+    return [Setting(option, f"{key}={value}", tuple(key.split(".")), value) for key, value in pairs]
 
 
 def apply_overrides(data: Mapping, settings: Sequence[Setting]) -> dict:

@@ -1,6 +1,6 @@
 """Invariance along the run: does V(t) stay within what the proof gives, and does A2 hold?
 
-From the scenario's initial state the reference simulation (``vatc.simulation.reference``)
+From the scenario's initial state the monolithic CVODES run (``vatc.simulation.monolithic``)
 gives q̃, q̃̇, θ̃ on the uniform grid; V(t) is the halved V of (24) (the form the proof works
 with, docs/errata.md erratum 2) evaluated there.
 
@@ -119,7 +119,7 @@ def check_invariance(
     co-simulation does: where ``[plant]`` changes a parameter, θ̃ is the error against the
     plant the run actually drove.
     """
-    from vatc.simulation.reference import simulate
+    from vatc.simulation.monolithic import simulate
 
     def step(t: float, horizon: float) -> None:  # between CVODES output intervals
         checkpoint()
