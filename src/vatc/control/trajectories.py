@@ -6,6 +6,9 @@ differences.
 
 - ``sine_cosine``: q_d,i = A_i sin(ω t + φ_i) with φ = (0, π/2, 0, π/2, ...), i.e. the paper's
   q_d = (A sin ωt, A cos ωt) for two joints (NOTES.md).
+- ``sine``: one sine per joint, q_d,i = o_i + A_i sin(ω_i t + φ_i), with the amplitude A,
+  offset o, angular frequency ω (rad/s) and phase φ (rad) each a number (every joint) or a
+  vector of n; for the arms of any n (e.g. about a URDF arm's home pose o).
 - ``setpoint``: a constant q_d.
 - ``quintic``: a rest-to-rest quintic move from ``q_start`` to ``q_end`` over ``duration``
   seconds, starting at ``start_time``, holding the end point afterwards.
@@ -23,9 +26,11 @@ import numpy as np
 
 from vatc.errors import VatcInputError
 
-KINDS = ("sine_cosine", "setpoint", "quintic")
+KINDS = ("sine_cosine", "sine", "setpoint", "quintic")
+_SINE_DEFAULTS = {"offset": 0.0, "phase": 0.0}
 _KEYS = {
     "sine_cosine": {"kind", "amplitude", "omega"},
+    "sine": {"kind", "amplitude", "omega", "offset", "phase"},
     "setpoint": {"kind", "q"},
     "quintic": {"kind", "q_start", "q_end", "duration", "start_time"},
 }
@@ -73,6 +78,26 @@ class Trajectory:
         return cls("sine_cosine", n, (("amplitude", amp), ("omega", omega)))
 
     @classmethod
+    def sine(
+        cls,
+        amplitude: float | Sequence[float],
+        omega: float | Sequence[float],
+        n: int,
+        offset: float | Sequence[float] = 0.0,
+        phase: float | Sequence[float] = 0.0,
+    ) -> Trajectory:
+        """q_d,i = o_i + A_i sin(ω_i t + φ_i); each of A, ω, o, φ a number or n numbers."""
+        values = {
+            "amplitude": _vector(amplitude, n, "trajectory.amplitude", scalar_ok=True),
+            "offset": _vector(offset, n, "trajectory.offset", scalar_ok=True),
+            "omega": _vector(omega, n, "trajectory.omega", scalar_ok=True),
+            "phase": _vector(phase, n, "trajectory.phase", scalar_ok=True),
+        }
+        for w in values["omega"]:
+            _number(w, "trajectory.omega")
+        return cls("sine", n, tuple(sorted(values.items())))
+
+    @classmethod
     def setpoint(cls, q: Sequence[float]) -> Trajectory:
         """A constant reference."""
         qv = _vector(q, len(q) if isinstance(q, Sequence) else 0, "trajectory.q")
@@ -112,12 +137,15 @@ class Trajectory:
                 raise VatcInputError(
                     f"trajectory.{key}", f"one of {', '.join(sorted(_KEYS[kind]))}", key
                 )
-        for key in _KEYS[kind] - {"kind", "start_time"}:
+        for key in _KEYS[kind] - {"kind", "start_time", *_SINE_DEFAULTS}:
             if key not in data:
                 raise VatcInputError(f"trajectory.{key}", "a value (missing)")
         # One constructor per kind builds the params tuple; here only the size n is imposed.
         if kind == "sine_cosine":
             return cls.sine_cosine(data["amplitude"], data["omega"], n)
+        if kind == "sine":
+            extra = {k: data.get(k, v) for k, v in _SINE_DEFAULTS.items()}
+            return cls.sine(data["amplitude"], data["omega"], n, **extra)
         if kind == "setpoint":
             return cls.setpoint(_vector(data["q"], n, "trajectory.q"))
         return cls.quintic(
@@ -146,6 +174,13 @@ class Trajectory:
             return ca.vertcat(
                 *[
                     amp[i] * ca.sin(omega * t + (math.pi / 2 if i % 2 else 0.0))
+                    for i in range(self.n)
+                ]
+            )
+        if self.kind == "sine":
+            return ca.vertcat(
+                *[
+                    p["offset"][i] + p["amplitude"][i] * ca.sin(p["omega"][i] * t + p["phase"][i])
                     for i in range(self.n)
                 ]
             )

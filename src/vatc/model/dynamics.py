@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike
 
 from vatc.errors import VatcInputError
 from vatc.model.description import ArmDescription
+from vatc.model.spatial import SpatialArmDescription, mass_matrix_and_potential
 
 
 @dataclass(frozen=True)
@@ -67,7 +68,7 @@ class ManipulatorModel:
     ========================  ===========================================  ==========
     """
 
-    def __init__(self, description: ArmDescription):
+    def __init__(self, description: ArmDescription | SpatialArmDescription):
         self.description = description
         self.n = description.n
         self.n_theta = description.n_theta
@@ -115,7 +116,8 @@ class ManipulatorModel:
         return phis
 
     # -- derivation ----------------------------------------------------------------------
-    def _derive(self) -> None:
+    def _planar_energies(self) -> tuple[ca.SX, ca.SX]:
+        """M(q) (= ∂²T/∂q̇²) and P(q) of a planar arm, in its linear parameters."""
         s = self._sym
         n = self.n
         q, dq = s.q, s.dq
@@ -145,6 +147,16 @@ class ManipulatorModel:
 
         M = ca.hessian(kinetic, dq)[0]
         M = ca.substitute(M, dq, ca.SX.zeros(n))  # T is quadratic in q̇: M does not depend on it
+        return M, potential
+
+    def _derive(self) -> None:
+        s = self._sym
+        n = self.n
+        q, dq = s.q, s.dq
+        if getattr(self.description, "spatial", False):
+            M, potential = mass_matrix_and_potential(self.description, q, s.params)
+        else:
+            M, potential = self._planar_energies()
         dM = [ca.reshape(ca.jacobian(ca.vec(M), q[i]), n, n) for i in range(n)]  # ∂M/∂q_i
         C = ca.SX.zeros(n, n)
         for k in range(n):
@@ -279,7 +291,7 @@ class ManipulatorModel:
 
 
 @lru_cache(maxsize=32)
-def model_of(description: ArmDescription) -> ManipulatorModel:
+def model_of(description: ArmDescription | SpatialArmDescription) -> ManipulatorModel:
     """The :class:`ManipulatorModel` of ``description``, derived once per process.
 
     The derivation is deterministic and the model is never changed after it, so every stage

@@ -23,6 +23,7 @@ from vatc.control.trajectories import Trajectory
 from vatc.errors import VatcInputError
 from vatc.model.description import ArmDescription
 from vatc.model.dynamics import model_of
+from vatc.model.spatial import SpatialArmDescription, arm_from_mapping
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -68,7 +69,7 @@ class Scenario:
     """One run of the closed loop. Field names follow the paper's symbols."""
 
     name: str
-    model: ArmDescription
+    model: ArmDescription | SpatialArmDescription
     trajectory: Trajectory
     kp: float
     kv: float
@@ -89,7 +90,7 @@ class Scenario:
         """A copy with some fields changed (``dataclasses.replace``)."""
         return dataclasses.replace(self, **changes)
 
-    def plant_model(self) -> ArmDescription:
+    def plant_model(self) -> ArmDescription | SpatialArmDescription:
         """The true plant: the model with ``[plant].parameters`` applied."""
         if not self.plant.parameters:
             return self.model
@@ -187,6 +188,12 @@ def _table(data: Mapping, key: str, allowed: set[str]) -> Mapping:
     return table
 
 
+def _folder(source: str) -> Path | None:
+    """The folder a scenario's relative paths (``[model] urdf``) are taken from."""
+    path = Path(source)
+    return path.parent if path.is_file() else None
+
+
 def _parse(data: Mapping, source: str) -> Scenario:
     for key in data:
         if key not in _TOP_KEYS:
@@ -194,7 +201,7 @@ def _parse(data: Mapping, source: str) -> Scenario:
     for key in _REQUIRED:
         if key not in data:
             raise VatcInputError(key, "a value (missing)")
-    model = ArmDescription.from_mapping(data["model"])
+    model = arm_from_mapping(data["model"], relative_to=_folder(source))
     try:
         model_of(model)  # rejects a θ the dynamics are not linear in (P5), at load time
     except VatcInputError as err:
@@ -243,7 +250,7 @@ def _parse(data: Mapping, source: str) -> Scenario:
     return scenario
 
 
-def _parse_plant(table: Mapping, model: ArmDescription) -> PlantDeviation:
+def _parse_plant(table: Mapping, model: ArmDescription | SpatialArmDescription) -> PlantDeviation:
     if not isinstance(table, Mapping):
         raise VatcInputError("plant", "a table", table)
     for k in table:

@@ -1,0 +1,360 @@
+"""A spatial serial manipulator read from URDF: its description and its M(q), P(q) in CasADi.
+
+:class:`SpatialArmDescription` is the plain-data twin of the planar
+:class:`~vatc.model.description.ArmDescription` (same methods: ``n``, ``unknown``,
+``parameter_names``, ``theta``, ``with_parameters``, ...), so :class:`ManipulatorModel` and
+every stage downstream take either. Its numbers come from :func:`vatc.model.urdf.load_chain`.
+
+Parameters (P5). Body k (the link moved by the k-th chain joint, rigidly attached links
+lumped) has the ten standard inertial parameters about its own frame: ``m{k}``, the first
+moment ``mc{k}_x``, ``mc{k}_y``, ``mc{k}_z`` (= m·c) and the inertia tensor about the frame
+origin ``I{k}_xx``, ``I{k}_xy``, ``I{k}_xz``, ``I{k}_yy``, ``I{k}_yz``, ``I{k}_zz``. The
+dynamics are linear in all of them, so any subset may be unknown. ``unknown`` may also name a
+URDF link: ``"wrist_3_link"`` (its ten) or ``"wrist_3_link.I_zz"`` (one).
+
+Dynamics (:func:`mass_matrix_and_potential`). The pose of body k is R_k = R_{k-1} R⁰_k
+Rot(a_k, q_k), p_k = p_{k-1} + R_{k-1} t⁰_k; its body-frame velocity Jacobians are built
+column by column (joint j < k moves body k with ω = z_j, v = z_j × (p_k − p_j)). With
+v = J_v q̇, ω = J_ω q̇ in body coordinates,
+
+  T_k = ½ m |v|² − vᵀ S(m c) ω + ½ ωᵀ I_o ω,  so
+  M = Σ_k m J_vᵀJ_v − J_vᵀ S(h) J_ω + J_ωᵀ S(h) J_v + J_ωᵀ I_o J_ω
+
+(the Jacobian form of the Lagrangian's kinetic energy, eq. (1)), and P = −Σ_k g·(m p_k + R_k h).
+C by Christoffel symbols and g = ∂P/∂q follow in :class:`ManipulatorModel`, as for the
+planar arms.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from vatc.errors import VatcInputError
+from vatc.model.description import ArmDescription
+from vatc.model.urdf import INERTIAL_FIELDS, Chain, ChainJoint, load_chain, resolve_urdf
+
+_KEYS = {"urdf", "base_link", "tip_link", "locked", "gravity", "unknown", "name"}
+#: FMI units of the ten parameters
+UNITS = {"m": "kg", "mc": "kg.m", "I": "kg.m2"}
+
+
+def parameter_name(field: str, k: int) -> str:
+    """``m`` → ``m3``, ``mc_x`` → ``mc3_x``, ``I_zz`` → ``I3_zz`` for body 3."""
+    if field == "m":
+        return f"m{k}"
+    head, tail = field.split("_")
+    return f"{head}{k}_{tail}"
+
+
+def split_parameter(name: str) -> tuple[str, int] | None:
+    """(field, body) of a spatial parameter name, e.g. ``"mc3_x"`` → ("mc_x", 3); or None."""
+    head, _, tail = name.partition("_")
+    for prefix in ("mc", "m", "I"):
+        if head.startswith(prefix) and head[len(prefix) :].isdigit():
+            k = int(head[len(prefix) :])
+            field = prefix if not tail else f"{prefix}_{tail}"
+            if field in INERTIAL_FIELDS and k >= 1:
+                return field, k
+    return None
+
+
+@dataclass(frozen=True)
+class SpatialArmDescription:
+    """A serial arm of revolute joints from a URDF, with its parameters and unknowns."""
+
+    joints: tuple[ChainJoint, ...]
+    tip: tuple[tuple[float, ...], ...]
+    down: tuple[float, float, float]
+    unknown: tuple[str, ...]
+    gravity: float = 9.81
+    name: str = "urdf-arm"
+    urdf: str = ""
+    base_link: str = ""
+    tip_link: str = ""
+    locked: tuple[tuple[str, float], ...] = ()
+    #: URDF joint angles are measured from the previous link: relative coordinates.
+    angles: str = "relative"
+    #: no planar gravity angle: gravity is −z of the URDF root (``down`` in the base frame)
+    gravity_angle: float = 0.0
+
+    def __post_init__(self) -> None:
+        unknown = tuple(self.unknown)
+        names = set(self.parameter_names())
+        for p in unknown:
+            if p not in names:
+                raise VatcInputError(
+                    "unknown",
+                    f"parameter names m{{k}}, mc{{k}}_x, I{{k}}_zz, ... for k = 1..{self.n}, "
+                    "or a URDF link name (optionally .m, .mc_x, .I_zz, ...)",
+                    p,
+                )
+        if len(set(unknown)) != len(unknown):
+            raise VatcInputError("unknown", "each parameter named once", list(unknown))
+        if not unknown:
+            raise VatcInputError("unknown", "at least one unknown parameter", [])
+        object.__setattr__(self, "unknown", unknown)
+
+    # -- the ArmDescription interface ----------------------------------------------------
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.joints)
+
+    @property
+    def n_theta(self) -> int:
+        """Number of unknown parameters l."""
+        return len(self.unknown)
+
+    @property
+    def spatial(self) -> bool:
+        """A spatial arm (the planar description says False)."""
+        return True
+
+    def parameter_names(self) -> tuple[str, ...]:
+        """m1, mc1_x, ..., I1_zz, m2, ...: ten per body."""
+        return tuple(parameter_name(f, k) for k in range(1, self.n + 1) for f in INERTIAL_FIELDS)
+
+    def parameter_values(self) -> dict[str, float]:
+        """Every parameter by name, with its value (lumped from the URDF)."""
+        return dict(
+            zip(
+                self.parameter_names(),
+                (x for joint in self.joints for x in joint.inertial),
+                strict=True,
+            )
+        )
+
+    def theta(self) -> list[float]:
+        values = self.parameter_values()
+        return [values[p] for p in self.unknown]
+
+    def known_names(self) -> tuple[str, ...]:
+        return tuple(p for p in self.parameter_names() if p not in self.unknown)
+
+    def theta0(self) -> list[float]:
+        values = self.parameter_values()
+        return [values[p] for p in self.known_names()]
+
+    def parameter_unit(self, name: str) -> str:
+        """The FMI unit of a parameter: kg, kg.m or kg.m2."""
+        field, _ = split_parameter(name)
+        return UNITS[field.split("_")[0]]
+
+    def parameter_text(self, name: str) -> str:
+        """A one-line description of a parameter."""
+        field, k = split_parameter(name)
+        link = self.joints[k - 1].child
+        what = {"m": "mass", "mc": "first moment m*c", "I": "inertia about the frame origin"}
+        head, _, axis = field.partition("_")
+        return f"{what[head]}{' ' + axis if axis else ''} of body {k} ({link})"
+
+    def with_parameters(self, **values: float) -> SpatialArmDescription:
+        """A copy with some of the ten parameters of some bodies changed by name.
+
+        The result must be a physically consistent body: m > 0 where it was, and the inertia
+        about the centre of mass positive semi-definite.
+        """
+        params = self.parameter_values()
+        for name, value in values.items():
+            if name not in params:
+                raise VatcInputError(
+                    "parameter", f"a name like m1, mc1_x, I1_zz up to body {self.n}", name
+                )
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise VatcInputError(name, "a number", value)
+            if not math.isfinite(value):
+                raise VatcInputError(name, "a finite number", value)
+            params[name] = float(value)
+        joints = []
+        for k, joint in enumerate(self.joints, start=1):
+            body = tuple(params[parameter_name(f, k)] for f in INERTIAL_FIELDS)
+            _check_body(body, k)
+            joints.append(dataclasses.replace(joint, inertial=body))
+        return dataclasses.replace(self, joints=tuple(joints))
+
+    @classmethod
+    def from_mapping(
+        cls, data: Mapping, source: str | None = None, relative_to: Path | None = None
+    ) -> SpatialArmDescription:
+        """From a scenario's ``[model]`` table with ``urdf`` (paths relative to ``relative_to``).
+
+        Keys: ``urdf``, ``base_link``, ``tip_link``, ``locked`` (joint = value), ``gravity``
+        (m/s², along −z of the URDF root), ``unknown``, ``name``.
+        """
+        try:
+            return _from_mapping(cls, data, relative_to)
+        except VatcInputError as err:
+            raise (err.with_source(source) if source and not err.source else err) from None
+
+    def to_chain(self) -> Chain:
+        return Chain(joints=self.joints, tip=self.tip, down=self.down)
+
+
+def _check_body(body: Sequence[float], k: int) -> None:
+    m, h = body[0], np.array(body[1:4])
+    if m < 0:
+        raise VatcInputError(f"m{k}", "a non-negative mass", m)
+    if m == 0:
+        if np.any(h != 0):
+            raise VatcInputError(f"mc{k}_x", "a zero first moment for a massless body", list(h))
+        return
+    i_o = np.array(
+        [[body[4], body[5], body[6]], [body[5], body[7], body[8]], [body[6], body[8], body[9]]]
+    )
+    c = h / m
+    i_com = i_o - m * (np.dot(c, c) * np.eye(3) - np.outer(c, c))
+    lowest = float(np.linalg.eigvalsh(i_com).min())
+    if lowest < -1e-9 * max(1.0, float(np.abs(i_com).max())):
+        raise VatcInputError(
+            f"I{k}",
+            f"an inertia of body {k} positive semi-definite about its centre of mass "
+            f"(smallest eigenvalue {lowest:.3g} kg m2)",
+            [round(x, 9) for x in body[4:]],
+        )
+
+
+def _expand_unknown(raw: Sequence, joints: Sequence[ChainJoint]) -> tuple[str, ...]:
+    """Link names (``"link"`` or ``"link.I_zz"``) → canonical names; others as given."""
+    by_link = {j.child: k for k, j in enumerate(joints, start=1)}
+    out: list[str] = []
+    for item in raw:
+        if not isinstance(item, str):
+            raise VatcInputError("model.unknown", "parameter names (strings)", item)
+        link, dot, field = item.partition(".")
+        if link in by_link:
+            k = by_link[link]
+            if not dot:
+                out += [parameter_name(f, k) for f in INERTIAL_FIELDS]
+                continue
+            if field not in INERTIAL_FIELDS:
+                raise VatcInputError(
+                    "model.unknown", f"{link}.<one of {', '.join(INERTIAL_FIELDS)}>", item
+                )
+            out.append(parameter_name(field, k))
+        else:
+            out.append(item)
+    return tuple(out)
+
+
+def _from_mapping(cls, data: Mapping, relative_to: Path | None) -> SpatialArmDescription:
+    for key in data:
+        if key not in _KEYS:
+            raise VatcInputError(f"model.{key}", "one of " + ", ".join(sorted(_KEYS)), key)
+    for key in ("urdf", "base_link", "tip_link", "unknown"):
+        if key not in data:
+            raise VatcInputError(f"model.{key}", "a value (missing)")
+    for key in ("base_link", "tip_link"):
+        if not isinstance(data[key], str):
+            raise VatcInputError(f"model.{key}", "a link name", data[key])
+    locked = data.get("locked", {})
+    if not isinstance(locked, Mapping):
+        raise VatcInputError("model.locked", "a table of joint = value", locked)
+    path = resolve_urdf(data["urdf"], relative_to)
+    chain = load_chain(path, data["base_link"], data["tip_link"], locked)
+    gravity = data.get("gravity", 9.81)
+    if isinstance(gravity, bool) or not isinstance(gravity, (int, float)) or gravity < 0:
+        raise VatcInputError("model.gravity", "a non-negative number (m/s2)", gravity)
+    raw_unknown = data["unknown"]
+    if not isinstance(raw_unknown, Sequence) or isinstance(raw_unknown, str):
+        raise VatcInputError("model.unknown", "an array of parameter names", raw_unknown)
+    try:
+        return cls(
+            joints=chain.joints,
+            tip=chain.tip,
+            down=chain.down,
+            unknown=_expand_unknown(raw_unknown, chain.joints),
+            gravity=float(gravity),
+            name=str(data.get("name", path.stem)),
+            urdf=str(path),
+            base_link=data["base_link"],
+            tip_link=data["tip_link"],
+            locked=tuple(sorted((str(k), float(v)) for k, v in locked.items())),
+        )
+    except VatcInputError as err:
+        field_name = err.field if err.field.startswith("model.") else f"model.{err.field}"
+        raise VatcInputError(field_name, err.expected, err.got) from None
+
+
+# -- kinematics and energies in CasADi -------------------------------------------------------
+def _rot(axis: Sequence[float], c: ca.SX, s: ca.SX) -> ca.SX:
+    """Rotation about a constant unit axis by the angle of cosine c and sine s."""
+    x, y, z = axis
+    # exact for the axis-aligned joints most URDFs use (no 0·sin terms in the graph)
+    k = ca.DM([[0, -z, y], [z, 0, -x], [-y, x, 0]])
+    kk = ca.mtimes(k, k)
+    return ca.DM.eye(3) + s * k + (1 - c) * kk
+
+
+def _skew(v: ca.SX) -> ca.SX:
+    return ca.vertcat(
+        ca.horzcat(0, -v[2], v[1]), ca.horzcat(v[2], 0, -v[0]), ca.horzcat(-v[1], v[0], 0)
+    )
+
+
+def body_poses(description: SpatialArmDescription, q: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
+    """[(R_k, p_k)] of every body frame in base coordinates, k = 1..n (forward kinematics)."""
+    rot, pos = ca.SX.eye(3), ca.SX.zeros(3)
+    poses = []
+    for k, joint in enumerate(description.joints):
+        origin = np.array(joint.origin)
+        pos = pos + ca.mtimes(rot, ca.DM(origin[:3, 3]))
+        rot = ca.mtimes(
+            ca.mtimes(rot, ca.DM(origin[:3, :3])), _rot(joint.axis, ca.cos(q[k]), ca.sin(q[k]))
+        )
+        poses.append((rot, pos))
+    return poses
+
+
+def mass_matrix_and_potential(
+    description: SpatialArmDescription, q: ca.SX, params: Mapping[str, ca.SX]
+) -> tuple[ca.SX, ca.SX]:
+    """M(q) in the Jacobian form and the potential energy P(q), both linear in the parameters.
+
+    ``params`` maps every name of :meth:`SpatialArmDescription.parameter_names` to its symbol.
+    """
+    n = description.n
+    poses = body_poses(description, q)
+    # joint axes z_j and origins p_j in base coordinates
+    axes = [
+        ca.mtimes(rot, ca.DM(joint.axis))
+        for (rot, _), joint in zip(poses, description.joints, strict=True)
+    ]
+    down = ca.DM(description.down) * description.gravity
+    M = ca.SX.zeros(n, n)
+    potential = 0
+    for k in range(n):
+        rot, pos = poses[k]
+        p = {f: params[parameter_name(f, k + 1)] for f in INERTIAL_FIELDS}
+        h = ca.vertcat(p["mc_x"], p["mc_y"], p["mc_z"])
+        i_o = ca.vertcat(
+            ca.horzcat(p["I_xx"], p["I_xy"], p["I_xz"]),
+            ca.horzcat(p["I_xy"], p["I_yy"], p["I_yz"]),
+            ca.horzcat(p["I_xz"], p["I_yz"], p["I_zz"]),
+        )
+        # body-frame Jacobians of body k: columns j <= k, zero beyond
+        jv = ca.SX.zeros(3, n)
+        jw = ca.SX.zeros(3, n)
+        for j in range(k + 1):
+            z = axes[j]
+            jw[:, j] = ca.mtimes(rot.T, z)
+            jv[:, j] = ca.mtimes(rot.T, ca.cross(z, pos - poses[j][1]))
+        cross = ca.mtimes(ca.mtimes(jw.T, _skew(h)), jv)
+        M += p["m"] * ca.mtimes(jv.T, jv) + cross + cross.T + ca.mtimes(ca.mtimes(jw.T, i_o), jw)
+        potential += -ca.dot(down, p["m"] * pos + ca.mtimes(rot, h))
+    return M, potential
+
+
+def arm_from_mapping(
+    data: Mapping, source: str | None = None, relative_to: Path | None = None
+) -> ArmDescription | SpatialArmDescription:
+    """A scenario's ``[model]`` table: a URDF arm when it names ``urdf``, else a planar one."""
+    if isinstance(data, Mapping) and "urdf" in data:
+        return SpatialArmDescription.from_mapping(data, source, relative_to)
+    return ArmDescription.from_mapping(data, source)
