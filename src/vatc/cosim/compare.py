@@ -61,7 +61,9 @@ def record_runs(
             for _, scenario in runs:
                 masters.append(Master(scenario, controller, plant, step=step))
             model = masters[0].model
-            bp = traces.blueprint([label for label, _ in runs], model.n, traces.reach(model))
+            labels = [label for label, _ in runs]
+            spatial = traces.is_spatial(model)
+            bp = traces.blueprint(labels, model.n, traces.reach(model), spatial=spatial)
             with traces.Recording(rrd=rrd, spawn=spawn, connect=connect, blueprint=bp) as rec:
                 for (label, scenario), master in zip(runs, masters, strict=True):
                     result = _run_one(rec, label, scenario, master, progress)

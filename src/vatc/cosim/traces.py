@@ -12,6 +12,8 @@ Entity paths (``P`` is empty for one run, ``variant`` / ``traditional`` for ``va
 ``P/speed/dq_norm``        ‖q̇‖, beside ``P/speed/gamma_bar`` (the bound γ̄ of A2)
 ``P/arm/links``            the arm (line strip base → joint 1 → … → tip)
 ``P/arm/reference``        the reference pose q_d (a grey ghost)
+``P/arm/joints``           a URDF arm's joint origins (3D points; its links and ghost
+                           are 3D line strips, its body frames ``P/arm/frames`` axes)
 ``P/events``               why the run stopped, if it stopped early (text log)
 =========================  =====================================================
 
@@ -21,7 +23,9 @@ preallocated arrays: once at the end, or chunk by chunk when streaming live.
 
 Forward kinematics of the animation: link i points along its absolute angle φ_i (the model's
 ``link_angles``, so the description's angle convention holds), measured from the zero axis;
-gravity points at ``gravity_angle`` from that axis and is drawn downwards on screen.
+gravity points at ``gravity_angle`` from that axis and is drawn downwards on screen. A URDF
+(spatial) arm is drawn in 3D instead (:func:`send_arm_3d`), from the model's own forward
+kinematics, in the URDF base frame (z up, as gravity is −z of the root).
 """
 
 from __future__ import annotations
@@ -100,18 +104,26 @@ def arm_points(model: ManipulatorModel, q: np.ndarray) -> np.ndarray:
 
 
 def run_views(
-    prefix: str, n: int, reach: float
+    prefix: str, n: int, reach: float, spatial: bool = False
 ) -> tuple[rrb.Spatial2DView, list[rrb.TimeSeriesView], list[rrb.TimeSeriesView]]:
-    """The views of one run: the arm, q vs q_d per joint, q̃, τ, θ̂ vs θ, V, λ, ‖q̇‖."""
+    """The views of one run: the arm, q vs q_d per joint, q̃, τ, θ̂ vs θ, V, λ, ‖q̇‖.
+
+    ``spatial``: the arm in a 3D view (a URDF arm) instead of the 2D one.
+    """
     import rerun.blueprint as rrb
 
     label = f"{prefix}: " if prefix else ""
     r = 1.15 * reach
-    arm = rrb.Spatial2DView(
-        origin=entity(prefix, "arm"),
-        name=f"{label}arm (reference: ghost)",
-        visual_bounds=rrb.VisualBounds2D(x_range=[-r, r], y_range=[-r, r]),
-    )
+    if spatial:
+        arm = rrb.Spatial3DView(
+            origin=entity(prefix, "arm"), name=f"{label}arm in 3D (reference: ghost)"
+        )
+    else:
+        arm = rrb.Spatial2DView(
+            origin=entity(prefix, "arm"),
+            name=f"{label}arm (reference: ghost)",
+            visual_bounds=rrb.VisualBounds2D(x_range=[-r, r], y_range=[-r, r]),
+        )
 
     def series(path: str, name: str) -> rrb.TimeSeriesView:
         return rrb.TimeSeriesView(origin=entity(prefix, path), name=f"{label}{name}")
@@ -128,13 +140,15 @@ def run_views(
     return arm, joints, rest
 
 
-def blueprint(prefixes: Sequence[str], n: int, reach: float) -> rrb.Blueprint:
+def blueprint(
+    prefixes: Sequence[str], n: int, reach: float, spatial: bool = False
+) -> rrb.Blueprint:
     """One column per run; the first screen shows the arm, the joints, θ̂ and V at once."""
     import rerun.blueprint as rrb
 
     columns = []
     for prefix in prefixes:
-        arm, joints, rest = run_views(prefix, n, reach)
+        arm, joints, rest = run_views(prefix, n, reach, spatial)
         error, torque, theta, lyap, lam, speed = rest
         grid = rrb.Grid(*joints, error, torque, lam, speed, grid_columns=2)
         if len(prefixes) == 1:
@@ -250,9 +264,10 @@ class Recording:
                 rr.SeriesLines(colors=[c], names=[name], widths=[width]),
                 static=True,
             )
+        base = rr.Points3D if is_spatial(model) else rr.Points2D
         log(
             entity(prefix, "arm", "base"),
-            rr.Points2D([[0.0, 0.0]], radii=[0.05], colors=[(214, 39, 40)]),
+            base([[0.0] * (3 if is_spatial(model) else 2)], radii=[0.05], colors=[(214, 39, 40)]),
             static=True,
         )
 
@@ -297,7 +312,11 @@ class Recording:
         if gamma_bar is not None:
             scalars(entity(prefix, "speed", "gamma_bar"), np.full(len(result.time), gamma_bar))
         finite = np.isfinite(result.q).all(axis=1) & np.isfinite(result.q_ref).all(axis=1)
-        if finite.any():
+        if finite.any() and is_spatial(model):
+            send_arm_3d(
+                self.stream, prefix, model, ns[finite], result.q[finite], result.q_ref[finite]
+            )
+        elif finite.any():
             arm_index = [rr.TimeColumn(TIMELINE, duration=ns[finite])]
             strips = arm_points(model, result.q[finite])
             ghost = arm_points(model, result.q_ref[finite])
@@ -410,4 +429,89 @@ def _connect_sink(rr: ModuleType, url: str) -> rerun.GrpcSink | None:
 
 def reach(model: ManipulatorModel) -> float:
     """The arm's reach Σ l_i (m): the half-width of the animation's view."""
+    if is_spatial(model):
+        from vatc.model.spatial import reach as spatial_reach
+
+        return spatial_reach(model.description)
     return float(sum(link.l for link in model.description.links))
+
+
+def is_spatial(model: ManipulatorModel) -> bool:
+    """Whether the model is a URDF (spatial) arm, drawn in 3D."""
+    return bool(getattr(model.description, "spatial", False))
+
+
+def send_arm_3d(
+    stream: rerun.RecordingStream,
+    prefix: str,
+    model: ManipulatorModel,
+    ns: np.ndarray,
+    q: np.ndarray,
+    q_ref: np.ndarray,
+) -> None:
+    """A spatial arm in 3D along the run: links (base → joints → tip) as a line strip, the
+    joint origins as points, each body frame as three axes (x red, y green, z blue), and the
+    reference pose q_d as a grey ghost; in columns over the time stamps ``ns``.
+    """
+    import rerun as rr
+
+    from vatc.model.spatial import forward_kinematics
+
+    fk = forward_kinematics(model.description).map(len(ns))
+    points, frames = (np.array(x) for x in fk(q.T))
+    ghost, _ = (np.array(x) for x in fk(q_ref.T))
+    n = model.n
+    strips = points.reshape(3, len(ns), n + 2).transpose(1, 2, 0)  # (K, n + 2, 3)
+    ghost_strips = ghost.reshape(3, len(ns), n + 2).transpose(1, 2, 0)
+    rot = frames.reshape(3, len(ns), n, 3).transpose(1, 2, 0, 3)  # (K, n, 3 rows, 3 cols)
+    size = 0.08 * reach(model)
+    origins = strips[:, 1 : n + 1]
+    width = 0.006 * reach(model)
+    index = [rr.TimeColumn(TIMELINE, duration=ns)]
+    send = stream.send_columns
+    send(
+        entity(prefix, "arm", "links"),
+        indexes=index,
+        columns=rr.LineStrips3D.columns(strips=strips),
+    )
+    send(
+        entity(prefix, "arm", "reference"),
+        indexes=index,
+        columns=rr.LineStrips3D.columns(strips=ghost_strips),
+    )
+    send(
+        entity(prefix, "arm", "joints"),
+        indexes=index,
+        columns=rr.Points3D.columns(positions=origins.reshape(-1, 3)).partition([n] * len(ns)),
+    )
+    # body frames: n arrows per axis, from each joint origin along the columns of R_k
+    vectors = (rot.transpose(0, 1, 3, 2) * size).reshape(len(ns), 3 * n, 3)  # x, y, z per body
+    starts = np.repeat(origins, 3, axis=1)
+    send(
+        entity(prefix, "arm", "frames"),
+        indexes=index,
+        columns=rr.Arrows3D.columns(
+            vectors=vectors.reshape(-1, 3), origins=starts.reshape(-1, 3)
+        ).partition([3 * n] * len(ns)),
+    )
+    axis_colours = [(214, 39, 40), (44, 160, 44), (31, 119, 180)] * n
+    stream.log(
+        entity(prefix, "arm", "frames"),
+        rr.Arrows3D.from_fields(colors=axis_colours, radii=[0.2 * width]),
+        static=True,
+    )
+    stream.log(
+        entity(prefix, "arm", "links"),
+        rr.LineStrips3D.from_fields(colors=[LINKS], radii=[width]),
+        static=True,
+    )
+    stream.log(
+        entity(prefix, "arm", "reference"),
+        rr.LineStrips3D.from_fields(colors=[GHOST], radii=[width]),
+        static=True,
+    )
+    stream.log(
+        entity(prefix, "arm", "joints"),
+        rr.Points3D.from_fields(colors=[(255, 127, 14)], radii=[1.5 * width]),
+        static=True,
+    )

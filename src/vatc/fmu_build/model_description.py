@@ -12,12 +12,14 @@ import math
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 from xml.sax.saxutils import quoteattr
 
 from vatc import __version__
 from vatc.control.schedules import KINDS as LAMBDA_KINDS
 from vatc.model.description import ArmDescription
+from vatc.model.spatial import spatial_parameter_info
 from vatc.scenarios import Scenario
 
 #: FMI unit name -> SI base-unit exponents (FMI 2.0 section 2.2.2).
@@ -152,21 +154,30 @@ def _n_substeps(start: int, of_what: str) -> Variable:
     )
 
 
-def _parameter(name: str, value: float, role: str) -> Variable:
+def _unit_text(name: str) -> tuple[str, str]:
+    """(unit, text) of a parameter: planar names, or a URDF body's mc{k}_x, I{k}_zz, ..."""
+    spatial = spatial_parameter_info(name)
+    if spatial is not None:
+        return spatial
     field_name = name.rstrip("0123456789")
     i = name[len(field_name) :]
+    return PARAMETER_UNITS[field_name], PARAMETER_TEXT[field_name].format(i=i)
+
+
+def _parameter(name: str, value: float, role: str) -> Variable:
+    unit, text = _unit_text(name)
     return _scalar(
         name,
         type="Real",
         causality="parameter",
         start=float(value),
-        unit=PARAMETER_UNITS[field_name],
-        description=f"{PARAMETER_TEXT[field_name].format(i=i)} ({role})",
+        unit=unit,
+        description=f"{text} ({role})",
     )
 
 
 def _theta_units(model: ArmDescription) -> list[str]:
-    return [PARAMETER_UNITS[p.rstrip("0123456789")] for p in model.unknown]
+    return [_unit_text(p)[0] for p in model.unknown]
 
 
 def _numbered(variables: list[Variable]) -> list[Variable]:
@@ -307,9 +318,15 @@ def plant_spec(scenario: Scenario, n_substeps: int = 4) -> FmuSpec:
     return FmuSpec(
         model_identifier="vatc_plant",
         model_name=f"vatc plant ({scenario.name})",
-        description=f"Planar {n}-link manipulator {truth.name}: Lagrangian dynamics, "
-        f"gravity {truth.gravity} m/s2 at {math.degrees(truth.gravity_angle):g} deg, "
-        f"{truth.angles} angles",
+        description=(
+            f"Spatial {n}-joint manipulator {truth.name} from URDF {Path(truth.urdf).name} "
+            f"({truth.base_link} to {truth.tip_link}): Lagrangian dynamics, gravity "
+            f"{truth.gravity} m/s2 along -z of the URDF root"
+            if getattr(truth, "spatial", False)
+            else f"Planar {n}-link manipulator {truth.name}: Lagrangian dynamics, "
+            f"gravity {truth.gravity} m/s2 at {math.degrees(truth.gravity_angle):g} deg, "
+            f"{truth.angles} angles"
+        ),
         variables=_numbered(v),
         dependencies={f"{b}[{i}]": [] for b in ("q", "dq") for i in range(1, n + 1)},
         groups={

@@ -65,6 +65,20 @@ def split_parameter(name: str) -> tuple[str, int] | None:
     return None
 
 
+def spatial_parameter_info(name: str) -> tuple[str, str] | None:
+    """(FMI unit, text) of a first-moment or inertia parameter (``mc3_x``, ``I3_zz``), else None.
+
+    For the FMU variable tables; ``m{k}`` is a mass for planar and spatial arms alike.
+    """
+    parsed = split_parameter(name)
+    if parsed is None or parsed[0] == "m":
+        return None
+    field, k = parsed
+    head, _, axis = field.partition("_")
+    what = {"mc": "first moment m*c", "I": "inertia about the frame origin"}[head]
+    return UNITS[head], f"{what} {axis} of body {k} in its frame"
+
+
 @dataclass(frozen=True)
 class SpatialArmDescription:
     """A serial arm of revolute joints from a URDF, with its parameters and unknowns."""
@@ -358,3 +372,26 @@ def arm_from_mapping(
     if isinstance(data, Mapping) and "urdf" in data:
         return SpatialArmDescription.from_mapping(data, source, relative_to)
     return ArmDescription.from_mapping(data, source)
+
+
+def forward_kinematics(description: SpatialArmDescription) -> ca.Function:
+    """Function ``q -> (points, frames)`` for drawing the arm.
+
+    ``points`` (3, n + 2): the base origin, the origins of the n joint frames and the tip link;
+    ``frames`` (3, 3n): the rotation matrices R_1 ... R_n of the body frames, side by side;
+    all in base coordinates (m).
+    """
+    q = ca.SX.sym("q", description.n)
+    poses = body_poses(description, q)
+    last_rot, last_pos = poses[-1]
+    tip = np.array(description.tip)
+    tip_pos = last_pos + ca.mtimes(last_rot, ca.DM(tip[:3, 3]))
+    points = ca.horzcat(ca.SX.zeros(3), *[p for _, p in poses], tip_pos)
+    frames = ca.horzcat(*[r for r, _ in poses])
+    return ca.Function("forward_kinematics", [q], [points, frames], ["q"], ["points", "frames"])
+
+
+def reach(description: SpatialArmDescription) -> float:
+    """An upper bound on the distance of any point of the chain from the base (m)."""
+    lengths = [float(np.linalg.norm(np.array(j.origin)[:3, 3])) for j in description.joints]
+    return float(sum(lengths) + np.linalg.norm(np.array(description.tip)[:3, 3]))
