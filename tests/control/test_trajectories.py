@@ -120,3 +120,32 @@ def test_constructor_errors_name_the_scenario_key():
     with pytest.raises(VatcInputError) as err:
         Trajectory.sine_cosine(1.0, -1.0)
     assert err.value.field == "trajectory.omega"
+
+
+def test_sine_per_joint_closed_form():
+    """q_d,i = o_i + A_i sin(ω_i t + φ_i): derivatives A ω cos, −A ω² sin, per joint."""
+    a, w, o, ph = [0.4, 0.3, 0.2], [1.0, 2.0, 3.5], [0.0, -1.5, 2.0], [0.0, 0.7, -1.2]
+    traj = Trajectory.from_mapping(
+        {"kind": "sine", "amplitude": a, "omega": w, "offset": o, "phase": ph}, 3
+    )
+    a, w, o, ph = map(np.array, (a, w, o, ph))
+    for t in TIMES:
+        q, dq, ddq = traj.evaluate(t)
+        np.testing.assert_allclose(q, o + a * np.sin(w * t + ph), atol=1e-14)
+        np.testing.assert_allclose(dq, a * w * np.cos(w * t + ph), atol=1e-13)
+        np.testing.assert_allclose(ddq, -a * w * w * np.sin(w * t + ph), atol=1e-12)
+    # equal ω and phases a quarter turn apart on two joints: ‖q̇_d‖ = A ω at every t
+    circle = Trajectory.sine(0.5, 2.0, 2, phase=[0.0, math.pi / 2])
+    assert circle.speed_bounds(5.0) == pytest.approx((1.0, 2.0), rel=1e-9)
+
+
+def test_sine_scalars_broadcast_and_defaults():
+    traj = Trajectory.from_mapping({"kind": "sine", "amplitude": 0.1, "omega": 2.0}, 7)
+    assert traj.get("offset") == (0.0,) * 7 and traj.get("omega") == (2.0,) * 7
+    assert Trajectory.from_mapping(traj.to_mapping(), 7) == traj
+    with pytest.raises(
+        VatcInputError, match="trajectory.phase: expected a number or an array of 7"
+    ):
+        Trajectory.from_mapping({"kind": "sine", "amplitude": 0.1, "omega": 1, "phase": [0, 1]}, 7)
+    with pytest.raises(VatcInputError, match="trajectory.omega"):
+        Trajectory.from_mapping({"kind": "sine", "amplitude": 0.1, "omega": -1.0}, 2)

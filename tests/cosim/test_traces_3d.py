@@ -1,0 +1,63 @@
+"""The 3D drawing of a URDF arm: forward kinematics against Pinocchio, rows in a real .rrd."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vatc.cosim import traces
+from vatc.model import model_of
+from vatc.model.spatial import SpatialArmDescription, forward_kinematics
+from vatc.model.urdf import resolve_urdf
+
+pin = pytest.importorskip("pinocchio")
+
+UR5 = {
+    "urdf": "package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf",
+    "base_link": "base_link",
+    "tip_link": "tool0",
+    "unknown": ["m6"],
+}
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    return SpatialArmDescription.from_mapping(UR5)
+
+
+def test_forward_kinematics_matches_pinocchio(ur5):
+    """Joint origins, body frames and the tip (tool0) in the base frame, as Pinocchio has them."""
+    pm = pin.buildModelFromUrdf(str(resolve_urdf(UR5["urdf"])))
+    pd = pm.createData()
+    fk = forward_kinematics(ur5)
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        q = rng.uniform(-np.pi, np.pi, ur5.n)
+        pin.framesForwardKinematics(pm, pd, q)
+        base = pd.oMf[pm.getFrameId("base_link")]
+        points, frames = (np.array(x) for x in fk(q))
+        for k in range(1, ur5.n + 1):
+            pose = base.actInv(pd.oMi[k])
+            np.testing.assert_allclose(points[:, k], pose.translation, atol=1e-12)
+            np.testing.assert_allclose(frames[:, 3 * (k - 1) : 3 * k], pose.rotation, atol=1e-12)
+        tip = base.actInv(pd.oMf[pm.getFrameId("tool0")])
+        np.testing.assert_allclose(points[:, -1], tip.translation, atol=1e-12)
+        np.testing.assert_allclose(points[:, 0], 0.0)
+
+
+def test_arm_3d_in_rrd(ur5, tmp_path, rrd_rows):
+    """One row per sample for links, ghost, joints and frames; the blueprint shows 3D."""
+    model = model_of(ur5)
+    t = np.linspace(0.0, 1.0, 11)
+    q = np.outer(t, np.ones(ur5.n))
+    rrd = tmp_path / "arm.rrd"
+    with traces.Recording(rrd=rrd) as rec:
+        traces.send_arm_3d(rec.stream, "", model, traces.sim_time_ns(t), q, 0.5 * q)
+    rows = rrd_rows(rrd)
+    for part in ("links", "reference", "joints", "frames"):
+        assert rows[f"/arm/{part}"] == len(t)
+    assert traces.is_spatial(model)
+    assert 0.9 < traces.reach(model) < 1.5  # UR5: about 1 m from the base to tool0
+    arm, _, _ = traces.run_views("", ur5.n, traces.reach(model), spatial=True)
+    assert type(arm).__name__ == "Spatial3DView"
+    assert type(traces.run_views("", 2, 2.0)[0]).__name__ == "Spatial2DView"
