@@ -21,6 +21,7 @@ v = J_v q̇, ω = J_ω q̇ in body coordinates,
   M = Σ_k m J_vᵀJ_v − J_vᵀ S(h) J_ω + J_ωᵀ S(h) J_v + J_ωᵀ I_o J_ω
 
 (the Jacobian form of the Lagrangian's kinetic energy, eq. (1)), and P = −Σ_k g·(m p_k + R_k h).
+The Jacobians are written in body k's frame from relative poses only (no base rotation in M).
 C by Christoffel symbols and g = ∂P/∂q follow in :class:`ManipulatorModel`, as for the
 planar arms.
 """
@@ -298,12 +299,30 @@ def _from_mapping(cls, data: Mapping, relative_to: Path | None) -> SpatialArmDes
 
 # -- kinematics and energies in CasADi -------------------------------------------------------
 def _rot(axis: Sequence[float], c: ca.SX, s: ca.SX) -> ca.SX:
-    """Rotation about a constant unit axis by the angle of cosine c and sine s."""
-    x, y, z = axis
-    # exact for the axis-aligned joints most URDFs use (no 0·sin terms in the graph)
-    k = ca.DM([[0, -z, y], [z, 0, -x], [-y, x, 0]])
-    kk = ca.mtimes(k, k)
-    return ca.DM.eye(3) + s * k + (1 - c) * kk
+    """Rotation about a constant unit axis a by the angle of cosine c and sine s.
+
+    R = c 1 + s S(a) + (1 − c) a aᵀ written entry by entry with the zero terms left out, so
+    an axis-aligned joint gives the textbook [[c, −s, 0], [s, c, 0], [0, 0, 1]] (tighter
+    interval enclosures, smaller expressions).
+    """
+    a = np.asarray(axis, dtype=float)
+    k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    aa = np.outer(a, a)
+    entries = []
+    for i in range(3):
+        row = []
+        for j in range(3):
+            if i == j and aa[i, i] == 1.0:
+                row.append(ca.SX(1.0))
+                continue
+            e = c if i == j else ca.SX(0.0)
+            if k[i, j] != 0:
+                e = e + k[i, j] * s
+            if aa[i, j] != 0:
+                e = e + aa[i, j] * (1 - c)
+            row.append(e)
+        entries.append(ca.horzcat(*row))
+    return ca.vertcat(*entries)
 
 
 def _skew(v: ca.SX) -> ca.SX:
@@ -312,16 +331,23 @@ def _skew(v: ca.SX) -> ca.SX:
     )
 
 
+def _local(description: SpatialArmDescription, q: ca.SX) -> list[tuple[ca.SX, ca.DM]]:
+    """[(R, t)] of body k in the frame of body k − 1: R⁰_k Rot(a_k, q_k), t⁰_k."""
+    out = []
+    for k, joint in enumerate(description.joints):
+        origin = np.array(joint.origin)
+        rot = ca.mtimes(ca.DM(origin[:3, :3]), _rot(joint.axis, ca.cos(q[k]), ca.sin(q[k])))
+        out.append((rot, ca.DM(origin[:3, 3])))
+    return out
+
+
 def body_poses(description: SpatialArmDescription, q: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
     """[(R_k, p_k)] of every body frame in base coordinates, k = 1..n (forward kinematics)."""
     rot, pos = ca.SX.eye(3), ca.SX.zeros(3)
     poses = []
-    for k, joint in enumerate(description.joints):
-        origin = np.array(joint.origin)
-        pos = pos + ca.mtimes(rot, ca.DM(origin[:3, 3]))
-        rot = ca.mtimes(
-            ca.mtimes(rot, ca.DM(origin[:3, :3])), _rot(joint.axis, ca.cos(q[k]), ca.sin(q[k]))
-        )
+    for local_rot, t in _local(description, q):
+        pos = pos + ca.mtimes(rot, t)
+        rot = ca.mtimes(rot, local_rot)
         poses.append((rot, pos))
     return poses
 
@@ -332,19 +358,16 @@ def mass_matrix_and_potential(
     """M(q) in the Jacobian form and the potential energy P(q), both linear in the parameters.
 
     ``params`` maps every name of :meth:`SpatialArmDescription.parameter_names` to its symbol.
+    Column j of body k's Jacobian is taken in body k's own frame from the pose (R_jk, p_jk) of
+    body k in body j's frame: ω = R_jkᵀ a_j, v = R_jkᵀ (a_j × p_jk). It depends on q_{j+1..k}
+    only, so M never sees q_1 (nor the base orientation), as physics says; gravity is carried
+    into each body frame, d_k = R_kᵀ d_{k−1}, so an axis along gravity drops out of P too.
     """
     n = description.n
-    poses = body_poses(description, q)
-    # joint axes z_j and origins p_j in base coordinates
-    axes = [
-        ca.mtimes(rot, ca.DM(joint.axis))
-        for (rot, _), joint in zip(poses, description.joints, strict=True)
-    ]
-    down = ca.DM(description.down) * description.gravity
+    local = _local(description, q)
+    axes = [ca.DM(joint.axis) for joint in description.joints]
     M = ca.SX.zeros(n, n)
-    potential = 0
     for k in range(n):
-        rot, pos = poses[k]
         p = {f: params[parameter_name(f, k + 1)] for f in INERTIAL_FIELDS}
         h = ca.vertcat(p["mc_x"], p["mc_y"], p["mc_z"])
         i_o = ca.vertcat(
@@ -355,13 +378,22 @@ def mass_matrix_and_potential(
         # body-frame Jacobians of body k: columns j <= k, zero beyond
         jv = ca.SX.zeros(3, n)
         jw = ca.SX.zeros(3, n)
-        for j in range(k + 1):
-            z = axes[j]
-            jw[:, j] = ca.mtimes(rot.T, z)
-            jv[:, j] = ca.mtimes(rot.T, ca.cross(z, pos - poses[j][1]))
+        rot, pos = ca.SX.eye(3), ca.SX.zeros(3)  # body k in body j's frame, j = k, k-1, ...
+        for j in range(k, -1, -1):
+            jw[:, j] = ca.mtimes(rot.T, axes[j])
+            jv[:, j] = ca.mtimes(rot.T, ca.cross(axes[j], pos))
+            local_rot, t = local[j]
+            rot, pos = ca.mtimes(local_rot, rot), ca.mtimes(local_rot, pos) + t
         cross = ca.mtimes(ca.mtimes(jw.T, _skew(h)), jv)
         M += p["m"] * ca.mtimes(jv.T, jv) + cross + cross.T + ca.mtimes(ca.mtimes(jw.T, i_o), jw)
-        potential += -ca.dot(down, p["m"] * pos + ca.mtimes(rot, h))
+    # P = −Σ_k g·(m_k p_k + R_k h_k) with g carried into the body frames
+    down = ca.DM(description.down) * description.gravity
+    potential, height = 0, 0
+    for k, (local_rot, t) in enumerate(local):
+        height = height + ca.dot(down, t)  # g·p_k = Σ_{j<=k} d_{j-1}·t⁰_j
+        down = ca.mtimes(local_rot.T, down)  # d_k = R_kᵀ d_{k-1}, in body k's frame
+        h = ca.vertcat(*(params[parameter_name(f, k + 1)] for f in ("mc_x", "mc_y", "mc_z")))
+        potential += -(params[f"m{k + 1}"] * height + ca.dot(down, h))
     return M, potential
 
 
