@@ -102,6 +102,17 @@ def harness_cost(exe: Path, unzipped: Path, steps: int, env: dict | None = None)
     return json.loads(proc.stdout.strip().splitlines()[-1])["ns_per_step"]
 
 
+def compile_harness(work: Path) -> Path:
+    """The C master benchmarks/fmu_step_harness.c, compiled into ``work``."""
+    exe = work / "fmu_step_harness"
+    subprocess.run(
+        ["cc", "-O2", f"-I{fmi_headers_dir()}", str(ROOT / "benchmarks/fmu_step_harness.c"),
+         "-o", str(exe), "-ldl", "-lm"],
+        check=True,
+    )  # fmt: skip
+    return exe
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=20000, help="steps per run (native)")
@@ -121,12 +132,7 @@ def main() -> None:
         _, y_py = fmpy_step_cost(pyfmu, 300, repeats=1)
         agree = max(abs(a - b) / max(1.0, abs(b)) for a, b in zip(y_native, y_py, strict=True))
 
-        exe = work / "fmu_step_harness"
-        subprocess.run(
-            ["cc", "-O2", f"-I{fmi_headers_dir()}", str(ROOT / "benchmarks/fmu_step_harness.c"),
-             "-o", str(exe), "-ldl", "-lm"],
-            check=True,
-        )  # fmt: skip
+        exe = compile_harness(work)
         c_native = harness_cost(exe, native, args.steps * 10)
         libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
         env = dict(os.environ)

@@ -31,13 +31,12 @@ import time
 import zipfile
 from pathlib import Path
 
+from bench_fmu_step import compile_harness
 from fmpy import read_model_description
 
 from vatc.cosim.master import Master
-from vatc.fmu_build.builder import fmi_headers_dir
 from vatc.scenarios import load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
 PEER = "paper"
 TARGETS = {
     "panda": {"build": 60.0, "simulate": 5.0, "controller": 3.0, "plant": 10.0, "cosim": 0.5},
@@ -104,12 +103,7 @@ def main() -> None:
     names = [PEER, *args.scenarios.split(",")]
     with tempfile.TemporaryDirectory(prefix="vatc-bench-urdf-") as tmp:
         work = Path(tmp)
-        exe = work / "fmu_step_harness"
-        subprocess.run(
-            ["cc", "-O2", f"-I{fmi_headers_dir()}", str(ROOT / "benchmarks/fmu_step_harness.c"),
-             "-o", str(exe), "-ldl", "-lm"],
-            check=True,
-        )  # fmt: skip
+        exe = compile_harness(work)
         results = {name: measure(name, work, exe, args.steps) for name in names}
     peer = results[PEER]
     print(f"URDF arms against the {PEER} arm, same run ({os.cpu_count()} cores, shared machine)")

@@ -4,8 +4,9 @@ Pinocchio (``buildModelFromUrdf``, fingers locked by ``buildReducedModel``) read
 URDF files with its own parser and computes the dynamics by its own recursive algorithms
 (CRBA, RNEA, the joint-torque regressor), so agreement to 1e-9 checks the URDF reduction
 (fixed joints merged, locked joints, lumped inertias), the kinematics and the Lagrangian
-derivation at once. Three robots of ``example-robot-data``: UR5 (6 revolute), Panda (7 revolute,
-prismatic fingers locked) and Kinova Jaco (6, continuous joints: Pinocchio's (cos, sin) coordinates).
+derivation at once. Three robots of ``example-robot-data``: UR5 (6 revolute), Panda (7
+revolute, prismatic fingers locked) and Kinova Jaco (6, continuous joints: Pinocchio's (cos, sin)
+coordinates).
 """
 
 from __future__ import annotations
@@ -166,8 +167,11 @@ def test_plant_parameters_physical(robots):
 
 
 # -- errors: one line naming the file and the element -----------------------------------------
-LINK = '<link name="{n}"><inertial><mass value="1"/><origin xyz="0 0 0.1"/>' \
-    '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>'  # fmt: skip
+LINK = (
+    '<link name="{n}"><inertial><mass value="1"/><origin xyz="0 0 0.1"/>'
+    '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>'
+)
+CHAIN = ("j1 revolute base a", "j2 revolute a b")
 
 
 def _joint(name, kind, parent, child, axis="0 0 1"):
@@ -219,9 +223,9 @@ def test_small_urdf_relative_path(tmp_path):
             {},
             "arm.urdf: joint 'j3': expected fixed, or locked",
         ),
-        (("j1 revolute base a", "j2 revolute a b"), {"tip_link": "z"}, "model.tip_link: expected a link of arm.urdf"),
-        (("j1 revolute base a", "j2 revolute a b"), {"locked": {"jx": 0}}, "model.locked: expected joints of arm.urdf"),
-        (("j1 revolute base a", "j2 revolute a b"), {"unknown": ["m9"]}, "model.unknown: expected parameter names"),
+        (CHAIN, {"tip_link": "z"}, "model.tip_link: expected a link of arm.urdf"),
+        (CHAIN, {"locked": {"jx": 0}}, "model.locked: expected joints of arm.urdf"),
+        (CHAIN, {"unknown": ["m9"]}, "model.unknown: expected parameter names"),
     ],
 )  # fmt: skip
 def test_errors_name_file_and_element(tmp_path, joints, model, match):

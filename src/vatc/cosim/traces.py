@@ -320,26 +320,8 @@ class Recording:
             arm_index = [rr.TimeColumn(TIMELINE, duration=ns[finite])]
             strips = arm_points(model, result.q[finite])
             ghost = arm_points(model, result.q_ref[finite])
-            width = 0.012 * reach(model)
-            send(
-                entity(prefix, "arm", "links"),
-                indexes=arm_index,
-                columns=rr.LineStrips2D.columns(strips=strips),
-            )
-            send(
-                entity(prefix, "arm", "reference"),
-                indexes=arm_index,
-                columns=rr.LineStrips2D.columns(strips=ghost),
-            )
-            self.stream.log(
-                entity(prefix, "arm", "links"),
-                rr.LineStrips2D.from_fields(colors=[LINKS], radii=[width]),
-                static=True,
-            )
-            self.stream.log(
-                entity(prefix, "arm", "reference"),
-                rr.LineStrips2D.from_fields(colors=[GHOST], radii=[width]),
-                static=True,
+            send_arm_strips(
+                self.stream, prefix, arm_index, strips, ghost, rr.LineStrips2D, 0.012 * reach(model)
             )
 
     def event(self, prefix: str, t: float, text: str, level: str = "ERROR") -> None:
@@ -436,6 +418,23 @@ def reach(model: ManipulatorModel) -> float:
     return float(sum(link.l for link in model.description.links))
 
 
+def send_arm_strips(
+    stream: rerun.RecordingStream,
+    prefix: str,
+    index: list,
+    strips: np.ndarray,
+    ghost: np.ndarray,
+    archetype: type,
+    width: float,
+) -> None:
+    """The arm (``P/arm/links``) and its reference ghost (``P/arm/reference``) as line strips
+    of ``archetype`` (LineStrips2D or LineStrips3D), one strip per row of ``index``."""
+    for part, points, colour_ in (("links", strips, LINKS), ("reference", ghost, GHOST)):
+        path = entity(prefix, "arm", part)
+        stream.send_columns(path, indexes=index, columns=archetype.columns(strips=points))
+        stream.log(path, archetype.from_fields(colors=[colour_], radii=[width]), static=True)
+
+
 def is_spatial(model: ManipulatorModel) -> bool:
     """Whether the model is a URDF (spatial) arm, drawn in 3D."""
     return bool(getattr(model.description, "spatial", False))
@@ -469,16 +468,7 @@ def send_arm_3d(
     width = 0.006 * reach(model)
     index = [rr.TimeColumn(TIMELINE, duration=ns)]
     send = stream.send_columns
-    send(
-        entity(prefix, "arm", "links"),
-        indexes=index,
-        columns=rr.LineStrips3D.columns(strips=strips),
-    )
-    send(
-        entity(prefix, "arm", "reference"),
-        indexes=index,
-        columns=rr.LineStrips3D.columns(strips=ghost_strips),
-    )
+    send_arm_strips(stream, prefix, index, strips, ghost_strips, rr.LineStrips3D, width)
     send(
         entity(prefix, "arm", "joints"),
         indexes=index,
@@ -498,16 +488,6 @@ def send_arm_3d(
     stream.log(
         entity(prefix, "arm", "frames"),
         rr.Arrows3D.from_fields(colors=axis_colours, radii=[0.2 * width]),
-        static=True,
-    )
-    stream.log(
-        entity(prefix, "arm", "links"),
-        rr.LineStrips3D.from_fields(colors=[LINKS], radii=[width]),
-        static=True,
-    )
-    stream.log(
-        entity(prefix, "arm", "reference"),
-        rr.LineStrips3D.from_fields(colors=[GHOST], radii=[width]),
         static=True,
     )
     stream.log(

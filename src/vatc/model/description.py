@@ -78,8 +78,35 @@ class Link:
         return cls(m=m, l=l, lc=l / 2, I=m * l * l / 12)
 
 
+class ParameterSplit:
+    """θ and θ0 (P5) of a description with ``unknown``, ``parameter_names()`` and
+    ``parameter_values()``: the planar and the URDF descriptions alike."""
+
+    unknown: tuple[str, ...]
+
+    def parameter_names(self) -> tuple[str, ...]:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def parameter_values(self) -> dict[str, float]:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def theta(self) -> list[float]:
+        """The true values of the unknown parameters, in the order of ``unknown``."""
+        values = self.parameter_values()
+        return [values[p] for p in self.unknown]
+
+    def known_names(self) -> tuple[str, ...]:
+        """The names of the known parameters (theta_0), in order."""
+        return tuple(p for p in self.parameter_names() if p not in self.unknown)
+
+    def theta0(self) -> list[float]:
+        """The values of the known parameters (theta_0), in the order of ``known_names``."""
+        values = self.parameter_values()
+        return [values[p] for p in self.known_names()]
+
+
 @dataclass(frozen=True)
-class ArmDescription:
+class ArmDescription(ParameterSplit):
     """A planar serial arm: links, joint-angle convention, gravity, unknown parameters."""
 
     links: tuple[Link, ...]
@@ -162,20 +189,6 @@ class ArmDescription:
             for f in self.link_fields(i):
                 values[f"{f}{i}"] = _link_value(link, f)
         return values
-
-    def theta(self) -> list[float]:
-        """The true values of the unknown parameters, in the order of ``unknown``."""
-        values = self.parameter_values()
-        return [values[p] for p in self.unknown]
-
-    def known_names(self) -> tuple[str, ...]:
-        """The names of the known parameters (theta_0), in order."""
-        return tuple(p for p in self.parameter_names() if p not in self.unknown)
-
-    def theta0(self) -> list[float]:
-        """The values of the known parameters (theta_0), in the order of ``known_names``."""
-        values = self.parameter_values()
-        return [values[p] for p in self.known_names()]
 
     def with_parameters(self, **values: float) -> ArmDescription:
         """A copy with some parameters changed by name, e.g. ``with_parameters(m1=1.1)``.

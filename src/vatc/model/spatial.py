@@ -38,7 +38,7 @@ import casadi as ca
 import numpy as np
 
 from vatc.errors import VatcInputError
-from vatc.model.description import ArmDescription
+from vatc.model.description import ArmDescription, ParameterSplit
 from vatc.model.urdf import INERTIAL_FIELDS, Chain, ChainJoint, load_chain, resolve_urdf
 
 _KEYS = {"urdf", "base_link", "tip_link", "locked", "gravity", "unknown", "name"}
@@ -81,7 +81,7 @@ def spatial_parameter_info(name: str) -> tuple[str, str] | None:
 
 
 @dataclass(frozen=True)
-class SpatialArmDescription:
+class SpatialArmDescription(ParameterSplit):
     """A serial arm of revolute joints from a URDF, with its parameters and unknowns."""
 
     joints: tuple[ChainJoint, ...]
@@ -145,30 +145,6 @@ class SpatialArmDescription:
                 strict=True,
             )
         )
-
-    def theta(self) -> list[float]:
-        values = self.parameter_values()
-        return [values[p] for p in self.unknown]
-
-    def known_names(self) -> tuple[str, ...]:
-        return tuple(p for p in self.parameter_names() if p not in self.unknown)
-
-    def theta0(self) -> list[float]:
-        values = self.parameter_values()
-        return [values[p] for p in self.known_names()]
-
-    def parameter_unit(self, name: str) -> str:
-        """The FMI unit of a parameter: kg, kg.m or kg.m2."""
-        field, _ = split_parameter(name)
-        return UNITS[field.split("_")[0]]
-
-    def parameter_text(self, name: str) -> str:
-        """A one-line description of a parameter."""
-        field, k = split_parameter(name)
-        link = self.joints[k - 1].child
-        what = {"m": "mass", "mc": "first moment m*c", "I": "inertia about the frame origin"}
-        head, _, axis = field.partition("_")
-        return f"{what[head]}{' ' + axis if axis else ''} of body {k} ({link})"
 
     def with_parameters(self, **values: float) -> SpatialArmDescription:
         """A copy with some of the ten parameters of some bodies changed by name.
