@@ -104,6 +104,8 @@ def test_dynamics_match_pinocchio(robots, name):
             (m.g(q), g),
             (m.C(q, dq) @ dq, c_dq),
             (m.tau(q, dq, ddq), tau),
+            # τ by RNEA in the model = its own M q̈ + C q̇ + g (Christoffel C)
+            (m.M(q) @ ddq + m.C(q, dq) @ dq + m.g(q), tau),
         ):
             worst = max(worst, float(np.max(np.abs(ours - theirs))))
     assert worst < TOL

@@ -1,4 +1,9 @@
-"""CasADi symbolic dynamics of a planar serial arm, derived from its Lagrangian.
+"""CasADi symbolic dynamics of a serial arm, derived from its Lagrangian.
+
+A planar arm (:class:`ArmDescription`, derivation below) or a spatial arm of revolute joints
+from a URDF (:class:`~vatc.model.spatial.SpatialArmDescription`: M(q) and P(q) from
+:mod:`vatc.model.spatial`, τ by its recursive Newton–Euler algorithm); C by the Christoffel
+symbols of M and g = ∂P/∂q for both.
 
 This is the one symbolic source of truth of vatc: the simulator, the verifier and the FMUs
 all call the :class:`casadi.Function` objects built here.
@@ -36,6 +41,7 @@ from numpy.typing import ArrayLike
 from vatc.errors import VatcInputError
 from vatc.model.description import ArmDescription
 from vatc.model.spatial import SpatialArmDescription, mass_matrix_and_potential
+from vatc.model.spatial import inverse_dynamics as spatial_inverse_dynamics
 
 
 @dataclass(frozen=True)
@@ -180,8 +186,7 @@ class ManipulatorModel:
             "mass_matrix_dot", [q, dq, th, th0], [Mdot], ["q", "dq", "theta", "theta0"], ["dM"]
         )
         ddq = ca.SX.sym("ddq", n)
-        cdq = self._coriolis_times(q, dq)
-        tau = ca.mtimes(M, ddq) + cdq + g
+        tau = self._tau(q, dq, ddq)
         self.inverse_dynamics = ca.Function(
             "inverse_dynamics",
             [q, dq, ddq, th, th0],
@@ -190,7 +195,7 @@ class ManipulatorModel:
             ["tau"],
         )
         tau_in = ca.SX.sym("tau", n)
-        acc = ca.solve(M, tau_in - cdq - g)
+        acc = ca.solve(M, tau_in - self._tau(q, dq, ca.SX.zeros(n)))
         self.forward_dynamics = ca.Function(
             "forward_dynamics",
             [q, dq, tau_in, th, th0],
@@ -200,25 +205,24 @@ class ManipulatorModel:
         )
         self._derive_regressor()
 
-    def _coriolis_times(self, q: ca.SX, dq: ca.SX) -> ca.SX:
-        """C(q, q̇) q̇ with the Christoffel C: Ṁ q̇ − ½ ∂(q̇ᵀ M q̇)/∂q.
+    def _tau(self, q: ca.SX, dq: ca.SX, ddq: ca.SX) -> ca.SX:
+        """τ = M(q) q̈ + C(q, q̇) q̇ + g(q) as an expression of the given symbols.
 
-        The same vector as ``C @ dq`` (Σ_ij Γ_kij q̇_i q̇_j); for a spatial arm it is built by
-        AD from M, 2.3 times smaller for the Panda (14.7k against 34k instructions) than the
-        product with the C matrix. A planar arm keeps ``C @ dq`` (its expressions unchanged).
+        Planar arms: from the derived M, C (Christoffel) and g. Spatial arms: the same vector
+        by the recursive Newton–Euler algorithm (:func:`vatc.model.spatial.inverse_dynamics`),
+        O(n) instead of O(n³) operations.
         """
-        if not getattr(self.description, "spatial", False):
-            return ca.mtimes(self._C, dq)
-        m_dq = ca.mtimes(self._M, dq)
-        return ca.jtimes(m_dq, q, dq) - 0.5 * ca.gradient(ca.dot(dq, m_dq), q)
+        if getattr(self.description, "spatial", False):
+            return spatial_inverse_dynamics(self.description, q, dq, ddq, self._sym.params)
+        s = self._sym
+        C = ca.substitute(self._C, s.dq, dq)
+        return ca.mtimes(self._M, ddq) + ca.mtimes(C, dq) + self._g
 
     def _derive_regressor(self) -> None:
         """P5, eq. (9): Φ = ∂τ/∂θ and Λ = τ|θ=0, with a check that τ is linear in θ."""
         s = self._sym
         v, w, q = s.v, s.w, s.q
-        tau = (
-            ca.mtimes(self._M, v) + ca.substitute(self._coriolis_times(q, s.dq), s.dq, w) + self._g
-        )
+        tau = self._tau(q, w, v)
         phi = ca.jacobian(tau, s.theta)
         unknown = self.description.unknown
         if ca.depends_on(phi, s.theta):

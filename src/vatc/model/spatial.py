@@ -382,6 +382,57 @@ def arm_from_mapping(
     return ArmDescription.from_mapping(data, source)
 
 
+def inverse_dynamics(
+    description: SpatialArmDescription,
+    q: ca.SX,
+    dq: ca.SX,
+    ddq: ca.SX,
+    params: Mapping[str, ca.SX],
+    gravity: bool = True,
+) -> ca.SX:
+    """τ = M(q) q̈ + C(q, q̇) q̇ + g(q) by the recursive Newton–Euler algorithm, in body frames.
+
+    The same vector as the Lagrangian's (tested against it and against Pinocchio), in O(n)
+    operations instead of the O(n³) of M q̈ + C q̇: the controller's Λ_d and Φ_d, the
+    simulator's and the plant FMU's bias terms use it. ``gravity=False`` leaves g out. The base
+    accelerates at −g (so gravity enters every body through its acceleration); each body's
+    wrench about its frame origin is f = m a + ω̇ × h + ω × (ω × h),
+    n = I_o ω̇ + ω × (I_o ω) + h × a, with h = m c.
+    """
+    local = _local(description, q)
+    omega, domega = ca.SX.zeros(3), ca.SX.zeros(3)
+    acc = -ca.DM(description.down) * description.gravity if gravity else ca.SX.zeros(3)
+    wrenches = []
+    for k, ((rot, t), joint) in enumerate(zip(local, description.joints, strict=True)):
+        axis = ca.DM(joint.axis)
+        acc = ca.mtimes(rot.T, acc + ca.cross(domega, t) + ca.cross(omega, ca.cross(omega, t)))
+        omega_in = ca.mtimes(rot.T, omega)
+        omega = omega_in + axis * dq[k]
+        domega = ca.mtimes(rot.T, domega) + axis * ddq[k] + ca.cross(omega_in, axis * dq[k])
+        p = {f: params[parameter_name(f, k + 1)] for f in INERTIAL_FIELDS}
+        h = ca.vertcat(p["mc_x"], p["mc_y"], p["mc_z"])
+        i_o = ca.vertcat(
+            ca.horzcat(p["I_xx"], p["I_xy"], p["I_xz"]),
+            ca.horzcat(p["I_xy"], p["I_yy"], p["I_yz"]),
+            ca.horzcat(p["I_xz"], p["I_yz"], p["I_zz"]),
+        )
+        force = p["m"] * acc + ca.cross(domega, h) + ca.cross(omega, ca.cross(omega, h))
+        moment = ca.mtimes(i_o, domega) + ca.cross(omega, ca.mtimes(i_o, omega)) + ca.cross(h, acc)
+        wrenches.append((force, moment))
+    tau = [None] * description.n
+    force, moment = ca.SX.zeros(3), ca.SX.zeros(3)
+    for k in range(description.n - 1, -1, -1):
+        if k + 1 < description.n:
+            rot, t = local[k + 1]
+            child_force = ca.mtimes(rot, force)
+            force = wrenches[k][0] + child_force
+            moment = wrenches[k][1] + ca.mtimes(rot, moment) + ca.cross(t, child_force)
+        else:
+            force, moment = wrenches[k]
+        tau[k] = ca.dot(ca.DM(description.joints[k].axis), moment)
+    return ca.vertcat(*tau)
+
+
 def forward_kinematics(description: SpatialArmDescription) -> ca.Function:
     """Function ``q -> (points, frames)`` for drawing the arm.
 
