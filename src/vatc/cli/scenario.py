@@ -13,12 +13,17 @@ def scenario() -> None:
 @scenario.command("list")
 def list_scenarios() -> None:
     """List the scenarios shipped with vatc."""
+    from vatc.errors import VatcInputError
     from vatc.scenarios import load_scenario, shipped_names
 
     names = shipped_names()
     width = max(map(len, names)) + 2
     for name in names:
-        click.echo(f"{name:{width}s}{load_scenario(name).description}")
+        try:
+            text = load_scenario(name).description
+        except VatcInputError as err:  # e.g. a URDF robot whose package is not installed
+            text = f"(unavailable here: {err})"
+        click.echo(f"{name:{width}s}{text}")
 
 
 @scenario.command("show")
