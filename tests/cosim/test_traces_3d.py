@@ -56,8 +56,43 @@ def test_arm_3d_in_rrd(ur5, tmp_path, rrd_rows):
     rows = rrd_rows(rrd)
     for part in ("links", "reference", "joints", "frames"):
         assert rows[f"/arm/{part}"] == len(t)
+    # the URDF's meshes through rerun's loader, each chain joint driven along the run
+    import rerun as rr
+
+    if hasattr(getattr(rr, "urdf", None), "UrdfTree"):
+        for joint in ur5.joints:
+            assert rows[f"/arm/robot/joints/{joint.name}"] == len(t)
     assert traces.is_spatial(model)
     assert 0.9 < traces.reach(model) < 1.5  # UR5: about 1 m from the base to tool0
     arm, _, _ = traces.run_views("", ur5.n, traces.reach(model), spatial=True)
     assert type(arm).__name__ == "Spatial3DView"
     assert type(traces.run_views("", 2, 2.0)[0]).__name__ == "Spatial2DView"
+
+
+def test_rerun_joint_transforms_match_the_model(ur5):
+    """rerun's URDF joints at q_k: the model's origin · Rot(a_k, q_k) (UR5: no fixed joints
+    between chain joints, so each ChainJoint.origin is the URDF joint origin itself)."""
+    import rerun as rr
+
+    tree_api = getattr(getattr(rr, "urdf", None), "UrdfTree", None)
+    if tree_api is None:
+        pytest.skip("this rerun has no URDF loader")
+    from vatc.model.urdf import _rotation
+
+    tree = tree_api.from_file_path(ur5.urdf)
+    for k, joint in enumerate(ur5.joints):
+        value = 0.3 + 0.4 * k
+        tf = tree.get_joint_by_name(joint.name).compute_transform(value, clamp=False)
+        x, y, z, w = np.array(tf.quaternion.as_arrow_array().to_pylist()[0])
+        rot = np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+            ]
+        )
+        origin = np.array(joint.origin)
+        expected = origin[:3, :3] @ _rotation(np.array(joint.axis), value)
+        np.testing.assert_allclose(rot, expected, atol=1e-6)
+        translation = np.array(tf.translation.as_arrow_array().to_pylist()[0])
+        np.testing.assert_allclose(translation, origin[:3, 3], atol=1e-9)

@@ -14,6 +14,7 @@ Entity paths (``P`` is empty for one run, ``variant`` / ``traditional`` for ``va
 ``P/arm/reference``        the reference pose q_d (a grey ghost)
 ``P/arm/joints``           a URDF arm's joint origins (3D points; its links and ghost
                            are 3D line strips, its body frames ``P/arm/frames`` axes)
+``P/arm/robot/...``        a URDF arm's own meshes (rerun's URDF loader), moving with q
 ``P/events``               why the run stopped, if it stopped early (text log)
 =========================  =====================================================
 
@@ -435,6 +436,58 @@ def send_arm_strips(
         stream.log(path, archetype.from_fields(colors=[colour_], radii=[width]), static=True)
 
 
+def send_urdf_meshes(
+    stream: rerun.RecordingStream, prefix: str, model: ManipulatorModel, index: list, q: np.ndarray
+) -> bool:
+    """The URDF's own link meshes under ``P/arm/robot``, their chain joints driven by q(t).
+
+    Through rerun's URDF loader (``rerun.urdf.UrdfTree``, rerun >= 0.28): the model's geometry
+    and static transforms once, then each chain joint's transform in columns, a locked joint's
+    at its value. ``package://`` meshes are found through the prefixes of
+    :func:`vatc.model.urdf.package_roots` (given to rerun as ``AMENT_PREFIX_PATH``). False
+    (nothing sent) where this rerun has no URDF loader or the file does not load; the joint
+    frames and line strips are drawn either way.
+    """
+    import rerun as rr
+
+    from vatc.model.urdf import package_roots
+
+    tree_api = getattr(getattr(rr, "urdf", None), "UrdfTree", None)
+    d = model.description
+    if tree_api is None or not d.urdf:
+        return False
+    before = os.environ.get("AMENT_PREFIX_PATH")
+    prefixes = [str(root.parent) for root in package_roots()] + ([before] if before else [])
+    os.environ["AMENT_PREFIX_PATH"] = os.pathsep.join(prefixes)
+    try:
+        tree = tree_api.from_file_path(
+            d.urdf, entity(prefix, "arm", "robot")[1:], frame_prefix=f"{prefix or 'run'}/"
+        )
+        tree.log_to_recording(stream)
+        for name, value in d.locked:
+            stream.log(
+                entity(prefix, "arm", "robot", "joints", name),
+                tree.get_joint_by_name(name).compute_transform(value, clamp=False),
+                static=True,
+            )
+        for k, joint in enumerate(d.joints):
+            columns = tree.get_joint_by_name(joint.name).compute_transform_columns(
+                q[:, k], clamp=False
+            )
+            stream.send_columns(
+                entity(prefix, "arm", "robot", "joints", joint.name), indexes=index, columns=columns
+            )
+    except (RuntimeError, ValueError, OSError, AttributeError) as err:
+        print(f"vatc cosim: warning: no URDF meshes in the traces: {err}", file=sys.stderr)
+        return False
+    finally:
+        if before is None:
+            os.environ.pop("AMENT_PREFIX_PATH", None)
+        else:
+            os.environ["AMENT_PREFIX_PATH"] = before
+    return True
+
+
 def is_spatial(model: ManipulatorModel) -> bool:
     """Whether the model is a URDF (spatial) arm, drawn in 3D."""
     return bool(getattr(model.description, "spatial", False))
@@ -484,6 +537,7 @@ def send_arm_3d(
             vectors=vectors.reshape(-1, 3), origins=starts.reshape(-1, 3)
         ).partition([3 * n] * len(ns)),
     )
+    send_urdf_meshes(stream, prefix, model, index, q)
     axis_colours = [(214, 39, 40), (44, 160, 44), (31, 119, 180)] * n
     stream.log(
         entity(prefix, "arm", "frames"),
