@@ -51,8 +51,12 @@ def test_arm_3d_in_rrd(ur5, tmp_path, rrd_rows):
     t = np.linspace(0.0, 1.0, 11)
     q = np.outer(t, np.ones(ur5.n))
     rrd = tmp_path / "arm.rrd"
+    trees: dict = {}
     with traces.Recording(rrd=rrd) as rec:
-        traces.send_arm_3d(rec.stream, "", model, traces.sim_time_ns(t), q, 0.5 * q)
+        # in two chunks, as a live run sends them: the meshes go once
+        for part in (slice(0, 6), slice(6, None)):
+            ns = traces.sim_time_ns(t[part])
+            traces.send_arm_3d(rec.stream, "", model, ns, q[part], 0.5 * q[part], trees)
     rows = rrd_rows(rrd)
     for part in ("links", "reference", "joints", "frames"):
         assert rows[f"/arm/{part}"] == len(t)
@@ -62,6 +66,12 @@ def test_arm_3d_in_rrd(ur5, tmp_path, rrd_rows):
     if hasattr(getattr(rr, "urdf", None), "UrdfTree"):
         for joint in ur5.joints:
             assert rows[f"/arm/robot/joints/{joint.name}"] == len(t)
+        assert list(trees) == [""]
+        from rerun.chunk import RrdReader
+
+        meshes = [c for c in RrdReader(rrd).stream() if "visual_geometries" in c.entity_path]
+        assert len({c.entity_path for c in meshes}) == 7  # base_link + the six moving links
+        assert len(meshes) == 3 * 7  # logged once, not once per chunk
     assert traces.is_spatial(model)
     assert 0.9 < traces.reach(model) < 1.5  # UR5: about 1 m from the base to tool0
     arm, _, _ = traces.run_views("", ur5.n, traces.reach(model), spatial=True)

@@ -188,6 +188,7 @@ class Recording:
         self.stream = None
         self._tmp: Path | None = None
         self._styled: set[str] = set()
+        self._urdf_trees: dict = {}  # prefix -> rerun UrdfTree logged (meshes sent once)
         if self.rrd is None and not (spawn or connect):
             return
         import rerun as rr
@@ -314,9 +315,8 @@ class Recording:
             scalars(entity(prefix, "speed", "gamma_bar"), np.full(len(result.time), gamma_bar))
         finite = np.isfinite(result.q).all(axis=1) & np.isfinite(result.q_ref).all(axis=1)
         if finite.any() and is_spatial(model):
-            send_arm_3d(
-                self.stream, prefix, model, ns[finite], result.q[finite], result.q_ref[finite]
-            )
+            q, q_ref = result.q[finite], result.q_ref[finite]
+            send_arm_3d(self.stream, prefix, model, ns[finite], q, q_ref, self._urdf_trees)
         elif finite.any():
             arm_index = [rr.TimeColumn(TIMELINE, duration=ns[finite])]
             strips = arm_points(model, result.q[finite])
@@ -437,7 +437,12 @@ def send_arm_strips(
 
 
 def send_urdf_meshes(
-    stream: rerun.RecordingStream, prefix: str, model: ManipulatorModel, index: list, q: np.ndarray
+    stream: rerun.RecordingStream,
+    prefix: str,
+    model: ManipulatorModel,
+    index: list,
+    q: np.ndarray,
+    trees: dict,
 ) -> bool:
     """The URDF's own link meshes under ``P/arm/robot``, their chain joints driven by q(t).
 
@@ -446,7 +451,8 @@ def send_urdf_meshes(
     at its value. ``package://`` meshes are found through the prefixes of
     :func:`vatc.model.urdf.package_roots` (given to rerun as ``AMENT_PREFIX_PATH``). False
     (nothing sent) where this rerun has no URDF loader or the file does not load; the joint
-    frames and line strips are drawn either way.
+    frames and line strips are drawn either way. ``trees`` (prefix -> tree) holds the trees
+    already logged: their geometry is not sent again.
     """
     import rerun as rr
 
@@ -460,16 +466,19 @@ def send_urdf_meshes(
     prefixes = [str(root.parent) for root in package_roots()] + ([before] if before else [])
     os.environ["AMENT_PREFIX_PATH"] = os.pathsep.join(prefixes)
     try:
-        tree = tree_api.from_file_path(
-            d.urdf, entity(prefix, "arm", "robot")[1:], frame_prefix=f"{prefix or 'run'}/"
-        )
-        tree.log_to_recording(stream)
-        for name, value in d.locked:
-            stream.log(
-                entity(prefix, "arm", "robot", "joints", name),
-                tree.get_joint_by_name(name).compute_transform(value, clamp=False),
-                static=True,
+        tree = trees.get(prefix)
+        if tree is None:
+            tree = tree_api.from_file_path(
+                d.urdf, entity(prefix, "arm", "robot")[1:], frame_prefix=f"{prefix or 'run'}/"
             )
+            tree.log_to_recording(stream)
+            for name, value in d.locked:
+                stream.log(
+                    entity(prefix, "arm", "robot", "joints", name),
+                    tree.get_joint_by_name(name).compute_transform(value, clamp=False),
+                    static=True,
+                )
+            trees[prefix] = tree
         for k, joint in enumerate(d.joints):
             columns = tree.get_joint_by_name(joint.name).compute_transform_columns(
                 q[:, k], clamp=False
@@ -500,10 +509,12 @@ def send_arm_3d(
     ns: np.ndarray,
     q: np.ndarray,
     q_ref: np.ndarray,
+    trees: dict | None = None,
 ) -> None:
     """A spatial arm in 3D along the run: links (base → joints → tip) as a line strip, the
     joint origins as points, each body frame as three axes (x red, y green, z blue), and the
-    reference pose q_d as a grey ghost; in columns over the time stamps ``ns``.
+    reference pose q_d as a grey ghost; in columns over the time stamps ``ns``. ``trees``
+    keeps the URDF meshes logged per prefix, so that a run streamed in chunks sends them once.
     """
     import rerun as rr
 
@@ -537,7 +548,7 @@ def send_arm_3d(
             vectors=vectors.reshape(-1, 3), origins=starts.reshape(-1, 3)
         ).partition([3 * n] * len(ns)),
     )
-    send_urdf_meshes(stream, prefix, model, index, q)
+    send_urdf_meshes(stream, prefix, model, index, q, {} if trees is None else trees)
     axis_colours = [(214, 39, 40), (44, 160, 44), (31, 119, 180)] * n
     stream.log(
         entity(prefix, "arm", "frames"),
