@@ -307,6 +307,18 @@ def _skew(v: ca.SX) -> ca.SX:
     )
 
 
+def _body(params: Mapping[str, ca.SX], k: int) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """(m, h = m c, I_o) of body k from the parameter symbols."""
+    p = {f: params[parameter_name(f, k)] for f in INERTIAL_FIELDS}
+    h = ca.vertcat(p["mc_x"], p["mc_y"], p["mc_z"])
+    i_o = ca.vertcat(
+        ca.horzcat(p["I_xx"], p["I_xy"], p["I_xz"]),
+        ca.horzcat(p["I_xy"], p["I_yy"], p["I_yz"]),
+        ca.horzcat(p["I_xz"], p["I_yz"], p["I_zz"]),
+    )
+    return p["m"], h, i_o
+
+
 def _local(description: SpatialArmDescription, q: ca.SX) -> list[tuple[ca.SX, ca.DM]]:
     """[(R, t)] of body k in the frame of body k − 1: R⁰_k Rot(a_k, q_k), t⁰_k."""
     out = []
@@ -344,13 +356,7 @@ def mass_matrix_and_potential(
     axes = [ca.DM(joint.axis) for joint in description.joints]
     M = ca.SX.zeros(n, n)
     for k in range(n):
-        p = {f: params[parameter_name(f, k + 1)] for f in INERTIAL_FIELDS}
-        h = ca.vertcat(p["mc_x"], p["mc_y"], p["mc_z"])
-        i_o = ca.vertcat(
-            ca.horzcat(p["I_xx"], p["I_xy"], p["I_xz"]),
-            ca.horzcat(p["I_xy"], p["I_yy"], p["I_yz"]),
-            ca.horzcat(p["I_xz"], p["I_yz"], p["I_zz"]),
-        )
+        m, h, i_o = _body(params, k + 1)
         # body-frame Jacobians of body k: columns j <= k, zero beyond
         jv = ca.SX.zeros(3, n)
         jw = ca.SX.zeros(3, n)
@@ -361,7 +367,7 @@ def mass_matrix_and_potential(
             local_rot, t = local[j]
             rot, pos = ca.mtimes(local_rot, rot), ca.mtimes(local_rot, pos) + t
         cross = ca.mtimes(ca.mtimes(jw.T, _skew(h)), jv)
-        M += p["m"] * ca.mtimes(jv.T, jv) + cross + cross.T + ca.mtimes(ca.mtimes(jw.T, i_o), jw)
+        M += m * ca.mtimes(jv.T, jv) + cross + cross.T + ca.mtimes(ca.mtimes(jw.T, i_o), jw)
     # P = −Σ_k g·(m_k p_k + R_k h_k) with g carried into the body frames
     down = ca.DM(description.down) * description.gravity
     potential, height = 0, 0
@@ -409,14 +415,8 @@ def inverse_dynamics(
         omega_in = ca.mtimes(rot.T, omega)
         omega = omega_in + axis * dq[k]
         domega = ca.mtimes(rot.T, domega) + axis * ddq[k] + ca.cross(omega_in, axis * dq[k])
-        p = {f: params[parameter_name(f, k + 1)] for f in INERTIAL_FIELDS}
-        h = ca.vertcat(p["mc_x"], p["mc_y"], p["mc_z"])
-        i_o = ca.vertcat(
-            ca.horzcat(p["I_xx"], p["I_xy"], p["I_xz"]),
-            ca.horzcat(p["I_xy"], p["I_yy"], p["I_yz"]),
-            ca.horzcat(p["I_xz"], p["I_yz"], p["I_zz"]),
-        )
-        force = p["m"] * acc + ca.cross(domega, h) + ca.cross(omega, ca.cross(omega, h))
+        m, h, i_o = _body(params, k + 1)
+        force = m * acc + ca.cross(domega, h) + ca.cross(omega, ca.cross(omega, h))
         moment = ca.mtimes(i_o, domega) + ca.cross(omega, ca.mtimes(i_o, omega)) + ca.cross(h, acc)
         wrenches.append((force, moment))
     tau = [None] * description.n
