@@ -44,9 +44,10 @@ def test_mass_matrix_and_gravity_enclosures(ur5):
             g = ur5.g(q[:, b])
             assert np.all(m_lo[:, b] <= M) and np.all(M <= m_hi[:, b])
             assert np.all(g_lo[:, b] <= g) and np.all(g <= g_hi[:, b])
-    # not trivially wide: ±0.2 rad boxes give at most 5.7 kg m² here (M up to 4.7 kg m²); the
-    # same M written with base-frame Jacobians (q_1 and the base rotation kept) gave 34
-    assert float(np.max(m_hi - m_lo)) < 8.0
+    # not trivially wide: ±0.2 rad boxes give at most 4.0 kg m² here (M up to 4.7 kg m²); the
+    # same M as Σ m J_vᵀJ_v + ... with base-frame Jacobians (q_1 and the base rotation kept)
+    # gave 34, with body-frame Jacobians 5.6
+    assert float(np.max(m_hi - m_lo)) < 5.0
 
 
 def test_first_joint_is_irrelevant_to_M(ur5):

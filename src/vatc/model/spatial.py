@@ -12,16 +12,11 @@ origin ``I{k}_xx``, ``I{k}_xy``, ``I{k}_xz``, ``I{k}_yy``, ``I{k}_yz``, ``I{k}_z
 dynamics are linear in all of them, so any subset may be unknown. ``unknown`` may also name a
 URDF link: ``"wrist_3_link"`` (its ten) or ``"wrist_3_link.I_zz"`` (one).
 
-Dynamics (:func:`mass_matrix_and_potential`). The pose of body k is R_k = R_{k-1} R⁰_k
-Rot(a_k, q_k), p_k = p_{k-1} + R_{k-1} t⁰_k; its body-frame velocity Jacobians are built
-column by column (joint j < k moves body k with ω = z_j, v = z_j × (p_k − p_j)). With
-v = J_v q̇, ω = J_ω q̇ in body coordinates,
-
-  T_k = ½ m |v|² − vᵀ S(m c) ω + ½ ωᵀ I_o ω,  so
-  M = Σ_k m J_vᵀJ_v − J_vᵀ S(h) J_ω + J_ωᵀ S(h) J_v + J_ωᵀ I_o J_ω
-
-(the Jacobian form of the Lagrangian's kinetic energy, eq. (1)), and P = −Σ_k g·(m p_k + R_k h).
-The Jacobians are written in body k's frame from relative poses only (no base rotation in M).
+Dynamics. The kinetic energy of body k is T_k = ½ m |v|² − vᵀ S(m c) ω + ½ ωᵀ I_o ω (v, ω
+its body-frame velocities), so M = Σ_k J_kᵀ I_k J_k (eq. (1)); it is computed by the
+composite-rigid-body algorithm from relative poses (:func:`mass_matrix_and_potential`), with
+P = −Σ_k g·(m p_k + R_k h). τ = M q̈ + C q̇ + g by the recursive Newton–Euler algorithm
+(:func:`inverse_dynamics`).
 C by Christoffel symbols and g = ∂P/∂q follow in :class:`ManipulatorModel`, as for the
 planar arms.
 """
@@ -343,31 +338,46 @@ def body_poses(description: SpatialArmDescription, q: ca.SX) -> list[tuple[ca.SX
 def mass_matrix_and_potential(
     description: SpatialArmDescription, q: ca.SX, params: Mapping[str, ca.SX]
 ) -> tuple[ca.SX, ca.SX]:
-    """M(q) in the Jacobian form and the potential energy P(q), both linear in the parameters.
+    """M(q) by the composite-rigid-body algorithm and the potential energy P(q), both linear in
+    the parameters.
 
     ``params`` maps every name of :meth:`SpatialArmDescription.parameter_names` to its symbol.
-    Column j of body k's Jacobian is taken in body k's own frame from the pose (R_jk, p_jk) of
-    body k in body j's frame: ω = R_jkᵀ a_j, v = R_jkᵀ (a_j × p_jk). It depends on q_{j+1..k}
-    only, so M never sees q_1 (nor the base orientation), as physics says; gravity is carried
-    into each body frame, d_k = R_kᵀ d_{k−1}, so an axis along gravity drops out of P too.
+    Composite bodies, from the tip down: the subtree of body k as ten parameters about frame k,
+    (m, h, I_o)_k += (m, R h + m t, R I_o Rᵀ − m S(t)² − S(t)S(R h) − S(R h)S(t))_{k+1}, with
+    (R, t) body k+1's pose in frame k (:func:`vatc.model.urdf.transform_params`). M_kk =
+    a_kᵀ I_o,k a_k; the momentum of the subtree turning about axis k, (I_o a_k, a_k × h) in
+    frame k, carried to frame j < k gives M_jk = a_jᵀ n_j. Every pose is relative, so M never
+    sees q_1 nor the base orientation (as physics says): a smaller graph and tighter interval
+    enclosures than the Jacobian form Σ m J_vᵀJ_v + ... (1181 against 3304 instructions for
+    the Panda). Gravity is carried into each body frame, d_k = R_kᵀ d_{k−1}, so an axis along
+    gravity drops out of P too.
     """
     n = description.n
     local = _local(description, q)
     axes = [ca.DM(joint.axis) for joint in description.joints]
+    composite = [list(_body(params, k + 1)) for k in range(n)]
+    for k in range(n - 1, 0, -1):
+        m, h, i_o = composite[k]
+        rot, t = local[k]
+        rh = ca.mtimes(rot, h)
+        st, sh = _skew(t), _skew(rh)
+        inertia = (
+            ca.mtimes(ca.mtimes(rot, i_o), rot.T)
+            - m * ca.mtimes(st, st)
+            - (ca.mtimes(st, sh) + ca.mtimes(sh, st))
+        )
+        parent = composite[k - 1]
+        composite[k - 1] = [parent[0] + m, parent[1] + rh + m * t, parent[2] + inertia]
     M = ca.SX.zeros(n, n)
     for k in range(n):
-        m, h, i_o = _body(params, k + 1)
-        # body-frame Jacobians of body k: columns j <= k, zero beyond
-        jv = ca.SX.zeros(3, n)
-        jw = ca.SX.zeros(3, n)
-        rot, pos = ca.SX.eye(3), ca.SX.zeros(3)  # body k in body j's frame, j = k, k-1, ...
-        for j in range(k, -1, -1):
-            jw[:, j] = ca.mtimes(rot.T, axes[j])
-            jv[:, j] = ca.mtimes(rot.T, ca.cross(axes[j], pos))
-            local_rot, t = local[j]
-            rot, pos = ca.mtimes(local_rot, rot), ca.mtimes(local_rot, pos) + t
-        cross = ca.mtimes(ca.mtimes(jw.T, _skew(h)), jv)
-        M += m * ca.mtimes(jv.T, jv) + cross + cross.T + ca.mtimes(ca.mtimes(jw.T, i_o), jw)
+        _, h, i_o = composite[k]
+        moment, force = ca.mtimes(i_o, axes[k]), ca.cross(axes[k], h)
+        M[k, k] = ca.dot(axes[k], moment)
+        for j in range(k - 1, -1, -1):
+            rot, t = local[j + 1]
+            force = ca.mtimes(rot, force)
+            moment = ca.mtimes(rot, moment) + ca.cross(t, force)
+            M[j, k] = M[k, j] = ca.dot(axes[j], moment)
     # P = −Σ_k g·(m_k p_k + R_k h_k) with g carried into the body frames
     down = ca.DM(description.down) * description.gravity
     potential, height = 0, 0
