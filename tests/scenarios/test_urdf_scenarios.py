@@ -55,3 +55,19 @@ def test_bad_link_is_one_line_exit_2(tmp_path):
     assert run.returncode == 2
     assert run.stderr.count("\n") == 1
     assert f"{path}: model.tip_link: expected a link of ur5_robot.urdf" in run.stderr
+
+
+def test_fmu_variables_of_a_urdf_arm():
+    """The FMUs' parameter tables name the ten parameters per body with their units."""
+    from vatc.fmu_build.model_description import controller_spec, plant_spec
+
+    sc = load_scenario("ur5")
+    plant = {v.name: v for v in plant_spec(sc).variables}
+    assert len([v for v in plant.values() if v.causality == "parameter"]) >= 60
+    assert (plant["m6"].unit, plant["mc6_x"].unit, plant["I6_zz"].unit) == ("kg", "kg.m", "kg.m2")
+    assert plant["I6_zz"].start == pytest.approx(sc.model.parameter_values()["I6_zz"])
+    assert "first moment m*c x of body 6" in plant["mc6_x"].description
+    ctl = controller_spec(sc, {})
+    assert "ur5_robot.urdf" in plant_spec(sc).description
+    theta_hat = [v for v in ctl.variables if v.name.startswith("theta_hat[")]
+    assert [v.unit for v in theta_hat] == ["kg", "kg"]
