@@ -195,7 +195,7 @@ class ManipulatorModel:
             ["tau"],
         )
         tau_in = ca.SX.sym("tau", n)
-        acc = ca.solve(M, tau_in - self._tau(q, dq, ca.SX.zeros(n)))
+        acc = ldl_solve(M, tau_in - self._tau(q, dq, ca.SX.zeros(n)))
         self.forward_dynamics = ca.Function(
             "forward_dynamics",
             [q, dq, tau_in, th, th0],
@@ -307,6 +307,28 @@ class ManipulatorModel:
             "Phi": self._phi,
             "Lambda": self._lam,
         }
+
+
+def ldl_solve(M: ca.SX, b: ca.SX) -> ca.SX:
+    """x with M x = b for a symmetric positive definite M (P2), by M = L D Lᵀ unrolled in SX.
+
+    No pivoting is needed for an SPD matrix; n³/6 products instead of the QR of ``ca.solve``
+    (for the Panda's 7×7 M: 245 instructions on top of M against 819).
+    """
+    n = M.shape[0]
+    L = [[None] * n for _ in range(n)]
+    D = [None] * n
+    for j in range(n):
+        D[j] = M[j, j] - sum((L[j][k] ** 2 * D[k] for k in range(j)), 0)
+        for i in range(j + 1, n):
+            L[i][j] = (M[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)), 0)) / D[j]
+    y = [None] * n
+    for i in range(n):
+        y[i] = b[i] - sum((L[i][k] * y[k] for k in range(i)), 0)
+    x = [None] * n
+    for i in range(n - 1, -1, -1):
+        x[i] = y[i] / D[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), 0)
+    return ca.vertcat(*x)
 
 
 @lru_cache(maxsize=32)
