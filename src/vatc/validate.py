@@ -76,6 +76,8 @@ def numbers(
     one-element array, or for ``size`` equal elements when ``scalar_ok``."""
     adjective = "positive " if positive else "non-negative " if nonneg else ""
     what = f"an array of {size} {adjective}finite numbers"
+    if scalar_ok:
+        what = f"a number or {what}"
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         if size == 1 or scalar_ok:
             value = [value] * size

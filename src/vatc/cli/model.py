@@ -86,6 +86,7 @@ def check(
     absolute angles, theta = [m2]) the printed Phi_d and Lambda of section 3 are compared
     with the derived ones, term by term. Exit 1 if a model check fails.
     """
+    from vatc.model import ArmDescription
     from vatc.model.checks import run_checks
     from vatc.model.dynamics import ManipulatorModel
     from vatc.model.printed_regressor import compare_printed, is_paper_form, length_variant
@@ -96,7 +97,7 @@ def check(
     manipulator = ManipulatorModel(sc.model)
     results = run_checks(manipulator, samples=n_samples, seed=seed_value)
     comparisons = []
-    if is_paper_form(sc.model):
+    if isinstance(sc.model, ArmDescription) and is_paper_form(sc.model):
         comparisons = [compare_printed(sc.model), compare_printed(length_variant(sc.model))]
     all_hold = all(r.holds for r in results)
     if as_json:

@@ -17,9 +17,15 @@ def scenario() -> None:
 @click.option("--json", "as_json", is_flag=True, help="Print the scenarios as JSON.")
 def list_scenarios(as_json: bool) -> None:
     """List the scenarios shipped with vatc."""
+    from vatc.errors import VatcInputError
     from vatc.scenarios import load_scenario, shipped_names
 
-    scenarios = [load_scenario(name) for name in shipped_names()]
+    scenarios, unavailable = [], {}
+    for name in shipped_names():
+        try:
+            scenarios.append(load_scenario(name))
+        except VatcInputError as err:  # e.g. a URDF robot whose package is not installed
+            unavailable[name] = str(err)
     if as_json:
         echo_json(
             {
@@ -34,11 +40,13 @@ def list_scenarios(as_json: bool) -> None:
                         "step": sc.step,
                     }
                     for sc in scenarios
-                ]
+                ],
+                "unavailable": unavailable,
             }
         )
         return
     rows = [[sc.name, sc.description] for sc in scenarios]
+    rows += [[name, f"(unavailable here: {why})"] for name, why in unavailable.items()]
     click.echo(text_table(["scenario", "description"], rows))
 
 

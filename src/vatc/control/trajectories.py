@@ -6,6 +6,9 @@ differences.
 
 - ``sine_cosine``: q_d,i = A_i sin(ω t + φ_i) with φ = (0, π/2, 0, π/2, ...), i.e. the paper's
   q_d = (A sin ωt, A cos ωt) for two joints (docs/errata.md).
+- ``sine``: one sine per joint, q_d,i = o_i + A_i sin(ω_i t + φ_i), with the amplitude A,
+  offset o, angular frequency ω (rad/s) and phase φ (rad) each a number (every joint) or a
+  vector of n; for the arms of any n (e.g. about a URDF arm's home pose o).
 - ``setpoint``: a constant q_d.
 - ``quintic``: a rest-to-rest quintic move from ``q_start`` to ``q_end`` over ``duration``
   seconds, starting at ``start_time``, holding the end point afterwards.
@@ -24,9 +27,11 @@ import numpy as np
 from vatc.errors import VatcInputError
 from vatc.validate import number, numbers
 
-KINDS = ("sine_cosine", "setpoint", "quintic")
+KINDS = ("sine_cosine", "sine", "setpoint", "quintic")
+_SINE_DEFAULTS = {"offset": 0.0, "phase": 0.0}
 _KEYS = {
     "sine_cosine": {"kind", "amplitude", "omega"},
+    "sine": {"kind", "amplitude", "omega", "offset", "phase"},
     "setpoint": {"kind", "q"},
     "quintic": {"kind", "q_start", "q_end", "duration", "start_time"},
 }
@@ -48,6 +53,26 @@ class Trajectory:
         amp = numbers(amplitude, "trajectory.amplitude", n, scalar_ok=True)
         omega = number(omega, "trajectory.omega", nonneg=True)
         return cls("sine_cosine", n, (("amplitude", amp), ("omega", omega)))
+
+    @classmethod
+    def sine(
+        cls,
+        amplitude: float | Sequence[float],
+        omega: float | Sequence[float],
+        n: int,
+        offset: float | Sequence[float] = 0.0,
+        phase: float | Sequence[float] = 0.0,
+    ) -> Trajectory:
+        """q_d,i = o_i + A_i sin(ω_i t + φ_i); each of A, ω, o, φ a number or n numbers."""
+        values = {
+            "amplitude": numbers(amplitude, "trajectory.amplitude", n, scalar_ok=True),
+            "offset": numbers(offset, "trajectory.offset", n, scalar_ok=True),
+            "omega": numbers(omega, "trajectory.omega", n, scalar_ok=True),
+            "phase": numbers(phase, "trajectory.phase", n, scalar_ok=True),
+        }
+        for w in values["omega"]:
+            number(w, "trajectory.omega", nonneg=True)
+        return cls("sine", n, tuple(sorted(values.items())))
 
     @classmethod
     def setpoint(cls, q: Sequence[float]) -> Trajectory:
@@ -89,12 +114,15 @@ class Trajectory:
                 raise VatcInputError(
                     f"trajectory.{key}", f"one of {', '.join(sorted(_KEYS[kind]))}", key
                 )
-        for key in _KEYS[kind] - {"kind", "start_time"}:
+        for key in _KEYS[kind] - {"kind", "start_time", *_SINE_DEFAULTS}:
             if key not in data:
                 raise VatcInputError(f"trajectory.{key}", "a value (missing)")
         # One constructor per kind builds the params tuple; here only the size n is imposed.
         if kind == "sine_cosine":
             return cls.sine_cosine(data["amplitude"], data["omega"], n)
+        if kind == "sine":
+            extra = {k: data.get(k, v) for k, v in _SINE_DEFAULTS.items()}
+            return cls.sine(data["amplitude"], data["omega"], n, **extra)
         if kind == "setpoint":
             return cls.setpoint(numbers(data["q"], "trajectory.q", n))
         return cls.quintic(
@@ -123,6 +151,13 @@ class Trajectory:
             return ca.vertcat(
                 *[
                     amp[i] * ca.sin(omega * t + (math.pi / 2 if i % 2 else 0.0))
+                    for i in range(self.n)
+                ]
+            )
+        if self.kind == "sine":
+            return ca.vertcat(
+                *[
+                    p["offset"][i] + p["amplitude"][i] * ca.sin(p["omega"][i] * t + p["phase"][i])
                     for i in range(self.n)
                 ]
             )

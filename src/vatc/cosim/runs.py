@@ -66,7 +66,12 @@ def record_runs(
         for _, scenario in runs:
             masters.append(Master(scenario, controller, plant, step=step, order=order))
         model = masters[0].model
-        bp = traces.blueprint([label for label, _ in runs], model.n, traces.reach(model))
+        bp = traces.blueprint(
+            [label for label, _ in runs],
+            model.n,
+            traces.reach(model),
+            spatial=traces.is_spatial(model),
+        )
         recording = traces.Recording(
             rrd=rrd,
             spawn=spawn,

@@ -28,7 +28,7 @@ import casadi as ca
 
 from vatc.control import AdaptiveLaw, Trajectory, lambda_expression
 from vatc.model import ManipulatorModel, model_of
-from vatc.model.description import ArmDescription
+from vatc.model.spatial import Arm
 
 #: The controller's input blocks: its outputs can depend on them at the same instant.
 FEEDTHROUGH_INPUTS = "q dq q_ref dq_ref ddq_ref".split()
@@ -186,7 +186,7 @@ class ControllerFunctions:
 class PlantFunctions:
     """The plant FMU's dynamics for one arm (true parameters as inputs, by name)."""
 
-    description: ArmDescription
+    description: Arm
 
     @cached_property
     def model(self) -> ManipulatorModel:

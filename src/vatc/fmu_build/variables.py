@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from vatc import __version__
@@ -19,6 +20,7 @@ from vatc.control.schedules import KINDS as LAMBDA_KINDS
 from vatc.errors import VatcInputError
 from vatc.fmu_build.names import MAX_IDENTIFIER, c_identifier, xml_text
 from vatc.model.description import ArmDescription
+from vatc.model.spatial import Arm, spatial_parameter_info
 from vatc.scenarios import Scenario
 
 #: FMI unit name -> SI base-unit exponents (FMI 2.0 section 2.2.2).
@@ -181,22 +183,36 @@ def _integration(start: int, max_step: float, of_what: str) -> list[Variable]:
     ]
 
 
-def _parameter(name: str, value: float, role: str) -> Variable:
+def _unit_text(name: str) -> tuple[str, str, float | None]:
+    """(unit, text, physical minimum) of a parameter: a planar arm's names, or a URDF body's
+    ``mc{k}_x``, ``I{k}_zz`` (no bound: first moments and products of inertia take any sign)."""
+    spatial = spatial_parameter_info(name)
+    if spatial is not None:
+        return (*spatial, None)
     field_name = name.rstrip("0123456789")
     i = name[len(field_name) :]
+    return (
+        PARAMETER_UNITS[field_name],
+        PARAMETER_TEXT[field_name].format(i=i),
+        PARAMETER_MIN.get(field_name),
+    )
+
+
+def _parameter(name: str, value: float, role: str) -> Variable:
+    unit, text, minimum = _unit_text(name)
     return _scalar(
         name,
         type="Real",
         causality="parameter",
         start=float(value),
-        unit=PARAMETER_UNITS[field_name],
-        minimum=PARAMETER_MIN.get(field_name),
-        description=f"{PARAMETER_TEXT[field_name].format(i=i)} ({role})",
+        unit=unit,
+        minimum=minimum,
+        description=f"{text} ({role})",
     )
 
 
 def _theta_units(model: ArmDescription) -> list[str]:
-    return [PARAMETER_UNITS[p.rstrip("0123456789")] for p in model.unknown]
+    return [_unit_text(p)[0] for p in model.unknown]
 
 
 def _numbered(variables: list[Variable]) -> list[Variable]:
@@ -356,7 +372,11 @@ def plant_spec(
         model_identifier=model_identifiers(scenario, model_identifier)["plant"],
         model_name=xml_text(f"vatc plant ({scenario.name})"),
         description=xml_text(
-            f"Planar {n}-link manipulator {truth.name}: Lagrangian dynamics, "
+            f"Spatial {n}-joint manipulator {truth.name} from URDF {Path(truth.urdf).name} "
+            f"({truth.base_link} to {truth.tip_link}): Lagrangian dynamics, gravity "
+            f"{truth.gravity} m/s2 along -z of the URDF root"
+            if getattr(truth, "spatial", False)
+            else f"Planar {n}-link manipulator {truth.name}: Lagrangian dynamics, "
             f"gravity {truth.gravity} m/s2 at {math.degrees(truth.gravity_angle):g} deg, "
             f"{truth.angles} angles"
         ),
@@ -394,7 +414,7 @@ def model_identifiers(scenario: Scenario, base: str | None = None) -> dict[str, 
     return {role: f"{base}_{role}" for role in ROLES}
 
 
-def arm_structure(arm: ArmDescription) -> dict[str, Any]:
+def arm_structure(arm: Arm) -> dict[str, Any]:
     """What of ``arm`` is compiled into an FMU's equations (not settable as a parameter)."""
     return {
         "n": arm.n,
@@ -403,6 +423,12 @@ def arm_structure(arm: ArmDescription) -> dict[str, Any]:
         "gravity_angle": float(arm.gravity_angle),
         "unknown": list(arm.unknown),
         "parameters": list(arm.parameter_names()),
+        # a URDF arm: its chain (the kinematics are compiled in)
+        **(
+            {"urdf": Path(arm.urdf).name, "chain": [arm.base_link, arm.tip_link]}
+            if getattr(arm, "spatial", False)
+            else {}
+        ),
     }
 
 

@@ -1,4 +1,9 @@
-"""CasADi symbolic dynamics of a planar serial arm, derived from its Lagrangian.
+"""CasADi symbolic dynamics of a serial arm, derived from its Lagrangian.
+
+A planar arm (:class:`ArmDescription`, derivation below) or a spatial arm of revolute joints
+from a URDF (:class:`~vatc.model.spatial.SpatialArmDescription`: M(q) and P(q) from
+:mod:`vatc.model.spatial`, τ by its recursive Newton–Euler algorithm); C by the Christoffel
+symbols of M and g = ∂P/∂q for both.
 
 This is the one symbolic source of truth of vatc: the simulator, the verifier and the FMUs
 all call the :class:`casadi.Function` objects built here.
@@ -28,6 +33,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -35,6 +41,8 @@ from numpy.typing import ArrayLike
 
 from vatc.errors import VatcInputError
 from vatc.model.description import ArmDescription
+from vatc.model.spatial import SpatialArmDescription, mass_matrix_and_potential
+from vatc.model.spatial import inverse_dynamics as spatial_inverse_dynamics
 
 
 @dataclass(frozen=True)
@@ -67,7 +75,7 @@ class ManipulatorModel:
     ========================  ===========================================  ==========
     """
 
-    def __init__(self, description: ArmDescription):
+    def __init__(self, description: ArmDescription | SpatialArmDescription):
         self.description = description
         self.n = description.n
         self.n_theta = description.n_theta
@@ -99,6 +107,7 @@ class ManipulatorModel:
         Base symbols for a link parametrised by them, else expressions of m, lc, I.
         """
         p = self._sym.params
+        assert isinstance(self.description, ArmDescription)  # a planar arm's links
         if i in self.description.base_links():
             return {f: p[f"{f}{i}"] for f in ("m", "l", "mlc", "J")}
         m, lc = p[f"m{i}"], p[f"lc{i}"]
@@ -115,7 +124,8 @@ class ManipulatorModel:
         return phis
 
     # -- derivation ----------------------------------------------------------------------
-    def _derive(self) -> None:
+    def _planar_energies(self) -> tuple[ca.SX, ca.SX]:
+        """M(q) (= ∂²T/∂q̇²) and P(q) of a planar arm, in its linear parameters."""
         s = self._sym
         n = self.n
         q, dq = s.q, s.dq
@@ -145,6 +155,16 @@ class ManipulatorModel:
 
         M = ca.hessian(kinetic, dq)[0]
         M = ca.substitute(M, dq, ca.SX.zeros(n))  # T is quadratic in q̇: M does not depend on it
+        return M, potential
+
+    def _derive(self) -> None:
+        s = self._sym
+        n = self.n
+        q, dq = s.q, s.dq
+        if isinstance(self.description, SpatialArmDescription):
+            M, potential = mass_matrix_and_potential(self.description, q, s.params)
+        else:
+            M, potential = self._planar_energies()
         dM = [ca.reshape(ca.jacobian(ca.vec(M), q[i]), n, n) for i in range(n)]  # ∂M/∂q_i
         C = ca.SX.zeros(n, n)
         for k in range(n):
@@ -168,7 +188,7 @@ class ManipulatorModel:
             "mass_matrix_dot", [q, dq, th, th0], [Mdot], ["q", "dq", "theta", "theta0"], ["dM"]
         )
         ddq = ca.SX.sym("ddq", n)
-        tau = ca.mtimes(M, ddq) + ca.mtimes(C, dq) + g
+        tau = self._tau(q, dq, ddq)
         self.inverse_dynamics = ca.Function(
             "inverse_dynamics",
             [q, dq, ddq, th, th0],
@@ -177,7 +197,7 @@ class ManipulatorModel:
             ["tau"],
         )
         tau_in = ca.SX.sym("tau", n)
-        acc = ca.solve(M, tau_in - ca.mtimes(C, dq) - g)
+        acc = ldl_solve(M, tau_in - self._tau(q, dq, ca.SX.zeros(n)))
         self.forward_dynamics = ca.Function(
             "forward_dynamics",
             [q, dq, tau_in, th, th0],
@@ -187,11 +207,24 @@ class ManipulatorModel:
         )
         self._derive_regressor()
 
+    def _tau(self, q: ca.SX, dq: ca.SX, ddq: ca.SX) -> ca.SX:
+        """τ = M(q) q̈ + C(q, q̇) q̇ + g(q) as an expression of the given symbols.
+
+        Planar arms: from the derived M, C (Christoffel) and g. Spatial arms: the same vector
+        by the recursive Newton–Euler algorithm (:func:`vatc.model.spatial.inverse_dynamics`),
+        O(n) instead of O(n³) operations.
+        """
+        if isinstance(self.description, SpatialArmDescription):
+            return spatial_inverse_dynamics(self.description, q, dq, ddq, self._sym.params)
+        s = self._sym
+        C = ca.substitute(self._C, s.dq, dq)
+        return ca.mtimes(self._M, ddq) + ca.mtimes(C, dq) + self._g
+
     def _derive_regressor(self) -> None:
         """P5, eq. (9): Φ = ∂τ/∂θ and Λ = τ|θ=0, with a check that τ is linear in θ."""
         s = self._sym
         v, w, q = s.v, s.w, s.q
-        tau = ca.mtimes(self._M, v) + ca.mtimes(ca.substitute(self._C, s.dq, w), w) + self._g
+        tau = self._tau(q, w, v)
         phi = ca.jacobian(tau, s.theta)
         unknown = self.description.unknown
         if ca.depends_on(phi, s.theta):
@@ -279,8 +312,30 @@ class ManipulatorModel:
         }
 
 
+def ldl_solve(M: ca.SX, b: ca.SX) -> ca.SX:
+    """x with M x = b for a symmetric positive definite M (P2), by M = L D Lᵀ unrolled in SX.
+
+    No pivoting is needed for an SPD matrix; n³/6 products instead of the QR of ``ca.solve``
+    (for the Panda's 7×7 M: 245 instructions on top of M against 819).
+    """
+    n = M.shape[0]
+    L: list[list[Any]] = [[None] * n for _ in range(n)]
+    D: list[Any] = [None] * n
+    for j in range(n):
+        D[j] = M[j, j] - sum((L[j][k] ** 2 * D[k] for k in range(j)), 0)
+        for i in range(j + 1, n):
+            L[i][j] = (M[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)), 0)) / D[j]
+    y: list[Any] = [None] * n
+    for i in range(n):
+        y[i] = b[i] - sum((L[i][k] * y[k] for k in range(i)), 0)
+    x: list[Any] = [None] * n
+    for i in range(n - 1, -1, -1):
+        x[i] = y[i] / D[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), 0)
+    return ca.vertcat(*x)
+
+
 @lru_cache(maxsize=32)
-def model_of(description: ArmDescription) -> ManipulatorModel:
+def model_of(description: ArmDescription | SpatialArmDescription) -> ManipulatorModel:
     """The :class:`ManipulatorModel` of ``description``, derived once per process.
 
     The derivation is deterministic and the model is never changed after it, so every stage

@@ -15,6 +15,7 @@ from vatc.control.trajectories import Trajectory
 from vatc.errors import VatcInputError
 from vatc.model.description import ArmDescription
 from vatc.model.dynamics import model_of
+from vatc.model.spatial import SpatialArmDescription, arm_from_mapping
 from vatc.scenarios.files import shipped_names
 from vatc.scenarios.scenario import PlantDeviation, Scenario, step_count
 from vatc.validate import number, numbers, shallow
@@ -70,6 +71,12 @@ def scenario_name(data: Mapping, source: str) -> str:
     return name
 
 
+def _folder(source: str) -> Path | None:
+    """The folder a scenario's relative paths (``[model] urdf``) are taken from."""
+    path = Path(source)
+    return path.parent if path.is_file() else None
+
+
 def _table(data: Mapping, key: str, allowed: set[str]) -> Mapping:
     table = data.get(key)
     if not isinstance(table, Mapping):
@@ -101,7 +108,7 @@ def _validate(data: Mapping, source: str) -> Scenario:
     for key in _REQUIRED:
         if key not in data:
             raise VatcInputError(key, "a value (missing)")
-    model = ArmDescription.from_mapping(data["model"])
+    model = arm_from_mapping(data["model"], relative_to=_folder(source))
     n, l = model.n, model.n_theta  # every cheap check first: the model is derived last
     trajectory = Trajectory.from_mapping(data["trajectory"], n)
     gains = _table(data, "gains", {"kp", "kv", "alpha", "gamma"})
@@ -146,7 +153,7 @@ def _validate(data: Mapping, source: str) -> Scenario:
     return scenario
 
 
-def _parse_plant(table: Mapping, model: ArmDescription) -> PlantDeviation:
+def _parse_plant(table: Mapping, model: ArmDescription | SpatialArmDescription) -> PlantDeviation:
     if not isinstance(table, Mapping):
         raise VatcInputError("plant", "a table", table)
     for k in table:

@@ -12,6 +12,7 @@ from vatc.control.schedules import LambdaSchedule
 from vatc.control.trajectories import Trajectory
 from vatc.errors import VatcInputError
 from vatc.model.description import ArmDescription
+from vatc.model.spatial import SpatialArmDescription
 
 
 @dataclass(frozen=True)
@@ -36,7 +37,7 @@ class Scenario:
     """One run of the closed loop. Field names follow the paper's symbols."""
 
     name: str
-    model: ArmDescription
+    model: ArmDescription | SpatialArmDescription
     trajectory: Trajectory
     kp: float
     kv: float
@@ -57,7 +58,7 @@ class Scenario:
         """A copy with some fields changed (``dataclasses.replace``)."""
         return dataclasses.replace(self, **changes)
 
-    def plant_model(self) -> ArmDescription:
+    def plant_model(self) -> ArmDescription | SpatialArmDescription:
         """The true plant: the model with ``[plant].parameters`` applied."""
         if not self.plant.parameters:
             return self.model

@@ -44,6 +44,7 @@ from vatc.control import AdaptiveLaw, LambdaSchedule, Trajectory
 from vatc.errors import VatcInputError
 from vatc.interrupts import reraise
 from vatc.model import ArmDescription, model_of
+from vatc.model.spatial import Arm
 from vatc.scenarios import Scenario
 from vatc.simulation.divergence import first_divergence
 from vatc.simulation.results import SimulationResult
@@ -119,7 +120,7 @@ def closed_loop(scenario: Scenario) -> ClosedLoop:
     return _closed_loop(scenario.model, _structure(scenario.model, plant), scenario.trajectory)
 
 
-def _structure(model: ArmDescription, plant: ArmDescription) -> ArmDescription:
+def _structure(model: Arm, plant: Arm) -> Arm:
     """The plant's structure: ``model`` itself when the plant differs from it only in the values
     of parameters (which reach the loop through p), so a Monte-Carlo over the true plant's
     parameters builds one loop, not one per draw."""
