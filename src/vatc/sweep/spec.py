@@ -54,8 +54,11 @@ from pathlib import Path
 from vatc.errors import VatcInputError
 from vatc.scenarios import scenario_text
 from vatc.scenarios import shipped_names as shipped_scenarios
+from vatc.scenarios.files import shipped_in, toml_text
 from vatc.scenarios.overrides import check_key
 from vatc.simulation.metrics import METRIC_KEYS
+
+_SPECS = resources.files("vatc.sweep").joinpath("specs")
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -161,27 +164,12 @@ class SweepSpec:
 
 def shipped_names() -> list[str]:
     """Names of the sweep specs shipped inside the package."""
-    folder = resources.files("vatc.sweep").joinpath("specs")
-    return sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return shipped_in(_SPECS)
 
 
 def spec_text(name_or_path: str) -> tuple[str, str, Path | None]:
     """(source label, TOML text, folder of the file or None if shipped)."""
-    if name_or_path in shipped_names():
-        shipped = resources.files("vatc.sweep").joinpath("specs").joinpath(f"{name_or_path}.toml")
-        text = shipped.read_text()
-        return name_or_path, text, None
-    path = Path(name_or_path)
-    if not path.is_file():
-        raise VatcInputError(
-            "spec",
-            f"a shipped sweep ({', '.join(shipped_names())}) or the path of a TOML file",
-            name_or_path,
-        )
-    try:
-        return str(path), path.read_text(encoding="utf-8"), path.resolve().parent
-    except (OSError, UnicodeDecodeError) as err:
-        raise VatcInputError("spec", "a readable UTF-8 TOML file", str(err), str(path)) from None
+    return toml_text(name_or_path, _SPECS, "spec", "sweep")
 
 
 def load_spec(name_or_path: str) -> SweepSpec:
