@@ -8,8 +8,10 @@ with ``dashboard=False``. Every socket the cluster opens is on 127.0.0.1. With a
 (``tcp://host:port``) it submits to that scheduler and its workers (started with
 ``dask scheduler`` and ``dask worker``), which must have vatc installed.
 
-Points are submitted as they are expanded, at most ``WINDOW_PER_WORKER`` per worker in
-flight, so a sweep of 10⁶ points holds only its window in memory. Each finished point is
+Points are submitted as they are expanded, at most ``WINDOW_PER_WORKER`` tasks per worker
+in flight, so a sweep of 10⁶ points holds only its window in memory; a task runs one point
+at first, then as many as take about ``TASK_SECONDS`` (:class:`Batching`), so that short
+points are not dominated by the scheduler's cost per task. Each finished point is
 handed to the :class:`vatc.sweep.results.ResultStore`, which writes it within
 ``FLUSH_SECONDS``. A worker that dies takes its running point with it: the scheduler
 reschedules that point on another worker (up to ``distributed.scheduler.allowed-failures``
@@ -31,13 +33,38 @@ from typing import TYPE_CHECKING
 from vatc.errors import VatcInputError
 from vatc.sweep.points import draw_table, expand
 from vatc.sweep.results import ResultStore
-from vatc.sweep.run import run_point
+from vatc.sweep.run import run_points
 from vatc.sweep.spec import SweepSpec
 
 if TYPE_CHECKING:
     from dask.distributed import Client
 
 WINDOW_PER_WORKER = 16
+#: points of one task are grouped until a task takes about this long (s): Dask's own cost per
+#: task (~10 ms here) then stays small against short points (a paper run takes ~20 ms)
+TASK_SECONDS = 0.25
+MAX_BATCH = 32
+
+
+class Batching:
+    """How many points go into one task: one while nothing is known, then as many as fill
+    :data:`TASK_SECONDS` at the mean wall time seen so far (at most :data:`MAX_BATCH`)."""
+
+    def __init__(self, workers: int) -> None:
+        self.workers = max(workers, 1)
+        self.size = 1
+        self._seconds = 0.0
+        self._count = 0
+
+    def observe(self, wall_time: float | None) -> None:
+        if wall_time is None:
+            return
+        self._seconds += float(wall_time)
+        self._count += 1
+        mean = self._seconds / self._count
+        self.size = max(1, min(MAX_BATCH, int(TASK_SECONDS / max(mean, 1e-6))))
+
+
 CONNECT_TIMEOUT = "10s"
 WORKER_TIMEOUT = 60  # s to wait for a first worker of an existing scheduler
 
@@ -144,45 +171,57 @@ def run_sweep(
             progress(summary, "started")
         window = WINDOW_PER_WORKER * max(summary.workers, 1)
         pending = iter(expand(spec))
-        futures = {}
+        futures: dict = {}
+        batch = Batching(summary.workers)
 
         def submit() -> bool:
+            points = []
             for point in pending:
                 if point.hash in done:
                     summary.skipped += 1
                     continue
-                future = client.submit(
-                    run_point,
-                    point.payload(),
-                    key=f"vatc-point-{point.index}-{point.hash[:12]}",
-                    pure=False,
-                    retries=retries,
-                )
-                futures[future.key] = point
-                queue.add(future)
-                return True
-            return False
+                points.append(point)
+                if len(points) >= batch.size:
+                    break
+            if not points:
+                return False
+            first = points[0]
+            future = client.submit(
+                run_points,
+                [p.payload() for p in points],
+                key=f"vatc-points-{first.index}-{len(points)}-{first.hash[:12]}",
+                pure=False,
+                retries=retries,
+            )
+            futures[future.key] = points
+            queue.add(future)
+            return True
 
         queue = as_completed([])
         for _ in range(window):
             if not submit():
                 break
         for future in queue:
-            point = futures.pop(future.key)
+            points = futures.pop(future.key)
             try:
-                row = future.result()
+                rows = future.result()
             except Exception as err:  # the worker died too often, or Dask failed it
-                row = {
-                    "point": point.index,
-                    "hash": point.hash,
-                    **point.values,
-                    "status": "error",
-                    "reason": f"{type(err).__name__}: {err}"[:300],
-                    "wall_time": None,
-                    "worker": "",
-                }
-            store.add(row)
-            summary.counts[row["status"]] = summary.counts.get(row["status"], 0) + 1
+                rows = [
+                    {
+                        "point": point.index,
+                        "hash": point.hash,
+                        **point.values,
+                        "status": "error",
+                        "reason": f"{type(err).__name__}: {err}"[:300],
+                        "wall_time": None,
+                        "worker": "",
+                    }
+                    for point in points
+                ]
+            for row in rows:
+                store.add(row)
+                summary.counts[row["status"]] = summary.counts.get(row["status"], 0) + 1
+                batch.observe(row.get("wall_time"))
             summary.seconds = time.perf_counter() - started
             if progress:
                 progress(summary, "point")

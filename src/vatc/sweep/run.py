@@ -25,7 +25,7 @@ import math
 import os
 import socket
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from vatc.errors import VatcInputError
@@ -46,6 +46,11 @@ def verify_columns(parts: list[str], metrics: list[str] | None) -> list[str]:
     if "lyapunov" in parts:
         columns += ["lyapunov.counterexample"]
     return columns if metrics is None else [c for c in columns if c in metrics]
+
+
+def run_points(payloads: Sequence[Mapping]) -> list[dict]:
+    """The rows of several points, in order (one Dask task: see ``driver.Batching``)."""
+    return [run_point(payload) for payload in payloads]
 
 
 def run_point(payload: Mapping) -> dict:
