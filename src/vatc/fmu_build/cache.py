@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from vatc.errors import VatcInputError
+from vatc.outputs import temporary
 from vatc.scenarios import Scenario
 
 ENV = "VATC_CACHE_DIR"
@@ -168,7 +169,8 @@ def cached_fmus(
     if entry.exists():
         _discard(entry)
     work = Path(tempfile.mkdtemp(prefix=f".build-{key[:16]}-", dir=folder))
-    try:
+    # registered: removed on any exit, a second Ctrl-C's hard exit included
+    with temporary(work):
         built = build_fmus(scenario, work)
         files = {"controller": built.controller, "plant": built.plant}
         for role, path in files.items():
@@ -185,6 +187,4 @@ def cached_fmus(
         except OSError:
             if not _valid(entry, key):
                 raise
-    finally:
-        shutil.rmtree(work, ignore_errors=True)
     return paths, True
