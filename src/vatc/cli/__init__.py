@@ -143,8 +143,9 @@ def main() -> None:
     """vatc: variant adaptive tracking control of robot manipulators.
 
     Verify the stability conditions of the controller (11)-(12) for a scenario, simulate it,
-    compare it with the traditional adaptive law, export controller and plant as FMI 2.0
-    co-simulation FMUs, and co-simulate them with traces in rerun.
+    compare it with the traditional adaptive law, export controller and plant as FMI 2.0 and
+    3.0 co-simulation FMUs, co-simulate them with traces in rerun, and sweep any scenario
+    key over grids or Monte-Carlo draws on Dask.
 
     SCENARIO arguments take a shipped name (vatc scenario list) or a TOML file; the
     default is the paper's numeric example; --set KEY=VALUE changes any key of it (e.g.
