@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 
 from vatc.control import Trajectory
 from vatc.model import ArmDescription, Link, ManipulatorModel, paper_arm
+from vatc.verification import intervals as iv
 from vatc.verification import matrix_bounds as mb
 from vatc.verification.constants import (
     Budget,
@@ -173,6 +175,8 @@ def test_eigenbasis_bound_holds_for_every_perturbation():
         e = np.abs(rng.standard_normal((n, n))) * 10.0 ** rng.uniform(-4, 0)
         e = 0.5 * (e + e.T)
         bound = mb.eigenbasis_bound(a[None], e[None])[0]
+        assert bound <= mb.eigenbasis_bound(a[None], e[None], weyl=False)[0] + 1e-15
+        bound = max(bound, mb.eigenbasis_bound(a[None], e[None], weyl=True)[0])
         for _ in range(200):
             r = rng.uniform(-1, 1, (n, n)) * e
             r = 0.5 * (r + r.T)
@@ -241,7 +245,63 @@ def test_unconverged_lower_bound_stays_a_lower_bound():
     assert c.certified <= dense
 
 
+def _four_link() -> ManipulatorModel:
+    links = tuple(Link.uniform_rod(m, l) for m, l in ((5, 0.6), (3, 0.5), (2, 0.4), (1, 0.3)))
+    return ManipulatorModel(ArmDescription(links=links, unknown=("m4",)))
+
+
+def _dense_least_eigenvalue(model: ManipulatorModel, seed: int) -> float:
+    """min over q of λmin M(q): 6000 uniform points, then 4000 near the best 40 of them."""
+    rng = np.random.default_rng(seed)
+    qs = rng.uniform(-math.pi, math.pi, (6000, model.n))
+    values = np.array([np.linalg.eigvalsh(model.M(q))[0] for q in qs])
+    best = qs[np.argsort(values)[:40]]
+    near = best[rng.integers(0, 40, 4000)] + rng.normal(0.0, 0.05, (4000, model.n))
+    return float(min(values.min(), min(np.linalg.eigvalsh(model.M(q))[0] for q in near)))
+
+
+@pytest.mark.parametrize("arm", ["3-absolute", "3-relative", "4-absolute"])
+def test_lambda_m_q_box_below_dense_minimum(arm):
+    """λm{M} by the q-box method (second-order remainder, eigenbasis bound, q ↦ −q):
+    converged at the default budget, ≤ a dense sampled minimum and within 2 % of it."""
+    model = _four_link() if arm == "4-absolute" else _three_link(arm.split("-")[1])
+    matrix = matrix_objectives(model)["lambda_m"]
+    c = certify_matrix(
+        matrix, objectives(model)["lambda_m"], rtol=1e-2, budget=Budget().boxes_for("q-box")
+    )
+    dense = _dense_least_eigenvalue(model, seed=11)
+    assert c.converged
+    assert 0 < c.certified <= dense
+    assert c.certified >= 0.98 * dense
+
+
+def test_even_in_is_structural_and_sound():
+    x, p = ca.SX.sym("x", 3), ca.SX.sym("p")
+    cases = {
+        "even": (ca.vertcat(p * ca.cos(x[0] - x[1]), ca.cos(2 * x[2]) * ca.sin(p)), True),
+        "square": ((x[0] - 3 * x[2]) ** 2, True),
+        "odd": (ca.sin(x[0] - x[1]), False),
+        "offset": (ca.cos(x[0] - x[1] + 1.0), False),
+        "parameter offset": (ca.cos(x[0] + p), False),
+        "linear output": (x[0] + ca.cos(x[1]), False),
+    }
+    rng = np.random.default_rng(2)
+    for name, (expr, expected) in cases.items():
+        f = ca.Function(name.replace(" ", "_"), [x, p], [expr])
+        assert iv.even_in(f, 0, range(3)) is expected, name
+        if expected:
+            for _ in range(20):
+                xv, pv = rng.uniform(-3, 3, 3), rng.uniform(-3, 3)
+                assert np.allclose(f(xv, pv).full(), f(-xv, pv).full(), rtol=0, atol=1e-12)
+    # the mass matrix of planar arms with absolute angles is even; ∂M (αM) is odd
+    matrices = matrix_objectives(_four_link())
+    assert iv.even_in(matrices["lambda_m"].value_fn, 0, range(4))
+    assert not iv.even_in(matrices["alpha_M"].value_fn, 0, range(4))
+    assert matrices["lambda_m"].lower[3] == 0.0  # halved by the symmetry
+    assert matrices["alpha_M"].lower[3] < 0.0
+
+
 def test_budget_parsing_and_defaults():
     assert Budget().boxes_for("exact") == 200_000
-    assert Budget().boxes_for("q-box") == 50_000
+    assert Budget().boxes_for("q-box") == 150_000
     assert Budget(boxes=7).boxes_for("q-box") == 7

@@ -95,7 +95,7 @@ def _budget(ctx: click.Context, param: click.Parameter, value: str | None) -> Bu
     callback=_budget,
     metavar="N|Ts",
     help="When a constant's search stops unconverged: N boxes per constant, or T seconds "
-    "for all of them (e.g. 30s) [default: 200000 boxes for the exact search, 50000 for "
+    "for all of them (e.g. 30s) [default: 200000 boxes for the exact search, 150000 for "
     "q-boxes]. Its bound still holds; an "
     "unconverged constant can leave a condition undecided.",
 )

@@ -166,20 +166,20 @@ class Budget:
     hold, the constants are reported as not converged.
     """
 
-    boxes: int | None = None  # None: 200 000 for the exact search, 50 000 for q-boxes
+    boxes: int | None = None  # None: 200 000 for the exact search, 150 000 for q-boxes
     seconds: float | None = None
 
     def boxes_for(self, method: str) -> int:
         """The box budget of one search (a q-box costs far more than an exact-search box)."""
         if self.boxes is not None:
             return self.boxes
-        return 200_000 if method == "exact" else 50_000
+        return 200_000 if method == "exact" else 150_000
 
     def describe(self) -> str:
         if self.seconds is not None:
             return f"{self.seconds:g} s"
         if self.boxes is None:
-            return "200000 boxes per constant (exact), 50000 (q-box)"
+            return "200000 boxes per constant (exact), 150000 (q-box)"
         return f"{self.boxes} boxes per constant"
 
     def to_json(self) -> dict:
@@ -599,6 +599,11 @@ def matrix_objectives(model: ManipulatorModel) -> dict[str, MatrixObjective]:
         f = ca.Function(f"{name}_entries", [q, b.p], [entries])
         for i in iv.invariant_coordinates(f, 0, range(n)):
             lower[i] = upper[i] = 0.0
+        # T(−q) = T(q) (planar arms with absolute angles: cosines of differences): with the
+        # box symmetric about 0 (and the fixed coordinates at 0), half of one coordinate
+        free = np.nonzero(upper > lower)[0]
+        if free.size and np.all(lower == -upper) and iv.even_in(f, 0, range(n)):
+            lower[free[-1]] = 0.0
         out[name] = MatrixObjective(
             name=name,
             x=q,

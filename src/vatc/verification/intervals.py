@@ -470,6 +470,63 @@ def invariant_coordinates(f: ca.Function, input_index: int, rows: Sequence[int])
     return _null_pivots(recorded, len(rows), rows)
 
 
+def even_in(f: ca.Function, input_index: int, rows: Sequence[int]) -> bool:
+    """Whether f(−x) = f(x) for the entries ``rows`` of input ``input_index`` (the others held).
+
+    A structural pass like :func:`invariant_coordinates`: work slots holding a linear form L·x
+    of these entries (no term free of x: an offset would break the symmetry) through +, −,
+    negation, doubling and products with constants; every other use of such a slot must be
+    cos, a square or an absolute value (even functions), whose results — and anything
+    computed from them — are even in x. Any other use (sin of a form, a form plus an x-free
+    term, a form reaching an output) answers False: the check is sufficient, not necessary.
+    """
+    rows = list(rows)
+    index = {r: k for k, r in enumerate(rows)}
+    status: dict[int, object] = {}  # slot -> None (even or free of x) | a form
+    consts: dict[int, float] = {}
+    even_ops = (ca.OP_COS, ca.OP_SQ, ca.OP_FABS)
+    for k in range(f.n_instructions()):
+        op = f.instruction_id(k)
+        ins = list(f.instruction_input(k))
+        outs = list(f.instruction_output(k))
+        if op == ca.OP_OUTPUT:
+            if status.get(ins[0]) is not None:
+                return False
+            continue
+        out = outs[0]
+        new: object = None
+        if op == ca.OP_CONST:
+            consts[out] = float(f.instruction_constant(k))
+        elif op == ca.OP_INPUT:
+            if ins[0] == input_index and ins[1] in index:
+                new = tuple(int(j == index[ins[1]]) for j in range(len(rows)))
+        elif op in (ca.OP_NEG, ca.OP_TWICE, ca.OP_ASSIGN):
+            a = status.get(ins[0])
+            factor = {ca.OP_NEG: -1, ca.OP_TWICE: 2, ca.OP_ASSIGN: 1}[op]
+            new = tuple(factor * x for x in a) if isinstance(a, tuple) else None
+        elif len(ins) == 2:
+            a, b = status.get(ins[0]), status.get(ins[1])
+            if isinstance(a, tuple) or isinstance(b, tuple):
+                if op in (ca.OP_ADD, ca.OP_SUB) and isinstance(a, tuple) and isinstance(b, tuple):
+                    sign = 1 if op == ca.OP_ADD else -1
+                    new = tuple(x + sign * y for x, y in zip(a, b, strict=False))
+                elif op == ca.OP_MUL:
+                    form, other = (a, ins[1]) if isinstance(a, tuple) else (b, ins[0])
+                    if other not in consts or status.get(other) is not None:
+                        return False
+                    new = tuple(consts[other] * x for x in form)  # type: ignore[union-attr]
+                else:
+                    return False
+        else:
+            a = status.get(ins[0]) if ins else None
+            if isinstance(a, tuple) and op not in even_ops:
+                return False
+        if op != ca.OP_CONST:
+            consts.pop(out, None)
+        status[out] = new
+    return True
+
+
 def _null_pivots(forms: list[tuple], n: int, rows: list[int]) -> list[int]:
     """Pivot coordinates of the null space of the forms (exact Gaussian elimination)."""
     matrix = [list(r) for r in {tuple(r) for r in forms} if any(r)]

@@ -21,8 +21,10 @@ grows by n − 1 dimensions per unit vector.
 Bound on a box Q = c ± r. Each entry of T is expanded about the centre,
 T(c + δ) = T(c) + Σ_k δ_k ∂_k T(c) + R(δ), with |R_ij(δ)| ≤ E_ij = Σ_k r_k·dev_ijk, where
 dev_ijk bounds |∂_k T_ij(ξ) − ∂_k T_ij(c)| over the box (interval enclosure of ∂_k T on Q,
-:mod:`.intervals`), so E is O(|r|²). For a matrix functional φ that is convex and
-1-Lipschitz in the spectral norm (λmax of a symmetric matrix; the spectral norm):
+:mod:`.intervals`), so E is O(|r|²); for matrices E is also bounded by the Lagrange form
+½ Σ_kl r_k r_l max|∂_kl T_ij(Q)| (interval second derivatives), the smaller taken entrywise.
+For a matrix functional φ that is convex and 1-Lipschitz in the spectral norm (λmax of a
+symmetric matrix; the spectral norm):
 
     sup_Q φ(T) ≤ max over the 2^d vertices δ ∈ {±r} of φ(T(c) + Σ δ_k ∂_k T(c)) + ‖E‖₂,
 
@@ -88,9 +90,12 @@ class MatrixObjective:
         xa = ca.vertcat(*[self.x[i] for i in np.nonzero(self.active)[0]])
         jac = ca.jacobian(self.entries, xa) if self.active.any() else ca.SX(0, 1)
         self.value_fn = ca.Function(f"{self.name}_T", [self.x, self.p], [self.entries])
-        self._tj = iv.IntervalFunction(
-            ca.Function(f"{self.name}_TJ", [self.x, self.p], [self.entries, jac])
-        )
+        outputs = [self.entries, jac]
+        # matrices: the second derivatives too (the Lagrange remainder, half the Lipschitz one)
+        self.second_order = len(self.shape) == 2 and bool(self.active.any())
+        if self.second_order:
+            outputs.append(ca.jacobian(ca.vec(jac), xa))
+        self._tj = iv.IntervalFunction(ca.Function(f"{self.name}_TJ", [self.x, self.p], outputs))
 
 
 def flatten(t: np.ndarray, rows: tuple[int, ...]) -> np.ndarray:
@@ -236,9 +241,10 @@ class _Enclosure:
         c = 0.5 * (lo + hi)
         r = np.maximum(hi - c, c - lo)[self.act]  # (d, B), rounded: c is not exactly central
         # the centres (point intervals) and the boxes in one pass of the interpreter
-        (t_lo, t_hi), (j_lo, j_hi) = self.obj._tj(
+        out = self.obj._tj(
             (np.concatenate([c, lo], axis=1), np.concatenate([c, hi], axis=1)), self.p
         )
+        (t_lo, t_hi), (j_lo, j_hi) = out[0], out[1]
         jb_lo, jb_hi = j_lo[:, b:], j_hi[:, b:]
         t_lo, t_hi, j_lo, j_hi = t_lo[:, :b], t_hi[:, :b], j_lo[:, :b], j_hi[:, :b]
         t_mid = 0.5 * (t_lo + t_hi)  # (m, B)
@@ -252,6 +258,15 @@ class _Enclosure:
         )
         dev = np.where(np.isnan(dev), np.inf, dev) + j_rad
         e = t_rad + np.einsum("kb,kmb->mb", r, dev)  # remainder bound per entry
+        if self.obj.second_order:
+            # Taylor with the Lagrange remainder: |R_ij| ≤ ½ Σ_kl r_k r_l max|∂_kl T_ij(Q)|,
+            # plus the centre's enclosure radii; rounded up (products of non-negatives)
+            h_lo, h_hi = out[2][0][:, b:], out[2][1][:, b:]
+            h = np.maximum(np.abs(h_lo), np.abs(h_hi)).reshape(d, d, m, b)
+            h = np.where(np.isnan(h), np.inf, h)
+            second = 0.5 * np.einsum("lb,kb,lkmb->mb", r, r, h)
+            e2 = (t_rad + np.einsum("kb,kmb->mb", r, j_rad) + second) * (1 + 4 * (d + 2) * _EPS)
+            e = np.minimum(e, e2)
         first = np.abs(j_mid) * r[:, None, :]  # (d, m, B): |δ_k ∂_k T|
         scale = np.abs(t_mid) + np.sum(first, axis=0)
         e_round = (d + 2) * _EPS * scale
@@ -286,12 +301,12 @@ class _Enclosure:
                     fv, ev = _dilate(fv), _dilate(ev)
                 else:
                     fv = 0.5 * (fv + np.swapaxes(fv, 1, 2))
-                ub = eigenbasis_bound(fv, ev).reshape(sel.size, nv).max(axis=1)
-                weyl = _phi(
-                    obj.functional,
-                    fv[:, : shape[0], shape[0] :] if obj.functional == "norm" else fv,
-                )
-                ub = np.minimum(ub, weyl.reshape(sel.size, nv).max(axis=1) + _norm_bound(fe))
+                ub = eigenbasis_bound(fv, ev, weyl=obj.functional == "lmax")
+                ub = ub.reshape(sel.size, nv).max(axis=1)
+                if obj.functional == "norm":  # Weyl (for λmax: inside eigenbasis_bound)
+                    weyl = _phi(obj.functional, fv[:, : shape[0], shape[0] :])
+                    weyl = weyl.reshape(sel.size, nv).max(axis=1)
+                    ub = np.minimum(ub, weyl + _norm_bound(fe))
             else:
                 vals = _phi(obj.functional, fv).reshape(sel.size, nv).max(axis=1)
                 ub = vals + _norm_bound(fe)
@@ -311,9 +326,13 @@ class _Enclosure:
 
         ∂_k φ = uᵀ ∂_k A v from the top singular (eigen) vectors u, v of the first flattening
         at the centre: the spread of the vertex values along k; dev_k drives the remainder.
+        λmax of a symmetric matrix: the widest coordinate, measured the better (λm{M} of the
+        4-link arm: 10 % fewer boxes; cg of that arm, a norm, needs ten times more with it).
         """
         if not self.d:
             return np.zeros(b, dtype=int)
+        if self.obj.functional == "lmax":
+            return self.act[np.argmax(r, axis=0)]
         rows = self.obj.flattenings[0]
         u0, v0 = _top_vectors(self.obj.functional, flatten(centre, rows))
         shape = self.obj.shape
@@ -336,7 +355,7 @@ class _Enclosure:
         return x.reshape(self.d, m, b) if self.d else np.zeros((0, m, b))
 
 
-def eigenbasis_bound(a: np.ndarray, e: np.ndarray) -> np.ndarray:
+def eigenbasis_bound(a: np.ndarray, e: np.ndarray, *, weyl: bool = False) -> np.ndarray:
     """An upper bound of λmax(A + R) over every symmetric R with |R| ≤ e (entrywise).
 
     With A = V Λ Vᵀ and B = Vᵀ(A + R)V = [[β, cᵀ], [c, D]] split at the top eigenvalue λ_t,
@@ -345,18 +364,31 @@ def eigenbasis_bound(a: np.ndarray, e: np.ndarray) -> np.ndarray:
     [|x_t|, ‖y‖]ᵀ gives λmax ≤ ½(b + d) + √(¼(b − d)² + ‖c‖²). Only the top eigenvector's
     share of R enters at first order, so this is much tighter than Weyl's λ_t + ‖e‖₂ when
     R lives where v_t is small (λm{M} of long arms: its eigenvector sits on the light distal
-    links, and the large entries of the remainder are proximal). V is orthogonal to rounding:
-    δ = ‖VᵀV − I‖_F, and (2δ + δ² + 64 n ε)·(‖A‖_F + ‖F‖_F) is added.
+    links, and the large entries of the remainder are proximal). A second, never looser
+    bound: xᵀBx ≤ |x|ᵀ(Λ + F)|x| (Λ is diagonal), so λmax ≤ λmax(Λ + F) (a non-negative
+    off-diagonal matrix, evaluated by LAPACK with the margin of :func:`_margin`); it keeps
+    the structure of the whole remainder where the split lumps the rest into ‖F_rest‖₂
+    (which the large proximal entries dominate). The least of the two is returned. V is
+    orthogonal to rounding: δ = ‖VᵀV − I‖_F, and (2δ + δ² + 64 n ε)·(‖A‖_F + ‖F‖_F) is added;
+    F is rounded up by (1 + 4nε) (two products of non-negative matrices). ``weyl``: also
+    Weyl's λ_t + ‖e‖₂ (with the margin of :func:`_margin`), from the same eigenvalues.
     """
     n = a.shape[-1]
     w, v = np.linalg.eigh(a)
     av = np.abs(v)
-    f = np.swapaxes(av, 1, 2) @ e @ av
+    f = (np.swapaxes(av, 1, 2) @ e @ av) * (1 + 4 * n * _EPS)
     top = n - 1
     beta = w[:, top] + f[:, top, top]
     c = np.sqrt(np.sum(f[:, top, :top] ** 2, axis=1))
     d = w[:, top - 1] + _norm_bound(f[:, :top, :top]) if n > 1 else beta
     bound = 0.5 * (beta + d) + np.sqrt(0.25 * (beta - d) ** 2 + c * c)
+    lf = f + w[:, :, None] * np.eye(n)
+    finite = np.all(np.isfinite(lf), axis=(1, 2))
+    lf = np.where(finite[:, None, None], lf, 0.0)
+    whole = np.where(finite, np.linalg.eigvalsh(lf)[:, -1] + _margin(lf), np.inf)
+    bound = np.minimum(bound, whole)
+    if weyl:
+        bound = np.minimum(bound, w[:, top] + _margin(a) + _norm_bound(e))
     delta = np.sqrt(np.sum((np.swapaxes(v, 1, 2) @ v - np.eye(n)) ** 2, axis=(1, 2)))
     size = np.sqrt(np.sum(a * a, axis=(1, 2))) + np.sqrt(np.sum(f * f, axis=(1, 2)))
     return (bound + (2 * delta + delta * delta + 64 * n * _EPS) * size) * (1 + 4 * _EPS)
