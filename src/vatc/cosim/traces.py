@@ -500,8 +500,10 @@ class Recording:
                     stream.disconnect()
                 except Exception:
                     _abandon(stream)
-        if self._tmp is not None and self._tmp.exists():
-            self._tmp.unlink()
+        if self._tmp is not None:
+            from vatc.outputs import discard
+
+            discard(self._tmp)  # removed and unregistered (it came from temporary_beside)
         self._tmp = None
 
     def __enter__(self) -> Recording:
