@@ -1,16 +1,18 @@
 """Cold ``vatc verify``, whole process: the paper arm and planar arms of 3, 4 and 6 links.
 
-    python benchmarks/bench_verify.py [--repeats 3] [--links 2,3,4,6] [--six-budget 60s]
+    python benchmarks/bench_verify.py [--repeats 3] [--links 2,3,4,6,3r,4r] [--six-budget '']
 
 Each run is a fresh interpreter (``python -m vatc verify SCENARIO --json -q``): imports,
 model construction, certification of the constants, conditions, the Lyapunov search and the
 reference simulation for the invariance check. The process reports its own stage timings
 and, per constant, the method, the boxes and the seconds of its search (``--json``). Arms:
 
-- n = 2: the shipped ``paper`` scenario (exact search; goal ≤ 3 s, gaps ≤ 0.1 %);
-- n = 3, 4: the shipped ``study-3link``, ``study-4link`` (uniform rods; goal < 20 s for 4);
-- n = 6: six uniform rods written to a temporary scenario here (goal < 120 s); run once,
-  with ``--budget 60s`` by default (the searches do not converge in reach: see the table).
+- 2: the shipped ``paper`` scenario (exact search; goal ≤ 3 s, gaps ≤ 0.1 %);
+- 3, 4: the shipped ``study-3link``, ``study-4link`` (uniform rods, absolute angles: the
+  planar closed forms; goal < 20 s for 4);
+- 6: six uniform rods written to a temporary scenario here (goal < 120 s);
+- 3r, 4r: the same study arms with ``--set model.angles=relative`` (the closed forms need
+  absolute angles: the q-box method), for comparison.
 
 Targets of issue 10: every constant converged, certified-to-attained gap ≤ 2 % (3, 4 links)
 and ≤ 5 % (6 links). The peer measured in the same run is the interpreter start-up
@@ -28,8 +30,8 @@ import tempfile
 import time
 from pathlib import Path
 
-GOALS = {2: 3.0, 3: 20.0, 4: 20.0, 6: 120.0}
-GAP_GOALS = {2: 0.001, 3: 0.02, 4: 0.02, 6: 0.05}
+GOALS = {"2": 3.0, "3": 20.0, "4": 20.0, "6": 120.0, "3r": 20.0, "4r": 20.0}
+GAP_GOALS = {"2": 0.001, "3": 0.02, "4": 0.02, "6": 0.05, "3r": 0.02, "4r": 0.02}
 KEYS = ("lambda_m", "lambda_M", "alpha_M", "c1", "c2", "c_g")
 
 SIX_LINKS = """
@@ -86,21 +88,24 @@ def _run(args: list[str]) -> tuple[float, str]:
     return wall, proc.stdout
 
 
-def _scenario(n: int, tmp: Path) -> str:
-    if n == 2:
-        return "paper"
-    if n in (3, 4):
-        return f"study-{n}link"
+def _scenario(arm: str, tmp: Path) -> list[str]:
+    """The scenario argument (and overrides) of arm ``arm`` (module docstring)."""
+    if arm == "2":
+        return ["paper"]
+    if arm in ("3", "4"):
+        return [f"study-{arm}link"]
+    if arm in ("3r", "4r"):
+        return [f"study-{arm[0]}link", "--set", "model.angles=relative"]
     path = tmp / "bench-6link.toml"
     path.write_text(SIX_LINKS)
-    return str(path)
+    return [str(path)]
 
 
-def measure(n: int, repeats: int, tmp: Path, six_budget: str) -> dict:
+def measure(arm: str, repeats: int, tmp: Path, six_budget: str) -> dict:
     """min over the repeats of the wall time, and the JSON of the fastest run."""
     py = sys.executable
-    verify = [py, "-m", "vatc", "verify", _scenario(n, tmp), "--json", "-q"]
-    if n == 6 and six_budget:
+    verify = [py, "-m", "vatc", "verify", *_scenario(arm, tmp), "--json", "-q"]
+    if arm == "6" and six_budget:
         verify += ["--budget", six_budget]
     best_wall, best_doc = float("inf"), None
     for _ in range(repeats):
@@ -113,18 +118,21 @@ def measure(n: int, repeats: int, tmp: Path, six_budget: str) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--links", default="2,3,4,6")
+    parser.add_argument("--links", default="2,3,4,6,3r,4r")
     parser.add_argument(
         "--six-budget",
-        default="60s",
-        help="--budget of the 6-link run ('' for the default box budget)",
+        default="",
+        help="--budget of the 6-link run (default: the default box budget)",
     )
     ns = parser.parse_args()
-    links = [int(x) for x in ns.links.split(",")]
+    links = ns.links.split(",")
     py = sys.executable
     start_up = min(_run([py, "-c", "import vatc.cli"])[0] for _ in range(ns.repeats))
     with tempfile.TemporaryDirectory() as tmp:
-        runs = {n: measure(n, 1 if n == 6 else ns.repeats, Path(tmp), ns.six_budget) for n in links}
+        runs = {
+            arm: measure(arm, 1 if arm == "6" else ns.repeats, Path(tmp), ns.six_budget)
+            for arm in links
+        }
     print(f"cold `vatc verify`, whole process, min of {ns.repeats} runs (shared machine)\n")
     print("| links | scenario | verdict | whole process (s) | goal | certification (s) |")
     print("|---|---|---|---|---|---|")

@@ -70,18 +70,26 @@ def test_verify_three_link_holds_every_constant_converged():
     doc = json.loads(res.stdout)
     assert doc["status"] == "holds" and doc["holds"] is True
     assert all(c["converged"] for c in doc["constants"].values())
-    assert {c["method"] for c in doc["constants"].values()} >= {"q-box"}
+    # planar, absolute angles: the closed forms (αM by its search over one unit vector)
+    methods = {k: c["method"] for k, c in doc["constants"].items()}
+    assert methods["alpha_M"] == "closed form, z-search"
+    assert {methods[k] for k in ("lambda_m", "lambda_M", "c1", "c2", "c_g")} == {"closed form"}
     assert all(c["status"] == "holds" for c in doc["conditions"].values())
     assert doc["sampled_data"]["status"] == "stable"
 
 
 def test_verify_four_link_fails_at_a_small_budget_without_crashing():
-    """A tiny budget: constants unconverged (valid bounds), λ1 < 0 even when attained."""
+    """A tiny budget: constants unconverged (valid bounds), λ1 < 0 even when attained.
+
+    Relative angles: the q-box method (the closed forms need absolute angles).
+    """
     res = CliRunner().invoke(
         main,
         [
             "verify",
             "study-4link",
+            "--set",
+            "model.angles=relative",
             "--json",
             "-q",
             "--samples",
@@ -97,5 +105,6 @@ def test_verify_four_link_fails_at_a_small_budget_without_crashing():
     assert doc["conditions"]["lambda1"]["status"] == "fails"
     assert doc["conditions"]["lambda1"]["margin_attained"] <= 0
     assert not doc["branch_and_bound"]["converged"]
+    assert doc["constants"]["lambda_m"]["method"] == "q-box"
     for c in doc["constants"].values():
         assert c["lower"] <= c["upper"]

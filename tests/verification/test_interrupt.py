@@ -14,7 +14,9 @@ import pytest
 def test_verify_stops_on_signal(tmp_path, sig, code):
     report = tmp_path / "r.md"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "vatc", "verify", "study-4link", "-q", "--report", str(report)],
+        # relative angles: the q-box searches, about 12 s of branch and bound
+        [sys.executable, "-m", "vatc", "verify", "study-4link", "--set", "model.angles=relative"]
+        + ["-q", "--report", str(report)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

@@ -52,16 +52,27 @@ from vatc.model import ManipulatorModel
 from vatc.verification import intervals as iv
 from vatc.verification.branch_bound import RTOL, BoundResult, Objective, maximize, polish
 from vatc.verification.matrix_bounds import (
+    EDGE,
     MatrixObjective,
     all_flattenings,
     maximize_matrix,
     sphere_angles,
+    sphere_box,
     tensor_entries,
+    unit_vector,
     unit_vectors_at,
 )
+from vatc.verification.planar_closed_form import (
+    PlanarStructure,
+    alpha_m_bound,
+    c1_bound,
+    c2_bound,
+    c_g_bound,
+    lambda_bounds,
+    planar_structure,
+)
 
-_EDGE = 1e-9  # boxes reach a little past ±π so rounding of π cannot leave a gap
-Q_LOWER, Q_UPPER = -math.pi - _EDGE, math.pi + _EDGE
+Q_LOWER, Q_UPPER = -math.pi - EDGE, math.pi + EDGE
 
 
 @dataclass
@@ -190,25 +201,6 @@ EXACT_DIMS = 4  # the exact search when its box has at most this many free coord
 N_UNITS = {"lambda_M": 1, "lambda_m": 1, "alpha_M": 1, "c1": 2, "c2": 3, "c_g": 1}
 
 
-def unit_vector(angles: ca.SX, n: int) -> ca.SX:
-    """A point of the unit sphere in R^n from n − 1 hyperspherical angles."""
-    if n == 1:
-        return ca.SX(1)
-    parts = []
-    prod = 1
-    for k in range(n - 1):
-        parts.append(prod * ca.cos(angles[k]))
-        prod = prod * ca.sin(angles[k])
-    parts.append(prod)
-    return ca.vertcat(*parts)
-
-
-def _sphere_box(n: int) -> tuple[list[float], list[float]]:
-    # every angle in [0, π]: with the last one in [0, π] instead of [0, 2π) this is half the
-    # sphere, and each point of the other half is the opposite of one of it
-    return [0.0] * (n - 1), [math.pi + _EDGE] * (n - 1)
-
-
 class _Builder:
     """Box variables (q and unit-vector angles) and the model evaluated on them."""
 
@@ -226,7 +218,7 @@ class _Builder:
         angles = [ca.SX.sym(f"phi{k}", n - 1) for k in range(n_units)]
         units = [unit_vector(a, n) for a in angles]
         expr = make(q, *units)
-        s_lo, s_hi = _sphere_box(n)
+        s_lo, s_hi = sphere_box(n)
         lower = [Q_LOWER] * n + s_lo * n_units
         upper = [Q_UPPER] * n + s_hi * n_units
         obj = Objective(
@@ -432,6 +424,70 @@ def certify_matrix(
     )
 
 
+def certify_planar(
+    structure: PlanarStructure,
+    scalar: Objective,
+    *,
+    rtol: float = RTOL,
+    budget: int = 200_000,
+    deadline: float | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> Constant:
+    """The closed forms of :mod:`.planar_closed_form` (αM: its search over one unit vector).
+
+    The attained value is the scalar objective's interval value at the closed form's
+    witness (a configuration and unit vectors), so certified and attained come from two
+    different computations: their gap is the rounding, or αM's search tolerance.
+    """
+    import time
+
+    start = time.perf_counter()
+    name = scalar.name
+    if name == "alpha_M":
+        form = alpha_m_bound(
+            structure, rtol=rtol, budget=budget, deadline=deadline, progress=progress
+        )
+    elif name in ("lambda_m", "lambda_M"):
+        form = lambda_bounds(structure)[0 if name == "lambda_m" else 1]
+    else:
+        form = {"c1": c1_bound, "c2": c2_bound, "c_g": c_g_bound}[name](structure)
+    x = witness_point(scalar, form.q, form.units)
+    raw = scalar.value_at(x)
+    if name == "lambda_m":  # the scalar is −vᵀMv: an upper bound of vᵀMv there
+        att = max(-raw, form.certified)
+    elif name == "lambda_M":
+        att = min(raw, form.certified)
+    else:
+        att = min(float(iv.sqrt(iv.point(max(raw, 0.0)))[0]), form.certified)
+    return Constant(
+        name=name,
+        symbol=_SYMBOLS[name],
+        certified=form.certified,
+        attained=float(att),
+        kind="lower" if name == "lambda_m" else "upper",
+        converged=form.converged,
+        boxes=form.boxes,
+        where={"x": [float(v) for v in x]},
+        method=form.method,
+        seconds=time.perf_counter() - start,
+    )
+
+
+def witness_point(scalar: Objective, q: np.ndarray, units: tuple[np.ndarray, ...]) -> np.ndarray:
+    """The scalar objective's box point of configuration q and unit vectors ``units``.
+
+    A coordinate the objective holds fixed (a symmetry: absolute angles see differences
+    only) is reached by shifting every angle by the same amount; angles wrap into [−π, π].
+    """
+    n = q.size
+    fixed = np.nonzero(scalar.lower[:n] == scalar.upper[:n])[0]
+    if fixed.size:
+        q = q - (q[fixed[0]] - scalar.lower[fixed[0]])
+    q = np.array([math.remainder(float(v), 2 * math.pi) for v in q])
+    x = np.concatenate([q, *[sphere_angles(u) for u in units]])
+    return np.clip(x, scalar.lower, scalar.upper)
+
+
 # which axes of the matrix method's tensor give the scalar objective's unit vectors
 _UNIT_AXES = {
     "lambda_M": (0,),
@@ -500,7 +556,10 @@ def compute_constants(
     budget = budget or Budget()
     end = None if budget.seconds is None else time.monotonic() + budget.seconds
     scalars = objectives(model)
-    matrices = matrix_objectives(model)
+    # planar arms with absolute angles from three links on: closed forms (the paper arm
+    # keeps the exact search and its 0.1 % gaps); everything else: exact or q-box
+    structure = planar_structure(model) if model.n > 2 else None
+    matrices = matrix_objectives(model) if structure is None else {}
     trajectory_objs = trajectory_objectives(trajectory, horizon)
     left = len(scalars) + len(trajectory_objs)
 
@@ -515,6 +574,17 @@ def compute_constants(
 
     found = {}
     for name, obj in scalars.items():
+        if structure is not None:
+            found[name] = certify_planar(
+                structure,
+                obj,
+                rtol=rtol,
+                budget=budget.boxes_for("q-box"),
+                deadline=deadline(),
+                progress=progress,
+            )
+            _done(progress, found[name])
+            continue
         matrix = matrices[name]
         if use_exact(model, matrix, name):
             found[name] = certify(

@@ -61,6 +61,7 @@ from vatc.verification import intervals as iv
 from vatc.verification.branch_bound import search
 
 VERTEX_DIMS = 6  # up to 2^6 vertices per box
+EDGE = 1e-9  # boxes reach a little past ±π so rounding of π cannot leave a gap
 _EPS = np.finfo(float).eps
 
 
@@ -456,8 +457,30 @@ def unit_vectors_at(obj: MatrixObjective, x: np.ndarray, sweeps: int = 30) -> li
     return [v[0] for v in vs]
 
 
+def unit_vector(angles: ca.SX, n: int) -> ca.SX:
+    """A point of the unit sphere in R^n from n − 1 hyperspherical angles."""
+    if n == 1:
+        return ca.SX(1)
+    parts = []
+    prod = 1
+    for k in range(n - 1):
+        parts.append(prod * ca.cos(angles[k]))
+        prod = prod * ca.sin(angles[k])
+    parts.append(prod)
+    return ca.vertcat(*parts)
+
+
+def sphere_box(n: int) -> tuple[list[float], list[float]]:
+    """The angles of half the unit sphere of R^n: every one in [0, π].
+
+    With the last one in [0, π] instead of [0, 2π) this is half the sphere, and each point
+    of the other half is the opposite of one of it.
+    """
+    return [0.0] * (n - 1), [math.pi + EDGE] * (n - 1)
+
+
 def sphere_angles(v: np.ndarray) -> np.ndarray:
-    """Hyperspherical angles (all in [0, π]) of ±v, inverse of constants.unit_vector."""
+    """Hyperspherical angles (all in [0, π]) of ±v, inverse of :func:`unit_vector`."""
     v = np.asarray(v, dtype=float)
     n = v.size
     if v[-1] < 0:

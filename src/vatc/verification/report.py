@@ -205,6 +205,18 @@ def _sampled_blocks(result: VerificationResult, with_suggestion: bool) -> list:
     return out
 
 
+METHOD_TEXTS = {
+    "exact": "Method exact: over q and the unit vectors (squared norms).",
+    "q-box": "Method q-box: over q only, the norms over the unit vectors bounded in closed "
+    "form (eigenvalue enclosures, flattenings of the tensors).",
+    "closed form": "Method closed form (planar arm, absolute angles): M_ij = H_ij cos(q_i − q_j) "
+    "with H = M(0) and g_i = γ_i sin(q_i − φ_g) make λm, λM = λ(H), c1, c2 from the entries "
+    "of H and cg = max|γ_i| exact (docs/verification.md).",
+    "closed form, z-search": "αM = sup over unit z of σmax((z_i − z_j) H_ij): a branch and "
+    "bound over that one unit vector.",
+}
+
+
 def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list:
     """The report as ("h", text) / ("table", header, rows) / ("p", text) blocks."""
     s, c = result.scenario, result.constants
@@ -241,15 +253,16 @@ def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list
         )
     )
     budget = c.budget.describe() if c.budget is not None else "default"
+    used = {item.method for item in c.items()}
+    methods = " ".join(text for method, text in METHOD_TEXTS.items() if method in used)
     out.append(
         (
             "p",
             f"certified: interval branch and bound over the model's CasADi expressions, "
-            f"q ∈ [−π, π]^{s.model.n}, relative tolerance {c.rtol:g}, budget {budget}; "
-            "method exact: over q and the unit vectors (squared norms); method q-box: over q "
-            "only, the norms over the unit vectors bounded in closed form (eigenvalue "
-            "enclosures, flattenings of the tensors). attained: a value at a point, polished "
-            "by IPOPT. A constant that did not converge keeps a valid bound, only a wider gap.",
+            f"q ∈ [−π, π]^{s.model.n}, relative tolerance {c.rtol:g}, budget {budget}. "
+            f"{methods} attained: the model's expression evaluated (interval arithmetic) at "
+            "a point found by the method (polished by IPOPT for exact and q-box). A constant "
+            "that did not converge keeps a valid bound, only a wider gap.",
         )
     )
     out.append(("h", "Conditions"))

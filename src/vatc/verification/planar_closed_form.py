@@ -1,0 +1,307 @@
+"""The constants of P2–P4 in closed form for planar arms with absolute angles.
+
+Structure. With absolute angles every centre of mass of a planar chain is a sum of rotated
+link vectors, so the kinetic energy has one cosine per pair of links
+(:meth:`vatc.model.dynamics.ManipulatorModel._planar_energies`) and
+
+    M_ij(q) = H_ij cos(q_i − q_j),   H = M(0) (symmetric, positive definite),
+    g_i(q)  = γ_i sin(q_i − φ_g),    γ_i = ∂g_i/∂q_i at q_i = φ_g (φ_g: gravity angle).
+
+Both are read off the model's own CasADi Functions (interval-evaluated at those points, so
+H and γ are enclosures) and checked on each model at :data:`STRUCTURE_SAMPLES` random
+configurations to :data:`STRUCTURE_RTOL` (:func:`planar_structure` returns None where they
+do not hold, and the caller falls back to the q-box method). With c = cos q, s = sin q and
+D_c = diag(c), D_s = diag(s): M(q) = D_c H D_c + D_s H D_s. Then, for unit x, y, z, u:
+
+- λm{M}, λM{M} (3): xᵀM(q)x = |D_c x|²_H + |D_s x|²_H and |D_c x|² + |D_s x|² = 1, so
+  λmin(H) ≤ xᵀMx ≤ λmax(H), both reached at q = 0 (M(0) = H).
+- αM (4): Σ_k z_k ∂_k M = D_c A D_s − D_s A D_c with A = [D_z, H] (A_ij = (z_i − z_j) H_ij,
+  antisymmetric); by Cauchy–Schwarz |xᵀ(·)y| ≤ σmax(A), and with x = y = |v|, q = arg v for
+  the eigenvector A v = iσ v the value is σmax(A). So αM = sup over unit z of σmax(A(z)):
+  one unit vector instead of three, searched by :func:`.matrix_bounds.maximize_matrix` over
+  its n − 1 angles (exact pointwise: a matrix norm, no flattening).
+- c1 (5): the Christoffel symbols of this M give C(q, y) = −K(q) D_y with
+  K_ij = −H_ij sin(q_i − q_j), so C(q, y)z = −K (y∘z); {y∘z} is the unit ℓ1 ball, hence
+  c1 = max_j sup_q ‖K e_j‖ = max_j (Σ_{i≠j} H_ij²)^½, reached at y = z = e_j and
+  q_i − q_j = π/2 for every i ≠ j.
+- c2 (7): ∂(C(q, y)z)/∂q·u = −[D_u, K'](y∘z), K'_ij = −H_ij cos(q_i − q_j), so
+  c2 = max_j sup_u (Σ_i (u_i − u_j)² H_ij²)^½ = max_j λmax(Q_j)^½ with
+  Q_j = Σ_{i≠j} H_ij² (e_i − e_j)(e_i − e_j)ᵀ, reached at q = 0, y = z = e_j.
+- cg (8): ∂g/∂q = diag(γ_i cos(q_i − φ_g)), so cg = max_i |γ_i|, reached at q_i = φ_g.
+
+Rounding: H's and γ's enclosure radii enter by Weyl (‖ΔH‖₂ for λ, 2‖ΔH‖₂ for αM) or by
+monotonicity (c1, c2 use |H| + ΔH, cg |γ| + Δγ); LAPACK's eigenvalues get the margin of
+:func:`.matrix_bounds._margin`; sums are rounded up.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from vatc.model import ArmDescription, ManipulatorModel
+from vatc.verification import intervals as iv
+from vatc.verification.matrix_bounds import (
+    MatrixObjective,
+    _margin,
+    _norm_bound,
+    maximize_matrix,
+    sphere_box,
+    unit_vector,
+)
+
+STRUCTURE_SAMPLES = 64  # random configurations at which the structure is checked
+STRUCTURE_RTOL = 1e-12  # relative to max |H| (or max |γ|)
+_EPS = np.finfo(float).eps
+
+
+@dataclass(frozen=True)
+class PlanarStructure:
+    """H and γ of the module docstring, as enclosures (midpoint, radius)."""
+
+    h: np.ndarray
+    h_radius: np.ndarray
+    gamma: np.ndarray
+    gamma_radius: np.ndarray
+    gravity_angle: float
+
+    @property
+    def n(self) -> int:
+        return self.h.shape[0]
+
+
+@dataclass(frozen=True)
+class ClosedForm:
+    """A certified value and a witness: the configuration and unit vectors reaching it.
+
+    ``units`` are in the order of the constant's scalar objective (``constants.objectives``).
+    """
+
+    certified: float
+    q: np.ndarray
+    units: tuple[np.ndarray, ...]
+    boxes: int = 0
+    converged: bool = True
+    method: str = "closed form"
+
+
+def planar_structure(model: ManipulatorModel) -> PlanarStructure | None:
+    """H and γ of a planar arm with absolute angles, or None where the structure fails."""
+    description = model.description
+    if not isinstance(description, ArmDescription) or description.angles != "absolute":
+        return None
+    n = model.n
+    q = ca.SX.sym("q", n)
+    theta = ca.SX.sym("theta", model.n_theta)
+    theta0 = ca.SX.sym("theta0", model.theta0.size)
+    p = ca.vertcat(theta, theta0)
+    p_value = np.concatenate([model.theta, model.theta0])
+    m_fn = ca.Function("planar_M", [q, p], [ca.vec(model.mass_matrix(q, theta, theta0))])
+    dg_fn = ca.Function(
+        "planar_dg", [q, p], [ca.vec(ca.jacobian(model.gravity(q, theta, theta0), q))]
+    )
+    angle = float(description.gravity_angle)
+    h_lo, h_hi = _enclose(m_fn, np.zeros(n), p_value, n)
+    dg_lo, dg_hi = _enclose(dg_fn, np.full(n, angle), p_value, n)
+    h, h_rad = _mid_rad(h_lo, h_hi)
+    h, h_rad = 0.5 * (h + h.T), np.maximum(h_rad, h_rad.T) + np.abs(h - h.T)
+    gamma, gamma_rad = _mid_rad(np.diag(dg_lo), np.diag(dg_hi))
+    if not structure_holds(m_fn, dg_fn, p_value, h, gamma, angle):
+        return None
+    return PlanarStructure(h, h_rad, gamma, gamma_rad, angle)
+
+
+def structure_holds(
+    m_fn: ca.Function,
+    dg_fn: ca.Function,
+    p_value: np.ndarray,
+    h: np.ndarray,
+    gamma: np.ndarray,
+    gravity_angle: float,
+    samples: int = STRUCTURE_SAMPLES,
+) -> bool:
+    """M(q) = H∘cos(q_i − q_j) and ∂g/∂q = diag(γ cos(q − φ_g)) at random configurations."""
+    n = h.shape[0]
+    rng = np.random.default_rng(0)
+    qs = rng.uniform(-math.pi, math.pi, size=(n, samples))
+    m_all = np.array(m_fn.map(samples)(qs, p_value), dtype=float)
+    dg_all = np.array(dg_fn.map(samples)(qs, p_value), dtype=float)
+    m_tol = STRUCTURE_RTOL * max(float(np.max(np.abs(h))), 1e-300)
+    g_tol = STRUCTURE_RTOL * max(float(np.max(np.abs(gamma))), 1.0)
+    for k in range(samples):
+        qk = qs[:, k]
+        m_want = h * np.cos(qk[:, None] - qk[None, :])
+        dg_want = np.diag(gamma * np.cos(qk - gravity_angle))
+        m_got = m_all[:, k].reshape(n, n, order="F")
+        dg_got = dg_all[:, k].reshape(n, n, order="F")
+        if np.max(np.abs(m_got - m_want)) > m_tol or np.max(np.abs(dg_got - dg_want)) > g_tol:
+            return False
+    return True
+
+
+def lambda_bounds(s: PlanarStructure) -> tuple[ClosedForm, ClosedForm]:
+    """(λm{M}, λM{M}) = (λmin H, λmax H) with the rounding of the module docstring."""
+    w, v = np.linalg.eigh(s.h)
+    slack = _margin(s.h[None])[0] + _norm_bound(s.h_radius[None])[0]
+    zero = np.zeros(s.n)
+    low = ClosedForm(_down(w[0] - slack), zero, (v[:, 0],))
+    high = ClosedForm(_up(w[-1] + slack), zero, (v[:, -1],))
+    return low, high
+
+
+def c1_bound(s: PlanarStructure) -> ClosedForm:
+    """c1 = max_j (Σ_{i≠j} H_ij²)^½ (module docstring), reached at y = z = e_j."""
+    off = _off_diagonal_upper(s)
+    sums = np.sum(off * off, axis=0) * (1 + 2 * s.n * _EPS)
+    j = int(np.argmax(sums))
+    q = np.zeros(s.n)
+    q[j] = 0.5 * math.pi  # q_i − q_j = −π/2 for every i ≠ j
+    e = np.eye(s.n)[j]
+    return ClosedForm(_up(math.sqrt(float(sums[j]))), q, (e, e))
+
+
+def c2_bound(s: PlanarStructure) -> ClosedForm:
+    """c2 = max_j λmax(Q_j)^½ (module docstring), reached at q = 0, y = z = e_j."""
+    off = _off_diagonal_upper(s)
+    best, where, top = -1.0, 0, np.zeros(s.n)
+    for j in range(s.n):
+        h2 = off[:, j] ** 2 * (1 + 2 * _EPS)
+        q_j = np.diag(h2)
+        q_j[j, :] = q_j[:, j] = -h2
+        q_j[j, j] = float(np.sum(h2)) * (1 + s.n * _EPS)
+        w, v = np.linalg.eigh(q_j)
+        value = float(w[-1] + _margin(q_j[None])[0])
+        if value > best:
+            best, where, top = value, j, v[:, -1]
+    e = np.eye(s.n)[where]
+    return ClosedForm(_up(math.sqrt(max(best, 0.0))), np.zeros(s.n), (e, e, top))
+
+
+def c_g_bound(s: PlanarStructure) -> ClosedForm:
+    """cg = max_i |γ_i|, reached at q_i = φ_g with u = e_i."""
+    upper = np.abs(s.gamma) + s.gamma_radius
+    i = int(np.argmax(upper))
+    q = np.zeros(s.n)
+    q[i] = math.remainder(s.gravity_angle, 2 * math.pi)
+    return ClosedForm(_up(float(upper[i])), q, (np.eye(s.n)[i],))
+
+
+def alpha_m_bound(
+    s: PlanarStructure,
+    *,
+    rtol: float,
+    budget: int,
+    deadline: float | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> ClosedForm:
+    """αM = sup over unit z of σmax([D_z, H]), by the q-box search over z's angles.
+
+    A depends on the differences of z only, so z = B w with B the Helmert basis of 1⊥
+    (orthonormal columns, ⊥ (1, …, 1)) and w on the unit sphere of R^(n−1): n − 2 angles.
+    B is rounded; every unit z is B̃w + c·1 with |w| ≤ 1/(1 − ‖B̃ − B‖₂), and
+    ‖B̃ − B‖₂ ≤ ε‖B‖_F = ε√(n − 1), so the search's bound is multiplied by
+    1 + 4nε. The witness: the eigenvector A v = iσ v of A = [D_z, H] at the best z (after
+    :func:`_polish_z`), x = |v| and q = arg v (module docstring).
+    """
+    n = s.n
+    basis = helmert_basis(n)
+    angles = ca.SX.sym("w_angles", n - 2)
+    z = ca.mtimes(ca.DM(basis), unit_vector(angles, n - 1))
+    a = ca.SX.zeros(n, n)
+    for i in range(n):
+        for j in range(n):
+            if i != j:
+                a[i, j] = (z[i] - z[j]) * float(s.h[i, j])
+    lower, upper = sphere_box(n - 1)
+    obj = MatrixObjective(
+        name="alpha_M",
+        x=angles,
+        entries=ca.densify(ca.reshape(a.T, n * n, 1)),
+        shape=(n, n),
+        functional="norm",
+        flattenings=((0,),),
+        p=ca.SX.sym("p", 0),
+        p_value=np.zeros(0),
+        lower=np.array(lower),
+        upper=np.array(upper),
+    )
+    res = maximize_matrix(obj, rtol=rtol, budget=budget, deadline=deadline, progress=progress)
+    z_fn = ca.Function("z", [angles], [z])
+    z_best = _polish_z(s.h, np.array(z_fn(res.argmax), dtype=float).ravel())
+    a_best = (z_best[:, None] - z_best[None, :]) * s.h
+    _, vecs = np.linalg.eigh(-1j * a_best)
+    v = vecs[:, -1]
+    x = np.abs(v) / np.linalg.norm(np.abs(v))
+    slack = 2 * _norm_bound(s.h_radius[None])[0]
+    return ClosedForm(
+        _up(res.upper * (1 + 4 * n * _EPS) + slack),
+        np.angle(v),
+        (x,),
+        boxes=res.boxes,
+        converged=res.converged,
+        method="closed form, z-search",
+    )
+
+
+def helmert_basis(n: int) -> np.ndarray:
+    """Orthonormal columns spanning the complement of (1, …, 1) in R^n (n × (n − 1))."""
+    basis = np.zeros((n, n - 1))
+    for k in range(1, n):
+        basis[:k, k - 1] = 1.0
+        basis[k, k - 1] = -float(k)
+        basis[:, k - 1] /= math.sqrt(k * (k + 1))
+    return basis
+
+
+def _polish_z(h: np.ndarray, z: np.ndarray, sweeps: int = 50) -> np.ndarray:
+    """Ascent of the convex, 1-homogeneous σmax([D_z, H]) on the sphere: z ← ∇σ/‖∇σ‖.
+
+    Each step does not decrease σ (convexity: σ(z') ≥ σ(z) + ∇σ·(z' − z) and ∇σ·z = σ),
+    so the witness ends at a local max at least as good as the search's best box centre.
+    """
+    for _ in range(sweeps):
+        a = (z[:, None] - z[None, :]) * h
+        u, _, vh = np.linalg.svd(a)
+        left, right = u[:, 0], vh[0]
+        # ∂σ/∂z_k = uᵀ (E_k H − H E_k) v = u_k (H v)_k − (H u)_k v_k
+        grad = left * (h @ right) - (h @ left) * right
+        norm = float(np.linalg.norm(grad))
+        if norm == 0.0:
+            break
+        z = grad / norm
+    return z
+
+
+def _off_diagonal_upper(s: PlanarStructure) -> np.ndarray:
+    """|H_ij| + ΔH_ij off the diagonal, 0 on it (c1, c2 are increasing in each |H_ij|)."""
+    off = np.abs(s.h) + s.h_radius
+    np.fill_diagonal(off, 0.0)
+    return off
+
+
+def _enclose(
+    f: ca.Function, q: np.ndarray, p_value: np.ndarray, n: int
+) -> tuple[np.ndarray, np.ndarray]:
+    ((lo, hi),) = iv.IntervalFunction(f)(iv.point(q[:, None]), iv.point(p_value))
+    return lo[:, 0].reshape(n, n, order="F"), hi[:, 0].reshape(n, n, order="F")
+
+
+def _mid_rad(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    mid = 0.5 * (lo + hi)
+    return mid, _up_array(np.maximum(hi - mid, mid - lo))
+
+
+def _up(x: float) -> float:
+    return float(np.nextafter(x * (1 + 2 * _EPS) if x > 0 else x, np.inf))
+
+
+def _down(x: float) -> float:
+    return float(np.nextafter(x * (1 - 2 * _EPS) if x > 0 else x * (1 + 2 * _EPS), -np.inf))
+
+
+def _up_array(x: np.ndarray) -> np.ndarray:
+    return np.nextafter(x, np.inf)
