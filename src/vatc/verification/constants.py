@@ -25,17 +25,22 @@ cg        ‖∂g/∂q · u‖,  ‖u‖ = 1                                (8),
 g_k = vᵀ ∂_k M v, and the sup over unit u is ‖g(v)‖: one unit vector fewer than the
 definition, and no looser. Norms are maximised squared (smooth), the root taken at the end.
 
-Two methods certify a configuration-space constant; the report names the one used:
+Three methods certify a configuration-space constant; the report names the one used:
 
 - ``exact``: the scalar search above, over q and the unit vectors' angles, used when that
   box has at most :data:`EXACT_DIMS` free coordinates, for two links and for the tensors
   (:func:`use_exact`; the paper's two-link arm: its 0.1 % gaps, in about a second);
 - ``q-box``: :mod:`.matrix_bounds`, boxes of q only with the norms over the unit vectors
   bounded in closed form (eigenvalue enclosures, flattenings), for everything larger. Its
-  cost grows with the dimension of q, not with the number of unit vectors.
+  cost grows with the dimension of q, not with the number of unit vectors;
+- ``closed form``: planar arms with absolute angles from three links on
+  (:mod:`.planar_closed_form`): λm, λM, c1, c2, cg from H = M(0) and γ in closed form, αM by
+  a branch and bound over one unit vector (``closed form, z-search``); where the structure
+  check fails the q-box method is used.
 
-Either way the attained value is the objective of the table evaluated in interval
-arithmetic at a point (q and unit vectors) found by the search and polished by IPOPT.
+Every way the attained value is the objective of the table evaluated in interval
+arithmetic at a point (q and unit vectors): found by the search and polished by IPOPT, or
+the closed form's witness.
 """
 
 from __future__ import annotations
