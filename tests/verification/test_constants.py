@@ -305,3 +305,8 @@ def test_budget_parsing_and_defaults():
     assert Budget().boxes_for("exact") == 200_000
     assert Budget().boxes_for("q-box") == 150_000
     assert Budget(boxes=7).boxes_for("q-box") == 7
+    # the default also limits the time (an unconvergeable arm ends with a verdict)
+    assert Budget().time_limit() == 600.0
+    assert Budget(boxes=7).time_limit() is None
+    assert Budget(seconds=30.0).time_limit() == 30.0
+    assert "600 s" in Budget().describe()

@@ -96,7 +96,7 @@ def _budget(ctx: click.Context, param: click.Parameter, value: str | None) -> Bu
     metavar="N|Ts",
     help="When a constant's search stops unconverged: N boxes per constant, or T seconds "
     "for all of them (e.g. 30s) [default: 200000 boxes for the exact search, 150000 for "
-    "q-boxes]. Its bound still holds; an "
+    "q-boxes, and at most 600 s for all of them]. Its bound still holds; an "
     "unconverged constant can leave a condition undecided.",
 )
 @click.option("--no-run", is_flag=True, help="Skip the invariance check along the simulation.")

@@ -173,13 +173,19 @@ class Constants:
         return c.lower, c.upper
 
 
+DEFAULT_SECONDS = 600.0  # the default budget's time limit for all the searches together
+
+
 @dataclass(frozen=True)
 class Budget:
     """When a search stops unconverged: ``boxes`` per constant, ``seconds`` for all of them.
 
     ``seconds`` is shared: each search gets an equal share of the time left when it starts
     (time a quick one does not use passes to the next); the bounds found by then still
-    hold, the constants are reported as not converged.
+    hold, the constants are reported as not converged. The default (neither given) is the
+    default boxes per method and at most :data:`DEFAULT_SECONDS` in all, so that an arm
+    whose searches cannot converge (many links, relative angles, URDF arms) ends with a
+    verdict in minutes rather than hours; ``boxes`` alone sets no time limit.
     """
 
     boxes: int | None = None  # None: 200 000 for the exact search, 150 000 for q-boxes
@@ -191,15 +197,24 @@ class Budget:
             return self.boxes
         return 200_000 if method == "exact" else 150_000
 
+    def time_limit(self) -> float | None:
+        """Seconds for all the searches together, or None (no limit)."""
+        if self.seconds is not None:
+            return self.seconds
+        return DEFAULT_SECONDS if self.boxes is None else None
+
     def describe(self) -> str:
         if self.seconds is not None:
             return f"{self.seconds:g} s"
         if self.boxes is None:
-            return "200000 boxes per constant (exact), 150000 (q-box)"
+            return (
+                f"200000 boxes per constant (exact), 150000 (q-box), "
+                f"at most {DEFAULT_SECONDS:g} s in all"
+            )
         return f"{self.boxes} boxes per constant"
 
     def to_json(self) -> dict:
-        return {"boxes": self.boxes, "seconds": self.seconds}
+        return {"boxes": self.boxes, "seconds": self.time_limit()}
 
 
 EXACT_DIMS = 4  # the exact search when its box has at most this many free coordinates
@@ -559,7 +574,8 @@ def compute_constants(
     import time
 
     budget = budget or Budget()
-    end = None if budget.seconds is None else time.monotonic() + budget.seconds
+    limit = budget.time_limit()
+    end = None if limit is None else time.monotonic() + limit
     scalars = objectives(model)
     # planar arms with absolute angles from three links on: closed forms (the paper arm
     # keeps the exact search and its 0.1 % gaps); everything else: exact or q-box
