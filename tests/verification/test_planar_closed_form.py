@@ -170,3 +170,33 @@ def test_six_links_every_constant_converged_by_compute_constants():
         constant = getattr(c, name)
         assert constant.converged and constant.gap <= 3e-2, name
         assert constant.method.startswith("closed form")
+
+
+def test_cone_bound_holds_at_random_unit_vectors_of_random_cones():
+    """SphereCaps: the bound of a box ≥ σmax(A(z)) at every unit z of its cone (sampled)."""
+    s = pcf.planar_structure(_arm(5))
+    caps = pcf.SphereCaps(s.h, pcf.helmert_basis(5))
+    rng = np.random.default_rng(2)
+    m = caps.m
+    for _ in range(200):
+        face = int(rng.integers(m))
+        width = 10.0 ** rng.uniform(-3, 0.3)
+        centre = rng.uniform(-1, 1, m - 1)
+        lo = np.clip(centre - width / 2, -1, 1)
+        hi = np.clip(centre + width / 2, -1, 1)
+        lo_x, hi_x = np.concatenate([[face], lo])[:, None], np.concatenate([[face], hi])[:, None]
+        upper, proven, target, _ = caps(lo_x, hi_x)
+        assert proven[0] <= target[0] <= upper[0]
+        u = rng.uniform(lo, hi, (300, m - 1))
+        w = np.insert(u, face, 1.0, axis=1)
+        z = (w / np.linalg.norm(w, axis=1, keepdims=True)) @ caps.basis.T
+        values = [np.linalg.norm((zk[:, None] - zk[None, :]) * s.h, 2) for zk in z]
+        assert max(values) <= upper[0]
+
+
+def test_default_rtol_is_tight_where_the_closed_forms_apply():
+    from vatc.verification import default_rtol
+
+    assert default_rtol(paper_arm()) == 1e-3
+    assert default_rtol(_arm(4).description) == 1e-3
+    assert default_rtol(_arm(4, "relative").description) == 1e-2

@@ -88,7 +88,7 @@ def _budget(ctx: click.Context, param: click.Parameter, value: str | None) -> Bu
     callback=_rtol,
     metavar="R",
     help="Relative tolerance of the branch and bound, in [1e-8, 0.5] "
-    "[default: 1e-3 for two links, 1e-2 from three on].",
+    "[default: 1e-3 for two links and planar arms with absolute angles, 1e-2 otherwise].",
 )
 @click.option(
     "--budget",

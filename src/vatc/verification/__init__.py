@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 from vatc import memory
 from vatc.control import Trajectory
-from vatc.model import ManipulatorModel, model_of
+from vatc.model import ArmDescription, ManipulatorModel, SpatialArmDescription, model_of
 from vatc.scenarios import Scenario
 from vatc.verification.branch_bound import RTOL
 from vatc.verification.conditions import (
@@ -82,9 +82,11 @@ class VerificationResult:
 _CACHE: dict = {}
 
 
-def default_rtol(n: int) -> float:
-    """The default branch-and-bound tolerance: 1e-3 for two links, 1e-2 from three on."""
-    return RTOL if n <= 2 else 1e-2
+def default_rtol(arm: ArmDescription | SpatialArmDescription) -> float:
+    """The default branch-and-bound tolerance: 1e-3 for two links and for planar arms with
+    absolute angles (their closed forms are cheap), 1e-2 for the others (the q-box method)."""
+    planar = isinstance(arm, ArmDescription) and arm.angles == "absolute"
+    return RTOL if arm.n <= 2 or planar else 1e-2
 
 
 def _constants(
@@ -126,7 +128,7 @@ def verify_scenario(
     timings = {}
     start = time.perf_counter()
     model = model_of(scenario.model)
-    rtol = default_rtol(model.n) if rtol is None else float(rtol)
+    rtol = default_rtol(model.description) if rtol is None else float(rtol)
     budget = budget or Budget()
     constants = _constants(model, scenario.trajectory, scenario.horizon, rtol, budget, progress)
     timings["certification"] = time.perf_counter() - start

@@ -149,21 +149,22 @@ def search(
     """The one branch-and-bound loop of vatc (the exact search and the q-box method).
 
     ``box``: anything with ``lower``, ``upper``, ``active`` and ``name`` (an
-    :class:`Objective` or a ``MatrixObjective``). ``enclose(lo, hi)`` → (upper bound, proven
-    value, target value, split coordinate) per box (columns). Boxes whose bound is below the
-    best proven value are dropped; the boxes with the largest bounds are bisected, ``batch``
-    at a time; converged when the largest bound is within rtol·|best target| + atol of the
-    best target; stopped, not converged, at ``budget`` boxes or at ``deadline``
-    (time.monotonic()). The bound holds either way.
+    :class:`Objective` or a ``MatrixObjective``); ``lower``, ``upper`` are one box's
+    corners (vectors) or several starting boxes' (one column each). ``enclose(lo, hi)`` →
+    (upper bound, proven value, target value, split coordinate) per box (columns). Boxes
+    whose bound is below the best proven value are dropped; the boxes with the largest
+    bounds are bisected, ``batch`` at a time; converged when the largest bound is within
+    rtol·|best target| + atol of the best target; stopped, not converged, at ``budget``
+    boxes or at ``deadline`` (time.monotonic()). The bound holds either way.
     """
-    lo = np.asarray(box.lower, dtype=float)[:, None].copy()
-    hi = np.asarray(box.upper, dtype=float)[:, None].copy()
+    lo, hi = _start_boxes(box.lower), _start_boxes(box.upper)
     mid = 0.5 * (lo + hi)
     off = ~box.active
     lo[off], hi[off] = mid[off], mid[off]  # f does not depend on them
     ub, proven, target, split = enclose(lo, hi)
-    best, best_proven = float(target[0]), float(proven[0])
-    argmax = mid[:, 0].copy()
+    first = int(np.argmax(target))
+    best, best_proven = float(target[first]), float(np.max(proven))
+    argmax = mid[:, first].copy()
     evaluated, converged = 1, False
     while True:
         checkpoint()
@@ -210,6 +211,12 @@ def search(
         boxes=evaluated,
         converged=converged,
     )
+
+
+def _start_boxes(bound: np.ndarray) -> np.ndarray:
+    """The starting boxes' lower (upper) corners as columns: one box (a vector), or several."""
+    bound = np.array(bound, dtype=float)
+    return bound[:, None] if bound.ndim == 1 else bound
 
 
 def maximize(objective: Objective, *, rtol: float = RTOL, **options: Any) -> BoundResult:

@@ -18,8 +18,9 @@ D_c = diag(c), D_s = diag(s): M(q) = D_c H D_c + D_s H D_s. Then, for unit x, y,
 - αM (4): Σ_k z_k ∂_k M = D_c A D_s − D_s A D_c with A = [D_z, H] (A_ij = (z_i − z_j) H_ij,
   antisymmetric); by Cauchy–Schwarz |xᵀ(·)y| ≤ σmax(A), and with x = y = |v|, q = arg v for
   the eigenvector A v = iσ v the value is σmax(A). So αM = sup over unit z of σmax(A(z)):
-  one unit vector instead of three, searched by :func:`.matrix_bounds.maximize_matrix` over
-  its n − 1 angles (exact pointwise: a matrix norm, no flattening).
+  one unit vector instead of three, and σmax(A(z)) is convex and 1-homogeneous in z: the
+  branch and bound of :class:`SphereCaps` over cones of z bounds it by its values at
+  vertices, with no remainder term.
 - c1 (5): the Christoffel symbols of this M give C(q, y) = −K(q) D_y with
   K_ij = −H_ij sin(q_i − q_j), so C(q, y)z = −K (y∘z); {y∘z} is the unit ℓ1 ball, hence
   c1 = max_j sup_q ‖K e_j‖ = max_j (Σ_{i≠j} H_ij²)^½, reached at y = z = e_j and
@@ -36,6 +37,7 @@ monotonicity (c1, c2 use |H| + ΔH, cg |γ| + Δγ); LAPACK's eigenvalues get th
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -45,14 +47,8 @@ import numpy as np
 
 from vatc.model import ArmDescription, ManipulatorModel
 from vatc.verification import intervals as iv
-from vatc.verification.matrix_bounds import (
-    MatrixObjective,
-    _margin,
-    _norm_bound,
-    maximize_matrix,
-    sphere_box,
-    unit_vector,
-)
+from vatc.verification.branch_bound import search
+from vatc.verification.matrix_bounds import _margin, _norm_bound, _phi, lower_value
 
 STRUCTURE_SAMPLES = 64  # random configurations at which the structure is checked
 STRUCTURE_RTOL = 1e-12  # relative to max |H| (or max |γ|)
@@ -198,40 +194,19 @@ def alpha_m_bound(
     deadline: float | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> ClosedForm:
-    """αM = sup over unit z of σmax([D_z, H]), by the q-box search over z's angles.
+    """αM = sup over unit z of σmax([D_z, H]), by branch and bound over cones of z.
 
     A depends on the differences of z only, so z = B w with B the Helmert basis of 1⊥
-    (orthonormal columns, ⊥ (1, …, 1)) and w on the unit sphere of R^(n−1): n − 2 angles.
-    B is rounded; every unit z is B̃w + c·1 with |w| ≤ 1/(1 − ‖B̃ − B‖₂), and
-    ‖B̃ − B‖₂ ≤ ε‖B‖_F = ε√(n − 1), so the search's bound is multiplied by
-    1 + 4nε. The witness: the eigenvector A v = iσ v of A = [D_z, H] at the best z (after
+    (orthonormal columns, ⊥ (1, …, 1)) and w on the unit sphere of R^(n−1). B is rounded:
+    every unit z is B̃w + c·1 with |w| ≤ 1/(1 − ‖B̃ − B‖₂) and ‖B̃ − B‖₂ ≤ 2ε√(n − 1), so
+    the search's bound is multiplied by 1 + 4nε. The search: :class:`SphereCaps`. The
+    witness: the eigenvector A v = iσ v of A = [D_z, H] at the best z (after
     :func:`_polish_z`), x = |v| and q = arg v (module docstring).
     """
     n = s.n
-    basis = helmert_basis(n)
-    angles = ca.SX.sym("w_angles", n - 2)
-    z = ca.mtimes(ca.DM(basis), unit_vector(angles, n - 1))
-    a = ca.SX.zeros(n, n)
-    for i in range(n):
-        for j in range(n):
-            if i != j:
-                a[i, j] = (z[i] - z[j]) * float(s.h[i, j])
-    lower, upper = sphere_box(n - 1)
-    obj = MatrixObjective(
-        name="alpha_M",
-        x=angles,
-        entries=ca.densify(ca.reshape(a.T, n * n, 1)),
-        shape=(n, n),
-        functional="norm",
-        flattenings=((0,),),
-        p=ca.SX.sym("p", 0),
-        p_value=np.zeros(0),
-        lower=np.array(lower),
-        upper=np.array(upper),
-    )
-    res = maximize_matrix(obj, rtol=rtol, budget=budget, deadline=deadline, progress=progress)
-    z_fn = ca.Function("z", [angles], [z])
-    z_best = _polish_z(s.h, np.array(z_fn(res.argmax), dtype=float).ravel())
+    caps = SphereCaps(s.h, helmert_basis(n))
+    res = search(caps, caps, rtol=rtol, budget=budget, deadline=deadline, progress=progress)
+    z_best = _polish_z(s.h, caps.direction(res.argmax))
     a_best = (z_best[:, None] - z_best[None, :]) * s.h
     _, vecs = np.linalg.eigh(-1j * a_best)
     v = vecs[:, -1]
@@ -245,6 +220,91 @@ def alpha_m_bound(
         converged=res.converged,
         method="closed form, z-search",
     )
+
+
+class SphereCaps:
+    """sup over unit w of φ(w) = σmax(A(B w)), A(z)_ij = (z_i − z_j) H_ij, on boxes of cones.
+
+    φ is convex and 1-homogeneous. The unit sphere of R^m is the radial image of the faces
+    w_f = ±1 of the cube [−1, 1]^m; as φ(−w) = φ(w), the m faces w_f = +1 suffice. A box
+    is (f, a box of the face's other m − 1 coordinates); its cone meets the plane tangent to
+    the sphere at the box centre's direction c in the convex hull of the box vertices
+    projected centrally onto it, v' = v / (c·v). A unit w of the cone is p/|p| with p on that
+    plane, |p| ≥ 1, so φ(w) = φ(p)/|p| ≤ φ(p) ≤ max over the vertices of φ(v') (convexity):
+    the bound. No Taylor remainder: its overestimate is second order at the maximiser (where
+    ∇φ ∥ c, and the vertices move orthogonally to c). Rounding: A's entries (z from v'
+    in floats) and the projected vertices' positions, by the Lipschitz constant
+    2‖|H|‖₂ of z ↦ A(z); LAPACK by the margin of :func:`.matrix_bounds._phi`.
+    Coordinate 0 of a box is its face (never split); the search
+    (:func:`.branch_bound.search`) starts from the m faces.
+    """
+
+    name = "alpha_M"
+
+    def __init__(self, h: np.ndarray, basis: np.ndarray) -> None:
+        self.h, self.basis = h, basis
+        self.n, self.m = basis.shape
+        m = self.m
+        faces = np.arange(m, dtype=float)[None, :]
+        self.lower = np.vstack([faces, -np.ones((m - 1, m))])
+        self.upper = np.vstack([faces, np.ones((m - 1, m))])
+        self.active = np.array([False] + [True] * (m - 1))
+        self.signs = np.array(list(itertools.product((-1.0, 1.0), repeat=m - 1)))
+        self.others = np.array([[k for k in range(m) if k != f] for f in range(m)], dtype=int)
+        self.lipschitz = 2 * float(np.linalg.norm(np.abs(h), 2)) * (1 + 1e-12)
+
+    def _embed(self, face: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Points (B, K, m) of the faces ``face`` (B,) from their other coordinates u."""
+        b, k, _ = u.shape
+        w = np.empty((b, k, self.m))
+        rows, cols = np.arange(b)[:, None, None], np.arange(k)[None, :, None]
+        w[rows, cols, self.others[face][:, None, :]] = u
+        w[np.arange(b)[:, None], np.arange(k)[None, :], face[:, None]] = 1.0
+        return w
+
+    def _phi(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """φ of points w (K, m), rounded up, and the rounding bound of A's entries."""
+        z = w @ self.basis.T
+        a = (z[:, :, None] - z[:, None, :]) * self.h
+        # |fl(z) − z| ≤ 2mε|w||B| per entry, then the difference and the product: ≤ 8mε
+        e = 8 * self.m * _EPS * (np.abs(z)[:, :, None] + np.abs(z)[:, None, :]) * np.abs(self.h)
+        e = e + 8 * self.m * _EPS * np.linalg.norm(w, axis=1)[:, None, None] * np.abs(self.h)
+        return _phi("norm", a), _norm_bound(e)
+
+    def direction(self, x: np.ndarray) -> np.ndarray:
+        """The unit z of the centre x (face, other coordinates) of a box."""
+        w = self._embed(np.array([int(round(x[0]))]), np.asarray(x[1:])[None, None, :])[0, 0]
+        return self.basis @ (w / np.linalg.norm(w))
+
+    def __call__(
+        self, lo: np.ndarray, hi: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        face = np.rint(lo[0]).astype(int)
+        b, nv = lo.shape[1], self.signs.shape[0]
+        centre_u = 0.5 * (lo[1:] + hi[1:])
+        radius = np.maximum(hi[1:] - centre_u, centre_u - lo[1:])
+        wc = self._embed(face, centre_u.T[:, None, :])[:, 0, :]
+        c = wc / np.linalg.norm(wc, axis=1, keepdims=True)
+        verts = centre_u.T[:, None, :] + self.signs[None] * radius.T[:, None, :]
+        wv = self._embed(face, verts)
+        dots = np.einsum("bvm,bm->bv", wv, c)
+        proj = wv / np.where(dots > 0, dots, np.nan)[:, :, None]
+        flat = proj.reshape(b * nv, self.m)
+        values, entry_err = self._phi(np.nan_to_num(flat))
+        moved = self.lipschitz * 4 * self.m * _EPS * np.linalg.norm(np.nan_to_num(flat), axis=1)
+        upper = (values + entry_err + moved).reshape(b, nv).max(axis=1) * (1 + 2 * _EPS)
+        upper = np.where(np.all(dots > 0, axis=1), upper, np.inf)
+        _, err_c = self._phi(c)
+        at_c = _matrix(self, c)
+        target = lower_value(at_c, "norm")
+        proven = target - 2 * _margin(at_c) - err_c
+        split = 1 + np.argmax(radius, axis=0) if self.m > 1 else np.zeros(b, dtype=int)
+        return upper, proven, target, split
+
+
+def _matrix(caps: SphereCaps, w: np.ndarray) -> np.ndarray:
+    z = w @ caps.basis.T
+    return (z[:, :, None] - z[:, None, :]) * caps.h
 
 
 def helmert_basis(n: int) -> np.ndarray:

@@ -213,7 +213,7 @@ METHOD_TEXTS = {
     "with H = M(0) and g_i = γ_i sin(q_i − φ_g) make λm, λM = λ(H), c1, c2 from the entries "
     "of H and cg = max|γ_i| exact (docs/verification.md).",
     "closed form, z-search": "αM = sup over unit z of σmax((z_i − z_j) H_ij): a branch and "
-    "bound over that one unit vector.",
+    "bound over cones of that one unit vector (convexity: values at vertices bound it).",
 }
 
 
@@ -496,7 +496,7 @@ def to_json(result: VerificationResult) -> dict:
         "trajectory": {"dqd_sup": c.dqd.to_json(), "ddqd_sup": c.ddqd.to_json()},
         "branch_and_bound": {
             "rtol": c.rtol,
-            "default_rtol": default_rtol(result.scenario.model.n),
+            "default_rtol": default_rtol(result.scenario.model),
             "budget": None if c.budget is None else c.budget.to_json(),
             "converged": c.converged,
         },
