@@ -119,7 +119,7 @@ def all_flattenings(order: int) -> tuple[tuple[int, ...], ...]:
     return tuple(out)
 
 
-def _phi(functional: str, a: np.ndarray) -> np.ndarray:
+def functional_upper(functional: str, a: np.ndarray) -> np.ndarray:
     """φ of each matrix of the batch a (B, r, c), rounded up by the margin of the docstring.
 
     The spectral norm comes from the Gram matrix of the shorter side: σ² = λmax(A Aᵀ), whose
@@ -128,13 +128,13 @@ def _phi(functional: str, a: np.ndarray) -> np.ndarray:
     """
     if functional == "lmax":
         values = np.linalg.eigvalsh(0.5 * (a + np.swapaxes(a, 1, 2)))[:, -1]
-        return values + _margin(a)
+        return values + rounding_margin(a)
     if a.shape[1] > a.shape[2]:
         a = np.swapaxes(a, 1, 2)
     gram = a @ np.swapaxes(a, 1, 2)
     fro2 = np.sum(a * a, axis=(1, 2))
     top = np.linalg.eigvalsh(gram)[:, -1]
-    err = (a.shape[2] + 2) * _EPS * fro2 + _margin(gram)
+    err = (a.shape[2] + 2) * _EPS * fro2 + rounding_margin(gram)
     return np.sqrt(np.maximum(top + err, 0.0)) * (1 + 2 * _EPS)
 
 
@@ -148,12 +148,12 @@ def _top_vectors(functional: str, a: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return u, v / np.maximum(np.linalg.norm(v, axis=1), 1e-300)[:, None]
 
 
-def _margin(a: np.ndarray) -> np.ndarray:
+def rounding_margin(a: np.ndarray) -> np.ndarray:
     """The rounding margin of one LAPACK eigenvalue evaluation (module docstring)."""
     return 64.0 * max(a.shape[1:]) * _EPS * np.sqrt(np.sum(a * a, axis=(1, 2))) + 1e-300
 
 
-def _norm_bound(e: np.ndarray) -> np.ndarray:
+def norm_bound(e: np.ndarray) -> np.ndarray:
     """An upper bound of ‖E‖₂ for entrywise non-negative E (B, r, c), rounded up."""
     fro = np.sqrt(np.sum(e * e, axis=(1, 2)))
     mixed = np.sqrt(np.max(np.sum(e, axis=2), axis=1) * np.max(np.sum(e, axis=1), axis=1))
@@ -286,7 +286,7 @@ class _Enclosure:
         pointwise = np.full(b, np.inf)
         choice = np.zeros(b, dtype=int)
         for f, rows in enumerate(obj.flattenings):
-            value = _phi(obj.functional, flatten(centre, rows))
+            value = functional_upper(obj.functional, flatten(centre, rows))
             choice = np.where(value < pointwise, f, choice)
             pointwise = np.minimum(pointwise, value)
         upper = np.full(b, np.inf)
@@ -305,18 +305,18 @@ class _Enclosure:
                 ub = eigenbasis_bound(fv, ev, weyl=obj.functional == "lmax")
                 ub = ub.reshape(sel.size, nv).max(axis=1)
                 if obj.functional == "norm":  # Weyl (for λmax: inside eigenbasis_bound)
-                    weyl = _phi(obj.functional, fv[:, : shape[0], shape[0] :])
+                    weyl = functional_upper(obj.functional, fv[:, : shape[0], shape[0] :])
                     weyl = weyl.reshape(sel.size, nv).max(axis=1)
-                    ub = np.minimum(ub, weyl + _norm_bound(fe))
+                    ub = np.minimum(ub, weyl + norm_bound(fe))
             else:
-                vals = _phi(obj.functional, fv).reshape(sel.size, nv).max(axis=1)
-                ub = vals + _norm_bound(fe)
+                vals = functional_upper(obj.functional, fv).reshape(sel.size, nv).max(axis=1)
+                ub = vals + norm_bound(fe)
             upper[sel] = np.where(np.isnan(ub), np.inf, ub)
         # a value φ takes at the centre, rounded down: LAPACK / power-iteration rounding
         # (twice the margin) and the centre's own enclosure radius (Weyl)
         as_matrix = centre.reshape(b, shape[0], -1)
-        reached = lower_value(centre, obj.functional) - 2 * _margin(as_matrix)
-        reached = reached - _norm_bound(t_rad.T.reshape(b, shape[0], -1))
+        reached = lower_value(centre, obj.functional) - 2 * rounding_margin(as_matrix)
+        reached = reached - norm_bound(t_rad.T.reshape(b, shape[0], -1))
         split = self._split(centre, j_mid, dev, r, b)
         return upper, pointwise, reached, split
 
@@ -345,7 +345,7 @@ class _Enclosure:
         # the remainder as the top vectors see it (what moves the eigenbasis bound)
         left = np.linalg.norm((np.abs(u0)[None, :, None, :] @ dk)[:, :, 0, :], axis=2)
         right = np.linalg.norm((dk @ np.abs(v0)[None, :, :, None])[:, :, :, 0], axis=2)
-        full = _norm_bound(dk.reshape(self.d * b, *dk.shape[2:])).reshape(self.d, b)
+        full = norm_bound(dk.reshape(self.d * b, *dk.shape[2:])).reshape(self.d, b)
         rem = 0.5 * (left + right) + 0.25 * full
         weight = r * (grad + np.where(np.isfinite(rem), rem, np.inf))
         return self.act[np.argmax(weight, axis=0)]
@@ -367,12 +367,12 @@ def eigenbasis_bound(a: np.ndarray, e: np.ndarray, *, weyl: bool = False) -> np.
     R lives where v_t is small (λm{M} of long arms: its eigenvector sits on the light distal
     links, and the large entries of the remainder are proximal). A second, never looser
     bound: xᵀBx ≤ |x|ᵀ(Λ + F)|x| (Λ is diagonal), so λmax ≤ λmax(Λ + F) (a non-negative
-    off-diagonal matrix, evaluated by LAPACK with the margin of :func:`_margin`); it keeps
+    off-diagonal matrix, evaluated by LAPACK with the margin of :func:`rounding_margin`); it keeps
     the structure of the whole remainder where the split lumps the rest into ‖F_rest‖₂
     (which the large proximal entries dominate). The least of the two is returned. V is
     orthogonal to rounding: δ = ‖VᵀV − I‖_F, and (2δ + δ² + 64 n ε)·(‖A‖_F + ‖F‖_F) is added;
     F is rounded up by (1 + 4nε) (two products of non-negative matrices). ``weyl``: also
-    Weyl's λ_t + ‖e‖₂ (with the margin of :func:`_margin`), from the same eigenvalues.
+    Weyl's λ_t + ‖e‖₂ (with the margin of :func:`rounding_margin`), from the same eigenvalues.
     """
     n = a.shape[-1]
     w, v = np.linalg.eigh(a)
@@ -381,15 +381,15 @@ def eigenbasis_bound(a: np.ndarray, e: np.ndarray, *, weyl: bool = False) -> np.
     top = n - 1
     beta = w[:, top] + f[:, top, top]
     c = np.sqrt(np.sum(f[:, top, :top] ** 2, axis=1))
-    d = w[:, top - 1] + _norm_bound(f[:, :top, :top]) if n > 1 else beta
+    d = w[:, top - 1] + norm_bound(f[:, :top, :top]) if n > 1 else beta
     bound = 0.5 * (beta + d) + np.sqrt(0.25 * (beta - d) ** 2 + c * c)
     lf = f + w[:, :, None] * np.eye(n)
     finite = np.all(np.isfinite(lf), axis=(1, 2))
     lf = np.where(finite[:, None, None], lf, 0.0)
-    whole = np.where(finite, np.linalg.eigvalsh(lf)[:, -1] + _margin(lf), np.inf)
+    whole = np.where(finite, np.linalg.eigvalsh(lf)[:, -1] + rounding_margin(lf), np.inf)
     bound = np.minimum(bound, whole)
     if weyl:
-        bound = np.minimum(bound, w[:, top] + _margin(a) + _norm_bound(e))
+        bound = np.minimum(bound, w[:, top] + rounding_margin(a) + norm_bound(e))
     delta = np.sqrt(np.sum((np.swapaxes(v, 1, 2) @ v - np.eye(n)) ** 2, axis=(1, 2)))
     size = np.sqrt(np.sum(a * a, axis=(1, 2))) + np.sqrt(np.sum(f * f, axis=(1, 2)))
     return (bound + (2 * delta + delta * delta + 64 * n * _EPS) * size) * (1 + 4 * _EPS)

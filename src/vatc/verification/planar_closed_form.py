@@ -32,7 +32,7 @@ D_c = diag(c), D_s = diag(s): M(q) = D_c H D_c + D_s H D_s. Then, for unit x, y,
 
 Rounding: H's and γ's enclosure radii enter by Weyl (‖ΔH‖₂ for λ, 2‖ΔH‖₂ for αM) or by
 monotonicity (c1, c2 use |H| + ΔH, cg |γ| + Δγ); LAPACK's eigenvalues get the margin of
-:func:`.matrix_bounds._margin`; sums are rounded up.
+:func:`.matrix_bounds.rounding_margin`; sums are rounded up.
 """
 
 from __future__ import annotations
@@ -48,7 +48,12 @@ import numpy as np
 from vatc.model import ArmDescription, ManipulatorModel
 from vatc.verification import intervals as iv
 from vatc.verification.branch_bound import search
-from vatc.verification.matrix_bounds import _margin, _norm_bound, _phi, lower_value
+from vatc.verification.matrix_bounds import (
+    functional_upper,
+    lower_value,
+    norm_bound,
+    rounding_margin,
+)
 
 STRUCTURE_SAMPLES = 64  # random configurations at which the structure is checked
 STRUCTURE_RTOL = 1e-12  # relative to max |H| (or max |γ|)
@@ -142,7 +147,7 @@ def structure_holds(
 def lambda_bounds(s: PlanarStructure) -> tuple[ClosedForm, ClosedForm]:
     """(λm{M}, λM{M}) = (λmin H, λmax H) with the rounding of the module docstring."""
     w, v = np.linalg.eigh(s.h)
-    slack = _margin(s.h[None])[0] + _norm_bound(s.h_radius[None])[0]
+    slack = rounding_margin(s.h[None])[0] + norm_bound(s.h_radius[None])[0]
     zero = np.zeros(s.n)
     low = ClosedForm(_down(w[0] - slack), zero, (v[:, 0],))
     high = ClosedForm(_up(w[-1] + slack), zero, (v[:, -1],))
@@ -170,7 +175,7 @@ def c2_bound(s: PlanarStructure) -> ClosedForm:
         q_j[j, :] = q_j[:, j] = -h2
         q_j[j, j] = float(np.sum(h2)) * (1 + s.n * _EPS)
         w, v = np.linalg.eigh(q_j)
-        value = float(w[-1] + _margin(q_j[None])[0])
+        value = float(w[-1] + rounding_margin(q_j[None])[0])
         if value > best:
             best, where, top = value, j, v[:, -1]
     e = np.eye(s.n)[where]
@@ -211,7 +216,7 @@ def alpha_m_bound(
     _, vecs = np.linalg.eigh(-1j * a_best)
     v = vecs[:, -1]
     x = np.abs(v) / np.linalg.norm(np.abs(v))
-    slack = 2 * _norm_bound(s.h_radius[None])[0]
+    slack = 2 * norm_bound(s.h_radius[None])[0]
     return ClosedForm(
         _up(res.upper * (1 + 4 * n * _EPS) + slack),
         np.angle(v),
@@ -234,7 +239,7 @@ class SphereCaps:
     the bound. No Taylor remainder: its overestimate is second order at the maximiser (where
     ∇φ ∥ c, and the vertices move orthogonally to c). Rounding: A's entries (z from v'
     in floats) and the projected vertices' positions, by the Lipschitz constant
-    2‖|H|‖₂ of z ↦ A(z); LAPACK by the margin of :func:`.matrix_bounds._phi`.
+    2‖|H|‖₂ of z ↦ A(z); LAPACK by the margin of :func:`.matrix_bounds.functional_upper`.
     Coordinate 0 of a box is its face (never split); the search
     (:func:`.branch_bound.search`) starts from the m faces.
     """
@@ -262,14 +267,14 @@ class SphereCaps:
         w[np.arange(b)[:, None], np.arange(k)[None, :], face[:, None]] = 1.0
         return w
 
-    def _phi(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _values(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """φ of points w (K, m), rounded up, and the rounding bound of A's entries."""
         z = w @ self.basis.T
         a = (z[:, :, None] - z[:, None, :]) * self.h
         # |fl(z) − z| ≤ 2mε|w||B| per entry, then the difference and the product: ≤ 8mε
         e = 8 * self.m * _EPS * (np.abs(z)[:, :, None] + np.abs(z)[:, None, :]) * np.abs(self.h)
         e = e + 8 * self.m * _EPS * np.linalg.norm(w, axis=1)[:, None, None] * np.abs(self.h)
-        return _phi("norm", a), _norm_bound(e)
+        return functional_upper("norm", a), norm_bound(e)
 
     def direction(self, x: np.ndarray) -> np.ndarray:
         """The unit z of the centre x (face, other coordinates) of a box."""
@@ -290,14 +295,14 @@ class SphereCaps:
         dots = np.einsum("bvm,bm->bv", wv, c)
         proj = wv / np.where(dots > 0, dots, np.nan)[:, :, None]
         flat = proj.reshape(b * nv, self.m)
-        values, entry_err = self._phi(np.nan_to_num(flat))
+        values, entry_err = self._values(np.nan_to_num(flat))
         moved = self.lipschitz * 4 * self.m * _EPS * np.linalg.norm(np.nan_to_num(flat), axis=1)
         upper = (values + entry_err + moved).reshape(b, nv).max(axis=1) * (1 + 2 * _EPS)
         upper = np.where(np.all(dots > 0, axis=1), upper, np.inf)
-        _, err_c = self._phi(c)
+        _, err_c = self._values(c)
         at_c = _matrix(self, c)
         target = lower_value(at_c, "norm")
-        proven = target - 2 * _margin(at_c) - err_c
+        proven = target - 2 * rounding_margin(at_c) - err_c
         split = 1 + np.argmax(radius, axis=0) if self.m > 1 else np.zeros(b, dtype=int)
         return upper, proven, target, split
 
