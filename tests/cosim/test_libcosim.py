@@ -2,7 +2,9 @@
 
 ``vatc fmu build`` writes ``system.ssp`` (SSP 1.0) beside the FMUs; libcosim loads it as it
 is (the FMUs, the connections q, dq, tau and the fixed step all come from the package) and
-steps the closed loop. Its result must be ``vatc cosim --order jacobi``'s to 1e-9, and the
+steps the closed loop. Its result must be ``vatc cosim --order jacobi``'s to 1e-12 of each
+signal's peak (measured: 5.5e-14 at most; libcosim's step sizes differ from vatc's constant H
+by ulps of its nanosecond time points, which the FMUs' RK4 sub-step count ignores), and the
 Gauss–Seidel order must differ from it (the test can fail).
 """
 
@@ -133,7 +135,7 @@ def test_libcosim_runs_the_ssp_as_vatc_cosim_order_jacobi(built, tmp_path):
         # relative to the signal's peak: τ (hundreds of N·m) amplifies q's last digits by kp·α
         diff = np.max(np.abs(jacobi[key][1:] - lc[key][1:])) / np.max(np.abs(lc[key][1:]))
         print(f"libcosim vs vatc cosim --order jacobi: {key} {diff:.2e} (relative to peak)")
-        assert diff < 1e-9, (key, diff)
+        assert diff < 1e-12, (key, diff)
     np.testing.assert_allclose(jacobi["q"][0], [1.0, 0.1])  # q(0) of the paper
     assert lc["theta_hat"][-1, 0] == pytest.approx(9.852, abs=5e-4)  # θ̂(10) in this order
     gauss_seidel = _vatc_cosim(built, tmp_path, "gauss-seidel")

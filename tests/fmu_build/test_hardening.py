@@ -180,3 +180,28 @@ def test_plant_accuracy_does_not_depend_on_the_communication_step(paper_fmus):
     assert err_fine < 1e-8 and err_coarse < 1e-8, (err_fine, err_coarse)
     assert np.abs(coarse - fine).max() < 1e-11
     assert np.abs(one_step - exact).max() > 1e3 * err_coarse
+
+
+def test_rk4_step_count_does_not_depend_on_how_the_master_rounds_its_time(paper_fmus):
+    """libcosim keeps time in nanoseconds and passes h = t_(k+1) − t_k of the two rounded
+    time points: from 128.016 s to 128.032 s on a 16 ms grid that is 0.016 + 1.96e-14 s,
+    1.2e-12 more than the nominal step. Cut by max_step = 16 ms, it is still one RK4 step
+    (before the fix, two: the plant then differed from the nominal step's by 7.5e-9, the
+    libcosim run of docs/cosim.md by 1.4e-11 of q's peak)."""
+    ns = 16_000_000
+    t0, t1 = 8001 * ns / 1e9, 8002 * ns / 1e9
+    h = 16e-3
+    assert (t1 - t0) / h - 1 > 1e-12
+
+    def step(size: float, **params) -> np.ndarray:
+        s = Slave(paper_fmus.plant_dir)
+        s.init(start_time=t0, max_step=h, **params)
+        s.set_array("tau", [30.0, -8.0])
+        assert s.step(t0, size) == OK, _messages(s)
+        out = np.array(s.get_array("q", 2) + s.get_array("dq", 2))
+        s.free()
+        return out
+
+    nominal = step(h)
+    assert np.abs(step(t1 - t0) - nominal).max() < 1e-11
+    assert np.abs(step(h, n_substeps=2) - nominal).max() > 1e-10  # two RK4 steps would show

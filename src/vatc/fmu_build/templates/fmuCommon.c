@@ -3,6 +3,7 @@
    values, the bounded step, and FMU states tagged with the FMU's identity. Every function
    returns a STATUS_* code (the values of fmi2Status and fmi3Status); an error is logged
    and moves the instance to its error state. */
+#include <float.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdint.h>
@@ -236,10 +237,16 @@ static int check_integer(ModelInstance *S, const char *FN, size_t k, long long v
 }
 
 /* ---- the step --------------------------------------------------------------------------- */
-/* the RK4 steps of a communication step h: max(n_substeps, ceil(h / max_step)); 0 if more
-   than the largest n_substeps would be needed (the step is then discarded) */
-static int substeps(const ModelInstance *S, double h) {
-    const double needed = ceil(h / S->d.r[VR_max_step] * (1.0 - 1e-12));
+/* the RK4 steps of a communication step h from t: max(n_substeps, ceil(h / max_step)); 0 if
+   more than the largest n_substeps would be needed (the step is then discarded). A master
+   that keeps its time in integers (libcosim: nanoseconds) passes h = t_(k+1) - t_k of two
+   rounded time points, longer than its nominal step by up to an ulp of t + h (1.8e-15 s
+   from t = 8 s on: 1.8e-12 of a 1 ms step); up to 4 DBL_EPSILON (|t| + h), a few such
+   ulps, and 1e-12 h over n max_step is still n steps: the count does not depend on how the
+   master rounds its time. */
+static int substeps(const ModelInstance *S, double t, double h) {
+    const double slack = 4.0 * DBL_EPSILON * (fabs(t) + fabs(h)) + 1e-12 * h;
+    const double needed = ceil((h - slack) / S->d.r[VR_max_step]);
     const int least = S->d.i[VR_n_substeps];
     if (!(needed <= (double)INTEGER_MAX[VR_n_substeps])) return 0;
     return (int)needed > least ? (int)needed : least;
@@ -266,7 +273,7 @@ static int do_step(ModelInstance *S, const char *FN, double t, double h) {
     if (S->d.stop_defined && t + h > S->d.stop_time + 1e-9 * fmax(1.0, fabs(S->d.stop_time)))
         return fail(S, FN, "step from t = %.17g by %g passes stopTime = %.17g", t, h,
                     S->d.stop_time);
-    n = substeps(S, h);
+    n = substeps(S, t, h);
     if (n == 0) {
         snprintf(S->why, sizeof S->why,
                  "a step of %g s needs more than %d RK4 steps of max_step = %g s", h,
