@@ -139,7 +139,7 @@ def test_overrides_apply_into_a_copy():
     )
     assert out == {"gains": {"kp": 5.0}, "horizon": 2.0, "plant": {"parameters": {"m1": 1.1}}}
     assert base == {"gains": {"kp": 1.0}, "horizon": 2.0}
-    with pytest.raises(VatcInputError, match="horizon is a value"):
+    with pytest.raises(VatcInputError, match="horizon: expected a table to hold the key"):
         apply_overrides(base, settings_of([("horizon.x", 1.0)], "sweep"))
 
 

@@ -4,7 +4,8 @@
 One convention per idea:
 
 - ``SCENARIO`` is a shipped name or a TOML path; ``--set KEY=VALUE`` (repeatable) changes
-  any key of it before validation (dotted TOML key, TOML value); a bad one names ``--set``.
+  any key of it before validation (dotted TOML key, ``[i]`` indexes an array from 1, TOML
+  value); a bad one names ``--set``.
 - ``--step H`` and ``--horizon T`` on every command that runs the loop: the communication
   step (output grid, FMU step) and the length of the run, in seconds.
 - progress goes to stderr, by default only when stderr is a terminal; ``--progress`` and
@@ -44,7 +45,9 @@ def scenario_argument(f: F) -> F:
                 multiple=True,
                 metavar="KEY=VALUE",
                 help="Change a key of the scenario, e.g. --set gains.kp=200 (dotted TOML key, "
-                "TOML value; repeatable).",
+                "TOML value; repeatable). [i] sets one element of an array, counted from 1 as "
+                "the links are: --set 'model.links[2].m=12' (the mass m2), "
+                "--set 'initial.q[1]=0.3'.",
             ),
         ],
     )

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vatc.errors import VatcInputError
-from vatc.scenarios.overrides import apply_overrides, settings_of
+from vatc.scenarios.overrides import apply_overrides, covers, key_parts, lookup, settings_of
 from vatc.sweep.spec import SweepSpec
 
 FORMAT = 1  # bump when a point's hash must change meaning
@@ -60,15 +60,6 @@ def point_hash(scenario: Mapping, run: Mapping) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:24]
 
 
-def _lookup(table: Mapping, key: str) -> object:
-    node: object = table
-    for part in key.split("."):
-        if not isinstance(node, Mapping) or part not in node:
-            return None
-        node = node[part]
-    return node
-
-
 def base_value(spec: SweepSpec, key: str) -> object:
     """The value a relative draw multiplies: the key in the base table with ``set`` applied;
     for ``plant.parameters.<p>`` not set there, the model's parameter p."""
@@ -76,7 +67,7 @@ def base_value(spec: SweepSpec, key: str) -> object:
     if key.startswith("run."):
         value = spec.run.get(key[4:])
     else:
-        value = _lookup(table, key)
+        value = lookup(table, key)
     if value is None and key.startswith("plant.parameters."):
         from vatc.model import ArmDescription
 
@@ -163,7 +154,7 @@ def check_first_point(spec: SweepSpec, tries: int = 64) -> None:
             return
         except VatcInputError as err:
             if first is None:
-                varied = [k for k in point.values if err.field.startswith(k)]
+                varied = [k for k in point.values if covers(key_parts(k), err.field)]
                 by = f" (point 0, set by {', '.join(varied)})" if varied else ""
                 first = VatcInputError(err.field, err.expected, err.got, spec.source + by)
     if first is not None:

@@ -55,7 +55,7 @@ from vatc.errors import VatcInputError
 from vatc.scenarios import scenario_text
 from vatc.scenarios import shipped_names as shipped_scenarios
 from vatc.scenarios.files import shipped_in, toml_text
-from vatc.scenarios.overrides import check_key
+from vatc.scenarios.overrides import Setting, apply_overrides, check_key, key_parts
 from vatc.simulation.metrics import METRIC_KEYS
 
 _SPECS = resources.files("vatc.sweep").joinpath("specs")
@@ -238,6 +238,7 @@ def _parse(data: Mapping, source: str, text: str, folder: Path | None) -> SweepS
     for key in set_keys:
         if key.startswith("run.") and key[4:] not in RUN_NUMBERS:
             raise VatcInputError(key, "run." + " | run.".join(RUN_NUMBERS), key)
+    _check_places(base, settings, axes, draws, source)
     report = data.get("report", {})
     if not isinstance(report, Mapping):
         raise VatcInputError("report", "a table", report)
@@ -260,6 +261,33 @@ def _parse(data: Mapping, source: str, text: str, folder: Path | None) -> SweepS
         raise VatcInputError("axes", f"at most {MAX_POINTS} points", spec.size)
     _check_report(spec)
     return spec
+
+
+def _check_places(
+    base: Mapping, settings: Sequence, axes: Sequence[Axis], draws: Sequence[Draw], source: str
+) -> None:
+    """Every scenario key of the spec has a place in the base scenario with ``set`` applied:
+    an index (``model.links[3].m``) within its array, no table key on an array. The error
+    names the spec file and the field of the key (``axes[0].key``)."""
+
+    def placed(table: Mapping, field: str, key: str, value: object) -> dict:
+        if key.startswith("run."):
+            return dict(table)
+        setting = Setting(f"{source}: {field}", f"{key}={value}", key_parts(key), value)
+        return apply_overrides(table, [setting])
+
+    table = dict(base)
+    for key, value in settings:
+        table = placed(table, f"set.{key}", key, value)
+    for i, axis in enumerate(axes):
+        for j, case in enumerate(axis.cases):
+            changed = table
+            for key, value in case:
+                changed = placed(changed, f"axes[{i}].cases[{j}].{key}", key, value)
+        if not axis.cases:
+            placed(table, f"axes[{i}].key", axis.key, axis.values[0])
+    for i, draw in enumerate(draws):
+        placed(table, f"random.draws[{i}].key", draw.key, draw.params[0])
 
 
 def _number(value: object, field: str, *, integer: bool = False) -> float:
