@@ -63,7 +63,8 @@ def scenario_table(
 def load_scenario(name_or_path: str | None = None, overrides: Sequence[Override] = ()) -> Scenario:
     """Read and validate a scenario; errors name the file and the key.
 
-    ``overrides``: ``"KEY=VALUE"`` strings (``--set``; dotted TOML key, value read as TOML)
+    ``overrides``: ``"KEY=VALUE"`` strings (``--set``; dotted TOML key whose parts may index
+    an array 1-based, ``model.links[2].m``; value read as TOML)
     applied to the raw table before validation, or ``(option, "KEY=VALUE")`` pairs for an
     option that sets one key (``--step``, ``--horizon``). An error in an overridden key names
     the option. A scenario with overrides is named ``<name>+<KEY=VALUE>...`` unless they set

@@ -39,7 +39,9 @@ A spec is a TOML file (shipped specs live in ``vatc/sweep/specs``, ``vatc sweep 
     over = "traditional.iae"
 
 Keys under ``run.`` (``run.seed``, ``run.dq_noise``, ``run.sigma``) make an axis or a draw of
-an option of the run rather than of the scenario. Errors name the spec file and the key.
+an option of the run rather than of the scenario. A scenario key may index an array, 1-based
+as for ``--set`` (``model.links[2].m``, ``initial.q[1]``); its index must have a place in the
+base scenario with ``set`` applied. Errors name the spec file and the key.
 """
 
 from __future__ import annotations
