@@ -23,22 +23,13 @@ SPEC = f"""
 name = "t-index"
 scenario = "paper"
 set = {{ horizon = 0.2, "initial.q[2]" = 0.2 }}
-[[axes]]
-key = "{M2}"
-values = [8.0, 12.0]
-label = "m2"
-[[axes]]
-key = "gains.kp"
-values = [80.0, 120.0]
-[random]
-samples = 1
-seed = 3
-[[random.draws]]
-key = "{Q1}"
-distribution = "uniform"
-low = 0.9
-high = 1.1
-relative = true
+axes = [
+  {{ key = "{M2}", values = [8.0, 12.0], label = "m2" }},
+  {{ key = "gains.kp", values = [80.0, 120.0] }},
+]
+random = {{ samples = 1, seed = 3, draws = [
+  {{ key = "{Q1}", distribution = "uniform", low = 0.9, high = 1.1, relative = true }},
+] }}
 [run]
 what = "simulate"
 metrics = ["iae", "final_error"]
