@@ -170,8 +170,10 @@ def model_description_xml(spec: FmuSpec, guid: str, source_files: list[str]) -> 
 
 def _fmi3_variable(parent: ET.Element, f: Fmi3Variable) -> None:
     v = f.first
-    starts = [e.start for e in f.elements]
-    start = None if starts[0] is None else " ".join(number(x) for x in starts)
+    starts = [e.start for e in f.elements if e.start is not None]
+    if starts and len(starts) != len(f.elements):
+        raise ValueError(f"{f.name}: a start value for some elements of the array only")
+    start = " ".join(number(x) for x in starts) if starts else None
     attrs = _identity(f.name, f.value_reference, f.description, v)
     node = _sub(parent, f.type, **attrs, **_value_attributes(v, start))
     for size in f.shape:

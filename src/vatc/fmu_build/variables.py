@@ -13,14 +13,13 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 from vatc import __version__
 from vatc.control.schedules import KINDS as LAMBDA_KINDS
 from vatc.errors import VatcInputError
 from vatc.fmu_build.names import MAX_IDENTIFIER, c_identifier, xml_text
-from vatc.model.description import ArmDescription
-from vatc.model.spatial import Arm, spatial_parameter_info
+from vatc.model.spatial import Arm, SpatialArmDescription, spatial_parameter_info
 from vatc.scenarios import Scenario
 
 #: FMI unit name -> SI base-unit exponents (FMI 2.0 section 2.2.2).
@@ -118,6 +117,19 @@ class FmuSpec:
         return [v for v in self.variables if v.api_type == api_type]
 
 
+class _Kind(TypedDict):
+    """The keywords a group of variables shares: FMI type and causality."""
+
+    type: str
+    causality: str
+
+
+class _Inputs(_Kind):
+    """A group of inputs with their start values."""
+
+    starts: Sequence[float | int | bool]
+
+
 def _array(
     block: str,
     size: int,
@@ -125,10 +137,12 @@ def _array(
     starts: Sequence[float | int | bool] | None = None,
     units: Sequence[str] | None = None,
     of: Sequence[str] | None = None,
+    unit: str | None = None,
     **kw: Any,
 ) -> list[Variable]:
     """block[1] … block[size]. ``description`` is formatted with i (1-based) and p = of[i - 1]
-    (e.g. the unknown parameter of theta_hat[i]); ``starts`` and ``units`` are per element."""
+    (e.g. the unknown parameter of theta_hat[i]); ``starts`` and ``units`` are per element,
+    ``unit`` is that of every element when ``units`` is not given."""
     whole = description.format(i="_i", p=None if of is None else ", ".join(of))
     return [
         Variable(
@@ -137,7 +151,7 @@ def _array(
             block_description=whole,
             description=description.format(i=i, p=None if of is None else of[i - 1]),
             start=None if starts is None else starts[i - 1],
-            **({} if units is None else {"unit": units[i - 1]}),
+            unit=unit if units is None else units[i - 1],
             **kw,
         )
         for i in range(1, size + 1)
@@ -211,7 +225,7 @@ def _parameter(name: str, value: float, role: str) -> Variable:
     )
 
 
-def _theta_units(model: ArmDescription) -> list[str]:
+def _theta_units(model: Arm) -> list[str]:
     return [_unit_text(p)[0] for p in model.unknown]
 
 
@@ -238,13 +252,15 @@ def controller_spec(
     traj = scenario.trajectory
     builtin = traj.kind == "sine_cosine"
     amplitude = traj.get("amplitude") if builtin else (0.0,) * n
+    if not isinstance(amplitude, tuple):
+        raise TypeError(f"trajectory amplitude: expected one value per joint, got {amplitude!r}")
     omega = traj.get("omega") if builtin else 0.0
     sched = scenario.lambda_schedule
     a, b, p = sched.coefficients()
     th_units = _theta_units(model)
     theta_names = ", ".join(model.unknown)
     v: list[Variable] = []
-    real_in = {"type": "Real", "causality": "input", "starts": [0.0] * n}
+    real_in: _Inputs = {"type": "Real", "causality": "input", "starts": [0.0] * n}
     v += _array("q", n, unit="rad", description="measured joint angle q{i}", **real_in)
     v += _array("dq", n, unit="rad/s", description="measured joint speed dq{i}/dt", **real_in)
     unused = " (used unless builtin_reference = true)"
@@ -253,7 +269,7 @@ def controller_spec(
                 **real_in)  # fmt: skip
     v += _array("ddq_ref", n, unit="rad/s2",
                 description="reference acceleration d2q_d{i}/dt2" + unused, **real_in)  # fmt: skip
-    out = {"type": "Real", "causality": "output"}
+    out: _Kind = {"type": "Real", "causality": "output"}
     v += _array("tau", n, unit="N.m", description="joint torque tau{i} of the control law (11)",
                 **out)  # fmt: skip
     v += _array("theta_hat", l, units=th_units, of=model.unknown,
@@ -263,7 +279,7 @@ def controller_spec(
     v += _array("s", n, unit="rad/s", description="filtered error s{i} = de{i}/dt + alpha e{i}",
                 **out)  # fmt: skip
     v.append(_scalar("lambda", unit="1/s", description="lambda(t) of the update law", **out))
-    par = {"type": "Real", "causality": "parameter"}
+    par: _Kind = {"type": "Real", "causality": "parameter"}
     v.append(_scalar("kp", start=scenario.kp, unit="N.m/rad", minimum=0.0,
                      description="Kp = kp I (13)", **par))  # fmt: skip
     v.append(_scalar("kv", start=scenario.kv, unit="N.m.s/rad", minimum=0.0,
@@ -351,13 +367,13 @@ def plant_spec(
     v: list[Variable] = []
     v += _array("tau", n, type="Real", causality="input", starts=[0.0] * n, unit="N.m",
                 description="applied joint torque tau{i}")  # fmt: skip
-    out = {"type": "Real", "causality": "output"}
+    out: _Kind = {"type": "Real", "causality": "output"}
     v += _array("q", n, unit="rad", description="joint angle q{i}", **out)
     v += _array("dq", n, unit="rad/s", description="joint speed dq{i}/dt", **out)
     for name, value in truth.parameter_values().items():
         role = "unknown to the controller" if name in truth.unknown else "known"
         v.append(_parameter(name, value, f"true value, {role}"))
-    par = {"type": "Real", "causality": "parameter"}
+    par: _Kind = {"type": "Real", "causality": "parameter"}
     v += _array("q0", n, starts=list(scenario.q0), unit="rad",
                 description="initial joint angle q{i}(0)", **par)  # fmt: skip
     v += _array("dq0", n, starts=list(scenario.dq0), unit="rad/s",
@@ -375,7 +391,7 @@ def plant_spec(
             f"Spatial {n}-joint manipulator {truth.name} from URDF {Path(truth.urdf).name} "
             f"({truth.base_link} to {truth.tip_link}): Lagrangian dynamics, gravity "
             f"{truth.gravity} m/s2 along -z of the URDF root"
-            if getattr(truth, "spatial", False)
+            if isinstance(truth, SpatialArmDescription)
             else f"Planar {n}-link manipulator {truth.name}: Lagrangian dynamics, "
             f"gravity {truth.gravity} m/s2 at {math.degrees(truth.gravity_angle):g} deg, "
             f"{truth.angles} angles"
@@ -426,7 +442,7 @@ def arm_structure(arm: Arm) -> dict[str, Any]:
         # a URDF arm: its chain (the kinematics are compiled in)
         **(
             {"urdf": Path(arm.urdf).name, "chain": [arm.base_link, arm.tip_link]}
-            if getattr(arm, "spatial", False)
+            if isinstance(arm, SpatialArmDescription)
             else {}
         ),
     }
