@@ -35,6 +35,7 @@ import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -44,6 +45,8 @@ PACKAGE_SCHEME = "package://"
 REVOLUTE = ("revolute", "continuous")
 #: The ten standard inertial parameters of one body, in this order (URDF's inertia order).
 INERTIAL_FIELDS = ("m", "mc_x", "mc_y", "mc_z", "I_xx", "I_xy", "I_xz", "I_yy", "I_yz", "I_zz")
+#: A ``yourdfpy.Joint`` (yourdfpy has no type hints).
+UrdfJoint = Any
 
 
 @dataclass(frozen=True)
@@ -181,8 +184,10 @@ def _matrix(origin) -> np.ndarray:
     return np.eye(4) if origin is None else np.asarray(origin, dtype=float)
 
 
-def _axis(joint, source: str) -> np.ndarray:
+def _axis(joint: UrdfJoint, source: str) -> np.ndarray:
     axis = np.array([1.0, 0.0, 0.0]) if joint.axis is None else np.asarray(joint.axis, float)
+    if axis.shape != (3,):
+        raise _bad(f"joint {joint.name!r}.axis", "three numbers x y z", axis.tolist(), source)
     norm = float(np.linalg.norm(axis))
     if not np.isfinite(norm) or norm < 1e-12:
         raise _bad(f"joint {joint.name!r}.axis", "a non-zero axis", list(axis), source)
@@ -255,6 +260,12 @@ def _nested(matrix: np.ndarray) -> tuple[tuple[float, ...], ...]:
     return tuple(tuple(float(x) for x in row) for row in matrix)
 
 
+def _triple(vector: np.ndarray) -> tuple[float, float, float]:
+    """A 3-vector as plain floats."""
+    x, y, z = (float(c) for c in vector)
+    return x, y, z
+
+
 def load_chain(
     path: Path, base_link: str, tip_link: str, locked: Mapping[str, float] | None = None
 ) -> Chain:
@@ -273,7 +284,7 @@ def load_chain(
             raise VatcInputError(
                 "model.locked", f"joints of {path.name} ({', '.join(joints)})", name, source
             )
-    parent_joint: dict[str, object] = {}
+    parent_joint: dict[str, UrdfJoint] = {}
     for joint in urdf.robot.joints:
         for end in (joint.parent, joint.child):
             if end not in links:
@@ -288,11 +299,11 @@ def load_chain(
                 source,
             )
         parent_joint[joint.child] = joint
-    children: dict[str, list] = {}
+    children: dict[str, list[UrdfJoint]] = {}
     for joint in urdf.robot.joints:
         children.setdefault(joint.parent, []).append(joint)
 
-    def path_up(link: str) -> list:
+    def path_up(link: str) -> list[UrdfJoint]:
         """Joints from the root down to ``link``."""
         out, seen = [], {link}
         while link in parent_joint:
@@ -304,8 +315,8 @@ def load_chain(
             seen.add(link)
         return out[::-1]
 
-    def rigid(joint) -> np.ndarray:
-        """The transform parent → child of a joint that does not move here."""
+    def rigid(joint: UrdfJoint) -> np.ndarray | None:
+        """The transform parent → child of a joint that does not move here (None: it moves)."""
         if joint.type == "fixed":
             return _matrix(joint.origin)
         if joint.name not in locked:
@@ -394,11 +405,11 @@ def load_chain(
                 name=j.name,
                 child=j.child,
                 origin=_nested(offsets[k]),
-                axis=tuple(float(x) for x in _axis(j, source)),
+                axis=_triple(_axis(j, source)),
                 inertial=tuple(float(x) for x in lumped[k]),
             )
             for k, j in enumerate(movable)
         ),
         tip=_nested(tip),
-        down=tuple(float(x) for x in down),
+        down=_triple(down),
     )
