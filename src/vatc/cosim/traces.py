@@ -50,13 +50,13 @@ import uuid
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from types import ModuleType, TracebackType
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 from urllib.parse import urlsplit
 
 import numpy as np
 
 from vatc.errors import VatcInputError, VatcOutputError
-from vatc.model import ManipulatorModel
+from vatc.model import ArmDescription, ManipulatorModel, SpatialArmDescription
 
 if TYPE_CHECKING:  # rerun is imported lazily at run time (its import is slow)
     import rerun
@@ -103,13 +103,24 @@ def entity(prefix: str, *parts: str) -> str:
     return "/" + "/".join(p for p in (prefix, *parts) if p)
 
 
+_Description = TypeVar("_Description", ArmDescription, SpatialArmDescription)
+
+
+def _described_as(model: ManipulatorModel, kind: type[_Description]) -> _Description:
+    """``model.description``, checked to be a planar (``ArmDescription``) or a URDF arm."""
+    d = model.description
+    if not isinstance(d, kind):
+        raise TypeError(f"arm {d.name!r}: a {kind.__name__} expected, got a {type(d).__name__}")
+    return d
+
+
 def arm_points(model: ManipulatorModel, q: np.ndarray) -> np.ndarray:
     """Joint positions (K, n + 1, 2) of the arm at the angles q (K, n), base at the origin.
 
     Screen coordinates of rerun's 2D view (y points down), so that gravity points down.
     """
     q = np.atleast_2d(np.asarray(q, dtype=float))
-    d = model.description
+    d = _described_as(model, ArmDescription)
     phi = model.link_angles(q.T)  # absolute link angles, as the dynamics use them
     gravity_angle = d.gravity_angle
     pts = np.zeros((q.shape[0], d.n + 1, 2))
@@ -693,11 +704,12 @@ def _connect_sink(rr: ModuleType, url: str) -> rerun.GrpcSink | None:
 
 def reach(model: ManipulatorModel) -> float:
     """The arm's reach Σ l_i (m): the half-width of the animation's view."""
-    if is_spatial(model):
+    d = model.description
+    if isinstance(d, SpatialArmDescription):
         from vatc.model.spatial import reach as spatial_reach
 
-        return spatial_reach(model.description)
-    return float(sum(link.l for link in model.description.links))
+        return spatial_reach(d)
+    return float(sum(link.l for link in d.links))
 
 
 def send_arm_strips(
@@ -706,7 +718,7 @@ def send_arm_strips(
     index: list,
     strips: np.ndarray,
     ghost: np.ndarray,
-    archetype: type,
+    archetype: type[rerun.LineStrips2D] | type[rerun.LineStrips3D],
     width: float,
 ) -> None:
     """The arm (``P/arm/links``) and its reference ghost (``P/arm/reference``) as line strips
@@ -740,7 +752,7 @@ def send_urdf_meshes(
     from vatc.model.urdf import package_roots
 
     tree_api = getattr(getattr(rr, "urdf", None), "UrdfTree", None)
-    d = model.description
+    d = _described_as(model, SpatialArmDescription)
     if tree_api is None or not d.urdf:
         return False
     before = os.environ.get("AMENT_PREFIX_PATH")
@@ -782,7 +794,7 @@ def send_urdf_meshes(
 
 def is_spatial(model: ManipulatorModel) -> bool:
     """Whether the model is a URDF (spatial) arm, drawn in 3D."""
-    return bool(getattr(model.description, "spatial", False))
+    return isinstance(model.description, SpatialArmDescription)
 
 
 def send_arm_3d(
@@ -803,7 +815,7 @@ def send_arm_3d(
 
     from vatc.model.spatial import forward_kinematics
 
-    fk = forward_kinematics(model.description).map(len(ns))
+    fk = forward_kinematics(_described_as(model, SpatialArmDescription)).map(len(ns))
     points, frames = (np.array(x) for x in fk(q.T))
     ghost, _ = (np.array(x) for x in fk(q_ref.T))
     n = model.n
