@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from fractions import Fraction
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -30,6 +32,13 @@ _EXP_REL = 2e-15  # widening of exp/log results (relative)
 _PERIOD_SLACK = 1e-12  # slack when testing whether an interval holds an extremum of sin/cos
 
 Interval = tuple[np.ndarray, np.ndarray]
+#: One instruction of :class:`IntervalFunction`: (op, out, arg, extra), laid out by op:
+#: OP_CONST (slot, None, value), OP_INPUT (slot, (input, nonzero), None), OP_OUTPUT
+#: ((output, nonzero), slot, None), a unary op (slot, slot, rule), a binary op (slot,
+#: (slot, slot), rule). The layout follows the op code, which mypy cannot see: Any.
+_Step = tuple[int, Any, Any, Any]
+#: A work slot's linear form L·x in the entries of x (exact rational coefficients).
+_Form = tuple[Fraction, ...]
 
 
 def _down(x: np.ndarray) -> np.ndarray:
@@ -156,7 +165,7 @@ def _int_power(a: Interval, k: int) -> Interval:
         p = _int_power(a, -k)
         one = np.ones_like(np.asarray(p[0], dtype=float))
         return div((one, one), p)
-    result = None
+    result: Interval | None = None
     base = a
     while k:  # square-and-multiply; squaring keeps even powers non-negative
         if k & 1:
@@ -164,6 +173,8 @@ def _int_power(a: Interval, k: int) -> Interval:
         k >>= 1
         if k:
             base = sq(base)
+    if result is None:  # not reached: k >= 1 has a bit set
+        raise AssertionError("square-and-multiply multiplied no factor")
     return result
 
 
@@ -316,7 +327,7 @@ class IntervalFunction:
             raise TypeError("IntervalFunction needs an SX Function")
         self.function = f
         self._n_work = f.sz_w()
-        program = []
+        program: list[_Step] = []
         writer: dict[int, int] = {}  # work slot -> instruction that last wrote it
         nodes: dict[int, tuple] = {}  # instruction -> (op, writers of its operands)
         for k in range(f.n_instructions()):
@@ -402,40 +413,40 @@ def invariant_coordinates(f: ca.Function, input_index: int, rows: Sequence[int])
     one pivot coordinate per null-space direction: with f 2π-periodic in each entry
     (revolute joints), every x is equivalent to one with these coordinates at 0.
     """
-    from fractions import Fraction
-
     rows = list(rows)
     index = {r: k for k, r in enumerate(rows)}
     free, dep = "free", "dep"
-    status: dict[int, object] = {}  # slot -> free | dep | tuple of Fractions (a form L)
+    status: dict[int, str | _Form] = {}  # slot -> free | dep | a form L
     consts: dict[int, float] = {}
-    recorded: list[tuple] = []
+    recorded: list[_Form] = []
 
-    def get(slot: int) -> object:
+    def get(slot: int) -> str | _Form:
         return status.get(slot, free)
 
-    def record(st: object) -> None:
+    def record(st: str | _Form) -> None:
         if isinstance(st, tuple):
             recorded.append(st)
 
-    def combine(op: int, a: object, b: object, ia: int, ib: int) -> object:
-        if op in (ca.OP_ADD, ca.OP_SUB) and isinstance(a, tuple) | isinstance(b, tuple):
+    def combine(op: int, a: str | _Form, b: str | _Form, ia: int, ib: int) -> str | _Form:
+        if op in (ca.OP_ADD, ca.OP_SUB) and (isinstance(a, tuple) or isinstance(b, tuple)):
             if isinstance(a, tuple) and isinstance(b, tuple):
                 sign = 1 if op == ca.OP_ADD else -1
                 return tuple(x + sign * y for x, y in zip(a, b, strict=False))
             if a == dep or b == dep:
-                record(a), record(b)
+                record(a)
+                record(b)
                 return dep
-            form = a if isinstance(a, tuple) else b
-            if op == ca.OP_SUB and isinstance(b, tuple):
-                return tuple(-x for x in form)
-            return form
+            if isinstance(a, tuple):  # a form ± a term free of x
+                return a
+            if isinstance(b, tuple):  # a term free of x ± a form
+                return tuple(-x for x in b) if op == ca.OP_SUB else b
         if op == ca.OP_MUL and (isinstance(a, tuple) or isinstance(b, tuple)):
             form, other = (a, ib) if isinstance(a, tuple) else (b, ia)
-            if other in consts and get(other) == free:
+            if isinstance(form, tuple) and other in consts and get(other) == free:
                 c = Fraction(consts[other])
                 return tuple(c * x for x in form)
-        record(a), record(b)
+        record(a)
+        record(b)
         return dep if dep in (a, b) or isinstance(a, tuple) or isinstance(b, tuple) else free
 
     for k in range(f.n_instructions()):
@@ -446,6 +457,7 @@ def invariant_coordinates(f: ca.Function, input_index: int, rows: Sequence[int])
             record(get(ins[0]))
             continue
         out = outs[0]
+        new: str | _Form
         if op == ca.OP_CONST:
             new = free
             consts[out] = float(f.instruction_constant(k))
@@ -482,7 +494,7 @@ def even_in(f: ca.Function, input_index: int, rows: Sequence[int]) -> bool:
     """
     rows = list(rows)
     index = {r: k for k, r in enumerate(rows)}
-    status: dict[int, object] = {}  # slot -> None (even or free of x) | a form
+    status: dict[int, tuple[float, ...] | None] = {}  # slot -> None (even or free of x) | a form
     consts: dict[int, float] = {}
     even_ops = (ca.OP_COS, ca.OP_SQ, ca.OP_FABS)
     for k in range(f.n_instructions()):
@@ -494,7 +506,7 @@ def even_in(f: ca.Function, input_index: int, rows: Sequence[int]) -> bool:
                 return False
             continue
         out = outs[0]
-        new: object = None
+        new: tuple[float, ...] | None = None
         if op == ca.OP_CONST:
             consts[out] = float(f.instruction_constant(k))
         elif op == ca.OP_INPUT:
@@ -512,9 +524,9 @@ def even_in(f: ca.Function, input_index: int, rows: Sequence[int]) -> bool:
                     new = tuple(x + sign * y for x, y in zip(a, b, strict=False))
                 elif op == ca.OP_MUL:
                     form, other = (a, ins[1]) if isinstance(a, tuple) else (b, ins[0])
-                    if other not in consts or status.get(other) is not None:
+                    if form is None or other not in consts or status.get(other) is not None:
                         return False
-                    new = tuple(consts[other] * x for x in form)  # type: ignore[union-attr]
+                    new = tuple(consts[other] * x for x in form)
                 else:
                     return False
         else:
