@@ -7,12 +7,13 @@ same thing.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 from vatc.text import text_table
 from vatc.verification import VerificationResult, default_rtol
 from vatc.verification.conditions import FAILS, HOLDS, KEYS, USES
-from vatc.verification.sampled_data import GRID, SampledLoop
+from vatc.verification.lyapunov_check import Region
+from vatc.verification.sampled_data import GRID, SampledData, SampledLoop
 
 CONSTANT_KEYS = ("lambda_m", "lambda_M", "alpha_M", "c1", "c2", "c_g", "eta")
 
@@ -25,7 +26,7 @@ def _g(x: float | None, digits: int = 6) -> str:
     return f"{x:.{digits}g}"
 
 
-def _vec(xs: Sequence[float]) -> str:
+def _vec(xs: Iterable[float]) -> str:
     return "(" + ", ".join(_g(x, 4) for x in xs) + ")"
 
 
@@ -51,9 +52,9 @@ def _step_advice(loop: SampledLoop) -> str:
 def sampling_warning(result: VerificationResult) -> str | None:
     """The warning of the verdict when the loop sampled at the scenario's step is unstable."""
     sd = result.sampled_data
-    if sd is None or sd.stable is not False:
+    c = None if sd is None else sd.certified
+    if c is None or c.stable:  # no check, undecided (no certified loop) or stable
         return None
-    c = sd.certified
     rho = _g(c.spectral_radius, 4)
     return (
         f"WARNING: at h = {_ms(c.step)} the sampled loop is unstable (ρ = {rho}"
@@ -156,9 +157,16 @@ def _sampled_row(label: str, loop: SampledLoop, which: str) -> list[str]:
     ]
 
 
-def _sampled_blocks(result: VerificationResult, with_suggestion: bool) -> list:
-    sd = result.sampled_data
+def _region(result: VerificationResult) -> Region:
+    """The operating region of the Lyapunov check (set whenever ``result.lyapunov`` is)."""
+    if result.region is None:
+        raise ValueError(f"{result.scenario.name}: a Lyapunov check without its region")
+    return result.region
+
+
+def _sampled_blocks(result: VerificationResult, sd: SampledData, with_suggestion: bool) -> list:
     c = sd.certified or sd.attained
+    gains = "" if c is None else f"kp = {_g(c.kp)}, kv = {_g(c.kv)}"  # no rows without c
     h = _ms(result.scenario.step)
     out: list = [
         ("h", "Sampled-data implementation (FMU step h)"),
@@ -175,9 +183,9 @@ def _sampled_blocks(result: VerificationResult, with_suggestion: bool) -> list:
     ]
     rows = []
     if sd.certified is not None:
-        rows.append(_sampled_row(f"kp = {_g(c.kp)}, kv = {_g(c.kv)}", sd.certified, "certified"))
+        rows.append(_sampled_row(gains, sd.certified, "certified"))
     if sd.attained is not None:
-        rows.append(_sampled_row(f"kp = {_g(c.kp)}, kv = {_g(c.kv)}", sd.attained, "attained"))
+        rows.append(_sampled_row(gains, sd.attained, "attained"))
     if with_suggestion and sd.suggested is not None:
         sg = sd.suggested
         rows.append(_sampled_row(f"suggested kp = {_g(sg.kp)}, kv = {_g(sg.kv)}", sg, "certified"))
@@ -189,10 +197,10 @@ def _sampled_blocks(result: VerificationResult, with_suggestion: bool) -> list:
                 rows,
             )
         )
-    if sd.stable is None:
+    cc = sd.certified  # sd.stable is None without it, else cc.stable
+    if cc is None:
         out.append(("p", f"UNDECIDED on the certified range: {sd.note}."))
-    elif sd.stable:
-        cc = sd.certified
+    elif cc.stable:
         out.append(
             (
                 "p",
@@ -336,7 +344,7 @@ def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list
             )
     if result.lyapunov:
         out.append(("h", "Lyapunov function (24)"))
-        r = result.region
+        r = _region(result)
         out.append(
             (
                 "p",
@@ -440,7 +448,7 @@ def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list
         ]
         out.append(("table", ["quantity", "value"], rows))
     if result.sampled_data is not None:
-        out += _sampled_blocks(result, with_suggestion)
+        out += _sampled_blocks(result, result.sampled_data, with_suggestion)
     out.append(("p", verdict(result)))
     return out
 
@@ -514,7 +522,7 @@ def to_json(result: VerificationResult) -> dict:
     }
     if result.lyapunov is not None:
         doc["lyapunov"] = {
-            "region": result.region.to_json(),
+            "region": _region(result).to_json(),
             "positive_definite_certified": bool(result.positive_definite_certified),
             **{form: fr.to_json() for form, fr in result.lyapunov.items()},
         }
