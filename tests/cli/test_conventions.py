@@ -184,6 +184,19 @@ def test_progress_and_quiet(short):
     assert run("simulate", short).stderr == ""  # not a terminal: no progress by default
 
 
+def test_fmu_build_stage_lines_and_quiet(short, tmp_path):
+    shown = run("fmu", "build", short, "--fmi", "2", "--out", tmp_path / "a", "--progress")
+    assert shown.exit_code == 0, shown.output
+    lines = shown.stderr.strip().splitlines()
+    assert [line.split(":")[1].strip() for line in lines] == [
+        "controller (FMI 2.0)",
+        "plant (FMI 2.0)",
+    ]
+    assert all("C generated and compiled" in line for line in lines)
+    quiet = run("fmu", "build", short, "--fmi", "2", "--out", tmp_path / "b", "--progress", "-q")
+    assert quiet.exit_code == 0 and quiet.stderr == ""
+
+
 # -- output folders and file modes --------------------------------------------------------------
 
 

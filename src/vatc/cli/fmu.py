@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from vatc.cli.options import load, scenario_argument
+from vatc.cli.options import load, progress_options, progress_reporter, scenario_argument
 from vatc.cli.render import echo_json
 
 
@@ -41,6 +41,7 @@ def fmu() -> None:
     "plant-fmi3.fmu (3.0).",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the paths and GUIDs as JSON.")
+@progress_options
 def build(
     scenario: str | None,
     overrides: tuple[str, ...],
@@ -48,6 +49,8 @@ def build(
     model_identifier: str | None,
     fmi: str,
     as_json: bool,
+    progress: bool | None,
+    quiet: bool,
 ) -> None:
     """Build controller.fmu and plant.fmu for SCENARIO (default: paper), FMI 2.0 and 3.0.
 
@@ -61,7 +64,10 @@ def build(
 
     sc = load(scenario, overrides)
     versions = ("2", "3") if fmi == "both" else (fmi,)
-    built = build_fmus_detailed(sc, output_dir("--out", out_dir), model_identifier, versions)
+    bar = progress_reporter(progress, quiet, "vatc fmu build")
+    built = build_fmus_detailed(
+        sc, output_dir("--out", out_dir), model_identifier, versions, progress=bar
+    )
     # the system structure (SSP, OSP) wires the FMI 2.0 units, which libcosim runs
     system = (
         write_system_structure(sc, built["controller"][0], built["plant"][0])

@@ -16,8 +16,10 @@ import json
 import os
 import shlex
 import subprocess
+import time
 import uuid
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -261,11 +263,12 @@ def build_fmus_detailed(
     out_dir: str | os.PathLike,
     model_identifier: str | None = None,
     fmi_versions: tuple[str, ...] = ("2",),
+    progress: Callable[[str], None] | None = None,
 ) -> dict[str, tuple[Path, str]]:
     """Like :func:`build_fmus`; returns {"controller": (path, GUID), "plant": (path, GUID)}
     for FMI 2.0 and {"controller-fmi3": ..., "plant-fmi3": ...} for FMI 3.0 (``fmi_versions``
     "2", "3" or both): written as ``controller.fmu``, ``plant.fmu``, ``controller-fmi3.fmu``,
-    ``plant-fmi3.fmu``."""
+    ``plant-fmi3.fmu``. ``progress``: a stage line per FMU (C generated and compiled, in s)."""
     unknown = [v for v in fmi_versions if v not in FMI_LAYERS]
     if unknown or not fmi_versions:
         raise VatcInputError("--fmi", "2, 3 or both", ", ".join(unknown) or "nothing")
@@ -290,8 +293,12 @@ def build_fmus_detailed(
         try:
             for fmi in fmi_versions:
                 for role, spec, model_file, functions in jobs:
+                    start = time.perf_counter()
                     one = _build_one(spec, model_file, functions, Path(work), out, fmi)
                     built.append((role + FMI_LAYERS[fmi][3], one))
+                    if progress is not None:
+                        seconds = time.perf_counter() - start
+                        progress(f"{role} (FMI {fmi}.0): C generated and compiled, {seconds:.1f} s")
         except BaseException:
             for _, b in built:
                 discard(b.archive)

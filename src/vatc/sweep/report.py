@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vatc.outputs import atomic_path, atomic_write_text
+from vatc.outputs import atomic_path, atomic_write_text, safe_file_name
 from vatc.sweep.results import read_manifest, read_results
 
 MAX_TABLE_ROWS = 64
@@ -253,15 +253,14 @@ def write_report(folder: str | os.PathLike) -> list[Path]:
     figures_dir = folder / "figures"
     figures_dir.mkdir(exist_ok=True)
     figures = []
+    stem = safe_file_name(manifest["name"], "sweep")  # a spec's name is the user's text
     report = manifest.get("report", {})
     heat = report.get("heatmap") or default_heatmap(manifest)
     if heat:
-        figures.append(
-            heatmap(rows, manifest, heat, figures_dir / f"{manifest['name']}-heatmap.png")
-        )
+        figures.append(heatmap(rows, manifest, heat, figures_dir / f"{stem}-heatmap.png"))
     hist = report.get("histograms") or default_histograms(manifest)
     if hist:
-        path = figures_dir / f"{manifest['name']}-histograms.png"
+        path = figures_dir / f"{stem}-histograms.png"
         figures.append(histograms(rows, manifest, hist, path))
     text = markdown(rows, manifest, figures, folder)
     atomic_write_text(folder / "report.md", lambda f: f.write(text))
