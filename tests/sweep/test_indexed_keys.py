@@ -113,4 +113,3 @@ def test_a_key_without_a_place_names_the_spec_and_field(tmp_path, change, messag
     result = CliRunner().invoke(main, ["sweep", "run", path])
     assert result.exit_code == 2 and result.stdout == ""
     assert result.stderr.strip().splitlines() == [f"vatc: error: {path}: {message}"]
-
