@@ -302,7 +302,8 @@ class SphereCaps:
         _, err_c = self._values(c)
         at_c = _matrix(self, c)
         target = lower_value(at_c, "norm")
-        proven = target - 2 * rounding_margin(at_c) - err_c
+        # c is unit only to rounding (φ is 1-homogeneous): a relative 4mε more off
+        proven = target * (1 - 4 * self.m * _EPS) - 2 * rounding_margin(at_c) - err_c
         split = 1 + np.argmax(radius, axis=0) if self.m > 1 else np.zeros(b, dtype=int)
         return upper, proven, target, split
 
