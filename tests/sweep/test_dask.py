@@ -263,3 +263,19 @@ def test_sigterm_flushes_and_exits_143(tmp_path):
     assert "terminated; finished points are in" in (tmp_path / "term.log").read_text()
     rows = read_results(out).to_pylist()
     assert 1 <= len(rows) < 12 and all(r["status"] == "ok" for r in rows)
+
+
+@pytest.mark.parametrize("dashboard", [True, False])
+def test_local_cluster_http_on_a_free_loopback_port(dashboard):
+    """--no-dashboard too: Dask's scheduler always serves HTTP; never on its fixed 8787."""
+    from vatc.sweep.driver import _client
+
+    client, cluster = _client(None, 1, dashboard)
+    try:
+        http = cluster.scheduler.http_server
+        assert http.address == "127.0.0.1" and http.port not in (0, 8787)
+        routes = str(cluster.scheduler.http_application.wildcard_router.rules)
+        assert ("status" in routes) == (dashboard and importlib.util.find_spec("bokeh") is not None)
+    finally:
+        client.close()
+        cluster.close()

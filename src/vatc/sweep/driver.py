@@ -3,9 +3,11 @@
 With no scheduler address, :func:`run_sweep` starts a ``dask.distributed.LocalCluster``
 bound to 127.0.0.1: ``workers`` worker *processes* with one thread each (CasADi and CVODES
 hold the GIL; processes are what runs points in parallel); the scheduler's HTTP server
-(the dashboard, if bokeh is installed) listens on 127.0.0.1 at a free port, or not at all
-with ``dashboard=False``. Every socket the cluster opens is on 127.0.0.1. With an address
-(``tcp://host:port``) it submits to that scheduler and its workers (started with
+(the dashboard, if bokeh is installed) listens on 127.0.0.1 at a free port; with
+``dashboard=False`` it serves no dashboard pages (Dask's scheduler always serves HTTP, for
+its health and metrics routes: left to itself on the fixed port 8787). Every socket the
+cluster opens is on 127.0.0.1. With an address (``tcp://host:port``) it submits to that
+scheduler and its workers (started with
 ``dask scheduler`` and ``dask worker``), which must have vatc installed.
 
 Points are submitted as they are expanded, at most ``WINDOW_PER_WORKER`` tasks per worker
@@ -108,8 +110,10 @@ def _client(scheduler: str | None, workers: int | None, dashboard: bool):
         threads_per_worker=1,
         processes=True,
         host="127.0.0.1",
-        # the scheduler's HTTP server (the dashboard when bokeh is installed) on a free port
-        dashboard_address="127.0.0.1:0" if dashboard else None,
+        # the scheduler's HTTP server (the dashboard when bokeh is installed) on a free port;
+        # None would not switch it off but put it on the fixed port 8787
+        dashboard_address="127.0.0.1:0",
+        scheduler_kwargs={"dashboard": dashboard},
         silence_logs=logging.ERROR,
     )
     return Client(cluster), cluster
