@@ -331,6 +331,10 @@ def _sqrt_up(x: float) -> float:
     return float(iv.sqrt(iv.point(max(x, 0.0)))[1])
 
 
+def _sqrt_down(x: float) -> float:
+    return float(iv.sqrt(iv.point(max(x, 0.0)))[0])
+
+
 def _constant(
     name: str,
     objective: Objective,
@@ -349,7 +353,7 @@ def _constant(
     upper = result.upper
     if name in _SQUARED:
         cert = _sqrt_up(upper)
-        att = float(iv.sqrt(iv.point(max(attained, 0.0)))[0])
+        att = _sqrt_down(attained)
     elif name == "lambda_m":  # maximised −vᵀMv
         cert, att = -upper, -attained
     else:
@@ -427,7 +431,7 @@ def certify_matrix(
         cert, att = res.upper, max(best, res.attained)
     else:  # the scalar is the squared norm
         cert = res.upper
-        att = max(float(iv.sqrt(iv.point(max(best, 0.0)))[0]), res.attained)
+        att = max(_sqrt_down(best), res.attained)
     method_gap = abs(res.pointwise - res.attained) / max(abs(res.attained), 1e-300)
     return Constant(
         name=name,
@@ -478,7 +482,7 @@ def certify_planar(
     elif name == "lambda_M":
         att = min(raw, form.certified)
     else:
-        att = min(float(iv.sqrt(iv.point(max(raw, 0.0)))[0]), form.certified)
+        att = min(_sqrt_down(raw), form.certified)
     return Constant(
         name=name,
         symbol=_SYMBOLS[name],

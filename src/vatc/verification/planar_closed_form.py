@@ -267,14 +267,14 @@ class SphereCaps:
         w[np.arange(b)[:, None], np.arange(k)[None, :], face[:, None]] = 1.0
         return w
 
-    def _values(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """φ of points w (K, m), rounded up, and the rounding bound of A's entries."""
+    def _matrices(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A(B w) of points w (K, m) in floats, and a bound of the norm of their rounding."""
         z = w @ self.basis.T
         a = (z[:, :, None] - z[:, None, :]) * self.h
         # |fl(z) − z| ≤ 2mε|w||B| per entry, then the difference and the product: ≤ 8mε
         e = 8 * self.m * _EPS * (np.abs(z)[:, :, None] + np.abs(z)[:, None, :]) * np.abs(self.h)
         e = e + 8 * self.m * _EPS * np.linalg.norm(w, axis=1)[:, None, None] * np.abs(self.h)
-        return functional_upper("norm", a), norm_bound(e)
+        return a, norm_bound(e)
 
     def direction(self, x: np.ndarray) -> np.ndarray:
         """The unit z of the centre x (face, other coordinates) of a box."""
@@ -294,23 +294,18 @@ class SphereCaps:
         wv = self._embed(face, verts)
         dots = np.einsum("bvm,bm->bv", wv, c)
         proj = wv / np.where(dots > 0, dots, np.nan)[:, :, None]
-        flat = proj.reshape(b * nv, self.m)
-        values, entry_err = self._values(np.nan_to_num(flat))
-        moved = self.lipschitz * 4 * self.m * _EPS * np.linalg.norm(np.nan_to_num(flat), axis=1)
-        upper = (values + entry_err + moved).reshape(b, nv).max(axis=1) * (1 + 2 * _EPS)
+        flat = np.nan_to_num(proj.reshape(b * nv, self.m))
+        at_v, entry_err = self._matrices(flat)
+        moved = self.lipschitz * 4 * self.m * _EPS * np.linalg.norm(flat, axis=1)
+        values = functional_upper("norm", at_v) + entry_err + moved
+        upper = values.reshape(b, nv).max(axis=1) * (1 + 2 * _EPS)
         upper = np.where(np.all(dots > 0, axis=1), upper, np.inf)
-        _, err_c = self._values(c)
-        at_c = _matrix(self, c)
+        at_c, err_c = self._matrices(c)
         target = lower_value(at_c, "norm")
         # c is unit only to rounding (φ is 1-homogeneous): a relative 4mε more off
         proven = target * (1 - 4 * self.m * _EPS) - 2 * rounding_margin(at_c) - err_c
         split = 1 + np.argmax(radius, axis=0) if self.m > 1 else np.zeros(b, dtype=int)
         return upper, proven, target, split
-
-
-def _matrix(caps: SphereCaps, w: np.ndarray) -> np.ndarray:
-    z = w @ caps.basis.T
-    return (z[:, :, None] - z[:, None, :]) * caps.h
 
 
 def helmert_basis(n: int) -> np.ndarray:
@@ -358,7 +353,7 @@ def _enclose(
 
 def _mid_rad(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     mid = 0.5 * (lo + hi)
-    return mid, _up_array(np.maximum(hi - mid, mid - lo))
+    return mid, np.nextafter(np.maximum(hi - mid, mid - lo), np.inf)
 
 
 def _up(x: float) -> float:
@@ -367,7 +362,3 @@ def _up(x: float) -> float:
 
 def _down(x: float) -> float:
     return float(np.nextafter(x * (1 - 2 * _EPS) if x > 0 else x * (1 + 2 * _EPS), -np.inf))
-
-
-def _up_array(x: np.ndarray) -> np.ndarray:
-    return np.nextafter(x, np.inf)
