@@ -23,16 +23,13 @@ from vatc.cli.options import (
 )
 from vatc.cli.render import echo_json, max_speed_line, metrics_table, run_json, scenario_json
 from vatc.errors import VatcInputError
+from vatc.simulation.tolerances import ODE_ATOL, ODE_RTOL
 
 if TYPE_CHECKING:  # imported lazily below: `vatc --help` loads neither casadi nor fmpy
     from vatc.control import LambdaSchedule
     from vatc.scenarios import Scenario
     from vatc.simulation.monolithic import MeasurementNoise
     from vatc.simulation.results import SimulationResult
-
-# CVODES tolerances of the monolithic run (vatc.simulation.monolithic.RTOL, ATOL)
-ODE_RTOL = 1e-10
-ODE_ATOL = 1e-10
 
 EXIT_DIVERGED = 1
 
@@ -121,12 +118,17 @@ def _run_options(f: Callable[..., Any]) -> Callable[..., Any]:
     return progress_options(f)
 
 
-def _sigma(sigma: float) -> LambdaSchedule:
-    """σ-modification with σ = ``sigma``; a bad σ names --sigma."""
-    from vatc.control import LambdaSchedule
+def _laws(
+    sc: Scenario, names: tuple[str, ...], sigma: float | None = None
+) -> dict[str, LambdaSchedule]:
+    """{law: its λ schedule} (:func:`vatc.control.schedules.schedule_for`); a bad σ names
+    --sigma."""
+    from vatc.control.schedules import schedule_for
     from vatc.validate import number
 
-    return LambdaSchedule.sigma(number(sigma, "--sigma", nonneg=True))
+    if sigma is not None:
+        sigma = number(sigma, "--sigma", nonneg=True)
+    return {law: schedule_for(law, sc.lambda_schedule, sigma) for law in names}
 
 
 @click.command("simulate")
@@ -162,7 +164,6 @@ def simulate(
     effort metrics (max |τ_i|, RMS ‖τ‖, ∫‖τ‖²dt). Exit code 1 if the run diverges (the
     records up to then are still written).
     """
-    from vatc.control import LambdaSchedule
     from vatc.outputs import output_folder
     from vatc.simulation.results import write_csv
 
@@ -172,12 +173,9 @@ def simulate(
             output_folder(option, path, create=True)
     if traditional and sigma is not None:
         raise VatcInputError("--traditional/--sigma", "at most one of them", "both")
-    if traditional:
-        schedule, label = LambdaSchedule.none(), "traditional"
-    elif sigma is not None:
-        schedule, label = _sigma(sigma), "sigma"
-    else:
-        schedule, label = sc.lambda_schedule, "scenario"
+    law = "traditional" if traditional else "variant" if sigma is None else "sigma"
+    schedule = _laws(sc, (law,), sigma)[law]
+    label = "scenario" if law == "variant" else law
     result = _run(sc, schedule, label, **run_options)
     if csv_path:
         write_csv(csv_path, result.csv_columns())
@@ -275,7 +273,6 @@ def compare(
     to within 1% of θ, max |θ̂ − θ|, the last 20% of the run, and the control effort. Exit
     code 1 if a run diverges.
     """
-    from vatc.control import LambdaSchedule
     from vatc.outputs import output_folder
 
     sc = load(scenario, overrides, step=step, horizon=horizon)
@@ -314,9 +311,7 @@ def compare(
 
         require_matplotlib()  # fail before the runs, not after
         figure_paths(sc.name, plot_dir)
-    laws = {"variant": sc.lambda_schedule, "traditional": LambdaSchedule.none()}
-    if sigma is not None:
-        laws["sigma"] = _sigma(sigma)
+    laws = _laws(sc, ("variant", "traditional") + (("sigma",) if sigma is not None else ()), sigma)
     results = {key: _run(sc, schedule, key, **run_options) for key, schedule in laws.items()}
     metrics = {key: r.all_metrics() for key, r in results.items()}
     write_summary(summary, metrics)
@@ -363,7 +358,6 @@ def _compare_cosim(
     order: str,
 ) -> None:
     """``compare --cosim``: both laws as FMU co-simulations; exit 1 if one stopped early."""
-    from vatc.control import LambdaSchedule
     from vatc.cosim.runs import TRADITIONAL, VARIANT, compare_cosim
 
     report = compare_cosim(
@@ -374,7 +368,7 @@ def _compare_cosim(
         order=order,
         progress=progress_reporter(progress, quiet, f"{sc.name} cosim"),
     )
-    laws = {VARIANT: sc.lambda_schedule, TRADITIONAL: LambdaSchedule.none()}
+    laws = _laws(sc, (VARIANT, TRADITIONAL))
     metrics = {
         key: {k: v for k, v in m.items() if k not in ("diverged_at", "max_speed")}
         for key, m in report.items()

@@ -145,3 +145,25 @@ def lambda_expression(
 ) -> ca.SX | ca.MX | float:
     """λ(t) = a e^(−b t) (t + 1)^(−p) as a CasADi expression (any of SX/MX/float)."""
     return a * ca.exp(-b * t) * (t + 1) ** (-p)
+
+
+#: the laws a run may use: the scenario's own λ schedule, the traditional law, σ-modification
+LAWS = ("variant", "traditional", "sigma")
+
+
+def schedule_for(law: str, variant: LambdaSchedule, sigma: float | None = None) -> LambdaSchedule:
+    """The λ schedule of ``law``, the one mapping of simulate, compare, cosim and sweep.
+
+    ``variant``: ``variant`` itself (the scenario's λ of the update law (12)); ``traditional``:
+    λ ≡ 0 (Remark 1); ``sigma``: σ-modification with ``sigma`` (θ̂ leaking to 0). The scenario
+    is not taken whole (it ranks above ``control``): pass ``scenario.lambda_schedule``.
+    """
+    if law == "variant":
+        return variant
+    if law == "traditional":
+        return LambdaSchedule.none()
+    if law == "sigma":
+        if sigma is None:
+            raise VatcInputError("sigma", "a number for the sigma law (missing)")
+        return LambdaSchedule.sigma(float(sigma))
+    raise VatcInputError("law", "one of " + ", ".join(LAWS), law)

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from vatc import memory
-from vatc.control import LambdaSchedule
+from vatc.control.schedules import schedule_for
 from vatc.cosim import traces
 from vatc.cosim.master import GAUSS_SEIDEL, CosimResult, Master, scenario_parameters
 from vatc.errors import VatcInputError
@@ -160,7 +160,7 @@ def _run_one(
 
 def traditional(scenario: Scenario) -> Scenario:
     """The same scenario with λ ≡ 0: the traditional adaptive law (Remark 1)."""
-    return scenario.replace(lambda_schedule=LambdaSchedule.none())
+    return scenario.replace(lambda_schedule=schedule_for(TRADITIONAL, scenario.lambda_schedule))
 
 
 def summary(result: CosimResult) -> dict:

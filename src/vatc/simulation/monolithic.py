@@ -48,10 +48,11 @@ from vatc.model.spatial import Arm
 from vatc.scenarios import Scenario
 from vatc.simulation.divergence import first_divergence
 from vatc.simulation.results import SimulationResult
+from vatc.simulation.tolerances import ODE_ATOL, ODE_RTOL
 from vatc.simulation.vectorized import ColumnFunction, UnsupportedOperation
 
-RTOL = 1e-10
-ATOL = 1e-10
+RTOL = ODE_RTOL  # the names the simulator's keywords and the benchmarks use
+ATOL = ODE_ATOL
 FIRST_CHUNK_SECONDS = 0.1  # the first CVODES call, and every call outside ‖q̇‖ ≤ γ̄
 MAX_CHUNK_SECONDS = 2.0  # the longest CVODES call (chunks double up to it inside ‖q̇‖ ≤ γ̄)
 MAX_STEPS_PER_STEP = 5000  # CVODES steps allowed per grid step (h ≥ step / 5000)

@@ -33,10 +33,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from vatc.errors import VatcInputError
+from vatc.sweep.definition import SweepSpec
+from vatc.sweep.options import STATUSES, result_row
 from vatc.sweep.points import draw_table, expand
 from vatc.sweep.results import ResultStore
 from vatc.sweep.run import run_points
-from vatc.sweep.spec import SweepSpec
 
 if TYPE_CHECKING:
     from dask.distributed import Client
@@ -77,7 +78,7 @@ class SweepSummary:
 
     points: int
     skipped: int = 0
-    counts: dict = field(default_factory=lambda: {"ok": 0, "diverged": 0, "error": 0})
+    counts: dict = field(default_factory=lambda: dict.fromkeys(STATUSES, 0))
     seconds: float = 0.0
     workers: int = 0
     dashboard: str | None = None
@@ -210,16 +211,18 @@ def run_sweep(
             try:
                 rows = future.result()
             except Exception as err:  # the worker died too often, or Dask failed it
+                reason = f"{type(err).__name__}: {err}"[:300]
                 rows = [
-                    {
-                        "point": point.index,
-                        "hash": point.hash,
-                        **point.values,
-                        "status": "error",
-                        "reason": f"{type(err).__name__}: {err}"[:300],
-                        "wall_time": None,
-                        "worker": "",
-                    }
+                    result_row(
+                        point.index,
+                        point.hash,
+                        point.values,
+                        {},
+                        status="error",
+                        reason=reason,
+                        wall_time=None,
+                        worker="",
+                    )
                     for point in points
                 ]
             for row in rows:

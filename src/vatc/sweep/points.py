@@ -22,7 +22,7 @@ import numpy as np
 
 from vatc.errors import VatcInputError
 from vatc.scenarios.overrides import apply_overrides, covers, key_parts, lookup, settings_of
-from vatc.sweep.spec import SweepSpec
+from vatc.sweep.definition import SweepSpec
 
 FORMAT = 1  # bump when a point's hash must change meaning
 _NOT_RUN = ("name", "description")  # table keys that do not change a run
@@ -31,7 +31,8 @@ _NOT_RUN = ("name", "description")  # table keys that do not change a run
 @dataclass(frozen=True)
 class Point:
     """One point: its ``index`` in the sweep, the varied ``values`` (key -> value), its
-    ``hash``, the resolved raw scenario table and run options."""
+    ``hash``, the resolved raw scenario table and run options (plain data,
+    :meth:`vatc.sweep.options.RunOptions.to_mapping`)."""
 
     index: int
     values: dict
@@ -65,7 +66,7 @@ def base_value(spec: SweepSpec, key: str) -> object:
     for ``plant.parameters.<p>`` not set there, the model's parameter p."""
     table = apply_overrides(spec.base, settings_of(spec.settings, "sweep base"))
     if key.startswith("run."):
-        value = spec.run.get(key[4:])
+        value = spec.run.to_mapping().get(key[4:])
     else:
         value = lookup(table, key)
     if value is None and key.startswith("plant.parameters."):
@@ -130,10 +131,7 @@ def resolve(spec: SweepSpec, index: int, values: Mapping) -> Point:
     pairs = [*spec.settings, *[s for s in settings if not _run(s)]]
     table = apply_overrides(spec.base, settings_of(pairs, "sweep point"))
     table["name"] = f"{spec.name}[{index}]"
-    run = dict(spec.run)
-    for key, value in settings:
-        if _run((key, value)):
-            run[key[4:]] = value
+    run = {**spec.run.to_mapping(), **{k[4:]: v for k, v in settings if _run((k, v))}}
     return Point(index, dict(values), point_hash(table, run), table, run, spec.source)
 
 

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from vatc.outputs import atomic_path, atomic_write_text, safe_file_name
+from vatc.sweep.options import STATUSES
 from vatc.sweep.results import read_manifest, read_results
 
 MAX_TABLE_ROWS = 64
@@ -199,7 +200,7 @@ def histograms(rows: list[dict], manifest: Mapping, columns: Sequence[str], path
 
 def markdown(rows: list[dict], manifest: Mapping, figures: Sequence[Path], folder: Path) -> str:
     """The report's Markdown text (see the module docstring)."""
-    counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "diverged", "error")}
+    counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
     wall = sum(r["wall_time"] or 0.0 for r in rows)
     lines = [
         f"# Sweep {manifest['name']}",

@@ -28,7 +28,8 @@ from typing import TYPE_CHECKING
 
 from vatc.errors import VatcInputError
 from vatc.outputs import atomic_path, atomic_write_text
-from vatc.sweep.spec import SweepSpec
+from vatc.sweep.definition import SweepSpec
+from vatc.sweep.options import HEAD, TAIL
 
 if TYPE_CHECKING:  # pyarrow is imported when rows are written or read
     import pyarrow as pa
@@ -53,19 +54,14 @@ def schema(spec: SweepSpec, draws: Sequence[Sequence] = ()) -> pa.Schema:
     """The Parquet schema of ``spec``'s rows (``draws``: the values of each random key)."""
     import pyarrow as pa
 
-    fields = [pa.field("point", pa.int64()), pa.field("hash", pa.string())]
+    fields = [pa.field(name, getattr(pa, kind)()) for name, kind in HEAD]
     for axis in spec.axes:
         fields.append(pa.field(axis.key, _key_type(axis.values)))
     for i, draw in enumerate(spec.draws):
         values = [row[i] for row in draws] if draws else [0.0]
         fields.append(pa.field(draw.key, _key_type(values)))
     fields += [pa.field(c, pa.float64()) for c in spec.metric_columns()]
-    fields += [
-        pa.field("status", pa.string()),
-        pa.field("reason", pa.string()),
-        pa.field("worker", pa.string()),
-        pa.field("wall_time", pa.float64()),
-    ]
+    fields += [pa.field(name, getattr(pa, kind)()) for name, kind in TAIL]
     return pa.schema(fields)
 
 
@@ -88,7 +84,7 @@ def manifest_of(spec: SweepSpec) -> dict:
         "description": spec.description,
         "source": spec.source,
         "points": spec.size,
-        "what": spec.run["what"],
+        "what": spec.run.what,
         "laws": spec.laws(),
         "axes": [{"key": a.key, "label": a.label, "values": list(a.values)} for a in spec.axes],
         "draws": [{"key": d.key, "label": d.label} for d in spec.draws],

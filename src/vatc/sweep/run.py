@@ -29,23 +29,14 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from vatc.errors import VatcInputError
-from vatc.sweep.spec import RUN_METRICS
-
-CONDITION_KEYS = ("16", "17", "18", "lambda1", "lambda2")
-CONSTANT_NAMES = ("lambda_m", "lambda_M", "alpha_M", "c1", "c2", "c_g", "dqd", "ddqd", "eta")
-STATUSES = ("ok", "diverged", "error")
-
-
-def verify_columns(parts: list[str], metrics: list[str] | None) -> list[str]:
-    """The metric columns of a verify point with these parts (``metrics`` filters them)."""
-    columns = ["holds"] + [f"cond.{k}.margin" for k in CONDITION_KEYS]
-    if "constants" in parts:
-        columns += [f"const.{name}" for name in CONSTANT_NAMES]
-    if "invariance" in parts:
-        columns += ["invariance.v_max", "invariance.dq_max"]
-    if "lyapunov" in parts:
-        columns += ["lyapunov.counterexample"]
-    return columns if metrics is None else [c for c in columns if c in metrics]
+from vatc.sweep.options import (
+    CONDITION_KEYS,
+    RUN_METRICS,
+    STATUSES,
+    RunOptions,
+    result_row,
+    verify_columns,
+)
 
 
 def run_points(payloads: Sequence[Mapping]) -> list[dict]:
@@ -56,17 +47,16 @@ def run_points(payloads: Sequence[Mapping]) -> list[dict]:
 def run_point(payload: Mapping) -> dict:
     """One result row for the point ``payload`` (see the module docstring)."""
     started = time.perf_counter()
-    row: dict = {"point": payload["index"], "hash": payload["hash"], **payload["values"]}
     status, reason = "error", ""
     metrics: dict = {}
     try:
         from vatc.scenarios import scenario_from_mapping
 
         scenario = scenario_from_mapping(payload["scenario"], payload.get("source", "<sweep>"))
-        run = payload["run"]
-        if run["what"] == "verify":
+        run = RunOptions.from_mapping(payload["run"])
+        if run.what == "verify":
             metrics, status, reason = _verify(scenario, run)
-        elif run["what"] == "cosim":
+        elif run.what == "cosim":
             metrics, status, reason = _cosim(scenario, run)
         else:
             metrics, status, reason = _simulate(scenario, run)
@@ -74,27 +64,25 @@ def run_point(payload: Mapping) -> dict:
         reason = str(err)
     except Exception as err:  # a point's failure is its row, never the sweep's end
         reason = f"{type(err).__name__}: {err}"[:300]
-    row.update(metrics)
-    row.update(
+    return result_row(
+        payload["index"],
+        payload["hash"],
+        payload["values"],
+        metrics,
         status=status,
         reason=reason,
         wall_time=time.perf_counter() - started,
         worker=f"{socket.gethostname()}:{os.getpid()}",
     )
-    return row
 
 
-def _schedule(law: str, scenario, run: Mapping):
-    from vatc.control import LambdaSchedule
+def _schedule(law: str, scenario, run: RunOptions):
+    from vatc.control.schedules import schedule_for
 
-    if law == "variant":
-        return scenario.lambda_schedule
-    if law == "traditional":
-        return LambdaSchedule.none()
-    return LambdaSchedule.sigma(float(run["sigma"]))
+    return schedule_for(law, scenario.lambda_schedule, run.sigma)
 
 
-def _law_metrics(law: str, result, keep: list[str]) -> dict:
+def _law_metrics(law: str, result, keep: Sequence[str]) -> dict:
     values = {**result.metrics(), **result.tail_metrics()}
     values["max_speed"] = result.max_speed()
     values["diverged_at"] = result.diverged_at
@@ -117,48 +105,52 @@ def _outcome(results: Mapping) -> tuple[str, str]:
     return ("diverged", "; ".join(diverged)) if diverged else ("ok", "")
 
 
-def _simulate(scenario, run: Mapping) -> tuple[dict, str, str]:
+def _kept(run: RunOptions) -> Sequence[str]:
+    """The metrics kept per law (all of them unless ``run.metrics`` names some)."""
+    return RUN_METRICS if run.metrics is None else run.metrics
+
+
+def _simulate(scenario, run: RunOptions) -> tuple[dict, str, str]:
     from vatc.simulation.monolithic import MeasurementNoise, simulate
 
-    std = float(run.get("dq_noise") or 0.0)
+    std = float(run.dq_noise or 0.0)
     if std < 0:
         raise VatcInputError("run.dq_noise", "a non-negative standard deviation", std)
-    noise = MeasurementNoise(std=std, seed=int(run["seed"])) if std > 0 else None
+    noise = MeasurementNoise(std=std, seed=int(run.seed)) if std > 0 else None
     results = {
         law: simulate(
             scenario,
             lambda_schedule=_schedule(law, scenario, run),
             noise=noise,
-            rtol=float(run["ode_rtol"]),
-            atol=float(run["ode_atol"]),
+            rtol=float(run.ode_rtol),
+            atol=float(run.ode_atol),
         )
-        for law in run["laws"]
+        for law in run.laws
     }
     metrics: dict = {}
     for law, result in results.items():
-        metrics.update(_law_metrics(law, result, run["metrics"]))
+        metrics.update(_law_metrics(law, result, _kept(run)))
     return (metrics, *_outcome(results))
 
 
-def _cosim(scenario, run: Mapping) -> tuple[dict, str, str]:
+def _cosim(scenario, run: RunOptions) -> tuple[dict, str, str]:
     from vatc.cosim.runs import record_runs
 
     runs = [
-        (law, scenario.replace(lambda_schedule=_schedule(law, scenario, run)))
-        for law in run["laws"]
+        (law, scenario.replace(lambda_schedule=_schedule(law, scenario, run))) for law in run.laws
     ]
-    step = run.get("step")
-    results = record_runs(runs, step=None if step is None else float(step), progress=None)
+    step = None if run.step is None else float(run.step)
+    results = record_runs(runs, step=step, progress=None)
     metrics: dict = {}
     for law, result in results.items():
-        metrics.update(_law_metrics(law, result, run["metrics"]))
+        metrics.update(_law_metrics(law, result, _kept(run)))
     return (metrics, *_outcome(results))
 
 
-def _verify(scenario, run: Mapping) -> tuple[dict, str, str]:
+def _verify(scenario, run: RunOptions) -> tuple[dict, str, str]:
     from vatc.verification import verify_scenario
 
-    parts = run["verify"]
+    parts = run.verify
     result = verify_scenario(
         scenario, lyapunov="lyapunov" in parts, run="invariance" in parts, progress=None
     )
@@ -174,7 +166,7 @@ def _verify(scenario, run: Mapping) -> tuple[dict, str, str]:
         values["lyapunov.counterexample"] = float(
             any(form.counterexample for form in result.lyapunov.values())
         )
-    keep = verify_columns(parts, run.get("metrics"))
+    keep = verify_columns(parts, run.metrics)
     reason = "" if result.holds else "fails: " + ", ".join(result.failed())
     return {c: values.get(c) for c in keep}, "ok", reason
 

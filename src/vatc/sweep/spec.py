@@ -46,10 +46,8 @@ base scenario with ``set`` applied. Errors name the spec file and the key.
 
 from __future__ import annotations
 
-import math
 import sys
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
@@ -58,7 +56,9 @@ from vatc.scenarios import scenario_text
 from vatc.scenarios import shipped_names as shipped_scenarios
 from vatc.scenarios.files import shipped_in, toml_text
 from vatc.scenarios.overrides import Setting, apply_overrides, check_key, key_parts
-from vatc.simulation.metrics import METRIC_KEYS
+from vatc.sweep.definition import Axis, Draw, SweepSpec
+from vatc.sweep.options import RUN_NUMBERS, finite_number, parse_run
+from vatc.sweep.points import check_first_point
 
 _SPECS = resources.files("vatc.sweep").joinpath("specs")
 
@@ -67,101 +67,11 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-KINDS = ("simulate", "compare", "cosim", "verify")
-LAWS = ("variant", "traditional", "sigma")
-VERIFY_PARTS = ("constants", "conditions", "lyapunov", "invariance")
-#: metrics of one run of one law (simulate, compare, cosim)
-RUN_METRICS = (*METRIC_KEYS, "tail_rms_error", "tail_max_theta_error", "max_speed", "diverged_at")
-#: options of ``[run]`` and their defaults; ``run.<name>`` axes and draws may set the numbers
-RUN_DEFAULTS: dict[str, object] = {
-    "what": "compare",
-    "laws": None,  # simulate/cosim: ["variant"]; compare: variant, traditional (+ sigma)
-    "sigma": None,
-    "dq_noise": 0.0,
-    "seed": 0,
-    "ode_rtol": 1e-10,
-    "ode_atol": 1e-10,
-    "step": None,  # cosim: the FMU communication step (default: the scenario's)
-    "verify": ["constants", "conditions"],
-    "metrics": None,
-}
-RUN_NUMBERS = ("sigma", "dq_noise", "seed", "ode_rtol", "ode_atol", "step")
 _TOP = {"name", "description", "scenario", "set", "axes", "random", "run", "report"}
 _AXIS = {"key", "values", "linspace", "logspace", "cases", "label"}
 _DRAW = {"key", "distribution", "low", "high", "mean", "std", "relative", "label"}
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "integers": ("low", "high")}
 MAX_POINTS = 10_000_000
-
-
-@dataclass(frozen=True)
-class Axis:
-    """One grid axis: a key and its values (in order). An axis of ``cases`` has the cases'
-    labels as values, and each case's (dotted key, value) settings; its key names the
-    column only."""
-
-    key: str
-    values: tuple
-    label: str = ""
-    cases: tuple[tuple[tuple[str, object], ...], ...] = ()
-
-    def settings(self, value: object) -> list[tuple[str, object]]:
-        """The (dotted key, value) settings this axis makes at one of its values."""
-        if not self.cases:
-            return [(self.key, value)]
-        return list(self.cases[self.values.index(value)])
-
-
-@dataclass(frozen=True)
-class Draw:
-    """One random key: drawn from ``distribution`` with ``params``; ``relative`` multiplies the
-    base value."""
-
-    key: str
-    distribution: str
-    params: tuple[float, float]
-    relative: bool = False
-    label: str = ""
-
-
-@dataclass(frozen=True)
-class SweepSpec:
-    """A validated sweep spec (see the module docstring)."""
-
-    name: str
-    description: str
-    scenario: str
-    base: Mapping  # the base scenario's raw table
-    settings: tuple[tuple[str, object], ...]
-    axes: tuple[Axis, ...]
-    draws: tuple[Draw, ...]
-    samples: int
-    seed: int
-    run: Mapping
-    report: Mapping = field(default_factory=dict)
-    source: str = ""
-    text: str = ""
-
-    @property
-    def size(self) -> int:
-        """The number of points: the grid's size times the samples per grid point."""
-        return math.prod(len(a.values) for a in self.axes) * max(self.samples, 1)
-
-    @property
-    def keys(self) -> list[str]:
-        """The varied keys, grid axes first, then the draws."""
-        return [a.key for a in self.axes] + [d.key for d in self.draws]
-
-    def laws(self) -> list[str]:
-        """The laws each point runs (simulate, compare, cosim); ``[]`` for verify."""
-        return list(self.run["laws"])
-
-    def metric_columns(self) -> list[str]:
-        """The metric columns of a result row, ``<law>.<metric>`` or the verify metrics."""
-        if self.run["what"] == "verify":
-            from vatc.sweep.run import verify_columns
-
-            return verify_columns(self.run["verify"], self.run["metrics"])
-        return [f"{law}.{m}" for law in self.laws() for m in self.run["metrics"]]
 
 
 def shipped_names() -> list[str]:
@@ -185,8 +95,6 @@ def load_spec(name_or_path: str) -> SweepSpec:
         spec = _parse(data, source, text, folder)
     except VatcInputError as err:
         raise (err if err.source else err.with_source(source)) from None
-    from vatc.sweep.points import check_first_point
-
     check_first_point(spec)
     return spec
 
@@ -235,7 +143,7 @@ def _parse(data: Mapping, source: str, text: str, folder: Path | None) -> SweepS
     for key in keys:
         if keys.count(key) > 1:
             raise VatcInputError("axes", "each key varied once", key)
-    run = _run(data.get("run", {}))
+    run = parse_run(data.get("run", {}))
     set_keys = [k for a in axes for case in a.cases for k, _ in case] + keys
     for key in set_keys:
         if key.startswith("run.") and key[4:] not in RUN_NUMBERS:
@@ -292,21 +200,17 @@ def _check_places(
         placed(table, f"random.draws[{i}].key", draw.key, draw.params[0])
 
 
-def _number(value: object, field: str, *, integer: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise VatcInputError(field, "a finite number", value)
-    if integer and not float(value).is_integer():
-        raise VatcInputError(field, "an integer", value)
-    return value
-
-
 def _space(table: object, field: str) -> tuple[float, float, int]:
     if not isinstance(table, Mapping) or set(table) != {"start", "stop", "num"}:
         raise VatcInputError(field, "a table { start = ..., stop = ..., num = ... }", table)
-    num = int(_number(table["num"], f"{field}.num", integer=True))
+    num = int(finite_number(table["num"], f"{field}.num", integer=True))
     if num < 1:
         raise VatcInputError(f"{field}.num", "a positive integer", num)
-    return _number(table["start"], f"{field}.start"), _number(table["stop"], f"{field}.stop"), num
+    return (
+        finite_number(table["start"], f"{field}.start"),
+        finite_number(table["stop"], f"{field}.stop"),
+        num,
+    )
 
 
 def _tables(items: object, where: str, allowed: set[str]) -> list[tuple[str, Mapping, str]]:
@@ -377,10 +281,10 @@ def _random(table: object) -> tuple[tuple[Draw, ...], int, int]:
     for k in table:
         if k not in {"samples", "seed", "draws"}:
             raise VatcInputError(f"random.{k}", "one of draws, samples, seed", k)
-    samples = int(_number(table.get("samples", 0), "random.samples", integer=True))
+    samples = int(finite_number(table.get("samples", 0), "random.samples", integer=True))
     if samples < 1:
         raise VatcInputError("random.samples", "a positive integer", samples)
-    seed = int(_number(table.get("seed", 0), "random.seed", integer=True))
+    seed = int(finite_number(table.get("seed", 0), "random.seed", integer=True))
     items = table.get("draws", [])
     if not items:
         raise VatcInputError("random.draws", "a non-empty array of tables", items)
@@ -394,7 +298,8 @@ def _random(table: object) -> tuple[tuple[Draw, ...], int, int]:
         if extra:
             raise VatcInputError(f"{where}.{sorted(extra)[0]}", f"{dist}: {', '.join(names)}")
         params = tuple(
-            float(_number(item.get(n), f"{where}.{n}", integer=dist == "integers")) for n in names
+            float(finite_number(item.get(n), f"{where}.{n}", integer=dist == "integers"))
+            for n in names
         )
         if dist != "normal" and params[1] < params[0]:
             raise VatcInputError(f"{where}.high", f"at least low = {params[0]}", params[1])
@@ -405,44 +310,6 @@ def _random(table: object) -> tuple[tuple[Draw, ...], int, int]:
             raise VatcInputError(f"{where}.relative", "true or false", relative)
         draws.append(Draw(key, dist, params, relative, str(item.get("label", ""))))  # type: ignore[arg-type]
     return tuple(draws), samples, seed
-
-
-def _run(table: object) -> dict:
-    if not isinstance(table, Mapping):
-        raise VatcInputError("run", "a table", table)
-    for k in table:
-        if k not in RUN_DEFAULTS:
-            raise VatcInputError(f"run.{k}", "one of " + ", ".join(RUN_DEFAULTS), k)
-    run = {**RUN_DEFAULTS, **table}
-    if run["what"] not in KINDS:
-        raise VatcInputError("run.what", " | ".join(KINDS), run["what"])
-    for k in RUN_NUMBERS:
-        if run[k] is not None:
-            _number(run[k], f"run.{k}", integer=k == "seed")
-    if run["laws"] is None:
-        if run["what"] == "compare":
-            run["laws"] = ["variant", "traditional"] + (["sigma"] if run["sigma"] else [])
-        else:
-            run["laws"] = [] if run["what"] == "verify" else ["variant"]
-    laws = run["laws"]
-    if not isinstance(laws, Sequence) or isinstance(laws, str) or any(x not in LAWS for x in laws):
-        raise VatcInputError("run.laws", "an array of " + ", ".join(LAWS), laws)
-    if run["what"] == "cosim" and "sigma" in laws:
-        raise VatcInputError("run.laws", "variant and/or traditional for cosim", laws)
-    if "sigma" in laws and run["sigma"] is None:
-        raise VatcInputError("run.sigma", "a number for the sigma law (missing)")
-    if run["what"] != "verify" and not laws:
-        raise VatcInputError("run.laws", "at least one law", laws)
-    parts = run["verify"]
-    if not isinstance(parts, Sequence) or any(p not in VERIFY_PARTS for p in parts):
-        raise VatcInputError("run.verify", "an array of " + ", ".join(VERIFY_PARTS), parts)
-    if run["what"] != "verify":
-        metrics = RUN_METRICS if run["metrics"] is None else run["metrics"]
-        if not isinstance(metrics, Sequence) or any(m not in RUN_METRICS for m in metrics):
-            raise VatcInputError("run.metrics", "an array of " + ", ".join(RUN_METRICS), metrics)
-        run["metrics"] = list(metrics)
-    run["laws"], run["verify"] = list(laws), list(parts)
-    return run
 
 
 def _check_report(spec: SweepSpec) -> None:
@@ -465,3 +332,6 @@ def _check_report(spec: SweepSpec) -> None:
         names = spec.report.get(k, [])
         if not isinstance(names, Sequence) or any(n not in columns for n in names):
             raise VatcInputError(f"report.{k}", "an array of metric columns", names)
+
+
+__all__ = ["Axis", "Draw", "SweepSpec", "flatten", "load_spec", "shipped_names", "spec_text"]
