@@ -12,8 +12,9 @@ failed solve: IPOPT would swallow Ctrl-C and the run go on, with solver messages
 So when the signal arrives inside CasADi, the handler only records it and re-arms a short
 timer; the exception is raised at the first moment the interpreter is outside CasADi
 (vatc's own code between two calls), or at :func:`checkpoint` (called before an output is
-renamed into place). A second signal exits at once (status 128 + signal), after removing
-the registered temporary files (:func:`vatc.outputs.remove_temporaries`).
+renamed into place). A second signal exits at once (status 128 + signal), after running
+the clean-ups registered with :func:`on_hard_exit` (:mod:`vatc.outputs` registers the
+removal of its temporary files, :func:`vatc.outputs.remove_temporaries`).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import contextlib
 import os
 import signal
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from types import FrameType
 
 from vatc.errors import Interrupted
@@ -33,6 +34,15 @@ RETRY = 0.02
 _CASADI = f"{os.sep}casadi{os.sep}"
 
 _state: dict[str, int | bool | None] = {"received": None, "raised": False}
+#: run on the second signal before the hard exit (registered by modules above this one, so
+#: that this module imports none of them)
+_HARD_EXIT: list[Callable[[], None]] = []
+
+
+def on_hard_exit(cleanup: Callable[[], None]) -> None:
+    """Run ``cleanup`` (once per registration) when a second signal exits at once."""
+    if cleanup not in _HARD_EXIT:
+        _HARD_EXIT.append(cleanup)
 
 
 def received() -> int | None:
@@ -66,9 +76,8 @@ def _inside_casadi(frame: FrameType | None) -> bool:
 
 def _on_signal(signum: int, frame: FrameType | None) -> None:
     if _state["received"] is not None:  # the second signal: no more unwinding
-        from vatc.outputs import remove_temporaries
-
-        remove_temporaries()
+        for cleanup in _HARD_EXIT:
+            cleanup()
         os._exit(128 + signum)
     _state["received"] = signum
     _raise_when_safe(frame)

@@ -165,6 +165,9 @@ def remove_temporaries() -> None:
     _TEMPORARIES.clear()
 
 
+interrupts.on_hard_exit(remove_temporaries)  # interrupts cannot import this module (a cycle)
+
+
 def safe_file_name(name: str, fallback: str = "vatc") -> str:
     """``name`` as one file name: no path separators, no ``..``, no control or special
     characters, no leading dot, at most :data:`MAX_NAME_BYTES` bytes; ``fallback`` if empty.

@@ -31,7 +31,8 @@ STYLES = {
 }
 
 
-def _pyplot() -> ModuleType:
+def pyplot() -> ModuleType:
+    """matplotlib.pyplot on the Agg backend (files only); the one-line error without it."""
     try:
         import matplotlib
 
@@ -46,7 +47,7 @@ def _pyplot() -> ModuleType:
 
 def require_matplotlib() -> None:
     """Raise the one-line error now if matplotlib (extra ``plot``) is missing."""
-    _pyplot()
+    pyplot()
 
 
 def _lines(
@@ -79,24 +80,30 @@ def _style(label: str) -> dict:
     return STYLES.get(label, {})
 
 
-def _finish(plt: ModuleType, fig: Figure, title: str, path: str | os.PathLike) -> Path:
-    """Title, layout, then save atomically (:func:`vatc.outputs.atomic_path`) and close."""
-    fig.suptitle(title)
-    fig.tight_layout()
+def save_figure(fig: Figure, path: str | os.PathLike) -> Path:
+    """Save ``fig`` as PNG atomically (:func:`vatc.outputs.atomic_path`) and close it: every
+    figure vatc writes (Fig. 2/3 here, the sweep report's) goes through this."""
     out = Path(path)
     try:
         with atomic_path(out, suffix=".tmp.png") as tmp:
             fig.savefig(tmp, dpi=130, format="png")
     finally:
-        plt.close(fig)
+        pyplot().close(fig)
     return out
+
+
+def _finish(fig: Figure, title: str, path: str | os.PathLike) -> Path:
+    """Title, layout, then :func:`save_figure`."""
+    fig.suptitle(title)
+    fig.tight_layout()
+    return save_figure(fig, path)
 
 
 def figure_tracking_error(
     runs: Mapping[str, SimulationResult], path: str | os.PathLike, title: str = ""
 ) -> Path:
     """Fig. 2: q̃_i(t) of every joint for every law, plus ‖q̃‖ on a log scale."""
-    plt = _pyplot()
+    plt = pyplot()
     first = next(iter(runs.values()))
     n = first.e.shape[1]
     fig, axes = plt.subplots(n + 1, 1, figsize=(8, 2.4 * (n + 1)), sharex=True)
@@ -114,14 +121,14 @@ def figure_tracking_error(
     ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(loc="best")
     ax.legend(loc="best")
-    return _finish(plt, fig, title or f"Tracking error, {first.scenario_name}", path)
+    return _finish(fig, title or f"Tracking error, {first.scenario_name}", path)
 
 
 def figure_parameter_estimate(
     runs: Mapping[str, SimulationResult], path: str | os.PathLike, title: str = ""
 ) -> Path:
     """Fig. 3: θ̂_j(t) for every law against the true θ_j, and the relative error (log)."""
-    plt = _pyplot()
+    plt = pyplot()
     first = next(iter(runs.values()))
     l = first.theta_hat.shape[1]
     names = first.theta_names or tuple(f"θ{j + 1}" for j in range(l))
@@ -140,7 +147,7 @@ def figure_parameter_estimate(
         for a in (ax, ax_rel):
             a.grid(True, which="both", alpha=0.3)
     axes[-1, 0].set_xlabel("t [s]")
-    return _finish(plt, fig, title or f"Parameter estimate, {first.scenario_name}", path)
+    return _finish(fig, title or f"Parameter estimate, {first.scenario_name}", path)
 
 
 def write_figures(
@@ -151,7 +158,7 @@ def write_figures(
     The file names start with ``prefix`` or the scenario's name made safe as a file name
     (:func:`vatc.outputs.safe_file_name`): nothing is written outside ``out_dir``.
     """
-    _pyplot()  # fail before creating anything when matplotlib is missing
+    pyplot()  # fail before creating anything when matplotlib is missing
     paths = figure_paths(next(iter(runs.values())).scenario_name, out_dir, prefix)
     return [
         figure_tracking_error(runs, paths[0]),

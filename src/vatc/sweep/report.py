@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vatc.outputs import atomic_path, atomic_write_text, safe_file_name
+from vatc.outputs import atomic_write_text, safe_file_name
 from vatc.sweep.options import STATUSES
 from vatc.sweep.results import read_manifest, read_results
 
@@ -79,21 +79,11 @@ def _not_settled(row: Mapping, laws: Sequence[str]) -> bool:
     )
 
 
-def _save(plt, fig, path: Path) -> Path:
-    """Save atomically (temporary file + rename) and close."""
-    try:
-        with atomic_path(path, suffix=".png") as tmp:
-            fig.savefig(tmp, dpi=130)
-    finally:
-        plt.close(fig)
-    return path
-
-
 def heatmap(rows: list[dict], manifest: Mapping, spec: Mapping, path: Path) -> Path:
     """The heatmap of ``spec`` (x, y, metric, over) into ``path``; see the module docstring."""
-    from vatc.simulation.plots import _pyplot
+    from vatc.simulation.plots import pyplot, save_figure
 
-    plt = _pyplot()
+    plt = pyplot()
     axes = {a["key"]: a["values"] for a in manifest["axes"]}
     xs, ys = axes[spec["x"]], axes[spec["y"]]
     others = [k for k in axes if k not in (spec["x"], spec["y"]) and len(axes[k]) > 1]
@@ -157,14 +147,14 @@ def heatmap(rows: list[dict], manifest: Mapping, spec: Mapping, path: Path) -> P
     fig.suptitle(
         f"{manifest['name']}: {what}\n× diverged, hatched: a law did not settle", fontsize=9
     )
-    return _save(plt, fig, path)
+    return save_figure(fig, path)
 
 
 def histograms(rows: list[dict], manifest: Mapping, columns: Sequence[str], path: Path) -> Path:
     """One panel per metric (laws overlaid) of the ``columns`` over the points that ran."""
-    from vatc.simulation.plots import STYLES, _pyplot
+    from vatc.simulation.plots import STYLES, pyplot, save_figure
 
-    plt = _pyplot()
+    plt = pyplot()
     groups: dict[str, list[str]] = {}
     for column in columns:
         groups.setdefault(column.split(".", 1)[-1], []).append(column)
@@ -195,7 +185,7 @@ def histograms(rows: list[dict], manifest: Mapping, columns: Sequence[str], path
         panel.set_ylabel("points")
         panel.legend(fontsize=7)
     fig.suptitle(f"{manifest['name']}: {len(rows)} points", fontsize=9)
-    return _save(plt, fig, path)
+    return save_figure(fig, path)
 
 
 def markdown(rows: list[dict], manifest: Mapping, figures: Sequence[Path], folder: Path) -> str:
