@@ -2,7 +2,8 @@
 
 Every ``import`` in ``src/vatc`` (module level or inside functions: a lazy import that runs
 backwards is still a backwards dependency) is read with ``ast``; a module may import its own
-stage and the stages below it only.
+stage and the stages below it only, and the modules of one stage import each other without
+a cycle.
 """
 
 from __future__ import annotations
@@ -55,6 +56,88 @@ def _imports(path: Path) -> list[tuple[int, str]]:
 
 def _modules() -> list[Path]:
     return sorted(p for p in ROOT.rglob("*.py") if p.name != "__init__.py" or p.parent != ROOT)
+
+
+def _module_name(path: Path) -> str:
+    parts = ["vatc", *path.relative_to(ROOT).with_suffix("").parts]
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _targets(path: Path, modules: set[str]) -> set[str]:
+    """The vatc modules ``path`` imports: ``from pkg import sub`` is the module ``pkg.sub``
+    (not the package), ``from mod import name`` the module ``mod``."""
+    out: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names if a.name in modules)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            for alias in node.names:
+                sub = f"{node.module}.{alias.name}"
+                target = sub if sub in modules else node.module
+                if target in modules:
+                    out.add(target)
+    return out
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan), each sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def _import_graph() -> dict[str, set[str]]:
+    paths = {_module_name(p): p for p in ROOT.rglob("*.py")}
+    modules = set(paths)
+    return {name: _targets(path, modules) - {name} for name, path in paths.items()}
+
+
+def test_no_import_cycle():
+    """No cycle among vatc's modules (backwards imports are refused above, so a cycle could
+    only be inside one stage, e.g. sweep/spec.py <-> points.py)."""
+    cycles = _cycles(_import_graph())
+    assert not cycles, "import cycles: " + "; ".join(" <-> ".join(c) for c in cycles)
+
+
+def test_the_cycle_test_sees_a_cycle(tmp_path):
+    (tmp_path / "a.py").write_text("from vatc.sweep.points import expand\n", encoding="utf-8")
+    (tmp_path / "b.py").write_text("def f():\n    from vatc.sweep import spec\n", encoding="utf-8")
+    modules = {"vatc.sweep", "vatc.sweep.spec", "vatc.sweep.points"}
+    graph = {
+        "vatc.sweep.spec": _targets(tmp_path / "a.py", modules),
+        "vatc.sweep.points": _targets(tmp_path / "b.py", modules),  # a lazy import counts
+    }
+    assert graph == {
+        "vatc.sweep.spec": {"vatc.sweep.points"},
+        "vatc.sweep.points": {"vatc.sweep.spec"},
+    }
+    assert _cycles(graph) == [["vatc.sweep.points", "vatc.sweep.spec"]]
+    assert _cycles({"vatc.a": {"vatc.b"}, "vatc.b": set()}) == []
 
 
 def test_every_stage_has_a_rank():
