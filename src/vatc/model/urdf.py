@@ -269,143 +269,23 @@ def _triple(vector: np.ndarray) -> tuple[float, float, float]:
 def load_chain(
     path: Path, base_link: str, tip_link: str, locked: Mapping[str, float] | None = None
 ) -> Chain:
-    """Reduce the URDF at ``path`` to the revolute chain ``base_link`` → ``tip_link``."""
-    source = str(path)
+    """Reduce the URDF at ``path`` to the revolute chain ``base_link`` → ``tip_link``: the
+    names checked, the tree read (:class:`_Tree`), gravity in the base frame, the movable
+    joints selected, every other link lumped into the body it is rigidly attached to."""
     urdf = _load(path)
     locked = dict(locked or {})
-    links = urdf.link_map
-    joints = urdf.joint_map
-    for field_name, link in (("model.base_link", base_link), ("model.tip_link", tip_link)):
-        if link not in links:
-            names = ", ".join(sorted(links)[:12])
-            raise VatcInputError(field_name, f"a link of {path.name} ({names}, ...)", link)
-    for name in locked:
-        if name not in joints:
-            raise VatcInputError(
-                "model.locked", f"joints of {path.name} ({', '.join(joints)})", name, source
-            )
-    parent_joint: dict[str, UrdfJoint] = {}
-    for joint in urdf.robot.joints:
-        for end in (joint.parent, joint.child):
-            if end not in links:
-                raise _bad(f"joint {joint.name!r}", "links that exist", end, source)
-        if joint.child in parent_joint:
-            other = parent_joint[joint.child].name
-            raise _bad(
-                f"link {joint.child!r}",
-                f"one parent joint (a tree); joints {other!r} and {joint.name!r} both end there "
-                "(a closed chain)",
-                joint.child,
-                source,
-            )
-        parent_joint[joint.child] = joint
-    children: dict[str, list[UrdfJoint]] = {}
-    for joint in urdf.robot.joints:
-        children.setdefault(joint.parent, []).append(joint)
-
-    def path_up(link: str) -> list[UrdfJoint]:
-        """Joints from the root down to ``link``."""
-        out, seen = [], {link}
-        while link in parent_joint:
-            joint = parent_joint[link]
-            out.append(joint)
-            link = joint.parent
-            if link in seen:
-                raise _bad(f"link {link!r}", "a tree (no cycle)", joint.name, source)
-            seen.add(link)
-        return out[::-1]
-
-    def rigid(joint: UrdfJoint) -> np.ndarray | None:
-        """The transform parent → child of a joint that does not move here (None: it moves)."""
-        if joint.type == "fixed":
-            return _matrix(joint.origin)
-        if joint.name not in locked:
-            return None
-        value = locked[joint.name]
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise VatcInputError(f"model.locked.{joint.name}", "a number", value)
-        if joint.type in ("floating", "planar"):
-            what = "a 1-dof joint (not floating or planar)"
-            raise VatcInputError(f"model.locked.{joint.name}", what, value)
-        return _matrix(joint.origin) @ _joint_motion(joint, float(value), source)
-
-    # gravity: −z of the root, in the base frame (movable joints above the base must be locked)
-    to_base = np.eye(4)
-    for joint in path_up(base_link):
-        t = rigid(joint)
-        if t is None:
-            raise _bad(
-                f"joint {joint.name!r}",
-                f"fixed, or locked (model.locked): it is between the root and {base_link!r}",
-                joint.type,
-                source,
-            )
-        to_base = to_base @ t
-    down = to_base[:3, :3].T @ np.array([0.0, 0.0, -1.0])
-
-    chain = path_up(tip_link)
-    above = {j.name for j in path_up(base_link)}
-    if base_link != tip_link and not any(j.parent == base_link for j in chain):
-        raise VatcInputError("model.tip_link", f"a link below base_link {base_link!r}", tip_link)
-    chain = [j for j in chain if j.name not in above]
-    movable = [j for j in chain if j.name not in locked and j.type != "fixed"]
-    for joint in movable:
-        if joint.type not in REVOLUTE:
-            raise _bad(
-                f"joint {joint.name!r}",
-                "revolute or continuous joints on the chain (lock it with model.locked to "
-                "keep it rigid)",
-                joint.type,
-                source,
-            )
-        if joint.mimic is not None:
-            raise _bad(
-                f"joint {joint.name!r}", "no <mimic> on the chain (lock it)", "mimic", source
-            )
-    if not movable:
-        raise VatcInputError(
-            "model.tip_link",
-            f"a link with revolute joints between it and {base_link!r}",
-            tip_link,
-            source,
-        )
-    chain_names = {j.name for j in movable}
-
-    # Lump every link into the body it is rigidly attached to (walk the subtree of the base).
-    n = len(movable)
-    lumped = [np.zeros(10) for _ in range(n)]
-    offsets: list[np.ndarray] = [np.eye(4) for _ in range(n)]  # body k-1 frame -> joint k
-    tip = np.eye(4)
-    stack = [(base_link, -1, np.eye(4))]  # (link, body index, pose in that body's frame)
-    while stack:
-        link, body, pose = stack.pop()
-        if body >= 0:
-            lumped[body] += transform_params(_link_inertial(links[link]), pose)
-        if link == tip_link:
-            tip = pose
-        for joint in children.get(link, []):
-            if joint.name in chain_names:
-                k = [j.name for j in movable].index(joint.name)
-                offsets[k] = pose @ _matrix(joint.origin)
-                stack.append((joint.child, k, np.eye(4)))
-                continue
-            t = rigid(joint)
-            if t is None:
-                raise _bad(
-                    f"joint {joint.name!r}",
-                    f"fixed, or locked at a value (model.locked = {{{joint.name} = ...}}): it is "
-                    f"not on the chain {base_link} -> {tip_link}",
-                    joint.type,
-                    source,
-                )
-            stack.append((joint.child, body, pose @ t))
+    _check_names(urdf, path, base_link, tip_link, locked)
+    tree = _Tree(urdf, path, locked)
+    down = tree.gravity(base_link)
+    movable = tree.movable(base_link, tip_link)
+    lumped, offsets, tip = tree.lump(base_link, tip_link, movable)
     return Chain(
         joints=tuple(
             ChainJoint(
                 name=j.name,
                 child=j.child,
                 origin=_nested(offsets[k]),
-                axis=_triple(_axis(j, source)),
+                axis=_triple(_axis(j, tree.source)),
                 inertial=tuple(float(x) for x in lumped[k]),
             )
             for k, j in enumerate(movable)
@@ -413,3 +293,159 @@ def load_chain(
         tip=_nested(tip),
         down=_triple(down),
     )
+
+
+def _check_names(urdf, path: Path, base_link: str, tip_link: str, locked: Mapping) -> None:
+    """``base_link``, ``tip_link`` are links and the ``locked`` names are joints."""
+    for field_name, link in (("model.base_link", base_link), ("model.tip_link", tip_link)):
+        if link not in urdf.link_map:
+            names = ", ".join(sorted(urdf.link_map)[:12])
+            raise VatcInputError(field_name, f"a link of {path.name} ({names}, ...)", link)
+    for name in locked:
+        if name not in urdf.joint_map:
+            joints = ", ".join(urdf.joint_map)
+            raise VatcInputError(
+                "model.locked", f"joints of {path.name} ({joints})", name, str(path)
+            )
+
+
+class _Tree:
+    """The URDF's kinematic tree (each link's parent joint, each link's child joints) with
+    the ``locked`` joint values; the steps of :func:`load_chain`."""
+
+    def __init__(self, urdf, path: Path, locked: dict[str, float]) -> None:
+        self.path = path
+        self.source = str(path)
+        self.locked = locked
+        self.links = urdf.link_map
+        self.joints = urdf.joint_map
+        self.parent_joint: dict[str, UrdfJoint] = {}
+        self.children: dict[str, list[UrdfJoint]] = {}
+        for joint in urdf.robot.joints:
+            for end in (joint.parent, joint.child):
+                if end not in self.links:
+                    raise _bad(f"joint {joint.name!r}", "links that exist", end, self.source)
+            if joint.child in self.parent_joint:
+                other = self.parent_joint[joint.child].name
+                raise _bad(
+                    f"link {joint.child!r}",
+                    f"one parent joint (a tree); joints {other!r} and {joint.name!r} both end "
+                    "there (a closed chain)",
+                    joint.child,
+                    self.source,
+                )
+            self.parent_joint[joint.child] = joint
+        for joint in urdf.robot.joints:
+            self.children.setdefault(joint.parent, []).append(joint)
+
+    def path_up(self, link: str) -> list[UrdfJoint]:
+        """Joints from the root down to ``link``."""
+        out, seen = [], {link}
+        while link in self.parent_joint:
+            joint = self.parent_joint[link]
+            out.append(joint)
+            link = joint.parent
+            if link in seen:
+                raise _bad(f"link {link!r}", "a tree (no cycle)", joint.name, self.source)
+            seen.add(link)
+        return out[::-1]
+
+    def rigid(self, joint: UrdfJoint) -> np.ndarray | None:
+        """The transform parent → child of a joint that does not move here (None: it moves)."""
+        if joint.type == "fixed":
+            return _matrix(joint.origin)
+        if joint.name not in self.locked:
+            return None
+        value = self.locked[joint.name]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise VatcInputError(f"model.locked.{joint.name}", "a number", value)
+        if joint.type in ("floating", "planar"):
+            what = "a 1-dof joint (not floating or planar)"
+            raise VatcInputError(f"model.locked.{joint.name}", what, value)
+        return _matrix(joint.origin) @ _joint_motion(joint, float(value), self.source)
+
+    def gravity(self, base_link: str) -> np.ndarray:
+        """−z of the root in the base frame (movable joints above the base must be locked)."""
+        to_base = np.eye(4)
+        for joint in self.path_up(base_link):
+            t = self.rigid(joint)
+            if t is None:
+                raise _bad(
+                    f"joint {joint.name!r}",
+                    f"fixed, or locked (model.locked): it is between the root and {base_link!r}",
+                    joint.type,
+                    self.source,
+                )
+            to_base = to_base @ t
+        return to_base[:3, :3].T @ np.array([0.0, 0.0, -1.0])
+
+    def movable(self, base_link: str, tip_link: str) -> list[UrdfJoint]:
+        """The joints between base and tip that move: revolute, no mimic, at least one."""
+        chain = self.path_up(tip_link)
+        above = {j.name for j in self.path_up(base_link)}
+        if base_link != tip_link and not any(j.parent == base_link for j in chain):
+            raise VatcInputError(
+                "model.tip_link", f"a link below base_link {base_link!r}", tip_link
+            )
+        chain = [j for j in chain if j.name not in above]
+        movable = [j for j in chain if j.name not in self.locked and j.type != "fixed"]
+        for joint in movable:
+            if joint.type not in REVOLUTE:
+                raise _bad(
+                    f"joint {joint.name!r}",
+                    "revolute or continuous joints on the chain (lock it with model.locked to "
+                    "keep it rigid)",
+                    joint.type,
+                    self.source,
+                )
+            if joint.mimic is not None:
+                raise _bad(
+                    f"joint {joint.name!r}",
+                    "no <mimic> on the chain (lock it)",
+                    "mimic",
+                    self.source,
+                )
+        if not movable:
+            raise VatcInputError(
+                "model.tip_link",
+                f"a link with revolute joints between it and {base_link!r}",
+                tip_link,
+                self.source,
+            )
+        return movable
+
+    def lump(
+        self, base_link: str, tip_link: str, movable: list[UrdfJoint]
+    ) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
+        """(inertial parameters of each body, body k-1 frame → joint k, the tip's pose in the
+        last body): every link lumped into the body it is rigidly attached to (a walk of the
+        base's subtree)."""
+        names = [j.name for j in movable]
+        n = len(movable)
+        lumped = [np.zeros(10) for _ in range(n)]
+        offsets: list[np.ndarray] = [np.eye(4) for _ in range(n)]
+        tip = np.eye(4)
+        stack = [(base_link, -1, np.eye(4))]  # (link, body index, pose in that body's frame)
+        while stack:
+            link, body, pose = stack.pop()
+            if body >= 0:
+                lumped[body] += transform_params(_link_inertial(self.links[link]), pose)
+            if link == tip_link:
+                tip = pose
+            for joint in self.children.get(link, []):
+                if joint.name in names:
+                    k = names.index(joint.name)
+                    offsets[k] = pose @ _matrix(joint.origin)
+                    stack.append((joint.child, k, np.eye(4)))
+                    continue
+                t = self.rigid(joint)
+                if t is None:
+                    raise _bad(
+                        f"joint {joint.name!r}",
+                        f"fixed, or locked at a value (model.locked = {{{joint.name} = ...}}): "
+                        f"it is not on the chain {base_link} -> {tip_link}",
+                        joint.type,
+                        self.source,
+                    )
+                stack.append((joint.child, body, pose @ t))
+        return lumped, offsets, tip
