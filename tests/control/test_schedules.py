@@ -68,3 +68,29 @@ def test_bad_schedule(data, field):
     with pytest.raises(VatcInputError) as err:
         LambdaSchedule.from_mapping(data)
     assert err.value.field == field
+
+
+def test_schedule_for_maps_each_law():
+    """The one law -> λ mapping of simulate, compare, cosim and sweep."""
+    from vatc.control.schedules import LAWS, schedule_for
+
+    variant = LambdaSchedule.power(3.0, 1.5)
+    assert LAWS == ("variant", "traditional", "sigma")
+    assert schedule_for("variant", variant) is variant
+    traditional = schedule_for("traditional", variant, sigma=0.4)  # σ is for the sigma law only
+    assert traditional == LambdaSchedule.none() and traditional(0.0) == 0.0
+    sigma = schedule_for("sigma", variant, 0.4)
+    assert sigma.kind == "sigma" and sigma(7.0) == 0.4 and not sigma.anchor_initial
+    assert list(sigma.anchor([2.0, 3.0])) == [0.0, 0.0]  # θ̂ leaks to 0, not to θ̂(0)
+
+
+@pytest.mark.parametrize(
+    ("law", "sigma", "field"),
+    [("sigma", None, "sigma"), ("sigma", -1.0, "lambda_schedule.a"), ("cubic", None, "law")],
+)
+def test_schedule_for_bad_input(law, sigma, field):
+    from vatc.control.schedules import schedule_for
+
+    with pytest.raises(VatcInputError) as info:
+        schedule_for(law, LambdaSchedule.exponential(20.0, 1.0), sigma)
+    assert info.value.field == field

@@ -1,5 +1,8 @@
 """Parameter studies and Monte-Carlo robustness runs on Dask (``vatc sweep``).
 
+- :mod:`.options`: the run options of ``[run]`` (:class:`~.options.RunOptions`) and the
+  columns of a result row;
+- :mod:`.definition`: a loaded spec as data (``SweepSpec``, ``Axis``, ``Draw``);
 - :mod:`.spec`: the sweep spec (TOML): base scenario, axes, random draws, what to run;
 - :mod:`.points`: expansion into points, each keyed by a hash of its resolved scenario and run;
 - :mod:`.run`: one point -> one result row (what a worker executes);
