@@ -22,6 +22,7 @@ from vatc.cli.options import (
 )
 from vatc.cli.render import echo_json
 from vatc.errors import VatcInputError
+from vatc.verification.constant_table import DEFAULT_BOXES, DEFAULT_SECONDS
 
 if TYPE_CHECKING:  # imported when the option is parsed: --help loads no casadi
     from vatc.verification.constants import Budget
@@ -95,9 +96,10 @@ def _budget(ctx: click.Context, param: click.Parameter, value: str | None) -> Bu
     callback=_budget,
     metavar="N|Ts",
     help="When a constant's search stops unconverged: N boxes per constant, or T seconds "
-    "for all of them (e.g. 30s) [default: 200000 boxes for the exact search, 150000 for "
-    "q-boxes, and at most 600 s for all of them]. Its bound still holds; an "
-    "unconverged constant can leave a condition undecided.",
+    f"for all of them (e.g. 30s) [default: {DEFAULT_BOXES['exact']} boxes for the exact "
+    f"search, {DEFAULT_BOXES['q-box']} for q-boxes, and at most {DEFAULT_SECONDS:g} s for "
+    "all of them]. Its bound still holds; an unconverged constant can leave a condition "
+    "undecided.",
 )
 @click.option("--no-run", is_flag=True, help="Skip the invariance check along the simulation.")
 @progress_options

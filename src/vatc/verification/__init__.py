@@ -16,156 +16,27 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass, field
+# Imported lazily (PEP 562) so that the light modules of the package (constant_table) load
+# without casadi or numpy: ``vatc --help`` and the sweep's column names read them.
+from importlib import import_module
+from typing import TYPE_CHECKING, Any
 
-from vatc import memory
-from vatc.control import Trajectory
-from vatc.model import ArmDescription, ManipulatorModel, SpatialArmDescription, model_of
-from vatc.scenarios import Scenario
-from vatc.verification.branch_bound import RTOL
-from vatc.verification.conditions import (
-    FAILS,
-    HOLDS,
-    UNDECIDED,
-    Condition,
-    check_conditions,
-    forms_summary,
-    overall,
-)
-from vatc.verification.constants import Budget, Constants, compute_constants
-from vatc.verification.invariance import InvarianceResult, check_invariance
-from vatc.verification.lyapunov_check import FormResult, Region, check_lyapunov
-from vatc.verification.sampled_data import SampledData, check_sampled_data
-from vatc.verification.synthesis import Suggestion, suggest
+if TYPE_CHECKING:
+    from vatc.verification.constants import Budget
+    from vatc.verification.verify import VerificationResult, default_rtol, verify_scenario
+
+_LAZY = {
+    "Budget": "vatc.verification.constants",
+    "VerificationResult": "vatc.verification.verify",
+    "default_rtol": "vatc.verification.verify",
+    "verify_scenario": "vatc.verification.verify",
+}
 
 
-@dataclass
-class VerificationResult:
-    """Everything ``vatc verify`` reports."""
-
-    scenario: Scenario
-    constants: Constants
-    conditions: dict[str, Condition]
-    suggestion: Suggestion
-    lyapunov: dict[str, FormResult] | None
-    region: Region | None
-    invariance: InvarianceResult | None
-    sampled_data: SampledData | None = None
-    timings: dict = field(default_factory=dict)
-
-    @property
-    def status(self) -> str:
-        """holds, fails or undecided (:func:`.conditions.overall`)."""
-        return overall(self.conditions)
-
-    @property
-    def holds(self) -> bool:
-        """Every condition holds."""
-        return self.status == HOLDS
-
-    def failed(self) -> list[str]:
-        return [k for k, c in self.conditions.items() if c.status == FAILS]
-
-    def undecided(self) -> list[str]:
-        return [k for k, c in self.conditions.items() if c.status == UNDECIDED]
-
-    def forms(self) -> list[str]:
-        return forms_summary(self.conditions)
-
-    @property
-    def positive_definite_certified(self) -> bool:
-        """V of (24) is positive definite by (25): (16) holds and λm{M} > 0 (certified)."""
-        return self.conditions["16"].holds and self.constants.lambda_m.usable
-
-
-_CACHE: dict = {}
-
-
-def default_rtol(arm: ArmDescription | SpatialArmDescription) -> float:
-    """The default branch-and-bound tolerance: 1e-3 for two links and for planar arms with
-    absolute angles (their closed forms are cheap), 1e-2 for the others (the q-box method)."""
-    planar = isinstance(arm, ArmDescription) and arm.angles == "absolute"
-    return RTOL if arm.n <= 2 or planar else 1e-2
-
-
-def _constants(
-    model: ManipulatorModel,
-    trajectory: Trajectory,
-    horizon: float,
-    rtol: float,
-    budget: Budget,
-    progress: Callable[[str], None] | None,
-) -> Constants:
-    """The certified constants, cached per (arm, trajectory, horizon, rtol, budget)."""
-    key = (model.description, trajectory, float(horizon), float(rtol), budget)
-    if key not in _CACHE:
-        _CACHE[key] = compute_constants(
-            model, trajectory, horizon, rtol=rtol, budget=budget, progress=progress
-        )
-    return _CACHE[key]
-
-
-def verify_scenario(
-    scenario: Scenario,
-    *,
-    rtol: float | None = None,
-    budget: Budget | None = None,
-    samples: int = 20000,
-    lyapunov: bool = True,
-    run: bool = True,
-    progress: Callable[[str], None] | None = None,
-) -> VerificationResult:
-    """Run every check of the module docstring on ``scenario``.
-
-    ``rtol``: None for :func:`default_rtol`; ``budget``: None for :class:`Budget`'s default.
-    A SIGINT or SIGTERM raises :class:`vatc.errors.Interrupted` between two native calls
-    (while :func:`vatc.interrupts.handling_signals` is active, as in every vatc command).
-    """
-    import time
-
-    memory.require_verification(scenario.model.n, scenario.model.n_theta, samples)
-    timings = {}
-    start = time.perf_counter()
-    model = model_of(scenario.model)
-    rtol = default_rtol(model.description) if rtol is None else float(rtol)
-    budget = budget or Budget()
-    constants = _constants(model, scenario.trajectory, scenario.horizon, rtol, budget, progress)
-    timings["certification"] = time.perf_counter() - start
-    conditions = check_conditions(scenario, constants)
-    suggestion = suggest(constants, scenario.alpha, scenario.kp, scenario.kv, scenario.gamma_bar)
-    lam1, lam2 = conditions["lambda1"].lhs, conditions["lambda2"].lhs
-    t0 = time.perf_counter()
-    sampled = check_sampled_data(
-        constants, scenario.kp, scenario.kv, scenario.step, (suggestion.kp, suggestion.kv)
-    )
-    timings["sampled_data"] = time.perf_counter() - t0
-    lyap = region = inv = None
-    if lyapunov:
-        if progress:
-            progress("Lyapunov function: sampling and local search")
-        t0 = time.perf_counter()
-        region = Region.from_scenario(scenario, model)
-        lyap = check_lyapunov(scenario, model, lam1, lam2, region=region, samples=samples)
-        timings["lyapunov"] = time.perf_counter() - t0
-    if run:
-        if progress:
-            progress("invariance: reference simulation")
-        t0 = time.perf_counter()
-        inv = check_invariance(scenario, lam1, lam2, constants.lambda_M.upper, progress=progress)
-        timings["invariance"] = time.perf_counter() - t0
-    timings["total"] = time.perf_counter() - start
-    return VerificationResult(
-        scenario=scenario,
-        constants=constants,
-        conditions=conditions,
-        suggestion=suggestion,
-        lyapunov=lyap,
-        region=region,
-        invariance=inv,
-        sampled_data=sampled,
-        timings=timings,
-    )
+def __getattr__(name: str) -> Any:
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(import_module(_LAZY[name]), name)
 
 
 __all__ = ["Budget", "VerificationResult", "default_rtol", "verify_scenario"]

@@ -26,6 +26,7 @@ import casadi as ca
 import numpy as np
 
 from vatc.interrupts import checkpoint
+from vatc.verification.constant_table import DEFAULT_BOXES
 from vatc.verification.intervals import IntervalFunction, point
 
 RTOL = 1e-3  # default relative tolerance of the branch and bound
@@ -141,7 +142,7 @@ def search(
     *,
     rtol: float,
     atol: float = ATOL,
-    budget: int = 200_000,
+    budget: int = DEFAULT_BOXES["exact"],
     deadline: float | None = None,
     batch: int = 4096,
     progress: Callable[[str], None] | None = None,

@@ -31,9 +31,10 @@ import numpy as np
 
 from vatc.scenarios import Scenario
 from vatc.verification import intervals as iv
+from vatc.verification.constant_table import CONDITION_KEYS
 from vatc.verification.constants import Constants
 
-KEYS = ("16", "17", "18", "lambda1", "lambda2")
+KEYS = CONDITION_KEYS
 HOLDS, FAILS, UNDECIDED = "holds", "fails", "undecided"
 # the constants each condition uses (η through αM, c2, cg, sup‖q̇_d‖, sup‖q̈_d‖)
 USES = {

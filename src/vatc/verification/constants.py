@@ -46,7 +46,7 @@ the closed form's witness.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -56,6 +56,13 @@ from vatc.control import Trajectory
 from vatc.model import ManipulatorModel
 from vatc.verification import intervals as iv
 from vatc.verification.branch_bound import RTOL, BoundResult, Objective, maximize, polish
+from vatc.verification.constant_table import (
+    CONSTANT_SPECS,
+    DEFAULT_BOXES,
+    DEFAULT_SECONDS,
+    SPECS,
+    ConstantSpec,
+)
 from vatc.verification.matrix_bounds import (
     EDGE,
     MatrixObjective,
@@ -155,25 +162,13 @@ class Constants:
         return all(c.converged for c in self.items())
 
     def items(self) -> list[Constant]:
-        return [
-            self.lambda_m,
-            self.lambda_M,
-            self.alpha_M,
-            self.c1,
-            self.c2,
-            self.c_g,
-            self.dqd,
-            self.ddqd,
-            self.eta,
-        ]
+        """Every constant, in the order of :data:`.constant_table.CONSTANT_SPECS`."""
+        return [getattr(self, spec.name) for spec in CONSTANT_SPECS]
 
     def interval(self, name: str) -> tuple[float, float]:
         """[lower, upper] holding the true value of constant ``name``."""
         c = getattr(self, name)
         return c.lower, c.upper
-
-
-DEFAULT_SECONDS = 600.0  # the default budget's time limit for all the searches together
 
 
 @dataclass(frozen=True)
@@ -188,14 +183,14 @@ class Budget:
     verdict in minutes rather than hours; ``boxes`` alone sets no time limit.
     """
 
-    boxes: int | None = None  # None: 200 000 for the exact search, 150 000 for q-boxes
+    boxes: int | None = None  # None: DEFAULT_BOXES of the method (exact search, q-boxes)
     seconds: float | None = None
 
     def boxes_for(self, method: str) -> int:
         """The box budget of one search (a q-box costs far more than an exact-search box)."""
         if self.boxes is not None:
             return self.boxes
-        return 200_000 if method == "exact" else 150_000
+        return DEFAULT_BOXES["exact" if method == "exact" else "q-box"]
 
     def time_limit(self) -> float | None:
         """Seconds for all the searches together, or None (no limit)."""
@@ -208,8 +203,8 @@ class Budget:
             return f"{self.seconds:g} s"
         if self.boxes is None:
             return (
-                f"200000 boxes per constant (exact), 150000 (q-box), "
-                f"at most {DEFAULT_SECONDS:g} s in all"
+                f"{DEFAULT_BOXES['exact']} boxes per constant (exact), "
+                f"{DEFAULT_BOXES['q-box']} (q-box), at most {DEFAULT_SECONDS:g} s in all"
             )
         return f"{self.boxes} boxes per constant"
 
@@ -218,7 +213,6 @@ class Budget:
 
 
 EXACT_DIMS = 4  # the exact search when its box has at most this many free coordinates
-N_UNITS = {"lambda_M": 1, "lambda_m": 1, "alpha_M": 1, "c1": 2, "c2": 3, "c_g": 1}
 
 
 class _Builder:
@@ -232,8 +226,8 @@ class _Builder:
         self.p = ca.vertcat(self.theta, self.theta0)
         self.p_value = np.concatenate([model.theta, model.theta0])
 
-    def objective(self, name: str, n_units: int, make: Callable) -> Objective:
-        n = self.n
+    def objective(self, name: str, make: Callable) -> Objective:
+        n, n_units = self.n, SPECS[name].units
         q = ca.SX.sym("q", n)
         angles = [ca.SX.sym(f"phi{k}", n - 1) for k in range(n_units)]
         units = [unit_vector(a, n) for a in angles]
@@ -284,13 +278,14 @@ def objectives(model: ManipulatorModel) -> dict[str, Objective]:
     def cg(q: ca.SX, u: ca.SX) -> ca.SX:
         return ca.sumsqr(ca.jtimes(b.g(q), q, u))
 
+    # λM first: the order of the searches (and of their shares of a --budget in seconds)
     return {
-        "lambda_M": b.objective("lambda_M", 1, quad_m),
-        "lambda_m": b.objective("lambda_m", 1, lambda q, v: -quad_m(q, v)),
-        "alpha_M": b.objective("alpha_M", 1, alpha_m),
-        "c1": b.objective("c1", 2, c1),
-        "c2": b.objective("c2", 3, c2),
-        "c_g": b.objective("c_g", 1, cg),
+        "lambda_M": b.objective("lambda_M", quad_m),
+        "lambda_m": b.objective("lambda_m", lambda q, v: -quad_m(q, v)),  # an inf: maximised −
+        "alpha_M": b.objective("alpha_M", alpha_m),
+        "c1": b.objective("c1", c1),
+        "c2": b.objective("c2", c2),
+        "c_g": b.objective("c_g", cg),
     }
 
 
@@ -313,26 +308,63 @@ def trajectory_objectives(trajectory: Trajectory, horizon: float) -> dict[str, O
     return out
 
 
-_SYMBOLS = {
-    "lambda_m": "λm{M}",
-    "lambda_M": "λM{M}",
-    "alpha_M": "αM",
-    "c1": "c1",
-    "c2": "c2",
-    "c_g": "cg",
-    "dqd": "sup‖q̇_d‖",
-    "ddqd": "sup‖q̈_d‖",
-    "eta": "η",
-}
-_SQUARED = {"alpha_M", "c1", "c2", "c_g", "dqd", "ddqd"}
-
-
 def _sqrt_up(x: float) -> float:
     return float(iv.sqrt(iv.point(max(x, 0.0)))[1])
 
 
 def _sqrt_down(x: float) -> float:
     return float(iv.sqrt(iv.point(max(x, 0.0)))[0])
+
+
+def _from_search(spec: ConstantSpec, value: float, *, certified: bool, root: bool = True) -> float:
+    """A maximised value as the constant's: negated for an inf (every search maximises), the
+    root of a squared norm (rounded up for a certified bound, down for an attained value).
+
+    ``root=False``: the q-box method's values, norms already (its λ-values are signed alike).
+    """
+    if spec.bound == "lower":
+        value = -value
+    if root and spec.squared:
+        return _sqrt_up(value) if certified else _sqrt_down(value)
+    return value
+
+
+def _finish(
+    spec: ConstantSpec,
+    certified: float,
+    attained: Sequence[float],
+    *,
+    clamp: bool,
+    converged: bool,
+    boxes: int = 0,
+    where: dict | None = None,
+    method: str = "exact",
+    method_gap: float = 0.0,
+    seconds: float = 0.0,
+) -> Constant:
+    """The one way every method's values become a :class:`Constant`.
+
+    ``attained``: candidate attained values (the constant's form); the best is kept (the
+    largest for a sup, the smallest for an inf) and, with ``clamp``, kept from passing the
+    certified bound (two computations whose roundings differ).
+    """
+    upper = spec.bound == "upper"
+    att = max(attained) if upper else min(attained)
+    if clamp:
+        att = min(att, certified) if upper else max(att, certified)
+    return Constant(
+        name=spec.name,
+        symbol=spec.symbol,
+        certified=float(certified),
+        attained=float(att),
+        kind=spec.bound,
+        converged=converged,
+        boxes=boxes,
+        where={} if where is None else where,
+        method=method,
+        method_gap=method_gap,
+        seconds=seconds,
+    )
 
 
 def _constant(
@@ -349,21 +381,12 @@ def _constant(
     where_x = result.argmax
     if polished[1] is not None and polished[0] >= result.attained:
         where_x = polished[1]
-    attained = objective.value_at(where_x)
-    upper = result.upper
-    if name in _SQUARED:
-        cert = _sqrt_up(upper)
-        att = _sqrt_down(attained)
-    elif name == "lambda_m":  # maximised −vᵀMv
-        cert, att = -upper, -attained
-    else:
-        cert, att = upper, attained
-    return Constant(
-        name=name,
-        symbol=_SYMBOLS[name],
-        certified=cert,
-        attained=att,
-        kind="lower" if name == "lambda_m" else "upper",
+    spec = SPECS[name]
+    return _finish(
+        spec,
+        _from_search(spec, result.upper, certified=True),
+        [_from_search(spec, objective.value_at(where_x), certified=False)],
+        clamp=False,
         converged=result.converged,
         boxes=result.boxes,
         where={"x": [float(v) for v in np.asarray(where_x).ravel()]},
@@ -374,7 +397,7 @@ def certify(
     objective: Objective,
     *,
     rtol: float = RTOL,
-    budget: int = 200_000,
+    budget: int = DEFAULT_BOXES["exact"],
     deadline: float | None = None,
     progress: Callable[[str], None] | None = None,
     extra_starts: int = 2,
@@ -400,7 +423,7 @@ def certify_matrix(
     scalar: Objective,
     *,
     rtol: float = RTOL,
-    budget: int = 200_000,
+    budget: int = DEFAULT_BOXES["exact"],
     deadline: float | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> Constant:
@@ -414,9 +437,9 @@ def certify_matrix(
 
     start = time.perf_counter()
     res = maximize_matrix(matrix, rtol=rtol, budget=budget, deadline=deadline, progress=progress)
-    name = matrix.name
+    spec = SPECS[matrix.name]
     units = unit_vectors_at(matrix, res.argmax)
-    angles = [sphere_angles(units[k]) for k in _UNIT_AXES[name]]
+    angles = [sphere_angles(units[k]) for k in spec.axes]
     x0 = np.concatenate([res.argmax, *angles])
     best, where = scalar.value_at(np.clip(x0, scalar.lower, scalar.upper)), x0
     value, x = polish(scalar, [x0], exact_hessian=False)
@@ -424,21 +447,16 @@ def certify_matrix(
         proven = scalar.value_at(x)
         if proven > best:
             best, where = proven, x
-    if name == "lambda_m":  # the scalar is −vᵀMv, the matrix method's value −λmin
-        cert, att = -res.upper, -best
-        att = min(att, -res.attained)
-    elif name == "lambda_M":
-        cert, att = res.upper, max(best, res.attained)
-    else:  # the scalar is the squared norm
-        cert = res.upper
-        att = max(_sqrt_down(best), res.attained)
     method_gap = abs(res.pointwise - res.attained) / max(abs(res.attained), 1e-300)
-    return Constant(
-        name=name,
-        symbol=_SYMBOLS[name],
-        certified=float(cert),
-        attained=float(min(att, cert) if name != "lambda_m" else max(att, cert)),
-        kind="lower" if name == "lambda_m" else "upper",
+    # the scalar's value (squared norm, ±vᵀMv) and the matrix method's own (a norm, −λmin)
+    return _finish(
+        spec,
+        _from_search(spec, res.upper, certified=True, root=False),
+        [
+            _from_search(spec, best, certified=False),
+            _from_search(spec, res.attained, certified=False, root=False),
+        ],
+        clamp=True,
         converged=res.converged,
         boxes=res.boxes,
         where={"x": [float(v) for v in np.asarray(where).ravel()]},
@@ -453,7 +471,7 @@ def certify_planar(
     scalar: Objective,
     *,
     rtol: float = RTOL,
-    budget: int = 200_000,
+    budget: int = DEFAULT_BOXES["exact"],
     deadline: float | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> Constant:
@@ -476,19 +494,12 @@ def certify_planar(
     else:
         form = {"c1": c1_bound, "c2": c2_bound, "c_g": c_g_bound}[name](structure)
     x = witness_point(scalar, form.q, form.units)
-    raw = scalar.value_at(x)
-    if name == "lambda_m":  # the scalar is −vᵀMv: an upper bound of vᵀMv there
-        att = max(-raw, form.certified)
-    elif name == "lambda_M":
-        att = min(raw, form.certified)
-    else:
-        att = min(_sqrt_down(raw), form.certified)
-    return Constant(
-        name=name,
-        symbol=_SYMBOLS[name],
-        certified=form.certified,
-        attained=float(att),
-        kind="lower" if name == "lambda_m" else "upper",
+    spec = SPECS[name]
+    return _finish(
+        spec,
+        form.certified,  # the closed form's bound is the constant's own form
+        [_from_search(spec, scalar.value_at(x), certified=False)],
+        clamp=True,
         converged=form.converged,
         boxes=form.boxes,
         where={"x": [float(v) for v in x]},
@@ -512,17 +523,6 @@ def witness_point(scalar: Objective, q: np.ndarray, units: tuple[np.ndarray, ...
     return np.clip(x, scalar.lower, scalar.upper)
 
 
-# which axes of the matrix method's tensor give the scalar objective's unit vectors
-_UNIT_AXES = {
-    "lambda_M": (0,),
-    "lambda_m": (0,),
-    "alpha_M": (0,),  # T[j, k, i] = ∂_k M_ij: v = the vector of axis j (= that of axis i)
-    "c1": (0, 2),  # T[k, i, j] = C(q, e_k)_ij: y on axis k, z on axis j
-    "c2": (0, 3, 1),  # T[k, l, i, j] = ∂_l C(q, e_k)_ij: y on k, z on j, u on l
-    "c_g": (1,),  # T[i, k] = ∂_k g_i: u on axis k
-}
-
-
 def use_exact(model: ManipulatorModel, matrix: MatrixObjective, name: str) -> bool:
     """The exact search for two links, and for tensors whose exact box is small.
 
@@ -536,7 +536,7 @@ def use_exact(model: ManipulatorModel, matrix: MatrixObjective, name: str) -> bo
 
 def exact_dimensions(model: ManipulatorModel, matrix: MatrixObjective, name: str) -> int:
     """Free coordinates of the exact search's box: q's (after symmetries) and the angles."""
-    return int(np.sum(matrix.upper > matrix.lower)) + N_UNITS[name] * (model.n - 1)
+    return int(np.sum(matrix.upper > matrix.lower)) + SPECS[name].units * (model.n - 1)
 
 
 def eta_constant(
@@ -551,13 +551,14 @@ def eta_constant(
 
     cert = float(combine(alpha_m.upper, c2.upper, c_g.upper, dqd.upper, ddqd.upper)[1])
     att = float(combine(alpha_m.lower, c2.lower, c_g.lower, dqd.lower, ddqd.lower)[0])
-    return Constant(
-        name="eta",
-        symbol=_SYMBOLS["eta"],
-        certified=cert,
-        attained=att,
-        converged=all(c.converged for c in (alpha_m, c2, c_g, dqd, ddqd)),
-        method="from αM, c2, cg, sup‖q̇_d‖, sup‖q̈_d‖",
+    inputs = (alpha_m, c2, c_g, dqd, ddqd)  # SPECS["eta"].inputs, in that order
+    return _finish(
+        SPECS["eta"],
+        cert,
+        [att],
+        clamp=False,
+        converged=all(c.converged for c in inputs),
+        method="from " + ", ".join(c.symbol for c in inputs),
     )
 
 
@@ -640,9 +641,7 @@ def compute_constants(
         )
         found[name] = _with_sampled_speed(c, trajectory, horizon, name)
         _done(progress, found[name])
-    found["eta"] = eta_constant(
-        found["alpha_M"], found["c2"], found["c_g"], found["dqd"], found["ddqd"]
-    )
+    found["eta"] = eta_constant(*(found[k] for k in SPECS["eta"].inputs))
     return Constants(**found, rtol=rtol, budget=budget)
 
 
@@ -668,27 +667,23 @@ def matrix_objectives(model: ManipulatorModel) -> dict[str, MatrixObjective]:
     eye = [ca.DM.eye(n)[:, k] for k in range(n)]
     m_q = b.M(q)
     c_k = [b.C(q, e) for e in eye]  # C(q, e_k): T[k, i, j] = C(q, e_k)_ij
-    arrays = {
-        "lambda_M": ([m_q], (n, n), "lmax", ((0,),)),
-        "lambda_m": ([-m_q], (n, n), "lmax", ((0,),)),
-        # D[k, i, j] = ∂_k M_ij
-        "alpha_M": ([ca.jacobian(m_q[:, j], q).T for j in range(n)], (n, n, n), "norm", None),
-        "c1": (c_k, (n, n, n), "norm", None),
+    # each constant's array (order SPECS[name].rank, q-box axes in SPECS[name].axes)
+    parts = {
+        "lambda_M": [m_q],
+        "lambda_m": [-m_q],
+        "alpha_M": [ca.jacobian(m_q[:, j], q).T for j in range(n)],  # D[k, i, j] = ∂_k M_ij
+        "c1": c_k,
         # E[l, k, i, j] = ∂_l C(q, e_k)_ij
-        "c2": (
-            [ca.jacobian(ca.reshape(ck.T, n * n, 1), q).T for ck in c_k],
-            (n, n, n, n),
-            "norm",
-            None,
-        ),
-        "c_g": ([ca.jacobian(b.g(q), q)], (n, n), "norm", ((0,),)),
+        "c2": [ca.jacobian(ca.reshape(ck.T, n * n, 1), q).T for ck in c_k],
+        "c_g": [ca.jacobian(b.g(q), q)],
     }
     out = {}
-    for name, (parts, shape, functional, flats) in arrays.items():
-        if len(shape) == 2:
-            entries = ca.reshape(parts[0].T, n * n, 1)
+    for name, arrays in parts.items():
+        rank = SPECS[name].rank
+        if rank == 2:
+            entries = ca.reshape(arrays[0].T, n * n, 1)
         else:
-            entries = tensor_entries(parts)
+            entries = tensor_entries(arrays)
         lower, upper = np.full(n, Q_LOWER), np.full(n, Q_UPPER)
         # symmetries (absolute angles: only differences; relative: q1 unused) fix coordinates
         f = ca.Function(f"{name}_entries", [q, b.p], [entries])
@@ -703,9 +698,10 @@ def matrix_objectives(model: ManipulatorModel) -> dict[str, MatrixObjective]:
             name=name,
             x=q,
             entries=entries,
-            shape=shape,
-            functional=functional,
-            flattenings=flats or all_flattenings(len(shape)),
+            shape=(n,) * rank,
+            # a quadratic form's largest eigenvalue (λM, and λm as −M's), else the 2-norm
+            functional="norm" if SPECS[name].squared else "lmax",
+            flattenings=((0,),) if rank == 2 else all_flattenings(rank),
             p=b.p,
             p_value=b.p_value,
             lower=lower,

@@ -7,15 +7,15 @@ same thing.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
 
 from vatc.text import text_table
 from vatc.verification import VerificationResult, default_rtol
 from vatc.verification.conditions import FAILS, HOLDS, KEYS, USES
+from vatc.verification.constant_table import CONSTANT_SPECS, expanded
 from vatc.verification.lyapunov_check import Region
-from vatc.verification.sampled_data import GRID, SampledData, SampledLoop
-
-CONSTANT_KEYS = ("lambda_m", "lambda_M", "alpha_M", "c1", "c2", "c_g", "eta")
+from vatc.verification.sampled_data import GRID, SampledLoop
 
 
 def _g(x: float | None, digits: int = 6) -> str:
@@ -55,6 +55,10 @@ def sampling_warning(result: VerificationResult) -> str | None:
     c = None if sd is None else sd.certified
     if c is None or c.stable:  # no check, undecided (no certified loop) or stable
         return None
+    return _unstable_warning(c)
+
+
+def _unstable_warning(c: SampledLoop) -> str:
     rho = _g(c.spectral_radius, 4)
     return (
         f"WARNING: at h = {_ms(c.step)} the sampled loop is unstable (ρ = {rho}"
@@ -73,10 +77,8 @@ def undecided_advice(result: VerificationResult) -> list[str]:
     lines = []
     for key in result.undecided():
         cond = result.conditions[key]
-        names = set(USES[key])
-        if "eta" in names:
-            names |= {"alpha_M", "c2", "c_g", "dqd", "ddqd"}
-        used = [getattr(c, k) for k in names if k != "eta"]
+        # η through its inputs, in the table's order (the report lists them so)
+        used = [getattr(c, k) for k in expanded(USES[key]) if k != "eta"]
         loose = sorted(used, key=lambda x: -x.gap)
         parts = []
         stopped = [x.symbol for x in used if not x.converged]
@@ -145,6 +147,56 @@ def verdict(result: VerificationResult) -> str:
     return head
 
 
+@dataclass(frozen=True)
+class Heading:
+    """A section heading (``level`` 1: the report's title)."""
+
+    text: str
+    level: int = 2
+
+    def text_lines(self) -> list[str]:
+        return ["", self.text]
+
+    def markdown_lines(self) -> list[str]:
+        return ["", "#" * self.level + " " + self.text, ""]
+
+
+@dataclass(frozen=True)
+class Paragraph:
+    """A line of prose (one paragraph in Markdown)."""
+
+    text: str
+
+    def text_lines(self) -> list[str]:
+        return [self.text]
+
+    def markdown_lines(self) -> list[str]:
+        return [self.text, ""]
+
+
+@dataclass(frozen=True)
+class Table:
+    """A table of cells already formatted as text."""
+
+    header: Sequence[str]
+    rows: Sequence[Sequence[str]]
+
+    def text_lines(self) -> list[str]:
+        return text_table(self.header, self.rows, indent="  ")
+
+    def markdown_lines(self) -> list[str]:
+        header = [h or " " for h in self.header]
+        lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+        for r in self.rows:
+            lines.append("| " + " | ".join(str(x).replace("|", "\\|") for x in r) + " |")
+        return [*lines, ""]
+
+
+Block = Heading | Paragraph | Table
+# one section of the report: its blocks for a result (with_suggestion: the --suggest parts)
+Section = Callable[[VerificationResult, bool], list[Block]]
+
+
 def _sampled_row(label: str, loop: SampledLoop, which: str) -> list[str]:
     lo, hi = loop.inertia_range
     return [
@@ -164,55 +216,6 @@ def _region(result: VerificationResult) -> Region:
     return result.region
 
 
-def _sampled_blocks(result: VerificationResult, sd: SampledData, with_suggestion: bool) -> list:
-    c = sd.certified or sd.attained
-    gains = "" if c is None else f"kp = {_g(c.kp)}, kv = {_g(c.kv)}"  # no rows without c
-    h = _ms(result.scenario.step)
-    out: list = [
-        ("h", "Sampled-data implementation (FMU step h)"),
-        (
-            "p",
-            f"The controller FMU samples q, q̇ every h = {h} (the scenario's step) and holds τ "
-            "in between. Model: in each eigen-direction of M(q), modal inertia m ∈ "
-            "[λm{M}, λM{M}], ë = u/m with u = −kp e − kv ė held over the step (exact ZOH "
-            "discretisation); ρ = spectral radius of the 2×2 closed-loop matrix, worst over m "
-            f"({GRID}-point log grid and both ends); largest stable step by bisection on h. "
-            "An indicative linearisation (frozen M; Coriolis, gravity and adaptation ignored), "
-            "not a certificate.",
-        ),
-    ]
-    rows = []
-    if sd.certified is not None:
-        rows.append(_sampled_row(gains, sd.certified, "certified"))
-    if sd.attained is not None:
-        rows.append(_sampled_row(gains, sd.attained, "attained"))
-    if with_suggestion and sd.suggested is not None:
-        sg = sd.suggested
-        rows.append(_sampled_row(f"suggested kp = {_g(sg.kp)}, kv = {_g(sg.kv)}", sg, "certified"))
-    if rows:
-        out.append(
-            (
-                "table",
-                ["gains", "m range", f"ρ at h = {h}", "worst m", "ρ < 1", "largest stable h"],
-                rows,
-            )
-        )
-    cc = sd.certified  # sd.stable is None without it, else cc.stable
-    if cc is None:
-        out.append(("p", f"UNDECIDED on the certified range: {sd.note}."))
-    elif cc.stable:
-        out.append(
-            (
-                "p",
-                f"At h = {h} the sampled loop is stable (ρ = {_g(cc.spectral_radius, 7)} < 1); "
-                f"stable for h ≤ {_ms(cc.max_stable_step, down=True)}.",
-            )
-        )
-    else:
-        out.append(("p", sampling_warning(result)))
-    return out
-
-
 METHOD_TEXTS = {
     "exact": "Method exact: over q and the unit vectors (squared norms).",
     "q-box": "Method q-box: over q only, the norms over the unit vectors bounded in closed "
@@ -225,55 +228,54 @@ METHOD_TEXTS = {
 }
 
 
-def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list:
-    """The report as ("h", text) / ("table", header, rows) / ("p", text) blocks."""
-    s, c = result.scenario, result.constants
-    out: list = [
-        ("h", f"vatc verify: {s.name}"),
-        (
-            "p",
+def _title_section(result: VerificationResult, with_suggestion: bool) -> list[Block]:
+    s = result.scenario
+    return [
+        Heading(f"vatc verify: {s.name}", level=1),
+        Paragraph(
             f"kp = {_g(s.kp)}, kv = {_g(s.kv)}, α = {_g(s.alpha)}, Γ = {_vec(s.gamma)}, "
             f"γ̄ = {_g(s.gamma_bar)} rad/s, horizon {_g(s.horizon)} s, "
-            f"{s.lambda_schedule.describe()}",
+            f"{s.lambda_schedule.describe()}"
         ),
-        ("h", "Constants (P2–P4, A.1, η)"),
     ]
-    rows = []
-    for item in c.items():
-        mark = "≤ inf" if item.kind == "lower" else "≥ sup"
-        rows.append(
-            [
-                item.symbol,
-                _g(item.certified, 7),
-                mark,
-                _g(item.attained, 7),
-                f"{100 * item.gap:.3f} %",
-                "yes" if item.converged else "NO (budget)",
-                item.method,
-                str(item.boxes) if item.boxes else "–",
-            ]
-        )
-    out.append(
-        (
-            "table",
-            ["constant", "certified", "", "attained", "gap", "converged", "method", "boxes"],
-            rows,
-        )
-    )
+
+
+def _constants_section(result: VerificationResult, with_suggestion: bool) -> list[Block]:
+    """The constants of P2–P4, A.1 and η: one row each (:data:`.CONSTANT_SPECS`' order)."""
+    c = result.constants
+    rows = [
+        [
+            item.symbol,
+            _g(item.certified, 7),
+            "≤ inf" if item.kind == "lower" else "≥ sup",
+            _g(item.attained, 7),
+            f"{100 * item.gap:.3f} %",
+            "yes" if item.converged else "NO (budget)",
+            item.method,
+            str(item.boxes) if item.boxes else "–",
+        ]
+        for item in c.items()
+    ]
     budget = c.budget.describe() if c.budget is not None else "default"
     used = {item.method for item in c.items()}
     methods = " ".join(text for method, text in METHOD_TEXTS.items() if method in used)
-    out.append(
-        (
-            "p",
+    return [
+        Heading("Constants (P2–P4, A.1, η)"),
+        Table(
+            ["constant", "certified", "", "attained", "gap", "converged", "method", "boxes"], rows
+        ),
+        Paragraph(
             f"certified: interval branch and bound over the model's CasADi expressions, "
-            f"q ∈ [−π, π]^{s.model.n}, relative tolerance {c.rtol:g}, budget {budget}. "
-            f"{methods} attained: the model's expression evaluated (interval arithmetic) at "
-            "a point found by the method (polished by IPOPT for exact and q-box). A constant "
-            "that did not converge keeps a valid bound, only a wider gap.",
-        )
-    )
-    out.append(("h", "Conditions"))
+            f"q ∈ [−π, π]^{result.scenario.model.n}, relative tolerance {c.rtol:g}, budget "
+            f"{budget}. {methods} attained: the model's expression evaluated (interval "
+            "arithmetic) at a point found by the method (polished by IPOPT for exact and "
+            "q-box). A constant that did not converge keeps a valid bound, only a wider gap."
+        ),
+    ]
+
+
+def _conditions_section(result: VerificationResult, with_suggestion: bool) -> list[Block]:
+    """(16)–(18), λ1 > 0, λ2 > 0 with both margins, which forms hold, what would decide."""
     rows = []
     for key in KEYS:
         cond = result.conditions[key]
@@ -288,204 +290,250 @@ def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list
                 f"{MARKS[cond.status]} {cond.status}",
             ]
         )
-    out.append(
-        (
-            "table",
-            ["", "condition", "lhs", "rhs", "margin", "margin (attained)", ""],
-            rows,
-        )
-    )
-    out.append(
-        (
-            "p",
+    out: list[Block] = [
+        Heading("Conditions"),
+        Table(["", "condition", "lhs", "rhs", "margin", "margin (attained)", ""], rows),
+        Paragraph(
             "lhs, rhs, margin: with the certified bounds (the conservative ends); margin "
             "(attained): with the attained values. holds: margin > 0; fails: margin (attained) "
-            "≤ 0, a real counterexample; undecided: in between.",
-        )
-    )
-    for line in result.forms():
-        out.append(("p", line))
-    for line in undecided_advice(result):
-        out.append(("p", line))
-    if with_suggestion:
-        sg = result.suggestion
-        out.append(("h", "Gain synthesis"))
-        out.append(
-            (
-                "p",
-                f"For α = {_g(sg.alpha)}: (16), λ1 > 0, λ2 > 0 hold exactly when "
-                f"kp > {_g(sg.kp_min, 8)} and kv > {_g(sg.kv_min, 8)} ((16) follows from "
-                "λ1 > 0), so the smallest gains are smallest in kp and in kv at once: "
-                f"suggested kp = {_g(sg.kp, 8)}, kv = {_g(sg.kv, 8)} (next 4-digit numbers).",
-            )
-        )
-        kp, kv = sg.alpha_range_gains
-        if sg.alpha_range:
-            lo, hi = sg.alpha_range
-            text = f"For kp = {_g(kp)}, kv = {_g(kv)}: α ∈ ({_g(lo)}, {_g(hi)}) satisfies them."
-        else:
-            text = f"For kp = {_g(kp)}, kv = {_g(kv)}: no α > 0 satisfies them."
-        out.append(("p", text))
-        sgl = result.sampled_data.suggested if result.sampled_data else None
-        if sgl is not None:
-            state = (
-                f"stable (ρ = {_g(sgl.spectral_radius, 4)})"
-                if sgl.stable
-                else f"UNSTABLE (ρ = {_g(sgl.spectral_radius, 4)})"
-            )
-            out.append(
-                (
-                    "p",
-                    f"Sampled at h = {_ms(sgl.step)} (the FMU step) the suggested gains are "
-                    f"{state}: the largest stable step for them is "
-                    f"{_ms(sgl.max_stable_step, down=True)} (section Sampled-data "
-                    "implementation).",
-                )
-            )
-    if result.lyapunov:
-        out.append(("h", "Lyapunov function (24)"))
-        r = _region(result)
-        out.append(
-            (
-                "p",
-                f"Region: q̃ ∈ [−{_g(r.e_max)}, {_g(r.e_max)}]^{s.model.n} rad, ‖q̇‖ ≤ γ̄ = "
-                f"{_g(r.gamma_bar)} rad/s, θ̃ ∈ ±{_vec(r.theta_max)}, t ∈ [0, {_g(r.horizon)}] "
-                "s; V̇ exact (CasADi) along the closed loop (11), (28), (1); sampling plus "
-                "IPOPT (finds counterexamples, cannot prove their absence).",
-            )
-        )
-        pos = result.positive_definite_certified
-        out.append(
-            (
-                "p",
-                "Positive definiteness: "
-                + (
-                    "certified by (16) via (25) (λm{M} > 0, kp + α kv > α² λM{M})."
-                    if pos
-                    else _not_pd_reason(result)
-                ),
-            )
-        )
-        rows = []
-        for form, fr in result.lyapunov.items():
-            w = fr.worst
-            rows.append(
-                [
-                    form,
-                    _g(fr.v_min_ratio, 5) + (" ✓" if fr.v_min_ratio > 0 else " ✗ (V < 0 found)"),
-                    "COUNTEREXAMPLE" if fr.counterexample else "none found",
-                    f"q̃={_vec(w.e)} q̃̇={_vec(w.de)} θ̃={_vec(w.theta_tilde)} t={_g(w.t, 4)}",
-                    _g(w.vdot, 6),
-                    _g(w.bound, 6),
-                    _g(w.violation, 4),
-                    _g(fr.normalised_slack, 4),
-                ]
-            )
-        out.append(
-            (
-                "table",
-                [
-                    "V",
-                    "min V/‖x‖²",
-                    "(32)",
-                    "worst point",
-                    "V̇",
-                    "bound",
-                    "V̇ − bound",
-                    "max (V̇ − bound)/‖(q̃, q̃̇)‖²",
-                ],
-                rows,
-            )
-        )
-        out.append(
-            (
-                "p",
-                f"{result.lyapunov['halved'].samples} samples per form; the last column is "
-                "over the samples only (≤ 0: room left by (32); > 0: violated). "
-                "The λ-terms of (32) "
-                "are those of the halved V (docs/errata.md erratum 2); for the printed V its own "
-                "(doubled) λ-terms are used.",
-            )
-        )
-    inv = result.invariance
-    if inv is not None:
-        out.append(("h", "Invariance along the run (halved V, reference simulation)"))
-        if inv.premises_hold:
-            claim = f"premises hold (λ1, λ2 > 0): V(t) ≤ W(t) with μ1 = {_g(inv.mu1, 4)} — " + (
-                "holds over the whole run"
-                if inv.first_bound_violation is None
-                else f"VIOLATED first at t = {_g(inv.first_bound_violation, 5)} s"
-            )
-        else:
-            claim = (
-                "premises fail (λ1 > 0 or λ2 > 0 does not hold): the proof gives no bound; "
-                "observed against V(0) + ∫r (the μ = 0 bound): "
-                + (
-                    "within it"
-                    if inv.first_bound_violation is None
-                    else f"exceeded first at t = {_g(inv.first_bound_violation, 5)} s"
-                )
-            )
-        out.append(("p", claim))
-        rows = [
-            ["V(0)", _g(inv.v0)],
-            ["max V(t)", _g(inv.v_max)],
-            ["V(end)", _g(inv.v_final)],
-            ["bound W(end)", _g(inv.bound_final)],
-            ["first increase of V", _g(inv.first_increase) + (" s" if inv.first_increase else "")],
-            ["max ‖q̇(t)‖", f"{_g(inv.dq_max)} rad/s (γ̄ = {_g(inv.gamma_bar)})"],
-            [
-                "A2 (‖q̇‖ ≤ γ̄)",
-                "holds over the run"
-                if inv.first_a2_violation is None
-                else f"violated first at t = {_g(inv.first_a2_violation, 5)} s",
-            ],
-            [
-                "run",
-                f"{inv.samples} samples, {_g(inv.simulated)} s simulated"
-                + (f", diverged at {_g(inv.diverged_at)} s" if inv.diverged_at is not None else ""),
-            ],
-        ]
-        out.append(("table", ["quantity", "value"], rows))
-    if result.sampled_data is not None:
-        out += _sampled_blocks(result, result.sampled_data, with_suggestion)
-    out.append(("p", verdict(result)))
+            "≤ 0, a real counterexample; undecided: in between."
+        ),
+    ]
+    out += [Paragraph(line) for line in result.forms()]
+    out += [Paragraph(line) for line in undecided_advice(result)]
     return out
 
 
-def _text_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> list[str]:
-    return text_table(header, rows, indent="  ")
+def _synthesis_section(result: VerificationResult, with_suggestion: bool) -> list[Block]:
+    """The smallest gains for α (synthesis), the α range, their sampled stability (--suggest)."""
+    if not with_suggestion:
+        return []
+    sg = result.suggestion
+    out: list[Block] = [
+        Heading("Gain synthesis"),
+        Paragraph(
+            f"For α = {_g(sg.alpha)}: (16), λ1 > 0, λ2 > 0 hold exactly when "
+            f"kp > {_g(sg.kp_min, 8)} and kv > {_g(sg.kv_min, 8)} ((16) follows from "
+            "λ1 > 0), so the smallest gains are smallest in kp and in kv at once: "
+            f"suggested kp = {_g(sg.kp, 8)}, kv = {_g(sg.kv, 8)} (next 4-digit numbers)."
+        ),
+    ]
+    kp, kv = sg.alpha_range_gains
+    if sg.alpha_range:
+        lo, hi = sg.alpha_range
+        text = f"For kp = {_g(kp)}, kv = {_g(kv)}: α ∈ ({_g(lo)}, {_g(hi)}) satisfies them."
+    else:
+        text = f"For kp = {_g(kp)}, kv = {_g(kv)}: no α > 0 satisfies them."
+    out.append(Paragraph(text))
+    sgl = result.sampled_data.suggested if result.sampled_data else None
+    if sgl is not None:
+        rho = _g(sgl.spectral_radius, 4)
+        state = f"stable (ρ = {rho})" if sgl.stable else f"UNSTABLE (ρ = {rho})"
+        out.append(
+            Paragraph(
+                f"Sampled at h = {_ms(sgl.step)} (the FMU step) the suggested gains are "
+                f"{state}: the largest stable step for them is "
+                f"{_ms(sgl.max_stable_step, down=True)} (section Sampled-data "
+                "implementation)."
+            )
+        )
+    return out
+
+
+def _lyapunov_section(result: VerificationResult, with_suggestion: bool) -> list[Block]:
+    """V of (24): positive definiteness by (25), the search for counterexamples to (32)."""
+    if not result.lyapunov:
+        return []
+    r = _region(result)
+    pos = result.positive_definite_certified
+    rows = []
+    for form, fr in result.lyapunov.items():
+        w = fr.worst
+        rows.append(
+            [
+                form,
+                _g(fr.v_min_ratio, 5) + (" ✓" if fr.v_min_ratio > 0 else " ✗ (V < 0 found)"),
+                "COUNTEREXAMPLE" if fr.counterexample else "none found",
+                f"q̃={_vec(w.e)} q̃̇={_vec(w.de)} θ̃={_vec(w.theta_tilde)} t={_g(w.t, 4)}",
+                _g(w.vdot, 6),
+                _g(w.bound, 6),
+                _g(w.violation, 4),
+                _g(fr.normalised_slack, 4),
+            ]
+        )
+    header = [
+        "V",
+        "min V/‖x‖²",
+        "(32)",
+        "worst point",
+        "V̇",
+        "bound",
+        "V̇ − bound",
+        "max (V̇ − bound)/‖(q̃, q̃̇)‖²",
+    ]
+    return [
+        Heading("Lyapunov function (24)"),
+        Paragraph(
+            f"Region: q̃ ∈ [−{_g(r.e_max)}, {_g(r.e_max)}]^{result.scenario.model.n} rad, "
+            f"‖q̇‖ ≤ γ̄ = {_g(r.gamma_bar)} rad/s, θ̃ ∈ ±{_vec(r.theta_max)}, "
+            f"t ∈ [0, {_g(r.horizon)}] s; V̇ exact (CasADi) along the closed loop (11), (28), "
+            "(1); sampling plus IPOPT (finds counterexamples, cannot prove their absence)."
+        ),
+        Paragraph(
+            "Positive definiteness: "
+            + (
+                "certified by (16) via (25) (λm{M} > 0, kp + α kv > α² λM{M})."
+                if pos
+                else _not_pd_reason(result)
+            )
+        ),
+        Table(header, rows),
+        Paragraph(
+            f"{result.lyapunov['halved'].samples} samples per form; the last column is "
+            "over the samples only (≤ 0: room left by (32); > 0: violated). "
+            "The λ-terms of (32) "
+            "are those of the halved V (docs/errata.md erratum 2); for the printed V its own "
+            "(doubled) λ-terms are used."
+        ),
+    ]
+
+
+def _invariance_section(result: VerificationResult, with_suggestion: bool) -> list[Block]:
+    """V(t) along the reference run against the proof's bound W(t), and A2 there."""
+    inv = result.invariance
+    if inv is None:
+        return []
+    if inv.premises_hold:
+        claim = f"premises hold (λ1, λ2 > 0): V(t) ≤ W(t) with μ1 = {_g(inv.mu1, 4)} — " + (
+            "holds over the whole run"
+            if inv.first_bound_violation is None
+            else f"VIOLATED first at t = {_g(inv.first_bound_violation, 5)} s"
+        )
+    else:
+        claim = (
+            "premises fail (λ1 > 0 or λ2 > 0 does not hold): the proof gives no bound; "
+            "observed against V(0) + ∫r (the μ = 0 bound): "
+            + (
+                "within it"
+                if inv.first_bound_violation is None
+                else f"exceeded first at t = {_g(inv.first_bound_violation, 5)} s"
+            )
+        )
+    rows = [
+        ["V(0)", _g(inv.v0)],
+        ["max V(t)", _g(inv.v_max)],
+        ["V(end)", _g(inv.v_final)],
+        ["bound W(end)", _g(inv.bound_final)],
+        ["first increase of V", _g(inv.first_increase) + (" s" if inv.first_increase else "")],
+        ["max ‖q̇(t)‖", f"{_g(inv.dq_max)} rad/s (γ̄ = {_g(inv.gamma_bar)})"],
+        [
+            "A2 (‖q̇‖ ≤ γ̄)",
+            "holds over the run"
+            if inv.first_a2_violation is None
+            else f"violated first at t = {_g(inv.first_a2_violation, 5)} s",
+        ],
+        [
+            "run",
+            f"{inv.samples} samples, {_g(inv.simulated)} s simulated"
+            + (f", diverged at {_g(inv.diverged_at)} s" if inv.diverged_at is not None else ""),
+        ],
+    ]
+    return [
+        Heading("Invariance along the run (halved V, reference simulation)"),
+        Paragraph(claim),
+        Table(["quantity", "value"], rows),
+    ]
+
+
+def _sampled_section(result: VerificationResult, with_suggestion: bool) -> list[Block]:
+    """The held-τ loop at the FMU step (:mod:`.sampled_data`): ρ, the largest stable step."""
+    sd = result.sampled_data
+    if sd is None:
+        return []
+    c = sd.certified or sd.attained
+    gains = "" if c is None else f"kp = {_g(c.kp)}, kv = {_g(c.kv)}"  # no rows without c
+    h = _ms(result.scenario.step)
+    out: list[Block] = [
+        Heading("Sampled-data implementation (FMU step h)"),
+        Paragraph(
+            f"The controller FMU samples q, q̇ every h = {h} (the scenario's step) and holds τ "
+            "in between. Model: in each eigen-direction of M(q), modal inertia m ∈ "
+            "[λm{M}, λM{M}], ë = u/m with u = −kp e − kv ė held over the step (exact ZOH "
+            "discretisation); ρ = spectral radius of the 2×2 closed-loop matrix, worst over m "
+            f"({GRID}-point log grid and both ends); largest stable step by bisection on h. "
+            "An indicative linearisation (frozen M; Coriolis, gravity and adaptation ignored), "
+            "not a certificate."
+        ),
+    ]
+    rows = []
+    if sd.certified is not None:
+        rows.append(_sampled_row(gains, sd.certified, "certified"))
+    if sd.attained is not None:
+        rows.append(_sampled_row(gains, sd.attained, "attained"))
+    if with_suggestion and sd.suggested is not None:
+        sg = sd.suggested
+        rows.append(_sampled_row(f"suggested kp = {_g(sg.kp)}, kv = {_g(sg.kv)}", sg, "certified"))
+    if rows:
+        header = ["gains", "m range", f"ρ at h = {h}", "worst m", "ρ < 1", "largest stable h"]
+        out.append(Table(header, rows))
+    cc = sd.certified  # sd.stable is None without it, else cc.stable
+    if cc is None:
+        out.append(Paragraph(f"UNDECIDED on the certified range: {sd.note}."))
+    elif cc.stable:
+        out.append(
+            Paragraph(
+                f"At h = {h} the sampled loop is stable (ρ = {_g(cc.spectral_radius, 7)} < 1); "
+                f"stable for h ≤ {_ms(cc.max_stable_step, down=True)}."
+            )
+        )
+    else:
+        out.append(Paragraph(_unstable_warning(cc)))
+    return out
+
+
+def _verdict_section(result: VerificationResult, with_suggestion: bool) -> list[Block]:
+    return [Paragraph(verdict(result))]
+
+
+# the report's sections in order: a new check adds its section function here, once
+SECTIONS: tuple[Section, ...] = (
+    _title_section,
+    _constants_section,
+    _conditions_section,
+    _synthesis_section,
+    _lyapunov_section,
+    _invariance_section,
+    _sampled_section,
+    _verdict_section,
+)
+
+
+def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list[Block]:
+    """The report as typed blocks, section by section (:data:`SECTIONS`)."""
+    return [block for section in SECTIONS for block in section(result, with_suggestion)]
 
 
 def to_text(result: VerificationResult, *, with_suggestion: bool = False) -> str:
-    lines: list[str] = []
-    for b in blocks(result, with_suggestion=with_suggestion):
-        if b[0] == "h":
-            lines += ["", b[1]]
-        elif b[0] == "table":
-            lines += _text_table(b[1], b[2])
-        else:
-            lines.append(b[1])
+    lines = [
+        line for b in blocks(result, with_suggestion=with_suggestion) for line in b.text_lines()
+    ]
     return "\n".join(lines).lstrip("\n") + "\n"
 
 
 def to_markdown(result: VerificationResult, *, with_suggestion: bool = False) -> str:
-    lines: list[str] = []
-    first = True
-    for b in blocks(result, with_suggestion=with_suggestion):
-        if b[0] == "h":
-            lines += ["", ("# " if first else "## ") + b[1], ""]
-            first = False
-        elif b[0] == "table":
-            header = [h or " " for h in b[1]]
-            lines.append("| " + " | ".join(header) + " |")
-            lines.append("|" + "|".join("---" for _ in header) + "|")
-            for r in b[2]:
-                lines.append("| " + " | ".join(str(x).replace("|", "\\|") for x in r) + " |")
-            lines.append("")
-        else:
-            lines += [b[1], ""]
+    lines = [
+        line for b in blocks(result, with_suggestion=with_suggestion) for line in b.markdown_lines()
+    ]
     return "\n".join(lines).strip("\n") + "\n"
+
+
+def _constants_json(result: VerificationResult) -> dict[str, dict]:
+    """The constants' JSON sections, each constant under its (section, key) of the table."""
+    sections: dict[str, dict] = {}
+    for spec in CONSTANT_SPECS:
+        section, key = spec.json_key
+        sections.setdefault(section, {})[key] = getattr(result.constants, spec.name).to_json()
+    return sections
 
 
 def to_json(result: VerificationResult) -> dict:
@@ -500,8 +548,7 @@ def to_json(result: VerificationResult) -> dict:
             "gamma": list(result.scenario.gamma),
             "gamma_bar": result.scenario.gamma_bar,
         },
-        "constants": {k: getattr(c, k).to_json() for k in CONSTANT_KEYS},
-        "trajectory": {"dqd_sup": c.dqd.to_json(), "ddqd_sup": c.ddqd.to_json()},
+        **_constants_json(result),
         "branch_and_bound": {
             "rtol": c.rtol,
             "default_rtol": default_rtol(result.scenario.model),
