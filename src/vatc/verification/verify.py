@@ -114,7 +114,7 @@ def verify_scenario(
     run: bool = True,
     progress: Callable[[str], None] | None = None,
 ) -> VerificationResult:
-    """Run every check of the module docstring on ``scenario``.
+    """Run every check of :mod:`vatc.verification` (its docstring lists them) on ``scenario``.
 
     ``rtol``: None for :func:`default_rtol`; ``budget``: None for :class:`Budget`'s default.
     A SIGINT or SIGTERM raises :class:`vatc.errors.Interrupted` between two native calls
