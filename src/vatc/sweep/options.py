@@ -22,6 +22,7 @@ from vatc.control.schedules import LAWS
 from vatc.errors import VatcInputError
 from vatc.simulation.metrics import METRIC_KEYS
 from vatc.simulation.tolerances import ODE_ATOL, ODE_RTOL
+from vatc.verification.constant_table import CONDITION_KEYS, CONSTANT_NAMES
 
 KINDS = ("simulate", "compare", "cosim", "verify")
 VERIFY_PARTS = ("constants", "conditions", "lyapunov", "invariance")
@@ -29,8 +30,6 @@ VERIFY_PARTS = ("constants", "conditions", "lyapunov", "invariance")
 RUN_METRICS = (*METRIC_KEYS, "tail_rms_error", "tail_max_theta_error", "max_speed", "diverged_at")
 #: options a ``run.<name>`` axis or draw may set (numbers)
 RUN_NUMBERS = ("sigma", "dq_noise", "seed", "ode_rtol", "ode_atol", "step")
-CONDITION_KEYS = ("16", "17", "18", "lambda1", "lambda2")
-CONSTANT_NAMES = ("lambda_m", "lambda_M", "alpha_M", "c1", "c2", "c_g", "dqd", "ddqd", "eta")
 STATUSES = ("ok", "diverged", "error")
 #: the columns of every row before the varied keys, and after the metrics (Arrow type names)
 HEAD = (("point", "int64"), ("hash", "string"))
