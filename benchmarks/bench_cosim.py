@@ -36,9 +36,9 @@ from pathlib import Path
 import numpy as np
 from pythonfmu_controller import build_pythonfmu_controller
 
-from vatc.cosim.fmus import controller_inputs, controller_outputs, plant_inputs, plant_outputs
-from vatc.cosim.master import Master, common_grid
+from vatc.cosim.master import Master, common_grid, wired_first
 from vatc.fmu_build import build_fmus
+from vatc.fmu_build.variables import controller_layout, plant_layout
 from vatc.scenarios import load_scenario
 from vatc.simulation.monolithic import simulate
 
@@ -53,7 +53,8 @@ def naive_loop(scenario, controller, plant) -> float:
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
-    n, l = scenario.model.n, scenario.model.n_theta
+    n = scenario.model.n
+    ctl_io, pl_io = controller_layout(scenario.model), plant_layout(scenario.plant_model())
     fmus, unzipped = [], []
     for path in (controller, plant):
         md = read_model_description(str(path))
@@ -72,10 +73,12 @@ def naive_loop(scenario, controller, plant) -> float:
     h, steps = scenario.step, scenario.n_steps
     t_grid = np.arange(steps + 1) * h
     refs = np.vstack([np.array(r) for r in scenario.trajectory.function(t_grid.reshape(1, -1))])
-    c_in = [cvr[v] for v in controller_inputs(n)]
-    c_out = [cvr[v] for v in controller_outputs(n, l)]
-    p_out = [pvr[v] for v in plant_outputs(n)]
-    p_in = [pvr[v] for v in plant_inputs(n)]
+    # the master's rows: the plant's outputs first among the controller's inputs, its inputs
+    # (tau) first among the controller's outputs
+    c_in = [cvr[v] for v in wired_first(pl_io.outputs, ctl_io.inputs).names]
+    c_out = [cvr[v] for v in wired_first(pl_io.inputs, ctl_io.outputs).names]
+    p_out = [pvr[v] for v in pl_io.outputs.names]
+    p_in = [pvr[v] for v in pl_io.inputs.names]
     start = time.perf_counter()
     for k in range(steps):
         x = pl.getReal(p_out)

@@ -132,10 +132,10 @@ def test_cosim_refuses_fmus_of_another_arm(paper_fmus, tmp_path):
 
 
 def test_built_from_check_passes_the_scenario_they_were_built_from(paper_fmus, literal_fmus):
-    from vatc.cosim.fmus import LoadedFmu, check_built_from
+    from vatc.cosim.fmus import check_built_from, load_fmu
 
     for built, other in ((paper_fmus, "paper-literal"), (literal_fmus, "paper")):
-        with LoadedFmu(built.plant, "plant", [], [], "--plant") as fmu:
+        with load_fmu(built.plant, "plant", [], [], "--plant") as fmu:
             check_built_from(fmu, built.scenario)  # no error
             with pytest.raises(VatcInputError, match="gravity_angle"):
                 check_built_from(fmu, load_scenario(other))

@@ -26,6 +26,9 @@ from vatc.errors import VatcInputError
 from vatc.validate import number
 
 KINDS = ("none", "exponential", "power", "sigma")
+#: Each kind's code in the FMUs (the LambdaKind enumeration of modelDescription.xml and the
+#: LAMBDA_KIND_* of config.h): 1-based in the order of KINDS.
+KIND_CODES = {kind: code for code, kind in enumerate(KINDS, start=1)}
 _COEFFS = {"none": (), "exponential": ("a", "b"), "power": ("a", "p"), "sigma": ("sigma",)}
 
 

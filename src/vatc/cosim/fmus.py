@@ -1,6 +1,7 @@
 """The two FMUs as the co-simulation master sees them: loaded, checked, bound once.
 
-:class:`LoadedFmu` opens an FMU with fmpy (FMU2Slave), checks that it has the variables the
+:func:`load_fmu` opens an FMU with fmpy (:class:`Fmu2` over FMU2Slave, :class:`Fmu3` over
+FMU3Slave: one class per FMI version, as fmpy has), checks that it has the variables the
 master needs (names as FMI arrays, ``q[1]``), binds ``fmi2SetReal``/``fmi2GetReal``/
 ``fmi2DoStep`` of its shared library once with pointer arguments, and files every log
 message under the instance's name, so that a failing call can be reported with the FMU's own
@@ -17,7 +18,7 @@ import shutil
 import sys
 import zipfile
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -86,37 +87,6 @@ def _fmi3_elements(md: object) -> dict[str, Element]:
 def status_name(status: int) -> str:
     """The fmi2Status name of ``status`` (``fmi2Error``), or the number if it is none."""
     return STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else str(status)
-
-
-def array_names(base: str, size: int) -> list[str]:
-    """FMI array notation, 1-based: ``q[1] … q[n]``."""
-    return [f"{base}[{i}]" for i in range(1, size + 1)]
-
-
-def controller_inputs(n: int) -> list[str]:
-    """Controller FMU inputs in the order the master sets them: q, dq, q_ref, dq_ref, ddq_ref."""
-    return [v for base in ("q", "dq", "q_ref", "dq_ref", "ddq_ref") for v in array_names(base, n)]
-
-
-def controller_outputs(n: int, l: int) -> list[str]:
-    """Controller FMU outputs read each step: tau (first), theta_hat, e, s, lambda."""
-    return (
-        array_names("tau", n)
-        + array_names("theta_hat", l)
-        + array_names("e", n)
-        + array_names("s", n)
-        + ["lambda"]
-    )
-
-
-def plant_outputs(n: int) -> list[str]:
-    """Plant FMU outputs: q, dq."""
-    return array_names("q", n) + array_names("dq", n)
-
-
-def plant_inputs(n: int) -> list[str]:
-    """Plant FMU inputs: tau."""
-    return array_names("tau", n)
 
 
 @dataclass(frozen=True)
@@ -193,154 +163,128 @@ def _shared_callbacks() -> fmi2CallbackFunctions:
     return _CALLBACKS
 
 
-class LoadedFmu:
-    """One FMI 2.0 or 3.0 co-simulation FMU, extracted, instantiated with fmpy's
-    ``FMU2Slave`` or ``FMU3Slave``.
-
-    For FMI 3.0 the element names of FMI 2.0 (``q[1]``) address the elements of its arrays:
-    :meth:`value_references` returns element references the loop passes back to
-    :attr:`set_real`/:attr:`get_real`, which call ``fmi3Set/GetFloat64`` on the whole arrays.
+def load_fmu(
+    path: str | Path, role: str, inputs: Sequence[str], outputs: Sequence[str], option: str
+) -> LoadedFmu:
+    """Open ``path`` as the ``role`` FMU: an :class:`Fmu2` or :class:`Fmu3` by its version
+    (as fmpy has one class per FMI version, FMU2Slave and FMU3Slave).
 
     Checks on load (each a one-line :class:`VatcInputError`): the file exists, is an FMU (a zip
     with ``modelDescription.xml``), is FMI 2.0 or 3.0 co-simulation, and has the ``inputs`` and
-    ``outputs`` the master needs, with that causality. The FMU's log messages go to
-    :attr:`messages` (the last ones) instead of stdout.
+    ``outputs`` the master needs, with that causality.
     """
+    import fmpy
+
+    if not Path(path).is_file():
+        raise VatcInputError(option, "the path of an existing .fmu file", str(path))
+    if not zipfile.is_zipfile(path):
+        raise VatcInputError(option, "an FMU (a zip archive with modelDescription.xml)", str(path))
+    try:
+        md = fmpy.read_model_description(str(path), validate=False)
+    except Exception as err:  # fmpy raises plain Exceptions for every kind of bad file
+        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise VatcInputError(
+            option, "an FMU with a readable modelDescription.xml", f"{path}: {reason}"
+        ) from None
+    if md.fmiVersion not in FMI_CLASSES or md.coSimulation is None:
+        raise VatcInputError(
+            option,
+            "an FMI 2.0 or 3.0 co-simulation FMU",
+            f"{path}: FMI {md.fmiVersion}" + ("" if md.coSimulation else ", no co-simulation"),
+        )
+    return FMI_CLASSES[md.fmiVersion](path, md, role, inputs, outputs, option)
+
+
+class LoadedFmu:
+    """One co-simulation FMU, extracted and instantiated with fmpy (:func:`load_fmu` picks
+    :class:`Fmu2` or :class:`Fmu3`). Both bind :attr:`set_real`, :attr:`get_real` and
+    :attr:`do_step` with the signatures of fmi2SetReal, fmi2GetReal and fmi2DoStep, so the
+    loop is the same for both versions; the FMU's log messages go to :attr:`messages` (the
+    last ones) instead of stdout.
+    """
+
+    # (instance, value references, count, values) -> status; (instance, t, h, noSet) -> status
+    set_real: Callable[[int, int, int, int], int]
+    get_real: Callable[[int, int, int, int], int]
+    do_step: Callable[[int, float, float, int], int]
 
     def __init__(
         self,
         path: str | Path,
+        md: Any,
         role: str,
         inputs: Sequence[str],
         outputs: Sequence[str],
         option: str,
     ) -> None:
         import fmpy
-        from fmpy.fmi2 import FMU2Slave
 
         self.role = role
         self.path = Path(path)
         self.messages: deque[tuple[str, str]] = deque(maxlen=20)
         self.instance_name = f"{role}#{next(_INSTANCES)}"
         self._dir: str | None = None
-        self.fmu: Any = None  # fmpy's FMU2Slave (or FMU3Slave) once loaded
-        self.fmi3 = False
-        if not self.path.is_file():
-            raise VatcInputError(option, "the path of an existing .fmu file", str(path))
-        if not zipfile.is_zipfile(self.path):
-            raise VatcInputError(
-                option, "an FMU (a zip archive with modelDescription.xml)", str(path)
-            )
-        try:
-            md = fmpy.read_model_description(str(self.path), validate=False)
-        except Exception as err:  # fmpy raises plain Exceptions for every kind of bad file
-            reason = str(err).splitlines()[0] if str(err) else type(err).__name__
-            raise VatcInputError(
-                option, "an FMU with a readable modelDescription.xml", f"{path}: {reason}"
-            ) from None
-        if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
-            raise VatcInputError(
-                option,
-                "an FMI 2.0 or 3.0 co-simulation FMU",
-                f"{path}: FMI {md.fmiVersion}" + ("" if md.coSimulation else ", no co-simulation"),
-            )
+        self.fmu: Any = None  # fmpy's FMU2Slave or FMU3Slave once loaded
         self.model_description = md
-        self.fmi3 = md.fmiVersion == "3.0"
         self.option = option
         self.built_from = _read_built_from(self.path)
-        self._groups: dict[int, tuple[ctypes.Array, int]] = {}
-        if self.fmi3:
-            self.variables = _fmi3_elements(md)
-        else:
-            self.variables = {v.name: v for v in md.modelVariables}
+        self.variables: dict[str, Any] = self._elements(md)
         self._check_variables(inputs, "input", option)
         self._check_variables(outputs, "output", option)
 
         self._dir = str(make_temporary_folder(prefix=f"vatc-{role}-"))
-        if self.fmi3:
-            self._open_fmi3(md, option)
-            return
         try:
             fmpy.extract(str(self.path), self._dir)
-            self.fmu = FMU2Slave(
-                guid=md.guid,
-                unzipDirectory=self._dir,
-                modelIdentifier=md.coSimulation.modelIdentifier,
-                instanceName=self.instance_name,
-            )
+            self.fmu = self._slave(md)
         except Exception as err:
             self.close()
             raise VatcInputError(
                 option, "an FMU with a binary for this platform", f"{path}: {err}"
             ) from None
-
-        callbacks = _shared_callbacks()
-        _MESSAGES[self.instance_name] = self.messages
         try:
-            self.fmu.instantiate(callbacks=callbacks, loggingOn=False)
+            self._instantiate()
         except Exception as err:
             self.close()
             raise VatcInputError(option, "an FMU that instantiates", f"{path}: {err}") from None
         self.component = int(self.fmu.component)
-        dll = self.fmu.dll
-        # Pointer-typed prototypes, so the loop can pass addresses into numpy rows.
-        self.set_real = _SET_GET(("fmi2SetReal", dll))
-        self.get_real = _SET_GET(("fmi2GetReal", dll))
-        self.do_step = _DO_STEP(("fmi2DoStep", dll))
+        self._bind(self.fmu.dll)
 
-    def _open_fmi3(self, md: object, option: str) -> None:
-        """Extract, load and instantiate an FMI 3.0 FMU; bind the calls the loop makes."""
-        import fmpy
-        from fmpy.fmi3 import FMU3Slave
+    # -- what each FMI version does its own way ------------------------------------------
+    def _elements(self, md: Any) -> dict[str, Any]:
+        """{element name: variable} as the master addresses them (``q[1]``)."""
+        raise NotImplementedError
 
-        assert self._dir is not None
-        try:
-            fmpy.extract(str(self.path), self._dir)
-            self.fmu = FMU3Slave(
-                guid=md.guid,  # type: ignore[attr-defined]
-                unzipDirectory=self._dir,
-                modelIdentifier=md.coSimulation.modelIdentifier,  # type: ignore[attr-defined]
-                instanceName=self.instance_name,
-            )
-        except Exception as err:
-            self.close()
-            raise VatcInputError(
-                option, "an FMU with a binary for this platform", f"{self.path}: {err}"
-            ) from None
+    def _slave(self, md: Any) -> Any:
+        """fmpy's slave object over the extracted FMU."""
+        raise NotImplementedError
 
-        def log(env: object, status: int, category: bytes, message: bytes) -> None:
-            self.messages.append((status_name(status), message.decode("utf-8", "replace")))
+    def _instantiate(self) -> None:
+        raise NotImplementedError
 
-        try:
-            self.fmu.instantiate(loggingOn=False, logMessage=log)
-        except Exception as err:
-            self.close()
-            raise VatcInputError(
-                option, "an FMU that instantiates", f"{self.path}: {err}"
-            ) from None
-        self.component = int(self.fmu.component)
-        dll = self.fmu.dll
-        set3, get3 = _SET_GET3(("fmi3SetFloat64", dll)), _SET_GET3(("fmi3GetFloat64", dll))
-        step3 = _DO_STEP3(("fmi3DoStep", dll))
-        # fmi3DoStep's outputs: kept alive with the instance (the loop passes their addresses)
-        self._step_outputs = flags, last = (ctypes.c_bool * 3)(), ctypes.c_double()
-        groups = self._groups
-        event, terminate, early = (ctypes.addressof(flags) + k for k in range(3))
+    def _bind(self, dll: Any) -> None:
+        """Bind set_real, get_real and do_step (pointer arguments)."""
+        raise NotImplementedError
 
-        def set_real(c: int, vr: int, n: int, values: int) -> int:
-            vrs, nvr = groups[vr]
-            return set3(c, vrs, nvr, values, n)
+    def value_references(self, names: Sequence[str]) -> np.ndarray:
+        """The value references of ``names`` as a C array of fmi2ValueReference (uint32),
+        the key the loop passes to :attr:`set_real`/:attr:`get_real`."""
+        return np.array([self.variables[v].valueReference for v in names], dtype=np.uint32)
 
-        def get_real(c: int, vr: int, n: int, values: int) -> int:
-            vrs, nvr = groups[vr]
-            return get3(c, vrs, nvr, values, n)
+    def set_parameters(self, values: dict[str, float | int | bool]) -> list[str]:
+        """Set those of ``values`` that are parameters of this FMU, by their declared type.
 
-        def do_step(c: int, t: float, h: float, no_set: int) -> int:
-            return step3(c, t, h, bool(no_set), event, terminate, early, ctypes.addressof(last))
+        Called after instantiation, before initialisation (fixed parameters).
+        """
+        raise NotImplementedError
 
-        # the FMI 3 calls behind the FMI 2 signatures the master binds (typed as ctypes')
-        self.set_real, self.get_real, self.do_step = set_real, get_real, do_step  # type: ignore[assignment]
+    def _initialization(self, start: float, stop: float) -> tuple[tuple[str, Callable], ...]:
+        """(call name, call) of the initialisation, in order."""
+        raise NotImplementedError
 
+    def _terminate(self, fmu: Any) -> None:
+        raise NotImplementedError
+
+    # -- shared --------------------------------------------------------------------------
     def _check_variables(self, names: Sequence[str], causality: str, option: str) -> None:
         missing = [v for v in names if v not in self.variables]
         if missing:
@@ -367,38 +311,85 @@ class LoadedFmu:
                 f"{self.path.name}: {wrong[0]} is {self.variables[wrong[0]].causality}",
             )
 
-    def value_references(self, names: Sequence[str]) -> np.ndarray:
-        """The value references of ``names`` as a C array of fmi2ValueReference (uint32).
+    def last_message(self) -> str:
+        """The FMU's most recent log message of status warning or worse (else the last one)."""
+        for label, text in reversed(self.messages):
+            if label != "fmi2OK":
+                return text
+        return self.messages[-1][1] if self.messages else ""
 
-        FMI 3.0: ``names`` must cover whole arrays, in order; the returned array (kept alive
-        by the caller) is the key under which :attr:`set_real`/:attr:`get_real` find the
-        arrays' value references.
-        """
-        vrs = np.array([self.variables[v].valueReference for v in names], dtype=np.uint32)
-        if self.fmi3:
-            whole: list[int] = []
-            k = 0
-            while k < len(names):
-                e = self.variables[names[k]]
-                run = [self.variables[x] for x in names[k : k + e.size]]
-                if (
-                    e.index != 0
-                    or [x.index for x in run] != list(range(e.size))
-                    or any(x.valueReference != e.valueReference for x in run)
-                ):
-                    raise ValueError(f"{names[k]}: the names do not cover whole FMI 3.0 arrays")
-                whole.append(e.valueReference)
-                k += e.size
-            self._groups[vrs.ctypes.data] = ((ctypes.c_uint32 * len(whole))(*whole), len(whole))
-        return vrs
+    def fault(self, status: int, call: str, t: float) -> Fault:
+        return Fault(
+            t, self.role, call, status_name(status), self.last_message() or "(no log message)"
+        )
+
+    def initialize(self, start: float, stop: float) -> None:
+        """Initialise for the experiment [start, stop] (each version's calls)."""
+        for call, fn in self._initialization(start, stop):
+            try:
+                fn()
+            except Exception as err:
+                status = getattr(err, "status", 3)
+                raise FmuCallError(self.fault(int(status), call, start)) from None
+
+    def close(self) -> None:
+        """Terminate and free the instance, unload the library, remove the extracted files."""
+        fmu, self.fmu = self.fmu, None
+        if fmu is not None:
+            if getattr(fmu, "component", None):
+                try:
+                    self._terminate(fmu)
+                except Exception:
+                    pass  # a faulted FMU may refuse: free it anyway
+                try:
+                    fmu.freeInstance()
+                except Exception:
+                    pass
+            else:
+                try:
+                    fmu.freeLibrary()
+                except Exception:
+                    pass
+        _MESSAGES.pop(self.instance_name, None)
+        if self._dir is not None:
+            shutil.rmtree(self._dir, ignore_errors=True)
+            self._dir = None
+
+    def __enter__(self) -> LoadedFmu:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class Fmu2(LoadedFmu):
+    """An FMI 2.0 FMU (fmpy's ``FMU2Slave``); its log messages through the shared callbacks."""
+
+    def _elements(self, md: Any) -> dict[str, Any]:
+        return {v.name: v for v in md.modelVariables}
+
+    def _slave(self, md: Any) -> Any:
+        from fmpy.fmi2 import FMU2Slave
+
+        return FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=self._dir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=self.instance_name,
+        )
+
+    def _instantiate(self) -> None:
+        callbacks = _shared_callbacks()
+        _MESSAGES[self.instance_name] = self.messages
+        self.fmu.instantiate(callbacks=callbacks, loggingOn=False)
+
+    def _bind(self, dll: Any) -> None:
+        # Pointer-typed prototypes, so the loop can pass addresses into numpy rows.
+        self.set_real = _SET_GET(("fmi2SetReal", dll))
+        self.get_real = _SET_GET(("fmi2GetReal", dll))
+        self.do_step = _DO_STEP(("fmi2DoStep", dll))
 
     def set_parameters(self, values: dict[str, float | int | bool]) -> list[str]:
-        """Set those of ``values`` that are parameters of this FMU, by their declared type.
-
-        Called after instantiation, before initialisation (FMI 2.0: fixed parameters).
-        """
-        if self.fmi3:
-            return self._set_parameters3(values)
         done = []
         for name, value in values.items():
             var = self.variables.get(name)
@@ -420,8 +411,94 @@ class LoadedFmu:
             done.append(name)
         return done
 
-    def _set_parameters3(self, values: dict[str, float | int | bool]) -> list[str]:
-        """FMI 3.0: whole arrays, the elements not in ``values`` at their start values."""
+    def _initialization(self, start: float, stop: float) -> tuple[tuple[str, Callable], ...]:
+        fmu = self.fmu
+        return (
+            ("fmi2SetupExperiment",
+             lambda: fmu.fmi2SetupExperiment(fmu.component, 0, 0.0, start, 1, stop)),
+            ("fmi2EnterInitializationMode",
+             lambda: fmu.fmi2EnterInitializationMode(fmu.component)),
+            ("fmi2ExitInitializationMode", lambda: fmu.fmi2ExitInitializationMode(fmu.component)),
+        )  # fmt: skip
+
+    def _terminate(self, fmu: Any) -> None:
+        fmu.fmi2Terminate(fmu.component)
+
+
+class Fmu3(LoadedFmu):
+    """An FMI 3.0 FMU (fmpy's ``FMU3Slave``).
+
+    The element names of FMI 2.0 (``q[1]``) address the elements of its arrays:
+    :meth:`value_references` returns element references the loop passes back to
+    :attr:`set_real`/:attr:`get_real`, which call ``fmi3Set/GetFloat64`` on the whole arrays.
+    """
+
+    def _elements(self, md: Any) -> dict[str, Any]:
+        return _fmi3_elements(md)
+
+    def _slave(self, md: Any) -> Any:
+        from fmpy.fmi3 import FMU3Slave
+
+        return FMU3Slave(
+            guid=md.guid,
+            unzipDirectory=self._dir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=self.instance_name,
+        )
+
+    def _instantiate(self) -> None:
+        def log(env: object, status: int, category: bytes, message: bytes) -> None:
+            self.messages.append((status_name(status), message.decode("utf-8", "replace")))
+
+        self.fmu.instantiate(loggingOn=False, logMessage=log)
+
+    def _bind(self, dll: Any) -> None:
+        set3, get3 = _SET_GET3(("fmi3SetFloat64", dll)), _SET_GET3(("fmi3GetFloat64", dll))
+        step3 = _DO_STEP3(("fmi3DoStep", dll))
+        # fmi3DoStep's outputs: kept alive with the instance (the loop passes their addresses)
+        self._step_outputs = flags, last = (ctypes.c_bool * 3)(), ctypes.c_double()
+        # value references key (the address of the loop's array) -> the arrays' own
+        self._groups: dict[int, tuple[ctypes.Array, int]] = {}
+        groups = self._groups
+        event, terminate, early = (ctypes.addressof(flags) + k for k in range(3))
+
+        def set_real(c: int, vr: int, n: int, values: int) -> int:
+            vrs, nvr = groups[vr]
+            return set3(c, vrs, nvr, values, n)
+
+        def get_real(c: int, vr: int, n: int, values: int) -> int:
+            vrs, nvr = groups[vr]
+            return get3(c, vrs, nvr, values, n)
+
+        def do_step(c: int, t: float, h: float, no_set: int) -> int:
+            return step3(c, t, h, bool(no_set), event, terminate, early, ctypes.addressof(last))
+
+        # the FMI 3 calls behind the FMI 2 signatures the loop uses
+        self.set_real, self.get_real, self.do_step = set_real, get_real, do_step
+
+    def value_references(self, names: Sequence[str]) -> np.ndarray:
+        """FMI 3.0: ``names`` must cover whole arrays, in order; the returned array (kept
+        alive by the caller) is the key under which :attr:`set_real`/:attr:`get_real` find
+        the arrays' value references."""
+        vrs = super().value_references(names)
+        whole: list[int] = []
+        k = 0
+        while k < len(names):
+            e = self.variables[names[k]]
+            run = [self.variables[x] for x in names[k : k + e.size]]
+            if (
+                e.index != 0
+                or [x.index for x in run] != list(range(e.size))
+                or any(x.valueReference != e.valueReference for x in run)
+            ):
+                raise ValueError(f"{names[k]}: the names do not cover whole FMI 3.0 arrays")
+            whole.append(e.valueReference)
+            k += e.size
+        self._groups[vrs.ctypes.data] = ((ctypes.c_uint32 * len(whole))(*whole), len(whole))
+        return vrs
+
+    def set_parameters(self, values: dict[str, float | int | bool]) -> list[str]:
+        """Whole arrays, the elements not in ``values`` at their start values."""
         arrays: dict[int, list] = {}
         kinds: dict[int, str] = {}
         done = []
@@ -455,79 +532,20 @@ class LoadedFmu:
                                               0.0)) from None  # fmt: skip
         return done
 
-    def last_message(self) -> str:
-        """The FMU's most recent log message of status warning or worse (else the last one)."""
-        for label, text in reversed(self.messages):
-            if label != "fmi2OK":
-                return text
-        return self.messages[-1][1] if self.messages else ""
-
-    def fault(self, status: int, call: str, t: float) -> Fault:
-        return Fault(
-            t, self.role, call, status_name(status), self.last_message() or "(no log message)"
-        )
-
-    def initialize(self, start: float, stop: float) -> None:
-        """fmi2SetupExperiment, then enter and exit initialisation mode (FMI 3.0: enter with
-        the start and stop time, exit)."""
-        calls = (
-            (
-                "fmi3EnterInitializationMode",
-                lambda: self.fmu.enterInitializationMode(startTime=start, stopTime=stop),
-            ),
-            ("fmi3ExitInitializationMode", lambda: self.fmu.exitInitializationMode()),
-        ) if self.fmi3 else (
-            (
-                "fmi2SetupExperiment",
-                lambda: self.fmu.fmi2SetupExperiment(self.fmu.component, 0, 0.0, start, 1, stop),
-            ),
-            (
-                "fmi2EnterInitializationMode",
-                lambda: self.fmu.fmi2EnterInitializationMode(self.fmu.component),
-            ),
-            (
-                "fmi2ExitInitializationMode",
-                lambda: self.fmu.fmi2ExitInitializationMode(self.fmu.component),
-            ),
+    def _initialization(self, start: float, stop: float) -> tuple[tuple[str, Callable], ...]:
+        fmu = self.fmu
+        return (
+            ("fmi3EnterInitializationMode",
+             lambda: fmu.enterInitializationMode(startTime=start, stopTime=stop)),
+            ("fmi3ExitInitializationMode", lambda: fmu.exitInitializationMode()),
         )  # fmt: skip
-        for call, fn in calls:
-            try:
-                fn()
-            except Exception as err:
-                status = getattr(err, "status", 3)
-                raise FmuCallError(self.fault(int(status), call, start)) from None
 
-    def close(self) -> None:
-        """Terminate and free the instance, unload the library, remove the extracted files."""
-        fmu, self.fmu = self.fmu, None
-        if fmu is not None:
-            if getattr(fmu, "component", None):
-                try:
-                    if self.fmi3:
-                        fmu.terminate()
-                    else:
-                        fmu.fmi2Terminate(fmu.component)
-                except Exception:
-                    pass  # a faulted FMU may refuse: free it anyway
-                try:
-                    fmu.freeInstance()
-                except Exception:
-                    pass
-            else:
-                try:
-                    fmu.freeLibrary()
-                except Exception:
-                    pass
-        _MESSAGES.pop(self.instance_name, None)
-        if self._dir is not None:
-            shutil.rmtree(self._dir, ignore_errors=True)
-            self._dir = None
+    def _terminate(self, fmu: Any) -> None:
+        fmu.terminate()
 
-    def __enter__(self) -> LoadedFmu:
-        return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+#: fmiVersion of modelDescription.xml -> the class that loads it
+FMI_CLASSES: dict[str, type[LoadedFmu]] = {"2.0": Fmu2, "3.0": Fmu3}
 
 
 class FmuCallError(RuntimeError):

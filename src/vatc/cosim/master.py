@@ -57,12 +57,10 @@ from vatc.cosim.fmus import (
     FmuCallError,
     LoadedFmu,
     check_built_from,
-    controller_inputs,
-    controller_outputs,
-    plant_inputs,
-    plant_outputs,
+    load_fmu,
 )
 from vatc.errors import VatcInputError
+from vatc.fmu_build.variables import Columns, controller_layout, plant_layout
 from vatc.model import lyapunov_v, model_of
 from vatc.scenarios import Scenario, step_count
 from vatc.simulation.divergence import first_divergence
@@ -127,6 +125,20 @@ def common_grid(rows: int, step: float, step_ref: float) -> tuple[np.ndarray, np
     r = int(round(step_ref / step))
     k = np.arange(0, rows, r)
     return k, k // r
+
+
+def wired_first(wired: Columns, side: Columns) -> Columns:
+    """``side``'s elements with those ``wired`` names first, in ``wired``'s order.
+
+    The connections go by name (the plant's q[1] to the controller's q[1], the controller's
+    tau to the plant's tau), so in rows laid out this way one fmi2GetReal of the source
+    writes, and one fmi2SetReal of the sink reads, every connected value in place, whatever
+    order either FMU's I/O table declares.
+    """
+    missing = [x for x in wired.names if x not in side.names]
+    if missing:
+        raise ValueError(f"connections without a counterpart: {', '.join(missing)}")
+    return Columns([*wired.names, *(x for x in side.names if x not in wired.names)])
 
 
 #: Parameters that are the FMU's own numerics (set at build time), not the scenario's.
@@ -209,16 +221,23 @@ class Master:
         # The master knows the true plant (for V and the θ traces); the FMUs do not share it.
         self.truth = model_of(scenario.plant_model())
         self._lyapunov = lyapunov_v(self.model, "halved")
-        self.controller = LoadedFmu(
-            controller,
-            "controller",
-            controller_inputs(self.n),
-            controller_outputs(self.n, self.l),
-            "--controller",
+        # The FMUs' I/O layouts (their tables in vatc.fmu_build.variables) and the master's
+        # rows: U the controller's inputs, the plant's outputs first; Y the controller's
+        # outputs, the plant's inputs first. Every trace is read from them by name.
+        self.plant_io = plant_layout(scenario.plant_model())
+        ctl_io = controller_layout(scenario.model)
+        self.u_columns = wired_first(self.plant_io.outputs, ctl_io.inputs)
+        self.y_columns = wired_first(self.plant_io.inputs, ctl_io.outputs)
+        self.controller = load_fmu(
+            controller, "controller", self.u_columns.names, self.y_columns.names, "--controller"
         )
         try:
-            self.plant = LoadedFmu(
-                plant, "plant", plant_inputs(self.n), plant_outputs(self.n), "--plant"
+            self.plant = load_fmu(
+                plant,
+                "plant",
+                self.plant_io.inputs.names,
+                self.plant_io.outputs.names,
+                "--plant",
             )
         except BaseException:
             self.controller.close()
@@ -252,23 +271,24 @@ class Master:
     ) -> CosimResult:
         """Run the fixed-step loop of the module docstring; never raises on an FMU fault."""
         wall0 = _time.perf_counter()
-        sc, n, l = self.scenario, self.n, self.l
+        sc = self.scenario
         H, N = self.step, self.n_steps
         ctl, plant = self.controller, self.plant
-        n_in, n_out = 5 * n, 3 * n + l + 1
+        cols_u, cols_y = self.u_columns, self.y_columns
 
         times = np.arange(N + 1) * H
-        # U: controller inputs per row [q, dq | q_ref, dq_ref, ddq_ref]; the reference is
-        # evaluated once, vectorised (a trajectory source block of an FMI toolchain).
-        U = np.full((N + 1, n_in), np.nan)
+        # U: controller inputs per row [q, dq | q_ref, dq_ref, ddq_ref] (u_columns); the
+        # reference is evaluated once, vectorised (a trajectory source block of an FMI
+        # toolchain).
+        U = np.full((N + 1, len(cols_u)), np.nan)
         refs = self.reference(times.reshape(1, -1))
-        for a, r in enumerate(refs):
-            U[:, (2 + a) * n : (3 + a) * n] = np.array(r).T
-        Y = np.full((N + 1, n_out), np.nan)  # controller outputs, tau first
-        ctl_in_vr = ctl.value_references(controller_inputs(n))
-        ctl_out_vr = ctl.value_references(controller_outputs(n, l))
-        pl_out_vr = plant.value_references(plant_outputs(n))
-        pl_in_vr = plant.value_references(plant_inputs(n))
+        for name, r in zip(("q_ref", "dq_ref", "ddq_ref"), refs, strict=True):
+            U[:, cols_u.slice(name)] = np.array(r).T
+        Y = np.full((N + 1, len(cols_y)), np.nan)  # controller outputs, tau first
+        ctl_in_vr = ctl.value_references(cols_u.names)
+        ctl_out_vr = ctl.value_references(cols_y.names)
+        pl_out_vr = plant.value_references(self.plant_io.outputs.names)
+        pl_in_vr = plant.value_references(self.plant_io.inputs.names)
         fault: Fault | None = None
         rows = 0
         stepping = 0.0
@@ -305,14 +325,15 @@ class Master:
         on_chunk: Callable[[CosimResult, int, int], None] | None,
         times: np.ndarray,
     ) -> tuple[float, int, Fault | None]:
-        n = self.n
         H, N = self.step, self.n_steps
         ctl, plant = self.controller, self.plant
         cc, pc = ctl.component, plant.component
         jacobi = self.order == JACOBI
         c_set, c_get, c_step = ctl.set_real, ctl.get_real, ctl.do_step
         p_set, p_get, p_step = plant.set_real, plant.get_real, plant.do_step
-        n_in, n_out, n2 = U.shape[1], Y.shape[1], 2 * n
+        n_in, n_out = U.shape[1], Y.shape[1]
+        # the plant's outputs are the first columns of U, its inputs those of Y (wired_first)
+        n2, n = len(self.plant_io.outputs), len(self.plant_io.inputs)
         u0, us = U.ctypes.data, U.strides[0]
         y0, ys = Y.ctypes.data, Y.strides[0]
         civ, cov = ctl_in_vr.ctypes.data, ctl_out_vr.ctypes.data
@@ -380,16 +401,18 @@ class Master:
     def _check_divergence(self, U: np.ndarray, Y: np.ndarray, k0: int, k1: int) -> None:
         """Rows k0 … k1−1: a non-finite signal or ‖q̇‖ > 10 γ̄ stops the run, as for the
         reference simulation (the too-fast row is kept as the evidence)."""
-        n2 = 2 * self.n
+        plant_out = self.plant_io.outputs
+        n2 = len(plant_out)
         signals = np.hstack([U[k0:k1, :n2], Y[k0:k1]])  # plant outputs, controller outputs
-        found = first_divergence(signals, U[k0:k1, self.n : n2], self.scenario.gamma_bar)
+        dq = self.u_columns.take(U[k0:k1], "dq")
+        found = first_divergence(signals, dq, self.scenario.gamma_bar)
         if found is None:
             return
         k = k0 + found.index
         t = k * self.step
         if found.column is None:
             raise _Stop(Fault(t, "master", "divergence check", "diverged", found.reason), k + 1)
-        names = plant_outputs(self.n) + controller_outputs(self.n, self.l)
+        names = [*plant_out.names, *self.y_columns.names]
         source = "plant" if found.column < n2 else "controller"
         msg = f"{names[found.column]} = {signals[found.index, found.column]}"
         raise _Stop(Fault(t, source, "output", "non-finite", msg), k)
@@ -405,13 +428,13 @@ class Master:
         first: int = 0,
     ) -> CosimResult:
         """The traces of rows ``first`` … ``rows − 1`` (views into the loop's arrays)."""
-        n, l = self.n, self.l
         rows = max(first, rows)
         u, y = U[first:rows], Y[first:rows]
-        q, dq = u[:, :n], u[:, n : 2 * n]
-        q_ref, dq_ref, ddq_ref = u[:, 2 * n : 3 * n], u[:, 3 * n : 4 * n], u[:, 4 * n : 5 * n]
-        tau, theta_hat = y[:, :n], y[:, n : n + l]
-        e, s_err, lam = y[:, n + l : 2 * n + l], y[:, 2 * n + l : 3 * n + l], y[:, -1]
+        cu, cy = self.u_columns, self.y_columns
+        q, dq = cu.take(u, "q"), cu.take(u, "dq")
+        q_ref, dq_ref, ddq_ref = (cu.take(u, b) for b in ("q_ref", "dq_ref", "ddq_ref"))
+        tau, theta_hat, e, s_err = (cy.take(y, b) for b in ("tau", "theta_hat", "e", "s"))
+        lam = cy.take(y, "lambda")
         return CosimResult(
             scenario=self.scenario,
             scenario_name=self.scenario.name,

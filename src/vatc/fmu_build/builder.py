@@ -44,7 +44,13 @@ from vatc.fmu_build.headers import (
     fmi_headers_dir,
 )
 from vatc.fmu_build.model_description import model_description_xml, model_description_xml3
-from vatc.fmu_build.variables import FmuSpec, controller_spec, plant_spec
+from vatc.fmu_build.variables import (
+    FmuSpec,
+    IoLayout,
+    controller_layout,
+    controller_spec,
+    plant_spec,
+)
 from vatc.model import model_of
 from vatc.outputs import (
     commit,
@@ -228,21 +234,21 @@ def fmu_specs(
     if ctrl is None:
         ctrl = ControllerFunctions(model_of(scenario.model))
     return (
-        controller_spec(scenario, _feedthrough(ctrl), model_identifier),
+        controller_spec(
+            scenario, _feedthrough(ctrl, controller_layout(scenario.model)), model_identifier
+        ),
         plant_spec(scenario, model_identifier=model_identifier),
     )
 
 
-def _feedthrough(ctrl: ControllerFunctions) -> dict[str, list[str]]:
-    """Output element -> input elements it depends on at the same instant (from CasADi)."""
-    deps: dict[str, list[str]] = {}
+def _feedthrough(ctrl: ControllerFunctions, layout: IoLayout) -> dict[str, list[str]]:
+    """Output element -> input elements it depends on at the same instant (from CasADi);
+    the outputs that no CasADi output gives (the state theta_hat) depend on none."""
+    deps: dict[str, list[str]] = {name: [] for name in layout.outputs.names}
     for block in CTRL_OUT_OUTPUTS:
         rows = ctrl.elementwise_dependencies(block)
-        for k, row in enumerate(rows, start=1):
-            name = block if block == "lambda" else f"{block}[{k}]"
+        for name, row in zip(layout.elements[block], rows, strict=True):
             deps[name] = [f"{b}[{i + 1}]" for b, i in row]
-    for j in range(1, ctrl.model.n_theta + 1):
-        deps[f"theta_hat[{j}]"] = []  # a state: no direct feedthrough
     return deps
 
 

@@ -27,11 +27,13 @@ from functools import cached_property
 import casadi as ca
 
 from vatc.control import AdaptiveLaw, Trajectory, lambda_expression
+from vatc.fmu_build.variables import CONTROLLER_IO
 from vatc.model import ManipulatorModel, model_of
 from vatc.model.spatial import Arm
 
-#: The controller's input blocks: its outputs can depend on them at the same instant.
-FEEDTHROUGH_INPUTS = "q dq q_ref dq_ref ddq_ref".split()
+#: The controller's input blocks (its I/O table): its outputs can depend on them at the same
+#: instant.
+FEEDTHROUGH_INPUTS = [p.name for p in CONTROLLER_IO if p.causality == "input"]
 # Both controller Functions take, after their time arguments, the inputs and the built-in
 # reference (its switch, amplitude and ω).
 _INPUTS = " ".join(FEEDTHROUGH_INPUTS) + " builtin amplitude omega"

@@ -14,6 +14,7 @@ from collections import Counter
 from collections.abc import Mapping, Sequence
 
 from vatc import __version__
+from vatc.control.schedules import KIND_CODES as LAMBDA_KIND_CODES
 from vatc.fmu_build.model_description import number
 from vatc.fmu_build.names import c_comment, c_identifier, c_string
 from vatc.fmu_build.variables import FmuSpec, Variable, fmi3_variables
@@ -135,6 +136,10 @@ def config_header(
     out.append("")
     out += [f"#define N_{api.upper()} {len(spec.of_type(api))}" for api in _CTYPE]
     out.append("")
+    if any(v.type == "Enumeration" for v in spec.variables):
+        # the lambda_kind codes, so that the model file never compares with a bare number
+        out += [f"#define LAMBDA_KIND_{kind} {code}" for kind, code in LAMBDA_KIND_CODES.items()]
+        out.append("")
     sizes_of = Counter(v.block for v in spec.variables)
     for v in spec.variables:
         if v.block in sizes_of:  # the first element of each block

@@ -14,7 +14,7 @@ import json
 import xml.etree.ElementTree as ET
 
 from vatc import __version__
-from vatc.control.schedules import KINDS as LAMBDA_KINDS
+from vatc.control.schedules import KIND_CODES as LAMBDA_KIND_CODES
 from vatc.fmu_build.variables import (
     LAMBDA_KIND_TYPE,
     UNITS,
@@ -123,8 +123,8 @@ def _units_types_categories(root: ET.Element, spec: FmuSpec, enumeration: tuple)
         enum = _sub(_sub(root, "TypeDefinitions"), enumeration[0], name=LAMBDA_KIND_TYPE)
         if enumeration[1]:
             enum = _sub(enum, enumeration[1])
-        for i, kind in enumerate(LAMBDA_KINDS, start=1):
-            _sub(enum, "Item", name=kind, value=str(i))
+        for kind, code in LAMBDA_KIND_CODES.items():
+            _sub(enum, "Item", name=kind, value=str(code))
     categories = _sub(root, "LogCategories")
     for name, text in LOG_CATEGORIES:
         _sub(categories, "Category", name=name, description=text)

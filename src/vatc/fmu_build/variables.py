@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any, TypedDict
 
 from vatc import __version__
-from vatc.control.schedules import KINDS as LAMBDA_KINDS
+from vatc.control.schedules import KIND_CODES as LAMBDA_KIND_CODES
 from vatc.errors import VatcInputError
 from vatc.fmu_build.names import MAX_IDENTIFIER, c_identifier, xml_text
 from vatc.model.spatial import Arm, SpatialArmDescription, spatial_parameter_info
@@ -56,8 +56,6 @@ LAMBDA_KIND_TYPE = "LambdaKind"
 MAX_SUBSTEPS = 100000
 #: The plant's default max_step is the scenario's step over this (RK4 at 0.25 ms at 1 ms).
 PLANT_STEPS_PER_STEP = 4
-#: Causality codes shared with templates/model.h.
-CAUSALITY_CODE = {"parameter": "CAUS_PARAMETER", "input": "CAUS_INPUT", "output": "CAUS_OUTPUT"}
 
 
 @dataclass(frozen=True)
@@ -124,18 +122,12 @@ class _Kind(TypedDict):
     causality: str
 
 
-class _Inputs(_Kind):
-    """A group of inputs with their start values."""
-
-    starts: Sequence[float | int | bool]
-
-
 def _array(
     block: str,
     size: int,
     description: str,
     starts: Sequence[float | int | bool] | None = None,
-    units: Sequence[str] | None = None,
+    units: Sequence[str | None] | None = None,
     of: Sequence[str] | None = None,
     unit: str | None = None,
     **kw: Any,
@@ -240,6 +232,176 @@ def _numbered(variables: list[Variable]) -> list[Variable]:
     return out
 
 
+# -- the I/O layout: each FMU's inputs and outputs, one table per FMU ----------------------
+@dataclass(frozen=True)
+class Port:
+    """One block of an FMU's inputs or outputs as its table declares it.
+
+    ``size``: "n" (one element per joint), "l" (one per unknown parameter, described by its
+    name as {p}) or "" (a scalar); ``unit``: an FMI unit, or :data:`THETA_UNITS` for the
+    unknowns' own units. ``description`` is formatted with i (1-based) and p.
+    """
+
+    name: str
+    causality: str  # input, output
+    size: str
+    unit: str | None
+    description: str
+
+
+#: The unit of a block whose elements have the units of the unknown parameters (theta_hat).
+THETA_UNITS = "theta"
+_UNUSED = " (used unless builtin_reference = true)"
+#: The controller's inputs and outputs (11)-(12), in the order of their value references.
+#: Everything that addresses them (the XML, config.h's VR_inputs/VR_outputs, the master's
+#: columns) is made from this table, so a row may move or be added here alone.
+CONTROLLER_IO: tuple[Port, ...] = (
+    Port("q", "input", "n", "rad", "measured joint angle q{i}"),
+    Port("dq", "input", "n", "rad/s", "measured joint speed dq{i}/dt"),
+    Port("q_ref", "input", "n", "rad", "reference angle q_d{i}" + _UNUSED),
+    Port("dq_ref", "input", "n", "rad/s", "reference speed dq_d{i}/dt" + _UNUSED),
+    Port("ddq_ref", "input", "n", "rad/s2", "reference acceleration d2q_d{i}/dt2" + _UNUSED),
+    Port("tau", "output", "n", "N.m", "joint torque tau{i} of the control law (11)"),
+    Port(
+        "theta_hat",
+        "output",
+        "l",
+        THETA_UNITS,
+        "estimate of the unknown parameter {p} (update law (12))",
+    ),  # fmt: skip
+    Port("e", "output", "n", "rad", "tracking error q{i} - q_d{i}"),
+    Port("s", "output", "n", "rad/s", "filtered error s{i} = de{i}/dt + alpha e{i}"),
+    Port("lambda", "output", "", "1/s", "lambda(t) of the update law"),
+)
+#: The plant's input and outputs (1): the outputs are its state (q, dq).
+PLANT_IO: tuple[Port, ...] = (
+    Port("tau", "input", "n", "N.m", "applied joint torque tau{i}"),
+    Port("q", "output", "n", "rad", "joint angle q{i}"),
+    Port("dq", "output", "n", "rad/s", "joint speed dq{i}/dt"),
+)
+#: The start value of every input (FMI 2.0 requires one).
+INPUT_START = 0.0
+
+
+class Columns:
+    """Element names in order (``q[1] … q[n], dq[1], …``) and the columns of each block
+    among them: the layout of one row of values as one fmi2Get/SetReal call passes it."""
+
+    def __init__(self, names: Sequence[str]) -> None:
+        self.names = tuple(names)
+        self._slices: dict[str, slice] = {}
+        for k, name in enumerate(self.names):
+            block = name.split("[")[0]
+            seen = self._slices.get(block)
+            if seen is not None and seen.stop != k:
+                raise ValueError(f"{name}: block {block} is not contiguous in {self.names}")
+            self._slices[block] = slice(k if seen is None else seen.start, k + 1)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __repr__(self) -> str:
+        return f"Columns({list(self.names)!r})"
+
+    @property
+    def blocks(self) -> list[str]:
+        return list(self._slices)
+
+    def slice(self, block: str) -> slice:
+        """The columns of ``block`` (every element of an array, or the one of a scalar)."""
+        return self._slices[block]
+
+    def take(self, rows: Any, block: str) -> Any:
+        """``rows[:, columns of block]``: (K, size) for an array, (K,) for a scalar."""
+        cols = self._slices[block]
+        return rows[:, cols.start] if self.names[cols.start] == block else rows[:, cols]
+
+
+@dataclass(frozen=True)
+class IoLayout:
+    """The inputs and outputs of one FMU for one arm: the table (:data:`CONTROLLER_IO`,
+    :data:`PLANT_IO`) with its sizes and units resolved."""
+
+    role: str
+    ports: tuple[Port, ...]
+    #: block name -> element names (``q[1]`` …; a scalar's own name)
+    elements: dict[str, tuple[str, ...]]
+    #: block name -> the unit of each element
+    units: dict[str, tuple[str | None, ...]]
+    #: block name -> the unknown parameter of each element (blocks of size "l")
+    of: dict[str, tuple[str, ...]]
+
+    def columns(self, causality: str) -> Columns:
+        """The element names of the ``causality`` ports, in the table's order."""
+        return Columns([e for p in self.ports if p.causality == causality
+                        for e in self.elements[p.name]])  # fmt: skip
+
+    @property
+    def inputs(self) -> Columns:
+        return self.columns("input")
+
+    @property
+    def outputs(self) -> Columns:
+        return self.columns("output")
+
+
+def io_layout(role: str, arm: Arm) -> IoLayout:
+    """The ``role`` FMU's layout for ``arm`` (the controller's model, the true plant)."""
+    table = CONTROLLER_IO if role == "controller" else PLANT_IO
+    sizes = {"n": arm.n, "l": arm.n_theta}
+    theta_units = tuple(_theta_units(arm))
+    elements, units, of = {}, {}, {}
+    for p in table:
+        if p.size:
+            elements[p.name] = tuple(f"{p.name}[{i}]" for i in range(1, sizes[p.size] + 1))
+        else:
+            elements[p.name] = (p.name,)
+        count = len(elements[p.name])
+        units[p.name] = theta_units if p.unit == THETA_UNITS else (p.unit,) * count
+        if p.size == "l":
+            of[p.name] = tuple(arm.unknown)
+    return IoLayout(role, table, elements, units, of)
+
+
+def controller_layout(arm: Arm) -> IoLayout:
+    """The controller's inputs and outputs for the model ``arm`` (:data:`CONTROLLER_IO`)."""
+    return io_layout("controller", arm)
+
+
+def plant_layout(arm: Arm) -> IoLayout:
+    """The plant's inputs and outputs for the true arm ``arm`` (:data:`PLANT_IO`)."""
+    return io_layout("plant", arm)
+
+
+def io_variables(layout: IoLayout) -> list[Variable]:
+    """The Real variables of ``layout``'s ports, in its order (inputs start at 0)."""
+    out: list[Variable] = []
+    for p in layout.ports:
+        elements = layout.elements[p.name]
+        kind: dict[str, Any] = {"type": "Real", "causality": p.causality}
+        if p.causality == "input":
+            kind["starts"] = [INPUT_START] * len(elements)
+        if not p.size:
+            start = kind.pop("starts", [None])[0]
+            out.append(_scalar(p.name, start=start, unit=layout.units[p.name][0],
+                               description=p.description, **kind))  # fmt: skip
+            continue
+        out += _array(p.name, len(elements), p.description, units=layout.units[p.name],
+                      of=layout.of.get(p.name), **kind)  # fmt: skip
+    return out
+
+
+def io_groups(layout: IoLayout) -> dict[str, tuple[str, int]]:
+    """The groups ``inputs`` and ``outputs`` of config.h (``VR_outputs``, ``N_outputs``):
+    the C layer checks and copies them as whole vectors, never by arithmetic on the value
+    references of neighbouring blocks."""
+    return {
+        name: (cols.names[0], len(cols))
+        for name, cols in (("inputs", layout.inputs), ("outputs", layout.outputs))
+        if len(cols)
+    }
+
+
 def controller_spec(
     scenario: Scenario, dependencies: dict[str, list[str]], model_identifier: str | None = None
 ) -> FmuSpec:
@@ -259,26 +421,8 @@ def controller_spec(
     a, b, p = sched.coefficients()
     th_units = _theta_units(model)
     theta_names = ", ".join(model.unknown)
-    v: list[Variable] = []
-    real_in: _Inputs = {"type": "Real", "causality": "input", "starts": [0.0] * n}
-    v += _array("q", n, unit="rad", description="measured joint angle q{i}", **real_in)
-    v += _array("dq", n, unit="rad/s", description="measured joint speed dq{i}/dt", **real_in)
-    unused = " (used unless builtin_reference = true)"
-    v += _array("q_ref", n, unit="rad", description="reference angle q_d{i}" + unused, **real_in)
-    v += _array("dq_ref", n, unit="rad/s", description="reference speed dq_d{i}/dt" + unused,
-                **real_in)  # fmt: skip
-    v += _array("ddq_ref", n, unit="rad/s2",
-                description="reference acceleration d2q_d{i}/dt2" + unused, **real_in)  # fmt: skip
-    out: _Kind = {"type": "Real", "causality": "output"}
-    v += _array("tau", n, unit="N.m", description="joint torque tau{i} of the control law (11)",
-                **out)  # fmt: skip
-    v += _array("theta_hat", l, units=th_units, of=model.unknown,
-                description="estimate of the unknown parameter {p} (update law (12))",
-                **out)  # fmt: skip
-    v += _array("e", n, unit="rad", description="tracking error q{i} - q_d{i}", **out)
-    v += _array("s", n, unit="rad/s", description="filtered error s{i} = de{i}/dt + alpha e{i}",
-                **out)  # fmt: skip
-    v.append(_scalar("lambda", unit="1/s", description="lambda(t) of the update law", **out))
+    layout = controller_layout(model)
+    v = io_variables(layout)
     par: _Kind = {"type": "Real", "causality": "parameter"}
     v.append(_scalar("kp", start=scenario.kp, unit="N.m/rad", minimum=0.0,
                      description="Kp = kp I (13)", **par))  # fmt: skip
@@ -296,9 +440,9 @@ def controller_spec(
             "lambda_kind",
             type="Enumeration",
             causality="parameter",
-            start=LAMBDA_KINDS.index(sched.kind) + 1,
-            minimum=1,
-            maximum=len(LAMBDA_KINDS),
+            start=LAMBDA_KIND_CODES[sched.kind],
+            minimum=min(LAMBDA_KIND_CODES.values()),
+            maximum=max(LAMBDA_KIND_CODES.values()),
             description="lambda schedule: none (lambda = 0), exponential (a exp(-b t)), "
             "power (a (t+1)^-p), sigma (constant a, leak to 0)",
         )  # fmt: skip
@@ -347,7 +491,10 @@ def controller_spec(
         built_from=built_from(scenario, "controller"),
         variables=_numbered(v),
         dependencies=dependencies,
-        groups={"theta0": (model.known_names()[0], len(model.known_names()))},
+        groups={
+            "theta0": (model.known_names()[0], len(model.known_names())),
+            **io_groups(layout),
+        },
         default_experiment=(0.0, scenario.horizon, scenario.step),
     )
 
@@ -364,12 +511,8 @@ def plant_spec(
     n = truth.n
     dist = scenario.plant
     amp = list(dist.disturbance_amplitude) or [0.0] * n
-    v: list[Variable] = []
-    v += _array("tau", n, type="Real", causality="input", starts=[0.0] * n, unit="N.m",
-                description="applied joint torque tau{i}")  # fmt: skip
-    out: _Kind = {"type": "Real", "causality": "output"}
-    v += _array("q", n, unit="rad", description="joint angle q{i}", **out)
-    v += _array("dq", n, unit="rad/s", description="joint speed dq{i}/dt", **out)
+    layout = plant_layout(truth)
+    v = io_variables(layout)
     for name, value in truth.parameter_values().items():
         role = "unknown to the controller" if name in truth.unknown else "known"
         v.append(_parameter(name, value, f"true value, {role}"))
@@ -398,10 +541,10 @@ def plant_spec(
         ),
         built_from=built_from(scenario, "plant"),
         variables=_numbered(v),
-        dependencies={f"{b}[{i}]": [] for b in ("q", "dq") for i in range(1, n + 1)},
+        dependencies={name: [] for name in layout.outputs.names},  # states: no feedthrough
         groups={
-            "x": ("q[1]", 2 * n),
             "params": (truth.parameter_names()[0], len(truth.parameter_names())),
+            **io_groups(layout),
         },
         default_experiment=(0.0, scenario.horizon, scenario.step),
     )

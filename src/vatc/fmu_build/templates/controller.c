@@ -7,17 +7,20 @@
                      amplitude, omega, theta_hat, theta_anchor, theta0, alpha, gamma,
                      lambda_abp) -> theta_hat_next
    Vectors are passed in place: the variables of one block have consecutive value
-   references (config.h), and the argument positions are config.h's CTRL_*_ARG_* indices. */
+   references (config.h), and the argument positions are config.h's CTRL_*_ARG_* indices.
+   Blocks are addressed by name (VR_tau, N_tau; the whole outputs as VR_outputs,
+   N_outputs), never by their neighbours: the order is the layout table's
+   (vatc.fmu_build.variables.CONTROLLER_IO). */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
 
 #include "model.h"
 
-/* lambda(t) = a exp(-b t) (t+1)^-p for every kind; kind "none" (1) forces a = 0, as
-   vatc.control.LambdaSchedule.coefficients() does */
+/* lambda(t) = a exp(-b t) (t+1)^-p for every kind; kind "none" forces a = 0, as
+   vatc.control.LambdaSchedule.coefficients() does (the codes: config.h, from KIND_CODES) */
 static void lambda_coefficients(const ModelInstance *S, double abp[3]) {
-    abp[0] = S->d.i[VR_lambda_kind] == 1 ? 0.0 : S->d.r[VR_lambda_a];
+    abp[0] = S->d.i[VR_lambda_kind] == LAMBDA_KIND_none ? 0.0 : S->d.r[VR_lambda_a];
     abp[1] = S->d.r[VR_lambda_b];
     abp[2] = S->d.r[VR_lambda_p];
 }
@@ -67,10 +70,11 @@ static int model_calculate(ModelInstance *S, const char **why) {
         *why = "evaluation of the control law failed";
         return 1;
     }
-    k = first_nonfinite(&r[VR_tau], VR_lambda + 1 - VR_tau); /* tau .. lambda */
+    /* every output (config.h's group: the layout table's outputs, whatever their order) */
+    k = first_nonfinite(&r[VR_outputs], N_outputs);
     if (k >= 0) {
         snprintf(S->why, sizeof S->why, "output %s = %g at t = %.17g is not finite",
-                 REAL_NAMES[VR_tau + k], r[VR_tau + k], t);
+                 REAL_NAMES[VR_outputs + k], r[VR_outputs + k], t);
         *why = S->why;
         return 1;
     }

@@ -6,7 +6,8 @@
    d(t) = amplitude .* sin(omega t). Here M ddq = rhs is solved by a Cholesky factorisation
    (M is symmetric positive definite), so no symbolic inverse of M is generated whatever the
    number of joints, and x is integrated by classical RK4 with tau held. The outputs q, dq
-   are the state itself (consecutive value references: the group x). */
+   are the state itself; x is gathered from and scattered to the blocks VR_q and VR_dq by
+   name, so their order in the layout table (vatc.fmu_build.variables.PLANT_IO) is free. */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -15,6 +16,22 @@
 
 #define NQ N_q        /* joints */
 #define NX (2 * N_q)  /* state (q, dq) */
+
+/* x = (q, dq) from the variables, and back */
+static void get_state(const ModelInstance *S, double *x) {
+    memcpy(x, &S->d.r[VR_q], NQ * sizeof(double));
+    memcpy(x + NQ, &S->d.r[VR_dq], NQ * sizeof(double));
+}
+
+static void set_state(ModelInstance *S, const double *x) {
+    memcpy(&S->d.r[VR_q], x, NQ * sizeof(double));
+    memcpy(&S->d.r[VR_dq], x + NQ, NQ * sizeof(double));
+}
+
+/* the name of element j of x */
+static const char *x_name(int j) {
+    return REAL_NAMES[j < NQ ? VR_q + j : VR_dq + (j - NQ)];
+}
 
 static void model_initial_state(ModelInstance *S) {
     memcpy(&S->d.r[VR_q], &S->d.r[VR_q0], N_q * sizeof(double));
@@ -89,7 +106,7 @@ static int model_do_step(ModelInstance *S, double t, double h, int n, const char
     const double hs = h / n;
     int step, j;
     const char *stage = NULL; /* why a stage failed */
-    memcpy(x, &S->d.r[VR_x], NX * sizeof(double));
+    get_state(S, x);
     for (step = 0; step < n; step++) {
         const double tk = t + step * hs;
         if (derivative(S, tk, x, k1, M, &stage)) break;
@@ -104,7 +121,7 @@ static int model_do_step(ModelInstance *S, double t, double h, int n, const char
         if (j >= 0) {
             snprintf(S->why, sizeof S->why,
                      "%s became %g in RK4 sub-step %d of %d (torque out of range?)",
-                     REAL_NAMES[VR_x + j], x[j], step + 1, n);
+                     x_name(j), x[j], step + 1, n);
             *why = S->why;
             return 1;
         }
@@ -117,6 +134,6 @@ static int model_do_step(ModelInstance *S, double t, double h, int n, const char
         *why = S->why;
         return 1;
     }
-    memcpy(&S->d.r[VR_x], x, NX * sizeof(double));
+    set_state(S, x);
     return 0;
 }
