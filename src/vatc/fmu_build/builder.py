@@ -30,7 +30,6 @@ import fmpy
 from vatc.errors import VatcInputError, VatcOutputError
 from vatc.fmu_build import codegen
 from vatc.fmu_build.codegen import (
-    CTRL_OUT_OUTPUTS,
     ControllerFunctions,
     PlantFunctions,
     generate_c,
@@ -245,7 +244,7 @@ def _feedthrough(ctrl: ControllerFunctions, layout: IoLayout) -> dict[str, list[
     """Output element -> input elements it depends on at the same instant (from CasADi);
     the outputs that no CasADi output gives (the state theta_hat) depend on none."""
     deps: dict[str, list[str]] = {name: [] for name in layout.outputs.names}
-    for block in CTRL_OUT_OUTPUTS:
+    for block in ctrl.outputs.name_out():
         rows = ctrl.elementwise_dependencies(block)
         for name, row in zip(layout.elements[block], rows, strict=True):
             deps[name] = [f"{b}[{i + 1}]" for b, i in row]
@@ -287,7 +286,7 @@ def build_fmus_detailed(
     plant = PlantFunctions(scenario.plant_model())
     jobs = [
         ("controller", ctrl_fmu, "controller.c", {
-            "CTRL_OUT": (ctrl.outputs, codegen.CTRL_OUT_INPUTS, codegen.CTRL_OUT_OUTPUTS),
+            "CTRL_OUT": (ctrl.outputs, codegen.CTRL_OUT_INPUTS, ctrl.outputs.name_out()),
             "CTRL_STEP": (ctrl.step, codegen.CTRL_STEP_INPUTS, codegen.CTRL_STEP_OUTPUTS),
         }),
         ("plant", plant_fmu, "plant.c", {

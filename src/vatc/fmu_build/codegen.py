@@ -27,19 +27,20 @@ from functools import cached_property
 import casadi as ca
 
 from vatc.control import AdaptiveLaw, Trajectory, lambda_expression
-from vatc.fmu_build.variables import CONTROLLER_IO
+from vatc.fmu_build import variables
 from vatc.model import ManipulatorModel, model_of
 from vatc.model.spatial import Arm
 
 #: The controller's input blocks (its I/O table): its outputs can depend on them at the same
 #: instant.
-FEEDTHROUGH_INPUTS = [p.name for p in CONTROLLER_IO if p.causality == "input"]
+FEEDTHROUGH_INPUTS = [p.name for p in variables.CONTROLLER_IO if p.causality == "input"]
 # Both controller Functions take, after their time arguments, the inputs and the built-in
 # reference (its switch, amplitude and ω).
 _INPUTS = " ".join(FEEDTHROUGH_INPUTS) + " builtin amplitude omega"
 #: Inputs and outputs of the Functions, in the order the C model files pass them.
 CTRL_OUT_INPUTS = f"t {_INPUTS} theta_hat theta0 kp kv alpha lambda_abp".split()
-CTRL_OUT_OUTPUTS = "tau e s lambda".split()
+#: The controller's outputs that are the step Function's state, not vatc_ctrl_out's results.
+CTRL_STATES = ("theta_hat",)
 CTRL_STEP_INPUTS = (
     f"t0 tau0 h extrapolate {_INPUTS} theta_hat theta_anchor theta0 alpha gamma lambda_abp"
 ).split()
@@ -47,6 +48,16 @@ PLANT_INPUTS = "t x tau params dist_amplitude dist_omega".split()
 PLANT_OUTPUTS = ["M", "rhs"]
 #: Step Function results.
 CTRL_STEP_OUTPUTS = ["theta_hat_next"]
+
+
+def ctrl_out_outputs() -> list[str]:
+    """The results of vatc_ctrl_out: the controller's outputs in its I/O table
+    (``variables.CONTROLLER_IO``, read when called) but the state θ̂, in the table's order."""
+    return [
+        p.name
+        for p in variables.CONTROLLER_IO
+        if p.causality == "output" and p.name not in CTRL_STATES
+    ]
 
 
 def sine_cosine_reference(n: int) -> ca.Function:
@@ -126,21 +137,30 @@ class ControllerFunctions:
 
     @cached_property
     def outputs(self) -> ca.Function:
-        """(t, inputs, θ̂, parameters) -> (τ of (11), q̃, s = q̃̇ + α q̃, λ(t))."""
+        """(t, inputs, θ̂, parameters) -> the outputs of :func:`ctrl_out_outputs`, by name from
+        τ of (11), q̃ (``e``), q̃̇ (``de``), s = q̃̇ + α q̃ and λ(t)."""
         s = self._sym()
         q_ref, dq_ref, ddq_ref = self._reference(s, s["t"], 0)
-        tau, e, _, filtered = self.law.control_law(
+        tau, e, de, filtered = self.law.control_law(
             s["q"], s["dq"], q_ref, dq_ref, ddq_ref, s["theta_hat"], s["theta0"],
             s["kp"], s["kv"], s["alpha"],
         )  # fmt: skip
         abp = s["lambda_abp"]
         lam = lambda_expression(s["t"], abp[0], abp[1], abp[2])
+        given = {"tau": tau, "e": e, "de": de, "s": filtered, "lambda": lam}
+        names = ctrl_out_outputs()
+        unknown = [k for k in names if k not in given]
+        if unknown:
+            raise ValueError(
+                f"controller outputs {unknown}: the law gives {', '.join(given)} (and the state "
+                f"{', '.join(CTRL_STATES)})"
+            )
         return ca.Function(
             "vatc_ctrl_out",
             [s[k] for k in CTRL_OUT_INPUTS],
-            [ca.densify(x) for x in (tau, e, filtered, lam)],
+            [ca.densify(given[k]) for k in names],
             CTRL_OUT_INPUTS,
-            CTRL_OUT_OUTPUTS,
+            names,
         )
 
     @cached_property

@@ -55,6 +55,18 @@ def _indices(prefix: str, names: Sequence[str]) -> list[str]:
     return [*out, f"#define {prefix}_COUNT {len(names)}"]
 
 
+def _results_macro(spec: FmuSpec, prefix: str, outputs: Sequence[str]) -> list[str]:
+    """``PREFIX_RESULTS(res, r)``: each result of a Function that is a Real block of ``spec``
+    (the controller's outputs tau, e, ...) written in place into that block; none if a result
+    is not a block (the plant's M, rhs). The model file needs no line per output."""
+    blocks = {v.block for v in spec.of_type("Real")}
+    if not outputs or any(name not in blocks for name in outputs):
+        return []
+    sets = [f"(res)[{prefix}_RES_{c_identifier(name)}] = &(r)[VR_{c_identifier(name)}];"
+            for name in outputs]  # fmt: skip
+    return [f"#define {prefix}_RESULTS(res, r) do {{ {' '.join(sets)} }} while (0)"]
+
+
 def _table(api: str, vs: list[Variable]) -> list[str]:
     tag, n = api.upper(), max(len(vs), 1)
 
@@ -133,6 +145,7 @@ def config_header(
     out.append("")
     for prefix, (inputs, outputs) in functions.items():
         out += _indices(f"{prefix}_ARG", inputs) + _indices(f"{prefix}_RES", outputs)
+        out += _results_macro(spec, prefix, outputs)
     out.append("")
     out += [f"#define N_{api.upper()} {len(spec.of_type(api))}" for api in _CTYPE]
     out.append("")

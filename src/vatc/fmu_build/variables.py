@@ -252,7 +252,8 @@ class Port:
 #: The unit of a block whose elements have the units of the unknown parameters (theta_hat).
 THETA_UNITS = "theta"
 _UNUSED = " (used unless builtin_reference = true)"
-#: The controller's inputs and outputs (11)-(12), in the order of their value references.
+#: The controller's inputs and outputs (11)-(12); their value references follow this order
+#: (inputs first: :func:`io_variables`).
 #: Everything that addresses them (the XML, config.h's VR_inputs/VR_outputs, the master's
 #: columns) is made from this table, so a row may move or be added here alone.
 CONTROLLER_IO: tuple[Port, ...] = (
@@ -332,7 +333,8 @@ class IoLayout:
     of: dict[str, tuple[str, ...]]
 
     def columns(self, causality: str) -> Columns:
-        """The element names of the ``causality`` ports, in the table's order."""
+        """The element names of the ``causality`` ports, in the table's order (the order of
+        their value references)."""
         return Columns([e for p in self.ports if p.causality == causality
                         for e in self.elements[p.name]])  # fmt: skip
 
@@ -374,9 +376,11 @@ def plant_layout(arm: Arm) -> IoLayout:
 
 
 def io_variables(layout: IoLayout) -> list[Variable]:
-    """The Real variables of ``layout``'s ports, in its order (inputs start at 0)."""
+    """The Real variables of ``layout``'s ports: the inputs, then the outputs, each in the
+    table's order (so that each is one run of value references: :func:`io_groups`); the
+    inputs start at 0."""
     out: list[Variable] = []
-    for p in layout.ports:
+    for p in sorted(layout.ports, key=lambda p: p.causality != "input"):
         elements = layout.elements[p.name]
         kind: dict[str, Any] = {"type": "Real", "causality": p.causality}
         if p.causality == "input":

@@ -2,7 +2,8 @@
 
    The equations are the CasADi-generated functions of casadi_functions.c:
      vatc_ctrl_out  (t, q, dq, q_ref, dq_ref, ddq_ref, builtin, amplitude, omega, theta_hat,
-                     theta0, kp, kv, alpha, lambda_abp) -> (tau, e, s, lambda)
+                     theta0, kp, kv, alpha, lambda_abp) -> (tau, e, s, lambda: the outputs
+                     of the I/O table but theta_hat, in its order)
      vatc_theta_rk4 (t0, tau0, h, extrapolate, q, dq, q_ref, dq_ref, ddq_ref, builtin,
                      amplitude, omega, theta_hat, theta_anchor, theta0, alpha, gamma,
                      lambda_abp) -> theta_hat_next
@@ -62,10 +63,7 @@ static int model_calculate(ModelInstance *S, const char **why) {
     arg[CTRL_OUT_ARG_kv] = &r[VR_kv];
     arg[CTRL_OUT_ARG_alpha] = &r[VR_alpha];
     arg[CTRL_OUT_ARG_lambda_abp] = abp;
-    res[CTRL_OUT_RES_tau] = &r[VR_tau];
-    res[CTRL_OUT_RES_e] = &r[VR_e];
-    res[CTRL_OUT_RES_s] = &r[VR_s];
-    res[CTRL_OUT_RES_lambda] = &r[VR_lambda];
+    CTRL_OUT_RESULTS(res, r); /* each output block in place (config.h) */
     if (vatc_ctrl_out(arg, res, S->iw, S->w, 0) != 0) {
         *why = "evaluation of the control law failed";
         return 1;
