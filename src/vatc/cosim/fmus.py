@@ -254,9 +254,19 @@ class LoadedFmu:
         """{element name: variable} as the master addresses them (``q[1]``)."""
         raise NotImplementedError
 
+    @staticmethod
+    def _slave_class() -> type:
+        """fmpy's slave class of the FMI version (imported when the first FMU loads)."""
+        raise NotImplementedError
+
     def _slave(self, md: Any) -> Any:
         """fmpy's slave object over the extracted FMU."""
-        raise NotImplementedError
+        return self._slave_class()(
+            guid=md.guid,
+            unzipDirectory=self._dir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=self.instance_name,
+        )
 
     def _instantiate(self) -> None:
         raise NotImplementedError
@@ -368,15 +378,11 @@ class Fmu2(LoadedFmu):
     def _elements(self, md: Any) -> dict[str, Any]:
         return {v.name: v for v in md.modelVariables}
 
-    def _slave(self, md: Any) -> Any:
+    @staticmethod
+    def _slave_class() -> type:
         from fmpy.fmi2 import FMU2Slave
 
-        return FMU2Slave(
-            guid=md.guid,
-            unzipDirectory=self._dir,
-            modelIdentifier=md.coSimulation.modelIdentifier,
-            instanceName=self.instance_name,
-        )
+        return FMU2Slave
 
     def _instantiate(self) -> None:
         callbacks = _shared_callbacks()
@@ -436,15 +442,11 @@ class Fmu3(LoadedFmu):
     def _elements(self, md: Any) -> dict[str, Any]:
         return _fmi3_elements(md)
 
-    def _slave(self, md: Any) -> Any:
+    @staticmethod
+    def _slave_class() -> type:
         from fmpy.fmi3 import FMU3Slave
 
-        return FMU3Slave(
-            guid=md.guid,
-            unzipDirectory=self._dir,
-            modelIdentifier=md.coSimulation.modelIdentifier,
-            instanceName=self.instance_name,
-        )
+        return FMU3Slave
 
     def _instantiate(self) -> None:
         def log(env: object, status: int, category: bytes, message: bytes) -> None:
