@@ -30,7 +30,6 @@ import fmpy
 from vatc.errors import VatcInputError, VatcOutputError
 from vatc.fmu_build import codegen
 from vatc.fmu_build.codegen import (
-    CTRL_OUT_OUTPUTS,
     ControllerFunctions,
     PlantFunctions,
     generate_c,
@@ -44,7 +43,13 @@ from vatc.fmu_build.headers import (
     fmi_headers_dir,
 )
 from vatc.fmu_build.model_description import model_description_xml, model_description_xml3
-from vatc.fmu_build.variables import FmuSpec, controller_spec, plant_spec
+from vatc.fmu_build.variables import (
+    FmuSpec,
+    IoLayout,
+    controller_layout,
+    controller_spec,
+    plant_spec,
+)
 from vatc.model import model_of
 from vatc.outputs import (
     commit,
@@ -228,21 +233,21 @@ def fmu_specs(
     if ctrl is None:
         ctrl = ControllerFunctions(model_of(scenario.model))
     return (
-        controller_spec(scenario, _feedthrough(ctrl), model_identifier),
+        controller_spec(
+            scenario, _feedthrough(ctrl, controller_layout(scenario.model)), model_identifier
+        ),
         plant_spec(scenario, model_identifier=model_identifier),
     )
 
 
-def _feedthrough(ctrl: ControllerFunctions) -> dict[str, list[str]]:
-    """Output element -> input elements it depends on at the same instant (from CasADi)."""
-    deps: dict[str, list[str]] = {}
-    for block in CTRL_OUT_OUTPUTS:
+def _feedthrough(ctrl: ControllerFunctions, layout: IoLayout) -> dict[str, list[str]]:
+    """Output element -> input elements it depends on at the same instant (from CasADi);
+    the outputs that no CasADi output gives (the state theta_hat) depend on none."""
+    deps: dict[str, list[str]] = {name: [] for name in layout.outputs.names}
+    for block in ctrl.outputs.name_out():
         rows = ctrl.elementwise_dependencies(block)
-        for k, row in enumerate(rows, start=1):
-            name = block if block == "lambda" else f"{block}[{k}]"
+        for name, row in zip(layout.elements[block], rows, strict=True):
             deps[name] = [f"{b}[{i + 1}]" for b, i in row]
-    for j in range(1, ctrl.model.n_theta + 1):
-        deps[f"theta_hat[{j}]"] = []  # a state: no direct feedthrough
     return deps
 
 
@@ -281,7 +286,7 @@ def build_fmus_detailed(
     plant = PlantFunctions(scenario.plant_model())
     jobs = [
         ("controller", ctrl_fmu, "controller.c", {
-            "CTRL_OUT": (ctrl.outputs, codegen.CTRL_OUT_INPUTS, codegen.CTRL_OUT_OUTPUTS),
+            "CTRL_OUT": (ctrl.outputs, codegen.CTRL_OUT_INPUTS, ctrl.outputs.name_out()),
             "CTRL_STEP": (ctrl.step, codegen.CTRL_STEP_INPUTS, codegen.CTRL_STEP_OUTPUTS),
         }),
         ("plant", plant_fmu, "plant.c", {

@@ -14,6 +14,7 @@ from collections import Counter
 from collections.abc import Mapping, Sequence
 
 from vatc import __version__
+from vatc.control.schedules import KIND_CODES as LAMBDA_KIND_CODES
 from vatc.fmu_build.model_description import number
 from vatc.fmu_build.names import c_comment, c_identifier, c_string
 from vatc.fmu_build.variables import FmuSpec, Variable, fmi3_variables
@@ -52,6 +53,18 @@ def _group(spec: FmuSpec, group: str, first: str, count: int) -> int:
 def _indices(prefix: str, names: Sequence[str]) -> list[str]:
     out = [f"#define {prefix}_{c_identifier(name)} {k}" for k, name in enumerate(names)]
     return [*out, f"#define {prefix}_COUNT {len(names)}"]
+
+
+def _results_macro(spec: FmuSpec, prefix: str, outputs: Sequence[str]) -> list[str]:
+    """``PREFIX_RESULTS(res, r)``: each result of a Function that is a Real block of ``spec``
+    (the controller's outputs tau, e, ...) written in place into that block; none if a result
+    is not a block (the plant's M, rhs). The model file needs no line per output."""
+    blocks = {v.block for v in spec.of_type("Real")}
+    if not outputs or any(name not in blocks for name in outputs):
+        return []
+    sets = [f"(res)[{prefix}_RES_{c_identifier(name)}] = &(r)[VR_{c_identifier(name)}];"
+            for name in outputs]  # fmt: skip
+    return [f"#define {prefix}_RESULTS(res, r) do {{ {' '.join(sets)} }} while (0)"]
 
 
 def _table(api: str, vs: list[Variable]) -> list[str]:
@@ -132,9 +145,14 @@ def config_header(
     out.append("")
     for prefix, (inputs, outputs) in functions.items():
         out += _indices(f"{prefix}_ARG", inputs) + _indices(f"{prefix}_RES", outputs)
+        out += _results_macro(spec, prefix, outputs)
     out.append("")
     out += [f"#define N_{api.upper()} {len(spec.of_type(api))}" for api in _CTYPE]
     out.append("")
+    if any(v.type == "Enumeration" for v in spec.variables):
+        # the lambda_kind codes, so that the model file never compares with a bare number
+        out += [f"#define LAMBDA_KIND_{kind} {code}" for kind, code in LAMBDA_KIND_CODES.items()]
+        out.append("")
     sizes_of = Counter(v.block for v in spec.variables)
     for v in spec.variables:
         if v.block in sizes_of:  # the first element of each block
