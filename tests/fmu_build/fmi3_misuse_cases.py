@@ -1,6 +1,7 @@
 """Misuse of the FMI 3.0 units through fmpy's FMU3Slave calls, run in a subprocess (as
 misuse_cases.py does for FMI 2.0): ``python fmi3_misuse_cases.py CONTROLLER_DIR PLANT_DIR``
-prints one JSON object per line: {"case", "status", "logged", "alive"}."""
+prints one JSON object per line: {"case", "status", "logged", "alive"}; the misuses (refused),
+a few valid uses beside them (accepted) and the instantiations that must fail."""
 
 from __future__ import annotations
 
@@ -20,7 +21,8 @@ NAN = float("nan")
 class Slave3:
     """One FMI 3.0 instance with its log messages and every status kept."""
 
-    def __init__(self, unzipped: Path, name: str = "misuse") -> None:
+    def __init__(self, unzipped: Path, name: str = "misuse", logging_on: bool = False,
+                 **instantiate) -> None:  # fmt: skip
         self.md = read_model_description(str(unzipped))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.messages: list[str] = []
@@ -31,11 +33,11 @@ class Slave3:
         def log(env, status, category, message):
             self.messages.append(message.decode())
 
-        self.fmu.instantiate(logMessage=log)
+        self.fmu.instantiate(logMessage=log, loggingOn=logging_on, **instantiate)
         self.c = self.fmu.component
 
-    def init(self) -> None:
-        self.fmu.enterInitializationMode(startTime=0.0)
+    def init(self, start: float = 0.0, stop: float | None = None) -> None:
+        self.fmu.enterInitializationMode(startTime=start, stopTime=stop)
         self.fmu.exitInitializationMode()
 
     def call(self, name: str, *args) -> int:
@@ -64,6 +66,32 @@ class Slave3:
         vrs = (ctypes.c_uint32 * 1)(0)
         vals = (ctypes.c_double * 1)()
         return self.call("fmi3GetFloat64", vrs, 1, vals, 1) in (OK, ERROR)
+
+
+#: an epoch start time in seconds (some masters count time from 1970)
+EPOCH = 1.0e9
+#: cases run with loggingOn = true: a discard is logged only then (FMI 3.0, fmi3Discard)
+LOGGING_ON = {"controller step of 1e300 s", "non-finite plant step"}
+
+
+def _epoch(s: Slave3, stop: float | None = None) -> None:
+    s.init(start=EPOCH, stop=stop)
+
+
+def _epoch_steps(s: Slave3, steps: int = 200, h: float = 1e-3) -> int:
+    """The valid use: t_k = t_0 + k h, as a master computes its time points."""
+    _epoch(s, stop=EPOCH + steps * h)
+    for k in range(steps):
+        status = s.step(EPOCH + k * h, h)
+        if status != OK:
+            return status
+    return OK
+
+
+def _retry_after_discard(s: Slave3) -> int:
+    """A discarded step leaves the FMU in Step Mode at t = 0: a smaller step may follow."""
+    assert s.step(0.0, 1e300) == DISCARD
+    return s.step(0.0, 1e-3)
 
 
 def _state(s: Slave3) -> fmi3FMUState:
@@ -113,6 +141,25 @@ def cases(ctrl: Path, plant: Path):
     yield "event mode", ctrl, lambda s, o: s.call("fmi3EnterEventMode"), True
     yield "state of the other FMU", plant, lambda s, o: s.call("fmi3SetFMUState", _state(o)), True
     yield "corrupted serialized state", ctrl, _corrupted, True
+    yield (
+        "doStep 0.5 s ahead from an epoch start",
+        plant,
+        lambda s, o: (_epoch(s), s.step(EPOCH + 0.5, 1e-3))[1],
+        False,
+    )
+    yield (
+        "doStep past stopTime from an epoch start",
+        ctrl,
+        lambda s, o: (_epoch(s, stop=EPOCH + 0.2), s.step(EPOCH, 0.5))[1],
+        False,
+    )
+    yield "discard with logging off", ctrl, lambda s, o: s.step(0.0, 1e300), True
+
+
+def accepted_cases(ctrl: Path, plant: Path):
+    """Valid uses next to the misuses: (name, FMU dir, function(slave) -> status, initialized)."""
+    yield "epoch start time, 200 steps", plant, _epoch_steps, False
+    yield "retry after a discarded step", ctrl, _retry_after_discard, True
 
 
 def _corrupted(s: Slave3, other: Slave3) -> int:
@@ -131,24 +178,46 @@ def main() -> None:
     for name, d, fn, initialized in cases(ctrl, plant):
         other = Slave3(plant if d == ctrl else ctrl, "other")
         other.init()
-        s = Slave3(d)
+        s = Slave3(d, logging_on=name in LOGGING_ON)
         if initialized:
             s.init()
         status = fn(s, other)
         print(json.dumps({"case": name, "status": status, "logged": s.messages[-1:],
                           "alive": s.alive()}), flush=True)  # fmt: skip
-    md = read_model_description(str(ctrl))
-    fmu = FMU3Slave(guid="{wrong}", unzipDirectory=str(ctrl),
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")  # fmt: skip
-    logged: list[str] = []
-    try:
-        fmu.instantiate(logMessage=lambda env, st, cat, msg: logged.append(msg.decode()))
-        status = OK
-    except Exception:
-        status = ERROR
-    print(json.dumps({"case": "instantiate with a wrong token", "status": status,
-                      "logged": logged[-1:], "alive": True}))  # fmt: skip
+    for name, d, fn, initialized in accepted_cases(ctrl, plant):
+        s = Slave3(d)
+        if initialized:
+            s.init()
+        status = fn(s)
+        print(json.dumps({"case": name, "status": status, "logged": s.messages[-1:],
+                          "alive": s.alive()}), flush=True)  # fmt: skip
+    for name, token, instance, options in INSTANTIATIONS:
+        md = read_model_description(str(ctrl))
+        fmu = FMU3Slave(guid=token or md.guid, unzipDirectory=str(ctrl),
+                        modelIdentifier=md.coSimulation.modelIdentifier,
+                        instanceName=instance)  # fmt: skip
+        logged: list[str] = []
+
+        def log(env, status, category, message, logged=logged):
+            logged.append(message.decode())
+
+        try:
+            fmu.instantiate(logMessage=log, **options)
+            status = OK
+        except Exception:
+            status = ERROR
+        print(json.dumps({"case": name, "status": status, "logged": logged[-1:],
+                          "alive": True}))  # fmt: skip
     print(json.dumps({"case": "done"}))
+
+
+#: instantiations that must fail: (case, instantiation token (None: the FMU's), instance
+#: name, keywords of fmpy's instantiate)
+INSTANTIATIONS = (
+    ("instantiate with a wrong token", "{wrong}", "x", {}),
+    ("instantiate with eventModeUsed", None, "x", {"eventModeUsed": True}),
+    ("instantiate with a blank instance name", None, " \t", {}),
+)
 
 
 if __name__ == "__main__":

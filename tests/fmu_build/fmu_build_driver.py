@@ -118,8 +118,8 @@ class Slave:
         self.fmu.setReal(vrs, [float(x) for x in values])
 
     # -- life cycle ------------------------------------------------------------------------
-    def init(self, start_time: float = 0.0, **parameters) -> None:
-        self.fmu.setupExperiment(startTime=start_time)
+    def init(self, start_time: float = 0.0, stop_time: float | None = None, **parameters) -> None:
+        self.fmu.setupExperiment(startTime=start_time, stopTime=stop_time)
         self.set_values(parameters)
         self.fmu.enterInitializationMode()
         self.fmu.exitInitializationMode()

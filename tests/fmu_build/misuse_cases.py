@@ -18,6 +18,7 @@ from fmpy.fmi2 import fmi2CoSimulation, fmi2FMUstate, fmi2ModelExchange  # noqa:
 from fmu_build_driver import OK, Slave, status_of  # noqa: E402
 
 NAN, INF = float("nan"), float("inf")
+EPOCH = 1.0e9  # an epoch start time in seconds (some masters count time from 1970)
 
 
 def _real(slave: Slave, fn: str, vr: int, value: float = 0.0) -> int:
@@ -140,15 +141,43 @@ def cases(ctrl: Path, plant: Path):
         lambda s: (s.set_one("tau[1]", 1e300), s.step(0.0, 1e-3))[1],
         True,
     )
+    # from an epoch start time (1e9 s) the time checks allow the master's rounding only
+    yield (
+        "doStep 0.5 s ahead from an epoch start",
+        plant,
+        lambda s: (s.init(start_time=EPOCH), s.step(EPOCH + 0.5, 1e-3))[1],
+        False,
+    )
+    yield (
+        "doStep past stopTime from an epoch start",
+        ctrl,
+        lambda s: (s.init(start_time=EPOCH, stop_time=EPOCH + 0.2), s.step(EPOCH, 0.5))[1],
+        False,
+    )
 
 
-def instantiate_status(d: Path, guid: str | None, kind: int) -> tuple[bool, str]:
+def instantiate_status(
+    d: Path, guid: str | None, kind: int, name: bytes = b"bad"
+) -> tuple[bool, str]:
     s = Slave(d)  # borrow its library and callbacks
     comp = s.fmu.fmi2Instantiate(
-        b"bad", kind, (guid or s.md.guid).encode(), b"", ctypes.byref(s._callbacks), 0, 0
+        name, kind, (guid or s.md.guid).encode(), b"", ctypes.byref(s._callbacks), 0, 0
     )
     logged = s.messages[-1][2] if s.messages else ""
     return comp is None, logged
+
+
+#: instantiations that must fail: (case, GUID (None: the FMU's), fmuType, instance name)
+INSTANTIATIONS = (
+    (
+        "instantiate with a wrong GUID",
+        "{00000000-0000-0000-0000-000000000000}",
+        fmi2CoSimulation,
+        b"bad",
+    ),
+    ("instantiate for model exchange", None, fmi2ModelExchange, b"bad"),
+    ("instantiate with a blank instance name", None, fmi2CoSimulation, b" \t"),
+)
 
 
 def main() -> None:
@@ -163,12 +192,8 @@ def main() -> None:
         print(json.dumps({"case": name, "status": status, "logged": errors[-1:], "alive": alive}))
         sys.stdout.flush()
         s.free()
-    for name, guid, kind in (
-        ("instantiate with a wrong GUID", "{00000000-0000-0000-0000-000000000000}",
-         fmi2CoSimulation),
-        ("instantiate for model exchange", None, fmi2ModelExchange),
-    ):  # fmt: skip
-        refused, logged = instantiate_status(ctrl, guid, kind)
+    for name, guid, kind, instance in INSTANTIATIONS:
+        refused, logged = instantiate_status(ctrl, guid, kind, instance)
         print(json.dumps({"case": name, "status": 3 if refused else 0, "logged": [logged],
                           "alive": True}))  # fmt: skip
     print(json.dumps({"case": "done"}))

@@ -91,6 +91,11 @@ EXPECTED = {
     "state of the other FMU": (ERROR, "another FMU"),
     "corrupted serialized state": (ERROR, "checksum"),
     "instantiate with a wrong token": (ERROR, "GUID"),
+    # issue 21: what an audit with random FMI 3.0 call sequences found accepted
+    "instantiate with eventModeUsed": (ERROR, "eventModeUsed = true"),
+    "instantiate with a blank instance name": (ERROR, "missing instance name"),
+    "doStep 0.5 s ahead from an epoch start": (ERROR, "differs from the FMU time"),
+    "doStep past stopTime from an epoch start": (ERROR, "passes stopTime"),
 }
 
 
@@ -101,6 +106,22 @@ def test_fmi3_misuse_is_refused_and_logged(misuse3, case):
     assert r["status"] == status, r
     assert r["logged"] and words in r["logged"][0], r
     assert r["alive"], r
+
+
+def test_fmi3_discard_respects_logging_off(misuse3):
+    """With loggingOn = false a discarded step logs nothing (the same step with logging on
+    is logged: "controller step of 1e300 s"); the instance stays usable."""
+    r = misuse3["discard with logging off"]
+    assert r["status"] == DISCARD and r["logged"] == [] and r["alive"], r
+
+
+@pytest.mark.parametrize("case", ["epoch start time, 200 steps", "retry after a discarded step"])
+def test_fmi3_valid_uses_are_accepted(misuse3, case):
+    """Beside the misuses: steps from t = 1e9 s on the grid t_0 + k h pass (the time slack
+    allows the master's rounding), and after fmi3Discard the FMU is in Step Mode at the
+    step's start, so a smaller step from there is OK (FMI 3.0; FMI 2.0 has stepFailed)."""
+    r = misuse3[case]
+    assert r["status"] == OK and r["logged"] == [] and r["alive"], r
 
 
 def _run3(s: Slave3, t0: float, steps: int) -> list:
@@ -188,3 +209,30 @@ def test_fmi3_valgrind_closed_loop_is_clean(harness, fmi3_fmus):
     from test_harness_valgrind import assert_valgrind_clean
 
     assert_valgrind_clean(harness, _loop3_args(fmi3_fmus, 1000))
+
+
+@pytest.mark.parametrize("version", ["2", "3"])
+def test_initial_unknowns_declare_their_dependencies(fmi3_fmus, version):
+    """At initialisation the plant's q, dq depend on no input (τ is not listed: no false
+    algebraic loop for an importer such as OMSimulator), only on parameters (q0, dq0 among
+    them); the controller's τ depends on its inputs q, dq, q_ref, dq_ref, ddq_ref as in the
+    Outputs section. Without the attribute FMI means "every known", τ included."""
+    built = fmi3_fmus if version == "3" else fmi3_fmus.fmi2
+    for role in ("plant", "controller"):
+        md = read_model_description(str(getattr(built, role)))
+        unknowns = {u.variable.name: u for u in md.initialUnknowns}
+        assert unknowns and all(u.dependencies is not None for u in unknowns.values())
+        outputs = {o.variable.name: {d.name for d in o.dependencies} for o in md.outputs}
+        for name, u in unknowns.items():
+            causalities = {d.causality for d in u.dependencies}
+            inputs = {d.name for d in u.dependencies if d.causality == "input"}
+            assert causalities <= {"input", "parameter"}, (role, name, causalities)
+            assert inputs == outputs[name], name  # the inputs of its Outputs entry
+            if role == "plant":
+                assert inputs == set(), (name, inputs)
+                q0 = {"q": "q0", "dq": "dq0"}[name.split("[")[0]]
+                assert any(d.name.startswith(q0) for d in u.dependencies), name
+        if role == "controller":
+            tau = unknowns["tau" if version == "3" else "tau[1]"]
+            blocks = {d.name.split("[")[0] for d in tau.dependencies if d.causality == "input"}
+            assert blocks == {"q", "dq", "q_ref", "dq_ref", "ddq_ref"}

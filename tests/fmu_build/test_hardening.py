@@ -60,6 +60,16 @@ def test_stop_time_is_honoured(paper_fmus):
     s.free()
 
 
+def test_steps_from_an_epoch_start_time_pass(paper_fmus):
+    """From t = 1e9 s (epoch seconds) the grid t_0 + k h of a master passes, to stopTime
+    exactly: the time checks allow its rounding (ulps of t, 1.2e-7 s there), not 0.5 s."""
+    t0, h = 1.0e9, 1e-3
+    s = Slave(paper_fmus.plant_dir)
+    s.init(start_time=t0, stop_time=t0 + 0.2)
+    assert all(s.step(t0 + k * h, h) == OK for k in range(200)), _messages(s)
+    s.free()
+
+
 @pytest.mark.parametrize(
     ("role", "name", "value"),
     [("plant", "m2", -10.0), ("plant", "l2", -1.0), ("plant", "I1", -1e-9),

@@ -66,3 +66,27 @@ def assert_valgrind_clean(harness, args: list[str]) -> None:
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")
 def test_valgrind_closed_loop_is_clean(harness, paper_fmus):
     assert_valgrind_clean(harness, _loop_args(paper_fmus, 1000))
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind not installed")
+@pytest.mark.parametrize("version", ["2", "3"])
+def test_free_instance_frees_the_states_the_importer_left(fmi3_fmus, tmp_path, version):
+    """FMU states the importer did not free (taken by get, get into a given state,
+    deserialize; one freed in between) are freed by FreeInstance: valgrind finds nothing
+    lost (issue 21: 272 bytes were definitely lost per FMI 3.0 state)."""
+    from vatc.fmu_build.builder import fmi_headers_dir
+
+    exe = tmp_path / "unfreed_states"
+    source = Path(__file__).with_name("unfreed_states.c")
+    subprocess.run(["cc", "-O1", "-g", f"-I{fmi_headers_dir()}", str(source), "-o", str(exe),
+                    "-ldl"], check=True, capture_output=True)  # fmt: skip
+    built = fmi3_fmus if version == "3" else fmi3_fmus.fmi2
+    so = next((built.controller_dir / "binaries").rglob("*.so"))
+    proc = subprocess.run(
+        ["valgrind", "--error-exitcode=3", "--leak-check=full",
+         "--errors-for-leak-kinds=definite,indirect", "-q", str(exe), version, str(so),
+         built.guids["controller"]],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "definitely lost" not in proc.stderr

@@ -23,10 +23,9 @@ def misuse_results(paper_fmus) -> dict:
 
 def _case_names() -> list[str]:
     sys.path.insert(0, str(Path(__file__).parent))
-    from misuse_cases import cases
+    from misuse_cases import INSTANTIATIONS, cases
 
-    names = [c[0] for c in cases(Path("."), Path("."))]
-    return names + ["instantiate with a wrong GUID", "instantiate for model exchange"]
+    return [c[0] for c in cases(Path("."), Path("."))] + [c[0] for c in INSTANTIATIONS]
 
 
 @pytest.mark.parametrize("case", _case_names())
@@ -45,3 +44,12 @@ def test_messages_say_why(misuse_results):
     assert "GUID" in misuse_results["instantiate with a wrong GUID"]["logged"][0]
     assert "RK4 sub-step" in misuse_results["non-finite plant step"]["logged"][0]
     assert "theta_hat[1]" in misuse_results["non-finite controller step"]["logged"][0]
+    epoch = misuse_results["doStep 0.5 s ahead from an epoch start"]["logged"][0]
+    assert "differs from the FMU time" in epoch
+    assert (
+        "passes stopTime" in misuse_results["doStep past stopTime from an epoch start"]["logged"][0]
+    )
+    assert (
+        "missing instance name"
+        in misuse_results["instantiate with a blank instance name"]["logged"][0]
+    )

@@ -137,6 +137,18 @@ def _built_from(parent: ET.Element, spec: FmuSpec) -> None:
     node.text = json.dumps(spec.built_from, sort_keys=True)
 
 
+def _initial_dependencies(spec: FmuSpec, output: str) -> list[str]:
+    """What ``output`` depends on in Initialization Mode: the inputs of its Outputs entry and
+    the parameters (the knowns there are the inputs and the variables with initial = exact).
+    Every parameter is listed (a superset is allowed: an unlisted known is one it does not
+    depend on); what matters is that no other input is, so that an importer sees no
+    algebraic loop through the plant's τ at t = 0. Without the attribute FMI means "depends
+    on every known", τ included."""
+    return spec.dependencies.get(output, []) + [
+        v.name for v in spec.variables if v.causality == "parameter"
+    ]
+
+
 def _text(root: ET.Element) -> str:
     ET.indent(root, space="  ")
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, "unicode") + "\n"
@@ -164,7 +176,9 @@ def model_description_xml(spec: FmuSpec, guid: str, source_files: list[str]) -> 
         _sub(block, "Unknown", index=str(index[v.name]), dependencies=deps)
     block = _sub(structure, "InitialUnknowns")
     for v in outputs:
-        _sub(block, "Unknown", index=str(index[v.name]))
+        known = sorted(index[d] for d in _initial_dependencies(spec, v.name))
+        deps = " ".join(map(str, known))
+        _sub(block, "Unknown", index=str(index[v.name]), dependencies=deps)
     return _text(root)
 
 
@@ -208,7 +222,9 @@ def model_description_xml3(spec: FmuSpec, token: str) -> str:
         _sub(structure, "Output", valueReference=str(f.value_reference),
              dependencies=" ".join(map(str, deps)))  # fmt: skip
     for f in outputs:
-        _sub(structure, "InitialUnknown", valueReference=str(f.value_reference))
+        deps = sorted({vr_of[d] for e in f.elements for d in _initial_dependencies(spec, e.name)})
+        _sub(structure, "InitialUnknown", valueReference=str(f.value_reference),
+             dependencies=" ".join(map(str, deps)))  # fmt: skip
     if spec.built_from:
         _built_from(_sub(_sub(root, "Annotations"), "Annotation", type=TOOL), spec)
     return _text(root)

@@ -268,9 +268,13 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+    int status;
     BEGIN(fmi2DoStep, StepComplete)
     (void)noSetFMUStatePriorToCurrentPoint;
-    return (fmi2Status)do_step(S, FN, currentCommunicationPoint, communicationStepSize);
+    status = do_step(S, FN, currentCommunicationPoint, communicationStepSize);
+    /* FMI 2.0 (4.2.4): after fmi2Discard the slave is in stepFailed (status, terminate) */
+    if (status == STATUS_DISCARD) S->d.state = StepFailed;
+    return (fmi2Status)status;
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) {

@@ -3,8 +3,10 @@
    layer: every call checks the instance, the state machine (FMI 3.0, 4.2: no event mode, so
    Initialization Mode leads to Step Mode) and its arguments; every error is logged and
    returns fmi3Error; a step that cannot be done is fmi3Discard with the state left at the
-   step's start. An FMI 3.0 value reference names a whole variable (an array where the
-   block fits one): the generated FMI3_* tables of config.h map it to its elements. */
+   step's start and the instance in Step Mode (fmi3Discard: "the FMU is in the same state as
+   before the call"), so the importer may retry with a smaller step. An FMI 3.0 value
+   reference names a whole variable (an array where the block fits one): the generated
+   FMI3_* tables of config.h map it to its elements. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -13,8 +15,11 @@
 #include "fmi3Functions.h"
 #include "fmuCommon.c"
 
+/* FMI 3.0 (fmi3Status): an error is logged whatever the logging settings; a discard or a
+   warning "respecting the current logging settings", so only with loggingOn */
 static void log_fmi3(ModelInstance *S, int status, const char *category, const char *message) {
     fmi3LogMessageCallback logger = (fmi3LogMessageCallback)S->logger;
+    if (status < STATUS_ERROR && !S->loggingOn) return;
     if (logger) logger(S->environment, (fmi3Status)status, category, message);
 }
 
@@ -48,8 +53,14 @@ fmi3Instance fmi3InstantiateCoSimulation(
     fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate) {
     ModelInstance *S;
     const char *why = NULL;
-    (void)resourcePath, (void)visible, (void)eventModeUsed, (void)earlyReturnAllowed;
+    (void)resourcePath, (void)visible, (void)earlyReturnAllowed;
     (void)requiredIntermediateVariables, (void)intermediateUpdate;
+    if (eventModeUsed) { /* FMI 3.0: true "only if hasEventMode", which is not declared */
+        refuse_instance(instanceEnvironment, logMessage, "fmi3InstantiateCoSimulation",
+                        "eventModeUsed = true, but this FMU has no event mode (hasEventMode "
+                        "is not declared)");
+        return NULL;
+    }
     if (nRequiredIntermediateVariables > 0) {
         refuse_instance(instanceEnvironment, logMessage, "fmi3InstantiateCoSimulation",
                         "no intermediate variables are provided");

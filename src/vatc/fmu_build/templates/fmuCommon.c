@@ -82,25 +82,34 @@ static void set_start_values(ModelInstance *S) {
     model_initial_state(S);
 }
 
+/* An instance and the FMU states it allocated: fmi2FreeInstance and fmi3FreeInstance free
+   all memory the FMU allocated, so the states the importer did not free go with it. The
+   ModelInstance comes first: the FMI functions and model.c see a ModelInstance. */
+typedef struct SavedState SavedState;
+typedef struct {
+    ModelInstance S;
+    SavedState *states; /* doubly linked through SavedState.prev / next */
+} Instance;
+
 /* a new instance in state Instantiated, or NULL (why says why, if it is the caller's) */
 static ModelInstance *new_instance(const char *name, const char *token,
                                    void *(*allocate)(size_t, size_t), void (*release)(void *),
                                    const char **why) {
     ModelInstance *S;
-    if (!name || !*name) {
-        *why = "missing instance name";
+    if (!name || !*name || !name[strspn(name, " \t\r\n\v\f")]) {
+        *why = "missing instance name (NULL, empty or blank)";
         return NULL;
     }
     if (!token || strcmp(token, MODEL_GUID) != 0) {
         *why = "GUID (instantiation token) does not match modelDescription.xml (" MODEL_GUID ")";
         return NULL;
     }
-    S = (ModelInstance *)allocate(1, sizeof(ModelInstance));
+    S = (ModelInstance *)allocate(1, sizeof(Instance));
     if (!S) {
         *why = "out of memory";
         return NULL;
     }
-    memset(S, 0, sizeof *S);
+    memset(S, 0, sizeof(Instance));
     S->instanceName = (char *)allocate(strlen(name) + 1, 1);
     if (!S->instanceName) {
         release(S);
@@ -115,6 +124,8 @@ static ModelInstance *new_instance(const char *name, const char *token,
     return S;
 }
 
+static void free_states(ModelInstance *S);
+
 static void free_instance(ModelInstance *S, const char *FN) {
     void (*release)(void *);
     if (!S) return;
@@ -125,6 +136,7 @@ static void free_instance(ModelInstance *S, const char *FN) {
         return;
     }
     release = S->freeMemory;
+    free_states(S);
     S->d.state = StartAndEnd;
     release(S->instanceName);
     release(S);
@@ -237,26 +249,33 @@ static int check_integer(ModelInstance *S, const char *FN, size_t k, long long v
 }
 
 /* ---- the step --------------------------------------------------------------------------- */
+/* How far the master's time points around a step from t by h may be off and still mean the
+   same instant: a few ulps of t + h and 1e-12 h. A master that keeps its time in integers
+   (libcosim: nanoseconds) passes h = t_(k+1) - t_k of two rounded time points, longer than
+   its nominal step by up to an ulp of t + h (1.8e-15 s from t = 8 s on: 1.8e-12 of a 1 ms
+   step); one that computes t_k = t_0 + k H differs from the FMU's t_(k-1) + H by an ulp.
+   The slack does not grow with |t| beyond that: from an epoch start time (1e9 s) it is
+   1.8e-6 s, so a step 0.5 s off the FMU's time, or past stopTime, is refused. */
+static double time_slack(double t, double h) {
+    return 4.0 * DBL_EPSILON * (fabs(t) + fabs(h)) + 1e-12 * fabs(h);
+}
+
 /* the RK4 steps of a communication step h from t: max(n_substeps, ceil(h / max_step)); 0 if
-   more than the largest n_substeps would be needed (the step is then discarded). A master
-   that keeps its time in integers (libcosim: nanoseconds) passes h = t_(k+1) - t_k of two
-   rounded time points, longer than its nominal step by up to an ulp of t + h (1.8e-15 s
-   from t = 8 s on: 1.8e-12 of a 1 ms step); up to 4 DBL_EPSILON (|t| + h), a few such
-   ulps, and 1e-12 h over n max_step is still n steps: the count does not depend on how the
-   master rounds its time. */
+   more than the largest n_substeps would be needed (the step is then discarded). h up to
+   time_slack over n max_step is still n steps: the count does not depend on how the master
+   rounds its time. */
 static int substeps(const ModelInstance *S, double t, double h) {
-    const double slack = 4.0 * DBL_EPSILON * (fabs(t) + fabs(h)) + 1e-12 * h;
-    const double needed = ceil((h - slack) / S->d.r[VR_max_step]);
+    const double needed = ceil((h - time_slack(t, h)) / S->d.r[VR_max_step]);
     const int least = S->d.i[VR_n_substeps];
     if (!(needed <= (double)INTEGER_MAX[VR_n_substeps])) return 0;
     return (int)needed > least ? (int)needed : least;
 }
 
 static int discard(ModelInstance *S, const char *FN, double t, double h, const char *why) {
-    /* the state stays at t (nothing committed); the master may read it and terminate */
+    /* the state stays at t (nothing committed); the layer decides the state machine's next
+       state (FMI 2.0: stepFailed; FMI 3.0: Step Mode, as before the call) */
     logMessage(S, STATUS_DISCARD, "logStatusDiscard", "%s: step from t = %.17g by %g: %s", FN,
                t, h, why);
-    S->d.state = StepFailed;
     return STATUS_DISCARD;
 }
 
@@ -267,10 +286,10 @@ static int do_step(ModelInstance *S, const char *FN, double t, double h) {
     int n;
     if (!(h > 0.0) || !isfinite(h))
         return fail(S, FN, "communicationStepSize = %g: must be positive and finite", h);
-    if (!isfinite(t) || fabs(t - S->d.time) > 1e-9 * fmax(1.0, fabs(t)))
+    if (!isfinite(t) || fabs(t - S->d.time) > time_slack(t, h))
         return fail(S, FN, "currentCommunicationPoint = %.17g differs from the FMU time %.17g",
                     t, S->d.time);
-    if (S->d.stop_defined && t + h > S->d.stop_time + 1e-9 * fmax(1.0, fabs(S->d.stop_time)))
+    if (S->d.stop_defined && t + h > S->d.stop_time + time_slack(t, h))
         return fail(S, FN, "step from t = %.17g by %g passes stopTime = %.17g", t, h,
                     S->d.stop_time);
     n = substeps(S, t, h);
@@ -297,12 +316,14 @@ static int do_step(ModelInstance *S, const char *FN, double t, double h) {
    data is read. A serialized state also carries a checksum of the whole byte string. */
 #define STATE_MAGIC 0x56415443u /* "VATC" */
 #define GUID_CAPACITY 40
-typedef struct {
+struct SavedState {
     unsigned magic;
     char guid[GUID_CAPACITY]; /* MODEL_GUID */
     unsigned long long size;  /* sizeof(ModelData) */
     ModelData d;
-} SavedState;
+    Instance *owner; /* the instance whose list holds it (and whose allocator made it) */
+    SavedState *prev, *next;
+};
 
 typedef struct {
     char tag[8];                 /* "vatcFMU\0" */
@@ -379,7 +400,26 @@ static SavedState *writable_state(ModelInstance *S, const char *FN, void **FMUst
     }
     saved->magic = STATE_MAGIC;
     tag_identity(saved->guid, &saved->size);
+    saved->owner = (Instance *)S;
+    saved->prev = NULL;
+    saved->next = saved->owner->states;
+    if (saved->next) saved->next->prev = saved;
+    saved->owner->states = saved;
     return saved;
+}
+
+/* out of its owner's list, then freed with the owner's allocator */
+static void release_state(SavedState *saved) {
+    Instance *owner = saved->owner;
+    if (saved->prev) saved->prev->next = saved->next;
+    else owner->states = saved->next;
+    if (saved->next) saved->next->prev = saved->prev;
+    saved->magic = 0;
+    owner->S.freeMemory(saved);
+}
+
+static void free_states(ModelInstance *S) {
+    while (((Instance *)S)->states) release_state(((Instance *)S)->states);
 }
 
 static int state_get(ModelInstance *S, const char *FN, void **FMUstate) {
@@ -405,8 +445,7 @@ static int state_free(ModelInstance *S, const char *FN, void **FMUstate) {
     saved = (SavedState *)*FMUstate;
     if (!saved) return STATUS_OK;
     CHECK_STATE(saved)
-    saved->magic = 0;
-    S->freeMemory(saved);
+    release_state(saved);
     *FMUstate = NULL;
     return STATUS_OK;
 }
