@@ -60,3 +60,53 @@ def series():
         "/torque/tau1", "/torque/tau2", "/theta/theta_hat1", "/theta/theta1", "/lyapunov/V",
         "/lambda/lambda", "/speed/dq_norm", "/speed/gamma_bar", "/arm/links", "/arm/reference",
     ]  # fmt: skip
+
+
+@pytest.fixture(scope="session")
+def built(tmp_path_factory):
+    """``vatc fmu build paper --out DIR``: the two FMUs and system.ssp (the system that other
+    engines run: test_libcosim.py, test_ssp_gauss_seidel.py)."""
+    import json
+
+    from click.testing import CliRunner
+
+    from vatc.cli import main
+
+    out = tmp_path_factory.mktemp("ssp")
+    res = CliRunner().invoke(main, ["fmu", "build", "paper", "--out", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    info = json.loads(res.stdout)
+    assert info["system"] == {
+        "ssp": str(out / "system.ssp"),
+        "osp": str(out / "OspSystemStructure.xml"),
+    }
+    return out
+
+
+@pytest.fixture(scope="session")
+def vatc_cosim():
+    """vatc_cosim(built, folder, order): ``vatc cosim paper --order ORDER --csv`` over the FMUs
+    of ``built``; {"q", "dq", "tau", "theta_hat": (N + 1, size)} read back from the CSV."""
+    return _vatc_cosim
+
+
+def _vatc_cosim(built: Path, folder: Path, order: str) -> dict:
+    import numpy as np
+    from click.testing import CliRunner
+
+    from vatc.cli import main
+    from vatc.simulation.results import read_csv
+
+    csv = folder / f"{order}.csv"
+    res = CliRunner().invoke(
+        main,
+        ["cosim", "paper", "--order", order, "--csv", str(csv), "--no-progress",
+         "--controller", str(built / "controller.fmu"), "--plant", str(built / "plant.fmu")],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    data = read_csv(csv)
+    sizes = {"q": 2, "dq": 2, "tau": 2, "theta_hat": 1}
+    return {
+        key: np.column_stack([data[f"{key}[{i}]"] for i in range(1, size + 1)])
+        for key, size in sizes.items()
+    }

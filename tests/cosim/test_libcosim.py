@@ -10,17 +10,13 @@ Gauss–Seidel order must differ from it (the test can fail).
 
 from __future__ import annotations
 
-import json
 import xml.etree.ElementTree as ET
 import zipfile
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
-from vatc.cli import main
-from vatc.fmu_build.ssp import SSD, SSD_NAME
-from vatc.simulation.results import read_csv
+from vatc.fmu_build.ssp import OMS, SSC, SSD, SSD_NAME
 
 
 def _libcosim():
@@ -36,20 +32,6 @@ def _libcosim():
         )
     log_output_level(CosimLogLevel.ERROR)
     return CosimExecution, CosimObserver
-
-
-@pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    """``vatc fmu build paper --out DIR``: the two FMUs and system.ssp."""
-    out = tmp_path_factory.mktemp("ssp")
-    res = CliRunner().invoke(main, ["fmu", "build", "paper", "--out", str(out), "--json"])
-    assert res.exit_code == 0, res.output
-    info = json.loads(res.stdout)
-    assert info["system"] == {
-        "ssp": str(out / "system.ssp"),
-        "osp": str(out / "OspSystemStructure.xml"),
-    }
-    return out
 
 
 def test_system_ssp_is_an_ssp_package_of_the_closed_loop(built):
@@ -79,6 +61,13 @@ def test_system_ssp_is_an_ssp_package_of_the_closed_loop(built):
     }
     experiment = root.find("ssd:DefaultExperiment", ns)
     assert float(experiment.get("stopTime")) == 10.0
+    # identifiers (OMSimulator's importer refuses "vatc paper"), and its own annotation of
+    # the system type, which other engines ignore
+    assert root.get("name") == "vatc_paper"
+    assert root.find("ssd:System", ns).get("name").isidentifier()
+    path = "ssd:System/ssd:Annotations/ssc:Annotation/oms:Annotations/oms:SimulationInformation"
+    master = root.find(f"{path}/oms:FixedStepMaster", {**ns, "ssc": SSC, "oms": OMS})
+    assert master is not None and float(master.get("stepSize")) == 1e-3
 
 
 def _run_libcosim(structure, steps):
@@ -111,25 +100,9 @@ def _run_libcosim(structure, steps):
     return out
 
 
-def _vatc_cosim(built, tmp_path, order):
-    csv = tmp_path / f"{order}.csv"
-    res = CliRunner().invoke(
-        main,
-        ["cosim", "paper", "--order", order, "--csv", str(csv), "--no-progress",
-         "--controller", str(built / "controller.fmu"), "--plant", str(built / "plant.fmu")],
-    )  # fmt: skip
-    assert res.exit_code == 0, res.output
-    data = read_csv(csv)
-    sizes = {"q": 2, "dq": 2, "tau": 2, "theta_hat": 1}
-    return {
-        key: np.column_stack([data[f"{key}[{i}]"] for i in range(1, size + 1)])
-        for key, size in sizes.items()
-    }
-
-
-def test_libcosim_runs_the_ssp_as_vatc_cosim_order_jacobi(built, tmp_path):
+def test_libcosim_runs_the_ssp_as_vatc_cosim_order_jacobi(built, tmp_path, vatc_cosim):
     lc = _run_libcosim(built / "system.ssp", 10_000)
-    jacobi = _vatc_cosim(built, tmp_path, "jacobi")
+    jacobi = vatc_cosim(built, tmp_path, "jacobi")
     for key in ("q", "dq", "tau", "theta_hat"):
         assert jacobi[key].shape == lc[key].shape, key
         # relative to the signal's peak: τ (hundreds of N·m) amplifies q's last digits by kp·α
@@ -138,7 +111,7 @@ def test_libcosim_runs_the_ssp_as_vatc_cosim_order_jacobi(built, tmp_path):
         assert diff < 1e-12, (key, diff)
     np.testing.assert_allclose(jacobi["q"][0], [1.0, 0.1])  # q(0) of the paper
     assert lc["theta_hat"][-1, 0] == pytest.approx(9.852, abs=5e-4)  # θ̂(10) in this order
-    gauss_seidel = _vatc_cosim(built, tmp_path, "gauss-seidel")
+    gauss_seidel = vatc_cosim(built, tmp_path, "gauss-seidel")
     assert abs(gauss_seidel["theta_hat"][-1, 0] - lc["theta_hat"][-1, 0]) > 0.05
 
 

@@ -4,7 +4,8 @@ Two orders of the exchange at each communication point t_k = k·H (k = 0 … N, 
 
 **Gauss–Seidel** (``order="gauss-seidel"``, the default):
 
-1. plant outputs q(t_k), q̇(t_k)  →  controller inputs q, dq (with q_d, q̇_d, q̈_d at t_k);
+1. plant outputs q(t_k), q̇(t_k)  →  controller inputs q, dq (with q_d, q̇_d, q̈_d at t_k,
+   which the controller uses only where it has no built-in reference: below);
 2. controller output τ(t_k) of (11) (direct feedthrough: it already depends on the inputs just
    set)  →  plant input tau;
 3. doStep(t_k, H) on both FMUs: the plant integrates (1) with τ held over [t_k, t_k + H], the
@@ -22,12 +23,16 @@ transferred). At t_k (k ≥ 1) the outputs of both FMUs are read *before* any in
 τ(t_k) is the controller's output computed from the inputs of t_{k−1}: q, q̇ one step old.
 Then controller ← q(t_k), q̇(t_k) and plant ← τ(t_k), and both step. At t_0 the exchange is
 the Gauss–Seidel one (such engines iterate the connections during initialisation, which gives
-the consistent τ(q(0))). An engine running ``system.ssp`` has nothing feeding the
-controller's reference inputs, so in this order the controller uses its built-in reference
-where it has one (sine–cosine trajectories: ``builtin_reference``), evaluated at its own time;
-for other trajectories the master feeds q_d(t_k) with q(t_k). The traces at t_k are the
+the consistent τ(q(0))). The traces at t_k are the
 signals on the wires: τ, s, e, λ as the controller output them (so e(t_k) = q(t_{k−1}) −
 q_d(t_k) in this order), q, q̇ as the plant did.
+
+**The reference**, in both orders: an engine running ``system.ssp`` has nothing feeding the
+controller's reference inputs (the SSD binds ``builtin_reference = true``), so the controller
+uses its built-in reference where it has one (sine–cosine trajectories), evaluated at its own
+time; for other trajectories it uses the q_d(t_k) the master feeds with q(t_k). So a
+Gauss–Seidel engine running ``system.ssp`` gives ``order="gauss-seidel"`` and a Jacobi one
+(libcosim) ``order="jacobi"``.
 
 The master's own cost is kept small: the fmi2 functions of each FMU's shared library
 (``fmu.dll``, loaded by fmpy) are bound once with pointer arguments, and each step passes the
@@ -162,8 +167,9 @@ def configure_from_scenario(
     scenario: Scenario, order: str = GAUSS_SEIDEL
 ) -> Callable[[LoadedFmu, LoadedFmu], None]:
     """A ``configure`` hook for :class:`Master` that sets :func:`scenario_parameters`
-    (with the built-in reference in the Jacobi order: the module docstring)."""
-    builtin = order == JACOBI
+    (with the built-in reference in either ``order``, as system.ssp binds it: the module
+    docstring)."""
+    builtin = True  # one closed loop per order, the one any engine runs from system.ssp
 
     def configure(controller: LoadedFmu, plant: LoadedFmu) -> None:
         controller.set_parameters(

@@ -13,14 +13,22 @@
   same name (q, dq) and every controller output to the plant input of the same name (tau);
 - ``ssd:DefaultExperiment`` with the scenario's horizon, and, as an annotation of type
   ``com.opensimulationplatform``, DNV's fixed-step algorithm with the scenario's step (the
-  form libcosim reads).
+  form libcosim reads);
+- on the system, an annotation of type ``org.openmodelica``: OMSimulator's fixed-step master
+  with the same step (its own importer reads the system type from there; other engines
+  ignore annotations of types they do not know).
+
+The description's and the system's names are identifiers (``vatc_paper``): OMSimulator's
+importer refuses a name with a space or a dot.
 
 Nothing feeds the controller's reference inputs q_ref, dq_ref, ddq_ref: the controller's
 built-in reference is the trajectory source of the system, switched on by a parameter
 binding ``builtin_reference = true`` (SSD ``ssd:ParameterBindings``, OSP ``InitialValues``)
 for sine–cosine trajectories (the FMU's own default is off: its ports say what it uses).
-An engine stepping this system exchanges the values after every FMU has stepped (Jacobi);
-``vatc cosim --order jacobi`` gives the same run (docs/cosim.md).
+``vatc cosim`` uses it in both exchange orders, so an engine that steps every FMU and then
+exchanges (Jacobi: libcosim) gives ``vatc cosim --order jacobi`` and one that exchanges in
+dependency order within a step (Gauss–Seidel: OMSimulator) ``--order gauss-seidel``
+(docs/cosim.md).
 
 ``OspSystemStructure.xml``, the same system in the format of DNV's Open Simulation Platform
 (libcosim, ``cosim`` CLI): the two FMUs by relative path as ``Simulator`` elements, the same
@@ -35,6 +43,7 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
+from vatc.fmu_build.names import c_identifier
 from vatc.outputs import atomic_path, write_text
 from vatc.scenarios import Scenario
 
@@ -42,6 +51,7 @@ SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+OMS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
 MSMI = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
 OSP_NAME = "OspSystemStructure.xml"
 SSD_NAME = "SystemStructure.ssd"
@@ -124,9 +134,10 @@ def system_structure(scenario: Scenario, fmus: dict[str, Path]) -> str:
     ET.register_namespace("ssc", SSC)
     ET.register_namespace("ssv", SSV)
     ET.register_namespace("osp", OSP)
+    ET.register_namespace("oms", OMS)
     root = ET.Element(
         f"{{{SSD}}}SystemStructureDescription",
-        {"version": "1.0", "name": f"vatc {scenario.name}"},
+        {"version": "1.0", "name": c_identifier(f"vatc_{scenario.name}")},
     )
     system = ET.SubElement(
         root,
@@ -176,6 +187,19 @@ def system_structure(scenario: Scenario, fmus: dict[str, Path]) -> str:
                 "endConnector": name,
             },
         )
+    oms = ET.SubElement(
+        ET.SubElement(system, f"{{{SSD}}}Annotations"),
+        f"{{{SSC}}}Annotation",
+        {"type": "org.openmodelica"},
+    )
+    information = ET.SubElement(
+        ET.SubElement(oms, f"{{{OMS}}}Annotations"), f"{{{OMS}}}SimulationInformation"
+    )
+    ET.SubElement(
+        information,
+        f"{{{OMS}}}FixedStepMaster",
+        {"description": "oms-ma", "stepSize": repr(float(scenario.step))},
+    )
     experiment = ET.SubElement(
         root,
         f"{{{SSD}}}DefaultExperiment",
