@@ -139,12 +139,12 @@ def speed() -> None:
     )
 
 
-#: (label, order, controller's built-in reference): Jacobi uses it (what an engine running
-#: system.ssp does); Gauss–Seidel with it separates the effect of the order from the source
-#: of q_d (the master's, extrapolated over the step, or the controller's own, exact)
+#: (label, order, controller's built-in reference): both orders use it (vatc cosim, and an
+#: engine running system.ssp); Gauss–Seidel with the master's q_d (extrapolated over the
+#: step) separates the effect of the reference's source from that of the order
 ACCURACY_RUNS = (
-    ("Gauss–Seidel", "gauss-seidel", False),
-    ("Gauss–Seidel, built-in q_d", "gauss-seidel", True),
+    ("Gauss–Seidel, master's q_d", "gauss-seidel", False),
+    ("Gauss–Seidel", "gauss-seidel", True),
     ("Jacobi", "jacobi", True),
 )
 
