@@ -175,17 +175,14 @@ def scenario_parameters(
     return values
 
 
-def configure_from_scenario(
-    scenario: Scenario, order: str = GAUSS_SEIDEL
-) -> Callable[[LoadedFmu, LoadedFmu], None]:
-    """A ``configure`` hook for :class:`Master` that sets :func:`scenario_parameters`
-    (with the built-in reference in either ``order``, as system.ssp binds it: the module
-    docstring)."""
-    builtin = True  # one closed loop per order, the one any engine runs from system.ssp
+def configure_from_scenario(scenario: Scenario) -> Callable[[LoadedFmu, LoadedFmu], None]:
+    """A ``configure`` hook for :class:`Master` that sets :func:`scenario_parameters`, with
+    the built-in reference in either order, as system.ssp binds it (the module docstring):
+    one closed loop per order, the one any engine runs from system.ssp."""
 
     def configure(controller: LoadedFmu, plant: LoadedFmu) -> None:
         controller.set_parameters(
-            scenario_parameters(scenario, "controller", builtin_reference=builtin)
+            scenario_parameters(scenario, "controller", builtin_reference=True)
         )
         plant.set_parameters(scenario_parameters(scenario, "plant"))
 
@@ -255,7 +252,7 @@ class Master:
             self.close()
             raise
         if configure is None:
-            configure = configure_from_scenario(scenario, order)
+            configure = configure_from_scenario(scenario)
         self.configure = configure
 
     def __enter__(self) -> Master:
