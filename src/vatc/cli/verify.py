@@ -141,7 +141,13 @@ def verify(
     try:
         # a signal stops it between two native calls (vatc.interrupts): no report written
         result = verify_scenario(
-            sc, rtol=rtol, budget=budget, samples=samples, run=not no_run, progress=bar
+            sc,
+            rtol=rtol,
+            budget=budget,
+            samples=samples,
+            run=not no_run,
+            suggest_h=suggest,
+            progress=bar,
         )
     except UnsupportedOperation as err:
         raise VatcInputError(

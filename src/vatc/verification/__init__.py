@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from vatc import memory
 from vatc.control import Trajectory
@@ -39,6 +40,10 @@ from vatc.verification.lyapunov_check import FormResult, Region, check_lyapunov
 from vatc.verification.sampled_data import SampledData, check_sampled_data
 from vatc.verification.synthesis import Suggestion, suggest
 
+if TYPE_CHECKING:
+    from vatc.verification.decrease_certificate import DecreaseCertificate
+    from vatc.verification.sampled_certified import FamilyBest, SampledCertificate
+
 
 @dataclass
 class VerificationResult:
@@ -53,6 +58,13 @@ class VerificationResult:
     invariance: InvarianceResult | None
     sampled_data: SampledData | None = None
     timings: dict = field(default_factory=dict)
+    #: the certified sampling period of the scenario's gains, of the suggested gains, and
+    #: the family's best (``suggest_h``) — :mod:`.sampled_certified`
+    sampled_certificate: SampledCertificate | None = None
+    suggested_certificate: SampledCertificate | None = None
+    family: FamilyBest | None = None
+    #: the certified decrease (32) for the halved V — :mod:`.decrease_certificate`
+    decrease: DecreaseCertificate | None = None
 
     @property
     def status(self) -> str:
@@ -114,6 +126,7 @@ def verify_scenario(
     samples: int = 20000,
     lyapunov: bool = True,
     run: bool = True,
+    suggest_h: bool = False,
     progress: Callable[[str], None] | None = None,
 ) -> VerificationResult:
     """Run every check of the module docstring on ``scenario``.
@@ -140,7 +153,10 @@ def verify_scenario(
         constants, scenario.kp, scenario.kv, scenario.step, (suggestion.kp, suggestion.kv)
     )
     timings["sampled_data"] = time.perf_counter() - t0
-    lyap = region = inv = None
+    t0 = time.perf_counter()
+    certs = _sampling_certificates(scenario, model, constants, suggestion, suggest_h)
+    timings["sampled_certified"] = time.perf_counter() - t0
+    lyap = region = inv = decrease = None
     if lyapunov:
         if progress:
             progress("Lyapunov function: sampling and local search")
@@ -148,6 +164,13 @@ def verify_scenario(
         region = Region.from_scenario(scenario, model)
         lyap = check_lyapunov(scenario, model, lam1, lam2, region=region, samples=samples)
         timings["lyapunov"] = time.perf_counter() - t0
+        if progress:
+            progress("decrease (32): interval branch and bound")
+        t0 = time.perf_counter()
+        from vatc.verification.decrease_certificate import certify_decrease
+
+        decrease = certify_decrease(scenario, model, lam1, lam2, constants.dqd.upper, region=region)
+        timings["decrease_certificate"] = time.perf_counter() - t0
     if run:
         if progress:
             progress("invariance: reference simulation")
@@ -165,7 +188,35 @@ def verify_scenario(
         invariance=inv,
         sampled_data=sampled,
         timings=timings,
+        sampled_certificate=certs[0],
+        suggested_certificate=certs[1],
+        family=certs[2],
+        decrease=decrease,
     )
+
+
+def _sampling_certificates(
+    scenario: Scenario,
+    model: ManipulatorModel,
+    constants: Constants,
+    suggestion: Suggestion,
+    family: bool,
+) -> tuple[SampledCertificate, SampledCertificate | None, FamilyBest | None]:
+    """h* for the scenario's gains and for the suggested ones; with ``family``, the largest
+    h* over the gains of the family (what ``--suggest`` aims at 1 ms with)."""
+    from vatc.verification.sampled_certified import certify_sampling, certify_sups, family_h_star
+
+    own = check_conditions(scenario, constants)
+    lam1, lam2 = own["lambda1"].lhs, own["lambda2"].lhs
+    sups = certify_sups(scenario, model)
+    mine = certify_sampling(scenario, model, constants, lam1, lam2, sups=sups)
+    sug_sc = scenario.replace(kp=suggestion.kp, kv=suggestion.kv, alpha=suggestion.alpha)
+    sug = check_conditions(sug_sc, constants)
+    theirs = certify_sampling(
+        sug_sc, model, constants, sug["lambda1"].lhs, sug["lambda2"].lhs, sups=sups
+    )
+    best = family_h_star(scenario, model, constants, sups) if family else None
+    return mine, theirs, best
 
 
 __all__ = ["Budget", "VerificationResult", "default_rtol", "verify_scenario"]

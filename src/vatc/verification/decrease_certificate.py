@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -57,8 +58,8 @@ CORE_E = 0.02  # rad: half-width of the core in q̃
 CORE_DE = 0.05  # rad/s: in q̃̇
 CORE_T_SLICES = 512  # slices of the phase for the core's Hessian
 SHELL_RTOL = 0.5
-BUDGET = 400_000  # boxes of the shell search
-SECONDS = 20.0  # and at most this long
+BUDGET = 100_000  # boxes of the shell search
+SECONDS = 3.0  # and at most this long (vatc verify stays a few seconds)
 
 
 def phase_range(scenario: Scenario) -> float:
@@ -168,6 +169,46 @@ def _core_bound(x: ca.SX, g: ca.SX, z: ca.SX, half: np.ndarray, t_max: float, sl
     return float(np.max(top))
 
 
+class _SecondOrder:
+    """The second-order Taylor bound of g in z on a box c ± r (t over its interval T):
+    g(c + δ, t) = g(c, t) + ∇_z g(c, t)·δ + ½δᵀ∇²_z g(ξ, t)δ with ξ in the box;
+    δᵀHδ ≤ Σ d_i δ_i² with d_i = H_ii + Σ_{j≠i}|H_ij| (upper ends over the box; 2|δ_iδ_j| ≤
+    δ_i² + δ_j²), and each coordinate's max_{|δ_i| ≤ r_i} (a_i|δ_i| + ½ d_i δ_i²), a_i the
+    largest |∂_i g(c, T)|, in closed form. Unlike the centred form it keeps the negative
+    curvature, so boxes near the core need not be small."""
+
+    def __init__(self, x: ca.SX, g: ca.SX, z: ca.SX) -> None:
+        grad = ca.gradient(g, z)
+        hess = ca.hessian(g, z)[0]
+        self.k = z.numel()
+        self.at_centre = iv.IntervalFunction(ca.Function("g_grad", [x], [g, grad]))
+        self.hessian = iv.IntervalFunction(ca.Function("g_hess", [x], [ca.densify(hess)]))
+
+    def __call__(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        k, count = self.k, lo.shape[1]
+        c = 0.5 * (lo + hi)
+        r = np.nextafter(np.maximum(hi[:k] - c[:k], c[:k] - lo[:k]), np.inf)
+        c_lo, c_hi = c.copy(), c.copy()
+        c_lo[k:], c_hi[k:] = lo[k:], hi[k:]  # z at the centre, t over the box
+        (g_lo, g_hi), (d_lo, d_hi) = self.at_centre((c_lo, c_hi))
+        ((h_lo, h_hi),) = self.hessian((lo, hi))
+        h_lo = h_lo.reshape(k, k, count, order="F")
+        h_hi = h_hi.reshape(k, k, count, order="F")
+        off = np.maximum(np.abs(h_lo), np.abs(h_hi))
+        idx = np.arange(k)
+        off[idx, idx, :] = 0.0
+        d = np.nextafter(h_hi[idx, idx, :] + np.sum(off, axis=1), np.inf)
+        a = np.maximum(np.abs(d_lo), np.abs(d_hi))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inner = (d < 0) & (a <= -d * r)
+            term = np.where(inner, a * a / (-2.0 * d), a * r + 0.5 * d * r * r)
+        term = np.nextafter(np.nextafter(term, np.inf) * (1 + 1e-12), np.inf)
+        total = g_hi[0].copy()
+        for row in term:
+            total = np.nextafter(total + row, np.inf)
+        return np.where(np.isnan(total), np.inf, total)
+
+
 def certify_decrease(
     scenario: Scenario,
     model: ManipulatorModel,
@@ -176,6 +217,7 @@ def certify_decrease(
     dqd_sup: float,
     *,
     region: Region | None = None,
+    de_max: float | None = None,
     budget: int = BUDGET,
     seconds: float = SECONDS,
 ) -> DecreaseCertificate:
@@ -186,11 +228,15 @@ def certify_decrease(
     n = model.n
     x, g, dq2, z = decrease_gap(scenario, model, lam1, lam2)
     t_max = phase_range(scenario)
-    big = np.concatenate([np.full(n, region.e_max), np.full(n, region.gamma_bar + dqd_sup)])
+    de_box = (
+        region.gamma_bar + dqd_sup if de_max is None else min(de_max, region.gamma_bar + dqd_sup)
+    )
+    big = np.concatenate([np.full(n, region.e_max), np.full(n, de_box)])
     half = np.concatenate([np.full(n, CORE_E), np.full(n, CORE_DE)])
     desc = {
         "e_box": region.e_max,
         "dq_ball": region.gamma_bar,
+        "de_box": float(de_box),
         "phase": [0.0, t_max],
         "theta_tilde": "any (lemma)",
         "lambda": "any λ ≥ 0 (lemma)",
@@ -218,8 +264,11 @@ def certify_decrease(
     speed = iv.IntervalFunction(ca.Function("dq2", [x], [dq2]))
     gbar2 = region.gamma_bar**2
 
+    second = _SecondOrder(x, g, z)
+
     def enclose(lo: np.ndarray, hi: np.ndarray) -> tuple:
         upper, proven, value, split = obj.enclose(lo, hi)
+        upper = np.minimum(upper, second(lo, hi))
         ((s_lo, _),) = speed((lo, hi))
         outside = s_lo[0] > gbar2
         ((_, c_hi),) = speed(iv.point(0.5 * (lo + hi)))
@@ -238,7 +287,12 @@ def certify_decrease(
         deadline=start + seconds,
     )
     elapsed = time.monotonic() - start
-    common = {"boxes": res.boxes, "seconds": elapsed, "region": desc, "form": "halved"}
+    common: dict[str, Any] = {
+        "boxes": res.boxes,
+        "seconds": elapsed,
+        "region": desc,
+        "form": "halved",
+    }
     if res.proven > 0:
         zc = res.argmax
         point = {"e": list(zc[:n]), "de": list(zc[n:k]), "t": float(zc[k])}
@@ -265,7 +319,9 @@ def certify_decrease(
     if not (res.converged and res.upper < 0):
         note.append(
             f"shell: sup g ≤ {res.upper:.4g} at the budget ({res.boxes} boxes, "
-            f"{elapsed:.1f} s): a larger budget would decide it"
+            f"{elapsed:.1f} s); what would decide it: far more boxes, or mean-value forms of "
+            "the differences f(q_d + q̃) − f(q_d) in g, whose enclosures over a slice of the "
+            "phase do not shrink with ‖z‖"
         )
     left = {"centre": [float(v) for v in res.argmax], "bound": res.upper}
     return DecreaseCertificate(

@@ -11,6 +11,7 @@ from collections.abc import Iterable, Sequence
 
 from vatc.text import text_table
 from vatc.verification import VerificationResult, default_rtol
+from vatc.verification import certificate_report as cr
 from vatc.verification.conditions import FAILS, HOLDS, KEYS, USES
 from vatc.verification.lyapunov_check import Region
 from vatc.verification.sampled_data import GRID, SampledData, SampledLoop
@@ -136,6 +137,12 @@ def verdict(result: VerificationResult) -> str:
             f"; (32) with the printed V: {'counterexample' if p.counterexample else 'none found'}"
             f", with the halved V: {'counterexample' if h.counterexample else 'none found'}"
         )
+    for phrase in (
+        cr.decrease_phrase(result.decrease),
+        cr.h_star_phrase(result.sampled_certificate),
+    ):
+        if phrase:
+            head += "; " + phrase
     warning = sampling_warning(result)
     if warning:
         head += "; " + warning
@@ -339,9 +346,10 @@ def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list
                     f"Sampled at h = {_ms(sgl.step)} (the FMU step) the suggested gains are "
                     f"{state}: the largest stable step for them is "
                     f"{_ms(sgl.max_stable_step, down=True)} (section Sampled-data "
-                    "implementation).",
+                    "implementation; indicative).",
                 )
             )
+        out += cr.suggestion_lines(result)
     if result.lyapunov:
         out.append(("h", "Lyapunov function (24)"))
         r = _region(result)
@@ -407,6 +415,7 @@ def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list
                 "(doubled) λ-terms are used.",
             )
         )
+    out += cr.decrease_blocks(result)
     inv = result.invariance
     if inv is not None:
         out.append(("h", "Invariance along the run (halved V, reference simulation)"))
@@ -449,6 +458,7 @@ def blocks(result: VerificationResult, *, with_suggestion: bool = False) -> list
         out.append(("table", ["quantity", "value"], rows))
     if result.sampled_data is not None:
         out += _sampled_blocks(result, result.sampled_data, with_suggestion)
+    out += cr.sampling_blocks(result)
     out.append(("p", verdict(result)))
     return out
 
@@ -514,6 +524,7 @@ def to_json(result: VerificationResult) -> dict:
         "lyapunov": None,
         "invariance": None if result.invariance is None else result.invariance.to_json(),
         "sampled_data": None if result.sampled_data is None else result.sampled_data.to_json(),
+        "certificates": cr.to_json(result),
         "status": result.status,
         "holds": result.holds,
         "undecided": result.undecided(),

@@ -345,7 +345,8 @@ def _inputs(
 ) -> tuple[dict, np.ndarray, iv.Interval]:
     """(the figures' inputs k, c0, σ) for gains that may be arrays (λ1, λ2 > 0 and (16)
     assumed: where they fail, the entries are nan and give no h*)."""
-    lam1, lam2 = lambda_terms(constants, kp, kv, alpha, scenario.gamma_bar)
+    # the interval helpers are elementwise: arrays of gains go through as floats do
+    lam1, lam2 = lambda_terms(constants, kp, kv, alpha, scenario.gamma_bar)  # type: ignore[arg-type]
     lam1_lo, lam2_lo = np.asarray(lam1[0], float), np.asarray(lam2[0], float)
     ok = (lam1_lo > 0) & (lam2_lo > 0)
     lam_big = _p(constants.lambda_M.certified)
