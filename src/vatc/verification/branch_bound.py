@@ -130,6 +130,8 @@ class Search:
     argmax: np.ndarray  # centre of the box with the best target
     boxes: int
     converged: bool
+    #: (lower, upper) corners of the alive box with the largest bound (None if none is left)
+    top_box: tuple[np.ndarray, np.ndarray] | None = None
 
 
 Enclose = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
@@ -203,6 +205,7 @@ def search(
                 f"bound {float(np.max(ub)):.6g}, attained {max(best, best_proven):.6g}"
             )
     top = float(np.max(ub)) if ub.size else best_proven
+    j = int(np.argmax(ub)) if ub.size else -1
     return Search(
         upper=max(top, best_proven),
         proven=best_proven,
@@ -210,6 +213,7 @@ def search(
         argmax=argmax,
         boxes=evaluated,
         converged=converged,
+        top_box=(lo[:, j].copy(), hi[:, j].copy()) if j >= 0 else None,
     )
 
 

@@ -74,11 +74,11 @@ def sampling_blocks(result: VerificationResult) -> list:
             'W = λ1‖q̃̇‖² + λ2‖q̃‖², r(h) = A h² + B h (docs/verification.md, "Certified '
             'sampling period"); for h ≤ h*, V(t) ≤ c0 + r(h)·t ≤ c on [0, horizon] and the '
             "mean of ‖(q̃, q̃̇)‖² over [0, t] is ≤ (2c0/t + 2r(h))/min(λ1, λ2). "
-            f"{cert.note[0].upper() + cert.note[1:]}.",
+            f"Scope: {cert.note}.",
         ),
     ]
     rows = [
-        ["h* (certified)", _time(cert.h_star), "certified"],
+        ["h*", _time(cert.h_star), "certified" if cert.h_star is not None else "undecided"],
         ["largest stable h, linearised", _time(lin), "indicative"],
         ["largest h at which the co-simulation converges", OBSERVED_HINT, "measured"],
     ]
@@ -199,12 +199,15 @@ def decrease_blocks(result: VerificationResult) -> list:
         shell = ["the rest of the region", "counterexample", "counterexample", str(dec.point)]
     else:
         left = dec.box_left or {}
-        centre = ", ".join(_g(x) for x in left.get("centre", []))
+        box = " × ".join(
+            f"[{_g(a, 3)}, {_g(b, 3)}]"
+            for a, b in zip(left.get("lower", []), left.get("upper", []), strict=True)
+        )
         shell = [
             "the rest of the region",
             "undecided",
             "undecided",
-            f"bound {_g(left.get('bound'))} > 0 left at the box around ({centre})",
+            f"largest box left (q̃, q̃̇, t): {box}, bound {_g(left.get('bound'))} > 0",
         ]
     rows.append(shell)
     if result.lyapunov is not None:

@@ -323,7 +323,11 @@ def certify_decrease(
             "the differences f(q_d + q̃) − f(q_d) in g, whose enclosures over a slice of the "
             "phase do not shrink with ‖z‖"
         )
-    left = {"centre": [float(v) for v in res.argmax], "bound": res.upper}
+    left: dict[str, Any] = {"bound": res.upper}
+    if res.top_box is not None:
+        b_lo, b_hi = res.top_box
+        left.update(lower=[float(v) for v in b_lo], upper=[float(v) for v in b_hi])
+        left["centre"] = [float(v) for v in 0.5 * (b_lo + b_hi)]
     return DecreaseCertificate(
         status=UNDECIDED,
         core_margin=core_margin,

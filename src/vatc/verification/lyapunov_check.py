@@ -120,6 +120,8 @@ class FormResult:
         return {
             "samples": self.samples,
             "decrease_bound_32": "counterexample" if self.counterexample else "no violation found",
+            # sampling plus IPOPT: a violation found is real, none found proves nothing
+            "label": "counterexample" if self.counterexample else "indicative",
             "counterexample": self.counterexample,
             "worst": self.worst.to_json(),
             "v_min_ratio": self.v_min_ratio,

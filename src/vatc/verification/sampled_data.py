@@ -217,6 +217,7 @@ class SampledData:
             "suggested": None if self.suggested is None else self.suggested.to_json(),
             "note": self.note,
             "model": MODEL_NOTE,
+            "label": "indicative",
         }
 
 
