@@ -53,6 +53,17 @@ def test_lemma_theta_tilde_and_lambda_drop_out(setup):
     assert max(cross) > 1.0  # the printed V keeps θ̃ in V̇ − bound: the lemma is the halved V's
 
 
+def test_gap_and_its_gradient_vanish_at_the_origin(setup):
+    """The core's Taylor argument needs g(0, t) = 0 and ∇_z g(0, t) = 0 (P5 of the model:
+    τ_d is the inverse dynamics along the reference)."""
+    sc, model, lam1, lam2, _ = setup
+    x, g, _, z = decrease_gap(sc, model, lam1, lam2)
+    fn = ca.Function("gg", [x], [g, ca.gradient(g, z)])
+    for t in np.linspace(0.0, 1.0, 41):
+        val, grad = fn(np.array([0, 0, 0, 0, t]))
+        assert abs(float(val)) < 1e-9 and np.max(np.abs(np.array(grad))) < 1e-9
+
+
 def _numpy_vdot_minus_bound(sc, model, lam1, lam2, e, de, tt, t, eps=1e-6):
     """V̇ − (32) by central differences of a numpy V along a numpy closed loop (M⁻¹ by solve)."""
     a = float(sc.trajectory.get("amplitude")[0])

@@ -49,7 +49,7 @@ from vatc.model import ManipulatorModel
 from vatc.scenarios import Scenario
 from vatc.verification import intervals as iv
 from vatc.verification.branch_bound import Objective, search
-from vatc.verification.lyapunov_check import Region, theta_anchor
+from vatc.verification.lyapunov_check import Region
 from vatc.verification.matrix_bounds import functional_upper, norm_bound
 
 PROVED, COUNTEREXAMPLE, UNDECIDED = "proved", "counterexample", "undecided"
@@ -339,4 +339,4 @@ def certify_decrease(
     )
 
 
-__all__ = ["DecreaseCertificate", "certify_decrease", "decrease_gap", "theta_anchor"]
+__all__ = ["DecreaseCertificate", "certify_decrease", "decrease_gap"]

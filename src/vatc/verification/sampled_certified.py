@@ -68,10 +68,6 @@ def _p(x: float | np.ndarray) -> iv.Interval:
     return iv.point(np.asarray(x, dtype=float))
 
 
-def _sqrt_up(x: iv.Interval) -> iv.Interval:
-    return iv.sqrt(x)
-
-
 @dataclass
 class Sups:
     """Certified sups over t ∈ [0, T] (and q for ḡ) of the desired torque and regressor."""
@@ -116,7 +112,7 @@ def certify_sups(scenario: Scenario, model: ManipulatorModel) -> Sups:
     for name, expr in exprs.items():
         obj = Objective(name, t, expr, p, np.zeros(0), np.array([0.0]), np.array([horizon]))
         res = maximize(obj, rtol=SUP_RTOL, budget=SUP_BUDGET)
-        out[name] = _up(_sqrt_up(_p(max(res.upper, 0.0))))
+        out[name] = _up(iv.sqrt(_p(max(res.upper, 0.0))))
         converged &= res.converged
         boxes += res.boxes
     q = ca.SX.sym("q", model.n)
@@ -138,7 +134,7 @@ def certify_sups(scenario: Scenario, model: ManipulatorModel) -> Sups:
         dtau_d=out["dtau_d"],
         phi_d=out["phi_d"],
         dphi_d=out["dphi_d"],
-        g_bar=_up(_sqrt_up(_p(max(res.upper, 0.0)))),
+        g_bar=_up(iv.sqrt(_p(max(res.upper, 0.0)))),
         converged=converged,
         boxes=boxes,
     )
