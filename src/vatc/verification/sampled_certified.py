@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from vatc.interrupts import checkpoint
 from vatc.model import ManipulatorModel, lyapunov_v
 from vatc.scenarios import Scenario
 from vatc.verification import intervals as iv
@@ -484,6 +485,7 @@ def family_h_star(
     k, c0, sigma = _inputs(scenario, model, constants, kp, kv, al)
     best_h = np.zeros(kp.shape)
     for eps in EPSILONS:
+        checkpoint()  # a signal stops the scan between two levels
         h = np.nan_to_num(np.asarray(_figures(eps, c0, k, sups, sigma, scenario.horizon)["h"][0]))
         best_h = np.maximum(best_h, np.minimum(h, H_CAP))
     i = int(np.argmax(best_h))
