@@ -7,14 +7,14 @@ same thing.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable
 
-from vatc.text import text_table
 from vatc.verification import VerificationResult, default_rtol
+from vatc.verification import certificate_report as cr
 from vatc.verification.conditions import FAILS, HOLDS, KEYS, USES
 from vatc.verification.constant_table import CONSTANT_SPECS, expanded
 from vatc.verification.lyapunov_check import Region
+from vatc.verification.report_blocks import Block, Heading, Paragraph, Table
 from vatc.verification.sampled_data import GRID, SampledLoop
 
 
@@ -138,6 +138,12 @@ def verdict(result: VerificationResult) -> str:
             f"; (32) with the printed V: {'counterexample' if p.counterexample else 'none found'}"
             f", with the halved V: {'counterexample' if h.counterexample else 'none found'}"
         )
+    for phrase in (
+        cr.decrease_phrase(result.decrease),
+        cr.h_star_phrase(result.sampled_certificate),
+    ):
+        if phrase:
+            head += "; " + phrase
     warning = sampling_warning(result)
     if warning:
         head += "; " + warning
@@ -147,52 +153,6 @@ def verdict(result: VerificationResult) -> str:
     return head
 
 
-@dataclass(frozen=True)
-class Heading:
-    """A section heading (``level`` 1: the report's title)."""
-
-    text: str
-    level: int = 2
-
-    def text_lines(self) -> list[str]:
-        return ["", self.text]
-
-    def markdown_lines(self) -> list[str]:
-        return ["", "#" * self.level + " " + self.text, ""]
-
-
-@dataclass(frozen=True)
-class Paragraph:
-    """A line of prose (one paragraph in Markdown)."""
-
-    text: str
-
-    def text_lines(self) -> list[str]:
-        return [self.text]
-
-    def markdown_lines(self) -> list[str]:
-        return [self.text, ""]
-
-
-@dataclass(frozen=True)
-class Table:
-    """A table of cells already formatted as text."""
-
-    header: Sequence[str]
-    rows: Sequence[Sequence[str]]
-
-    def text_lines(self) -> list[str]:
-        return text_table(self.header, self.rows, indent="  ")
-
-    def markdown_lines(self) -> list[str]:
-        header = [h or " " for h in self.header]
-        lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-        for r in self.rows:
-            lines.append("| " + " | ".join(str(x).replace("|", "\\|") for x in r) + " |")
-        return [*lines, ""]
-
-
-Block = Heading | Paragraph | Table
 # one section of the report: its blocks for a result (with_suggestion: the --suggest parts)
 Section = Callable[[VerificationResult, bool], list[Block]]
 
@@ -334,10 +294,10 @@ def _synthesis_section(result: VerificationResult, with_suggestion: bool) -> lis
                 f"Sampled at h = {_ms(sgl.step)} (the FMU step) the suggested gains are "
                 f"{state}: the largest stable step for them is "
                 f"{_ms(sgl.max_stable_step, down=True)} (section Sampled-data "
-                "implementation)."
+                "implementation; indicative)."
             )
         )
-    return out
+    return out + cr.suggestion_lines(result)
 
 
 def _lyapunov_section(result: VerificationResult, with_suggestion: bool) -> list[Block]:
@@ -502,8 +462,10 @@ SECTIONS: tuple[Section, ...] = (
     _conditions_section,
     _synthesis_section,
     _lyapunov_section,
+    cr.decrease_section,
     _invariance_section,
     _sampled_section,
+    cr.sampling_section,
     _verdict_section,
 )
 
@@ -561,6 +523,7 @@ def to_json(result: VerificationResult) -> dict:
         "lyapunov": None,
         "invariance": None if result.invariance is None else result.invariance.to_json(),
         "sampled_data": None if result.sampled_data is None else result.sampled_data.to_json(),
+        "certificates": cr.to_json(result),
         "status": result.status,
         "holds": result.holds,
         "undecided": result.undecided(),
