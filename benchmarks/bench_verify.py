@@ -1,6 +1,7 @@
 """Cold ``vatc verify``, whole process: the paper arm and planar arms of 3, 4 and 6 links.
 
     python benchmarks/bench_verify.py [--repeats 3] [--links 2,3,4,6,3r,4r] [--six-budget '']
+    python benchmarks/bench_verify.py --repeats 1 --links 6r,10,ur5,panda   # issue 19's arms
 
 Each run is a fresh interpreter (``python -m vatc verify SCENARIO --json -q``): imports,
 model construction, certification of the constants, conditions, the Lyapunov search and the
@@ -12,7 +13,11 @@ and, per constant, the method, the boxes and the seconds of its search (``--json
   planar closed forms; goal < 20 s for 4);
 - 6: six uniform rods written to a temporary scenario here (goal < 120 s);
 - 3r, 4r: the same study arms with ``--set model.angles=relative`` (the closed forms need
-  absolute angles: the q-box method), for comparison.
+  absolute angles: the q-box method), for comparison;
+- 6r: the six rods with ``model.angles=relative`` (goal < 120 s, issue 19);
+- 10: ten uniform rods with absolute angles (goal < 60 s, issue 19);
+- ur5, panda: the shipped URDF scenarios (goals < 120 s and < 300 s, gaps ≤ 5 %, issue 19;
+  they need the ``robots`` extra).
 
 Targets of issue 10: every constant converged, certified-to-attained gap ≤ 2 % (3, 4 links)
 and ≤ 5 % (6 links). The peer measured in the same run is the interpreter start-up
@@ -30,8 +35,31 @@ import tempfile
 import time
 from pathlib import Path
 
-GOALS = {"2": 3.0, "3": 20.0, "4": 20.0, "6": 120.0, "3r": 20.0, "4r": 20.0}
-GAP_GOALS = {"2": 0.001, "3": 0.02, "4": 0.02, "6": 0.05, "3r": 0.02, "4r": 0.02}
+GOALS = {
+    "2": 3.0,
+    "3": 20.0,
+    "4": 20.0,
+    "6": 120.0,
+    "3r": 20.0,
+    "4r": 10.0,
+    "6r": 120.0,
+    "10": 60.0,
+    "ur5": 120.0,
+    "panda": 300.0,
+}
+GAP_GOALS = {
+    "2": 0.001,
+    "3": 0.02,
+    "4": 0.02,
+    "6": 0.05,
+    "3r": 0.02,
+    "4r": 0.02,
+    "6r": 0.02,
+    "10": 0.05,
+    "ur5": 0.05,
+    "panda": 0.05,
+}
+ONCE_NOT = ("2", "3", "4", "3r", "4r")  # the others run once (minutes each)
 KEYS = ("lambda_m", "lambda_M", "alpha_M", "c1", "c2", "c_g")
 
 SIX_LINKS = """
@@ -96,9 +124,31 @@ def _scenario(arm: str, tmp: Path) -> list[str]:
         return [f"study-{arm}link"]
     if arm in ("3r", "4r"):
         return [f"study-{arm[0]}link", "--set", "model.angles=relative"]
+    if arm in ("ur5", "panda"):
+        return [arm]
+    if arm == "10":
+        path = tmp / "bench-10link.toml"
+        path.write_text(ten_links())
+        return [str(path)]
     path = tmp / "bench-6link.toml"
     path.write_text(SIX_LINKS)
-    return [str(path)]
+    return [str(path)] + (["--set", "model.angles=relative"] if arm == "6r" else [])
+
+
+def ten_links() -> str:
+    """The six-rod scenario grown to ten rods (masses 6 .. 0.6 kg, lengths 0.5 .. 0.2 m)."""
+    rods = ",\n".join(
+        f'    {{ m = {6.0 - 0.6 * k:.1f}, l = {0.5 - k / 30:.4f}, shape = "uniform_rod" }}'
+        for k in range(10)
+    )
+    text = SIX_LINKS.replace('name = "bench-6link"', 'name = "bench-10link"')
+    text = text.replace('name = "rods-6"', 'name = "rods-10"').replace('"m6"', '"m10"')
+    text = text.replace("six uniform rods", "ten uniform rods")
+    head, rest = text.split("links = [\n", 1)
+    text = head + "links = [\n" + rods + ",\n]\n" + rest.split("]\n", 1)[1]
+    zeros = ", ".join(["0.0"] * 10)
+    text = text.replace("q = [0.1, 0.5, 0.0, 0.5, 0.0, 0.5]", f"q = [{zeros}]")
+    return text.replace("dq = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]", f"dq = [{zeros}]")
 
 
 def measure(arm: str, repeats: int, tmp: Path, six_budget: str) -> dict:
@@ -130,7 +180,7 @@ def main() -> None:
     start_up = min(_run([py, "-c", "import vatc.cli"])[0] for _ in range(ns.repeats))
     with tempfile.TemporaryDirectory() as tmp:
         runs = {
-            arm: measure(arm, 1 if arm == "6" else ns.repeats, Path(tmp), ns.six_budget)
+            arm: measure(arm, ns.repeats if arm in ONCE_NOT else 1, Path(tmp), ns.six_budget)
             for arm in links
         }
     print(f"cold `vatc verify`, whole process, min of {ns.repeats} runs (shared machine)\n")
