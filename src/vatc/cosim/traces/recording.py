@@ -1,0 +1,185 @@
+"""A co-simulation's rerun recording: what is sent, from the table of :mod:`.schema`.
+
+The recording is named after the command and the scenario (``vatc cosim paper``) and
+carries as recording properties: ``scenario`` (name, source and the TOML text it was loaded
+from), ``run`` (step, order, horizon, gains and law of each run) and, once the runs are done,
+``metrics`` (the tracking metrics, per run for ``vatc compare --cosim``).
+
+Everything is sent in columns (``send_columns``) from the master's preallocated arrays: once
+at the end, or chunk by chunk when streaming live. Where it goes: :mod:`.sinks`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+from types import TracebackType
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from vatc.cosim.traces import arm, schema
+from vatc.cosim.traces.schema import BOUND, EVENTS, TIMELINE, V_DOT, entity, sim_time_ns
+from vatc.cosim.traces.sinks import Sinks, Streams
+from vatc.model import ManipulatorModel
+
+if TYPE_CHECKING:
+    import rerun.blueprint as rrb
+
+    from vatc.cosim.bound import BoundTerms
+    from vatc.cosim.master import CosimResult
+
+
+class Recording:
+    """A rerun recording with its sinks (:class:`~.sinks.Sinks`: an .rrd file, a spawned
+    viewer, a running viewer); nothing is opened if no sink is asked for."""
+
+    def __init__(
+        self,
+        *,
+        rrd: str | Path | None = None,
+        spawn: bool = False,
+        connect: str | None = None,
+        blueprint: rrb.Blueprint | None = None,
+        name: str = "vatc cosim",
+        properties: dict[str, dict] | None = None,
+    ) -> None:
+        self.sinks = Sinks(rrd=rrd, spawn=spawn, connect=connect, blueprint=blueprint, name=name)
+        self._styled: list[str] = []
+        self._carry: dict[str, tuple[float, float, float, float]] = {}
+        self._terms: dict[str, BoundTerms] = {}
+        self._urdf_trees: dict = {}  # prefix -> rerun UrdfTree logged (meshes sent once)
+        for key, values in (properties or {}).items():
+            self.property(key, values)
+
+    @property
+    def stream(self) -> Streams | None:
+        """The streams of the open recording (None once closed, or if no sink is open)."""
+        return self.sinks.stream
+
+    @property
+    def live(self) -> bool:
+        """Whether a live sink (viewer, server) takes the traces as they come."""
+        return self.sinks.live
+
+    def property(self, key: str, values: dict) -> None:
+        """A recording property (``/__properties/<key>``): plain values, None left out."""
+        if self.stream is None:
+            return
+        import rerun as rr
+
+        kept = {k: v for k, v in values.items() if v is not None}
+        if kept:
+            self.stream.send_property(key, rr.AnyValues(**kept))
+
+    # -- content ---------------------------------------------------------------------------
+    def style(self, prefix: str, model: ManipulatorModel, gamma_bar: float | None) -> None:
+        """Static parts of one run: each series' legend, colour and width, the arm's base."""
+        if self.stream is None or prefix in self._styled:
+            return
+        import rerun as rr
+
+        run = len(self._styled)  # runs get shifted colours and named legends (overlays)
+        self._styled.append(prefix)
+        tag = f"{prefix} " if prefix else ""
+        for series in schema.run_series(model.n, model.description.unknown, gamma_bar):
+            self.stream.log(
+                series.path(prefix),
+                rr.SeriesLines(
+                    colors=[series.colour(run)],
+                    names=[series.legend.format(tag=tag)],
+                    widths=[series.width],
+                ),
+                static=True,
+            )
+        arm.send_base(self.stream, prefix, model)
+
+    def send(
+        self,
+        prefix: str,
+        result: CosimResult,
+        model: ManipulatorModel,
+        gamma_bar: float | None = None,
+    ) -> None:
+        """Send the rows of ``result`` (a :class:`~vatc.cosim.master.CosimResult`) in columns:
+        every series of :func:`.schema.run_series`, then the arm."""
+        if self.stream is None or len(result.time) == 0:
+            return
+        import rerun as rr
+
+        self.style(prefix, model, gamma_bar)
+        send = self.stream.send_columns
+        ns = sim_time_ns(result.time)
+        index = [rr.TimeColumn(TIMELINE, duration=ns)]
+
+        def scalars(path: str, values: np.ndarray, at: list = index) -> None:
+            send(
+                path,
+                indexes=at,
+                columns=rr.Scalars.columns(scalars=np.ascontiguousarray(values, dtype=float)),
+            )
+
+        n, unknown = result.q.shape[1], model.description.unknown
+        for series in schema.run_series(n, unknown, gamma_bar):
+            if series.values is not None:
+                scalars(series.path(prefix), series.values(result))
+        self._send_bound(prefix, result, scalars)
+        arm.send_arm(self.stream, prefix, model, ns, result.q, result.q_ref, self._urdf_trees)
+
+    def _send_bound(self, prefix: str, result: CosimResult, scalars: Callable) -> None:
+        """W(t) of the invariance check and V̇ per step, continued across live chunks."""
+        import rerun as rr
+
+        from vatc.cosim.bound import bound_terms, continue_bound
+
+        if prefix not in self._terms:
+            self._terms[prefix] = bound_terms(result.scenario)
+        time, v, lam = result.time, result.V, result.lam
+        carry = self._carry.get(prefix)
+        head: list[float] = []
+        if carry is None:  # the first row: W(t_0) = V(t_0), and no V̇ yet
+            carry = (float(time[0]), float(v[0]), float(lam[0]), float(v[0]))
+            head, time, v, lam = [float(v[0])], time[1:], v[1:], lam[1:]
+        t0, w0, lam0, v0 = carry
+        w = continue_bound(self._terms[prefix], time, lam, (t0, w0, lam0))
+        scalars(BOUND.path(prefix), np.concatenate([head, w]))
+        if len(time) == 0:
+            self._carry[prefix] = carry
+            return
+        v_dot = np.diff(np.concatenate([[v0], v])) / np.diff(np.concatenate([[t0], time]))
+        scalars(V_DOT.path(prefix), v_dot, [rr.TimeColumn(TIMELINE, duration=sim_time_ns(time))])
+        self._carry[prefix] = (float(time[-1]), float(w[-1]), float(lam[-1]), float(v[-1]))
+
+    def event(self, prefix: str, t: float, text: str, level: str = "ERROR") -> None:
+        """A text-log line at sim time t (why a run stopped)."""
+        if self.stream is None:
+            return
+        import rerun as rr
+
+        self.stream.set_time(TIMELINE, duration=sim_time_ns(t if math.isfinite(t) else 0.0)[()])
+        self.stream.log(entity(prefix, EVENTS), rr.TextLog(text, level=level))
+        self.stream.reset_time()
+
+    def close(self) -> None:
+        """Close the sinks (:meth:`.sinks.Sinks.close`: the file moved into place)."""
+        self.sinks.close()
+
+    def abort(self) -> None:
+        """Drop the recording (remove the temporary .rrd)."""
+        self.sinks.abort()
+
+    def __enter__(self) -> Recording:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        # Traces up to a fault or Ctrl-C are still saved: only a bug in vatc drops them.
+        if exc_type is None or issubclass(exc_type, KeyboardInterrupt):
+            self.close()
+        else:
+            self.abort()
