@@ -133,3 +133,86 @@ def test_the_viewer_vatc_starts_listens_on_loopback_only():
     cmd = viewer_command(9876)
     assert cmd[cmd.index("--bind") + 1] == "127.0.0.1"
     assert cmd[cmd.index("--port") + 1] == "9876"
+
+
+def _blueprint_views(path) -> list[tuple[str, str, list[str]]]:
+    """(class, origin, contents queries with $origin filled in) of every view in the blueprint."""
+    fields: dict[str, dict] = {}
+    for chunk in _chunks(path, store=lambda r: r.blueprints()[0]):
+        view = chunk.entity_path.removesuffix("/ViewContents")
+        batch = chunk.to_record_batch()
+        for name in ("ViewBlueprint:class_identifier", "ViewBlueprint:space_origin",
+                     "ViewContents:query"):  # fmt: skip
+            if name in batch.schema.names:
+                fields.setdefault(view, {})[name] = batch.column(name).to_pylist()[-1]
+    views = []
+    for f in fields.values():
+        if "ViewBlueprint:class_identifier" in f:
+            origin = f["ViewBlueprint:space_origin"][0]
+            queries = [q.replace("$origin", origin) for q in f.get("ViewContents:query", [])]
+            views.append((f["ViewBlueprint:class_identifier"][0], origin, queries))
+    return views
+
+
+def _shown(path: str, views, kinds: tuple[str, ...], per_run: bool = True) -> bool:
+    """Whether a view of one of ``kinds`` shows ``path`` (``per_run``: not the overlays at /)."""
+    for kind, origin, queries in views:
+        if kind not in kinds or (per_run and origin == "/"):
+            continue
+        for query in queries:
+            base = query.removesuffix("/**").rstrip("/")
+            if path == base or path.startswith(base + "/") or (query == "/**"):
+                return True
+    return False
+
+
+@pytest.fixture(scope="module")
+def compared(tmp_path_factory, paper, fmus):
+    from vatc.cosim.runs import compare_cosim
+
+    rrd = tmp_path_factory.mktemp("compared") / "both.rrd"
+    compare_cosim(paper.replace(horizon=0.2), rrd=rrd, controller=fmus.controller,
+                  plant=fmus.plant, progress=False)  # fmt: skip
+    return rrd
+
+
+@pytest.mark.parametrize("which", ["one run", "both laws"])
+def test_every_series_sent_is_styled_and_shown_as_the_schema_lists_it(
+    which, recorded, compared, paper
+):
+    """The schema is the one source: what is sent, what is styled and what the blueprint shows
+    are the same entities, read back from a real .rrd, and they are the schema's table."""
+    from vatc.cosim.traces.schema import ARM, run_series
+
+    rrd, prefixes = (
+        (recorded[1], [""]) if which == "one run" else (compared, ["variant", "traditional"])
+    )
+    sent, styles, drawn = set(), {}, set()
+    for chunk in _chunks(rrd):
+        names = chunk.to_record_batch().schema.names
+        if chunk.is_static and "SeriesLines:names" in names:
+            styles[chunk.entity_path] = chunk.to_record_batch().to_pylist()[0]
+        elif not chunk.is_static and "Scalars:scalars" in names:
+            sent.add(chunk.entity_path)
+        elif not chunk.is_static and chunk.entity_path.split("/")[-2] == ARM:
+            drawn.add(chunk.entity_path)
+    table = {
+        s.path(p) for p in prefixes for s in run_series(2, paper.model.unknown, paper.gamma_bar)
+    }
+    assert sent == set(styles) == table and len(table) == len(prefixes) * 18
+    views = _blueprint_views(rrd)
+    assert [p for p in sent if not _shown(p, views, ("TimeSeries",))] == []
+    assert drawn == {f"{'/' + p if p else ''}/arm/{part}" for p in prefixes
+                     for part in ("links", "reference")}  # fmt: skip
+    assert [p for p in drawn if not _shown(p, views, ("2D",))] == []
+    # legends and colours from the table: the second run's palette shifted by three entries
+    last = prefixes[-1]
+    tag = f"{last} " if last else ""
+    style = styles[f"{'/' + last if last else ''}/error/e1"]
+    assert style["SeriesLines:names"] == [f"{tag}q̃1"]
+    expected = (214, 39, 40) if len(prefixes) == 2 else (31, 119, 180)
+    rgba = style["SeriesLines:colors"][0]
+    assert ((rgba >> 24) & 255, (rgba >> 16) & 255, (rgba >> 8) & 255) == expected
+    assert styles[f"{'/' + last if last else ''}/speed/gamma_bar"]["SeriesLines:names"] == [
+        "γ̄ (A2)"
+    ]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -106,3 +108,40 @@ def test_rerun_joint_transforms_match_the_model(ur5):
         np.testing.assert_allclose(rot, expected, atol=1e-6)
         translation = np.array(tf.translation.as_arrow_array().to_pylist()[0])
         np.testing.assert_allclose(translation, origin[:3, 3], atol=1e-9)
+
+
+def test_urdf_meshes_without_changing_the_environment(ur5, tmp_path, monkeypatch):
+    """rerun's loader finds the package:// meshes with no AMENT_PREFIX_PATH set, and the
+    process environment is read-only meanwhile: the paths go in a copy of the URDF."""
+    import os
+    import types
+
+    import rerun as rr
+
+    if not hasattr(getattr(rr, "urdf", None), "UrdfTree"):
+        pytest.skip("this rerun has no URDF loader")
+    from rerun.chunk import RrdReader
+
+    from vatc.cosim.traces.arm import loadable_urdf
+
+    for name in ("AMENT_PREFIX_PATH", "ROS_PACKAGE_PATH"):
+        monkeypatch.delenv(name, raising=False)
+    with loadable_urdf(ur5.urdf) as copy:
+        text = copy.read_text(encoding="utf-8")
+        folder = copy.parent
+    assert not folder.exists()  # removed after the block
+    meshes = [ln.split('filename="', 1)[1].split('"', 1)[0] for ln in text.splitlines()
+              if 'filename="' in ln and "<mesh" in ln]  # fmt: skip
+    assert len(meshes) == 14 and all(Path(m).is_absolute() and Path(m).is_file() for m in meshes)
+    model = model_of(ur5)
+    rrd = tmp_path / "arm.rrd"
+    monkeypatch.setattr(os, "environ", types.MappingProxyType(dict(os.environ)))  # no writes
+    q = np.zeros((3, ur5.n))
+    with traces.Recording(rrd=rrd) as rec:
+        traces.send_arm_3d(rec.stream, "", model, traces.sim_time_ns([0.0, 0.1, 0.2]), q, q, {})
+    monkeypatch.undo()
+    assert "AMENT_PREFIX_PATH" not in os.environ
+    visual = {
+        c.entity_path for c in RrdReader(rrd).stream() if "visual_geometries" in c.entity_path
+    }
+    assert len(visual) == 7
