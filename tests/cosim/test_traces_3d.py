@@ -141,7 +141,10 @@ def test_urdf_meshes_without_changing_the_environment(ur5, tmp_path, monkeypatch
         traces.send_arm_3d(rec.stream, "", model, traces.sim_time_ns([0.0, 0.1, 0.2]), q, q, {})
     monkeypatch.undo()
     assert "AMENT_PREFIX_PATH" not in os.environ
-    visual = {
-        c.entity_path for c in RrdReader(rrd).stream() if "visual_geometries" in c.entity_path
+    meshes_sent = {
+        c.entity_path
+        for c in RrdReader(rrd).stream()
+        if "visual_geometries" in c.entity_path
+        and "Asset3D:blob" in c.to_record_batch().schema.names
     }
-    assert len(visual) == 7
+    assert len(meshes_sent) == 7  # base_link and the six moving links: the mesh files read
