@@ -89,30 +89,6 @@ def send_base(stream: rerun.RecordingStream, prefix: str, model: ManipulatorMode
     )
 
 
-def send_arm(
-    stream: rerun.RecordingStream,
-    prefix: str,
-    model: ManipulatorModel,
-    ns: np.ndarray,
-    q: np.ndarray,
-    q_ref: np.ndarray,
-    trees: dict,
-) -> None:
-    """The arm and its ghost at the rows where q and q_d are finite (2D, or 3D for a URDF
-    arm: :func:`send_arm_3d` with ``trees``), over the time stamps ``ns``."""
-    import rerun as rr
-
-    finite = np.isfinite(q).all(axis=1) & np.isfinite(q_ref).all(axis=1)
-    if not finite.any():
-        return
-    if is_spatial(model):
-        send_arm_3d(stream, prefix, model, ns[finite], q[finite], q_ref[finite], trees)
-        return
-    index = [rr.TimeColumn(TIMELINE, duration=ns[finite])]
-    strips, ghost = arm_points(model, q[finite]), arm_points(model, q_ref[finite])
-    send_arm_strips(stream, prefix, index, strips, ghost, rr.LineStrips2D, 0.012 * reach(model))
-
-
 def send_arm_strips(
     stream: rerun.RecordingStream,
     prefix: str,

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from pathlib import Path
+from dataclasses import dataclass, field
+from functools import cached_property
 from types import TracebackType
 from typing import TYPE_CHECKING
 
@@ -21,67 +22,42 @@ import numpy as np
 
 from vatc.cosim.traces import arm, schema
 from vatc.cosim.traces.schema import BOUND, EVENTS, TIMELINE, V_DOT, entity, sim_time_ns
-from vatc.cosim.traces.sinks import Sinks, Streams
+from vatc.cosim.traces.sinks import Sinks
 from vatc.model import ManipulatorModel
 
 if TYPE_CHECKING:
-    import rerun.blueprint as rrb
-
     from vatc.cosim.bound import BoundTerms
     from vatc.cosim.master import CosimResult
 
 
-class Recording:
-    """A rerun recording with its sinks (:class:`~.sinks.Sinks`: an .rrd file, a spawned
-    viewer, a running viewer); nothing is opened if no sink is asked for."""
+@dataclass
+class _Sent:
+    """What a recording has sent so far, per run (prefix): the runs styled (in order: their
+    colours shift), W's carry across chunks and its terms, the URDF trees logged."""
 
-    def __init__(
-        self,
-        *,
-        rrd: str | Path | None = None,
-        spawn: bool = False,
-        connect: str | None = None,
-        blueprint: rrb.Blueprint | None = None,
-        name: str = "vatc cosim",
-        properties: dict[str, dict] | None = None,
-    ) -> None:
-        self.sinks = Sinks(rrd=rrd, spawn=spawn, connect=connect, blueprint=blueprint, name=name)
-        self._styled: list[str] = []
-        self._carry: dict[str, tuple[float, float, float, float]] = {}
-        self._terms: dict[str, BoundTerms] = {}
-        self._urdf_trees: dict = {}  # prefix -> rerun UrdfTree logged (meshes sent once)
-        for key, values in (properties or {}).items():
-            self.property(key, values)
+    styled: list[str] = field(default_factory=list)
+    carry: dict[str, tuple[float, float, float, float]] = field(default_factory=dict)
+    terms: dict[str, BoundTerms] = field(default_factory=dict)
+    urdf_trees: dict = field(default_factory=dict)  # prefix -> rerun UrdfTree (meshes once)
 
-    @property
-    def stream(self) -> Streams | None:
-        """The streams of the open recording (None once closed, or if no sink is open)."""
-        return self.sinks.stream
 
-    @property
-    def live(self) -> bool:
-        """Whether a live sink (viewer, server) takes the traces as they come."""
-        return self.sinks.live
+class Recording(Sinks):
+    """A rerun recording: its sinks (:class:`~.sinks.Sinks`: an .rrd file, a spawned viewer,
+    a running viewer; nothing is opened if none is asked for) and what is sent to them."""
 
-    def property(self, key: str, values: dict) -> None:
-        """A recording property (``/__properties/<key>``): plain values, None left out."""
-        if self.stream is None:
-            return
-        import rerun as rr
-
-        kept = {k: v for k, v in values.items() if v is not None}
-        if kept:
-            self.stream.send_property(key, rr.AnyValues(**kept))
+    @cached_property
+    def _sent(self) -> _Sent:
+        return _Sent()
 
     # -- content ---------------------------------------------------------------------------
     def style(self, prefix: str, model: ManipulatorModel, gamma_bar: float | None) -> None:
         """Static parts of one run: each series' legend, colour and width, the arm's base."""
-        if self.stream is None or prefix in self._styled:
+        if self.stream is None or prefix in self._sent.styled:
             return
         import rerun as rr
 
-        run = len(self._styled)  # runs get shifted colours and named legends (overlays)
-        self._styled.append(prefix)
+        run = len(self._sent.styled)  # runs get shifted colours and named legends (overlays)
+        self._sent.styled.append(prefix)
         tag = f"{prefix} " if prefix else ""
         for series in schema.run_series(model.n, model.description.unknown, gamma_bar):
             self.stream.log(
@@ -125,7 +101,18 @@ class Recording:
             if series.values is not None:
                 scalars(series.path(prefix), series.values(result))
         self._send_bound(prefix, result, scalars)
-        arm.send_arm(self.stream, prefix, model, ns, result.q, result.q_ref, self._urdf_trees)
+        # the arm where q and q_d are finite: in 3D (a URDF arm) or as 2D line strips
+        finite = np.isfinite(result.q).all(axis=1) & np.isfinite(result.q_ref).all(axis=1)
+        if not finite.any():
+            return
+        q, q_ref = result.q[finite], result.q_ref[finite]
+        if arm.is_spatial(model):
+            arm.send_arm_3d(self.stream, prefix, model, ns[finite], q, q_ref, self._sent.urdf_trees)
+            return
+        strips, ghost = arm.arm_points(model, q), arm.arm_points(model, q_ref)
+        index = [rr.TimeColumn(TIMELINE, duration=ns[finite])]
+        width = 0.012 * arm.reach(model)
+        arm.send_arm_strips(self.stream, prefix, index, strips, ghost, rr.LineStrips2D, width)
 
     def _send_bound(self, prefix: str, result: CosimResult, scalars: Callable) -> None:
         """W(t) of the invariance check and V̇ per step, continued across live chunks."""
@@ -133,23 +120,23 @@ class Recording:
 
         from vatc.cosim.bound import bound_terms, continue_bound
 
-        if prefix not in self._terms:
-            self._terms[prefix] = bound_terms(result.scenario)
+        if prefix not in self._sent.terms:
+            self._sent.terms[prefix] = bound_terms(result.scenario)
         time, v, lam = result.time, result.V, result.lam
-        carry = self._carry.get(prefix)
+        carry = self._sent.carry.get(prefix)
         head: list[float] = []
         if carry is None:  # the first row: W(t_0) = V(t_0), and no V̇ yet
             carry = (float(time[0]), float(v[0]), float(lam[0]), float(v[0]))
             head, time, v, lam = [float(v[0])], time[1:], v[1:], lam[1:]
         t0, w0, lam0, v0 = carry
-        w = continue_bound(self._terms[prefix], time, lam, (t0, w0, lam0))
+        w = continue_bound(self._sent.terms[prefix], time, lam, (t0, w0, lam0))
         scalars(BOUND.path(prefix), np.concatenate([head, w]))
         if len(time) == 0:
-            self._carry[prefix] = carry
+            self._sent.carry[prefix] = carry
             return
         v_dot = np.diff(np.concatenate([[v0], v])) / np.diff(np.concatenate([[t0], time]))
         scalars(V_DOT.path(prefix), v_dot, [rr.TimeColumn(TIMELINE, duration=sim_time_ns(time))])
-        self._carry[prefix] = (float(time[-1]), float(w[-1]), float(lam[-1]), float(v[-1]))
+        self._sent.carry[prefix] = (float(time[-1]), float(w[-1]), float(lam[-1]), float(v[-1]))
 
     def event(self, prefix: str, t: float, text: str, level: str = "ERROR") -> None:
         """A text-log line at sim time t (why a run stopped)."""
@@ -160,14 +147,6 @@ class Recording:
         self.stream.set_time(TIMELINE, duration=sim_time_ns(t if math.isfinite(t) else 0.0)[()])
         self.stream.log(entity(prefix, EVENTS), rr.TextLog(text, level=level))
         self.stream.reset_time()
-
-    def close(self) -> None:
-        """Close the sinks (:meth:`.sinks.Sinks.close`: the file moved into place)."""
-        self.sinks.close()
-
-    def abort(self) -> None:
-        """Drop the recording (remove the temporary .rrd)."""
-        self.sinks.abort()
 
     def __enter__(self) -> Recording:
         return self

@@ -36,9 +36,10 @@ HOST = "127.0.0.1"  # what vatc starts listens here only
 
 class Sinks:
     """The streams of one rerun recording: the .rrd file's and the live sinks' (one
-    application and recording id), so that a live server that stops reading can be given up
-    after :data:`FLUSH_TIMEOUT` without holding up the file. Nothing is opened if no sink is
-    asked for (``stream`` is None then).
+    application and recording id, opened with the recording's name and ``properties``), so
+    that a live server that stops reading can be given up after :data:`FLUSH_TIMEOUT`
+    without holding up the file. Nothing is opened if no sink is asked for (``stream`` is
+    None then).
 
     ``abandoned``: the live streams given up because their server stopped reading. They are
     never dropped (dropping or disconnecting one waits for the server without end): this
@@ -55,6 +56,7 @@ class Sinks:
         connect: str | None = None,
         blueprint: rrb.Blueprint | None = None,
         name: str = "vatc cosim",
+        properties: dict[str, dict] | None = None,
     ) -> None:
         self.rrd = None if rrd is None else Path(rrd)
         self.live = False  # set below once a live sink is there
@@ -105,6 +107,18 @@ class Sinks:
             streams.append(self._live)
         self.stream = Streams(streams)
         self.stream.send_recording_name(name)
+        for key, values in (properties or {}).items():
+            self.property(key, values)
+
+    def property(self, key: str, values: dict) -> None:
+        """A recording property (``/__properties/<key>``): plain values, None left out."""
+        if self.stream is None:
+            return
+        import rerun as rr
+
+        kept = {k: v for k, v in values.items() if v is not None}
+        if kept:
+            self.stream.send_property(key, rr.AnyValues(**kept))
 
     def close(self) -> None:
         """Close the file (footer written, moved into place), then flush the live sinks for at
