@@ -1,4 +1,4 @@
-"""The sinks of a recording: a live stream given up is never dropped (the sinks own it)."""
+"""The sinks of a recording: a live stream given up is never dropped (the recording owns it)."""
 
 from __future__ import annotations
 
@@ -18,8 +18,8 @@ class Stalled:  # stands for a rerun stream whose __del__ would wait for the ser
 rec = Recording()  # no sink opened
 stream = Stalled()
 if {abandon}:
-    rec.sinks.abandon(stream)
-    assert rec.sinks.abandoned == [stream]
+    rec.abandon(stream)
+    assert rec.abandoned == [stream]
 del rec, stream
 gc.collect()
 print("collected", flush=True)
