@@ -12,7 +12,10 @@ failed solve: IPOPT would swallow Ctrl-C and the run go on, with solver messages
 So when the signal arrives inside CasADi, the handler only records it and re-arms a short
 timer; the exception is raised at the first moment the interpreter is outside CasADi
 (vatc's own code between two calls), or at :func:`checkpoint` (called before an output is
-renamed into place). A second signal exits at once (status 128 + signal), after removing
+renamed into place). A finalizer (a ``__del__``, e.g. Dask's ``Future.__del__`` run by the
+garbage collector) is no safe point either: Python prints an exception raised there as
+"Exception ignored" and drops it, so the signal is raised in the frame the finalizer
+interrupted, as for CasADi. A second signal exits at once (status 128 + signal), after removing
 the registered temporary files (:func:`vatc.outputs.remove_temporaries`).
 """
 
@@ -64,6 +67,17 @@ def _inside_casadi(frame: FrameType | None) -> bool:
     return frame is not None and _CASADI in frame.f_code.co_filename
 
 
+def _safe_frame(frame: FrameType | None) -> FrameType | None:
+    """The frame in which raising reaches the command: ``frame`` itself, or the caller of
+    the outermost CasADi routine or finalizer on its stack (None: no such caller)."""
+    safe, walk = frame, frame
+    while walk is not None:
+        if _inside_casadi(walk) or walk.f_code.co_name == "__del__":
+            safe = walk.f_back
+        walk = walk.f_back
+    return safe
+
+
 def _on_signal(signum: int, frame: FrameType | None) -> None:
     if _state["received"] is not None:  # the second signal: no more unwinding
         from vatc.outputs import remove_temporaries
@@ -80,14 +94,12 @@ def _on_alarm(signum: int, frame: FrameType | None) -> None:
 
 
 def _raise_when_safe(frame: FrameType | None) -> None:
-    if not _inside_casadi(frame):
+    caller = _safe_frame(frame)
+    if caller is frame:
         checkpoint()
         return
-    # Inside CasADi: raise in the nearest caller outside it, at its next line (a trace hook
-    # on that frame only), and retry on a timer in case that frame never gets control back.
-    caller = frame
-    while caller is not None and _inside_casadi(caller):
-        caller = caller.f_back
+    # Inside CasADi or a finalizer: raise in the caller outside it, at its next line (a trace
+    # hook on that frame only), and retry on a timer in case that frame never gets control back.
     if caller is not None:
         previous = sys.gettrace()
 

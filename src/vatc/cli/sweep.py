@@ -4,12 +4,13 @@
 LocalCluster bound to 127.0.0.1, or on the scheduler given with ``--scheduler``; results go
 to ``--out DIR`` as Parquet parts. Exit codes: 0 every point ran (diverged points included:
 they are results); 1 some points are ``error`` rows; 2 bad input; 130 on Ctrl-C, 143 on
-SIGTERM (the finished points are written first: run again with ``--resume``).
+SIGTERM (the finished points are written first: run again with ``--resume``). Both signals
+come through :mod:`vatc.interrupts`, as for every command: raised at a safe point (never
+inside a finalizer such as Dask's ``Future.__del__``, where it would be dropped).
 """
 
 from __future__ import annotations
 
-import signal
 import sys
 import time
 from typing import Any
@@ -17,19 +18,11 @@ from typing import Any
 import click
 
 from vatc.cli.render import echo_json
-from vatc.errors import VatcInputError
+from vatc.errors import Interrupted, VatcInputError
 
 EXIT_POINT_ERRORS = 1
 EXIT_INTERRUPTED = 130
 EXIT_TERMINATED = 143
-
-
-class _Terminated(Exception):
-    """SIGTERM, raised in the main thread so the sweep flushes and shuts its cluster down."""
-
-
-def _on_sigterm(signum: int, frame: object) -> None:
-    raise _Terminated()
 
 
 class _SweepGroup(click.Group):
@@ -111,7 +104,6 @@ def run(
         require_matplotlib()
     folder = out or str(output_folder_default(sweep_spec))
     reporter = _Reporter(sweep_spec.name, False if quiet else progress, quiet=quiet)
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         summary = run_sweep(
             sweep_spec,
@@ -122,15 +114,14 @@ def run(
             dashboard=dashboard,
             progress=reporter,
         )
-    except (KeyboardInterrupt, _Terminated) as err:
+    except KeyboardInterrupt as err:  # vatc.interrupts' Interrupted, or a bare Ctrl-C
         reporter.done()
-        what = "interrupted" if isinstance(err, KeyboardInterrupt) else "terminated"
+        terminated = isinstance(err, Interrupted) and err.exit_code == EXIT_TERMINATED
+        what = "terminated" if terminated else "interrupted"
         click.echo(f"vatc: {what}; finished points are in {folder} (--resume)", err=True)
-        sys.exit(EXIT_INTERRUPTED if isinstance(err, KeyboardInterrupt) else EXIT_TERMINATED)
+        sys.exit(EXIT_TERMINATED if terminated else EXIT_INTERRUPTED)
     except OSError as err:
         raise VatcInputError("--scheduler", "a reachable Dask scheduler", str(err)) from None
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     reporter.done()
     outputs = _finish(folder, csv, plot)
     data = {
