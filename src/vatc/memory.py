@@ -104,10 +104,12 @@ def verification_bytes(n: int, l: int, samples: int, boxes: int = 200_000) -> fl
     return 8.0 * (sample_floats + box_floats)
 
 
-def require(estimate: float, field: str, what: str, remedy: str) -> None:
-    """Refuse (:class:`VatcInputError` naming ``field``) a run whose ``estimate`` (bytes)
-    exceeds :func:`limit`; ``what`` says what was asked (``"1e+10 steps"``), ``remedy``
-    how to ask for less (``"a larger --step"``)."""
+def require(estimate: float, field: str, what: str, remedy: str, source: str | None = None) -> None:
+    """Refuse (:class:`VatcInputError` naming ``source`` and ``field``) a run whose
+    ``estimate`` (bytes) exceeds :func:`limit`; ``what`` says what was asked (``"1e+10
+    steps"``), ``remedy`` how to ask for less (``"a larger --step"``); ``source``: the file
+    or option that set ``field`` (:meth:`vatc.scenarios.Scenario.source_of`), None when
+    ``field`` is an option itself."""
     cap = limit()
     if estimate <= cap:
         return
@@ -116,6 +118,7 @@ def require(estimate: float, field: str, what: str, remedy: str) -> None:
         f"a run that fits in the memory limit of {size_text(cap)} ({remedy}, or raise the "
         f"limit with vatc --max-memory SIZE)",
         f"{what} needing about {size_text(estimate)}",
+        source,
     )
 
 
@@ -125,23 +128,34 @@ def steps_text(points: float) -> str:
     return f"{steps:.3g} steps" if steps >= 1e6 else f"{steps:.0f} steps"
 
 
-def require_simulation(n: int, l: int, horizon: float, step: float, field: str = "step") -> None:
-    """Refuse a reference simulation beyond the limit (before anything is derived or held).
+def require_simulation(
+    n: int, l: int, horizon: float, step: float, field: str = "step", source: str | None = None
+) -> None:
+    """Refuse a reference simulation beyond the limit (before anything is derived or held);
+    the refusal names ``source`` (what set the step) and ``field``.
 
     The parameter vector of the closed loop has 3l + 9n + 7 entries at most (gains, Γ, λ's
     coefficients, θ̂ anchor, θ0 of model and plant, disturbance)."""
     points = grid_points(horizon, step)
     estimate = simulation_bytes(n, l, 3 * l + 9 * n + 7, points)
-    require(estimate, field, steps_text(points), "a larger step or a shorter horizon")
+    require(estimate, field, steps_text(points), "a larger step or a shorter horizon", source)
 
 
 def require_cosim(
-    n: int, l: int, horizon: float, step: float, runs: int = 1, field: str = "--step"
+    n: int,
+    l: int,
+    horizon: float,
+    step: float,
+    runs: int = 1,
+    field: str = "--step",
+    source: str | None = None,
 ) -> None:
-    """Refuse a co-simulation (``runs`` runs kept) beyond the limit, before the FMUs are built."""
+    """Refuse a co-simulation (``runs`` runs kept) beyond the limit, before the FMUs are built;
+    the refusal names ``source`` (what set the step, None for the option) and ``field``."""
     points = grid_points(horizon, step)
     what = steps_text(points) + (f" × {runs} runs" if runs > 1 else "")
-    require(cosim_bytes(n, l, points, runs), field, what, "a larger --step or a shorter horizon")
+    remedy = "a larger --step or a shorter horizon"
+    require(cosim_bytes(n, l, points, runs), field, what, remedy, source)
 
 
 def require_verification(n: int, l: int, samples: int, boxes: int = 200_000) -> None:

@@ -7,8 +7,10 @@ from __future__ import annotations
 import json
 import re
 import subprocess
+import sys
 import xml.etree.ElementTree as ET
 import zipfile
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -123,7 +125,9 @@ def test_cosim_refuses_fmus_of_another_arm(paper_fmus, tmp_path):
     exit 2, one line naming what differs, before any step."""
     args = ["cosim", "paper-literal", "--controller", str(paper_fmus.controller), "--plant",
             str(paper_fmus.plant), "--no-progress"]  # fmt: skip
-    proc = subprocess.run(["vatc", *args], capture_output=True, text=True, timeout=300,
+    # the venv's own vatc (not one from PATH: the test runs without the venv activated)
+    vatc = str(Path(sys.executable).parent / "vatc")
+    proc = subprocess.run([vatc, *args], capture_output=True, text=True, timeout=300,
                           cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 2, proc.stdout + proc.stderr
     lines = proc.stderr.strip().splitlines()

@@ -81,7 +81,8 @@ def dotted(path: Path_) -> str:
     return ".".join(str(p) for p in path)
 
 
-ENV_KEEP = ("PATH", "HOME", "LANG", "LC_ALL", "CC", "VIRTUAL_ENV")
+# PYTHONPATH: a checkout run with its sources first (a worktree beside an editable install)
+ENV_KEEP = ("PATH", "HOME", "LANG", "LC_ALL", "CC", "VIRTUAL_ENV", "PYTHONPATH")
 
 
 def vatc_env(tmpdir: Path, **extra: str) -> dict[str, str]:

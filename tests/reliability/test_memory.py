@@ -103,14 +103,25 @@ def test_the_refusal_comes_before_the_model_is_derived(monkeypatch):
         reference.simulate(sc)
 
 
-# (arguments, option named) — each refused as one line, exit 2, before any run
+# (arguments, what the line starts with after "vatc: error: ") — each refused as one line,
+# exit 2, before any run, naming the file or option that set the key, and the key
 TOO_LARGE = {
-    "cosim --step 1e-9": (["cosim", "{scenario}", "--step", "1e-9"], "--step"),
-    "simulate, tiny step in the file": (["simulate", "{tiny}"], "step"),
-    "compare, tiny step in the file": (["compare", "{tiny}"], "step"),
+    "cosim --step 1e-9": (["cosim", "{scenario}", "--step", "1e-9"], "--step: expected"),
+    "cosim, tiny step in the file": (["cosim", "{tiny}"], "{tiny}: step: expected"),
+    "cosim --set horizon=1e7": (
+        ["cosim", "{scenario}", "--set", "horizon=1e7"],
+        "--set horizon=1e7: horizon: expected",
+    ),
+    "simulate, tiny step in the file": (["simulate", "{tiny}"], "{tiny}: step: expected"),
+    "simulate --step 1e-9": (["simulate", "{scenario}", "--step", "1e-9"], "--step: step:"),
+    "compare, tiny step in the file": (["compare", "{tiny}"], "{tiny}: step: expected"),
+    "compare --horizon 1e8": (
+        ["compare", "{scenario}", "--horizon", "1e8"],
+        "--horizon: horizon: expected",
+    ),
     "verify --samples at a 100M limit": (
         ["--max-memory", "100M", "verify", "{scenario}", "--samples", "10000000"],
-        "--samples",
+        "--samples: expected",
     ),
 }
 
@@ -118,7 +129,7 @@ TOO_LARGE = {
 @pytest.mark.parametrize("case", sorted(TOO_LARGE))
 def test_too_large_runs_are_one_line(work, case):
     cwd, tmpdir = work
-    args, option = TOO_LARGE[case]
+    args, start = TOO_LARGE[case]
     scenario = short_scenario(cwd, horizon=10.0)
     tiny = cwd / "tiny.toml"
     tiny.write_text(scenario.read_text().replace("step = 0.001", "step = 1e-10"))
@@ -127,5 +138,19 @@ def test_too_large_runs_are_one_line(work, case):
     assert out.returncode == 2, out.stderr[-2000:]
     lines = error_lines(out.stderr)
     assert len(lines) == 1 and "Traceback" not in out.stderr, out.stderr[-2000:]
-    assert f": {option}: " in lines[0] or lines[0].startswith(f"vatc: error: {option}:")
+    assert lines[0].startswith("vatc: error: " + start.replace("{tiny}", str(tiny))), lines[0]
     assert "needing about" in lines[0] and "--max-memory" in lines[0], lines[0]
+
+
+def test_the_scenario_says_what_set_a_key():
+    """source_of / grid_origin: the last override of a key (or of a table above it), else
+    the file."""
+    sc = load_scenario("paper", ["gains.kp=200", ("--step", "step=0.002"), "gains.kp=3"])
+    assert sc.source_of("gains.kp") == "--set gains.kp=3"
+    assert load_scenario("paper", ["gains.kv=7"]).source_of("gains.kv.x") == "--set gains.kv=7"
+    assert sc.source_of("step") == "--step"
+    assert sc.source_of("horizon") == sc.source
+    assert sc.grid_origin() == ("step", "--step")
+    assert load_scenario("paper", ["horizon=20"]).grid_origin() == ("horizon", "--set horizon=20")
+    plain = load_scenario("paper")
+    assert plain.grid_origin() == ("step", plain.source) and plain.source

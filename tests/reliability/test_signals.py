@@ -137,9 +137,10 @@ def test_a_signal_during_a_long_phase(work, phase):
     assert sorted(p.name for p in tmpdir.iterdir()) == [], "left in TMPDIR"
     assert leftovers(cwd) == [], "temporary files beside the targets"
     if partial:  # cosim: the traces up to the signal, complete
-        assert "vatc: the traces up to then were written" in lines, lines
         data = read_csv(cwd / "out.csv")
         assert 1 < len(data["time"]) < LONG / 1e-3 + 1
+        rows = f"{len(data['time'])} rows, t = 0 to {data['time'][-1]:g} s"
+        assert f"vatc: the traces up to then were written: {rows}" in lines, lines
         assert (cwd / "out.rrd").stat().st_size > 0
         return
     assert len(lines) == 1 and lines[0].startswith("vatc: interrupted by "), lines

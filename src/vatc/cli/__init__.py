@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -51,6 +52,7 @@ class VatcGroup(click.Group):
             code = super().main(args, standalone_mode=False, **kwargs)
         except click.UsageError as err:
             where = f" (see {err.ctx.command_path} --help)" if err.ctx is not None else ""
+            where = _dash_hint(err, sys.argv[1:] if args is None else list(args)) or where
             click.echo(f"vatc: error: {one_line(err.format_message(), 600)}{where}", err=True)
             sys.exit(err.exit_code)
         except click.ClickException as err:
@@ -105,6 +107,24 @@ class VatcGroup(click.Group):
         if message:
             click.echo(message, err=True)
         ctx.exit(code)
+
+
+def _dash_hint(err: click.UsageError, args: Sequence[str]) -> str | None:
+    """For an unknown option that is a file's name (``-dash.toml`` read as ``-d``) given to
+    a command with an argument: say that the file goes after ``--``."""
+    if not isinstance(err, click.NoSuchOption) or err.ctx is None:
+        return None
+    if not any(isinstance(p, click.Argument) for p in err.ctx.command.params):
+        return None
+    name = err.option_name
+    # the token the option came from (-d of -dash.toml), if it names an existing file
+    token = next((a for a in args if a.startswith(name) and a not in ("-", "--")), name)
+    if token == name or not os.path.exists(token):
+        return None
+    return (
+        f" (a file whose name starts with '-' goes after --: "
+        f"{err.ctx.command_path} [OPTIONS] -- {one_line(token, 200)})"
+    )
 
 
 def _interrupted(signum: int) -> str:

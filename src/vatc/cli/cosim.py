@@ -1,12 +1,14 @@
 """``vatc cosim``: the controller and plant FMUs co-simulated through fmpy, traces in rerun.
 
 Exit codes: 0 ok; 1 the run stopped early (an FMU returned fmi2Discard/fmi2Error, a signal
-became non-finite, or the run diverged; the traces up to then are written); 2 bad input (one
+became non-finite, or the run diverged; the traces up to then are written, and stderr says
+how many rows: a run that stopped before its first row writes no CSV); 2 bad input (one
 line on stderr); 130 interrupted (Ctrl-C; the traces up to then are written).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import click
@@ -108,17 +110,30 @@ def cosim(
     )
     bar.done()
     result = results[""]
-    if csv_path is not None:
+    rows = len(result.time)
+    # a run that stopped before its first row writes no CSV and no summary (docs/errors.md)
+    written = [p for p in (csv_path, summary) if p is not None and rows] + ([rrd] if rrd else [])
+    if csv_path is not None and rows:
         write_csv(csv_path, result.csv_columns())
-    if len(result.time):
+    if rows:
         options.write_summary(summary, {"cosim": result.all_metrics()})
-    _report(result, as_json, csv_path, rrd, summary)
+    _report(result, as_json, csv_path, rrd, summary, written)
     if result.fault is not None:
         code = EXIT_INTERRUPTED if result.fault.status == "interrupted" else EXIT_STOPPED
         click.echo(f"vatc: cosim stopped: {result.fault}", err=True)
         if csv_path or rrd:
-            click.echo("vatc: the traces up to then were written", err=True)
+            click.echo(f"vatc: {_traces_line(rows, result.time, rrd)}", err=True)
         raise SystemExit(code)
+
+
+def _traces_line(rows: int, time: Sequence[float], rrd: str | None) -> str:
+    """What the partial traces of a stopped run hold, in one line."""
+    if not rows:
+        return "the run stopped before its first row: no CSV or summary written" + (
+            f"; {rrd} holds the run's settings and no rows" if rrd else ""
+        )
+    noun = "row" if rows == 1 else "rows"
+    return f"the traces up to then were written: {rows} {noun}, t = 0 to {time[-1]:g} s"
 
 
 def _report(
@@ -127,6 +142,7 @@ def _report(
     csv_path: str | None,
     rrd: str | None,
     summary: str | None,
+    written: Sequence[str],
 ) -> None:
     import dataclasses
 
@@ -157,9 +173,9 @@ def _report(
         controller=result.info.get("controller"),
         plant=result.info.get("plant"),
         fmu_cache=result.info.get("fmu_cache"),
-        csv=csv_path,
+        csv=csv_path if csv_path in written else None,
         rrd=rrd,
-        summary=summary,
+        summary=summary if summary in written else None,
     )
     if as_json:
         echo_json(data)
@@ -180,6 +196,5 @@ def _report(
         th = ", ".join(f"{x:.6g}" for x in run["theta_hat_final"])
         truth = ", ".join(f"{x:.6g}" for x in run["theta"])
         click.echo(f"θ̂(T) (true θ): {th} ({truth})")
-    for path in (csv_path, rrd, summary):
-        if path:
-            click.echo(f"wrote {path}")
+    for path in written:
+        click.echo(f"wrote {path}")

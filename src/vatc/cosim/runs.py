@@ -50,8 +50,13 @@ def record_runs(
         given = "--controller" if plant is None else "--plant"
         raise VatcInputError("--controller/--plant", "both FMUs or neither", f"only {given}")
     first = runs[0][1]
-    memory.require_cosim(
-        first.model.n, first.model.n_theta, first.horizon, step or first.step, len(runs)
+    memory.require_cosim(  # the option --step, else the scenario's key
+        first.model.n,
+        first.model.n_theta,
+        first.horizon,
+        step or first.step,
+        len(runs),
+        *(("--step", None) if step else first.grid_origin()),
     )
     if spawn:
         traces.require_display()  # before anything is built or run

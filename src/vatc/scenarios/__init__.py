@@ -77,9 +77,10 @@ def load_scenario(name_or_path: str | None = None, overrides: Sequence[Override]
         base = scenario_name(changed, source)
         changed["name"] = "+".join([base, *(f"{s.dotted}={_slug(s.value)}" for s in settings)])
     try:
-        return validate(changed, source)
+        scenario = validate(changed, source)
     except VatcInputError as err:
         raise blame(err, settings, source) from None
+    return scenario.replace(origins=tuple((s.dotted, s.source) for s in settings))
 
 
 def _slug(value: object) -> str:

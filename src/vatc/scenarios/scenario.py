@@ -53,6 +53,27 @@ class Scenario:
     plant: PlantDeviation = field(default_factory=PlantDeviation)
     description: str = ""
     source: str = ""
+    #: (dotted key, what set it: ``--set KEY=VALUE``, ``--step``, ...) of each override, in
+    #: the order given (the last one of a key is in force)
+    origins: tuple[tuple[str, str], ...] = ()
+
+    def source_of(self, key: str) -> str:
+        """What set ``key`` (a dotted key such as ``step``): the last override of it (or of a
+        table above it), else the file :attr:`source`; what a refusal found only when the
+        scenario runs (its memory estimate) names."""
+        for origin, source in reversed(self.origins):
+            if key == origin or key.startswith(origin + "."):
+                return source
+        return self.source
+
+    def grid_origin(self) -> tuple[str, str]:
+        """(key, what set it) that a refusal of the grid's size (horizon/step + 1 points)
+        names: the step if an override set it, else the horizon if one set that, else the
+        file's step."""
+        for key in ("step", "horizon"):
+            if self.source_of(key) != self.source:
+                return key, self.source_of(key)
+        return "step", self.source
 
     def replace(self, **changes: Any) -> Scenario:
         """A copy with some fields changed (``dataclasses.replace``)."""

@@ -231,7 +231,11 @@ def simulate(
     if not (0 < rtol < 1 and 0 < atol):
         raise VatcInputError("tolerances", "0 < rtol < 1 and atol > 0", (rtol, atol))
     memory.require_simulation(
-        scenario.model.n, scenario.model.n_theta, scenario.horizon, scenario.step
+        scenario.model.n,
+        scenario.model.n_theta,
+        scenario.horizon,
+        scenario.step,
+        *scenario.grid_origin(),
     )
     started = _time.perf_counter()
     loop = closed_loop(scenario)

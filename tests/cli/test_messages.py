@@ -1,0 +1,56 @@
+"""Issue 22: what a user reads. A file whose name starts with '-' (the line says to put it
+after --), a cosim that stops at t = 0 (stderr says how many rows the traces hold)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+from vatc.scenarios import scenario_text
+from vatc.simulation.results import read_csv
+
+VATC = str(Path(sys.executable).parent / "vatc")
+
+
+def _vatc(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([VATC, *args], cwd=cwd, capture_output=True, text=True, timeout=300)
+
+
+def test_a_file_named_like_an_option_is_read_after_double_dash(tmp_path):
+    (tmp_path / "-dash.toml").write_text(scenario_text("paper")[1], encoding="utf-8")
+    refused = _vatc(["scenario", "show", "-dash.toml"], tmp_path)
+    assert refused.returncode == 2
+    assert refused.stderr == (
+        "vatc: error: No such option '-d'. (a file whose name starts with '-' goes after --: "
+        "vatc scenario show [OPTIONS] -- -dash.toml)\n"
+    )
+    shown = _vatc(["scenario", "show", "--", "-dash.toml"], tmp_path)
+    assert shown.returncode == 0 and shown.stdout == scenario_text("paper")[1]
+    # an option that is no file keeps the plain line
+    typo = _vatc(["simulate", "-x"], tmp_path)
+    assert typo.stderr == "vatc: error: No such option '-x'. (see vatc simulate --help)\n"
+
+
+def test_a_cosim_stopped_at_t0_says_what_its_traces_hold(tmp_path):
+    """kp = 1e12: the plant's first step fails; the CSV holds the row at t = 0 and stderr
+    says so (1 row), exit 1."""
+    args = ["cosim", "--set", "gains.kp=1e12", "--csv", "run.csv", "--no-progress"]
+    proc = _vatc(args, tmp_path)
+    assert proc.returncode == 1, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert lines[0].startswith("vatc: cosim stopped: plant FMU: fmi2DoStep returned fmi2Discard")
+    assert lines[1] == "vatc: the traces up to then were written: 1 row, t = 0 to 0 s"
+    data = read_csv(tmp_path / "run.csv")
+    assert list(data["time"]) == [0.0]
+    assert "wrote run.csv" in proc.stdout
+
+
+def test_a_run_without_rows_says_no_csv_was_written():
+    from vatc.cli.cosim import _traces_line
+
+    assert _traces_line(0, [], None) == (
+        "the run stopped before its first row: no CSV or summary written"
+    )
+    assert _traces_line(0, [], "r.rrd").endswith("; r.rrd holds the run's settings and no rows")
+    assert _traces_line(3, [0.0, 0.001, 0.002], None).endswith("3 rows, t = 0 to 0.002 s")
