@@ -49,8 +49,8 @@ def test_a_cosim_stopped_at_t0_says_what_its_traces_hold(tmp_path):
 def test_a_run_without_rows_says_no_csv_was_written():
     from vatc.cli.cosim import _traces_line
 
-    assert _traces_line(0, [], None) == (
+    assert _traces_line(0, 0.0, None) == (
         "the run stopped before its first row: no CSV or summary written"
     )
-    assert _traces_line(0, [], "r.rrd").endswith("; r.rrd holds the run's settings and no rows")
-    assert _traces_line(3, [0.0, 0.001, 0.002], None).endswith("3 rows, t = 0 to 0.002 s")
+    assert _traces_line(0, 0.0, "r.rrd").endswith("; r.rrd holds the run's settings and no rows")
+    assert _traces_line(3, 0.002, None).endswith("3 rows, t = 0 to 0.002 s")

@@ -122,18 +122,21 @@ def cosim(
         code = EXIT_INTERRUPTED if result.fault.status == "interrupted" else EXIT_STOPPED
         click.echo(f"vatc: cosim stopped: {result.fault}", err=True)
         if csv_path or rrd:
-            click.echo(f"vatc: {_traces_line(rows, result.time, rrd)}", err=True)
+            click.echo(
+                f"vatc: {_traces_line(rows, float(result.time[-1]) if rows else 0.0, rrd)}",
+                err=True,
+            )
         raise SystemExit(code)
 
 
-def _traces_line(rows: int, time: Sequence[float], rrd: str | None) -> str:
+def _traces_line(rows: int, end: float, rrd: str | None) -> str:
     """What the partial traces of a stopped run hold, in one line."""
     if not rows:
         return "the run stopped before its first row: no CSV or summary written" + (
             f"; {rrd} holds the run's settings and no rows" if rrd else ""
         )
     noun = "row" if rows == 1 else "rows"
-    return f"the traces up to then were written: {rows} {noun}, t = 0 to {time[-1]:g} s"
+    return f"the traces up to then were written: {rows} {noun}, t = 0 to {end:g} s"
 
 
 def _report(
