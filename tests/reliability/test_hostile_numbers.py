@@ -5,7 +5,10 @@ the key; never OverflowError, RecursionError or ValueError from int()/float().""
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import pytest
 from hostile import base_scenarios, dotted, numeric_leaves, replaced
@@ -157,3 +160,27 @@ def test_a_50_link_file_with_an_error_is_refused_before_the_model_is_derived(mon
     # and the valid file does reach the derivation (so the check above could fail)
     with pytest.raises(AssertionError, match="derived"):
         scenario_from_mapping(_fifty_links(50), "fifty.toml")
+
+
+def test_showing_a_valid_50_link_file_derives_nothing(tmp_path):
+    """issue 22: vatc scenario show (and list) check every key but derive no model: a valid
+    50-link file is printed in well under a second (it took 31 s when loading derived it)."""
+    from vatc.scenarios import to_toml
+
+    path = tmp_path / "fifty.toml"
+    path.write_text(to_toml(_fifty_links(50)), encoding="utf-8")
+    vatc = str(Path(sys.executable).parent / "vatc")
+    start = time.perf_counter()
+    shown = subprocess.run([vatc, "scenario", "show", str(path)], capture_output=True, text=True)
+    elapsed = time.perf_counter() - start
+    assert shown.returncode == 0, shown.stderr
+    assert shown.stdout == path.read_text(encoding="utf-8")
+    assert elapsed < 5.0, elapsed  # the process start included; the show itself: < 1 s
+    assert load_scenario(str(path), derive=False).model.n == 50
+    # a key that is wrong is still refused by show
+    bad = subprocess.run(
+        [vatc, "scenario", "show", str(path), "--set", "initial.q=[0.0]"],
+        capture_output=True,
+        text=True,
+    )
+    assert bad.returncode == 2 and "initial.q: expected an array of 50" in bad.stderr, bad.stderr

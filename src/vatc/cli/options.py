@@ -119,8 +119,10 @@ def load(
     *,
     step: float | None = None,
     horizon: float | None = None,
+    derive: bool = True,
 ) -> Scenario:
-    """The scenario with ``--set``, ``--horizon`` and ``--step`` applied (in that order)."""
+    """The scenario with ``--set``, ``--horizon`` and ``--step`` applied (in that order);
+    ``derive=False`` for a command that only prints it (no symbolic model derived)."""
     from vatc.scenarios import load_scenario
 
     given: list[str | tuple[str, str]] = list(overrides)
@@ -128,4 +130,4 @@ def load(
         given.append(("--horizon", f"horizon={horizon!r}"))
     if step is not None:
         given.append(("--step", f"step={step!r}"))
-    return load_scenario(scenario, given)
+    return load_scenario(scenario, given, derive=derive)

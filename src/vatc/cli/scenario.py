@@ -23,7 +23,7 @@ def list_scenarios(as_json: bool) -> None:
     scenarios, unavailable = [], {}
     for name in shipped_names():
         try:
-            scenarios.append(load_scenario(name))
+            scenarios.append(load_scenario(name, derive=False))
         except VatcInputError as err:  # e.g. a URDF robot whose package is not installed
             unavailable[name] = str(err)
     if as_json:
@@ -58,10 +58,14 @@ def show(scenario: str | None, overrides: tuple[str, ...]) -> None:
     Shipped scenarios set no name: a copy saved as my.toml is the scenario "my", so its
     outputs (figures, recordings) do not overwrite the shipped scenario's. With --set the
     changed table is printed (as TOML written by vatc: the file's comments are not kept).
+    Every key is checked, but no model is derived (so it is quick for any arm): whether the
+    dynamics are linear in the unknown parameters (P5) is checked by the commands that run.
     """
     from vatc.scenarios import scenario_table, scenario_text, to_toml
 
-    load(scenario, overrides)  # validate first: a bad file or --set is reported, not printed
+    # validate first (a bad file or --set is reported, not printed), deriving nothing: the
+    # dynamics' linearity in θ (P5) is checked by the commands that run the scenario
+    load(scenario, overrides, derive=False)
     if not overrides:
         click.echo(scenario_text(scenario)[1], nl=False)
         return

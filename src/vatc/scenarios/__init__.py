@@ -60,7 +60,9 @@ def scenario_table(
     return source, apply_overrides(data, settings), settings
 
 
-def load_scenario(name_or_path: str | None = None, overrides: Sequence[Override] = ()) -> Scenario:
+def load_scenario(
+    name_or_path: str | None = None, overrides: Sequence[Override] = (), *, derive: bool = True
+) -> Scenario:
     """Read and validate a scenario; errors name the file and the key.
 
     ``overrides``: ``"KEY=VALUE"`` strings (``--set``; dotted TOML key whose parts may index
@@ -69,15 +71,16 @@ def load_scenario(name_or_path: str | None = None, overrides: Sequence[Override]
     option that sets one key (``--step``, ``--horizon``). An error in an overridden key names
     the option. A scenario with overrides is named ``<name>+<KEY=VALUE>...`` unless they set
     ``name``, so that its outputs do not overwrite those of the scenario it came from.
+    ``derive=False``: every check but the one that derives the model (P5; :func:`validate`).
     """
     source, changed, settings = scenario_table(name_or_path, overrides)
     if not settings:
-        return scenario_from_mapping(changed, source)
+        return scenario_from_mapping(changed, source, derive=derive)
     if not any(s.key == ("name",) for s in settings):
         base = scenario_name(changed, source)
         changed["name"] = "+".join([base, *(f"{s.dotted}={_slug(s.value)}" for s in settings)])
     try:
-        scenario = validate(changed, source)
+        scenario = validate(changed, source, derive=derive)
     except VatcInputError as err:
         raise blame(err, settings, source) from None
     return scenario.replace(origins=tuple((s.dotted, s.source) for s in settings))

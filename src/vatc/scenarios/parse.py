@@ -36,10 +36,13 @@ _TOP_KEYS = {
 _REQUIRED = ("horizon", "step", "gamma_bar", "model", "trajectory", "gains", "initial")
 
 
-def scenario_from_mapping(data: Mapping, source: str = "<scenario>") -> Scenario:
-    """Validate TOML data into a :class:`Scenario` (errors name ``source`` and the key)."""
+def scenario_from_mapping(
+    data: Mapping, source: str = "<scenario>", *, derive: bool = True
+) -> Scenario:
+    """Validate TOML data into a :class:`Scenario` (errors name ``source`` and the key);
+    ``derive``: as for :func:`validate`."""
     try:
-        return validate(data, source)
+        return validate(data, source, derive=derive)
     except VatcInputError as err:
         raise err.with_source(source) from None
 
@@ -87,21 +90,24 @@ def _table(data: Mapping, key: str, allowed: set[str]) -> Mapping:
     return table
 
 
-def validate(data: Mapping, source: str) -> Scenario:
+def validate(data: Mapping, source: str, *, derive: bool = True) -> Scenario:
     """TOML data to a :class:`Scenario`; errors name the key (the caller adds the file).
 
     Every cheap check runs before the model is derived (a 50-link file with a wrong length
-    is refused at once); a product of valid numbers beyond float range is bad input too."""
+    is refused at once); a product of valid numbers beyond float range is bad input too.
+    ``derive=False`` skips the one check that derives the model (P5: the dynamics linear in
+    the unknown θ; half a minute for 50 links): for ``vatc scenario show`` and ``list``,
+    which print a file and run nothing; every command that runs the scenario derives it."""
     shallow(data)
     try:
-        return _validate(data, source)
+        return _validate(data, source, derive)
     except OverflowError as err:
         raise VatcInputError(
             "scenario", "numbers whose products stay within float range", str(err)
         ) from None
 
 
-def _validate(data: Mapping, source: str) -> Scenario:
+def _validate(data: Mapping, source: str, derive: bool) -> Scenario:
     for key in data:
         if key not in _TOP_KEYS:
             raise VatcInputError(key, "a known key: " + ", ".join(sorted(_TOP_KEYS)), key)
@@ -146,6 +152,8 @@ def _validate(data: Mapping, source: str) -> Scenario:
             "(assumption A2)",
             round(peak_speed, 6),
         )
+    if not derive:
+        return scenario
     try:
         model_of(model)  # rejects a θ the dynamics are not linear in (P5), at load time
     except VatcInputError as err:
