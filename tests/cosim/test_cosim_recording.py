@@ -92,6 +92,34 @@ def test_s_v_dot_and_the_invariance_bound(recorded, paper):
     closed = v[0] + 0.5 * (7.0 - 10.0) ** 2 / 2.0 * 20.0 * (1.0 - np.exp(-tw))
     np.testing.assert_allclose(w, closed, rtol=1e-7)
     assert w[0] == v[0] and math.isclose(paper.theta_hat0[0], 7.0)
+    # issue 22: no constant was certified for it, and the recording says so
+    assert _properties(rrd)["run"]["bound"].startswith("μ = 0 bound V(0) + ∫ r (no constants")
+
+
+def test_the_certified_bound_only_when_asked(tmp_path, short_toml, fmus):
+    """--certified-bound: the constants certified first (a line each with --progress), the
+    recording names them; the paper's gains fail λ1, λ2 > 0, so W is the same μ = 0 bound."""
+    rrd = tmp_path / "certified.rrd"
+    res = CliRunner().invoke(
+        main,
+        ["cosim", str(short_toml), "--rrd", str(rrd), "--progress", "--certified-bound",
+         "--controller", str(fmus.controller), "--plant", str(fmus.plant)],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    lines = res.stderr.splitlines()
+    assert lines[0].startswith("vatc cosim: certifying the verification constants for the bound W")
+    assert any("certified λM{M} = 20.52" in line for line in lines), lines
+    assert _properties(rrd)["run"]["bound"] == (
+        "certified constants; λ1, λ2 > 0 fail: the μ = 0 bound V(0) + ∫ r"
+    )
+    plain = CliRunner().invoke(main, ["cosim", str(short_toml), "--rrd", str(tmp_path / "p.rrd"),
+                                      "--controller", str(fmus.controller),
+                                      "--plant", str(fmus.plant)])  # fmt: skip
+    assert plain.stderr.splitlines()[0] == (
+        "vatc cosim: the bound W in the traces is the μ = 0 bound V(0) + ∫ r, from no "
+        "certified constant (--certified-bound certifies them: minutes for a 7-joint arm)"
+    )
+    assert "certified λM" not in plain.stderr
 
 
 def test_compare_overlays_both_laws_on_the_same_axes(tmp_path, paper, fmus):

@@ -59,6 +59,13 @@ EXIT_INTERRUPTED = 130
     type=click.Path(dir_okay=False),
     help="Plant FMU to use (with --controller) instead of building one.",
 )
+@click.option(
+    "--certified-bound",
+    is_flag=True,
+    help="Draw the bound W on V in the traces from the certified constants of vatc verify "
+    "(seconds for the paper's arm, minutes and GBs for a 7-joint arm) [default: the μ = 0 "
+    "bound V(0) + ∫ r, which needs no constant].",
+)
 @options.progress_options
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def cosim(
@@ -74,6 +81,7 @@ def cosim(
     connect: str | None,
     controller: str | None,
     plant: str | None,
+    certified_bound: bool,
     progress: bool | None,
     quiet: bool,
     as_json: bool,
@@ -84,7 +92,8 @@ def cosim(
     controller, the controller's tau (direct feedthrough) to the plant, then both FMUs step
     by H (--order jacobi: both step on the values of the previous exchange). The traces
     (q, q_ref, e, tau, theta_hat and the true theta, lambda, |dq|, V of (24)) go to a CSV
-    file and/or rerun (--rrd, --spawn, --connect); a summary table ends.
+    file and/or rerun (--rrd, --spawn, --connect); a summary table ends. The traces' bound W
+    on V is the μ = 0 bound unless --certified-bound (stderr says which).
     """
     from vatc.cosim.runs import record_runs
     from vatc.outputs import output_folder
@@ -107,6 +116,9 @@ def cosim(
         step=step,
         order=order,
         progress=bar,
+        certified_bound=certified_bound,
+        note=None if quiet else lambda line: click.echo(f"vatc cosim: {line}", err=True),
+        stages=bar,
     )
     bar.done()
     result = results[""]

@@ -7,20 +7,27 @@ co-simulation, computed with the same functions (``comparison_terms``, ``compari
 from the controller's λ(t) output. When λ1 > 0 or λ2 > 0 fails, as for the paper's gains,
 the proof gives nothing and W is the μ = 0 bound V(0) + ∫ r (an observation, not a claim).
 
+Certifying the constants is the verifier's branch and bound: half a second for the paper's
+arm, minutes and gigabytes for a 7-joint arm. So the traces certify them only when asked
+(``vatc cosim --certified-bound``, :func:`choice`); otherwise W is the μ = 0 bound V(0) + ∫ r,
+which needs no constant (the same W as with certified constants wherever λ1 > 0 or λ2 > 0
+fails), and the recording's ``run`` property ``bound`` (:attr:`BoundTerms.label`) says which.
+
 W is integrated chunk by chunk (live traces): the comparison equation is first order, so
 W continued from W(t_last) over the next rows is the same trapezoid integration restarted.
 """
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from functools import cache
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from vatc.control import Trajectory
-from vatc.model import ArmDescription
+from vatc.model.spatial import Arm
 from vatc.scenarios import Scenario
 
 if TYPE_CHECKING:
@@ -29,31 +36,82 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class BoundTerms:
-    """μ(t) = min(μ1, λ(t)) (μ1 = 0 when the premises fail), r(t) = λ(t) · r_coeff."""
+    """μ(t) = min(μ1, λ(t)) (μ1 = 0 when the premises fail), r(t) = λ(t) · r_coeff;
+    ``certified``: μ1 from certified constants (else μ1 = 0, no constant computed)."""
 
     premises_hold: bool
     mu1: float
     r_coeff: float
+    certified: bool = False
+
+    @property
+    def label(self) -> str:
+        """Which W this is, for the recording and stderr."""
+        if not self.certified:
+            return "μ = 0 bound V(0) + ∫ r (no constants certified; --certified-bound)"
+        if not self.premises_hold:
+            return "certified constants; λ1, λ2 > 0 fail: the μ = 0 bound V(0) + ∫ r"
+        return "certified constants: the invariance bound of vatc verify"
 
 
-@cache
-def _constants(model: ArmDescription, trajectory: Trajectory, horizon: float) -> Constants:
-    """The certified constants of P2–P4 as ``vatc verify`` computes them (once a process)."""
+def announcement(certified: bool) -> str:
+    """The line that says, before a traced run, which W the traces will draw."""
+    if certified:
+        return (
+            "certifying the verification constants for the bound W in the traces "
+            "(seconds for two links, minutes and GBs for 7; --progress shows each)"
+        )
+    return (
+        "the bound W in the traces is the μ = 0 bound V(0) + ∫ r, from no certified "
+        "constant (--certified-bound certifies them: minutes for a 7-joint arm)"
+    )
+
+
+#: whether :func:`bound_terms` certifies the constants (set by :func:`choice`)
+_choice = {"certified": False}
+_certified: dict[tuple[Arm, Trajectory, float], Constants] = {}
+
+
+@contextlib.contextmanager
+def choice(certified: bool) -> Iterator[None]:
+    """W of the traces written in the block from certified constants (``certified``) or as
+    the μ = 0 bound (the traces call :func:`bound_terms` with the scenario alone)."""
+    before = _choice["certified"]
+    _choice["certified"] = certified
+    try:
+        yield
+    finally:
+        _choice["certified"] = before
+
+
+def certified_constants(
+    scenario: Scenario, progress: Callable[[str], None] | None = None
+) -> Constants:
+    """The certified constants of P2–P4 as ``vatc verify`` computes them (once a process);
+    ``progress`` gets a line per constant."""
     from vatc.model import model_of
     from vatc.verification.constants import compute_constants
 
-    return compute_constants(model_of(model), trajectory, horizon)
+    key = (scenario.model, scenario.trajectory, float(scenario.horizon))
+    if key not in _certified:
+        _certified[key] = compute_constants(model_of(key[0]), key[1], key[2], progress=progress)
+    return _certified[key]
 
 
 def bound_terms(scenario: Scenario) -> BoundTerms:
-    """The terms of W for ``scenario`` (the certified constants take about 0.4 s)."""
+    """The terms of W for ``scenario``: μ1 = 0 unless :func:`choice` asks for certified
+    constants (about 0.4 s for the paper's arm, minutes for a 7-joint arm)."""
     from vatc.verification.conditions import check_conditions
     from vatc.verification.invariance import comparison_terms
 
-    constants = _constants(scenario.model, scenario.trajectory, float(scenario.horizon))
+    if not _choice["certified"]:
+        # λ1 = λ2 = 0: the premises fail, μ1 = 0; r needs no constant (λM is not used)
+        return BoundTerms(*comparison_terms(scenario, 0.0, 0.0, 1.0))
+    constants = certified_constants(scenario)
     conditions = check_conditions(scenario, constants)
     lam1, lam2 = conditions["lambda1"].lhs, conditions["lambda2"].lhs
-    return BoundTerms(*comparison_terms(scenario, lam1, lam2, constants.lambda_M.upper))
+    terms = comparison_terms(scenario, lam1, lam2, constants.lambda_M.upper)
+    return BoundTerms(*terms, certified=True)
 
 
 def continue_bound(

@@ -14,7 +14,7 @@ from typing import Any
 
 from vatc import memory
 from vatc.control import LambdaSchedule
-from vatc.cosim import traces
+from vatc.cosim import bound, traces
 from vatc.cosim.master import GAUSS_SEIDEL, CosimResult, Master, scenario_parameters
 from vatc.errors import VatcInputError
 from vatc.scenarios import Scenario
@@ -35,6 +35,9 @@ def record_runs(
     order: str = GAUSS_SEIDEL,
     progress: Callable[[float, float], None] | None = None,
     command: str = "vatc cosim",
+    certified_bound: bool = False,
+    note: Callable[[str], None] | None = None,
+    stages: Callable[[str], None] | None = None,
 ) -> dict[str, CosimResult]:
     """Co-simulate each (label, scenario) of ``runs``; traces to the sinks asked for.
 
@@ -45,6 +48,10 @@ def record_runs(
     early (FMU fault, non-finite signal, divergence, Ctrl-C) keeps its traces; Ctrl-C skips
     the remaining runs. The recording is named ``<command> <scenario>`` and carries the
     scenario, the runs' settings and their metrics as properties (:mod:`vatc.cosim.traces`).
+    The traces' bound W (:mod:`vatc.cosim.bound`) is the μ = 0 bound unless
+    ``certified_bound``: then the verification constants are certified first (minutes for a
+    7-joint arm), with a line per constant to ``stages``; ``note`` gets one line saying
+    which W it is once the options are checked, and so does the ``run`` property ``bound``.
     """
     if (controller is None) != (plant is None):
         given = "--controller" if plant is None else "--plant"
@@ -60,12 +67,22 @@ def record_runs(
     )
     if spawn:
         traces.require_display()  # before anything is built or run
+    sinks = bool(rrd or spawn or connect)
+    if sinks and note is not None:
+        note(bound.announcement(certified_bound))
     results: dict[str, CosimResult] = {}
     cache = None
     if controller is None:
         controller, plant, cache = _fmus_of(first)
     assert controller is not None and plant is not None  # both given, or both from the cache
     masters = []
+    label = None  # which W the traces hold
+    if sinks:
+        if certified_bound:  # before any run: the certification is the long part
+            for _, scenario in runs:  # once per arm and reference (cached)
+                bound.certified_constants(scenario, progress=stages)
+        with bound.choice(certified_bound):
+            label = bound.bound_terms(first).label
     try:
         # Load (and so check) every FMU before the recording is opened or anything runs.
         for _, scenario in runs:
@@ -83,9 +100,9 @@ def record_runs(
             connect=connect,
             blueprint=bp,
             name=f"{command} {first.name}",
-            properties=_properties(runs, masters[0]),
+            properties=_properties(runs, masters[0], label),
         )
-        with recording as rec:
+        with bound.choice(certified_bound), recording as rec:
             for (label, scenario), master in zip(runs, masters, strict=True):
                 result = _run_one(rec, label, scenario, master, progress)
                 results[label] = result
@@ -110,8 +127,10 @@ def _tagged(per_run: dict[str, dict]) -> dict:
     }
 
 
-def _properties(runs: Sequence[tuple[str, Scenario]], master: Master) -> dict[str, dict]:
-    """The recording's ``scenario`` and ``run`` properties."""
+def _properties(
+    runs: Sequence[tuple[str, Scenario]], master: Master, bound_label: str | None
+) -> dict[str, dict]:
+    """The recording's ``scenario`` and ``run`` properties (``bound``: which W, if traced)."""
     from vatc.scenarios import scenario_text
 
     sc = runs[0][1]
@@ -130,6 +149,8 @@ def _properties(runs: Sequence[tuple[str, Scenario]], master: Master) -> dict[st
         "gamma_bar": sc.gamma_bar,
         **_tagged({label: {"law": s.lambda_schedule.describe()} for label, s in runs}),
     }
+    if bound_label is not None:
+        run["bound"] = bound_label
     return {"scenario": {"name": sc.name, "source": sc.source, "toml": toml}, "run": run}
 
 
