@@ -54,3 +54,19 @@ def test_a_run_without_rows_says_no_csv_was_written():
     )
     assert _traces_line(0, 0.0, "r.rrd").endswith("; r.rrd holds the run's settings and no rows")
     assert _traces_line(3, 0.002, None).endswith("3 rows, t = 0 to 0.002 s")
+
+
+def test_a_counter_is_a_line_after_a_quiet_spell_when_not_on_a_terminal(capsys):
+    """--progress into a pipe: a branch and bound's live counter is printed as a line once
+    nothing was printed for QUIET_FOR seconds (it was never shown: a silent minute)."""
+    from vatc.cli.render import Progress
+
+    bar = Progress(True, "vatc verify")
+    assert not bar.tty
+    bar("cg: 10 boxes, 4 alive, bound 2, attained 1")  # right after the start: not yet
+    assert capsys.readouterr().err == ""
+    bar.QUIET_FOR = 0.0  # as if the quiet spell had passed
+    bar("cg: 20 boxes, 3 alive, bound 1.5, attained 1")
+    assert capsys.readouterr().err == "vatc verify: cg: 20 boxes, 3 alive, bound 1.5, attained 1\n"
+    Progress(False, "vatc verify")("cg: 30 boxes, 1 alive, bound 1, attained 1")
+    assert capsys.readouterr().err == ""  # --no-progress / -q: nothing

@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import click
 
-from vatc.cli.options import load, progress_options, progress_reporter, scenario_argument
+from vatc.cli.options import (
+    LARGE_ARM,
+    load,
+    progress_options,
+    progress_reporter,
+    scenario_argument,
+)
 from vatc.cli.render import echo_json
 
 
@@ -65,6 +71,9 @@ def build(
     sc = load(scenario, overrides)
     versions = ("2", "3") if fmi == "both" else (fmi,)
     bar = progress_reporter(progress, quiet, "vatc fmu build")
+    if sc.model.n >= LARGE_ARM:  # the C of a large arm takes minutes to generate and compile
+        count = 2 * len(versions)
+        bar(f"generating and compiling {count} FMUs of {sc.model.n} joints (minutes for 50)")
     built = build_fmus_detailed(
         sc, output_dir("--out", out_dir), model_identifier, versions, progress=bar
     )

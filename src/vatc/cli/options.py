@@ -113,6 +113,11 @@ def progress_reporter(progress: bool | None, quiet: bool, label: str) -> Progres
     return Progress(False if quiet else progress, label)
 
 
+#: arms from this many joints take seconds to minutes to derive (10: 2 s, 20: 12 s, 50: 31 s
+#: idle): their loading says so (a stage line), smaller ones load in well under a second
+LARGE_ARM = 8
+
+
 def load(
     scenario: str | None,
     overrides: Sequence[str] = (),
@@ -122,7 +127,11 @@ def load(
     derive: bool = True,
 ) -> Scenario:
     """The scenario with ``--set``, ``--horizon`` and ``--step`` applied (in that order);
-    ``derive=False`` for a command that only prints it (no symbolic model derived)."""
+    ``derive=False`` for a command that only prints it (no symbolic model derived).
+
+    A large arm (:data:`LARGE_ARM` joints or more) is checked without its model first, then
+    its model is derived between two stage lines of the running command's progress reporter
+    (``--progress``/``-q`` of the command; a terminal by default)."""
     from vatc.scenarios import load_scenario
 
     given: list[str | tuple[str, str]] = list(overrides)
@@ -130,4 +139,25 @@ def load(
         given.append(("--horizon", f"horizon={horizon!r}"))
     if step is not None:
         given.append(("--step", f"step={step!r}"))
-    return load_scenario(scenario, given, derive=derive)
+    checked = load_scenario(scenario, given, derive=False)
+    if not derive:
+        return checked
+    n = checked.model.n
+    if n < LARGE_ARM:
+        return load_scenario(scenario, given)
+    import time
+
+    bar = _command_reporter()
+    bar(f"deriving the symbolic model of {n} joints (about half a minute for 50)")
+    start = time.perf_counter()
+    loaded = load_scenario(scenario, given)
+    bar(f"model of {n} joints derived, {time.perf_counter() - start:.1f} s")
+    return loaded
+
+
+def _command_reporter() -> Progress:
+    """The progress reporter of the command that is running, from its own options."""
+    ctx = click.get_current_context(silent=True)
+    params = ctx.params if ctx is not None else {}
+    label = ctx.command_path if ctx is not None else "vatc"
+    return progress_reporter(params.get("progress"), bool(params.get("quiet")), label)

@@ -124,16 +124,20 @@ class Progress:
 
     ``enabled=None`` means: only when stderr is a terminal (``--progress/--no-progress``
     override it). Call it with ``(t, horizon)`` for a run's percentage, or with a message for
-    a stage line; messages containing ``"boxes,"`` are live counters, shown on a terminal
-    only, overwritten in place.
+    a stage line; messages containing ``"boxes,"`` are live counters, overwritten in place on
+    a terminal; elsewhere (``--progress`` into a file or pipe) one is printed as a line when
+    nothing was for :data:`QUIET_FOR` seconds, so a long search is never silent.
     """
+
+    #: s without a line after which a live counter is printed as one (not on a terminal)
+    QUIET_FOR = 10.0
 
     def __init__(self, enabled: bool | None, label: str) -> None:
         self.tty = sys.stderr.isatty()
         self.enabled = self.tty if enabled is None else enabled
         self.label = label
         self._percent = -1
-        self._last = 0.0
+        self._last = time.monotonic()  # the last line written (a counter waits from here)
         self._live = False
 
     def __call__(self, t: float | str, horizon: float | None = None) -> None:
@@ -149,15 +153,20 @@ class Progress:
             click.echo(f"\r{self.label}: t = {t:7.3f} s ({percent:3d}%)", err=True, nl=False)
 
     def _message(self, message: str) -> None:
+        now = time.monotonic()
         if "boxes," in message:
-            now = time.monotonic()
             if self.tty and now - self._last > 0.1:
                 self._last = now
                 sys.stderr.write("\r\033[K" + message[:120])
                 sys.stderr.flush()
                 self._live = True
+            elif not self.tty and now - self._last > self.QUIET_FOR:
+                self._last = now
+                sys.stderr.write(f"{self.label}: {message}\n")
+                sys.stderr.flush()
             return
         self._clear()
+        self._last = now
         sys.stderr.write(f"{self.label}: {message}\n")
         sys.stderr.flush()
 
