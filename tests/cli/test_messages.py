@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from vatc.scenarios import scenario_text
 from vatc.simulation.results import read_csv
 
@@ -70,3 +72,46 @@ def test_a_counter_is_a_line_after_a_quiet_spell_when_not_on_a_terminal(capsys):
     assert capsys.readouterr().err == "vatc verify: cg: 20 boxes, 3 alive, bound 1.5, attained 1\n"
     Progress(False, "vatc verify")("cg: 30 boxes, 1 alive, bound 1, attained 1")
     assert capsys.readouterr().err == ""  # --no-progress / -q: nothing
+
+
+def _planar(tmp_path: Path, n: int) -> Path:
+    """An n-link planar arm (the paper's with n short links, a set point)."""
+    import tomllib
+
+    from vatc.scenarios import to_toml
+
+    data = tomllib.loads(scenario_text("paper")[1])
+    data["model"]["links"] = [{"m": 1.0, "l": 0.1, "lc": 0.1}] * n
+    data["trajectory"] = {"kind": "setpoint", "q": [0.0] * n}
+    data["initial"] = {"q": [0.0] * n, "dq": [0.0] * n, "theta_hat": [7.0]}
+    path = tmp_path / f"arm{n}.toml"
+    path.write_text(to_toml(data), encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize(("progress", "quiet", "lines"), [(True, False, 2), (None, False, 0),
+                                                         (True, True, 0)])  # fmt: skip
+def test_a_large_arm_is_derived_between_two_stage_lines(tmp_path, capsys, progress, quiet, lines):
+    """options.load of a command: the derivation of a large arm (LARGE_ARM joints) is
+    announced and timed with the command's --progress/-q (not a terminal: off by default)."""
+    import click
+
+    from vatc.cli import options
+
+    path = _planar(tmp_path, options.LARGE_ARM)
+    with click.Context(click.Command("verify"), info_name="vatc verify") as ctx:
+        ctx.params = {"progress": progress, "quiet": quiet}
+        sc = options.load(str(path))
+    assert sc.model.n == options.LARGE_ARM
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == lines, err
+    if lines:
+        assert err[0] == (
+            f"vatc verify: deriving the symbolic model of {options.LARGE_ARM} joints "
+            "(about half a minute for 50)"
+        )
+        assert err[1].startswith(f"vatc verify: model of {options.LARGE_ARM} joints derived, ")
+    with click.Context(click.Command("verify"), info_name="vatc verify") as ctx:
+        ctx.params = {"progress": True, "quiet": False}
+        options.load(str(_planar(tmp_path, options.LARGE_ARM - 1)))
+    assert capsys.readouterr().err == ""  # a smaller arm loads at once: no line
