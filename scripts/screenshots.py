@@ -64,11 +64,9 @@ class Case:
 CASES = {
     "cosim": Case("cosim", ("cosim", "paper", "--rrd", "{rrd}")),
     "compare": Case("compare", ("compare", "paper", "--cosim", "--rrd", "{rrd}")),
-    # the warning icon at the top right of the 3D view's panel ("Show 5 reports"), then the
-    # toggle of the selection panel (hidden by the blueprint) where the reports are listed
-    "panda": Case(
-        "panda", ("cosim", "panda", "--rrd", "{rrd}"), clicks=((0.3417, 0.0507), (0.9665, 0.018))
-    ),
+    # the warning icon at the top right of the 3D view's panel: "Show 5 reports", and the
+    # reports themselves once clicked
+    "panda": Case("panda", ("cosim", "panda", "--rrd", "{rrd}"), clicks=((0.3417, 0.0507),)),
 }
 
 
@@ -170,13 +168,11 @@ def shoot(case: Case, rrd: Path, out: Path, timeout: float) -> list[Path]:
                 for k, (x, y) in enumerate(case.clicks, start=1):
                     page.mouse.move(x * VIEWPORT["width"], y * VIEWPORT["height"])
                     for action in ("hover", "click"):
-                        if action == "click":  # press and release in separate frames (egui)
+                        if action == "click":
                             page.mouse.down()
-                            page.wait_for_timeout(300)
                             page.mouse.up()
-                        page.wait_for_timeout(1500)  # the tooltip's own delay, then drawn
                         path = out / f"{case.name}-viewer-{action}{k}.png"
-                        page.screenshot(path=str(path))
+                        path.write_bytes(settled(page, timeout))  # the tooltip or popup drawn
                         written.append(path)
             finally:
                 browser.close()
