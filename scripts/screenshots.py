@@ -22,8 +22,9 @@ Each case: ``vatc ... --rrd FILE.rrd`` records the run; ``rerun --serve-web --bi
 takes 30-60 s of WebAssembly start-up in software rendering: the script waits until the
 page's loading text is gone and two screenshots in a row agree (the recording loaded and
 drawn), up to ``--timeout``. Then it saves ``<name>-viewer.png`` and, where a case names
-points to click (the Panda's warning icon), a screenshot with the mouse over each point
-(``-hover<k>.png``) and one after clicking it (``-click<k>.png``), in turn.
+points to click (the Panda's warning icon, ``reports``), a screenshot with the mouse over
+each (``<name>-viewer-<point>-hover.png``) and one after clicking it
+(``<name>-viewer-<point>.png``), in turn.
 The server (and its own ``rerun_cli/rerun`` process, which keeps a core busy after the page
 closes) is stopped after each case; the cases run one at a time (the software renderer
 takes a core).
@@ -53,12 +54,12 @@ POLL = 2.0  # s between two screenshots compared for "drawn and settled"
 
 @dataclass(frozen=True)
 class Case:
-    """One recording: the vatc arguments that write it (``{rrd}`` is its path), and points
-    (fractions of the viewport) to hover, then click, with a screenshot after each."""
+    """One recording: the vatc arguments that write it (``{rrd}`` is its path), and named
+    points (fractions of the viewport) to hover, then click, with a screenshot after each."""
 
     name: str
     args: tuple[str, ...]
-    clicks: tuple[tuple[float, float], ...] = field(default=())
+    clicks: tuple[tuple[str, float, float], ...] = field(default=())
 
 
 CASES = {
@@ -66,7 +67,9 @@ CASES = {
     "compare": Case("compare", ("compare", "paper", "--cosim", "--rrd", "{rrd}")),
     # the warning icon at the top right of the 3D view's panel: "Show 5 reports", and the
     # reports themselves once clicked
-    "panda": Case("panda", ("cosim", "panda", "--rrd", "{rrd}"), clicks=((0.3417, 0.0507),)),
+    "panda": Case(
+        "panda", ("cosim", "panda", "--rrd", "{rrd}"), clicks=(("reports", 0.3417, 0.0507),)
+    ),
 }
 
 
@@ -165,13 +168,13 @@ def shoot(case: Case, rrd: Path, out: Path, timeout: float) -> list[Path]:
                 path = out / f"{case.name}-viewer.png"
                 path.write_bytes(shot)
                 written.append(path)
-                for k, (x, y) in enumerate(case.clicks, start=1):
+                for label, x, y in case.clicks:
                     page.mouse.move(x * VIEWPORT["width"], y * VIEWPORT["height"])
-                    for action in ("hover", "click"):
-                        if action == "click":
+                    for suffix in ("-hover", ""):
+                        if not suffix:
                             page.mouse.down()
                             page.mouse.up()
-                        path = out / f"{case.name}-viewer-{action}{k}.png"
+                        path = out / f"{case.name}-viewer-{label}{suffix}.png"
                         path.write_bytes(settled(page, timeout))  # the tooltip or popup drawn
                         written.append(path)
             finally:
