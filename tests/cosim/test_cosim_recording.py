@@ -117,7 +117,7 @@ def test_the_certified_bound_only_when_asked(tmp_path, short_toml, fmus):
                                       "--plant", str(fmus.plant)])  # fmt: skip
     assert plain.stderr.splitlines()[0] == (
         "vatc cosim: the bound W in the traces is the μ = 0 bound V(0) + ∫ r, from no "
-        "certified constant (--certified-bound certifies them: minutes for a 7-joint arm)"
+        "certified constant (vatc cosim --certified-bound certifies them: minutes for 7 joints)"
     )
     assert "certified λM" not in plain.stderr
 

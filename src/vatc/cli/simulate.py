@@ -373,6 +373,7 @@ def _compare_cosim(
         connect=None,
         order=order,
         progress=progress_reporter(progress, quiet, f"{sc.name} cosim"),
+        note=None if quiet else lambda line: click.echo(f"vatc compare: {line}", err=True),
     )
     laws = {VARIANT: sc.lambda_schedule, TRADITIONAL: LambdaSchedule.none()}
     metrics = {

@@ -63,7 +63,7 @@ def announcement(certified: bool) -> str:
         )
     return (
         "the bound W in the traces is the μ = 0 bound V(0) + ∫ r, from no certified "
-        "constant (--certified-bound certifies them: minutes for a 7-joint arm)"
+        "constant (vatc cosim --certified-bound certifies them: minutes for 7 joints)"
     )
 
 
