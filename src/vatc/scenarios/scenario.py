@@ -54,8 +54,9 @@ class Scenario:
     description: str = ""
     source: str = ""
     #: (dotted key, what set it: ``--set KEY=VALUE``, ``--step``, ...) of each override, in
-    #: the order given (the last one of a key is in force)
-    origins: tuple[tuple[str, str], ...] = ()
+    #: the order given (the last one of a key is in force); where the values came from, not
+    #: a value: two scenarios that differ only here are equal
+    origins: tuple[tuple[str, str], ...] = field(default=(), compare=False)
 
     def source_of(self, key: str) -> str:
         """What set ``key`` (a dotted key such as ``step``): the last override of it (or of a
