@@ -107,17 +107,17 @@ def test_the_certified_bound_only_when_asked(tmp_path, short_toml, fmus):
     )  # fmt: skip
     assert res.exit_code == 0, res.output
     lines = res.stderr.splitlines()
-    assert lines[0].startswith("vatc cosim: certifying the verification constants for the bound W")
+    assert "certifying the verification constants for the bound W" in lines[0], lines
     assert any("certified λM{M} = 20.52" in line for line in lines), lines
     assert _properties(rrd)["run"]["bound"] == (
         "certified constants; λ1, λ2 > 0 fail: the μ = 0 bound V(0) + ∫ r"
     )
     plain = CliRunner().invoke(main, ["cosim", str(short_toml), "--rrd", str(tmp_path / "p.rrd"),
                                       "--controller", str(fmus.controller),
-                                      "--plant", str(fmus.plant)])  # fmt: skip
-    assert plain.stderr.splitlines()[0] == (
-        "vatc cosim: the bound W in the traces is the μ = 0 bound V(0) + ∫ r, from no "
-        "certified constant (vatc cosim --certified-bound certifies them: minutes for 7 joints)"
+                                      "--plant", str(fmus.plant), "--progress"])  # fmt: skip
+    assert plain.stderr.splitlines()[0].endswith(
+        ": the bound W in the traces is the μ = 0 bound V(0) + ∫ r, from no certified "
+        "constant (vatc cosim --certified-bound certifies them: minutes for 7 joints)"
     )
     assert "certified λM" not in plain.stderr
 

@@ -93,7 +93,7 @@ def cosim(
     by H (--order jacobi: both step on the values of the previous exchange). The traces
     (q, q_ref, e, tau, theta_hat and the true theta, lambda, |dq|, V of (24)) go to a CSV
     file and/or rerun (--rrd, --spawn, --connect); a summary table ends. The traces' bound W
-    on V is the μ = 0 bound unless --certified-bound (stderr says which).
+    on V is the μ = 0 bound unless --certified-bound (a stage line says which).
     """
     from vatc.cosim.runs import record_runs
     from vatc.outputs import output_folder
@@ -117,7 +117,7 @@ def cosim(
         order=order,
         progress=bar,
         certified_bound=certified_bound,
-        note=None if quiet else lambda line: click.echo(f"vatc cosim: {line}", err=True),
+        note=bar,  # a stage line: on a terminal or with --progress, as the others
         stages=bar,
     )
     bar.done()

@@ -366,14 +366,9 @@ def _compare_cosim(
     from vatc.control import LambdaSchedule
     from vatc.cosim.runs import TRADITIONAL, VARIANT, compare_cosim
 
+    bar = progress_reporter(progress, quiet, f"{sc.name} cosim")
     report = compare_cosim(
-        sc,
-        rrd=rrd,
-        spawn=False,
-        connect=None,
-        order=order,
-        progress=progress_reporter(progress, quiet, f"{sc.name} cosim"),
-        note=None if quiet else lambda line: click.echo(f"vatc compare: {line}", err=True),
+        sc, rrd=rrd, spawn=False, connect=None, order=order, progress=bar, note=bar
     )
     laws = {VARIANT: sc.lambda_schedule, TRADITIONAL: LambdaSchedule.none()}
     metrics = {
