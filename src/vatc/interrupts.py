@@ -15,8 +15,9 @@ timer; the exception is raised at the first moment the interpreter is outside Ca
 renamed into place). A finalizer (a ``__del__``, e.g. Dask's ``Future.__del__`` run by the
 garbage collector) is no safe point either: Python prints an exception raised there as
 "Exception ignored" and drops it, so the signal is raised in the frame the finalizer
-interrupted, as for CasADi. A second signal exits at once (status 128 + signal), after removing
-the registered temporary files (:func:`vatc.outputs.remove_temporaries`).
+interrupted, as for CasADi. A second signal exits at once (status 128 + signal), after
+running the clean-ups registered with :func:`on_hard_exit` (:mod:`vatc.outputs` registers
+the removal of its temporary files, :func:`vatc.outputs.remove_temporaries`).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import contextlib
 import os
 import signal
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from types import FrameType
 
 from vatc.errors import Interrupted
@@ -36,6 +37,15 @@ RETRY = 0.02
 _CASADI = f"{os.sep}casadi{os.sep}"
 
 _state: dict[str, int | bool | None] = {"received": None, "raised": False}
+#: run on the second signal before the hard exit (registered by modules above this one, so
+#: that this module imports none of them)
+_HARD_EXIT: list[Callable[[], None]] = []
+
+
+def on_hard_exit(cleanup: Callable[[], None]) -> None:
+    """Run ``cleanup`` (once per registration) when a second signal exits at once."""
+    if cleanup not in _HARD_EXIT:
+        _HARD_EXIT.append(cleanup)
 
 
 def received() -> int | None:
@@ -80,9 +90,8 @@ def _safe_frame(frame: FrameType | None) -> FrameType | None:
 
 def _on_signal(signum: int, frame: FrameType | None) -> None:
     if _state["received"] is not None:  # the second signal: no more unwinding
-        from vatc.outputs import remove_temporaries
-
-        remove_temporaries()
+        for cleanup in _HARD_EXIT:
+            cleanup()
         os._exit(128 + signum)
     _state["received"] = signum
     _raise_when_safe(frame)

@@ -14,7 +14,7 @@ import json
 import xml.etree.ElementTree as ET
 
 from vatc import __version__
-from vatc.control.schedules import KINDS as LAMBDA_KINDS
+from vatc.control.schedules import KIND_CODES as LAMBDA_KIND_CODES
 from vatc.fmu_build.variables import (
     LAMBDA_KIND_TYPE,
     UNITS,
@@ -123,8 +123,8 @@ def _units_types_categories(root: ET.Element, spec: FmuSpec, enumeration: tuple)
         enum = _sub(_sub(root, "TypeDefinitions"), enumeration[0], name=LAMBDA_KIND_TYPE)
         if enumeration[1]:
             enum = _sub(enum, enumeration[1])
-        for i, kind in enumerate(LAMBDA_KINDS, start=1):
-            _sub(enum, "Item", name=kind, value=str(i))
+        for kind, code in LAMBDA_KIND_CODES.items():
+            _sub(enum, "Item", name=kind, value=str(code))
     categories = _sub(root, "LogCategories")
     for name, text in LOG_CATEGORIES:
         _sub(categories, "Category", name=name, description=text)
@@ -135,6 +135,18 @@ def _units_types_categories(root: ET.Element, spec: FmuSpec, enumeration: tuple)
 def _built_from(parent: ET.Element, spec: FmuSpec) -> None:
     node = _sub(parent, "BuiltFrom", format="json")
     node.text = json.dumps(spec.built_from, sort_keys=True)
+
+
+def _initial_dependencies(spec: FmuSpec, output: str) -> list[str]:
+    """What ``output`` depends on in Initialization Mode: the inputs of its Outputs entry and
+    the parameters (the knowns there are the inputs and the variables with initial = exact).
+    Every parameter is listed (a superset is allowed: an unlisted known is one it does not
+    depend on); what matters is that no other input is, so that an importer sees no
+    algebraic loop through the plant's τ at t = 0. Without the attribute FMI means "depends
+    on every known", τ included."""
+    return spec.dependencies.get(output, []) + [
+        v.name for v in spec.variables if v.causality == "parameter"
+    ]
 
 
 def _text(root: ET.Element) -> str:
@@ -164,7 +176,9 @@ def model_description_xml(spec: FmuSpec, guid: str, source_files: list[str]) -> 
         _sub(block, "Unknown", index=str(index[v.name]), dependencies=deps)
     block = _sub(structure, "InitialUnknowns")
     for v in outputs:
-        _sub(block, "Unknown", index=str(index[v.name]))
+        known = sorted(index[d] for d in _initial_dependencies(spec, v.name))
+        deps = " ".join(map(str, known))
+        _sub(block, "Unknown", index=str(index[v.name]), dependencies=deps)
     return _text(root)
 
 
@@ -208,7 +222,9 @@ def model_description_xml3(spec: FmuSpec, token: str) -> str:
         _sub(structure, "Output", valueReference=str(f.value_reference),
              dependencies=" ".join(map(str, deps)))  # fmt: skip
     for f in outputs:
-        _sub(structure, "InitialUnknown", valueReference=str(f.value_reference))
+        deps = sorted({vr_of[d] for e in f.elements for d in _initial_dependencies(spec, e.name)})
+        _sub(structure, "InitialUnknown", valueReference=str(f.value_reference),
+             dependencies=" ".join(map(str, deps)))  # fmt: skip
     if spec.built_from:
         _built_from(_sub(_sub(root, "Annotations"), "Annotation", type=TOOL), spec)
     return _text(root)

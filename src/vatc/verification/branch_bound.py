@@ -26,6 +26,7 @@ import casadi as ca
 import numpy as np
 
 from vatc.interrupts import checkpoint
+from vatc.verification.constant_table import DEFAULT_BOXES
 from vatc.verification.intervals import IntervalFunction, point
 
 RTOL = 1e-3  # default relative tolerance of the branch and bound
@@ -130,6 +131,8 @@ class Search:
     argmax: np.ndarray  # centre of the box with the best target
     boxes: int
     converged: bool
+    #: (lower, upper) corners of the alive box with the largest bound (None if none is left)
+    top_box: tuple[np.ndarray, np.ndarray] | None = None
 
 
 Enclose = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
@@ -141,7 +144,7 @@ def search(
     *,
     rtol: float,
     atol: float = ATOL,
-    budget: int = 200_000,
+    budget: int = DEFAULT_BOXES["exact"],
     deadline: float | None = None,
     batch: int = 4096,
     progress: Callable[[str], None] | None = None,
@@ -203,6 +206,7 @@ def search(
                 f"bound {float(np.max(ub)):.6g}, attained {max(best, best_proven):.6g}"
             )
     top = float(np.max(ub)) if ub.size else best_proven
+    j = int(np.argmax(ub)) if ub.size else -1
     return Search(
         upper=max(top, best_proven),
         proven=best_proven,
@@ -210,6 +214,7 @@ def search(
         argmax=argmax,
         boxes=evaluated,
         converged=converged,
+        top_box=(lo[:, j].copy(), hi[:, j].copy()) if j >= 0 else None,
     )
 
 

@@ -1,0 +1,60 @@
+"""The blocks of the ``vatc verify`` report: a heading, a paragraph, a table.
+
+Each renders itself as text (the terminal) and as Markdown (``--report``), so both say the
+same thing; :mod:`.report` and :mod:`.certificate_report` build their sections from them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from vatc.text import text_table
+
+
+@dataclass(frozen=True)
+class Heading:
+    """A section heading (``level`` 1: the report's title)."""
+
+    text: str
+    level: int = 2
+
+    def text_lines(self) -> list[str]:
+        return ["", self.text]
+
+    def markdown_lines(self) -> list[str]:
+        return ["", "#" * self.level + " " + self.text, ""]
+
+
+@dataclass(frozen=True)
+class Paragraph:
+    """A line of prose (one paragraph in Markdown)."""
+
+    text: str
+
+    def text_lines(self) -> list[str]:
+        return [self.text]
+
+    def markdown_lines(self) -> list[str]:
+        return [self.text, ""]
+
+
+@dataclass(frozen=True)
+class Table:
+    """A table of cells already formatted as text."""
+
+    header: Sequence[str]
+    rows: Sequence[Sequence[str]]
+
+    def text_lines(self) -> list[str]:
+        return text_table(self.header, self.rows, indent="  ")
+
+    def markdown_lines(self) -> list[str]:
+        header = [h or " " for h in self.header]
+        lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+        for r in self.rows:
+            lines.append("| " + " | ".join(str(x).replace("|", "\\|") for x in r) + " |")
+        return [*lines, ""]
+
+
+Block = Heading | Paragraph | Table
