@@ -35,9 +35,10 @@ def test_a_file_named_like_an_option_is_read_after_double_dash(tmp_path):
 
 
 def test_a_cosim_stopped_at_t0_says_what_its_traces_hold(tmp_path):
-    """kp = 1e12: the plant's first step fails; the CSV holds the row at t = 0 and stderr
-    says so (1 row), exit 1."""
-    args = ["cosim", "--set", "gains.kp=1e12", "--csv", "run.csv", "--no-progress"]
+    """kp = 1e11: the plant's first step fails, the CSV holds the row at t = 0 and stderr
+    says so (1 row); kp = 1e12: the controller refuses its first output (|τ| ≥ 1e12), no
+    row at all, so no CSV and no summary are written and stderr says so. Exit 1 both."""
+    args = ["cosim", "--set", "gains.kp=1e11", "--csv", "run.csv", "--no-progress"]
     proc = _vatc(args, tmp_path)
     assert proc.returncode == 1, proc.stderr
     lines = proc.stderr.strip().splitlines()
@@ -46,6 +47,14 @@ def test_a_cosim_stopped_at_t0_says_what_its_traces_hold(tmp_path):
     data = read_csv(tmp_path / "run.csv")
     assert list(data["time"]) == [0.0]
     assert "wrote run.csv" in proc.stdout
+    args = ["cosim", "--set", "gains.kp=1e12", "--csv", "none.csv", "--summary", "s.csv"]
+    proc = _vatc(args, tmp_path)
+    assert proc.returncode == 1, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert lines[0].startswith("vatc: cosim stopped: controller FMU:"), lines
+    assert lines[1] == "vatc: the run stopped before its first row: no CSV or summary written"
+    assert not (tmp_path / "none.csv").exists() and not (tmp_path / "s.csv").exists()
+    assert "wrote" not in proc.stdout
 
 
 def test_a_run_without_rows_says_no_csv_was_written():
