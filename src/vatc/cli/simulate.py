@@ -360,13 +360,9 @@ def _compare_cosim(
     """``compare --cosim``: both laws as FMU co-simulations; exit 1 if one stopped early."""
     from vatc.cosim.runs import TRADITIONAL, VARIANT, compare_cosim
 
+    bar = progress_reporter(progress, quiet, f"{sc.name} cosim")
     report = compare_cosim(
-        sc,
-        rrd=rrd,
-        spawn=False,
-        connect=None,
-        order=order,
-        progress=progress_reporter(progress, quiet, f"{sc.name} cosim"),
+        sc, rrd=rrd, spawn=False, connect=None, order=order, progress=bar, note=bar
     )
     laws = _laws(sc, (VARIANT, TRADITIONAL))
     metrics = {
