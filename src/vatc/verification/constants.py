@@ -36,7 +36,10 @@ Three methods certify a configuration-space constant; the report names the one u
 - ``closed form``: planar arms with absolute angles from three links on
   (:mod:`.planar_closed_form`): λm, λM, c1, c2, cg from H = M(0) and γ in closed form, αM by
   a branch and bound over one unit vector (``closed form, z-search``); where the structure
-  check fails the q-box method is used.
+  check fails the q-box method is used;
+- ``verified PD``: λm and λM of arms whose M(q) is a trigonometric polynomial of degree ≤ 2
+  per joint (URDF serial arms; :mod:`.verified_pd`): M − λI (λI − M) proven positive
+  definite box by box through a Cholesky factor and a perturbation bound (Rump).
 
 Every way the attained value is the objective of the table evaluated in interval
 arithmetic at a point (q and unit vectors): found by the search and polished by IPOPT, or
@@ -83,6 +86,8 @@ from vatc.verification.planar_closed_form import (
     lambda_bounds,
     planar_structure,
 )
+from vatc.verification.verified_pd import METHOD as PD_METHOD
+from vatc.verification.verified_pd import TrigMass, as_matrix_result, certify_eigenvalue
 
 Q_LOWER, Q_UPPER = -math.pi - EDGE, math.pi + EDGE
 
@@ -426,17 +431,29 @@ def certify_matrix(
     budget: int = DEFAULT_BOXES["exact"],
     deadline: float | None = None,
     progress: Callable[[str], None] | None = None,
+    trig: TrigMass | None = None,
 ) -> Constant:
     """The q-box method (:mod:`.matrix_bounds`); attained value on the scalar objective.
 
     ``scalar`` is the same constant as an exact-search objective (squared norm, or ±vᵀMv):
     the unit vectors at the best q are polished with IPOPT on it and its interval value at
-    the polished point is the attained value.
+    the polished point is the attained value. ``trig`` (λm, λM only): the certified bound
+    by the ``verified PD`` method (:mod:`.verified_pd`) instead, the rest alike.
     """
     import time
 
     start = time.perf_counter()
-    res = maximize_matrix(matrix, rtol=rtol, budget=budget, deadline=deadline, progress=progress)
+    if trig is None:
+        res = maximize_matrix(
+            matrix, rtol=rtol, budget=budget, deadline=deadline, progress=progress
+        )
+        method = "q-box"
+    else:
+        side = "lower" if matrix.name == "lambda_m" else "upper"
+        found = certify_eigenvalue(
+            trig, side, rtol=rtol, budget=budget, deadline=deadline, progress=progress
+        )
+        res, method = as_matrix_result(found, matrix.name), PD_METHOD
     spec = SPECS[matrix.name]
     units = unit_vectors_at(matrix, res.argmax)
     angles = [sphere_angles(units[k]) for k in spec.axes]
@@ -460,7 +477,7 @@ def certify_matrix(
         converged=res.converged,
         boxes=res.boxes,
         where={"x": [float(v) for v in np.asarray(where).ravel()]},
-        method="q-box",
+        method=method,
         method_gap=float(method_gap),
         seconds=time.perf_counter() - start,
     )
@@ -586,6 +603,7 @@ def compute_constants(
     # keeps the exact search and its 0.1 % gaps); everything else: exact or q-box
     structure = planar_structure(model) if model.n > 2 else None
     matrices = matrix_objectives(model) if structure is None else {}
+    trig = mass_polynomial(model) if structure is None and model.n > 2 else None
     trajectory_objs = trajectory_objectives(trajectory, horizon)
     left = len(scalars) + len(trajectory_objs)
 
@@ -628,6 +646,7 @@ def compute_constants(
                 budget=budget.boxes_for("q-box"),
                 deadline=deadline(),
                 progress=progress,
+                trig=trig if name in ("lambda_m", "lambda_M") else None,
             )
         _done(progress, found[name])
     for name, obj in trajectory_objs.items():
@@ -643,6 +662,20 @@ def compute_constants(
         _done(progress, found[name])
     found["eta"] = eta_constant(*(found[k] for k in SPECS["eta"].inputs))
     return Constants(**found, rtol=rtol, budget=budget)
+
+
+def mass_polynomial(model: ManipulatorModel) -> TrigMass | None:
+    """M(q) as an exact trigonometric polynomial (``verified PD``), or None where it is not one.
+
+    URDF serial arms are (degree ≤ 2 per joint, checked on the expression graph); planar
+    arms with relative angles are not in that form (cos of sums of angles): q-box.
+    """
+    b = _Builder(model)
+    q = ca.SX.sym("q", model.n)
+    try:
+        return TrigMass(ca.reshape(b.M(q), model.n**2, 1), q, b.p, b.p_value, model.n)
+    except ValueError:
+        return None
 
 
 def _done(progress: Callable[[str], None] | None, c: Constant) -> None:

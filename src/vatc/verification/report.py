@@ -183,6 +183,11 @@ METHOD_TEXTS = {
     "closed form": "Method closed form (planar arm, absolute angles): M_ij = H_ij cos(q_i − q_j) "
     "with H = M(0) and g_i = γ_i sin(q_i − φ_g) make λm, λM = λ(H), c1, c2 from the entries "
     "of H and cg = max|γ_i| exact (docs/verification.md).",
+    "verified PD": "Method verified PD (λm, λM of URDF arms): M(q) is a trigonometric "
+    "polynomial of degree ≤ 2 per joint, recovered exactly from 5 samples per joint; on each "
+    "box of q, M(q) − λI (λI − M(q)) is proven positive definite at the vertices of its "
+    "expansion about the centre, remainder included, by a Cholesky factor and Rump's "
+    "perturbation bound.",
     "closed form, z-search": "αM = sup over unit z of σmax((z_i − z_j) H_ij): a branch and "
     "bound over cones of that one unit vector (convexity: values at vertices bound it).",
 }

@@ -1,0 +1,422 @@
+"""λm{M} and λM{M} of (3) for arms whose M(q) is a trigonometric polynomial: ``verified PD``.
+
+Three steps, each rigorous:
+
+1. **M as an exact trigonometric polynomial.** :func:`trig_degrees` walks the instruction
+   list of the model's CasADi Function of M and bounds, per entry and joint, the degree in
+   (cos q_k, sin q_k): sin/cos of a joint angle have degree 1, products add degrees, sums
+   take the larger, parameters and constants have degree 0; any other use of q (a division
+   by it, a root) makes the method inapplicable. A serial revolute chain's CRBA has degree
+   ≤ 2 in each joint. With degree ≤ 2, M_ij(q) = Σ_α a_α Π_k b_{α_k}(q_k) with b ∈ {1, cos,
+   sin, cos 2·, sin 2·}, and five equally spaced samples per joint determine the a_α exactly
+   (the discrete Fourier transform of a 5^d grid, d the joints M depends on). The samples are
+   interval evaluations of the model's own Function; their radii and the transform's
+   rounding give a bound ``coef_err`` of every coefficient's error.
+2. **Expansion on a box** c ± r. With q_k = c_k + δ_k, s = sin δ, u = 1 − cos δ, every basis
+   function of q_k is an exact combination of {1, s, u, su, u²} (cos 2δ = 1 − 4u + 2u²,
+   sin 2δ = 2s − 2su), so M(c + δ) = A0 + Σ_k s_k A_k + R, where A0 = M(c), A_k = ∂_k M(c),
+   and R collects the terms of order ≥ 2 (s_k s_l, u_k, …), bounded entrywise by |a_α| times
+   the sup of each factor (|s| ≤ sin r, 0 ≤ u ≤ 1 − cos r): no interval dependency, no
+   growth with the box but the true second-order terms'. s ranges over a box as δ does.
+3. **Verified positive definiteness** (Rump). λmin is concave and λmax convex in the
+   matrix, and A0 + Σ s_k A_k is affine in s, so M(q) − λI (λm) or λI − M(q) (λM) is
+   positive definite on the whole box if K + R is for every vertex matrix K of the s-box and
+   every |R| ≤ e. For each vertex: L = chol(K) in floating point, G = L⁻¹ (triangular,
+   nonsingular), and G(K + R)Gᵀ = I + (GKGᵀ − I) + GRGᵀ is positive definite when
+   ‖GKGᵀ − I‖_F + γ‖|G||K||G|ᵀ‖_F + ‖|G| e |G|ᵀ‖₂ < 1 (the middle term the rounding of the
+   product). The congruence by G is the scaling: a wrist's 0.016 kg·m² and a shoulder's 4.7
+   are compared in the metric of M − λI itself.
+
+A branch and bound (:func:`certify_eigenvalue`) runs over boxes of the joints M depends on:
+the target λ is (1 ∓ rtol) times the best eigenvalue at a box centre so far; a box that
+fails is bisected along the coordinate whose first-order term moves G K Gᵀ most; λ is the
+certified bound once every box has passed (a box passed at λ also passes any λ further
+from the spectrum). At the budget, each box left gets Weyl's bound from its vertices and
+remainder, still valid.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from vatc.interrupts import checkpoint
+from vatc.verification import intervals as iv
+from vatc.verification.matrix_bounds import MatrixBoundResult, norm_bound, rounding_margin
+
+_EPS = np.finfo(float).eps
+MAX_DEGREE = 2  # the grid of five samples per joint resolves degree ≤ 2
+_GRID = 2 * MAX_DEGREE + 1
+_UNBOUNDED = 1 << 20  # degree of an expression that is no trigonometric polynomial of q
+METHOD = "verified PD"
+
+
+def trig_degrees(f: ca.Function, input_index: int = 0) -> np.ndarray:
+    """Degree bounds (outputs' entries × input entries) of f as a trig polynomial of the input.
+
+    Entries of value ≥ :data:`_UNBOUNDED` mean "not a trigonometric polynomial" (e.g. a joint
+    angle used outside sin/cos). Other inputs are treated as constants (degree 0).
+    """
+    n = f.size1_in(input_index) * f.size2_in(input_index)
+    zero = np.zeros(n, dtype=np.int64)
+    work: dict[int, np.ndarray | int] = {}  # slot -> degrees, or the index of a bare q_k
+    rows = f.sparsity_out(0).find()
+    out = np.zeros((f.numel_out(0), n), dtype=np.int64)
+
+    def degree(v: np.ndarray | int) -> np.ndarray:
+        if isinstance(v, np.ndarray):
+            return v
+        d = zero.copy()
+        d[v] = _UNBOUNDED
+        return d
+
+    for k in range(f.n_instructions()):
+        op = f.instruction_id(k)
+        ins = list(f.instruction_input(k))
+        outs = list(f.instruction_output(k))
+        if op == ca.OP_INPUT:
+            work[outs[0]] = ins[1] if ins[0] == input_index else zero
+        elif op == ca.OP_CONST:
+            work[outs[0]] = zero
+        elif op == ca.OP_OUTPUT:
+            if outs[0] == 0:
+                out[rows[outs[1]]] = degree(work[ins[0]])
+        elif op in (ca.OP_SIN, ca.OP_COS) and not isinstance(work[ins[0]], np.ndarray):
+            d = zero.copy()
+            d[int(work[ins[0]])] = 1
+            work[outs[0]] = d
+        else:
+            a = degree(work[ins[0]])
+            b = degree(work[ins[1]]) if len(ins) > 1 else zero
+            if op in (ca.OP_ADD, ca.OP_SUB):
+                r = np.maximum(a, b)
+            elif op == ca.OP_MUL:
+                r = a + b
+            elif op in (ca.OP_NEG, ca.OP_TWICE):
+                r = a
+            elif op == ca.OP_SQ:
+                r = 2 * a
+            elif op == ca.OP_DIV and not b.any():
+                r = a  # by a constant
+            else:  # any other operation keeps a polynomial only where q does not enter
+                r = np.where((a > 0) | (b > 0), _UNBOUNDED, 0)
+            work[outs[0]] = np.minimum(r, _UNBOUNDED)
+    return out
+
+
+# basis {1, cos, sin, cos 2·, sin 2·} of q_k sampled at q_j = 2πj/5: V[j, b]; its inverse
+_NODES = 2 * np.pi * np.arange(_GRID) / _GRID
+_V = np.stack(
+    [np.ones(_GRID), np.cos(_NODES), np.sin(_NODES), np.cos(2 * _NODES), np.sin(2 * _NODES)], 1
+)
+_F = np.linalg.inv(_V)  # exact: a scaled DFT (rows 1/5, 2cos/5, 2sin/5); error bounded below
+# from the basis of δ {1, cos δ, sin δ, cos 2δ, sin 2δ} to {1, s, u, su, u²}
+_TO_SU = np.array(
+    [
+        [1.0, 1.0, 0.0, 1.0, 0.0],  # 1
+        [0.0, 0.0, 1.0, 0.0, 2.0],  # s
+        [0.0, -1.0, 0.0, -4.0, 0.0],  # u
+        [0.0, 0.0, 0.0, 0.0, -2.0],  # su
+        [0.0, 0.0, 0.0, 2.0, 0.0],  # u²
+    ]
+)
+
+
+def _contract(t: np.ndarray, mats: np.ndarray) -> np.ndarray:
+    """t (B, 5, …, 5, E) with ``mats`` (B, d, 5, 5): t ×_k mats[:, k] on each of the d axes.
+
+    Cyclic: each step contracts the leading grid axis and appends the result, so after d
+    steps the axes are (E, 5, …, 5) in the original order.
+    """
+    b, d = mats.shape[0], mats.shape[1]
+    for k in range(d):
+        t = t.reshape(b, _GRID, -1)
+        t = np.swapaxes(t, 1, 2) @ np.swapaxes(mats[:, k], 1, 2)
+    return t.reshape(b, -1, *([_GRID] * d))
+
+
+class TrigMass:
+    """M(q) as an exact trigonometric polynomial in the joints it depends on (step 1)."""
+
+    def __init__(self, entries: ca.SX, q: ca.SX, p: ca.SX, p_value: np.ndarray, n: int) -> None:
+        self.n = n
+        f = ca.Function("mass_entries", [q, p], [entries])
+        degrees = trig_degrees(f, 0)
+        if degrees.max(initial=0) > MAX_DEGREE:
+            raise ValueError("M(q) is not a trigonometric polynomial of degree ≤ 2 per joint")
+        self.active = np.nonzero(degrees.max(axis=0) > 0)[0]
+        d = self.d = self.active.size
+        self.rows, self.cols = np.triu_indices(n)
+        # the grid (5^d points; inactive joints at 0), evaluated in interval arithmetic
+        grid = np.array(list(itertools.product(_NODES, repeat=d))).T if d else np.zeros((0, 1))
+        qs = np.zeros((n, grid.shape[1]))
+        qs[self.active] = grid
+        lo, hi = iv.IntervalFunction(f)(iv.point(qs), iv.point(p_value))[0]
+        upper = self.rows * n + self.cols  # column-major n×n: entry (i, j) at j·n + i, symmetric
+        mid, rad = 0.5 * (lo[upper] + hi[upper]), 0.5 * (hi[upper] - lo[upper])
+        e = upper.size
+        samples = mid.T.reshape(*([_GRID] * d), e)
+        f_all = np.broadcast_to(_F, (1, d, _GRID, _GRID))
+        self.coef = _contract(samples[None], f_all)[0]  # (E, 5, …, 5)
+        # error of the coefficients: the samples' radii and the transform's rounding (each
+        # step a 5-term sum with ≤ 1 ulp per product and the inverse's own ≤ 8 ulp)
+        grow = np.broadcast_to(np.abs(_F) * (1 + 16 * _EPS) + 16 * _EPS, (1, d, _GRID, _GRID))
+        # the nodes are floats, not 2πj/5: |Δq| ≤ 8ε·π moves an entry by at most its
+        # Lipschitz constant (≤ 2·Σ|a_α| per joint) times that
+        lipschitz = 2 * d * np.abs(self.coef).reshape(e, -1).sum(axis=1) * (8 * _EPS * np.pi)
+        err_in = rad.T + 8 * (d + 1) * _EPS * np.abs(mid.T) + 2 * lipschitz
+        err_in = err_in.reshape(*([_GRID] * d), e)
+        coef_err = _contract(err_in[None], grow)[0]
+        # per entry: the coefficients' error moves an entry by at most Σ|error| (|b| ≤ 1)
+        self.coef_err = coef_err.reshape(e, -1).sum(axis=1) * (1 + 1e-10)
+        # the expansion on a box (step 2) in floats: ≤ 8d + 8 roundings per local coefficient
+        # of a product of factors |W_k| ≤ |_TO_SU|·(the shift's pattern: |cos|, |sin| ≤ 1);
+        # lifted once, weighted per box by the sup of each basis product
+        bound_w = np.broadcast_to(np.abs(_TO_SU) @ _SHIFT_PATTERN, (1, d, _GRID, _GRID))
+        lifted = _contract(np.moveaxis(np.abs(self.coef), 0, -1)[None], bound_w)[0]
+        self.lifted = lifted.reshape(e, -1) * ((8 * d + 8) * _EPS * (1 + 1e-10))
+
+    @property
+    def round_matrix(self) -> np.ndarray:
+        """The rounding bound of every entry at a box centre, a symmetric matrix (n, n)."""
+        return self._symmetric((self.coef_err + self.lifted[:, 0])[None])[0]
+
+    def expand(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Step 2 on boxes (active coordinates' corners, (d, B)): the multi-affine terms, e, sin r.
+
+        Terms (B, 2^d, n, n): the matrix coefficient of Π_k s_k^(α_k), α ∈ {0, 1}^d in
+        :func:`_multi_affine`'s order (first M(c), then ∂_k M(c) for k = d − 1, …, 0 among
+        them); e (B, n, n) ≥ |R| plus every rounding so far; s_max (d, B) ≥ |sin δ|.
+        """
+        d, b = self.d, lo.shape[1]
+        c = 0.5 * (lo + hi)
+        r = np.maximum(hi - c, c - lo)
+        w = np.zeros((b, d, _GRID, _GRID))
+        cs, sn = np.cos(c), np.sin(c)
+        c2, s2 = np.cos(2 * c), np.sin(2 * c)
+        w[:, :, 0, 0] = 1.0
+        w[:, :, 1, 1], w[:, :, 1, 2] = cs.T, sn.T
+        w[:, :, 2, 1], w[:, :, 2, 2] = -sn.T, cs.T
+        w[:, :, 3, 3], w[:, :, 3, 4] = c2.T, s2.T
+        w[:, :, 4, 3], w[:, :, 4, 4] = -s2.T, c2.T
+        w = _TO_SU @ w
+        grid_first = np.moveaxis(self.coef, 0, -1)  # (5, …, 5, E)
+        coef = np.broadcast_to(grid_first, (b, *grid_first.shape))
+        local = _contract(np.ascontiguousarray(coef), w)  # (B, E, 5, …, 5) in {1, s, u, su, u²}
+        flat = local.reshape(b, local.shape[1], -1)
+        s_max = np.sin(np.minimum(r, 0.5 * np.pi)) * (1 + 4 * _EPS) + 1e-300
+        u_max = (1 - np.cos(np.minimum(r, np.pi))) * (1 + 4 * _EPS) + 4 * _EPS
+        sup = np.stack([np.ones_like(s_max), s_max, u_max, s_max * u_max, u_max * u_max], 1)
+        # sup of each product basis function: the outer product over the axes
+        prod = np.ones((b, 1))
+        for k in range(d):
+            prod = (prod[:, :, None] * sup[k].T[:, None, :]).reshape(b, -1)
+        # the multi-affine part (each s_k to the power 0 or 1): kept exactly at the vertices
+        multi = _multi_affine(d)
+        higher = np.abs(flat)
+        higher[:, :, multi] = 0.0
+        rem = (higher @ prod[:, :, None])[:, :, 0] * (1 + 4 * (d + 2) * _EPS)
+        rem = rem + (self.lifted @ prod.T).T * (1 + 4 * (d + 2) * _EPS) + self.coef_err
+        terms = np.stack([self._symmetric(flat[:, :, i]) for i in multi], 1)
+        return terms, self._symmetric(rem), s_max
+
+    def _symmetric(self, upper: np.ndarray) -> np.ndarray:
+        out = np.zeros((upper.shape[0], self.n, self.n))
+        out[:, self.rows, self.cols] = upper
+        out[:, self.cols, self.rows] = upper
+        return out
+
+
+# where the shift matrix S(c) (basis of q to basis of δ) can be non-zero (entries ≤ 1)
+_SHIFT_PATTERN = np.array(
+    [[1, 0, 0, 0, 0], [0, 1, 1, 0, 0], [0, 1, 1, 0, 0], [0, 0, 0, 1, 1], [0, 0, 0, 1, 1]], float
+)
+
+
+def _multi_affine(d: int) -> list[int]:
+    """Flat indices (in the basis {1, s, u, su, u²} per axis) of the α ∈ {0, 1}^d."""
+    return [
+        sum(a * _GRID ** (d - 1 - k) for k, a in enumerate(alpha))
+        for alpha in itertools.product((0, 1), repeat=d)
+    ]
+
+
+def vertex_matrices(terms: np.ndarray, s_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Σ_α terms_α Π_k (σ_k s_max_k)^(α_k) at every sign vector σ: (B, V, n, n), rounding (B, n, n).
+
+    λmin is concave along each s_k (the matrix is affine in it), so its min over the s-box
+    is at a vertex, one coordinate at a time; likewise λmax's max.
+    """
+    d = s_max.shape[0]
+    alpha = np.array(list(itertools.product((0, 1), repeat=d)), dtype=float).reshape(-1, d)
+    signs = np.array(list(itertools.product((-1.0, 1.0), repeat=d))).reshape(-1, d)
+    # (B, V, 2^d): Π_k (σ_k s_max_k)^(α_k)
+    factor = signs[None, :, None] * s_max.T[:, None, None]  # (B, V, 1, d)
+    mono = np.prod(np.where(alpha[None, None] > 0, factor, 1.0), axis=3)
+    verts = np.einsum("bvm,bmij->bvij", mono, terms)
+    spread = np.einsum("bm,bmij->bij", np.abs(mono[:, 0]), np.abs(terms))
+    return verts, (2**d + d + 2) * _EPS * spread
+
+
+def passes(k: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """Whether K + R is positive definite for every symmetric |R| ≤ e (step 3), per matrix.
+
+    k (N, n, n) symmetric, e (N, n, n) ≥ 0. Rump's test with G = chol(K)⁻¹ (module docstring).
+    """
+    n = k.shape[-1]
+    ok = np.ones(k.shape[0], dtype=bool)
+    try:
+        ell = np.linalg.cholesky(k)
+    except np.linalg.LinAlgError:  # the batch stops at the first failure: one by one
+        ell = np.zeros_like(k)
+        for i in range(k.shape[0]):
+            try:
+                ell[i] = np.linalg.cholesky(k[i])
+            except np.linalg.LinAlgError:
+                ok[i] = False
+    ell[~ok] = np.eye(n)
+    g = np.linalg.inv(ell)
+    g = np.tril(g)
+    y = g @ k @ np.swapaxes(g, 1, 2) - np.eye(n)
+    ag = np.abs(g)
+    mag = ag @ np.abs(k) @ np.swapaxes(ag, 1, 2)
+    gam = 2 * (n + 2) * _EPS / (1 - 2 * (n + 2) * _EPS)
+    off = np.sqrt(np.sum(y * y, axis=(1, 2))) + gam * np.sqrt(np.sum(mag * mag, axis=(1, 2)))
+    pert = norm_bound(ag @ e @ np.swapaxes(ag, 1, 2)) * (1 + 4 * (n + 2) * _EPS)
+    finite = np.all(np.isfinite(g), axis=(1, 2))
+    return ok & finite & ((off + pert) * (1 + 4 * _EPS) < 1.0)
+
+
+@dataclass
+class EigenvalueResult:
+    """A certified bound of λmin (``side = "lower"``) or λmax of M over q, and its cost."""
+
+    certified: float
+    attained: float
+    argmax: np.ndarray  # q at the box centre with the attained eigenvalue
+    boxes: int
+    converged: bool
+
+
+def certify_eigenvalue(
+    trig: TrigMass,
+    side: str,
+    *,
+    rtol: float,
+    budget: int,
+    deadline: float | None = None,
+    batch: int = 256,
+    progress: Callable[[str], None] | None = None,
+) -> EigenvalueResult:
+    """inf λmin(M(q)) (``side="lower"``) or sup λmax(M(q)) (``"upper"``), certified (step 3)."""
+    n, d = trig.n, trig.d
+    sign = 1.0 if side == "lower" else -1.0  # test σ(M − λI) ≻ 0
+    # 2^d boxes of radius π/2 (where the remainder's factors are at most 1, TrigMass)
+    corners = np.array(list(itertools.product((-math.pi, 0.0), repeat=d))).T.reshape(d, -1)
+    lo, hi = corners, corners + math.pi
+    best, where = math.inf, np.zeros(n)  # σ·eigenvalue at a centre (the smaller the better)
+    boxes, left = 0, (lo, hi)
+    fallback = math.inf  # Weyl bounds of boxes given up at the budget (σ-form)
+    while left[0].shape[1]:
+        checkpoint()
+        lo, hi = left
+        take = slice(0, batch)
+        blo, bhi = lo[:, take], hi[:, take]
+        rest = (lo[:, batch:], hi[:, batch:])
+        terms, e, s_max = trig.expand(blo, bhi)
+        a0 = terms[:, 0]
+        boxes += blo.shape[1]
+        w = np.linalg.eigvalsh(a0)
+        centre = sign * (w[:, 0] if sign > 0 else w[:, -1])
+        # a value σλ reaches at the centre, rounded up: LAPACK's margin and the expansion's
+        margin = rounding_margin(a0) + norm_bound(np.broadcast_to(trig.round_matrix, a0.shape))
+        centre = centre + margin
+        j = int(np.argmin(centre))
+        if centre[j] < best:
+            best = float(centre[j])
+            where = np.zeros(n)
+            where[trig.active] = 0.5 * (blo[:, j] + bhi[:, j])
+        target = best - rtol * abs(best)
+        verts, round_v = vertex_matrices(terms, s_max)
+        nv = verts.shape[1]
+        eye = np.eye(n)
+        k = sign * verts - target * eye
+        err = e + round_v + _EPS * (np.abs(verts).max(axis=1) + abs(target) * eye)
+        good = passes(k.reshape(-1, n, n), np.repeat(err, nv, axis=0)).reshape(-1, nv).all(axis=1)
+        bad = np.nonzero(~good)[0]
+        stop = boxes >= budget or (deadline is not None and time.monotonic() > deadline)
+        if stop:  # every box not yet passed: Weyl on its vertices (valid, looser)
+            weyl = _weyl(sign * verts, err)
+            rest_bound = math.inf
+            for start in range(0, rest[0].shape[1], batch):  # batches: the expansion is large
+                part = slice(start, start + batch)
+                rterms, re, rs = trig.expand(rest[0][:, part], rest[1][:, part])
+                rv, rr = vertex_matrices(rterms, rs)
+                rest_bound = min(rest_bound, float(np.min(_weyl(sign * rv, re + rr))))
+            fallback = min(float(np.min(weyl[bad], initial=math.inf)), rest_bound)
+            left = (lo[:, :0], hi[:, :0])
+            break
+        if progress is not None:
+            progress(
+                f"{side} eigenvalue of M: {boxes} boxes, {lo.shape[1] - good.sum()} left, "
+                f"target {sign * target:.6g}, attained {sign * best:.6g}"
+            )
+        nlo, nhi = _bisect(blo[:, bad], bhi[:, bad], _split(terms[bad], s_max[:, bad]))
+        left = (np.concatenate([rest[0], nlo], 1), np.concatenate([rest[1], nhi], 1))
+    target = best - rtol * abs(best)
+    converged = not math.isfinite(fallback)
+    certified = target if converged else min(target, fallback)
+    return EigenvalueResult(
+        certified=sign * certified,
+        attained=sign * best,
+        argmax=where,
+        boxes=boxes,
+        converged=converged,
+    )
+
+
+def _weyl(k: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """A lower bound of λmin(K + R), |R| ≤ e, over the vertices of each box: (B,)."""
+    w = np.linalg.eigvalsh(k)[:, :, 0]
+    b, nv = k.shape[:2]
+    margin = rounding_margin(k.reshape(b * nv, *k.shape[2:])).reshape(b, nv)
+    return np.min(w - margin, axis=1) - norm_bound(e)
+
+
+def _split(terms: np.ndarray, s_max: np.ndarray) -> np.ndarray:
+    """The coordinate whose first-order term sin(r_k)·∂_k M(c) is largest in M(c)'s metric."""
+    d = s_max.shape[0]
+    a0 = terms[:, 0]
+    ak = terms[:, [2 ** (d - 1 - k) for k in range(d)]]  # α = e_k
+    scale = 1.0 / np.sqrt(np.maximum(np.abs(np.diagonal(a0, axis1=1, axis2=2)), 1e-300))
+    scaled = ak * scale[:, None, :, None] * scale[:, None, None, :]
+    size = np.sqrt(np.sum(scaled * scaled, axis=(2, 3)))  # (B, d)
+    return np.argmax(size * s_max.T, axis=1)
+
+
+def _bisect(lo: np.ndarray, hi: np.ndarray, dim: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    cols = np.arange(lo.shape[1])
+    cut = 0.5 * (lo[dim, cols] + hi[dim, cols])
+    left_hi, right_lo = hi.copy(), lo.copy()
+    left_hi[dim, cols] = cut
+    right_lo[dim, cols] = cut
+    return np.concatenate([lo, right_lo], 1), np.concatenate([left_hi, hi], 1)
+
+
+def as_matrix_result(res: EigenvalueResult, name: str) -> MatrixBoundResult:
+    """The result in the q-box method's convention (λm as λmax of −M) for certify_matrix."""
+    sign = -1.0 if name == "lambda_m" else 1.0
+    return MatrixBoundResult(
+        upper=sign * res.certified,
+        pointwise=sign * res.attained,
+        attained=sign * res.attained,
+        argmax=res.argmax,
+        boxes=res.boxes,
+        converged=res.converged,
+    )

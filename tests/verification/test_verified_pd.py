@@ -1,0 +1,106 @@
+"""The ``verified PD`` method (λm{M}, λM{M} of URDF arms) against independent evaluation.
+
+M as a trigonometric polynomial must reproduce the model's M; the expansion's remainder
+bound must hold at random points of boxes; Rump's test must accept and reject what it
+should; the certified bounds must hold against dense Pinocchio evaluation of random URDF
+chains (the generator of ``test_urdf_bounds``) and converge there within the tolerance.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from vatc.model import ArmDescription, Link, ManipulatorModel, model_of
+from vatc.verification import verified_pd as vp
+from vatc.verification.constants import (
+    certify_matrix,
+    mass_polynomial,
+    matrix_objectives,
+    objectives,
+)
+from vatc.verification.matrix_bounds import unit_vector
+
+pin = pytest.importorskip("pinocchio")
+
+from tests.verification.test_urdf_bounds import _dense, _pin_m, random_chain  # noqa: E402
+
+
+def test_relative_angle_arm_is_no_trig_polynomial_in_bare_angles():
+    """cos(q1 + q2) is not sin/cos of one joint angle: the method does not apply (q-box)."""
+    links = (Link.uniform_rod(3.0, 0.5), Link.uniform_rod(2.0, 0.4), Link(0.7, 0.4, 0.3, 0.01))
+    model = ManipulatorModel(ArmDescription(links=links, angles="relative", unknown=("m3",)))
+    assert mass_polynomial(model) is None
+
+
+def test_degree_walk_counts_products_and_rejects_other_uses_of_q():
+    q = ca.SX.sym("q", 2)
+    p = ca.SX.sym("p")
+    exprs = [ca.cos(q[0]) * ca.sin(q[0]) * p, ca.sin(q[1]) ** 2 + ca.cos(q[0]), q[0] * 1.0]
+    f = ca.Function("f", [q, p], [ca.vertcat(*exprs)])
+    deg = vp.trig_degrees(f, 0)
+    assert deg[0].tolist() == [2, 0]
+    assert deg[1].tolist() == [1, 2]
+    assert deg[2, 0] >= vp._UNBOUNDED and deg[2, 1] == 0
+
+
+def test_rump_test_accepts_and_rejects():
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(5, 5))
+    k = a @ a.T + 0.01 * np.eye(5)
+    lmin = np.linalg.eigvalsh(k)[0]
+    small = np.full((1, 5, 5), 0.2 * lmin / 5)  # ‖R‖₂ ≤ 0.2 λmin: stays PD
+    assert vp.passes(k[None], small)[0]
+    assert not vp.passes((k - 1.01 * lmin * np.eye(5))[None], np.zeros((1, 5, 5)))[0]
+    big = np.full((1, 5, 5), 1.5 * lmin / 5)  # R = −e can take λmin below 0
+    assert not vp.passes(k[None], big)[0]
+
+
+@pytest.mark.parametrize("n, seed", [(3, 31), (4, 32)])
+def test_expansion_reproduces_m_and_bounds_the_remainder(tmp_path, n, seed):
+    d, _ = random_chain(tmp_path, n, seed)
+    model = model_of(d)
+    trig = mass_polynomial(model)
+    assert trig is not None and 0 not in trig.active  # M never depends on the first joint
+    rng = np.random.default_rng(seed)
+    alpha = np.array(list(itertools.product((0, 1), repeat=trig.d)))
+    worst = 0.0
+    for r in (0.05, 0.4, np.pi / 2):
+        for _ in range(40):
+            c = rng.uniform(-np.pi, np.pi, (trig.d, 1))
+            terms, e, _ = trig.expand(c - r, c + r)
+            q0 = np.zeros(n)
+            q0[trig.active] = c[:, 0]
+            np.testing.assert_allclose(terms[0, 0], model.M(q0), atol=1e-12)  # A0 = M(c)
+            delta = rng.uniform(-r, r, trig.d)
+            q = q0.copy()
+            q[trig.active] += delta
+            mono = np.prod(np.where(alpha > 0, np.sin(delta), 1.0), axis=1)
+            approx = np.einsum("m,mij->ij", mono, terms[0])
+            ratio = np.abs(model.M(q) - approx) / np.maximum(e[0], 1e-300)
+            worst = max(worst, float(ratio.max()))
+    assert worst <= 1.0
+
+
+@pytest.mark.parametrize("n, seed", [(3, 21), (4, 22)])
+def test_certified_eigenvalues_hold_against_pinocchio(tmp_path, n, seed):
+    d, pm = random_chain(tmp_path, n, seed)
+    model = model_of(d)
+    dense = _dense(pm, n, seed)
+    trig = mass_polynomial(model)
+    mats, scalars = matrix_objectives(model), objectives(model)
+    for name in ("lambda_m", "lambda_M"):
+        c = certify_matrix(mats[name], scalars[name], rtol=0.02, budget=20_000, trig=trig)
+        assert c.method == "verified PD"
+        assert c.converged and c.gap <= 0.021  # the target: (1 ∓ rtol) × the attained
+        if name == "lambda_m":
+            assert 0 < c.certified <= dense[name].min() and c.certified <= c.attained
+        else:
+            assert c.certified >= dense[name].max() and c.certified >= c.attained
+        # the attained value is vᵀM(q)v at the reported point, by Pinocchio
+        x = np.array(c.where["x"])
+        v = np.array(ca.DM(unit_vector(ca.DM(x[n:]), n))).ravel()
+        np.testing.assert_allclose(v @ _pin_m(pm, x[:n]) @ v, c.attained, rtol=1e-8)
