@@ -104,3 +104,14 @@ def test_certified_eigenvalues_hold_against_pinocchio(tmp_path, n, seed):
         x = np.array(c.where["x"])
         v = np.array(ca.DM(unit_vector(ca.DM(x[n:]), n))).ravel()
         np.testing.assert_allclose(v @ _pin_m(pm, x[:n]) @ v, c.attained, rtol=1e-8)
+
+
+def test_stopped_search_keeps_a_valid_bound(tmp_path):
+    d, pm = random_chain(tmp_path, 4, 22)
+    trig = mass_polynomial(model_of(d))
+    assert trig is not None
+    dense = _dense(pm, 4, 22)
+    res = vp.certify_eigenvalue(trig, "lower", rtol=1e-4, budget=40)
+    assert not res.converged and res.certified <= dense["lambda_m"].min()
+    res = vp.certify_eigenvalue(trig, "upper", rtol=1e-4, budget=40)
+    assert not res.converged and res.certified >= dense["lambda_M"].max()

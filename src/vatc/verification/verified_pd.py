@@ -31,8 +31,9 @@ A branch and bound (:func:`certify_eigenvalue`) runs over boxes of the joints M 
 the target λ is (1 ∓ rtol) times the best eigenvalue at a box centre so far; a box that
 fails is bisected along the coordinate whose first-order term moves G K Gᵀ most; λ is the
 certified bound once every box has passed (a box passed at λ also passes any λ further
-from the spectrum). At the budget, each box left gets Weyl's bound from its vertices and
-remainder, still valid.
+from the spectrum). At the budget, each box left keeps Weyl's bound from its parent's
+vertices and remainder (computed when the parent was split: stopping costs no further
+expansion), still valid.
 """
 
 from __future__ import annotations
@@ -322,13 +323,13 @@ def certify_eigenvalue(
     lo, hi = corners, corners + math.pi
     best, where = math.inf, np.zeros(n)  # σ·eigenvalue at a centre (the smaller the better)
     boxes, left = 0, (lo, hi)
-    fallback = math.inf  # Weyl bounds of boxes given up at the budget (σ-form)
+    floor = np.full(lo.shape[1], -math.inf)  # a valid bound of each box left (its parent's)
+    fallback = math.inf  # the bound of the boxes given up at the budget (σ-form)
     while left[0].shape[1]:
         checkpoint()
         lo, hi = left
-        take = slice(0, batch)
-        blo, bhi = lo[:, take], hi[:, take]
-        rest = (lo[:, batch:], hi[:, batch:])
+        blo, bhi = lo[:, :batch], hi[:, :batch]
+        rest, rest_floor = (lo[:, batch:], hi[:, batch:]), floor[batch:]
         terms, e, s_max = trig.expand(blo, bhi)
         a0 = terms[:, 0]
         boxes += blo.shape[1]
@@ -350,25 +351,22 @@ def certify_eigenvalue(
         err = e + round_v + _EPS * (np.abs(verts).max(axis=1) + abs(target) * eye)
         good = passes(k.reshape(-1, n, n), np.repeat(err, nv, axis=0)).reshape(-1, nv).all(axis=1)
         bad = np.nonzero(~good)[0]
-        stop = boxes >= budget or (deadline is not None and time.monotonic() > deadline)
-        if stop:  # every box not yet passed: Weyl on its vertices (valid, looser)
-            weyl = _weyl(sign * verts, err)
-            rest_bound = math.inf
-            for start in range(0, rest[0].shape[1], batch):  # batches: the expansion is large
-                part = slice(start, start + batch)
-                rterms, re, rs = trig.expand(rest[0][:, part], rest[1][:, part])
-                rv, rr = vertex_matrices(rterms, rs)
-                rest_bound = min(rest_bound, float(np.min(_weyl(sign * rv, re + rr))))
-            fallback = min(float(np.min(weyl[bad], initial=math.inf)), rest_bound)
-            left = (lo[:, :0], hi[:, :0])
+        # Weyl on the vertices: valid for the box and its halves, kept for the budget's end
+        weyl = np.maximum(_weyl(sign * verts, err), floor[:batch])
+        if boxes >= budget or (deadline is not None and time.monotonic() > deadline):
+            fallback = min(
+                float(np.min(weyl[bad], initial=math.inf)),
+                float(np.min(rest_floor, initial=math.inf)),
+            )
             break
         if progress is not None:
             progress(
-                f"{side} eigenvalue of M: {boxes} boxes, {lo.shape[1] - good.sum()} left, "
+                f"{side} eigenvalue of M: {boxes} boxes, {rest[0].shape[1] + 2 * bad.size} left, "
                 f"target {sign * target:.6g}, attained {sign * best:.6g}"
             )
         nlo, nhi = _bisect(blo[:, bad], bhi[:, bad], _split(terms[bad], s_max[:, bad]))
         left = (np.concatenate([rest[0], nlo], 1), np.concatenate([rest[1], nhi], 1))
+        floor = np.concatenate([rest_floor, weyl[bad], weyl[bad]])
     target = best - rtol * abs(best)
     converged = not math.isfinite(fallback)
     certified = target if converged else min(target, fallback)
