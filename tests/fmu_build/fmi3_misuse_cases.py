@@ -94,6 +94,14 @@ def _retry_after_discard(s: Slave3) -> int:
     return s.step(0.0, 1e-3)
 
 
+def _start_value_in_instantiated(s: Slave3) -> int:
+    """FMI 3.0 getters are allowed from Instantiated on (random call sequences found them
+    refused): the start value of kp, before initialization."""
+    vals = (ctypes.c_double * 1)()
+    status = s.call("fmi3GetFloat64", (ctypes.c_uint32 * 1)(s.vr["kp"]), 1, vals, 1)
+    return status if vals[0] == 100.0 else ERROR
+
+
 def _state(s: Slave3) -> fmi3FMUState:
     state = fmi3FMUState()
     s.fmu.fmi3GetFMUState(s.c, ctypes.byref(state))
@@ -160,6 +168,7 @@ def accepted_cases(ctrl: Path, plant: Path):
     """Valid uses next to the misuses: (name, FMU dir, function(slave) -> status, initialized)."""
     yield "epoch start time, 200 steps", plant, _epoch_steps, False
     yield "retry after a discarded step", ctrl, _retry_after_discard, True
+    yield "get a start value in Instantiated", ctrl, _start_value_in_instantiated, False
 
 
 def _corrupted(s: Slave3, other: Slave3) -> int:

@@ -115,11 +115,16 @@ def test_fmi3_discard_respects_logging_off(misuse3):
     assert r["status"] == DISCARD and r["logged"] == [] and r["alive"], r
 
 
-@pytest.mark.parametrize("case", ["epoch start time, 200 steps", "retry after a discarded step"])
+@pytest.mark.parametrize(
+    "case",
+    ["epoch start time, 200 steps", "retry after a discarded step",
+     "get a start value in Instantiated"],
+)  # fmt: skip
 def test_fmi3_valid_uses_are_accepted(misuse3, case):
     """Beside the misuses: steps from t = 1e9 s on the grid t_0 + k h pass (the time slack
     allows the master's rounding), and after fmi3Discard the FMU is in Step Mode at the
-    step's start, so a smaller step from there is OK (FMI 3.0; FMI 2.0 has stepFailed)."""
+    step's start, so a smaller step from there is OK (FMI 3.0; FMI 2.0 has stepFailed);
+    getters answer from Instantiated on, with the start values (FMI 3.0; not FMI 2.0)."""
     r = misuse3[case]
     assert r["status"] == OK and r["logged"] == [] and r["alive"], r
 

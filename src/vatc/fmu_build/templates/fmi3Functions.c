@@ -175,12 +175,16 @@ static int check_references3(ModelInstance *S, const char *FN, const fmi3ValueRe
 #define AS_IS(x) (x)
 #define AS_BOOLEAN(x) ((x) ? true : false)
 
+/* FMI 3.0 (2.3, Instantiated): fmi3Get{VariableType} is allowed from Instantiated on ("returns
+   the current start values"), unlike FMI 2.0's getters; Terminated is entered after an error */
+#define MASK_GET3 (Instantiated | MASK_GET)
+
 /* The body of fmi3Get<T>: every reference is checked before anything is copied; outputs are
    computed lazily, once per change of inputs or state. */
 #define GET3(T, KIND, field, convert)                                                     \
     size_t k, j, m = 0;                                                                   \
     int outputs = 0;                                                                      \
-    BEGIN(fmi3Get##T, MASK_GET)                                                           \
+    BEGIN(fmi3Get##T, MASK_GET3)                                                          \
     if ((nValueReferences > 0 && !valueReferences) || (nValues > 0 && !values))           \
         return fail(S, FN, "NULL array");                                                \
     if (check_references3(S, FN, valueReferences, nValueReferences, nValues, KIND, #T, 0, \
@@ -257,14 +261,14 @@ static int none_of(ModelInstance *S, const char *FN, const fmi3ValueReference vr
     (void)values, (void)nValues;                                                           \
     return (fmi3Status)none_of(S, FN, valueReferences, nValueReferences, #T);
 
-fmi3Status fmi3GetFloat32(VALUE_ARGS(fmi3Float32)) { NO_VARIABLES(GetFloat32, MASK_GET) }
-fmi3Status fmi3GetInt8(VALUE_ARGS(fmi3Int8)) { NO_VARIABLES(GetInt8, MASK_GET) }
-fmi3Status fmi3GetUInt8(VALUE_ARGS(fmi3UInt8)) { NO_VARIABLES(GetUInt8, MASK_GET) }
-fmi3Status fmi3GetInt16(VALUE_ARGS(fmi3Int16)) { NO_VARIABLES(GetInt16, MASK_GET) }
-fmi3Status fmi3GetUInt16(VALUE_ARGS(fmi3UInt16)) { NO_VARIABLES(GetUInt16, MASK_GET) }
-fmi3Status fmi3GetUInt32(VALUE_ARGS(fmi3UInt32)) { NO_VARIABLES(GetUInt32, MASK_GET) }
-fmi3Status fmi3GetUInt64(VALUE_ARGS(fmi3UInt64)) { NO_VARIABLES(GetUInt64, MASK_GET) }
-fmi3Status fmi3GetString(VALUE_ARGS(fmi3String)) { NO_VARIABLES(GetString, MASK_GET) }
+fmi3Status fmi3GetFloat32(VALUE_ARGS(fmi3Float32)) { NO_VARIABLES(GetFloat32, MASK_GET3) }
+fmi3Status fmi3GetInt8(VALUE_ARGS(fmi3Int8)) { NO_VARIABLES(GetInt8, MASK_GET3) }
+fmi3Status fmi3GetUInt8(VALUE_ARGS(fmi3UInt8)) { NO_VARIABLES(GetUInt8, MASK_GET3) }
+fmi3Status fmi3GetInt16(VALUE_ARGS(fmi3Int16)) { NO_VARIABLES(GetInt16, MASK_GET3) }
+fmi3Status fmi3GetUInt16(VALUE_ARGS(fmi3UInt16)) { NO_VARIABLES(GetUInt16, MASK_GET3) }
+fmi3Status fmi3GetUInt32(VALUE_ARGS(fmi3UInt32)) { NO_VARIABLES(GetUInt32, MASK_GET3) }
+fmi3Status fmi3GetUInt64(VALUE_ARGS(fmi3UInt64)) { NO_VARIABLES(GetUInt64, MASK_GET3) }
+fmi3Status fmi3GetString(VALUE_ARGS(fmi3String)) { NO_VARIABLES(GetString, MASK_GET3) }
 fmi3Status fmi3SetFloat32(VALUE_ARGS(const fmi3Float32)) { NO_VARIABLES(SetFloat32, MASK_SET) }
 fmi3Status fmi3SetInt8(VALUE_ARGS(const fmi3Int8)) { NO_VARIABLES(SetInt8, MASK_SET) }
 fmi3Status fmi3SetUInt8(VALUE_ARGS(const fmi3UInt8)) { NO_VARIABLES(SetUInt8, MASK_SET) }
@@ -278,7 +282,7 @@ fmi3Status fmi3GetBinary(fmi3Instance c, const fmi3ValueReference valueReference
                          size_t nValueReferences, size_t valueSizes[], fmi3Binary values[],
                          size_t nValues) {
     (void)valueSizes;
-    NO_VARIABLES(GetBinary, MASK_GET)
+    NO_VARIABLES(GetBinary, MASK_GET3)
 }
 
 fmi3Status fmi3SetBinary(fmi3Instance c, const fmi3ValueReference valueReferences[],
