@@ -338,7 +338,7 @@ class Sequence:
         if now.stop is not None and now.stop > t:
             hs.append(now.stop - t)  # land on stopTime
         if now.stop is None:
-            hs.append(1e300)  # more RK4 steps than n_substeps allows: discarded
+            hs += [1e300, 1e300]  # more RK4 steps than n_substeps allows: discarded
         h = r.choice(hs)
         call = {"fn": "DoStep", "t": t, "h": h, "null_out": False}
         if valid:
@@ -735,7 +735,8 @@ class Sequence:
             return "messages without a logger"
         if self.m.version == 3 and not logging_on and any(s < ERROR for s in statuses):
             return f"loggingOn = false, but logged {messages}"
-        if self.m.version == 3 and logging_on and status == DISCARD and DISCARD not in statuses:
+        discard_logged = DISCARD in statuses or not logger  # (no logger: nothing to log to)
+        if self.m.version == 3 and logging_on and status == DISCARD and not discard_logged:
             return "fmi3Discard with loggingOn = true, but no Discard message"
         if self.m.version == 2 and not logging_on and OK in statuses:
             return f"loggingOn = false, but logged {messages}"
