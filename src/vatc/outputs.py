@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import hashlib
 import json
 import math
 import os
@@ -264,6 +265,39 @@ def atomic_write_text(path: str | os.PathLike, write: Callable[[TextIO], object]
 def write_text(path: str | os.PathLike, text: str) -> None:
     """Write ``text`` atomically."""
     atomic_write_text(path, lambda handle: handle.write(text))
+
+
+#: the environment variable that names vatc's cache folder (FMUs, certified constants)
+CACHE_ENV = "VATC_CACHE_DIR"
+
+
+def cache_root() -> tuple[Path, str]:
+    """(folder, where it comes from) of vatc's on-disk caches (``fmus/``, ``constants/``):
+    ``$VATC_CACHE_DIR``, else ``$XDG_CACHE_HOME/vatc``, else ``~/.cache/vatc``."""
+    if os.environ.get(CACHE_ENV):
+        return Path(os.environ[CACHE_ENV]), CACHE_ENV
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    if xdg and os.path.isabs(xdg):
+        return Path(xdg) / "vatc", "XDG_CACHE_HOME"
+    return Path.home() / ".cache" / "vatc", "the user cache folder"
+
+
+def source_digest(*packages: str, folders: tuple[str, ...] = (), skip: str = "cache.py") -> str:
+    """SHA-256 over the Python sources of ``packages`` as installed (and every file of their
+    subfolders ``folders``, e.g. C templates), the cache module ``skip`` left out: the
+    version of the code whose output an on-disk cache keeps."""
+    from importlib import resources
+
+    h = hashlib.sha256()
+    for name in packages:
+        package = resources.files(name)
+        entries = [p for p in package.iterdir() if p.name.endswith(".py")]
+        for folder in folders:
+            entries += list(package.joinpath(folder).iterdir())
+        for entry in sorted(entries, key=lambda p: p.name):
+            if entry.is_file() and entry.name != skip:
+                h.update(f"{name}/{entry.name}".encode() + b"\0" + entry.read_bytes() + b"\0")
+    return h.hexdigest()
 
 
 def jsonable(value: object) -> object:

@@ -268,7 +268,7 @@ def test_sigterm_flushes_and_exits_143(tmp_path):
 @pytest.mark.parametrize("dashboard", [True, False])
 def test_local_cluster_http_on_a_free_loopback_port(dashboard):
     """--no-dashboard too: Dask's scheduler always serves HTTP; never on its fixed 8787."""
-    from vatc.sweep.driver import _client
+    from vatc.cluster import connect as _client
 
     client, cluster = _client(None, 1, dashboard)
     try:

@@ -10,9 +10,9 @@ import sys
 
 import pytest
 
+from vatc.verification import cache as cache_module
 from vatc.verification import constant_table as table
 from vatc.verification import report as rep
-from vatc.verification import verify as verify_module
 from vatc.verification.conditions import KEYS
 from vatc.verification.constants import Constant, Constants, _finish, _from_search
 
@@ -99,34 +99,38 @@ def test_report_blocks_are_typed_and_one_section_adds_a_block(paper_result, monk
 
 @pytest.fixture
 def counted(monkeypatch):
-    """compute_constants replaced by a counter of its calls; the cache emptied."""
+    """compute_constants replaced by a counter of its calls; the in-memory cache emptied
+    (the disk layer off: :mod:`vatc.verification.cache`)."""
+    import vatc.model
+    from vatc.verification import constants as constants_module
+
     calls = []
 
     def fake(model, trajectory, horizon, *, rtol, budget, progress):
         calls.append(horizon)
         return ("constants", horizon)
 
-    monkeypatch.setattr(verify_module, "compute_constants", fake)
-    monkeypatch.setattr(verify_module, "_CACHE", type(verify_module._CACHE)())
+    monkeypatch.setattr(constants_module, "compute_constants", fake)
+    monkeypatch.setattr(vatc.model, "model_of", lambda arm: arm)
+    monkeypatch.setattr(cache_module, "_MEMORY", type(cache_module._MEMORY)())
     return calls
 
 
-class _Model:
-    description = "arm"
-
-
 def test_the_constants_cache_is_a_bounded_lru(counted):
-    size = verify_module.CACHE_SIZE
+    from vatc.model import paper_arm
+
+    size = cache_module.MEMORY_SIZE
     assert 1 < size <= 16
 
     def get(horizon: float) -> object:
-        return verify_module._constants(_Model(), "trajectory", horizon, 1e-3, None, None)
+        found = cache_module.obtain(paper_arm(), "trajectory", horizon, rtol=1e-3, use_disk=False)
+        return found.constants
 
     for h in range(size):
         assert get(float(h)) == ("constants", float(h))
     assert get(0.0) == ("constants", 0.0) and len(counted) == size  # a hit, now the newest
     get(float(size))  # one more key: the least recently used (1.0) goes
-    assert len(verify_module._CACHE) == size
+    assert len(cache_module._MEMORY) == size
     get(0.0)
     assert len(counted) == size + 1
     get(1.0)

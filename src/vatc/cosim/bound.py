@@ -14,13 +14,12 @@ W continued from W(t_last) over the next rows is the same trapezoid integration 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from vatc.control import Trajectory
-from vatc.model import ArmDescription
+from vatc.model.spatial import Arm
 from vatc.scenarios import Scenario
 
 if TYPE_CHECKING:
@@ -36,17 +35,17 @@ class BoundTerms:
     r_coeff: float
 
 
-@cache
-def _constants(model: ArmDescription, trajectory: Trajectory, horizon: float) -> Constants:
-    """The certified constants of P2–P4 as ``vatc verify`` computes them (once a process)."""
-    from vatc.model import model_of
-    from vatc.verification.constants import compute_constants
+def _constants(model: Arm, trajectory: Trajectory, horizon: float) -> Constants:
+    """The certified constants of P2–P4 as ``vatc verify`` computes them, from the constants
+    cache it shares with verify and the sweeps (:mod:`vatc.verification.cache`)."""
+    from vatc.verification.cache import certified_constants
 
-    return compute_constants(model_of(model), trajectory, horizon)
+    return certified_constants(model, trajectory, horizon)
 
 
 def bound_terms(scenario: Scenario) -> BoundTerms:
-    """The terms of W for ``scenario`` (the certified constants take about 0.4 s)."""
+    """The terms of W for ``scenario`` (the certified constants take about 0.4 s, or none
+    when cached)."""
     from vatc.verification.conditions import check_conditions
     from vatc.verification.invariance import comparison_terms
 

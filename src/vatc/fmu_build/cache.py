@@ -16,7 +16,8 @@ The key is a SHA-256 over what the binaries are made of:
   casadi's and fmpy's versions and platform, the C compiler (``$CC`` and its ``--version``)
   and its flags.
 
-Where: ``$VATC_CACHE_DIR``, else ``$XDG_CACHE_HOME/vatc``, else ``~/.cache/vatc``; entries are
+Where: :func:`vatc.outputs.cache_root` (``$VATC_CACHE_DIR``, else ``$XDG_CACHE_HOME/vatc``, else
+``~/.cache/vatc``); entries are
 ``fmus/<key>/`` with both FMUs and a ``manifest.json`` (the key and each FMU's SHA-256).
 Concurrency: an entry is built in a temporary folder beside it and renamed into place in one
 step (a process that loses the race uses the winner's entry); an entry whose manifest or FMUs
@@ -35,41 +36,22 @@ import tempfile
 import uuid
 from collections.abc import Collection, Mapping
 from functools import cache
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from vatc.errors import VatcInputError
-from vatc.outputs import temporary
+from vatc.outputs import CACHE_ENV as ENV
+from vatc.outputs import cache_root, source_digest, temporary
 from vatc.scenarios import Scenario
 
-ENV = "VATC_CACHE_DIR"
 MANIFEST = "manifest.json"
 ROLES = ("controller", "plant")
-
-
-def cache_root() -> tuple[Path, str]:
-    """(folder, where it comes from): ``$VATC_CACHE_DIR``, ``$XDG_CACHE_HOME/vatc`` or
-    ``~/.cache/vatc``."""
-    if os.environ.get(ENV):
-        return Path(os.environ[ENV]), ENV
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    if xdg and os.path.isabs(xdg):
-        return Path(xdg) / "vatc", "XDG_CACHE_HOME"
-    return Path.home() / ".cache" / "vatc", "the user cache folder"
 
 
 @cache
 def _builder_digest() -> str:
     """SHA-256 over the builder's Python sources and C templates (as installed)."""
-    package = resources.files("vatc.fmu_build")
-    h = hashlib.sha256()
-    entries = [p for p in package.iterdir() if p.name.endswith(".py")]
-    entries += list(package.joinpath("templates").iterdir())
-    for entry in sorted(entries, key=lambda p: p.name):
-        if entry.is_file() and entry.name != "cache.py":
-            h.update(entry.name.encode() + b"\0" + entry.read_bytes() + b"\0")
-    return h.hexdigest()
+    return source_digest("vatc.fmu_build", folders=("templates",))
 
 
 @cache

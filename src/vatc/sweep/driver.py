@@ -1,14 +1,8 @@
 """Run a sweep on Dask: a LocalCluster on this machine, or an existing scheduler.
 
 With no scheduler address, :func:`run_sweep` starts a ``dask.distributed.LocalCluster``
-bound to 127.0.0.1: ``workers`` worker *processes* with one thread each (CasADi and CVODES
-hold the GIL; processes are what runs points in parallel); the scheduler's HTTP server
-(the dashboard, if bokeh is installed) listens on 127.0.0.1 at a free port; with
-``dashboard=False`` it serves no dashboard pages (Dask's scheduler always serves HTTP, for
-its health and metrics routes: left to itself on the fixed port 8787). Every socket the
-cluster opens is on 127.0.0.1. With an address (``tcp://host:port``) it submits to that
-scheduler and its workers (started with
-``dask scheduler`` and ``dask worker``), which must have vatc installed.
+bound to 127.0.0.1, else it submits to the scheduler given (both by :func:`vatc.cluster.connect`,
+which ``vatc verify --workers`` uses too).
 
 Points are submitted as they are expanded, at most ``WINDOW_PER_WORKER`` tasks per worker
 in flight, so a sweep of 10⁶ points holds only its window in memory; a task runs one point
@@ -24,7 +18,6 @@ times. On Ctrl-C the finished points are flushed and the cluster shut down.
 from __future__ import annotations
 
 import importlib.util
-import logging
 import os
 import time
 from collections.abc import Callable
@@ -32,7 +25,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from vatc.errors import VatcInputError
+from vatc.cluster import address as _address
+from vatc.cluster import connect, require_workers
 from vatc.sweep.definition import SweepSpec
 from vatc.sweep.options import STATUSES, result_row
 from vatc.sweep.points import draw_table, expand
@@ -68,10 +62,6 @@ class Batching:
         self.size = max(1, min(MAX_BATCH, int(TASK_SECONDS / max(mean, 1e-6))))
 
 
-CONNECT_TIMEOUT = "10s"
-WORKER_TIMEOUT = 60  # s to wait for a first worker of an existing scheduler
-
-
 @dataclass
 class SweepSummary:
     """What one ``run_sweep`` call did."""
@@ -91,33 +81,6 @@ class SweepSummary:
     @property
     def rate(self) -> float:
         return self.ran / self.seconds if self.seconds > 0 else 0.0
-
-
-def default_workers() -> int:
-    """One worker per CPU this process may use."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
-
-
-def _client(scheduler: str | None, workers: int | None, dashboard: bool):
-    from dask.distributed import Client, LocalCluster
-
-    if scheduler:
-        return Client(scheduler, timeout=CONNECT_TIMEOUT), None
-    cluster = LocalCluster(
-        n_workers=workers or default_workers(),
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        # the scheduler's HTTP server (the dashboard when bokeh is installed) on a free port;
-        # None would not switch it off but put it on the fixed port 8787
-        dashboard_address="127.0.0.1:0",
-        scheduler_kwargs={"dashboard": dashboard},
-        silence_logs=logging.ERROR,
-    )
-    return Client(cluster), cluster
 
 
 def run_sweep(
@@ -152,22 +115,12 @@ def run_sweep(
     own = client is None
     cluster = None
     if client is None:
-        client, cluster = _client(scheduler, workers, dashboard)
+        client, cluster = connect(scheduler, workers, dashboard)
     assert client is not None  # given, or just connected
     started = time.perf_counter()
     try:
         store.start()
-        if not client.scheduler_info().get("workers"):
-            try:  # a scheduler whose workers are still starting, or that has none
-                client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
-            except TimeoutError:
-                raise VatcInputError(
-                    "--scheduler",
-                    f"a scheduler with workers (none within {WORKER_TIMEOUT} s)",
-                    _address(client),
-                ) from None
-        info = client.scheduler_info()
-        summary.workers = len(info.get("workers", {}))
+        summary.workers = require_workers(client)
         summary.address = _address(client)
         summary.dashboard = client.dashboard_link if dashboard else None
         if importlib.util.find_spec("bokeh") is None:
@@ -241,11 +194,6 @@ def run_sweep(
             if cluster is not None:
                 cluster.close()
     return summary
-
-
-def _address(client: Client) -> str:
-    """The scheduler's address as the client knows it."""
-    return str(client.scheduler.address)
 
 
 def output_folder_default(spec: SweepSpec) -> Path:

@@ -12,21 +12,32 @@ Boxes whose upper bound falls below the best attained value are dropped; the oth
 bisected along the coordinate with the largest term of the centred form. The loop stops when
 (upper − attained) ≤ rtol·|attained| + atol, or when the evaluation budget is spent (the
 upper bound then still holds, only the gap is wider: it is reported, never hidden).
+
+Each sweep of the loop evaluates its children with one call of the enclosure; a block
+under :func:`evaluated_by` hands those calls to another evaluator (``vatc verify --workers``:
+:mod:`.distributed` spreads the columns over Dask workers). The loop and the boxes it
+evaluates are the same either way, so are the bounds. ``progress`` gets a live line per
+sweep: the boxes evaluated and alive, the bound and the attained value in the constant's
+own form (:data:`.constant_table.SPECS`: the root of a squared norm, λm's sign) and the gap.
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextvars import ContextVar
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any
+from typing import Any, ClassVar, Protocol
 
 import casadi as ca
 import numpy as np
 
 from vatc.interrupts import checkpoint
-from vatc.verification.constant_table import DEFAULT_BOXES
+from vatc.verification.constant_table import DEFAULT_BOXES, SPECS
 from vatc.verification.intervals import IntervalFunction, point
 
 RTOL = 1e-3  # default relative tolerance of the branch and bound
@@ -44,6 +55,8 @@ class Objective:
     p_value: np.ndarray
     lower: np.ndarray  # box
     upper: np.ndarray
+    #: its values are the squared norms of the constants that the table says are squared
+    squared: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
         self.value_fn = ca.Function(f"{self.name}_f", [self.x, self.p], [self.expr])
@@ -136,6 +149,29 @@ class Search:
 Enclose = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
 
 
+class Evaluator(Protocol):
+    """Evaluates a search's enclosure elsewhere: ``session(enclose, box)`` is a block in
+    which the callable it yields returns what ``enclose(lo, hi)`` would, column for column."""
+
+    def session(
+        self, enclose: Enclose, box: Any
+    ) -> contextlib.AbstractContextManager[Enclose]: ...  # pragma: no cover - a protocol
+
+
+#: the evaluator of the searches in this context (None: the enclosure itself, serially)
+_EVALUATOR: ContextVar[Evaluator | None] = ContextVar("vatc_box_evaluator", default=None)
+
+
+@contextlib.contextmanager
+def evaluated_by(evaluator: Evaluator) -> Iterator[None]:
+    """Every :func:`search` in the block evaluates its boxes with ``evaluator``."""
+    token = _EVALUATOR.set(evaluator)
+    try:
+        yield
+    finally:
+        _EVALUATOR.reset(token)
+
+
 def search(
     enclose: Enclose,
     box: Objective | Any,
@@ -156,8 +192,38 @@ def search(
     whose bound is below the best proven value are dropped; the boxes with the largest
     bounds are bisected, ``batch`` at a time; converged when the largest bound is within
     rtol·|best target| + atol of the best target; stopped, not converged, at ``budget``
-    boxes or at ``deadline`` (time.monotonic()). The bound holds either way.
+    boxes or at ``deadline`` (time.monotonic()). The bound holds either way. Inside
+    :func:`evaluated_by` the enclosures are computed by that evaluator.
     """
+    run = functools.partial(
+        _loop,
+        box=box,
+        rtol=rtol,
+        atol=atol,
+        budget=budget,
+        deadline=deadline,
+        batch=batch,
+        progress=progress,
+    )
+    evaluator = _EVALUATOR.get()
+    if evaluator is None:
+        return run(enclose)
+    with evaluator.session(enclose, box) as evaluate:
+        return run(evaluate)
+
+
+def _loop(
+    enclose: Enclose,
+    box: Objective | Any,
+    *,
+    rtol: float,
+    atol: float,
+    budget: int,
+    deadline: float | None,
+    batch: int,
+    progress: Callable[[str], None] | None,
+) -> Search:
+    """The loop of :func:`search`."""
     lo, hi = _start_boxes(box.lower), _start_boxes(box.upper)
     mid = 0.5 * (lo + hi)
     off = ~box.active
@@ -199,10 +265,8 @@ def search(
         ub = np.concatenate([ub[rest], nub])
         split = np.concatenate([split[rest], nsplit])
         if progress is not None:
-            progress(
-                f"{box.name}: {evaluated} boxes, {ub.size} alive, "
-                f"bound {float(np.max(ub)):.6g}, attained {max(best, best_proven):.6g}"
-            )
+            bound = float(np.max(ub)) if ub.size else best_proven
+            progress(progress_line(box, evaluated, ub.size, bound, max(best, best_proven)))
     top = float(np.max(ub)) if ub.size else best_proven
     return Search(
         upper=max(top, best_proven),
@@ -211,6 +275,24 @@ def search(
         argmax=argmax,
         boxes=evaluated,
         converged=converged,
+    )
+
+
+def progress_line(box: Any, boxes: int, alive: int, bound: float, attained: float) -> str:
+    """The live line of a search: boxes, the bound and the attained value as the constant's
+    (root of a squared norm, λm's sign: :data:`.constant_table.SPECS`), and their gap."""
+    spec = SPECS.get(box.name)
+    symbol = box.name if spec is None else spec.symbol
+    if spec is not None:
+        sign = -1.0 if spec.bound == "lower" else 1.0
+        root = spec.squared and getattr(box, "squared", False)
+        bound, attained = (
+            sign * (math.sqrt(max(v, 0.0)) if root else v) for v in (bound, attained)
+        )
+    gap = abs(bound - attained) / max(abs(attained), 1e-300)
+    return (
+        f"{symbol}: {boxes} boxes, {alive} alive, bound {bound:.7g}, "
+        f"attained {attained:.7g}, gap {100 * gap:.3g} %"
     )
 
 

@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from vatc import memory
-from vatc.control import Trajectory
-from vatc.model import ArmDescription, ManipulatorModel, SpatialArmDescription, model_of
+from vatc.model import model_of
 from vatc.scenarios import Scenario
-from vatc.verification.branch_bound import RTOL
+from vatc.verification.cache import default_rtol, obtain
 from vatc.verification.conditions import (
     FAILS,
     HOLDS,
@@ -20,7 +18,7 @@ from vatc.verification.conditions import (
     forms_summary,
     overall,
 )
-from vatc.verification.constants import Budget, Constants, compute_constants
+from vatc.verification.constants import Budget, Constants
 from vatc.verification.invariance import InvarianceResult, check_invariance
 from vatc.verification.lyapunov_check import FormResult, Region, check_lyapunov
 from vatc.verification.sampled_data import SampledData, check_sampled_data
@@ -40,6 +38,8 @@ class VerificationResult:
     invariance: InvarianceResult | None
     sampled_data: SampledData | None = None
     timings: dict = field(default_factory=dict)
+    #: where the constants came from: "computed", "memory" or "disk" (:mod:`.cache`)
+    constants_source: str = "computed"
 
     @property
     def status(self) -> str:
@@ -66,44 +66,6 @@ class VerificationResult:
         return self.conditions["16"].holds and self.constants.lambda_m.usable
 
 
-# the certified constants of the last few (arm, trajectory, horizon, rtol, budget): a sweep
-# worker verifies many points of one arm, but over the arm's parameters every key is new
-CACHE_SIZE = 8
-_CACHE: OrderedDict[tuple, Constants] = OrderedDict()
-
-
-def default_rtol(arm: ArmDescription | SpatialArmDescription) -> float:
-    """The default branch-and-bound tolerance: 1e-3 for two links and for planar arms with
-    absolute angles (their closed forms are cheap), 1e-2 for the others (the q-box method)."""
-    planar = isinstance(arm, ArmDescription) and arm.angles == "absolute"
-    return RTOL if arm.n <= 2 or planar else 1e-2
-
-
-def _constants(
-    model: ManipulatorModel,
-    trajectory: Trajectory,
-    horizon: float,
-    rtol: float,
-    budget: Budget,
-    progress: Callable[[str], None] | None,
-) -> Constants:
-    """The certified constants, cached per (arm, trajectory, horizon, rtol, budget).
-
-    A least-recently-used cache of :data:`CACHE_SIZE` entries.
-    """
-    key = (model.description, trajectory, float(horizon), float(rtol), budget)
-    if key in _CACHE:
-        _CACHE.move_to_end(key)
-        return _CACHE[key]
-    found = compute_constants(
-        model, trajectory, horizon, rtol=rtol, budget=budget, progress=progress
-    )
-    _CACHE[key] = found
-    while len(_CACHE) > CACHE_SIZE:
-        _CACHE.popitem(last=False)
-    return found
-
-
 def verify_scenario(
     scenario: Scenario,
     *,
@@ -113,10 +75,13 @@ def verify_scenario(
     lyapunov: bool = True,
     run: bool = True,
     progress: Callable[[str], None] | None = None,
+    use_cache: bool | None = None,
 ) -> VerificationResult:
     """Run every check of :mod:`vatc.verification` (its docstring lists them) on ``scenario``.
 
     ``rtol``: None for :func:`default_rtol`; ``budget``: None for :class:`Budget`'s default.
+    The constants come from :mod:`.cache` (memory, disk, else computed and stored);
+    ``use_cache=False`` neither reads nor writes the disk (None: ``$VATC_CONSTANTS_CACHE``).
     A SIGINT or SIGTERM raises :class:`vatc.errors.Interrupted` between two native calls
     (while :func:`vatc.interrupts.handling_signals` is active, as in every vatc command).
     """
@@ -127,8 +92,17 @@ def verify_scenario(
     start = time.perf_counter()
     model = model_of(scenario.model)
     rtol = default_rtol(model.description) if rtol is None else float(rtol)
-    budget = budget or Budget()
-    constants = _constants(model, scenario.trajectory, scenario.horizon, rtol, budget, progress)
+    found = obtain(
+        scenario.model,
+        scenario.trajectory,
+        scenario.horizon,
+        rtol=rtol,
+        budget=budget or Budget(),
+        progress=progress,
+        use_disk=use_cache,
+    )
+    assert found is not None  # computed when not cached
+    constants = found.constants
     timings["certification"] = time.perf_counter() - start
     conditions = check_conditions(scenario, constants)
     suggestion = suggest(constants, scenario.alpha, scenario.kp, scenario.kv, scenario.gamma_bar)
@@ -163,6 +137,7 @@ def verify_scenario(
         invariance=inv,
         sampled_data=sampled,
         timings=timings,
+        constants_source=found.source,
     )
 
 
