@@ -45,7 +45,10 @@ def connect(scheduler: str | None, workers: int | None, dashboard: bool) -> tupl
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
-        return Client(scheduler, timeout=CONNECT_TIMEOUT), None
+        try:
+            return Client(scheduler, timeout=CONNECT_TIMEOUT), None
+        except OSError as err:  # unreachable, refused, timed out
+            raise VatcInputError("--scheduler", "a reachable Dask scheduler", str(err)) from None
     cluster = LocalCluster(
         n_workers=workers or default_workers(),
         threads_per_worker=1,

@@ -89,6 +89,39 @@ def progress_options(f: F) -> F:
     )
 
 
+def cluster_options(workers_help: str) -> Callable[[F], F]:
+    """``--scheduler ADDRESS`` and ``--workers N`` (parameters ``scheduler``, ``workers``):
+    a Dask scheduler, or the processes of a LocalCluster on 127.0.0.1 (:mod:`vatc.cluster`)."""
+
+    def decorate(f: F) -> F:
+        return _stack(
+            f,
+            [
+                click.option(
+                    "--scheduler",
+                    metavar="ADDRESS",
+                    help="Submit to this Dask scheduler (tcp://HOST:PORT) instead of a "
+                    "LocalCluster.",
+                ),
+                click.option(
+                    "--workers", type=click.IntRange(min=1), default=None, help=workers_help
+                ),
+            ],
+        )
+
+    return decorate
+
+
+def check_cluster(scheduler: str | None, workers: int | None) -> None:
+    """``--workers`` and ``--scheduler`` exclude each other (the scheduler's workers run)."""
+    if scheduler is not None and workers is not None:
+        from vatc.errors import VatcInputError
+
+        raise VatcInputError(
+            "--workers", "no --workers with --scheduler (its workers run)", workers
+        )
+
+
 def summary_option(f: F) -> F:
     """``--summary FILE.csv`` (parameter ``summary``): the metrics table as CSV."""
     return click.option(

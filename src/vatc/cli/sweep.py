@@ -16,6 +16,7 @@ from typing import Any
 
 import click
 
+from vatc.cli.options import check_cluster, cluster_options
 from vatc.cli.render import echo_json
 from vatc.errors import VatcInputError
 
@@ -53,17 +54,7 @@ def sweep() -> None:
 
 @sweep.command("run")
 @click.argument("spec")
-@click.option(
-    "--scheduler",
-    metavar="ADDRESS",
-    help="Submit to this Dask scheduler (tcp://HOST:PORT) instead of a LocalCluster.",
-)
-@click.option(
-    "--workers",
-    type=click.IntRange(min=1),
-    default=None,
-    help="LocalCluster worker processes [default: one per CPU].",
-)
+@cluster_options("LocalCluster worker processes [default: one per CPU].")
 @click.option(
     "--out",
     "out",
@@ -101,10 +92,7 @@ def run(
     from vatc.sweep.spec import load_spec
 
     sweep_spec = load_spec(spec)
-    if scheduler is not None and workers is not None:
-        raise VatcInputError(
-            "--workers", "no --workers with --scheduler (its workers run)", workers
-        )
+    check_cluster(scheduler, workers)
     if plot:
         from vatc.simulation.plots import require_matplotlib
 

@@ -7,6 +7,7 @@ input; 130 / 143 interrupted by SIGINT / SIGTERM (no report written).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import sys
 from typing import TYPE_CHECKING
@@ -14,6 +15,8 @@ from typing import TYPE_CHECKING
 import click
 
 from vatc.cli.options import (
+    check_cluster,
+    cluster_options,
     grid_options,
     load,
     progress_options,
@@ -102,6 +105,16 @@ def _budget(ctx: click.Context, param: click.Parameter, value: str | None) -> Bu
     "undecided.",
 )
 @click.option("--no-run", is_flag=True, help="Skip the invariance check along the simulation.")
+@cluster_options(
+    "Spread the branch and bound's boxes over N worker processes of a Dask LocalCluster on "
+    "127.0.0.1 (started when a search first runs long; the values are the serial run's) "
+    "[default: serial]."
+)
+@click.option(
+    "--no-cache",
+    is_flag=True,
+    help="Neither read nor write the cache of certified constants (recompute them).",
+)
 @progress_options
 def verify(
     scenario: str | None,
@@ -115,6 +128,9 @@ def verify(
     rtol: float | None,
     budget: Budget,
     no_run: bool,
+    scheduler: str | None,
+    workers: int | None,
+    no_cache: bool,
     progress: bool | None,
     quiet: bool,
 ) -> None:
@@ -130,21 +146,38 @@ def verify(
     (even with the attained constants: a real counterexample), 3 when it is undecided
     (holds with the attained constants, fails with the certified bounds: a smaller --rtol
     or a larger --budget may decide it); 2 on bad input; 130/143 on SIGINT/SIGTERM.
+
+    The constants are cached (per arm, trajectory, rtol and method version; $VATC_CACHE_DIR/
+    constants): verify, cosim's traces and sweeps share them. --workers N or --scheduler URL
+    spread long searches over Dask workers.
     """
     from vatc.outputs import output_folder, write_text
     from vatc.verification import report as rep
     from vatc.verification import verify_scenario
     from vatc.verification.intervals import UnsupportedOperation
 
+    check_cluster(scheduler, workers)
     sc = load(scenario, overrides, step=step, horizon=horizon)
     if report_path:
         output_folder("--report", report_path, create=True)
     bar = progress_reporter(progress, quiet, "vatc verify")
+    pool: contextlib.AbstractContextManager = contextlib.nullcontext()
+    if workers is not None or scheduler is not None:  # dask only when asked for
+        from vatc.verification.distributed import distributed_boxes
+
+        pool = distributed_boxes(workers, scheduler, progress=bar)
     try:
         # a signal stops it between two native calls (vatc.interrupts): no report written
-        result = verify_scenario(
-            sc, rtol=rtol, budget=budget, samples=samples, run=not no_run, progress=bar
-        )
+        with pool:
+            result = verify_scenario(
+                sc,
+                rtol=rtol,
+                budget=budget,
+                samples=samples,
+                run=not no_run,
+                progress=bar,
+                use_cache=False if no_cache else None,
+            )
     except UnsupportedOperation as err:
         raise VatcInputError(
             "scenario",

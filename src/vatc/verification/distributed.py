@@ -1,0 +1,231 @@
+"""The branch and bound's boxes on Dask workers (``vatc verify --workers N | --scheduler URL``).
+
+:func:`distributed_boxes` is a block in which every search of :mod:`.branch_bound` hands the
+enclosures of each sweep to a :class:`BoxPool`: the children of one sweep are split into one
+chunk of columns per worker, each chunk is one task, and the results are put back together
+in order. The loop itself (which boxes are kept, bisected, when it stops) stays in this
+process and is the serial one, so the certified values are the serial run's: each column's
+enclosure depends on that box only.
+
+- **Serial where a search is short.** A search runs here until it has taken
+  :data:`SERIAL_SECONDS`; only then is its enclosure shipped to the workers (pickled with
+  CasADi's pickle context, scattered to every worker once per search). The cluster itself
+  (:func:`vatc.cluster.connect`: a LocalCluster on 127.0.0.1, or the scheduler given) is
+  started when the first search needs it, so ``--workers`` on a short verification starts
+  none.
+- **No box lost.** A chunk stays in this process until its result is back. A worker that
+  dies takes its tasks with it; Dask reruns them elsewhere, and a chunk whose task fails
+  anyway (the worker died too often, its data was lost) is submitted again (the enclosure
+  scattered again if it went with the worker), up to :data:`ATTEMPTS` times, then evaluated
+  here. Either way every box of the sweep is evaluated once in the result.
+- **Stopping.** Waiting for the tasks is cut into short waits with
+  :func:`vatc.interrupts.checkpoint` between them: Ctrl-C and SIGTERM stop the search as
+  promptly as the serial one, the tasks are cancelled, the cluster closed.
+
+Dask is imported when a pool first connects: ``vatc verify`` without these options loads none.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import pickle
+import time
+import uuid
+from collections import OrderedDict
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import numpy as np
+
+from vatc.interrupts import checkpoint
+from vatc.verification.branch_bound import Enclose, evaluated_by
+
+#: s a search runs here before its boxes go to the workers (shorter searches never do)
+SERIAL_SECONDS = 2.0
+#: a sweep with fewer children is evaluated here (a task's cost would dominate)
+MIN_BOXES = 64
+#: submissions of one chunk before it is evaluated here instead
+ATTEMPTS = 4
+WAIT = 0.1  # s between two checkpoints while waiting for tasks
+
+#: the enclosures unpickled in this worker process, by token (the last few searches)
+_LOADED: OrderedDict[str, Enclose] = OrderedDict()
+_LOADED_SIZE = 4
+
+
+def dumps(enclose: Enclose) -> bytes:
+    """``enclose`` (a bound method or closure over CasADi objects) as bytes."""
+    import casadi as ca
+    import cloudpickle  # type: ignore[import-untyped]  # dask's dependency
+
+    with ca.global_pickle_context():
+        return cloudpickle.dumps(enclose)
+
+
+def _loaded(token: str, blob: bytes) -> Enclose:
+    if token not in _LOADED:
+        import casadi as ca
+
+        with ca.global_unpickle_context():
+            _LOADED[token] = pickle.loads(blob)
+        while len(_LOADED) > _LOADED_SIZE:
+            _LOADED.popitem(last=False)
+    _LOADED.move_to_end(token)
+    return _LOADED[token]
+
+
+def enclose_chunk(token: str, blob: bytes, lo: np.ndarray, hi: np.ndarray) -> tuple:
+    """What a worker runs: the enclosure of the boxes (columns of lo, hi)."""
+    return _loaded(token, blob)(lo, hi)
+
+
+class BoxPool:
+    """Dask workers for the boxes of :mod:`.branch_bound` (the module docstring).
+
+    ``workers``: processes of a LocalCluster on 127.0.0.1; ``scheduler``: the address of a
+    running scheduler instead. ``progress``: a line when the pool starts and when boxes are
+    queued again.
+    """
+
+    def __init__(
+        self,
+        workers: int | None = None,
+        scheduler: str | None = None,
+        progress: Callable[[str], None] | None = None,
+        serial_seconds: float = SERIAL_SECONDS,
+    ) -> None:
+        self.workers = workers
+        self.scheduler = scheduler
+        self.progress = progress
+        self.serial_seconds = serial_seconds
+        self.client: Any = None
+        self.cluster: Any = None
+        self.size = 0  # workers connected
+        self.requeued = 0  # chunks submitted again after a failure
+        self.rounds = 0  # sweeps evaluated on the workers
+        #: called with the futures of each distributed sweep (tests: kill a worker there)
+        self.on_submit: Callable[[list], None] | None = None
+
+    def connect(self) -> Any:
+        """The client, connecting (or starting the LocalCluster) on first use."""
+        if self.client is None:
+            from vatc.cluster import address, connect, require_workers
+
+            self.client, self.cluster = connect(self.scheduler, self.workers, dashboard=False)
+            option = "--scheduler" if self.scheduler else "--workers"
+            self.size = require_workers(self.client, option)
+            if self.progress:
+                self.progress(
+                    f"branch and bound on {self.size} Dask workers ({address(self.client)})"
+                )
+        return self.client
+
+    def close(self) -> None:
+        """Close the client, and the LocalCluster if this pool started it."""
+        if self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+        self.client = self.cluster = None
+
+    @contextlib.contextmanager
+    def session(self, enclose: Enclose, box: Any) -> Iterator[Enclose]:
+        """The evaluator of one search (:class:`.branch_bound.Evaluator`)."""
+        state = _Session(self, enclose, time.monotonic())
+        try:
+            yield state
+        finally:
+            state.release()
+
+
+class _Session:
+    """One search's evaluation: here at first, on the workers once it has run long enough."""
+
+    def __init__(self, pool: BoxPool, enclose: Enclose, started: float) -> None:
+        self.pool = pool
+        self.enclose = enclose
+        self.started = started
+        self.token = ""
+        self.blob: bytes = b""
+        self.data: Any = None  # the scattered blob
+        self.pending: list = []
+
+    def __call__(
+        self, lo: np.ndarray, hi: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        short = time.monotonic() - self.started < self.pool.serial_seconds
+        if short or lo.shape[1] < MIN_BOXES:
+            return self.enclose(lo, hi)
+        client = self.pool.connect()
+        if not self.token:
+            self.token = uuid.uuid4().hex
+            self.blob = dumps(self.enclose)
+        chunks = np.array_split(np.arange(lo.shape[1]), max(self.pool.size, 1))
+        chunks = [c for c in chunks if c.size]
+        parts: list[tuple | None] = [None] * len(chunks)
+        attempts = [0] * len(chunks)
+        futures = {self._submit(client, lo[:, c], hi[:, c]): k for k, c in enumerate(chunks)}
+        self.pending = list(futures)
+        if self.pool.on_submit is not None:
+            self.pool.on_submit(list(futures))
+        from dask.distributed import wait
+
+        while futures:
+            checkpoint()
+            try:
+                done, _ = wait(list(futures), timeout=WAIT, return_when="FIRST_COMPLETED")
+            except TimeoutError:  # Dask's way of saying none finished yet
+                continue
+            for future in done:
+                k = futures.pop(future)
+                try:
+                    parts[k] = future.result()
+                    continue
+                except Exception:  # the worker died too often, or the data went with it
+                    attempts[k] += 1
+                c = chunks[k]
+                self.pool.requeued += 1
+                if self.pool.progress:
+                    self.pool.progress(f"a worker was lost: {c.size} boxes queued again")
+                if attempts[k] >= ATTEMPTS:
+                    parts[k] = self.enclose(lo[:, c], hi[:, c])
+                    continue
+                futures[self._submit(client, lo[:, c], hi[:, c], again=True)] = k
+            self.pending = list(futures)
+        self.pool.rounds += 1
+        done_parts = [p for p in parts if p is not None]
+        ub, proven, target, split = (np.concatenate([p[i] for p in done_parts]) for i in range(4))
+        return ub, proven, target, split
+
+    def _submit(self, client: Any, lo: np.ndarray, hi: np.ndarray, *, again: bool = False) -> Any:
+        if self.data is None or (again and self.data.status != "finished"):
+            self.data = client.scatter(self.blob, broadcast=True, hash=False)
+        return client.submit(enclose_chunk, self.token, self.data, lo, hi, pure=False)
+
+    def release(self) -> None:
+        """Cancel what is still running (an interrupted search) and drop the scattered data."""
+        if self.pool.client is not None:
+            with contextlib.suppress(Exception):
+                for future in self.pending:
+                    future.cancel()
+                if self.data is not None:
+                    self.data.release()
+        self.pending, self.data = [], None
+
+
+@contextlib.contextmanager
+def distributed_boxes(
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> Iterator[BoxPool]:
+    """Every branch and bound in the block spreads its long searches over Dask workers."""
+    pool = BoxPool(workers, scheduler, progress)
+    try:
+        with evaluated_by(pool):
+            yield pool
+    finally:
+        pool.close()
+
+
+__all__ = ["BoxPool", "distributed_boxes", "enclose_chunk"]
