@@ -173,9 +173,12 @@ class _Session:
         while futures:
             checkpoint()
             try:
-                done, _ = wait(list(futures), timeout=WAIT, return_when="FIRST_COMPLETED")
+                wait(list(futures), timeout=WAIT, return_when="FIRST_COMPLETED")
             except TimeoutError:  # Dask's way of saying none finished yet
                 continue
+            except Exception:  # some were cancelled (their data died with a worker)
+                pass
+            done = [f for f in futures if f.status != "pending"]
             for future in done:
                 k = futures.pop(future)
                 try:
@@ -198,7 +201,7 @@ class _Session:
         return ub, proven, target, split
 
     def _submit(self, client: Any, lo: np.ndarray, hi: np.ndarray, *, again: bool = False) -> Any:
-        if self.data is None or (again and self.data.status != "finished"):
+        if self.data is None or again:  # again: the copies may have gone with a worker
             self.data = client.scatter(self.blob, broadcast=True, hash=False)
         return client.submit(enclose_chunk, self.token, self.data, lo, hi, pure=False)
 

@@ -1,0 +1,190 @@
+"""The branch and bound's boxes on Dask workers (vatc.verification.distributed): the serial
+values, no box lost when a worker dies mid-search, serial where a search is short, dask
+only when asked for, and the live progress line."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import types
+
+import cloudpickle
+import numpy as np
+import pytest
+
+from vatc.model import model_of
+from vatc.scenarios import load_scenario
+from vatc.verification.branch_bound import evaluated_by, maximize, progress_line
+from vatc.verification.constants import matrix_objectives, objectives
+from vatc.verification.distributed import BoxPool
+from vatc.verification.matrix_bounds import maximize_matrix
+
+pytest.importorskip("dask.distributed")
+
+
+@pytest.fixture(scope="module")
+def arm():
+    """Three rods with relative angles: exact searches of thousands of boxes per sweep."""
+    return model_of(load_scenario("study-3link", ["model.angles=relative"]).model)
+
+
+@pytest.fixture(scope="module")
+def rods():
+    """Four rods with relative angles: λm's q-box search, 1024 boxes per sweep."""
+    return model_of(load_scenario("study-4link", ["model.angles=relative"]).model)
+
+
+@pytest.fixture(scope="module")
+def pool():
+    """Two worker processes; every search distributed from its first sweep."""
+    boxes = BoxPool(workers=2, serial_seconds=0.0)
+    boxes.connect()
+    yield boxes
+    boxes.close()
+
+
+def _same(a, b) -> None:
+    assert (a.upper, a.attained, a.boxes, a.converged) == (
+        b.upper,
+        b.attained,
+        b.boxes,
+        b.converged,
+    )
+    assert np.array_equal(a.argmax, b.argmax)
+
+
+def test_the_workers_give_the_serial_values(arm, rods, pool):
+    matrix = matrix_objectives(rods)["lambda_m"]
+    exact = objectives(arm)["c1"]
+    serial_m = maximize_matrix(matrix, rtol=1e-2, budget=6_000)
+    serial_e = maximize(exact, rtol=1e-2, budget=60_000)
+    rounds = pool.rounds
+    with evaluated_by(pool):
+        _same(maximize_matrix(matrix, rtol=1e-2, budget=6_000), serial_m)
+        _same(maximize(exact, rtol=1e-2, budget=60_000), serial_e)
+    assert pool.rounds > rounds + 2  # the sweeps did go to the workers
+    assert serial_m.boxes > 1000 and serial_e.boxes > 1000
+
+
+class _DiesOnce:
+    """An enclosure whose worker process kills itself (SIGKILL) on its first call in it,
+    mid-task, the first time only (a marker file says it happened); never in the test's own
+    process (which evaluates the first, small sweeps itself)."""
+
+    def __init__(self, enclose, marker: str) -> None:
+        self.enclose, self.marker, self.home = enclose, marker, os.getpid()
+
+    def __call__(self, lo, hi):
+        if os.getpid() != self.home and not os.path.exists(self.marker):
+            with open(self.marker, "w") as f:
+                f.write(str(os.getpid()))
+            os.kill(os.getpid(), signal.SIGKILL)
+        return self.enclose(lo, hi)
+
+
+def test_a_worker_killed_mid_task_loses_no_box(rods, pool, tmp_path):
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the workers cannot import it
+    matrix = matrix_objectives(rods)["lambda_m"]
+    serial = maximize_matrix(matrix, rtol=1e-2, budget=4_000)
+    from vatc.verification.matrix_bounds import _Enclosure
+
+    marker = tmp_path / "killed"
+    dying = _DiesOnce(_Enclosure(matrix), str(marker))
+    boxes = types.SimpleNamespace(
+        name=matrix.name, lower=matrix.lower, upper=matrix.upper, active=matrix.active
+    )
+    from vatc.verification.branch_bound import search
+
+    def enclose(lo, hi):
+        upper, pointwise, reached, split = dying(lo, hi)
+        return upper, reached, pointwise, split
+
+    with evaluated_by(pool):
+        found = search(enclose, boxes, rtol=1e-2, batch=512, budget=4_000)
+    assert marker.exists() and int(marker.read_text()) != os.getpid()  # a worker died
+    assert (found.upper, found.boxes, found.converged) == (
+        serial.upper,
+        serial.boxes,
+        serial.converged,
+    )
+
+
+def test_a_worker_killed_from_outside_mid_search(rods, pool):
+    """SIGKILL to a worker process right after a sweep's chunks were submitted."""
+    matrix = matrix_objectives(rods)["lambda_m"]
+    serial = maximize_matrix(matrix, rtol=1e-2, budget=6_000)
+    client = pool.connect()
+    pids = list(client.run(os.getpid).values())
+    calls = []
+
+    def kill_one(futures) -> None:
+        calls.append(len(futures))
+        if len(calls) == 3:
+            os.kill(pids[0], signal.SIGKILL)
+
+    pool.on_submit = kill_one
+    try:
+        with evaluated_by(pool):
+            found = maximize_matrix(matrix, rtol=1e-2, budget=6_000)
+    finally:
+        pool.on_submit = None
+    assert len(calls) > 3
+    assert pids[0] not in client.run(os.getpid).values()  # that process is gone
+    _same(found, serial)
+
+
+def test_short_searches_stay_serial(arm):
+    boxes = BoxPool(workers=2)  # the default: serial for the first seconds of a search
+    with evaluated_by(boxes):
+        found = maximize(objectives(arm)["lambda_M"], rtol=1e-2, budget=5_000)
+    assert found.boxes > 0 and boxes.client is None and boxes.rounds == 0  # no cluster
+
+
+def test_verify_loads_dask_only_with_workers(tmp_path):
+    code = (
+        "import sys\nfrom vatc.cli import main\n"
+        "try:\n    main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
+        "print('DASK', 'distributed' in sys.modules)\n"
+    )
+    base = [sys.executable, "-c", code, "verify", "--no-run", "--samples", "100", "-q"]
+    plain = subprocess.run(base, capture_output=True, text=True)
+    assert "DASK False" in plain.stdout, plain.stderr[-500:]
+    both = subprocess.run(
+        [*base, "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"],
+        capture_output=True,
+        text=True,
+    )
+    assert both.stderr.strip().splitlines() == [
+        "vatc: error: --workers: expected no --workers with --scheduler (its workers run), got 2"
+    ]
+
+
+def test_an_unreachable_scheduler_is_one_line_exit_2():
+    proc = subprocess.run(
+        # four rods with relative angles: λm's search runs long enough to want workers
+        [sys.executable, "-m", "vatc", "verify", "study-4link", "--no-run", "--samples", "100"]
+        + ["-q", "--scheduler", "tcp://127.0.0.1:9", "--set", "model.angles=relative"],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "2s"},
+        timeout=300,
+    )
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr[-1000:]
+    assert lines[0].startswith("vatc: error: --scheduler: expected a reachable Dask scheduler")
+
+
+def test_the_progress_line_speaks_the_constants_form(arm):
+    lm = objectives(arm)["lambda_m"]  # maximises −vᵀMv: its bound −0.2 is λm ≥ 0.2
+    line = progress_line(lm, 100, 7, -0.2, -0.25)
+    assert line == "λm{M}: 100 boxes, 7 alive, bound 0.2, attained 0.25, gap 20 %"
+    c1 = objectives(arm)["c1"]  # a squared norm: the line shows the norm
+    assert progress_line(c1, 5, 1, 4.0, 2.25).endswith("bound 2, attained 1.5, gap 33.3 %")
+    q_box = matrix_objectives(arm)["c1"]  # the q-box method works on the norm itself
+    assert "bound 4, attained 2.25" in progress_line(q_box, 5, 1, 4.0, 2.25)
+    lines: list[str] = []
+    maximize(objectives(arm)["c_g"], rtol=1e-3, budget=20_000, progress=lines.append)
+    assert lines and all(" boxes, " in x and "gap" in x for x in lines)
+    assert lines[-1].startswith("cg: ")
