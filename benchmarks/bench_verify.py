@@ -104,7 +104,8 @@ def _scenario(arm: str, tmp: Path) -> list[str]:
 def measure(arm: str, repeats: int, tmp: Path, six_budget: str) -> dict:
     """min over the repeats of the wall time, and the JSON of the fastest run."""
     py = sys.executable
-    verify = [py, "-m", "vatc", "verify", *_scenario(arm, tmp), "--json", "-q"]
+    # --no-cache: cold, every run certifies (the constants cache would serve the repeats)
+    verify = [py, "-m", "vatc", "verify", *_scenario(arm, tmp), "--json", "-q", "--no-cache"]
     if arm == "6" and six_budget:
         verify += ["--budget", six_budget]
     best_wall, best_doc = float("inf"), None

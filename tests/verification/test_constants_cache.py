@@ -45,8 +45,8 @@ def test_stored_then_served_from_disk_with_the_same_values(disk, paper):
     assert again.constants == first.constants  # every field of every constant, exactly
     assert _obtain(paper).source == "memory"
     # the commands' own entry points: no search at all once cached
-    found = cache.cached_constants(paper.model, paper.trajectory, paper.horizon)
-    assert found == first.constants
+    assert cache.cached_constants(paper) == first.constants
+    assert cache.certified_constants(paper) == first.constants
 
 
 def test_the_key_follows_values_not_names(paper):

@@ -14,16 +14,10 @@ W continued from W(t_last) over the next rows is the same trapezoid integration 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from vatc.control import Trajectory
-from vatc.model.spatial import Arm
 from vatc.scenarios import Scenario
-
-if TYPE_CHECKING:
-    from vatc.verification.constants import Constants
 
 
 @dataclass(frozen=True)
@@ -35,21 +29,15 @@ class BoundTerms:
     r_coeff: float
 
 
-def _constants(model: Arm, trajectory: Trajectory, horizon: float) -> Constants:
-    """The certified constants of P2–P4 as ``vatc verify`` computes them, from the constants
-    cache it shares with verify and the sweeps (:mod:`vatc.verification.cache`)."""
-    from vatc.verification.cache import certified_constants
-
-    return certified_constants(model, trajectory, horizon)
-
-
 def bound_terms(scenario: Scenario) -> BoundTerms:
     """The terms of W for ``scenario`` (the certified constants take about 0.4 s, or none
     when cached)."""
+    from vatc.verification.cache import certified_constants
     from vatc.verification.conditions import check_conditions
     from vatc.verification.invariance import comparison_terms
 
-    constants = _constants(scenario.model, scenario.trajectory, float(scenario.horizon))
+    # shared with vatc verify and the sweeps: no search once the arm was verified
+    constants = certified_constants(scenario)
     conditions = check_conditions(scenario, constants)
     lam1, lam2 = conditions["lambda1"].lhs, conditions["lambda2"].lhs
     return BoundTerms(*comparison_terms(scenario, lam1, lam2, constants.lambda_M.upper))

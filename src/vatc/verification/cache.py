@@ -51,6 +51,7 @@ from vatc.verification.branch_bound import RTOL
 from vatc.verification.constant_table import CONSTANT_NAMES, DEFAULT_BOXES, SPECS
 
 if TYPE_CHECKING:
+    from vatc.scenarios import Scenario
     from vatc.verification.constants import Budget, Constants
 
 FORMAT = 1
@@ -264,34 +265,19 @@ def _remember(key: tuple, constants: Constants) -> None:
 
 
 def certified_constants(
-    arm: Arm,
-    trajectory: Trajectory,
-    horizon: float,
-    *,
-    rtol: float | None = None,
-    budget: Budget | None = None,
-    progress: Callable[[str], None] | None = None,
+    scenario: Scenario, progress: Callable[[str], None] | None = None
 ) -> Constants:
-    """The certified constants (cached, else computed and stored): see the module docstring.
-
-    ``rtol`` None: :func:`default_rtol`; ``budget`` None: :class:`.constants.Budget`'s
-    default (what ``vatc verify`` uses without options, so the commands share one entry).
-    """
-    found = obtain(arm, trajectory, horizon, rtol=rtol, budget=budget, progress=progress)
+    """The certified constants of ``scenario``'s arm and trajectory as ``vatc verify``
+    computes them by default (:func:`default_rtol`, the default budget, so the commands
+    share one entry): cached, else computed and stored. ``progress``: the search's lines."""
+    found = obtain(scenario.model, scenario.trajectory, scenario.horizon, progress=progress)
     assert found is not None  # compute=True
     return found.constants
 
 
-def cached_constants(
-    arm: Arm,
-    trajectory: Trajectory,
-    horizon: float,
-    *,
-    rtol: float | None = None,
-    budget: Budget | None = None,
-) -> Constants | None:
-    """The certified constants if memory or disk holds them, else None: never a search."""
-    found = obtain(arm, trajectory, horizon, rtol=rtol, budget=budget, compute=False)
+def cached_constants(scenario: Scenario) -> Constants | None:
+    """:func:`certified_constants` if memory or disk holds them, else None: never a search."""
+    found = obtain(scenario.model, scenario.trajectory, scenario.horizon, compute=False)
     return None if found is None else found.constants
 
 
