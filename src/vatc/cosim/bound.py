@@ -26,8 +26,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from vatc.control import Trajectory
-from vatc.model.spatial import Arm
 from vatc.scenarios import Scenario
 
 if TYPE_CHECKING:
@@ -69,7 +67,6 @@ def announcement(certified: bool) -> str:
 
 #: whether :func:`bound_terms` certifies the constants (set by :func:`choice`)
 _choice = {"certified": False}
-_certified: dict[tuple[Arm, Trajectory, float], Constants] = {}
 
 
 @contextlib.contextmanager
@@ -87,15 +84,12 @@ def choice(certified: bool) -> Iterator[None]:
 def certified_constants(
     scenario: Scenario, progress: Callable[[str], None] | None = None
 ) -> Constants:
-    """The certified constants of P2–P4 as ``vatc verify`` computes them (once a process);
+    """The certified constants of P2–P4 as ``vatc verify`` computes them, from the constants
+    cache shared with verify and the sweeps (no search once the arm was verified);
     ``progress`` gets a line per constant."""
-    from vatc.model import model_of
-    from vatc.verification.constants import compute_constants
+    from vatc.verification.cache import certified_constants as cached
 
-    key = (scenario.model, scenario.trajectory, float(scenario.horizon))
-    if key not in _certified:
-        _certified[key] = compute_constants(model_of(key[0]), key[1], key[2], progress=progress)
-    return _certified[key]
+    return cached(scenario, progress)
 
 
 def bound_terms(scenario: Scenario) -> BoundTerms:
