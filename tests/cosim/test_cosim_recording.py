@@ -93,7 +93,26 @@ def test_s_v_dot_and_the_invariance_bound(recorded, paper):
     np.testing.assert_allclose(w, closed, rtol=1e-7)
     assert w[0] == v[0] and math.isclose(paper.theta_hat0[0], 7.0)
     # issue 22: no constant was certified for it, and the recording says so
-    assert _properties(rrd)["run"]["bound"].startswith("μ = 0 bound V(0) + ∫ r (no constants")
+    label = _properties(rrd)["run"]["bound"]
+    assert label.startswith("μ = 0 bound V(0) + ∫ r (no constants")
+    # V and W on a log scale beside the arm (V falls from 762 by decades), same rows
+    tl, log_v = _scalars(rrd, "/lyapunov_log/log10_V")
+    tlw, log_w = _scalars(rrd, "/lyapunov_log/log10_W")
+    np.testing.assert_allclose(tl, tv, atol=1e-12)
+    np.testing.assert_allclose(tlw, tv, atol=1e-12)
+    np.testing.assert_allclose(10.0**log_v, v, rtol=1e-12)
+    np.testing.assert_allclose(10.0**log_w, closed, rtol=1e-7)
+    assert log_v[0] == pytest.approx(math.log10(762.0), abs=1e-3)  # V(0) = 762 (the paper)
+    # the W legends say which W (BoundTerms.label), in both panels
+    assert _legend(rrd, "/lyapunov/bound") == f"W: {label}"
+    assert _legend(rrd, "/lyapunov_log/log10_W") == f"log₁₀ W: {label}"
+
+
+def _legend(path, entity: str) -> str:
+    for chunk in _chunks(path):
+        if chunk.entity_path == entity and chunk.is_static:
+            return chunk.to_record_batch().column("SeriesLines:names").to_pylist()[0][0]
+    raise AssertionError(f"no legend for {entity}")
 
 
 def test_the_certified_bound_only_when_asked(tmp_path, short_toml, fmus):
@@ -120,6 +139,32 @@ def test_the_certified_bound_only_when_asked(tmp_path, short_toml, fmus):
         "constant (vatc cosim --certified-bound certifies them: minutes for 7 joints)"
     )
     assert "certified λM" not in plain.stderr
+
+
+def test_compare_cosim_takes_the_certified_bound_as_cosim_does(tmp_path, short_toml, monkeypatch):
+    """vatc compare --cosim --certified-bound: the same path as vatc cosim's (the constants
+    certified once for both laws, a line each, and the recording says which W); without
+    --cosim, exit 2."""
+    from vatc.cosim import bound
+
+    monkeypatch.setattr(bound, "_certified", {})  # none from an earlier test of this process
+    rrd = tmp_path / "both.rrd"
+    res = CliRunner().invoke(
+        main, ["compare", str(short_toml), "--cosim", "--rrd", str(rrd), "--certified-bound",
+               "--progress"],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    lines = res.stderr.splitlines()
+    assert "certifying the verification constants for the bound W" in lines[0], lines
+    assert sum("certified λM{M} = 20.52" in line for line in lines) == 1, lines  # once
+    label = "certified constants; λ1, λ2 > 0 fail: the μ = 0 bound V(0) + ∫ r"
+    assert _properties(rrd)["run"]["bound"] == label
+    assert _legend(rrd, "/traditional/lyapunov/bound") == f"traditional W: {label}"
+    bad = CliRunner().invoke(main, ["compare", str(short_toml), "--certified-bound"])
+    assert bad.exit_code == 2
+    assert bad.stderr.strip() == (
+        "vatc: error: --certified-bound: expected to be used with --cosim"
+    )
 
 
 def test_compare_overlays_both_laws_on_the_same_axes(tmp_path, paper, fmus):
@@ -182,6 +227,50 @@ def _blueprint_views(path) -> list[tuple[str, str, list[str]]]:
     return views
 
 
+def _view_names(path) -> dict[str, str]:
+    """origin -> display name of every time-series view of the blueprint."""
+    names: dict[str, dict] = {}
+    for chunk in _chunks(path, store=lambda r: r.blueprints()[0]):
+        batch = chunk.to_record_batch()
+        for field in ("ViewBlueprint:space_origin", "ViewBlueprint:display_name",
+                      "ViewBlueprint:class_identifier"):  # fmt: skip
+            if field in batch.schema.names:
+                names.setdefault(chunk.entity_path, {})[field] = batch.column(field).to_pylist()[-1]
+    return {
+        f["ViewBlueprint:space_origin"][0]: f["ViewBlueprint:display_name"][0]
+        for f in names.values()
+        if f.get("ViewBlueprint:class_identifier") == ["TimeSeries"]
+        and "ViewBlueprint:display_name" in f
+    }
+
+
+def test_compare_panels_name_their_run_briefly_and_say_lambda_is_zero(compared):
+    """Compare's columns are half as wide: short titles after the run's label; the
+    traditional run's λ panel says λ ≡ 0 (a flat zero line otherwise)."""
+    names = _view_names(compared)
+    assert names["/traditional/lambda"] == "traditional: λ ≡ 0"
+    assert names["/variant/lambda"] == "variant: λ(t)"
+    assert names["/traditional/error"] == "traditional: q̃ (rad)"
+    assert max(len(n) for o, n in names.items() if o != "/") <= len("traditional: q1 vs q_d1 (rad)")
+
+
+def test_the_arm_view_fits_the_reference_poses(paper):
+    """The 2D view's bounds hold every pose q_d(t) and q0 with a margin, and are far smaller
+    than the reach's square (the arm was a fifth of its panel)."""
+    from vatc.cosim.traces import arm_points, view_bounds
+    from vatc.model import model_of
+
+    model = model_of(paper.model)
+    (x0, x1), (y0, y1) = view_bounds(model, paper.trajectory, paper.horizon, paper.q0)
+    t = np.linspace(0.0, paper.horizon, 1001)
+    q = np.array([paper.trajectory.evaluate(tk)[0] for tk in t] + [paper.q0])
+    pts = arm_points(model, q).reshape(-1, 2)
+    margin = 0.1 * 2.0 - 1e-9  # a tenth of the reach (l1 + l2 = 2 m)
+    assert (pts[:, 0] >= x0 + margin).all() and (pts[:, 0] <= x1 - margin).all()
+    assert (pts[:, 1] >= y0 + margin).all() and (pts[:, 1] <= y1 - margin).all()
+    assert (x1 - x0) * (y1 - y0) < 0.5 * (2 * 1.15 * 2.0) ** 2
+
+
 def _shown(path: str, views, kinds: tuple[str, ...], per_run: bool = True) -> bool:
     """Whether a view of one of ``kinds`` shows ``path`` (``per_run``: not the overlays at /)."""
     for kind, origin, queries in views:
@@ -227,12 +316,15 @@ def test_every_series_sent_is_styled_and_shown_as_the_schema_lists_it(
     table = {
         s.path(p) for p in prefixes for s in run_series(2, paper.model.unknown, paper.gamma_bar)
     }
-    assert sent == set(styles) == table and len(table) == len(prefixes) * 18
+    assert sent == set(styles) == table and len(table) == len(prefixes) * 20
     views = _blueprint_views(rrd)
     assert [p for p in sent if not _shown(p, views, ("TimeSeries",))] == []
     assert drawn == {f"{'/' + p if p else ''}/arm/{part}" for p in prefixes
                      for part in ("links", "reference")}  # fmt: skip
     assert [p for p in drawn if not _shown(p, views, ("2D",))] == []
+    # why a run stopped: a text-log view per run (issue 22: it was in none)
+    events = [f"{'/' + p if p else ''}/events" for p in prefixes]
+    assert [p for p in events if not _shown(p, views, ("TextLog",))] == []
     # legends and colours from the table: the second run's palette shifted by three entries
     last = prefixes[-1]
     tag = f"{last} " if last else ""

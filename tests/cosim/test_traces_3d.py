@@ -74,6 +74,21 @@ def test_arm_3d_in_rrd(ur5, tmp_path, rrd_rows):
         meshes = [c for c in RrdReader(rrd).stream() if "visual_geometries" in c.entity_path]
         assert len({c.entity_path for c in meshes}) == 7  # base_link + the six moving links
         assert len(meshes) == 3 * 7  # logged once, not once per chunk
+        # issue 22: the drawings live in the loader's frame of the base link, which its
+        # transforms connect to every link (else rerun warns: no transform path to the
+        # view's target frame, one report per entity)
+        frames, parents = {}, set()
+        for c in RrdReader(rrd).stream():
+            batch = c.to_record_batch()
+            if c.entity_path.startswith("/arm/") and "CoordinateFrame:frame" in batch.schema.names:
+                frames[c.entity_path] = batch.column("CoordinateFrame:frame").to_pylist()
+            if "Transform3D:parent_frame" in batch.schema.names:
+                parents |= {f[0] for f in batch.column("Transform3D:parent_frame").to_pylist()}
+        drawings = {f"/arm/{part}" for part in ("base", "links", "reference", "joints", "frames")}
+        assert {k: v for k, v in frames.items() if k in drawings} == {
+            path: [["run/base_link"]] for path in drawings
+        }
+        assert "run/base_link" in parents
     assert traces.is_spatial(model)
     assert 0.9 < traces.reach(model) < 1.5  # UR5: about 1 m from the base to tool0
     arm, _, _ = traces.run_views("", ur5.n, traces.reach(model), spatial=True)

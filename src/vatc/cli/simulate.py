@@ -252,6 +252,12 @@ def print_comparison(
     help="With --cosim: the master's exchange order, as vatc cosim --order "
     "[default: gauss-seidel].",
 )
+@click.option(
+    "--certified-bound",
+    is_flag=True,
+    help="With --cosim: draw the bound W on V in the traces from certified constants, as "
+    "vatc cosim --certified-bound [default: the μ = 0 bound V(0) + ∫ r].",
+)
 def compare(
     scenario: str | None,
     overrides: tuple[str, ...],
@@ -264,6 +270,7 @@ def compare(
     cosim: bool,
     rrd: str | None,
     order: str | None,
+    certified_bound: bool,
     **run_options: Any,
 ) -> None:
     """Compare the variant law with the traditional one (λ ≡ 0) on SCENARIO (default: paper).
@@ -279,6 +286,8 @@ def compare(
     for option, value in (("--rrd", rrd), ("--order", order)):
         if value and not cosim:
             raise VatcInputError(option, "to be used with --cosim", value)
+    if certified_bound and not cosim:
+        raise VatcInputError("--certified-bound", "to be used with --cosim")
     if summary:
         output_folder("--summary", summary, create=True)
     if cosim:
@@ -304,6 +313,7 @@ def compare(
             run_options["progress"],
             run_options["quiet"],
             order or "gauss-seidel",
+            certified_bound,
         )
         return
     if plot_dir:
@@ -356,13 +366,23 @@ def _compare_cosim(
     progress: bool | None,
     quiet: bool,
     order: str,
+    certified_bound: bool = False,
 ) -> None:
-    """``compare --cosim``: both laws as FMU co-simulations; exit 1 if one stopped early."""
+    """``compare --cosim``: both laws as FMU co-simulations; exit 1 if one stopped early.
+    ``certified_bound``: the traces' W from certified constants (as ``vatc cosim``)."""
     from vatc.cosim.runs import TRADITIONAL, VARIANT, compare_cosim
 
     bar = progress_reporter(progress, quiet, f"{sc.name} cosim")
     report = compare_cosim(
-        sc, rrd=rrd, spawn=False, connect=None, order=order, progress=bar, note=bar
+        sc,
+        rrd=rrd,
+        spawn=False,
+        connect=None,
+        order=order,
+        progress=bar,
+        certified_bound=certified_bound,
+        note=bar,
+        stages=bar,
     )
     laws = _laws(sc, (VARIANT, TRADITIONAL))
     metrics = {

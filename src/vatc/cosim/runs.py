@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from vatc import memory
 from vatc.control.schedules import schedule_for
@@ -18,6 +18,11 @@ from vatc.cosim import bound, traces
 from vatc.cosim.master import GAUSS_SEIDEL, CosimResult, Master, scenario_parameters
 from vatc.errors import VatcInputError
 from vatc.scenarios import Scenario
+
+if TYPE_CHECKING:
+    from rerun.blueprint import Blueprint
+
+    from vatc.model import ManipulatorModel
 
 VARIANT = "variant"
 TRADITIONAL = "traditional"
@@ -87,13 +92,7 @@ def record_runs(
         # Load (and so check) every FMU before the recording is opened or anything runs.
         for _, scenario in runs:
             masters.append(Master(scenario, controller, plant, step=step, order=order))
-        model = masters[0].model
-        bp = traces.blueprint(
-            [label for label, _ in runs],
-            model.n,
-            traces.reach(model),
-            spatial=traces.is_spatial(model),
-        )
+        bp = _blueprint(runs, masters[0].model)
         recording = traces.Recording(
             rrd=rrd,
             spawn=spawn,
@@ -116,6 +115,24 @@ def record_runs(
         for result in results.values():
             result.info["fmu_cache"] = cache
     return results
+
+
+def _blueprint(runs: Sequence[tuple[str, Scenario]], model: ManipulatorModel) -> Blueprint:
+    """The recording's layout: one column per run, the 2D arm's view fitted to the first
+    run's reference poses, the time axes to its horizon, λ ≡ 0 said for the runs without λ."""
+    first = runs[0][1]
+    spatial = traces.is_spatial(model)
+    return traces.blueprint(
+        [label for label, _ in runs],
+        model.n,
+        traces.reach(model),
+        spatial=spatial,
+        bounds=None
+        if spatial
+        else traces.view_bounds(model, first.trajectory, first.horizon, first.q0),
+        horizon=first.horizon,
+        lambda_zero=[label for label, s in runs if s.lambda_schedule.kind == "none"],
+    )
 
 
 def _tagged(per_run: dict[str, dict]) -> dict:
@@ -210,7 +227,8 @@ def compare_cosim(
 
     One FMU build, two runs, one recording with ``/variant/...`` and ``/traditional/...``
     side by side; ``options`` are the other keywords of :func:`record_runs` (``step``,
-    ``order``, ``controller``, ``plant``, ``progress``). Returns ``{"variant": metrics,
+    ``order``, ``controller``, ``plant``, ``progress``, ``certified_bound``, ``note``,
+    ``stages``). Returns ``{"variant": metrics,
     "traditional": metrics}`` with the keys of :func:`vatc.simulation.metrics.tracking_metrics` plus
     ``diverged_at`` (the time a run stopped early, else None).
     """

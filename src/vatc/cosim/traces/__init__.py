@@ -12,7 +12,7 @@ blueprint. One module per job; where to make a change:
   its own meshes.
 """
 
-from vatc.cosim.traces.arm import arm_points, is_spatial, reach, send_arm_3d
+from vatc.cosim.traces.arm import arm_points, is_spatial, reach, send_arm_3d, view_bounds
 from vatc.cosim.traces.recording import Recording
 from vatc.cosim.traces.schema import TIMELINE, blueprint, entity, run_views, sim_time_ns
 from vatc.cosim.traces.sinks import require_display, viewer_command
@@ -29,5 +29,6 @@ __all__ = [
     "run_views",
     "send_arm_3d",
     "sim_time_ns",
+    "view_bounds",
     "viewer_command",
 ]

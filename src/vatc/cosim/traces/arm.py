@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import contextlib
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
+from vatc.control import Trajectory
 from vatc.cosim.traces.schema import (
     ARM,
     AXES,
@@ -26,6 +27,7 @@ from vatc.cosim.traces.schema import (
     JOINTS,
     LINKS,
     TIMELINE,
+    Bounds,
     entity,
 )
 from vatc.model import ArmDescription, ManipulatorModel, SpatialArmDescription
@@ -74,6 +76,32 @@ def arm_points(model: ManipulatorModel, q: np.ndarray) -> np.ndarray:
         pts[:, i + 1, 0] = pts[:, i, 0] + link.l * np.sin(phi[i] - gravity_angle)
         pts[:, i + 1, 1] = pts[:, i, 1] + link.l * np.cos(phi[i] - gravity_angle)
     return pts
+
+
+def view_bounds(
+    model: ManipulatorModel,
+    trajectory: Trajectory,
+    horizon: float,
+    q0: Sequence[float],
+    samples: int = 401,
+) -> Bounds:
+    """What the 2D view shows of a planar arm: the box around the base, the initial pose q0
+    and the reference poses q_d(t) over [0, horizon] (the arm stays near them when it tracks),
+    with a margin of a tenth of the reach, and never less than half the reach across.
+
+    The reach's whole disk would leave the arm small in one corner of its panel (a hanging
+    arm swinging ±1 rad covers a fifth of it); an arm that leaves the box is still drawn,
+    and the view can be zoomed out.
+    """
+    t = np.linspace(0.0, horizon, samples)
+    q_ref = np.array(trajectory.function.map(samples)(t.reshape(1, -1))[0]).T
+    points = arm_points(model, np.vstack([q_ref, np.atleast_2d(np.asarray(q0, dtype=float))]))
+    lo, hi = points.reshape(-1, 2).min(axis=0), points.reshape(-1, 2).max(axis=0)
+    length = reach(model)
+    half = np.maximum((hi - lo) / 2 + 0.1 * length, 0.25 * length)
+    mid = (hi + lo) / 2
+    (x0, y0), (x1, y1) = mid - half, mid + half
+    return (float(x0), float(x1)), (float(y0), float(y1))
 
 
 def send_base(stream: rerun.RecordingStream, prefix: str, model: ManipulatorModel) -> None:
@@ -176,6 +204,7 @@ def send_urdf_meshes(
             # each real stream of the recording (file, live): the loader takes no wrapper
             for one in getattr(stream, "streams", [stream]):
                 tree.log_to_recording(one)
+            _in_frame(stream, prefix, f"{prefix or 'run'}/{d.base_link or tree.root_link().name}")
             for name, value in d.locked:
                 stream.log(
                     entity(prefix, ARM, "robot", "joints", name),
@@ -194,6 +223,27 @@ def send_urdf_meshes(
         print(f"vatc cosim: warning: no URDF meshes in the traces: {err}", file=sys.stderr)
         return False
     return True
+
+
+#: the arm's own drawings of a URDF arm (forward kinematics in the base link's frame)
+DRAWINGS_3D = ("base", "links", "reference", "joints", "frames")
+
+
+def _in_frame(stream: rerun.RecordingStream, prefix: str, frame: str) -> None:
+    """Put the 3D drawings in the URDF base link's frame (``frame``, as the loader names it).
+
+    The loader's transforms connect named frames (``run/panda_link0``, …); the drawings
+    would otherwise sit in implicit frames of their entity paths (``tf#/arm/links``) that no
+    transform connects to the view's target frame: rerun would draw them but warn, one
+    report per entity. rerun without ``CoordinateFrame`` has no named frames to connect.
+    """
+    import rerun as rr
+
+    coordinate_frame = getattr(rr, "CoordinateFrame", None)
+    if coordinate_frame is None:
+        return
+    for part in DRAWINGS_3D:
+        stream.log(entity(prefix, ARM, part), coordinate_frame(frame), static=True)
 
 
 def send_arm_3d(

@@ -21,7 +21,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from vatc.cosim.traces import arm, schema
-from vatc.cosim.traces.schema import BOUND, EVENTS, TIMELINE, V_DOT, entity, sim_time_ns
+from vatc.cosim.traces.schema import (
+    BOUND,
+    EVENTS,
+    LOG_BOUND,
+    TIMELINE,
+    V_DOT,
+    entity,
+    sim_time_ns,
+)
 from vatc.cosim.traces.sinks import Sinks
 from vatc.model import ManipulatorModel
 
@@ -50,8 +58,11 @@ class Recording(Sinks):
         return _Sent()
 
     # -- content ---------------------------------------------------------------------------
-    def style(self, prefix: str, model: ManipulatorModel, gamma_bar: float | None) -> None:
-        """Static parts of one run: each series' legend, colour and width, the arm's base."""
+    def style(
+        self, prefix: str, model: ManipulatorModel, gamma_bar: float | None, bound: str = ""
+    ) -> None:
+        """Static parts of one run: each series' legend, colour and width, the arm's base;
+        ``bound`` says in W's legends which W it is (:attr:`~vatc.cosim.bound.BoundTerms.label`)."""
         if self.stream is None or prefix in self._sent.styled:
             return
         import rerun as rr
@@ -64,7 +75,7 @@ class Recording(Sinks):
                 series.path(prefix),
                 rr.SeriesLines(
                     colors=[series.colour(run)],
-                    names=[series.legend.format(tag=tag)],
+                    names=[series.legend.format(tag=tag, bound=bound)],
                     widths=[series.width],
                 ),
                 static=True,
@@ -84,7 +95,7 @@ class Recording(Sinks):
             return
         import rerun as rr
 
-        self.style(prefix, model, gamma_bar)
+        self.style(prefix, model, gamma_bar, self._terms(prefix, result).label)
         send = self.stream.send_columns
         ns = sim_time_ns(result.time)
         index = [rr.TimeColumn(TIMELINE, duration=ns)]
@@ -114,14 +125,21 @@ class Recording(Sinks):
         width = 0.012 * arm.reach(model)
         arm.send_arm_strips(self.stream, prefix, index, strips, ghost, rr.LineStrips2D, width)
 
-    def _send_bound(self, prefix: str, result: CosimResult, scalars: Callable) -> None:
-        """W(t) of the invariance check and V̇ per step, continued across live chunks."""
-        import rerun as rr
-
-        from vatc.cosim.bound import bound_terms, continue_bound
+    def _terms(self, prefix: str, result: CosimResult) -> BoundTerms:
+        """The terms of W of the run ``prefix`` (once a run: certifying may take minutes)."""
+        from vatc.cosim.bound import bound_terms
 
         if prefix not in self._sent.terms:
             self._sent.terms[prefix] = bound_terms(result.scenario)
+        return self._sent.terms[prefix]
+
+    def _send_bound(self, prefix: str, result: CosimResult, scalars: Callable) -> None:
+        """W(t) of the invariance check (and its log₁₀) and V̇ per step, continued across
+        live chunks."""
+        import rerun as rr
+
+        from vatc.cosim.bound import continue_bound
+
         time, v, lam = result.time, result.V, result.lam
         carry = self._sent.carry.get(prefix)
         head: list[float] = []
@@ -129,8 +147,9 @@ class Recording(Sinks):
             carry = (float(time[0]), float(v[0]), float(lam[0]), float(v[0]))
             head, time, v, lam = [float(v[0])], time[1:], v[1:], lam[1:]
         t0, w0, lam0, v0 = carry
-        w = continue_bound(self._sent.terms[prefix], time, lam, (t0, w0, lam0))
+        w = continue_bound(self._terms(prefix, result), time, lam, (t0, w0, lam0))
         scalars(BOUND.path(prefix), np.concatenate([head, w]))
+        scalars(LOG_BOUND.path(prefix), schema.log10(np.concatenate([head, w])))
         if len(time) == 0:
             self._sent.carry[prefix] = carry
             return
