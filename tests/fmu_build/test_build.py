@@ -155,3 +155,41 @@ def test_cli_variables_table():
     assert res.exit_code == 0
     names = [v["name"] for v in json.loads(res.output)["controller"]]
     assert names[:2] == ["q[1]", "q[2]"] and "lambda" in names and "I2" in names
+
+
+def test_optimisation_level_by_the_size_of_the_generated_code():
+    """-O2 up to 1 MB of CasADi C (every shipped scenario: the panda's controller is 0.11 MB),
+    -O1 up to 10 MB (a 50-link chain's controller, 9.3 MB: -O2 took over 600 s), -O0 above."""
+    from vatc.fmu_build.builder import optimization, optimization_reason
+
+    assert [optimization(b) for b in (21_240, 105_524, 1_000_000)] == ["-O2"] * 3
+    assert [optimization(b) for b in (1_000_001, 9_326_330, 10_000_000)] == ["-O1"] * 3
+    assert optimization(10_000_001) == "-O0"
+    assert optimization_reason(9_326_330).startswith("-O1 (up to 10 MB of generated C")
+    assert optimization_reason(20_000_000).startswith("-O0 (above 10 MB of generated C")
+
+
+def test_a_large_fmu_is_compiled_at_a_lower_level_and_says_so(paper_fmus, tmp_path, monkeypatch):
+    """The level reaches the compiler, buildDescription.xml and a stage line before the
+    compile (here with the thresholds lowered below the paper's 21 kB controller)."""
+    from vatc.fmu_build import builder
+
+    log = tmp_path / "cc.log"
+    wrapper = tmp_path / "cc.sh"
+    wrapper.write_text(f'#!/bin/sh\necho "$@" >> {log}\nexec cc "$@"\n')
+    wrapper.chmod(0o755)
+    monkeypatch.setenv("CC", str(wrapper))
+    monkeypatch.setattr(builder, "OPTIMIZATION", ((1_000, "-O2"), (10_000, "-O1")))
+    lines: list[str] = []
+    built = builder.build_fmus_detailed(
+        paper_fmus.scenario, tmp_path / "out", progress=lines.append
+    )
+    commands = log.read_text().splitlines()
+    assert [c.split()[0] for c in commands] == ["-O0", "-O1"]  # controller 21 kB, plant 6 kB
+    assert lines[0].startswith("controller (FMI 2.0): 0.0 MB of generated C: compiling at -O0")
+    assert "C generated and compiled at -O0" in lines[1]
+    assert lines[2].startswith("plant (FMI 2.0): 0.0 MB of generated C: compiling at -O1")
+    for role, level in (("controller", "-O0"), ("plant", "-O1")):
+        with zipfile.ZipFile(built[role][0]) as zf:
+            text = zf.read("sources/buildDescription.xml").decode()
+        assert f'compilerOptions="{level}"' in text

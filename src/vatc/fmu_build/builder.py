@@ -2,7 +2,9 @@
 
 Each FMU is one translation unit (``sources/fmu.c`` includes the CasADi output, the model
 file and the shared FMI layer), compiled with the platform C compiler (``$CC``, else ``cc``)
-at ``-O2``. The FMI 2.0 headers are fmpy's (``headers.fmi2_header``: with the standard's
+at the optimisation level the generated code's size allows (:func:`optimization`: ``-O2``
+for every shipped scenario, ``-O1`` or ``-O0`` for large arms; ``buildDescription.xml``
+names it). The FMI 2.0 headers are fmpy's (``headers.fmi2_header``: with the standard's
 ``FMI2_FUNCTION_PREFIX`` rules). What the FMU was built from is written to
 ``resources/vatc_build.json`` and into the XML's vendor annotation. Writes are atomic:
 everything is built in a temporary folder and zipped to a temporary file, and both FMUs are
@@ -72,7 +74,30 @@ FMI_LAYERS = {
     "3": ("fmi3Functions.c", FMI3_HEADERS, fmpy.platform_tuple, "-fmi3"),
 }
 FMI_VERSIONS = tuple(FMI_LAYERS)
-CFLAGS = ("-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-std=c99")
+#: The compiler flags besides the optimisation level (:func:`optimization`).
+CFLAGS = ("-shared", "-fPIC", "-fvisibility=hidden", "-std=c99")
+#: (largest generated CasADi C in bytes, level): gcc's -O2 time grows faster than the code
+#: on CasADi's long straight-line functions (planar point-mass chains, CPU s at -O2/-O1/-O0:
+#: 20 links, 0.83 MB, 11/7/2; 30 links, 2.3 MB, 62/33/4; 50 links, 9.3 MB, over 600/38/16;
+#: docs/benchmarks.md). Every shipped scenario is below 0.11 MB: -O2, as always.
+OPTIMIZATION = ((1_000_000, "-O2"), (10_000_000, "-O1"))
+OPTIMIZATION_ABOVE = "-O0"  # linear in the code's size
+
+
+def optimization(size: int) -> str:
+    """The optimisation level for ``size`` bytes of generated CasADi C (:data:`OPTIMIZATION`)."""
+    for limit, level in OPTIMIZATION:
+        if size <= limit:
+            return level
+    return OPTIMIZATION_ABOVE
+
+
+def optimization_reason(size: int) -> str:
+    """Why :func:`optimization` chose its level, for the stage line of a large FMU."""
+    level = optimization(size)
+    limit = next((lim for lim, lv in OPTIMIZATION if lv == level), OPTIMIZATION[-1][0])
+    side = "up to" if level != OPTIMIZATION_ABOVE else "above"
+    return f"{level} ({side} {limit / 1e6:g} MB of generated C; -O2 would take minutes)"
 
 
 class FmuBuildError(VatcInputError):
@@ -96,10 +121,13 @@ class FmuPaths:
 
 @dataclass(frozen=True)
 class BuiltFmu:
-    """One FMU before it is moved into place: its GUID and temporary zip."""
+    """One FMU before it is moved into place: its GUID and temporary zip, the size of its
+    generated CasADi C and the optimisation level it was compiled at."""
 
     guid: str
     archive: Path
+    c_bytes: int = 0
+    level: str = "-O2"
 
 
 def _template(name: str) -> str:
@@ -127,14 +155,19 @@ def _model_description(spec: FmuSpec, guid: str, fmi: str) -> str:
 def _sources(
     spec: FmuSpec, model_file: str, casadi_c: str, sizes: dict, functions: dict, fmi: str
 ) -> tuple[str, dict]:
-    """(GUID, {file name in sources/: text}) of one FMU. ``functions``: see config_header."""
+    """(GUID, {file name in sources/: text}) of one FMU. ``functions``: see config_header;
+    buildDescription.xml names the optimisation level (:func:`optimization`)."""
     layer, headers, _, _ = FMI_LAYERS[fmi]
     files = {name: _template(name) for name in (*SHARED_TEMPLATES, layer)}
     files["model.c"] = _template(model_file)
     files["casadi_functions.c"] = casadi_c
     ident = spec.model_identifier
     for name in ("CMakeLists.txt", "buildDescription.xml"):
-        files[name] = _template(name).replace("@MODEL_IDENTIFIER@", ident)
+        files[name] = (
+            _template(name)
+            .replace("@MODEL_IDENTIFIER@", ident)
+            .replace("@OPTIMIZATION@", optimization(len(casadi_c.encode())))
+        )
     try:
         for name in headers:
             files[name] = fmi_header(name)
@@ -148,8 +181,8 @@ def _sources(
     return guid, files
 
 
-def _compile(source: Path, target: Path, include: Path) -> None:
-    cmd = [*compiler(), *CFLAGS, f"-I{include}", str(source), "-o", str(target), "-lm"]
+def _compile(source: Path, target: Path, include: Path, level: str = "-O2") -> None:
+    cmd = [*compiler(), level, *CFLAGS, f"-I{include}", str(source), "-o", str(target), "-lm"]
     try:
         # the compiler's own temporary files go into the build's work folder (include is
         # <work>/<model>/sources): a compiler killed by a signal leaves nothing in TMPDIR
@@ -183,8 +216,17 @@ def _build_one(
     work: Path,
     out_dir: Path,
     fmi: str = "2",
+    announce: Callable[[str], None] | None = None,
 ) -> BuiltFmu:
+    """Generate, compile and zip one FMU; ``announce`` gets a line before a compile at a
+    level below -O2 (a large arm: which level, and why)."""
     casadi_c, sizes = generate_c([f for f, _, _ in functions.values()])
+    c_bytes = len(casadi_c.encode())
+    level = optimization(c_bytes)
+    if announce is not None and level != OPTIMIZATION[0][1]:
+        announce(
+            f"{c_bytes / 1e6:.1f} MB of generated C: compiling at {optimization_reason(c_bytes)}"
+        )
     sizes["SZ_SCRATCH"] = _scratch_size(spec)
     names = {prefix: (ins, outs) for prefix, (_, ins, outs) in functions.items()}
     guid, files = _sources(spec, model_file, casadi_c, sizes, names, fmi)
@@ -203,6 +245,7 @@ def _build_one(
         root / "sources" / "fmu.c",
         binary_dir / (spec.model_identifier + fmpy.sharedLibraryExtension),
         root / "sources",
+        level,
     )
     tmp = temporary_beside(out_dir / f"{spec.model_identifier}.fmu", ".fmu.tmp", option="--out")
     try:
@@ -216,7 +259,7 @@ def _build_one(
     except BaseException:
         discard(tmp)
         raise
-    return BuiltFmu(guid=guid, archive=Path(tmp))
+    return BuiltFmu(guid=guid, archive=Path(tmp), c_bytes=c_bytes, level=level)
 
 
 def fmu_specs(
@@ -251,6 +294,10 @@ def _feedthrough(ctrl: ControllerFunctions, layout: IoLayout) -> dict[str, list[
     return deps
 
 
+def _prefixed(progress: Callable[[str], None], stage: str) -> Callable[[str], None]:
+    return lambda line: progress(f"{stage}: {line}")
+
+
 def build_fmus(
     scenario: Scenario, out_dir: str | os.PathLike, model_identifier: str | None = None
 ) -> FmuPaths:  # the FMI 2.0 pair
@@ -273,7 +320,8 @@ def build_fmus_detailed(
     """Like :func:`build_fmus`; returns {"controller": (path, GUID), "plant": (path, GUID)}
     for FMI 2.0 and {"controller-fmi3": ..., "plant-fmi3": ...} for FMI 3.0 (``fmi_versions``
     "2", "3" or both): written as ``controller.fmu``, ``plant.fmu``, ``controller-fmi3.fmu``,
-    ``plant-fmi3.fmu``. ``progress``: a stage line per FMU (C generated and compiled, in s)."""
+    ``plant-fmi3.fmu``. ``progress``: a stage line per FMU (C generated and compiled: at which
+    level, how much C, in s), and one before the compile of an FMU too large for -O2."""
     unknown = [v for v in fmi_versions if v not in FMI_LAYERS]
     if unknown or not fmi_versions:
         raise VatcInputError("--fmi", "2, 3 or both", ", ".join(unknown) or "nothing")
@@ -299,11 +347,16 @@ def build_fmus_detailed(
             for fmi in fmi_versions:
                 for role, spec, model_file, functions in jobs:
                     start = time.perf_counter()
-                    one = _build_one(spec, model_file, functions, Path(work), out, fmi)
+                    stage = f"{role} (FMI {fmi}.0)"
+                    announce = None if progress is None else _prefixed(progress, stage)
+                    one = _build_one(spec, model_file, functions, Path(work), out, fmi, announce)
                     built.append((role + FMI_LAYERS[fmi][3], one))
                     if progress is not None:
                         seconds = time.perf_counter() - start
-                        progress(f"{role} (FMI {fmi}.0): C generated and compiled, {seconds:.1f} s")
+                        progress(
+                            f"{stage}: C generated and compiled at {one.level} "
+                            f"({one.c_bytes / 1e6:.2f} MB of CasADi C), {seconds:.1f} s"
+                        )
         except BaseException:
             for _, b in built:
                 discard(b.archive)
