@@ -21,10 +21,7 @@ Each case: ``vatc ... --rrd FILE.rrd`` records the run; ``rerun --serve-web --bi
 ``http://127.0.0.1:P/?url=rerun%2Bhttp://127.0.0.1:G/proxy&renderer=webgl``. The viewer
 takes 30-60 s of WebAssembly start-up in software rendering: the script waits until the
 page's loading text is gone and two screenshots in a row agree (the recording loaded and
-drawn), up to ``--timeout``. Then it saves ``<name>-viewer.png`` and, where a case names
-points to click (the Panda's warning icon, ``reports``), a screenshot with the mouse over
-each (``<name>-viewer-<point>-hover.png``) and one after clicking it
-(``<name>-viewer-<point>.png``), in turn.
+drawn), up to ``--timeout``. Then it saves ``<name>-viewer.png``.
 The server (and its own ``rerun_cli/rerun`` process, which keeps a core busy after the page
 closes) is stopped after each case; the cases run one at a time (the software renderer
 takes a core).
@@ -42,7 +39,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -54,22 +51,16 @@ POLL = 2.0  # s between two screenshots compared for "drawn and settled"
 
 @dataclass(frozen=True)
 class Case:
-    """One recording: the vatc arguments that write it (``{rrd}`` is its path), and named
-    points (fractions of the viewport) to hover, then click, with a screenshot after each."""
+    """One recording: the vatc arguments that write it (``{rrd}`` is its path)."""
 
     name: str
     args: tuple[str, ...]
-    clicks: tuple[tuple[str, float, float], ...] = field(default=())
 
 
 CASES = {
     "cosim": Case("cosim", ("cosim", "paper", "--rrd", "{rrd}")),
     "compare": Case("compare", ("compare", "paper", "--cosim", "--rrd", "{rrd}")),
-    # the warning icon at the top right of the 3D view's panel: "Show 5 reports", and the
-    # reports themselves once clicked
-    "panda": Case(
-        "panda", ("cosim", "panda", "--rrd", "{rrd}"), clicks=(("reports", 0.3417, 0.0507),)
-    ),
+    "panda": Case("panda", ("cosim", "panda", "--rrd", "{rrd}")),
 }
 
 
@@ -168,15 +159,6 @@ def shoot(case: Case, rrd: Path, out: Path, timeout: float) -> list[Path]:
                 path = out / f"{case.name}-viewer.png"
                 path.write_bytes(shot)
                 written.append(path)
-                for label, x, y in case.clicks:
-                    page.mouse.move(x * VIEWPORT["width"], y * VIEWPORT["height"])
-                    for suffix in ("-hover", ""):
-                        if not suffix:
-                            page.mouse.down()
-                            page.mouse.up()
-                        path = out / f"{case.name}-viewer-{label}{suffix}.png"
-                        path.write_bytes(settled(page, timeout))  # the tooltip or popup drawn
-                        written.append(path)
             finally:
                 browser.close()
     finally:

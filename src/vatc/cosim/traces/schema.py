@@ -124,13 +124,14 @@ ARM = "arm"  # the arm's own view (2D or 3D): P/arm/...
 EVENTS = "events"  # the text log of why a run stopped: P/events
 ERROR = View("error", "q̃ = q − q_d (rad)", overlay="q̃ (rad), both laws", per_joint=True,
              short="q̃ (rad)")  # fmt: skip
-FILTERED = View("filtered", "s = q̃̇ + α q̃", per_joint=True, short="s")
+FILTERED = View("filtered", "filtered error s", per_joint=True, short="s")
 TORQUE = View("torque", "τ (N·m)", overlay="τ (N·m), both laws", per_joint=True)
 LAMBDA = View("lambda", "λ(t)")
 SPEED = View("speed", "‖q̇‖ and γ̄ (rad/s)", legend=BOTTOM_RIGHT, short="‖q̇‖, γ̄")
 LYAPUNOV_RATE = View("lyapunov_rate", "V̇ (per step)", legend=BOTTOM_RIGHT)
-THETA = View("theta", "θ̂ vs true θ", beside_arm=True, overlay="θ̂, both laws",
-             legend=BOTTOM_RIGHT)  # fmt: skip
+# θ_hat, not θ̂: the viewer's font draws no combining circumflex
+THETA = View("theta", "θ_hat vs true θ", beside_arm=True, overlay="θ_hat, both laws",
+             legend=BOTTOM_RIGHT, short="θ_hat, θ")  # fmt: skip
 #: V and W span decades (the paper: V(0) = 762, V(10 s) below 0.01): on a log scale
 #: beside the arm, and linear (the transient) with the other panels
 LYAPUNOV_LOG = View("lyapunov_log", "log₁₀ V and log₁₀ W", beside_arm=True,
@@ -344,7 +345,7 @@ def _layout(
         left = rrb.Vertical(arm, *beside, events, row_shares=[2.0, 1.0, 1.3, 0.4])
         return rrb.Horizontal(left, rrb.Vertical(*right, row_shares=shares),
                               column_shares=[2, 3])  # fmt: skip
-    top = rrb.Horizontal(arm, *beside, column_shares=[1.0, 1.0, 1.6])  # W's legend is long
+    top = rrb.Horizontal(arm, *beside, column_shares=[1.0, 1.25, 1.6])  # W's legend is long
     return rrb.Vertical(top, *right, events, row_shares=[2.0, *shares, 0.7], name=prefix)
 
 
