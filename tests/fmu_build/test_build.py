@@ -159,7 +159,7 @@ def test_cli_variables_table():
 
 def test_optimisation_level_by_the_size_of_the_generated_code():
     """-O2 up to 1 MB of CasADi C (every shipped scenario: the panda's controller is 0.11 MB),
-    -O1 up to 10 MB (a 50-link chain's controller, 9.3 MB: -O2 took over 600 s), -O0 above."""
+    -O1 up to 10 MB (a 50-link chain's controller, 9.3 MB: 413 s of CPU at -O2), -O0 above."""
     from vatc.fmu_build.builder import optimization, optimization_reason
 
     assert [optimization(b) for b in (21_240, 105_524, 1_000_000)] == ["-O2"] * 3

@@ -78,7 +78,7 @@ FMI_VERSIONS = tuple(FMI_LAYERS)
 CFLAGS = ("-shared", "-fPIC", "-fvisibility=hidden", "-std=c99")
 #: (largest generated CasADi C in bytes, level): gcc's -O2 time grows faster than the code
 #: on CasADi's long straight-line functions (planar point-mass chains, CPU s at -O2/-O1/-O0:
-#: 20 links, 0.83 MB, 11/7/2; 30 links, 2.3 MB, 62/33/4; 50 links, 9.3 MB, over 600/38/16;
+#: 20 links, 0.83 MB, 11/7/2; 30 links, 2.3 MB, 62/33/4; 50 links, 9.3 MB, 413/38/16;
 #: docs/benchmarks.md). Every shipped scenario is below 0.11 MB: -O2, as always.
 OPTIMIZATION = ((1_000_000, "-O2"), (10_000_000, "-O1"))
 OPTIMIZATION_ABOVE = "-O0"  # linear in the code's size
