@@ -145,9 +145,10 @@ def test_compare_cosim_takes_the_certified_bound_as_cosim_does(tmp_path, short_t
     """vatc compare --cosim --certified-bound: the same path as vatc cosim's (the constants
     certified once for both laws, a line each, and the recording says which W); without
     --cosim, exit 2."""
-    from vatc.cosim import bound
+    from vatc.verification import cache
 
-    monkeypatch.setattr(bound, "_certified", {})  # none from an earlier test of this process
+    # none from an earlier test of this process (the disk layer is off in the tests)
+    monkeypatch.setattr(cache, "_MEMORY", type(cache._MEMORY)())
     rrd = tmp_path / "both.rrd"
     res = CliRunner().invoke(
         main, ["compare", str(short_toml), "--cosim", "--rrd", str(rrd), "--certified-bound",

@@ -9,7 +9,7 @@ the proof gives nothing and W is the μ = 0 bound V(0) + ∫ r (an observation, 
 
 Certifying the constants is the verifier's branch and bound: half a second for the paper's
 arm, minutes and gigabytes for a 7-joint arm. So the traces certify them only when asked
-(``vatc cosim --certified-bound``, :func:`choice`); otherwise W is the μ = 0 bound V(0) + ∫ r,
+(``vatc cosim --certified-bound``); otherwise W is the μ = 0 bound V(0) + ∫ r,
 which needs no constant (the same W as with certified constants wherever λ1 > 0 or λ2 > 0
 fails), and the recording's ``run`` property ``bound`` (:attr:`BoundTerms.label`) says which.
 
@@ -19,8 +19,7 @@ W continued from W(t_last) over the next rows is the same trapezoid integration 
 
 from __future__ import annotations
 
-import contextlib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -65,22 +64,6 @@ def announcement(certified: bool) -> str:
     )
 
 
-#: whether :func:`bound_terms` certifies the constants (set by :func:`choice`)
-_choice = {"certified": False}
-
-
-@contextlib.contextmanager
-def choice(certified: bool) -> Iterator[None]:
-    """W of the traces written in the block from certified constants (``certified``) or as
-    the μ = 0 bound (the traces call :func:`bound_terms` with the scenario alone)."""
-    before = _choice["certified"]
-    _choice["certified"] = certified
-    try:
-        yield
-    finally:
-        _choice["certified"] = before
-
-
 def certified_constants(
     scenario: Scenario, progress: Callable[[str], None] | None = None
 ) -> Constants:
@@ -92,13 +75,14 @@ def certified_constants(
     return cached(scenario, progress)
 
 
-def bound_terms(scenario: Scenario) -> BoundTerms:
-    """The terms of W for ``scenario``: μ1 = 0 unless :func:`choice` asks for certified
-    constants (about 0.4 s for the paper's arm, minutes for a 7-joint arm)."""
+def bound_terms(scenario: Scenario, certified: bool = False) -> BoundTerms:
+    """The terms of W for ``scenario``: μ1 = 0 unless ``certified`` asks for certified
+    constants (about 0.4 s for the paper's arm, minutes for a 7-joint arm, none when they
+    are in the constants cache)."""
     from vatc.verification.conditions import check_conditions
     from vatc.verification.invariance import comparison_terms
 
-    if not _choice["certified"]:
+    if not certified:
         # λ1 = λ2 = 0: the premises fail, μ1 = 0; r needs no constant (λM is not used)
         return BoundTerms(*comparison_terms(scenario, 0.0, 0.0, 1.0))
     constants = certified_constants(scenario)

@@ -86,8 +86,7 @@ def record_runs(
         if certified_bound:  # before any run: the certification is the long part
             for _, scenario in runs:  # once per arm and reference (cached)
                 bound.certified_constants(scenario, progress=stages)
-        with bound.choice(certified_bound):
-            label = bound.bound_terms(first).label
+        label = bound.bound_terms(first, certified_bound).label
     try:
         # Load (and so check) every FMU before the recording is opened or anything runs.
         for _, scenario in runs:
@@ -100,8 +99,9 @@ def record_runs(
             blueprint=bp,
             name=f"{command} {first.name}",
             properties=_properties(runs, masters[0], label),
+            certified_bound=certified_bound,
         )
-        with bound.choice(certified_bound), recording as rec:
+        with recording as rec:
             for (label, scenario), master in zip(runs, masters, strict=True):
                 result = _run_one(rec, label, scenario, master, progress)
                 results[label] = result

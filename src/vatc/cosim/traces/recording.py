@@ -16,7 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 from types import TracebackType
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -51,7 +51,13 @@ class _Sent:
 
 class Recording(Sinks):
     """A rerun recording: its sinks (:class:`~.sinks.Sinks`: an .rrd file, a spawned viewer,
-    a running viewer; nothing is opened if none is asked for) and what is sent to them."""
+    a running viewer; nothing is opened if none is asked for) and what is sent to them.
+    ``certified_bound``: W from certified constants (:func:`vatc.cosim.bound.bound_terms`),
+    else the μ = 0 bound."""
+
+    def __init__(self, *, certified_bound: bool = False, **sinks: Any) -> None:
+        super().__init__(**sinks)
+        self.certified_bound = certified_bound
 
     @cached_property
     def _sent(self) -> _Sent:
@@ -130,7 +136,7 @@ class Recording(Sinks):
         from vatc.cosim.bound import bound_terms
 
         if prefix not in self._sent.terms:
-            self._sent.terms[prefix] = bound_terms(result.scenario)
+            self._sent.terms[prefix] = bound_terms(result.scenario, self.certified_bound)
         return self._sent.terms[prefix]
 
     def _send_bound(self, prefix: str, result: CosimResult, scalars: Callable) -> None:
