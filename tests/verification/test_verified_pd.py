@@ -71,7 +71,7 @@ def test_expansion_reproduces_m_and_bounds_the_remainder(tmp_path, n, seed):
     for r in (0.05, 0.4, np.pi / 2):
         for _ in range(40):
             c = rng.uniform(-np.pi, np.pi, (trig.d, 1))
-            terms, e, _ = trig.expand(c - r, c + r)
+            terms, shift, e, _ = trig.expand(c - r, c + r)
             q0 = np.zeros(n)
             q0[trig.active] = c[:, 0]
             np.testing.assert_allclose(terms[0, 0], model.M(q0), atol=1e-12)  # A0 = M(c)
@@ -79,7 +79,7 @@ def test_expansion_reproduces_m_and_bounds_the_remainder(tmp_path, n, seed):
             q = q0.copy()
             q[trig.active] += delta
             mono = np.prod(np.where(alpha > 0, np.sin(delta), 1.0), axis=1)
-            approx = np.einsum("m,mij->ij", mono, terms[0])
+            approx = np.einsum("m,mij->ij", mono, terms[0]) + shift[0]
             ratio = np.abs(model.M(q) - approx) / np.maximum(e[0], 1e-300)
             worst = max(worst, float(ratio.max()))
     assert worst <= 1.0

@@ -41,7 +41,7 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import casadi as ca
@@ -129,17 +129,23 @@ _TO_SU = np.array(
 )
 
 
-def _contract(t: np.ndarray, mats: np.ndarray) -> np.ndarray:
-    """t (B, 5, …, 5, E) with ``mats`` (B, d, 5, 5): t ×_k mats[:, k] on each of the d axes.
+def _contract(t: np.ndarray, mats: Sequence[np.ndarray]) -> np.ndarray:
+    """t (B, m_1, …, m_a, E) (or (m_1, …, m_a, E), shared by the batch) with ``mats[k]``
+    (B, m_k, m_k): t ×_k mats[k] on each of the a axes.
 
-    Cyclic: each step contracts the leading grid axis and appends the result, so after d
-    steps the axes are (E, 5, …, 5) in the original order.
+    Cyclic: each step contracts the leading grid axis and appends the result, so after a
+    steps the axes are (B, E, m_1, …, m_a) in the original order.
     """
-    b, d = mats.shape[0], mats.shape[1]
-    for k in range(d):
-        t = t.reshape(b, _GRID, -1)
-        t = np.swapaxes(t, 1, 2) @ np.swapaxes(mats[:, k], 1, 2)
-    return t.reshape(b, -1, *([_GRID] * d))
+    sizes = [m.shape[-1] for m in mats]
+    b = mats[0].shape[0] if mats else t.shape[0]
+    shared = t.ndim == len(sizes) + 1  # no batch axis: broadcast in the first product
+    for k, m in enumerate(mats):
+        if shared and k == 0:
+            t = t.reshape(sizes[0], -1).T @ np.swapaxes(m, 1, 2)
+        else:
+            t = t.reshape(b, sizes[k], -1)
+            t = np.swapaxes(t, 1, 2) @ np.swapaxes(m, 1, 2)
+    return t.reshape(b, -1, *sizes)
 
 
 class TrigMass:
@@ -163,37 +169,44 @@ class TrigMass:
         mid, rad = 0.5 * (lo[upper] + hi[upper]), 0.5 * (hi[upper] - lo[upper])
         e = upper.size
         samples = mid.T.reshape(*([_GRID] * d), e)
-        f_all = np.broadcast_to(_F, (1, d, _GRID, _GRID))
-        self.coef = _contract(samples[None], f_all)[0]  # (E, 5, …, 5)
+        self.coef = _contract(samples[None], [_F[None]] * d)[0]  # (E, 5, …, 5)
         # error of the coefficients: the samples' radii and the transform's rounding (each
         # step a 5-term sum with ≤ 1 ulp per product and the inverse's own ≤ 8 ulp)
-        grow = np.broadcast_to(np.abs(_F) * (1 + 16 * _EPS) + 16 * _EPS, (1, d, _GRID, _GRID))
+        grow = np.abs(_F) * (1 + 16 * _EPS) + 16 * _EPS
         # the nodes are floats, not 2πj/5: |Δq| ≤ 8ε·π moves an entry by at most its
         # Lipschitz constant (≤ 2·Σ|a_α| per joint) times that
         lipschitz = 2 * d * np.abs(self.coef).reshape(e, -1).sum(axis=1) * (8 * _EPS * np.pi)
         err_in = rad.T + 8 * (d + 1) * _EPS * np.abs(mid.T) + 2 * lipschitz
         err_in = err_in.reshape(*([_GRID] * d), e)
-        coef_err = _contract(err_in[None], grow)[0]
+        coef_err = _contract(err_in[None], [grow[None]] * d)[0]
         # per entry: the coefficients' error moves an entry by at most Σ|error| (|b| ≤ 1)
         self.coef_err = coef_err.reshape(e, -1).sum(axis=1) * (1 + 1e-10)
-        # the expansion on a box (step 2) in floats: ≤ 8d + 8 roundings per local coefficient
-        # of a product of factors |W_k| ≤ |_TO_SU|·(the shift's pattern: |cos|, |sin| ≤ 1);
-        # lifted once, weighted per box by the sup of each basis product
-        bound_w = np.broadcast_to(np.abs(_TO_SU) @ _SHIFT_PATTERN, (1, d, _GRID, _GRID))
-        lifted = _contract(np.moveaxis(np.abs(self.coef), 0, -1)[None], bound_w)[0]
-        self.lifted = lifted.reshape(e, -1) * ((8 * d + 8) * _EPS * (1 + 1e-10))
+        # entries grouped by their degree per joint: a coefficient of a higher harmonic than
+        # the degree walk allows is exactly 0 (kept 0; its computed error stays in coef_err),
+        # so each group is expanded over its own joints only, 3 harmonics where the degree is 1
+        per_entry = degrees[upper][:, self.active]
+        self.groups = [
+            _Group(self.coef, np.nonzero((per_entry == g).all(axis=1))[0], g)
+            for g in np.unique(per_entry, axis=0)
+        ]
 
     @property
     def round_matrix(self) -> np.ndarray:
         """The rounding bound of every entry at a box centre, a symmetric matrix (n, n)."""
-        return self._symmetric((self.coef_err + self.lifted[:, 0])[None])[0]
+        upper = self.coef_err.copy()
+        for g in self.groups:
+            upper[g.entries] += g.lifted[:, 0]
+        return self._symmetric(upper[None])[0]
 
     def expand(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Step 2 on boxes (active coordinates' corners, (d, B)): the multi-affine terms, e, sin r.
+        """Step 2 on boxes (active coordinates' corners, (d, B)): multi-affine terms, shift, e, sin r.
 
         Terms (B, 2^d, n, n): the matrix coefficient of Π_k s_k^(α_k), α ∈ {0, 1}^d in
-        :func:`_multi_affine`'s order (first M(c), then ∂_k M(c) for k = d − 1, …, 0 among
-        them); e (B, n, n) ≥ |R| plus every rounding so far; s_max (d, B) ≥ |sin δ|.
+        the order of ``itertools.product((0, 1), repeat=d)`` (first M(c), then ∂_k M(c) for
+        k = d − 1, …, 0 among them). The products of u = 1 − cos δ alone are ≥ 0: each such term a·φ ∈ a·[0, sup φ]
+        is its midpoint a·sup φ/2 (summed in ``shift`` (B, n, n)) plus a radius half as large
+        as its magnitude. e (B, n, n) ≥ |M(c + δ) − Σ_α terms_α Π s_k^(α_k) − shift| plus every
+        rounding so far; s_max (d, B) ≥ |sin δ|.
         """
         d, b = self.d, lo.shape[1]
         c = 0.5 * (lo + hi)
@@ -207,25 +220,19 @@ class TrigMass:
         w[:, :, 3, 3], w[:, :, 3, 4] = c2.T, s2.T
         w[:, :, 4, 3], w[:, :, 4, 4] = -s2.T, c2.T
         w = _TO_SU @ w
-        grid_first = np.moveaxis(self.coef, 0, -1)  # (5, …, 5, E)
-        coef = np.broadcast_to(grid_first, (b, *grid_first.shape))
-        local = _contract(np.ascontiguousarray(coef), w)  # (B, E, 5, …, 5) in {1, s, u, su, u²}
-        flat = local.reshape(b, local.shape[1], -1)
         s_max = np.sin(np.minimum(r, 0.5 * np.pi)) * (1 + 4 * _EPS) + 1e-300
         u_max = (1 - np.cos(np.minimum(r, np.pi))) * (1 + 4 * _EPS) + 4 * _EPS
         sup = np.stack([np.ones_like(s_max), s_max, u_max, s_max * u_max, u_max * u_max], 1)
-        # sup of each product basis function: the outer product over the axes
-        prod = np.ones((b, 1))
-        for k in range(d):
-            prod = (prod[:, :, None] * sup[k].T[:, None, :]).reshape(b, -1)
-        # the multi-affine part (each s_k to the power 0 or 1): kept exactly at the vertices
-        multi = _multi_affine(d)
-        higher = np.abs(flat)
-        higher[:, :, multi] = 0.0
-        rem = (higher @ prod[:, :, None])[:, :, 0] * (1 + 4 * (d + 2) * _EPS)
-        rem = rem + (self.lifted @ prod.T).T * (1 + 4 * (d + 2) * _EPS) + self.coef_err
-        terms = np.stack([self._symmetric(flat[:, :, i]) for i in multi], 1)
-        return terms, self._symmetric(rem), s_max
+        e = self.rows.size
+        terms = np.zeros((b, 2**d, e))
+        shift, rem = np.zeros((b, e)), np.zeros((b, e))
+        for g in self.groups:
+            t, h, m = g.expand(w, sup)
+            terms[:, g.positions[:, None], g.entries[None]] = np.swapaxes(t, 1, 2)
+            shift[:, g.entries], rem[:, g.entries] = h, m
+        rem = rem + self.coef_err
+        terms = self._symmetric(terms.reshape(b * 2**d, e)).reshape(b, 2**d, self.n, self.n)
+        return terms, self._symmetric(shift), self._symmetric(rem), s_max
 
     def _symmetric(self, upper: np.ndarray) -> np.ndarray:
         out = np.zeros((upper.shape[0], self.n, self.n))
@@ -240,12 +247,61 @@ _SHIFT_PATTERN = np.array(
 )
 
 
-def _multi_affine(d: int) -> list[int]:
-    """Flat indices (in the basis {1, s, u, su, u²} per axis) of the α ∈ {0, 1}^d."""
-    return [
-        sum(a * _GRID ** (d - 1 - k) for k, a in enumerate(alpha))
-        for alpha in itertools.product((0, 1), repeat=d)
-    ]
+class _Group:
+    """Entries of M with one degree per joint: their coefficients over their own joints."""
+
+    def __init__(self, coef: np.ndarray, entries: np.ndarray, degree: np.ndarray) -> None:
+        self.entries = entries
+        self.axes = np.nonzero(degree > 0)[0]
+        self.sizes = [2 * int(degree[k]) + 1 for k in self.axes]
+        a = self.axes.size
+        cut = tuple(slice(0, 2 * int(g) + 1) if g > 0 else 0 for g in degree)
+        mine = coef[(entries, *cut)]  # (E_g, m_1, …, m_a)
+        self.coef = np.ascontiguousarray(np.moveaxis(mine, 0, -1))  # grid first
+        # the expansion's rounding in floats: ≤ 8a + 8 roundings per local coefficient of a
+        # product of factors |W_k| ≤ |_TO_SU|·(the shift's pattern: |cos|, |sin| ≤ 1);
+        # lifted once, weighted per box by the sup of each basis product
+        pattern = np.abs(_TO_SU) @ _SHIFT_PATTERN
+        bound_w = [pattern[None, :m, :m] for m in self.sizes]
+        lifted = _contract(np.abs(self.coef)[None], bound_w)[0] if a else np.abs(mine)[:, None]
+        self.lifted = lifted.reshape(entries.size, -1) * ((8 * a + 8) * _EPS * (1 + 1e-10))
+        # local basis index per axis: 0 → 1, 1 → s, 2 → u, 3 → su, 4 → u²
+        combos = list(itertools.product(*[range(m) for m in self.sizes]))
+        local = np.array(combos, dtype=np.int64).reshape(len(combos), a)
+        multi = np.all(local <= 1, axis=1)
+        self.multi = np.nonzero(multi)[0]  # in the order of {0, 1}^a, axis 0 most significant
+        self.positions = np.array(  # where each lands among the 2^d multi-affine terms
+            [sum(int(v) << (degree.size - 1 - int(k)) for k, v in zip(self.axes, row)) for row in
+             local[self.multi]],
+            dtype=np.int64,
+        )
+        u_only = ~multi & np.all(local % 2 == 0, axis=1)  # products of 1, u, u² only: ≥ 0
+        self.u_only = u_only.astype(float)
+        self.weight = np.where(multi, 0.0, np.where(u_only, 0.5, 1.0))
+        self.count = local.shape[0]
+
+    def expand(self, w: np.ndarray, sup: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The group's multi-affine terms (B, 2^a, E_g), shift and remainder (B, E_g)."""
+        b = w.shape[0]
+        if not self.axes.size:
+            flat = np.broadcast_to(self.coef.T[None], (b, self.entries.size, 1))
+            rem = np.broadcast_to(self.lifted[:, 0], (b, self.entries.size))
+            return flat[:, :, [0]], np.zeros((b, self.entries.size)), rem
+        mats = [w[:, k, :m, :m] for k, m in zip(self.axes, self.sizes)]
+        flat = _contract(self.coef, mats).reshape(b, self.entries.size, -1)
+        # sup of each product basis function: the outer product over the axes
+        prod = np.ones((b, 1))
+        for k, m in zip(self.axes, self.sizes):
+            prod = (prod[:, :, None] * sup[k, :m].T[:, None, :]).reshape(b, -1)
+        prod = prod * (1 + (self.axes.size + 2) * _EPS)
+        # a dot product of N terms: relative error ≤ γ_N in any order of summation
+        gam = 1 + 2 * (self.count + 4) * _EPS
+        half = 0.5 * prod * self.u_only
+        shift = (flat @ half[:, :, None])[:, :, 0]
+        round_shift = (np.abs(flat) @ half[:, :, None])[:, :, 0] * (2 * (self.count + 4) * _EPS)
+        rem = (np.abs(flat) @ (prod * self.weight)[:, :, None])[:, :, 0] * gam
+        rem = rem + (self.lifted @ prod.T).T * gam + round_shift
+        return flat[:, :, self.multi], shift, rem
 
 
 def vertex_matrices(terms: np.ndarray, s_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -271,16 +327,7 @@ def passes(k: np.ndarray, e: np.ndarray) -> np.ndarray:
     k (N, n, n) symmetric, e (N, n, n) ≥ 0. Rump's test with G = chol(K)⁻¹ (module docstring).
     """
     n = k.shape[-1]
-    ok = np.ones(k.shape[0], dtype=bool)
-    try:
-        ell = np.linalg.cholesky(k)
-    except np.linalg.LinAlgError:  # the batch stops at the first failure: one by one
-        ell = np.zeros_like(k)
-        for i in range(k.shape[0]):
-            try:
-                ell[i] = np.linalg.cholesky(k[i])
-            except np.linalg.LinAlgError:
-                ok[i] = False
+    ell, ok = _cholesky(k)
     ell[~ok] = np.eye(n)
     g = np.linalg.inv(ell)
     g = np.tril(g)
@@ -292,6 +339,26 @@ def passes(k: np.ndarray, e: np.ndarray) -> np.ndarray:
     pert = norm_bound(ag @ e @ np.swapaxes(ag, 1, 2)) * (1 + 4 * (n + 2) * _EPS)
     finite = np.all(np.isfinite(g), axis=(1, 2))
     return ok & finite & ((off + pert) * (1 + 4 * _EPS) < 1.0)
+
+
+def _cholesky(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cholesky factors of a stack (N, n, n), column by column over the whole stack; ok (N,).
+
+    Any nonsingular factor serves Rump's test (it is checked a posteriori), so a matrix whose
+    pivot is not positive only needs flagging (``ok`` False), not an exception per matrix.
+    """
+    n = k.shape[-1]
+    ell = np.zeros_like(k)
+    ok = np.ones(k.shape[0], dtype=bool)
+    for j in range(n):
+        row = ell[:, j, :j]
+        pivot = k[:, j, j] - np.einsum("bi,bi->b", row, row)
+        ok &= pivot > 0
+        diag = np.sqrt(np.where(pivot > 0, pivot, 1.0))
+        ell[:, j, j] = diag
+        below = k[:, j + 1 :, j] - np.einsum("bri,bi->br", ell[:, j + 1 :, :j], row)
+        ell[:, j + 1 :, j] = below / diag[:, None]
+    return ell, ok
 
 
 @dataclass
@@ -330,7 +397,7 @@ def certify_eigenvalue(
         lo, hi = left
         blo, bhi = lo[:, :batch], hi[:, :batch]
         rest, rest_floor = (lo[:, batch:], hi[:, batch:]), floor[batch:]
-        terms, e, s_max = trig.expand(blo, bhi)
+        terms, shift, e, s_max = trig.expand(blo, bhi)
         a0 = terms[:, 0]
         boxes += blo.shape[1]
         w = np.linalg.eigvalsh(a0)
@@ -345,10 +412,12 @@ def certify_eigenvalue(
             where[trig.active] = 0.5 * (blo[:, j] + bhi[:, j])
         target = best - rtol * abs(best)
         verts, round_v = vertex_matrices(terms, s_max)
+        verts = verts + shift[:, None]
         nv = verts.shape[1]
         eye = np.eye(n)
         k = sign * verts - target * eye
-        err = e + round_v + _EPS * (np.abs(verts).max(axis=1) + abs(target) * eye)
+        # rounding: the vertex sums, the shift's addition and the subtraction of the target
+        err = e + round_v + 2 * _EPS * (np.abs(verts).max(axis=1) + abs(target) * eye)
         good = passes(k.reshape(-1, n, n), np.repeat(err, nv, axis=0)).reshape(-1, nv).all(axis=1)
         bad = np.nonzero(~good)[0]
         # Weyl on the vertices: valid for the box and its halves, kept for the budget's end
