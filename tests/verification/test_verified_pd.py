@@ -66,20 +66,21 @@ def test_expansion_reproduces_m_and_bounds_the_remainder(tmp_path, n, seed):
     trig = mass_polynomial(model)
     assert trig is not None and 0 not in trig.active  # M never depends on the first joint
     rng = np.random.default_rng(seed)
-    alpha = np.array(list(itertools.product((0, 1), repeat=trig.d)))
+    beta = np.array(list(itertools.product(range(3), repeat=trig.d)))
     worst = 0.0
-    for r in (0.05, 0.4, np.pi / 2):
+    for r in (0.05, 0.4, np.pi / 4):
         for _ in range(40):
             c = rng.uniform(-np.pi, np.pi, (trig.d, 1))
-            terms, shift, e, _ = trig.expand(c - r, c + r)
+            terms, e, _ = trig.expand(c - r, c + r)
             q0 = np.zeros(n)
             q0[trig.active] = c[:, 0]
             np.testing.assert_allclose(terms[0, 0], model.M(q0), atol=1e-12)  # A0 = M(c)
             delta = rng.uniform(-r, r, trig.d)
             q = q0.copy()
             q[trig.active] += delta
-            mono = np.prod(np.where(alpha > 0, np.sin(delta), 1.0), axis=1)
-            approx = np.einsum("m,mij->ij", mono, terms[0]) + shift[0]
+            phi = np.stack([np.ones_like(delta), np.sin(delta), 1 - np.cos(delta)])
+            mono = np.prod(phi[beta, np.arange(trig.d)], axis=1)  # Π_k φ_(β_k)(δ_k)
+            approx = np.einsum("m,mij->ij", mono, terms[0])
             ratio = np.abs(model.M(q) - approx) / np.maximum(e[0], 1e-300)
             worst = max(worst, float(ratio.max()))
     assert worst <= 1.0

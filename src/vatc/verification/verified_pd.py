@@ -199,14 +199,13 @@ class TrigMass:
         return self._symmetric(upper[None])[0]
 
     def expand(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Step 2 on boxes (active coordinates' corners, (d, B)): multi-affine terms, shift, e, sin r.
+        """Step 2 on boxes (active coordinates' corners, (d, B)): multi-affine terms, e, the arcs.
 
-        Terms (B, 2^d, n, n): the matrix coefficient of Π_k s_k^(α_k), α ∈ {0, 1}^d in
-        the order of ``itertools.product((0, 1), repeat=d)`` (first M(c), then ∂_k M(c) for
-        k = d − 1, …, 0 among them). The products of u = 1 − cos δ alone are ≥ 0: each such term a·φ ∈ a·[0, sup φ]
-        is its midpoint a·sup φ/2 (summed in ``shift`` (B, n, n)) plus a radius half as large
-        as its magnitude. e (B, n, n) ≥ |M(c + δ) − Σ_α terms_α Π s_k^(α_k) − shift| plus every
-        rounding so far; s_max (d, B) ≥ |sin δ|.
+        Terms (B, 3^d, n, n): the matrix coefficient of Π_k φ_(β_k)(δ_k), φ ∈ {1, s, u}, β in
+        the order of ``itertools.product(range(3), repeat=d)`` (first M(c)). e (B, n, n) ≥
+        |M(c + δ) − Σ_β terms_β Π φ| plus every rounding so far. Arcs (B, d, 3, 3): per axis
+        the values of (1, s, u) at the three corners of a triangle holding the arc
+        {(sin δ, 1 − cos δ): |δ| ≤ r} (:func:`_arc_triangle`).
         """
         d, b = self.d, lo.shape[1]
         c = 0.5 * (lo + hi)
@@ -220,19 +219,18 @@ class TrigMass:
         w[:, :, 3, 3], w[:, :, 3, 4] = c2.T, s2.T
         w[:, :, 4, 3], w[:, :, 4, 4] = -s2.T, c2.T
         w = _TO_SU @ w
-        s_max = np.sin(np.minimum(r, 0.5 * np.pi)) * (1 + 4 * _EPS) + 1e-300
-        u_max = (1 - np.cos(np.minimum(r, np.pi))) * (1 + 4 * _EPS) + 4 * _EPS
+        arcs, s_max, u_max = _arc_triangle(r)
         sup = np.stack([np.ones_like(s_max), s_max, u_max, s_max * u_max, u_max * u_max], 1)
         e = self.rows.size
-        terms = np.zeros((b, 2**d, e))
-        shift, rem = np.zeros((b, e)), np.zeros((b, e))
+        terms = np.zeros((b, 3**d, e))
+        rem = np.zeros((b, e))
         for g in self.groups:
-            t, h, m = g.expand(w, sup)
+            t, m = g.expand(w, sup)
             terms[:, g.positions[:, None], g.entries[None]] = np.swapaxes(t, 1, 2)
-            shift[:, g.entries], rem[:, g.entries] = h, m
+            rem[:, g.entries] = m
         rem = rem + self.coef_err
-        terms = self._symmetric(terms.reshape(b * 2**d, e)).reshape(b, 2**d, self.n, self.n)
-        return terms, self._symmetric(shift), self._symmetric(rem), s_max
+        terms = self._symmetric(terms.reshape(b * 3**d, e)).reshape(b, 3**d, self.n, self.n)
+        return terms, self._symmetric(rem), arcs
 
     def _symmetric(self, upper: np.ndarray) -> np.ndarray:
         out = np.zeros((upper.shape[0], self.n, self.n))
@@ -268,25 +266,24 @@ class _Group:
         # local basis index per axis: 0 → 1, 1 → s, 2 → u, 3 → su, 4 → u²
         combos = list(itertools.product(*[range(m) for m in self.sizes]))
         local = np.array(combos, dtype=np.int64).reshape(len(combos), a)
-        multi = np.all(local <= 1, axis=1)
-        self.multi = np.nonzero(multi)[0]  # in the order of {0, 1}^a, axis 0 most significant
-        self.positions = np.array(  # where each lands among the 2^d multi-affine terms
-            [sum(int(v) << (degree.size - 1 - int(k)) for k, v in zip(self.axes, row)) for row in
-             local[self.multi]],
+        multi = np.all(local <= 2, axis=1)  # affine in (s_k, u_k) on each axis: kept exactly
+        self.multi = np.nonzero(multi)[0]  # in the order of range(3)^a, axis 0 most significant
+        self.positions = np.array(  # where each lands among the 3^d terms
+            [
+                sum(int(v) * 3 ** (degree.size - 1 - int(k)) for k, v in zip(self.axes, row))
+                for row in local[self.multi]
+            ],
             dtype=np.int64,
         )
-        u_only = ~multi & np.all(local % 2 == 0, axis=1)  # products of 1, u, u² only: ≥ 0
-        self.u_only = u_only.astype(float)
-        self.weight = np.where(multi, 0.0, np.where(u_only, 0.5, 1.0))
+        self.weight = np.where(multi, 0.0, 1.0)
         self.count = local.shape[0]
 
-    def expand(self, w: np.ndarray, sup: np.ndarray) -> tuple[np.ndarray, ...]:
-        """The group's multi-affine terms (B, 2^a, E_g), shift and remainder (B, E_g)."""
+    def expand(self, w: np.ndarray, sup: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The group's multi-affine terms (B, 3^a, E_g) and remainder (B, E_g)."""
         b = w.shape[0]
         if not self.axes.size:
             flat = np.broadcast_to(self.coef.T[None], (b, self.entries.size, 1))
-            rem = np.broadcast_to(self.lifted[:, 0], (b, self.entries.size))
-            return flat[:, :, [0]], np.zeros((b, self.entries.size)), rem
+            return flat, np.broadcast_to(self.lifted[:, 0], (b, self.entries.size))
         mats = [w[:, k, :m, :m] for k, m in zip(self.axes, self.sizes)]
         flat = _contract(self.coef, mats).reshape(b, self.entries.size, -1)
         # sup of each product basis function: the outer product over the axes
@@ -296,29 +293,45 @@ class _Group:
         prod = prod * (1 + (self.axes.size + 2) * _EPS)
         # a dot product of N terms: relative error ≤ γ_N in any order of summation
         gam = 1 + 2 * (self.count + 4) * _EPS
-        half = 0.5 * prod * self.u_only
-        shift = (flat @ half[:, :, None])[:, :, 0]
-        round_shift = (np.abs(flat) @ half[:, :, None])[:, :, 0] * (2 * (self.count + 4) * _EPS)
         rem = (np.abs(flat) @ (prod * self.weight)[:, :, None])[:, :, 0] * gam
-        rem = rem + (self.lifted @ prod.T).T * gam + round_shift
-        return flat[:, :, self.multi], shift, rem
+        rem = rem + (self.lifted @ prod.T).T * gam
+        return flat[:, :, self.multi], rem
 
 
-def vertex_matrices(terms: np.ndarray, s_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Σ_α terms_α Π_k (σ_k s_max_k)^(α_k) at every sign vector σ: (B, V, n, n), rounding (B, n, n).
+def _arc_triangle(r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per axis (r (d, B) < π/2): (1, s, u) at a triangle's corners ⊇ the arc; sin r, 1 − cos r.
 
-    λmin is concave along each s_k (the matrix is affine in it), so its min over the s-box
-    is at a vertex, one coordinate at a time; likewise λmax's max.
+    The points (s, u) = (sin δ, 1 − cos δ), |δ| ≤ r < π/2, lie in the triangle with corners
+    (±sin r, 1 − cos r) (the arc's ends) and (0, 1 − 1/cos r) (where the tangents at the ends
+    meet): the circle is on one side of each tangent and of the chord. Rounded outward: with
+    u = 2 sin²(r/2) (no cancellation) and apex −u/cos r, relative errors of a few ulp are
+    covered by the factors (the corners' triangle then holds the exact one).
     """
-    d = s_max.shape[0]
-    alpha = np.array(list(itertools.product((0, 1), repeat=d)), dtype=float).reshape(-1, d)
-    signs = np.array(list(itertools.product((-1.0, 1.0), repeat=d))).reshape(-1, d)
-    # (B, V, 2^d): Π_k (σ_k s_max_k)^(α_k)
-    factor = signs[None, :, None] * s_max.T[:, None, None]  # (B, V, 1, d)
-    mono = np.prod(np.where(alpha[None, None] > 0, factor, 1.0), axis=3)
-    verts = np.einsum("bvm,bmij->bvij", mono, terms)
-    spread = np.einsum("bm,bmij->bij", np.abs(mono[:, 0]), np.abs(terms))
-    return verts, (2**d + d + 2) * _EPS * spread
+    s = np.sin(r) * (1 + 32 * _EPS) + 1e-300
+    u = 2 * np.sin(0.5 * r) ** 2 * (1 + 16 * _EPS) + 1e-300
+    apex = -u / np.cos(r) * (1 + 16 * _EPS)
+    b, d = r.shape[1], r.shape[0]
+    arcs = np.zeros((b, d, 3, 3))
+    arcs[:, :, :, 0] = 1.0
+    arcs[:, :, 0, 1], arcs[:, :, 1, 1] = -s.T, s.T
+    arcs[:, :, 0, 2], arcs[:, :, 1, 2], arcs[:, :, 2, 2] = u.T, u.T, apex.T
+    return arcs, s, u
+
+
+def vertex_matrices(terms: np.ndarray, arcs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Σ_β terms_β Π_k φ_(β_k) at every corner of the product of triangles: (B, 3^d, n, n), rounding.
+
+    The matrix is affine in (s_k, u_k) for each k, so λmin (concave in the matrix) attains its
+    minimum over the product of the triangles at a corner, one axis at a time; likewise λmax
+    its maximum. Corners in the order of ``itertools.product(range(3), repeat=d)``.
+    """
+    b, d = arcs.shape[0], arcs.shape[1]
+    n = terms.shape[-1]
+    grid = terms.reshape(b, *([3] * d), n * n)
+    mats = [arcs[:, k] for k in range(d)]
+    verts = _contract(grid, mats).reshape(b, n, n, -1)
+    spread = _contract(np.abs(grid), [np.abs(m) for m in mats]).reshape(b, n, n, -1).max(axis=3)
+    return np.moveaxis(verts, 3, 1), (8 * d + 8) * _EPS * spread
 
 
 def passes(k: np.ndarray, e: np.ndarray) -> np.ndarray:
@@ -385,9 +398,10 @@ def certify_eigenvalue(
     """inf λmin(M(q)) (``side="lower"``) or sup λmax(M(q)) (``"upper"``), certified (step 3)."""
     n, d = trig.n, trig.d
     sign = 1.0 if side == "lower" else -1.0  # test σ(M − λI) ≻ 0
-    # 2^d boxes of radius π/2 (where the remainder's factors are at most 1, TrigMass)
-    corners = np.array(list(itertools.product((-math.pi, 0.0), repeat=d))).T.reshape(d, -1)
-    lo, hi = corners, corners + math.pi
+    # 4^d boxes of radius π/4 (the arc's triangle needs r < π/2)
+    starts = (-math.pi, -0.5 * math.pi, 0.0, 0.5 * math.pi)
+    corners = np.array(list(itertools.product(starts, repeat=d))).T.reshape(d, -1)
+    lo, hi = corners, corners + 0.5 * math.pi
     best, where = math.inf, np.zeros(n)  # σ·eigenvalue at a centre (the smaller the better)
     boxes, left = 0, (lo, hi)
     floor = np.full(lo.shape[1], -math.inf)  # a valid bound of each box left (its parent's)
@@ -397,7 +411,7 @@ def certify_eigenvalue(
         lo, hi = left
         blo, bhi = lo[:, :batch], hi[:, :batch]
         rest, rest_floor = (lo[:, batch:], hi[:, batch:]), floor[batch:]
-        terms, shift, e, s_max = trig.expand(blo, bhi)
+        terms, e, arcs = trig.expand(blo, bhi)
         a0 = terms[:, 0]
         boxes += blo.shape[1]
         w = np.linalg.eigvalsh(a0)
@@ -411,13 +425,11 @@ def certify_eigenvalue(
             where = np.zeros(n)
             where[trig.active] = 0.5 * (blo[:, j] + bhi[:, j])
         target = best - rtol * abs(best)
-        verts, round_v = vertex_matrices(terms, s_max)
-        verts = verts + shift[:, None]
+        verts, round_v = vertex_matrices(terms, arcs)
         nv = verts.shape[1]
         eye = np.eye(n)
         k = sign * verts - target * eye
-        # rounding: the vertex sums, the shift's addition and the subtraction of the target
-        err = e + round_v + 2 * _EPS * (np.abs(verts).max(axis=1) + abs(target) * eye)
+        err = e + round_v + _EPS * (np.abs(verts).max(axis=1) + abs(target) * eye)
         good = passes(k.reshape(-1, n, n), np.repeat(err, nv, axis=0)).reshape(-1, nv).all(axis=1)
         bad = np.nonzero(~good)[0]
         # Weyl on the vertices: valid for the box and its halves, kept for the budget's end
@@ -433,7 +445,7 @@ def certify_eigenvalue(
                 f"{side} eigenvalue of M: {boxes} boxes, {rest[0].shape[1] + 2 * bad.size} left, "
                 f"target {sign * target:.6g}, attained {sign * best:.6g}"
             )
-        nlo, nhi = _bisect(blo[:, bad], bhi[:, bad], _split(terms[bad], s_max[:, bad]))
+        nlo, nhi = _bisect(blo[:, bad], bhi[:, bad], _split(terms[bad], arcs[bad]))
         left = (np.concatenate([rest[0], nlo], 1), np.concatenate([rest[1], nhi], 1))
         floor = np.concatenate([rest_floor, weyl[bad], weyl[bad]])
     target = best - rtol * abs(best)
@@ -456,15 +468,20 @@ def _weyl(k: np.ndarray, e: np.ndarray) -> np.ndarray:
     return np.min(w - margin, axis=1) - norm_bound(e)
 
 
-def _split(terms: np.ndarray, s_max: np.ndarray) -> np.ndarray:
-    """The coordinate whose first-order term sin(r_k)·∂_k M(c) is largest in M(c)'s metric."""
-    d = s_max.shape[0]
+def _split(terms: np.ndarray, arcs: np.ndarray) -> np.ndarray:
+    """The coordinate whose first-order terms sin r·∂_s M + (1 − cos r)·∂_u M are largest
+    in M(c)'s diagonal scaling."""
+    d = arcs.shape[1]
     a0 = terms[:, 0]
-    ak = terms[:, [2 ** (d - 1 - k) for k in range(d)]]  # α = e_k
+    ds = terms[:, [3 ** (d - 1 - k) for k in range(d)]]  # β = e_k: s_k
+    du = terms[:, [2 * 3 ** (d - 1 - k) for k in range(d)]]  # β = 2e_k: u_k
     scale = 1.0 / np.sqrt(np.maximum(np.abs(np.diagonal(a0, axis1=1, axis2=2)), 1e-300))
-    scaled = ak * scale[:, None, :, None] * scale[:, None, None, :]
-    size = np.sqrt(np.sum(scaled * scaled, axis=(2, 3)))  # (B, d)
-    return np.argmax(size * s_max.T, axis=1)
+    outer = scale[:, None, :, None] * scale[:, None, None, :]
+
+    def size(t: np.ndarray) -> np.ndarray:
+        return np.sqrt(np.sum((t * outer) ** 2, axis=(2, 3)))  # (B, d)
+
+    return np.argmax(size(ds) * arcs[:, :, 1, 1] + size(du) * arcs[:, :, 0, 2], axis=1)
 
 
 def _bisect(lo: np.ndarray, hi: np.ndarray, dim: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
