@@ -116,3 +116,42 @@ def test_stopped_search_keeps_a_valid_bound(tmp_path):
     assert not res.converged and res.certified <= dense["lambda_m"].min()
     res = vp.certify_eigenvalue(trig, "upper", rtol=1e-4, budget=40)
     assert not res.converged and res.certified >= dense["lambda_M"].max()
+
+
+def test_arc_triangle_holds_the_arc():
+    """(sin δ, 1 − cos δ), |δ| ≤ r, has barycentric coordinates ≥ 0 in the triangle's corners."""
+    rng = np.random.default_rng(5)
+    r = np.array([[1e-6, 0.01, 0.3, 0.78, 1.2, 1.5]])
+    arcs, s, u = vp._arc_triangle(r)
+    for k in range(r.shape[1]):
+        corners = arcs[k, 0, :, 1:]  # (3, 2): (s, u) of each corner
+        delta = np.concatenate([rng.uniform(-r[0, k], r[0, k], 500), [-r[0, k], r[0, k], 0.0]])
+        pts = np.stack([np.sin(delta), 2 * np.sin(0.5 * delta) ** 2], 1)  # 1 − cos δ, exactly
+        lhs = np.vstack([corners.T, np.ones(3)])
+        bary = np.linalg.solve(lhs, np.vstack([pts.T, np.ones(pts.shape[0])]))
+        assert bary.min() >= -1e-12
+        assert s[0, k] >= np.sin(r[0, k]) and u[0, k] >= 2 * np.sin(0.5 * r[0, k]) ** 2
+
+
+@pytest.mark.parametrize("n, seed", [(3, 41), (4, 42)])
+def test_corners_bound_lambda_min_on_the_box(tmp_path, n, seed):
+    """λmin(M(q)) on a box ≥ the least λmin at the triangles' corners − ‖e‖₂ (steps 2–3)."""
+    d, _ = random_chain(tmp_path, n, seed)
+    model = model_of(d)
+    trig = mass_polynomial(model)
+    assert trig is not None
+    rng = np.random.default_rng(seed)
+    for r in (0.1, 0.5):
+        c = rng.uniform(-np.pi, np.pi, (trig.d, 8))
+        terms, e, arcs = trig.expand(c - r, c + r)
+        verts, round_v = vp.vertex_matrices(terms, arcs)
+        floor = np.linalg.eigvalsh(verts)[:, :, 0].min(axis=1)
+        floor -= np.linalg.norm(e + round_v, 2, axis=(1, 2))
+        top = np.linalg.eigvalsh(verts)[:, :, -1].max(axis=1)
+        top += np.linalg.norm(e + round_v, 2, axis=(1, 2))
+        for b in range(c.shape[1]):
+            q = np.zeros((300, n))
+            q[:, trig.active] = c[:, b] + rng.uniform(-r, r, (300, trig.d))
+            lam = np.array([np.linalg.eigvalsh(model.M(x))[[0, -1]] for x in q])
+            assert lam[:, 0].min() >= floor[b] - 1e-12
+            assert lam[:, 1].max() <= top[b] + 1e-12

@@ -14,25 +14,30 @@ Three steps, each rigorous:
    rounding give a bound ``coef_err`` of every coefficient's error.
 2. **Expansion on a box** c ± r. With q_k = c_k + δ_k, s = sin δ, u = 1 − cos δ, every basis
    function of q_k is an exact combination of {1, s, u, su, u²} (cos 2δ = 1 − 4u + 2u²,
-   sin 2δ = 2s − 2su), so M(c + δ) = A0 + Σ_k s_k A_k + R, where A0 = M(c), A_k = ∂_k M(c),
-   and R collects the terms of order ≥ 2 (s_k s_l, u_k, …), bounded entrywise by |a_α| times
-   the sup of each factor (|s| ≤ sin r, 0 ≤ u ≤ 1 − cos r): no interval dependency, no
-   growth with the box but the true second-order terms'. s ranges over a box as δ does.
-3. **Verified positive definiteness** (Rump). λmin is concave and λmax convex in the
-   matrix, and A0 + Σ s_k A_k is affine in s, so M(q) − λI (λm) or λI − M(q) (λM) is
-   positive definite on the whole box if K + R is for every vertex matrix K of the s-box and
-   every |R| ≤ e. For each vertex: L = chol(K) in floating point, G = L⁻¹ (triangular,
-   nonsingular), and G(K + R)Gᵀ = I + (GKGᵀ − I) + GRGᵀ is positive definite when
+   sin 2δ = 2s − 2su), so M(c + δ) = Σ_β A_β Π_k φ_(β_k) + R with φ ∈ {1, s, u} (the part
+   affine in (s_k, u_k) on each axis, kept exactly) and R the terms with su or u² on some
+   axis (order ≥ 3), bounded entrywise by |a_β| times the sup of each factor (|s| ≤ sin r,
+   0 ≤ u ≤ 1 − cos r): no interval dependency. Entries are grouped by their degree per
+   joint: each group is expanded over its own joints only, with 3 harmonics where its degree
+   is 1 (the coefficients the degree walk proves 0 are 0).
+3. **Verified positive definiteness** (Rump). (s_k, u_k) stays on an arc, held by the triangle
+   of the arc's ends and the tangents' meeting point (:func:`_arc_triangle`). λmin is
+   concave and λmax convex in the matrix, and the kept part is affine in (s_k, u_k) for each
+   k, so M(q) − λI (λm) or λI − M(q) (λM) is positive definite on the whole box if K + R is
+   for every corner matrix K of the product of triangles (3^d) and every |R| ≤ e. For each
+   corner: L = chol(K) in floating point, G = L⁻¹ (triangular, nonsingular), and
+   G(K + R)Gᵀ = I + (GKGᵀ − I) + GRGᵀ is positive definite when
    ‖GKGᵀ − I‖_F + γ‖|G||K||G|ᵀ‖_F + ‖|G| e |G|ᵀ‖₂ < 1 (the middle term the rounding of the
    product). The congruence by G is the scaling: a wrist's 0.016 kg·m² and a shoulder's 4.7
    are compared in the metric of M − λI itself.
 
-A branch and bound (:func:`certify_eigenvalue`) runs over boxes of the joints M depends on:
-the target λ is (1 ∓ rtol) times the best eigenvalue at a box centre so far; a box that
-fails is bisected along the coordinate whose first-order term moves G K Gᵀ most; λ is the
+A branch and bound (:func:`certify_eigenvalue`) runs over boxes of the joints M depends on
+(4^d boxes of radius π/4 to start, so that r < π/2 for the triangle): the target λ is
+(1 ∓ rtol) times the best eigenvalue at a box centre so far; a box that fails is bisected
+along the coordinate whose s and u terms, in M(c)'s diagonal scaling, are largest; λ is the
 certified bound once every box has passed (a box passed at λ also passes any λ further
 from the spectrum). At the budget, each box left keeps Weyl's bound from its parent's
-vertices and remainder (computed when the parent was split: stopping costs no further
+corners and remainder (computed when the parent was split: stopping costs no further
 expansion), still valid.
 """
 
@@ -254,7 +259,7 @@ class _Group:
         self.sizes = [2 * int(degree[k]) + 1 for k in self.axes]
         a = self.axes.size
         cut = tuple(slice(0, 2 * int(g) + 1) if g > 0 else 0 for g in degree)
-        mine = coef[(entries, *cut)]  # (E_g, m_1, …, m_a)
+        mine = coef[(entries,) + cut]  # (E_g, m_1, …, m_a)
         self.coef = np.ascontiguousarray(np.moveaxis(mine, 0, -1))  # grid first
         # the expansion's rounding in floats: ≤ 8a + 8 roundings per local coefficient of a
         # product of factors |W_k| ≤ |_TO_SU|·(the shift's pattern: |cos|, |sin| ≤ 1);
@@ -270,7 +275,10 @@ class _Group:
         self.multi = np.nonzero(multi)[0]  # in the order of range(3)^a, axis 0 most significant
         self.positions = np.array(  # where each lands among the 3^d terms
             [
-                sum(int(v) * 3 ** (degree.size - 1 - int(k)) for k, v in zip(self.axes, row))
+                sum(
+                    int(v) * 3 ** (degree.size - 1 - int(k))
+                    for k, v in zip(self.axes, row, strict=True)
+                )
                 for row in local[self.multi]
             ],
             dtype=np.int64,
@@ -284,11 +292,11 @@ class _Group:
         if not self.axes.size:
             flat = np.broadcast_to(self.coef.T[None], (b, self.entries.size, 1))
             return flat, np.broadcast_to(self.lifted[:, 0], (b, self.entries.size))
-        mats = [w[:, k, :m, :m] for k, m in zip(self.axes, self.sizes)]
+        mats = [w[:, k, :m, :m] for k, m in zip(self.axes, self.sizes, strict=True)]
         flat = _contract(self.coef, mats).reshape(b, self.entries.size, -1)
         # sup of each product basis function: the outer product over the axes
         prod = np.ones((b, 1))
-        for k, m in zip(self.axes, self.sizes):
+        for k, m in zip(self.axes, self.sizes, strict=True):
             prod = (prod[:, :, None] * sup[k, :m].T[:, None, :]).reshape(b, -1)
         prod = prod * (1 + (self.axes.size + 2) * _EPS)
         # a dot product of N terms: relative error ≤ γ_N in any order of summation
@@ -319,7 +327,7 @@ def _arc_triangle(r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def vertex_matrices(terms: np.ndarray, arcs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Σ_β terms_β Π_k φ_(β_k) at every corner of the product of triangles: (B, 3^d, n, n), rounding.
+    """Σ_β terms_β Π_k φ_(β_k) at each corner of the triangles' product: (B, 3^d, n, n), rounding.
 
     The matrix is affine in (s_k, u_k) for each k, so λmin (concave in the matrix) attains its
     minimum over the product of the triangles at a corner, one axis at a time; likewise λmax
