@@ -165,6 +165,10 @@ class TrigMass:
         self.active = np.nonzero(degrees.max(axis=0) > 0)[0]
         d = self.d = self.active.size
         self.rows, self.cols = np.triu_indices(n)
+        place = np.zeros((n, n), dtype=np.int64)  # (i, j) → index of the upper entry
+        place[self.rows, self.cols] = np.arange(self.rows.size)
+        place[self.cols, self.rows] = np.arange(self.rows.size)
+        self._full = place.ravel()
         # the grid (5^d points; inactive joints at 0), evaluated in interval arithmetic
         grid = np.array(list(itertools.product(_NODES, repeat=d))).T if d else np.zeros((0, 1))
         qs = np.zeros((n, grid.shape[1]))
@@ -238,10 +242,8 @@ class TrigMass:
         return terms, self._symmetric(rem), arcs
 
     def _symmetric(self, upper: np.ndarray) -> np.ndarray:
-        out = np.zeros((upper.shape[0], self.n, self.n))
-        out[:, self.rows, self.cols] = upper
-        out[:, self.cols, self.rows] = upper
-        return out
+        """(B, E) upper-triangle entries to (B, n, n) symmetric matrices."""
+        return upper[:, self._full].reshape(upper.shape[0], self.n, self.n)
 
 
 # where the shift matrix S(c) (basis of q to basis of δ) can be non-zero (entries ≤ 1)
@@ -350,8 +352,7 @@ def passes(k: np.ndarray, e: np.ndarray) -> np.ndarray:
     n = k.shape[-1]
     ell, ok = _cholesky(k)
     ell[~ok] = np.eye(n)
-    g = np.linalg.inv(ell)
-    g = np.tril(g)
+    g = _lower_inverse(ell)
     y = g @ k @ np.swapaxes(g, 1, 2) - np.eye(n)
     ag = np.abs(g)
     mag = ag @ np.abs(k) @ np.swapaxes(ag, 1, 2)
@@ -382,6 +383,19 @@ def _cholesky(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return ell, ok
 
 
+def _lower_inverse(ell: np.ndarray) -> np.ndarray:
+    """L⁻¹ of a stack of lower triangular L (N, n, n), row by row (forward substitution)."""
+    n = ell.shape[-1]
+    g = np.zeros_like(ell)
+    inv_diag = 1.0 / np.diagonal(ell, axis1=1, axis2=2)
+    for i in range(n):
+        g[:, i, i] = inv_diag[:, i]
+        if i:
+            row = np.einsum("bk,bkj->bj", ell[:, i, :i], g[:, :i, :i])
+            g[:, i, :i] = -row * inv_diag[:, i, None]
+    return g
+
+
 @dataclass
 class EigenvalueResult:
     """A certified bound of λmin (``side = "lower"``) or λmax of M over q, and its cost."""
@@ -410,7 +424,7 @@ def certify_eigenvalue(
     starts = (-math.pi, -0.5 * math.pi, 0.0, 0.5 * math.pi)
     corners = np.array(list(itertools.product(starts, repeat=d))).T.reshape(d, -1)
     lo, hi = corners, corners + 0.5 * math.pi
-    best, where = math.inf, np.zeros(n)  # σ·eigenvalue at a centre (the smaller the better)
+    best, where = _seed(trig, sign)  # σ·eigenvalue at a point (the smaller the better)
     boxes, left = 0, (lo, hi)
     floor = np.full(lo.shape[1], -math.inf)  # a valid bound of each box left (its parent's)
     fallback = math.inf  # the bound of the boxes given up at the budget (σ-form)
@@ -440,11 +454,11 @@ def certify_eigenvalue(
         err = e + round_v + _EPS * (np.abs(verts).max(axis=1) + abs(target) * eye)
         good = passes(k.reshape(-1, n, n), np.repeat(err, nv, axis=0)).reshape(-1, nv).all(axis=1)
         bad = np.nonzero(~good)[0]
-        # Weyl on the vertices: valid for the box and its halves, kept for the budget's end
-        weyl = np.maximum(_weyl(sign * verts, err), floor[:batch])
+        # Weyl about the centre: valid for the box and its halves, kept for the budget's end
+        weyl = np.maximum(_weyl(sign * a0[bad], sign * verts[bad], err[bad]), floor[:batch][bad])
         if boxes >= budget or (deadline is not None and time.monotonic() > deadline):
             fallback = min(
-                float(np.min(weyl[bad], initial=math.inf)),
+                float(np.min(weyl, initial=math.inf)),
                 float(np.min(rest_floor, initial=math.inf)),
             )
             break
@@ -454,8 +468,9 @@ def certify_eigenvalue(
                 f"target {sign * target:.6g}, attained {sign * best:.6g}"
             )
         nlo, nhi = _bisect(blo[:, bad], bhi[:, bad], _split(terms[bad], arcs[bad]))
-        left = (np.concatenate([rest[0], nlo], 1), np.concatenate([rest[1], nhi], 1))
-        floor = np.concatenate([rest_floor, weyl[bad], weyl[bad]])
+        # depth first (children ahead of the rest): the frontier stays small
+        left = (np.concatenate([nlo, rest[0]], 1), np.concatenate([nhi, rest[1]], 1))
+        floor = np.concatenate([weyl, weyl, rest_floor])
     target = best - rtol * abs(best)
     converged = not math.isfinite(fallback)
     certified = target if converged else min(target, fallback)
@@ -468,12 +483,37 @@ def certify_eigenvalue(
     )
 
 
-def _weyl(k: np.ndarray, e: np.ndarray) -> np.ndarray:
-    """A lower bound of λmin(K + R), |R| ≤ e, over the vertices of each box: (B,)."""
-    w = np.linalg.eigvalsh(k)[:, :, 0]
-    b, nv = k.shape[:2]
-    margin = rounding_margin(k.reshape(b * nv, *k.shape[2:])).reshape(b, nv)
-    return np.min(w - margin, axis=1) - norm_bound(e)
+def _weyl(a0: np.ndarray, k: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """A lower bound of λmin(K + R), |R| ≤ e, over the corners K (B, V, n, n) of each box: (B,).
+
+    λmin(a0) − max_v ‖K_v − a0‖₂ − ‖e‖₂ (Weyl), a0 the centre term: one eigenvalue problem a
+    box instead of one a corner.
+    """
+    b, nv, n = k.shape[0], k.shape[1], k.shape[2]
+    w = np.linalg.eigvalsh(a0)[:, 0] - rounding_margin(a0)
+    diff = np.abs(k - a0[:, None]).reshape(b * nv, n, n)
+    spread = norm_bound(diff).reshape(b, nv).max(axis=1, initial=0.0)
+    spread = spread + 4 * _EPS * norm_bound(np.abs(k).max(axis=1))  # the subtraction's rounding
+    return w - spread - norm_bound(e)
+
+
+def _seed(trig: TrigMass, sign: float, count: int = 4096) -> tuple[float, np.ndarray]:
+    """The least σ·eigenvalue of M at ``count`` random configurations (rounded up), and where.
+
+    A low value found early lowers the target at once: fewer boxes split for a target the
+    attained value will undercut anyway.
+    """
+    rng = np.random.default_rng(0)
+    c = rng.uniform(-math.pi, math.pi, (trig.d, count))
+    terms = trig.expand(c, c)[0]
+    a0 = terms[:, 0]
+    w = np.linalg.eigvalsh(a0)
+    value = sign * (w[:, 0] if sign > 0 else w[:, -1])
+    value = value + rounding_margin(a0) + norm_bound(np.broadcast_to(trig.round_matrix, a0.shape))
+    j = int(np.argmin(value))
+    where = np.zeros(trig.n)
+    where[trig.active] = c[:, j]
+    return float(value[j]), where
 
 
 def _split(terms: np.ndarray, arcs: np.ndarray) -> np.ndarray:
