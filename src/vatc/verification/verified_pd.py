@@ -340,7 +340,12 @@ def vertex_matrices(terms: np.ndarray, arcs: np.ndarray) -> tuple[np.ndarray, np
     grid = terms.reshape(b, *([3] * d), n * n)
     mats = [arcs[:, k] for k in range(d)]
     verts = _contract(grid, mats).reshape(b, n, n, -1)
-    spread = _contract(np.abs(grid), [np.abs(m) for m in mats]).reshape(b, n, n, -1).max(axis=3)
+    # rounding: ≤ (8d + 8)ε of Σ_β |terms_β| Π_k max |φ_(β_k)| (the same at every corner)
+    top = [np.abs(arcs[:, k]).max(axis=1) for k in range(d)]  # (B, 3) per axis
+    weight = np.ones((b, 1))
+    for t in top:
+        weight = (weight[:, :, None] * t[:, None, :]).reshape(b, -1)
+    spread = np.einsum("bt,btij->bij", weight, np.abs(terms))
     return np.moveaxis(verts, 3, 1), (8 * d + 8) * _EPS * spread
 
 
@@ -355,9 +360,10 @@ def passes(k: np.ndarray, e: np.ndarray) -> np.ndarray:
     g = _lower_inverse(ell)
     y = g @ k @ np.swapaxes(g, 1, 2) - np.eye(n)
     ag = np.abs(g)
-    mag = ag @ np.abs(k) @ np.swapaxes(ag, 1, 2)
+    # the product's rounding, γ‖|G||K||G|ᵀ‖_F ≤ γ‖G‖_F²‖K‖_F (submultiplicative)
     gam = 2 * (n + 2) * _EPS / (1 - 2 * (n + 2) * _EPS)
-    off = np.sqrt(np.sum(y * y, axis=(1, 2))) + gam * np.sqrt(np.sum(mag * mag, axis=(1, 2)))
+    mag = np.sum(g * g, axis=(1, 2)) * np.sqrt(np.sum(k * k, axis=(1, 2))) * (1 + 4 * n * _EPS)
+    off = np.sqrt(np.sum(y * y, axis=(1, 2))) + gam * mag
     pert = norm_bound(ag @ e @ np.swapaxes(ag, 1, 2)) * (1 + 4 * (n + 2) * _EPS)
     finite = np.all(np.isfinite(g), axis=(1, 2))
     return ok & finite & ((off + pert) * (1 + 4 * _EPS) < 1.0)
