@@ -75,6 +75,7 @@ def test_expansion_reproduces_m_and_bounds_the_remainder(tmp_path, n, seed):
             q0 = np.zeros(n)
             q0[trig.active] = c[:, 0]
             np.testing.assert_allclose(terms[0, 0], model.M(q0), atol=1e-12)  # A0 = M(c)
+            np.testing.assert_allclose(trig.at(c)[0], model.M(q0), atol=1e-12)
             delta = rng.uniform(-r, r, trig.d)
             q = q0.copy()
             q[trig.active] += delta

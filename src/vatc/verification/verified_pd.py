@@ -136,12 +136,13 @@ _TO_SU = np.array(
 
 def _contract(t: np.ndarray, mats: Sequence[np.ndarray]) -> np.ndarray:
     """t (B, m_1, …, m_a, E) (or (m_1, …, m_a, E), shared by the batch) with ``mats[k]``
-    (B, m_k, m_k): t ×_k mats[k] on each of the a axes.
+    (B, m'_k, m_k): t ×_k mats[k] on each of the a axes.
 
     Cyclic: each step contracts the leading grid axis and appends the result, so after a
-    steps the axes are (B, E, m_1, …, m_a) in the original order.
+    steps the axes are (B, E, m'_1, …, m'_a) in the original order.
     """
     sizes = [m.shape[-1] for m in mats]
+    out = [m.shape[-2] for m in mats]
     b = mats[0].shape[0] if mats else t.shape[0]
     shared = t.ndim == len(sizes) + 1  # no batch axis: broadcast in the first product
     for k, m in enumerate(mats):
@@ -150,7 +151,7 @@ def _contract(t: np.ndarray, mats: Sequence[np.ndarray]) -> np.ndarray:
         else:
             t = t.reshape(b, sizes[k], -1)
             t = np.swapaxes(t, 1, 2) @ np.swapaxes(m, 1, 2)
-    return t.reshape(b, -1, *sizes)
+    return t.reshape(b, -1, *out)
 
 
 class TrigMass:
@@ -206,6 +207,15 @@ class TrigMass:
         for g in self.groups:
             upper[g.entries] += g.lifted[:, 0]
         return self._symmetric(upper[None])[0]
+
+    def at(self, c: np.ndarray) -> np.ndarray:
+        """M at points (active coordinates (d, B)): (B, n, n); rounding ≤ :attr:`round_matrix`."""
+        basis = np.stack([np.ones_like(c), np.cos(c), np.sin(c), np.cos(2 * c), np.sin(2 * c)])
+        basis = np.moveaxis(basis, 0, -1).swapaxes(0, 1)  # (B, d, 5)
+        upper = np.zeros((c.shape[1], self.rows.size))
+        for g in self.groups:
+            upper[:, g.entries] = g.at(basis)
+        return self._symmetric(upper)
 
     def expand(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
         """Step 2 on boxes (active coordinates' corners, (d, B)): multi-affine terms, e, the arcs.
@@ -287,6 +297,13 @@ class _Group:
         )
         self.weight = np.where(multi, 0.0, 1.0)
         self.count = local.shape[0]
+
+    def at(self, basis: np.ndarray) -> np.ndarray:
+        """The group's entries at points, basis (B, d, 5) the harmonics there: (B, E_g)."""
+        if not self.axes.size:
+            return np.broadcast_to(self.coef[None], (basis.shape[0], self.entries.size))
+        mats = [basis[:, k, None, :m] for k, m in zip(self.axes, self.sizes, strict=True)]
+        return _contract(self.coef, mats).reshape(basis.shape[0], -1)
 
     def expand(self, w: np.ndarray, sup: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The group's multi-affine terms (B, 3^a, E_g) and remainder (B, E_g)."""
@@ -504,22 +521,40 @@ def _weyl(a0: np.ndarray, k: np.ndarray, e: np.ndarray) -> np.ndarray:
 
 
 def _seed(trig: TrigMass, sign: float, count: int = 4096) -> tuple[float, np.ndarray]:
-    """The least σ·eigenvalue of M at ``count`` random configurations (rounded up), and where.
+    """The least σ·eigenvalue of M found (rounded up), and where: ``count`` random
+    configurations, then a pattern search from the best eight.
 
-    A low value found early lowers the target at once: fewer boxes split for a target the
-    attained value will undercut anyway.
+    A value found early sets the target at once: fewer boxes are split for a target the
+    attained value would undercut later anyway.
     """
+
+    def value(c: np.ndarray) -> np.ndarray:
+        a0 = trig.at(c)
+        w = np.linalg.eigvalsh(a0)
+        v = sign * (w[:, 0] if sign > 0 else w[:, -1])
+        return v + rounding_margin(a0) + norm_bound(np.broadcast_to(trig.round_matrix, a0.shape))
+
+    d = trig.d
     rng = np.random.default_rng(0)
-    c = rng.uniform(-math.pi, math.pi, (trig.d, count))
-    terms = trig.expand(c, c)[0]
-    a0 = terms[:, 0]
-    w = np.linalg.eigvalsh(a0)
-    value = sign * (w[:, 0] if sign > 0 else w[:, -1])
-    value = value + rounding_margin(a0) + norm_bound(np.broadcast_to(trig.round_matrix, a0.shape))
-    j = int(np.argmin(value))
+    c = rng.uniform(-math.pi, math.pi, (d, count))
+    v = value(c)
+    keep = np.argsort(v)[:8]
+    c, v = c[:, keep], v[keep]
+    moves = np.concatenate([np.eye(d), -np.eye(d)], 1)  # (d, 2d)
+    for step in (0.2, 0.1, 0.05, 0.02, 0.01, 0.005):
+        for _ in range(20):
+            trial = (c[:, :, None] + step * moves[:, None, :]).reshape(d, -1)
+            tv = value(trial).reshape(c.shape[1], -1)
+            j = np.argmin(tv, axis=1)
+            better = tv[np.arange(c.shape[1]), j] < v
+            if not better.any():
+                break
+            c[:, better] = trial.reshape(d, c.shape[1], -1)[:, better, j[better]]
+            v[better] = tv[better, j[better]]
+    i = int(np.argmin(v))
     where = np.zeros(trig.n)
-    where[trig.active] = c[:, j]
-    return float(value[j]), where
+    where[trig.active] = c[:, i]
+    return float(v[i]), where
 
 
 def _split(terms: np.ndarray, arcs: np.ndarray) -> np.ndarray:
