@@ -117,6 +117,10 @@ def test_stopped_search_keeps_a_valid_bound(tmp_path):
     assert not res.converged and res.certified <= dense["lambda_m"].min()
     res = vp.certify_eigenvalue(trig, "upper", rtol=1e-4, budget=40)
     assert not res.converged and res.certified >= dense["lambda_M"].max()
+    # stopped with boxes never expanded still queued (depth first): no bound claimed for them
+    for side in ("lower", "upper"):
+        res = vp.certify_eigenvalue(trig, side, rtol=0.5, budget=16, batch=8)
+        assert not res.converged and not np.isfinite(res.certified)
 
 
 def test_arc_triangle_holds_the_arc():

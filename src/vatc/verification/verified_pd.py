@@ -451,6 +451,7 @@ def certify_eigenvalue(
     boxes, left = 0, (lo, hi)
     floor = np.full(lo.shape[1], -math.inf)  # a valid bound of each box left (its parent's)
     fallback = math.inf  # the bound of the boxes given up at the budget (σ-form)
+    converged = True
     while left[0].shape[1]:
         checkpoint()
         lo, hi = left
@@ -484,6 +485,7 @@ def certify_eigenvalue(
                 float(np.min(weyl, initial=math.inf)),
                 float(np.min(rest_floor, initial=math.inf)),
             )
+            converged = not (bad.size or rest_floor.size)
             break
         if progress is not None:
             progress(
@@ -495,7 +497,7 @@ def certify_eigenvalue(
         left = (np.concatenate([nlo, rest[0]], 1), np.concatenate([nhi, rest[1]], 1))
         floor = np.concatenate([weyl, weyl, rest_floor])
     target = best - rtol * abs(best)
-    converged = not math.isfinite(fallback)
+    # boxes never expanded keep −∞ (the first 4^d) or their parent's bound: never dropped
     certified = target if converged else min(target, fallback)
     return EigenvalueResult(
         certified=sign * certified,
