@@ -14,25 +14,30 @@ Three steps, each rigorous:
    rounding give a bound ``coef_err`` of every coefficient's error.
 2. **Expansion on a box** c ± r. With q_k = c_k + δ_k, s = sin δ, u = 1 − cos δ, every basis
    function of q_k is an exact combination of {1, s, u, su, u²} (cos 2δ = 1 − 4u + 2u²,
-   sin 2δ = 2s − 2su), so M(c + δ) = A0 + Σ_k s_k A_k + R, where A0 = M(c), A_k = ∂_k M(c),
-   and R collects the terms of order ≥ 2 (s_k s_l, u_k, …), bounded entrywise by |a_α| times
-   the sup of each factor (|s| ≤ sin r, 0 ≤ u ≤ 1 − cos r): no interval dependency, no
-   growth with the box but the true second-order terms'. s ranges over a box as δ does.
-3. **Verified positive definiteness** (Rump). λmin is concave and λmax convex in the
-   matrix, and A0 + Σ s_k A_k is affine in s, so M(q) − λI (λm) or λI − M(q) (λM) is
-   positive definite on the whole box if K + R is for every vertex matrix K of the s-box and
-   every |R| ≤ e. For each vertex: L = chol(K) in floating point, G = L⁻¹ (triangular,
-   nonsingular), and G(K + R)Gᵀ = I + (GKGᵀ − I) + GRGᵀ is positive definite when
+   sin 2δ = 2s − 2su), so M(c + δ) = Σ_β A_β Π_k φ_(β_k) + R with φ ∈ {1, s, u} (the part
+   affine in (s_k, u_k) on each axis, kept exactly) and R the terms with su or u² on some
+   axis (order ≥ 3), bounded entrywise by |a_β| times the sup of each factor (|s| ≤ sin r,
+   0 ≤ u ≤ 1 − cos r): no interval dependency. Entries are grouped by their degree per
+   joint: each group is expanded over its own joints only, with 3 harmonics where its degree
+   is 1 (the coefficients the degree walk proves 0 are 0).
+3. **Verified positive definiteness** (Rump). (s_k, u_k) stays on an arc, held by the triangle
+   of the arc's ends and the tangents' meeting point (:func:`_arc_triangle`). λmin is
+   concave and λmax convex in the matrix, and the kept part is affine in (s_k, u_k) for each
+   k, so M(q) − λI (λm) or λI − M(q) (λM) is positive definite on the whole box if K + R is
+   for every corner matrix K of the product of triangles (3^d) and every |R| ≤ e. For each
+   corner: L = chol(K) in floating point, G = L⁻¹ (triangular, nonsingular), and
+   G(K + R)Gᵀ = I + (GKGᵀ − I) + GRGᵀ is positive definite when
    ‖GKGᵀ − I‖_F + γ‖|G||K||G|ᵀ‖_F + ‖|G| e |G|ᵀ‖₂ < 1 (the middle term the rounding of the
    product). The congruence by G is the scaling: a wrist's 0.016 kg·m² and a shoulder's 4.7
    are compared in the metric of M − λI itself.
 
-A branch and bound (:func:`certify_eigenvalue`) runs over boxes of the joints M depends on:
-the target λ is (1 ∓ rtol) times the best eigenvalue at a box centre so far; a box that
-fails is bisected along the coordinate whose first-order term moves G K Gᵀ most; λ is the
+A branch and bound (:func:`certify_eigenvalue`) runs over boxes of the joints M depends on
+(4^d boxes of radius π/4 to start, so that r < π/2 for the triangle): the target λ is
+(1 ∓ rtol) times the best eigenvalue at a box centre so far; a box that fails is bisected
+along the coordinate whose s and u terms, in M(c)'s diagonal scaling, are largest; λ is the
 certified bound once every box has passed (a box passed at λ also passes any λ further
 from the spectrum). At the budget, each box left keeps Weyl's bound from its parent's
-vertices and remainder (computed when the parent was split: stopping costs no further
+corners and remainder (computed when the parent was split: stopping costs no further
 expansion), still valid.
 """
 
@@ -41,7 +46,7 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import casadi as ca
@@ -129,17 +134,24 @@ _TO_SU = np.array(
 )
 
 
-def _contract(t: np.ndarray, mats: np.ndarray) -> np.ndarray:
-    """t (B, 5, …, 5, E) with ``mats`` (B, d, 5, 5): t ×_k mats[:, k] on each of the d axes.
+def _contract(t: np.ndarray, mats: Sequence[np.ndarray]) -> np.ndarray:
+    """t (B, m_1, …, m_a, E) (or (m_1, …, m_a, E), shared by the batch) with ``mats[k]``
+    (B, m'_k, m_k): t ×_k mats[k] on each of the a axes.
 
-    Cyclic: each step contracts the leading grid axis and appends the result, so after d
-    steps the axes are (E, 5, …, 5) in the original order.
+    Cyclic: each step contracts the leading grid axis and appends the result, so after a
+    steps the axes are (B, E, m'_1, …, m'_a) in the original order.
     """
-    b, d = mats.shape[0], mats.shape[1]
-    for k in range(d):
-        t = t.reshape(b, _GRID, -1)
-        t = np.swapaxes(t, 1, 2) @ np.swapaxes(mats[:, k], 1, 2)
-    return t.reshape(b, -1, *([_GRID] * d))
+    sizes = [m.shape[-1] for m in mats]
+    out = [m.shape[-2] for m in mats]
+    b = mats[0].shape[0] if mats else t.shape[0]
+    shared = t.ndim == len(sizes) + 1  # no batch axis: broadcast in the first product
+    for k, m in enumerate(mats):
+        if shared and k == 0:
+            t = t.reshape(sizes[0], -1).T @ np.swapaxes(m, 1, 2)
+        else:
+            t = t.reshape(b, sizes[k], -1)
+            t = np.swapaxes(t, 1, 2) @ np.swapaxes(m, 1, 2)
+    return t.reshape(b, -1, *out)
 
 
 class TrigMass:
@@ -154,6 +166,10 @@ class TrigMass:
         self.active = np.nonzero(degrees.max(axis=0) > 0)[0]
         d = self.d = self.active.size
         self.rows, self.cols = np.triu_indices(n)
+        place = np.zeros((n, n), dtype=np.int64)  # (i, j) → index of the upper entry
+        place[self.rows, self.cols] = np.arange(self.rows.size)
+        place[self.cols, self.rows] = np.arange(self.rows.size)
+        self._full = place.ravel()
         # the grid (5^d points; inactive joints at 0), evaluated in interval arithmetic
         grid = np.array(list(itertools.product(_NODES, repeat=d))).T if d else np.zeros((0, 1))
         qs = np.zeros((n, grid.shape[1]))
@@ -163,37 +179,52 @@ class TrigMass:
         mid, rad = 0.5 * (lo[upper] + hi[upper]), 0.5 * (hi[upper] - lo[upper])
         e = upper.size
         samples = mid.T.reshape(*([_GRID] * d), e)
-        f_all = np.broadcast_to(_F, (1, d, _GRID, _GRID))
-        self.coef = _contract(samples[None], f_all)[0]  # (E, 5, …, 5)
+        self.coef = _contract(samples[None], [_F[None]] * d)[0]  # (E, 5, …, 5)
         # error of the coefficients: the samples' radii and the transform's rounding (each
         # step a 5-term sum with ≤ 1 ulp per product and the inverse's own ≤ 8 ulp)
-        grow = np.broadcast_to(np.abs(_F) * (1 + 16 * _EPS) + 16 * _EPS, (1, d, _GRID, _GRID))
+        grow = np.abs(_F) * (1 + 16 * _EPS) + 16 * _EPS
         # the nodes are floats, not 2πj/5: |Δq| ≤ 8ε·π moves an entry by at most its
         # Lipschitz constant (≤ 2·Σ|a_α| per joint) times that
         lipschitz = 2 * d * np.abs(self.coef).reshape(e, -1).sum(axis=1) * (8 * _EPS * np.pi)
         err_in = rad.T + 8 * (d + 1) * _EPS * np.abs(mid.T) + 2 * lipschitz
         err_in = err_in.reshape(*([_GRID] * d), e)
-        coef_err = _contract(err_in[None], grow)[0]
+        coef_err = _contract(err_in[None], [grow[None]] * d)[0]
         # per entry: the coefficients' error moves an entry by at most Σ|error| (|b| ≤ 1)
         self.coef_err = coef_err.reshape(e, -1).sum(axis=1) * (1 + 1e-10)
-        # the expansion on a box (step 2) in floats: ≤ 8d + 8 roundings per local coefficient
-        # of a product of factors |W_k| ≤ |_TO_SU|·(the shift's pattern: |cos|, |sin| ≤ 1);
-        # lifted once, weighted per box by the sup of each basis product
-        bound_w = np.broadcast_to(np.abs(_TO_SU) @ _SHIFT_PATTERN, (1, d, _GRID, _GRID))
-        lifted = _contract(np.moveaxis(np.abs(self.coef), 0, -1)[None], bound_w)[0]
-        self.lifted = lifted.reshape(e, -1) * ((8 * d + 8) * _EPS * (1 + 1e-10))
+        # entries grouped by their degree per joint: a coefficient of a higher harmonic than
+        # the degree walk allows is exactly 0 (kept 0; its computed error stays in coef_err),
+        # so each group is expanded over its own joints only, 3 harmonics where the degree is 1
+        per_entry = degrees[upper][:, self.active]
+        self.groups = [
+            _Group(self.coef, np.nonzero((per_entry == g).all(axis=1))[0], g)
+            for g in np.unique(per_entry, axis=0)
+        ]
 
     @property
     def round_matrix(self) -> np.ndarray:
         """The rounding bound of every entry at a box centre, a symmetric matrix (n, n)."""
-        return self._symmetric((self.coef_err + self.lifted[:, 0])[None])[0]
+        upper = self.coef_err.copy()
+        for g in self.groups:
+            upper[g.entries] += g.lifted[:, 0]
+        return self._symmetric(upper[None])[0]
+
+    def at(self, c: np.ndarray) -> np.ndarray:
+        """M at points (active coordinates (d, B)): (B, n, n); rounding ≤ :attr:`round_matrix`."""
+        basis = np.stack([np.ones_like(c), np.cos(c), np.sin(c), np.cos(2 * c), np.sin(2 * c)])
+        basis = np.moveaxis(basis, 0, -1).swapaxes(0, 1)  # (B, d, 5)
+        upper = np.zeros((c.shape[1], self.rows.size))
+        for g in self.groups:
+            upper[:, g.entries] = g.at(basis)
+        return self._symmetric(upper)
 
     def expand(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Step 2 on boxes (active coordinates' corners, (d, B)): the multi-affine terms, e, sin r.
+        """Step 2 on boxes (active coordinates' corners, (d, B)): multi-affine terms, e, the arcs.
 
-        Terms (B, 2^d, n, n): the matrix coefficient of Π_k s_k^(α_k), α ∈ {0, 1}^d in
-        :func:`_multi_affine`'s order (first M(c), then ∂_k M(c) for k = d − 1, …, 0 among
-        them); e (B, n, n) ≥ |R| plus every rounding so far; s_max (d, B) ≥ |sin δ|.
+        Terms (B, 3^d, n, n): the matrix coefficient of Π_k φ_(β_k)(δ_k), φ ∈ {1, s, u}, β in
+        the order of ``itertools.product(range(3), repeat=d)`` (first M(c)). e (B, n, n) ≥
+        |M(c + δ) − Σ_β terms_β Π φ| plus every rounding so far. Arcs (B, d, 3, 3): per axis
+        the values of (1, s, u) at the three corners of a triangle holding the arc
+        {(sin δ, 1 − cos δ): |δ| ≤ r} (:func:`_arc_triangle`).
         """
         d, b = self.d, lo.shape[1]
         c = 0.5 * (lo + hi)
@@ -207,31 +238,22 @@ class TrigMass:
         w[:, :, 3, 3], w[:, :, 3, 4] = c2.T, s2.T
         w[:, :, 4, 3], w[:, :, 4, 4] = -s2.T, c2.T
         w = _TO_SU @ w
-        grid_first = np.moveaxis(self.coef, 0, -1)  # (5, …, 5, E)
-        coef = np.broadcast_to(grid_first, (b, *grid_first.shape))
-        local = _contract(np.ascontiguousarray(coef), w)  # (B, E, 5, …, 5) in {1, s, u, su, u²}
-        flat = local.reshape(b, local.shape[1], -1)
-        s_max = np.sin(np.minimum(r, 0.5 * np.pi)) * (1 + 4 * _EPS) + 1e-300
-        u_max = (1 - np.cos(np.minimum(r, np.pi))) * (1 + 4 * _EPS) + 4 * _EPS
+        arcs, s_max, u_max = _arc_triangle(r)
         sup = np.stack([np.ones_like(s_max), s_max, u_max, s_max * u_max, u_max * u_max], 1)
-        # sup of each product basis function: the outer product over the axes
-        prod = np.ones((b, 1))
-        for k in range(d):
-            prod = (prod[:, :, None] * sup[k].T[:, None, :]).reshape(b, -1)
-        # the multi-affine part (each s_k to the power 0 or 1): kept exactly at the vertices
-        multi = _multi_affine(d)
-        higher = np.abs(flat)
-        higher[:, :, multi] = 0.0
-        rem = (higher @ prod[:, :, None])[:, :, 0] * (1 + 4 * (d + 2) * _EPS)
-        rem = rem + (self.lifted @ prod.T).T * (1 + 4 * (d + 2) * _EPS) + self.coef_err
-        terms = np.stack([self._symmetric(flat[:, :, i]) for i in multi], 1)
-        return terms, self._symmetric(rem), s_max
+        e = self.rows.size
+        terms = np.zeros((b, 3**d, e))
+        rem = np.zeros((b, e))
+        for g in self.groups:
+            t, m = g.expand(w, sup)
+            terms[:, g.positions[:, None], g.entries[None]] = np.swapaxes(t, 1, 2)
+            rem[:, g.entries] = m
+        rem = rem + self.coef_err
+        terms = self._symmetric(terms.reshape(b * 3**d, e)).reshape(b, 3**d, self.n, self.n)
+        return terms, self._symmetric(rem), arcs
 
     def _symmetric(self, upper: np.ndarray) -> np.ndarray:
-        out = np.zeros((upper.shape[0], self.n, self.n))
-        out[:, self.rows, self.cols] = upper
-        out[:, self.cols, self.rows] = upper
-        return out
+        """(B, E) upper-triangle entries to (B, n, n) symmetric matrices."""
+        return upper[:, self._full].reshape(upper.shape[0], self.n, self.n)
 
 
 # where the shift matrix S(c) (basis of q to basis of δ) can be non-zero (entries ≤ 1)
@@ -240,29 +262,108 @@ _SHIFT_PATTERN = np.array(
 )
 
 
-def _multi_affine(d: int) -> list[int]:
-    """Flat indices (in the basis {1, s, u, su, u²} per axis) of the α ∈ {0, 1}^d."""
-    return [
-        sum(a * _GRID ** (d - 1 - k) for k, a in enumerate(alpha))
-        for alpha in itertools.product((0, 1), repeat=d)
-    ]
+class _Group:
+    """Entries of M with one degree per joint: their coefficients over their own joints."""
+
+    def __init__(self, coef: np.ndarray, entries: np.ndarray, degree: np.ndarray) -> None:
+        self.entries = entries
+        self.axes = np.nonzero(degree > 0)[0]
+        self.sizes = [2 * int(degree[k]) + 1 for k in self.axes]
+        a = self.axes.size
+        cut = tuple(slice(0, 2 * int(g) + 1) if g > 0 else 0 for g in degree)
+        mine = coef[(entries,) + cut]  # (E_g, m_1, …, m_a)
+        self.coef = np.ascontiguousarray(np.moveaxis(mine, 0, -1))  # grid first
+        # the expansion's rounding in floats: ≤ 8a + 8 roundings per local coefficient of a
+        # product of factors |W_k| ≤ |_TO_SU|·(the shift's pattern: |cos|, |sin| ≤ 1);
+        # lifted once, weighted per box by the sup of each basis product
+        pattern = np.abs(_TO_SU) @ _SHIFT_PATTERN
+        bound_w = [pattern[None, :m, :m] for m in self.sizes]
+        lifted = _contract(np.abs(self.coef)[None], bound_w)[0] if a else np.abs(mine)[:, None]
+        self.lifted = lifted.reshape(entries.size, -1) * ((8 * a + 8) * _EPS * (1 + 1e-10))
+        # local basis index per axis: 0 → 1, 1 → s, 2 → u, 3 → su, 4 → u²
+        combos = list(itertools.product(*[range(m) for m in self.sizes]))
+        local = np.array(combos, dtype=np.int64).reshape(len(combos), a)
+        multi = np.all(local <= 2, axis=1)  # affine in (s_k, u_k) on each axis: kept exactly
+        self.multi = np.nonzero(multi)[0]  # in the order of range(3)^a, axis 0 most significant
+        self.positions = np.array(  # where each lands among the 3^d terms
+            [
+                sum(
+                    int(v) * 3 ** (degree.size - 1 - int(k))
+                    for k, v in zip(self.axes, row, strict=True)
+                )
+                for row in local[self.multi]
+            ],
+            dtype=np.int64,
+        )
+        self.weight = np.where(multi, 0.0, 1.0)
+        self.count = local.shape[0]
+
+    def at(self, basis: np.ndarray) -> np.ndarray:
+        """The group's entries at points, basis (B, d, 5) the harmonics there: (B, E_g)."""
+        if not self.axes.size:
+            return np.broadcast_to(self.coef[None], (basis.shape[0], self.entries.size))
+        mats = [basis[:, k, None, :m] for k, m in zip(self.axes, self.sizes, strict=True)]
+        return _contract(self.coef, mats).reshape(basis.shape[0], -1)
+
+    def expand(self, w: np.ndarray, sup: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The group's multi-affine terms (B, 3^a, E_g) and remainder (B, E_g)."""
+        b = w.shape[0]
+        if not self.axes.size:
+            flat = np.broadcast_to(self.coef.T[None], (b, self.entries.size, 1))
+            return flat, np.broadcast_to(self.lifted[:, 0], (b, self.entries.size))
+        mats = [w[:, k, :m, :m] for k, m in zip(self.axes, self.sizes, strict=True)]
+        flat = _contract(self.coef, mats).reshape(b, self.entries.size, -1)
+        # sup of each product basis function: the outer product over the axes
+        prod = np.ones((b, 1))
+        for k, m in zip(self.axes, self.sizes, strict=True):
+            prod = (prod[:, :, None] * sup[k, :m].T[:, None, :]).reshape(b, -1)
+        prod = prod * (1 + (self.axes.size + 2) * _EPS)
+        # a dot product of N terms: relative error ≤ γ_N in any order of summation
+        gam = 1 + 2 * (self.count + 4) * _EPS
+        rem = (np.abs(flat) @ (prod * self.weight)[:, :, None])[:, :, 0] * gam
+        rem = rem + (self.lifted @ prod.T).T * gam
+        return flat[:, :, self.multi], rem
 
 
-def vertex_matrices(terms: np.ndarray, s_max: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Σ_α terms_α Π_k (σ_k s_max_k)^(α_k) at every sign vector σ: (B, V, n, n), rounding (B, n, n).
+def _arc_triangle(r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per axis (r (d, B) < π/2): (1, s, u) at a triangle's corners ⊇ the arc; sin r, 1 − cos r.
 
-    λmin is concave along each s_k (the matrix is affine in it), so its min over the s-box
-    is at a vertex, one coordinate at a time; likewise λmax's max.
+    The points (s, u) = (sin δ, 1 − cos δ), |δ| ≤ r < π/2, lie in the triangle with corners
+    (±sin r, 1 − cos r) (the arc's ends) and (0, 1 − 1/cos r) (where the tangents at the ends
+    meet): the circle is on one side of each tangent and of the chord. Rounded outward: with
+    u = 2 sin²(r/2) (no cancellation) and apex −u/cos r, relative errors of a few ulp are
+    covered by the factors (the corners' triangle then holds the exact one).
     """
-    d = s_max.shape[0]
-    alpha = np.array(list(itertools.product((0, 1), repeat=d)), dtype=float).reshape(-1, d)
-    signs = np.array(list(itertools.product((-1.0, 1.0), repeat=d))).reshape(-1, d)
-    # (B, V, 2^d): Π_k (σ_k s_max_k)^(α_k)
-    factor = signs[None, :, None] * s_max.T[:, None, None]  # (B, V, 1, d)
-    mono = np.prod(np.where(alpha[None, None] > 0, factor, 1.0), axis=3)
-    verts = np.einsum("bvm,bmij->bvij", mono, terms)
-    spread = np.einsum("bm,bmij->bij", np.abs(mono[:, 0]), np.abs(terms))
-    return verts, (2**d + d + 2) * _EPS * spread
+    s = np.sin(r) * (1 + 32 * _EPS) + 1e-300
+    u = 2 * np.sin(0.5 * r) ** 2 * (1 + 16 * _EPS) + 1e-300
+    apex = -u / np.cos(r) * (1 + 16 * _EPS)
+    b, d = r.shape[1], r.shape[0]
+    arcs = np.zeros((b, d, 3, 3))
+    arcs[:, :, :, 0] = 1.0
+    arcs[:, :, 0, 1], arcs[:, :, 1, 1] = -s.T, s.T
+    arcs[:, :, 0, 2], arcs[:, :, 1, 2], arcs[:, :, 2, 2] = u.T, u.T, apex.T
+    return arcs, s, u
+
+
+def vertex_matrices(terms: np.ndarray, arcs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Σ_β terms_β Π_k φ_(β_k) at each corner of the triangles' product: (B, 3^d, n, n), rounding.
+
+    The matrix is affine in (s_k, u_k) for each k, so λmin (concave in the matrix) attains its
+    minimum over the product of the triangles at a corner, one axis at a time; likewise λmax
+    its maximum. Corners in the order of ``itertools.product(range(3), repeat=d)``.
+    """
+    b, d = arcs.shape[0], arcs.shape[1]
+    n = terms.shape[-1]
+    grid = terms.reshape(b, *([3] * d), n * n)
+    mats = [arcs[:, k] for k in range(d)]
+    verts = _contract(grid, mats).reshape(b, n, n, -1)
+    # rounding: ≤ (8d + 8)ε of Σ_β |terms_β| Π_k max |φ_(β_k)| (the same at every corner)
+    top = [np.abs(arcs[:, k]).max(axis=1) for k in range(d)]  # (B, 3) per axis
+    weight = np.ones((b, 1))
+    for t in top:
+        weight = (weight[:, :, None] * t[:, None, :]).reshape(b, -1)
+    spread = np.einsum("bt,btij->bij", weight, np.abs(terms))
+    return np.moveaxis(verts, 3, 1), (8 * d + 8) * _EPS * spread
 
 
 def passes(k: np.ndarray, e: np.ndarray) -> np.ndarray:
@@ -271,27 +372,51 @@ def passes(k: np.ndarray, e: np.ndarray) -> np.ndarray:
     k (N, n, n) symmetric, e (N, n, n) ≥ 0. Rump's test with G = chol(K)⁻¹ (module docstring).
     """
     n = k.shape[-1]
-    ok = np.ones(k.shape[0], dtype=bool)
-    try:
-        ell = np.linalg.cholesky(k)
-    except np.linalg.LinAlgError:  # the batch stops at the first failure: one by one
-        ell = np.zeros_like(k)
-        for i in range(k.shape[0]):
-            try:
-                ell[i] = np.linalg.cholesky(k[i])
-            except np.linalg.LinAlgError:
-                ok[i] = False
+    ell, ok = _cholesky(k)
     ell[~ok] = np.eye(n)
-    g = np.linalg.inv(ell)
-    g = np.tril(g)
+    g = _lower_inverse(ell)
     y = g @ k @ np.swapaxes(g, 1, 2) - np.eye(n)
     ag = np.abs(g)
-    mag = ag @ np.abs(k) @ np.swapaxes(ag, 1, 2)
+    # the product's rounding, γ‖|G||K||G|ᵀ‖_F ≤ γ‖G‖_F²‖K‖_F (submultiplicative)
     gam = 2 * (n + 2) * _EPS / (1 - 2 * (n + 2) * _EPS)
-    off = np.sqrt(np.sum(y * y, axis=(1, 2))) + gam * np.sqrt(np.sum(mag * mag, axis=(1, 2)))
+    mag = np.sum(g * g, axis=(1, 2)) * np.sqrt(np.sum(k * k, axis=(1, 2))) * (1 + 4 * n * _EPS)
+    off = np.sqrt(np.sum(y * y, axis=(1, 2))) + gam * mag
     pert = norm_bound(ag @ e @ np.swapaxes(ag, 1, 2)) * (1 + 4 * (n + 2) * _EPS)
     finite = np.all(np.isfinite(g), axis=(1, 2))
     return ok & finite & ((off + pert) * (1 + 4 * _EPS) < 1.0)
+
+
+def _cholesky(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cholesky factors of a stack (N, n, n), column by column over the whole stack; ok (N,).
+
+    Any nonsingular factor serves Rump's test (it is checked a posteriori), so a matrix whose
+    pivot is not positive only needs flagging (``ok`` False), not an exception per matrix.
+    """
+    n = k.shape[-1]
+    ell = np.zeros_like(k)
+    ok = np.ones(k.shape[0], dtype=bool)
+    for j in range(n):
+        row = ell[:, j, :j]
+        pivot = k[:, j, j] - np.einsum("bi,bi->b", row, row)
+        ok &= pivot > 0
+        diag = np.sqrt(np.where(pivot > 0, pivot, 1.0))
+        ell[:, j, j] = diag
+        below = k[:, j + 1 :, j] - np.einsum("bri,bi->br", ell[:, j + 1 :, :j], row)
+        ell[:, j + 1 :, j] = below / diag[:, None]
+    return ell, ok
+
+
+def _lower_inverse(ell: np.ndarray) -> np.ndarray:
+    """L⁻¹ of a stack of lower triangular L (N, n, n), row by row (forward substitution)."""
+    n = ell.shape[-1]
+    g = np.zeros_like(ell)
+    inv_diag = 1.0 / np.diagonal(ell, axis1=1, axis2=2)
+    for i in range(n):
+        g[:, i, i] = inv_diag[:, i]
+        if i:
+            row = np.einsum("bk,bkj->bj", ell[:, i, :i], g[:, :i, :i])
+            g[:, i, :i] = -row * inv_diag[:, i, None]
+    return g
 
 
 @dataclass
@@ -318,19 +443,21 @@ def certify_eigenvalue(
     """inf λmin(M(q)) (``side="lower"``) or sup λmax(M(q)) (``"upper"``), certified (step 3)."""
     n, d = trig.n, trig.d
     sign = 1.0 if side == "lower" else -1.0  # test σ(M − λI) ≻ 0
-    # 2^d boxes of radius π/2 (where the remainder's factors are at most 1, TrigMass)
-    corners = np.array(list(itertools.product((-math.pi, 0.0), repeat=d))).T.reshape(d, -1)
-    lo, hi = corners, corners + math.pi
-    best, where = math.inf, np.zeros(n)  # σ·eigenvalue at a centre (the smaller the better)
+    # 4^d boxes of radius π/4 (the arc's triangle needs r < π/2)
+    starts = (-math.pi, -0.5 * math.pi, 0.0, 0.5 * math.pi)
+    corners = np.array(list(itertools.product(starts, repeat=d))).T.reshape(d, -1)
+    lo, hi = corners, corners + 0.5 * math.pi
+    best, where = _seed(trig, sign)  # σ·eigenvalue at a point (the smaller the better)
     boxes, left = 0, (lo, hi)
     floor = np.full(lo.shape[1], -math.inf)  # a valid bound of each box left (its parent's)
     fallback = math.inf  # the bound of the boxes given up at the budget (σ-form)
+    converged = True
     while left[0].shape[1]:
         checkpoint()
         lo, hi = left
         blo, bhi = lo[:, :batch], hi[:, :batch]
         rest, rest_floor = (lo[:, batch:], hi[:, batch:]), floor[batch:]
-        terms, e, s_max = trig.expand(blo, bhi)
+        terms, e, arcs = trig.expand(blo, bhi)
         a0 = terms[:, 0]
         boxes += blo.shape[1]
         w = np.linalg.eigvalsh(a0)
@@ -344,31 +471,33 @@ def certify_eigenvalue(
             where = np.zeros(n)
             where[trig.active] = 0.5 * (blo[:, j] + bhi[:, j])
         target = best - rtol * abs(best)
-        verts, round_v = vertex_matrices(terms, s_max)
+        verts, round_v = vertex_matrices(terms, arcs)
         nv = verts.shape[1]
         eye = np.eye(n)
         k = sign * verts - target * eye
         err = e + round_v + _EPS * (np.abs(verts).max(axis=1) + abs(target) * eye)
         good = passes(k.reshape(-1, n, n), np.repeat(err, nv, axis=0)).reshape(-1, nv).all(axis=1)
         bad = np.nonzero(~good)[0]
-        # Weyl on the vertices: valid for the box and its halves, kept for the budget's end
-        weyl = np.maximum(_weyl(sign * verts, err), floor[:batch])
+        # Weyl about the centre: valid for the box and its halves, kept for the budget's end
+        weyl = np.maximum(_weyl(sign * a0[bad], sign * verts[bad], err[bad]), floor[:batch][bad])
         if boxes >= budget or (deadline is not None and time.monotonic() > deadline):
             fallback = min(
-                float(np.min(weyl[bad], initial=math.inf)),
+                float(np.min(weyl, initial=math.inf)),
                 float(np.min(rest_floor, initial=math.inf)),
             )
+            converged = not (bad.size or rest_floor.size)
             break
         if progress is not None:
             progress(
                 f"{side} eigenvalue of M: {boxes} boxes, {rest[0].shape[1] + 2 * bad.size} left, "
                 f"target {sign * target:.6g}, attained {sign * best:.6g}"
             )
-        nlo, nhi = _bisect(blo[:, bad], bhi[:, bad], _split(terms[bad], s_max[:, bad]))
-        left = (np.concatenate([rest[0], nlo], 1), np.concatenate([rest[1], nhi], 1))
-        floor = np.concatenate([rest_floor, weyl[bad], weyl[bad]])
+        nlo, nhi = _bisect(blo[:, bad], bhi[:, bad], _split(terms[bad], arcs[bad]))
+        # depth first (children ahead of the rest): the frontier stays small
+        left = (np.concatenate([nlo, rest[0]], 1), np.concatenate([nhi, rest[1]], 1))
+        floor = np.concatenate([weyl, weyl, rest_floor])
     target = best - rtol * abs(best)
-    converged = not math.isfinite(fallback)
+    # boxes never expanded keep −∞ (the first 4^d) or their parent's bound: never dropped
     certified = target if converged else min(target, fallback)
     return EigenvalueResult(
         certified=sign * certified,
@@ -379,23 +508,71 @@ def certify_eigenvalue(
     )
 
 
-def _weyl(k: np.ndarray, e: np.ndarray) -> np.ndarray:
-    """A lower bound of λmin(K + R), |R| ≤ e, over the vertices of each box: (B,)."""
-    w = np.linalg.eigvalsh(k)[:, :, 0]
-    b, nv = k.shape[:2]
-    margin = rounding_margin(k.reshape(b * nv, *k.shape[2:])).reshape(b, nv)
-    return np.min(w - margin, axis=1) - norm_bound(e)
+def _weyl(a0: np.ndarray, k: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """A lower bound of λmin(K + R), |R| ≤ e, over the corners K (B, V, n, n) of each box: (B,).
+
+    λmin(a0) − max_v ‖K_v − a0‖₂ − ‖e‖₂ (Weyl), a0 the centre term: one eigenvalue problem a
+    box instead of one a corner.
+    """
+    b, nv, n = k.shape[0], k.shape[1], k.shape[2]
+    w = np.linalg.eigvalsh(a0)[:, 0] - rounding_margin(a0)
+    diff = np.abs(k - a0[:, None]).reshape(b * nv, n, n)
+    spread = norm_bound(diff).reshape(b, nv).max(axis=1, initial=0.0)
+    spread = spread + 4 * _EPS * norm_bound(np.abs(k).max(axis=1))  # the subtraction's rounding
+    return w - spread - norm_bound(e)
 
 
-def _split(terms: np.ndarray, s_max: np.ndarray) -> np.ndarray:
-    """The coordinate whose first-order term sin(r_k)·∂_k M(c) is largest in M(c)'s metric."""
-    d = s_max.shape[0]
+def _seed(trig: TrigMass, sign: float, count: int = 4096) -> tuple[float, np.ndarray]:
+    """The least σ·eigenvalue of M found (rounded up), and where: ``count`` random
+    configurations, then a pattern search from the best eight.
+
+    A value found early sets the target at once: fewer boxes are split for a target the
+    attained value would undercut later anyway.
+    """
+
+    def value(c: np.ndarray) -> np.ndarray:
+        a0 = trig.at(c)
+        w = np.linalg.eigvalsh(a0)
+        v = sign * (w[:, 0] if sign > 0 else w[:, -1])
+        return v + rounding_margin(a0) + norm_bound(np.broadcast_to(trig.round_matrix, a0.shape))
+
+    d = trig.d
+    rng = np.random.default_rng(0)
+    c = rng.uniform(-math.pi, math.pi, (d, count))
+    v = value(c)
+    keep = np.argsort(v)[:8]
+    c, v = c[:, keep], v[keep]
+    moves = np.concatenate([np.eye(d), -np.eye(d)], 1)  # (d, 2d)
+    for step in (0.2, 0.1, 0.05, 0.02, 0.01, 0.005):
+        for _ in range(20):
+            trial = (c[:, :, None] + step * moves[:, None, :]).reshape(d, -1)
+            tv = value(trial).reshape(c.shape[1], -1)
+            j = np.argmin(tv, axis=1)
+            better = tv[np.arange(c.shape[1]), j] < v
+            if not better.any():
+                break
+            c[:, better] = trial.reshape(d, c.shape[1], -1)[:, better, j[better]]
+            v[better] = tv[better, j[better]]
+    i = int(np.argmin(v))
+    where = np.zeros(trig.n)
+    where[trig.active] = c[:, i]
+    return float(v[i]), where
+
+
+def _split(terms: np.ndarray, arcs: np.ndarray) -> np.ndarray:
+    """The coordinate whose first-order terms sin r·∂_s M + (1 − cos r)·∂_u M are largest
+    in M(c)'s diagonal scaling."""
+    d = arcs.shape[1]
     a0 = terms[:, 0]
-    ak = terms[:, [2 ** (d - 1 - k) for k in range(d)]]  # α = e_k
+    ds = terms[:, [3 ** (d - 1 - k) for k in range(d)]]  # β = e_k: s_k
+    du = terms[:, [2 * 3 ** (d - 1 - k) for k in range(d)]]  # β = 2e_k: u_k
     scale = 1.0 / np.sqrt(np.maximum(np.abs(np.diagonal(a0, axis1=1, axis2=2)), 1e-300))
-    scaled = ak * scale[:, None, :, None] * scale[:, None, None, :]
-    size = np.sqrt(np.sum(scaled * scaled, axis=(2, 3)))  # (B, d)
-    return np.argmax(size * s_max.T, axis=1)
+    outer = scale[:, None, :, None] * scale[:, None, None, :]
+
+    def size(t: np.ndarray) -> np.ndarray:
+        return np.sqrt(np.sum((t * outer) ** 2, axis=(2, 3)))  # (B, d)
+
+    return np.argmax(size(ds) * arcs[:, :, 1, 1] + size(du) * arcs[:, :, 0, 2], axis=1)
 
 
 def _bisect(lo: np.ndarray, hi: np.ndarray, dim: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
