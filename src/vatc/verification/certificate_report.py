@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from vatc.verification.report_blocks import Block, Heading, Paragraph, Table
+from vatc.verification.report_blocks import Block, Heading, Paragraph, Table, number
 
 if TYPE_CHECKING:
     from vatc.verification import VerificationResult
@@ -21,11 +21,7 @@ OBSERVED_HINT = "python benchmarks/bisect_cosim_step.py SCENARIO (docs/verificat
 
 
 def _g(x: float | None, digits: int = 4) -> str:
-    if x is None:
-        return "–"
-    if not math.isfinite(x):
-        return str(x)
-    return f"{x:.{digits}g}"
+    return number(x, digits)
 
 
 def _time(h: float | None) -> str:

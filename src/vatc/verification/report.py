@@ -14,16 +14,12 @@ from vatc.verification import certificate_report as cr
 from vatc.verification.conditions import FAILS, HOLDS, KEYS, USES
 from vatc.verification.constant_table import CONSTANT_SPECS, expanded
 from vatc.verification.lyapunov_check import Region
-from vatc.verification.report_blocks import Block, Heading, Paragraph, Table
+from vatc.verification.report_blocks import Block, Heading, Paragraph, Table, number
 from vatc.verification.sampled_data import GRID, SampledLoop
 
 
 def _g(x: float | None, digits: int = 6) -> str:
-    if x is None:
-        return "–"
-    if isinstance(x, float) and not math.isfinite(x):
-        return str(x)
-    return f"{x:.{digits}g}"
+    return number(x, digits)
 
 
 def _vec(xs: Iterable[float]) -> str:

@@ -6,10 +6,20 @@ same thing; :mod:`.report` and :mod:`.certificate_report` build their sections f
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 from vatc.text import text_table
+
+
+def number(x: float | None, digits: int) -> str:
+    """A figure of the report: ``digits`` significant digits, "–" for none, inf/nan as such."""
+    if x is None:
+        return "–"
+    if not math.isfinite(x):
+        return str(x)
+    return f"{x:.{digits}g}"
 
 
 @dataclass(frozen=True)
