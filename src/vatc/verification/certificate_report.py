@@ -7,10 +7,9 @@ so the report's layout and these figures change independently.
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING
 
-from vatc.verification.report_blocks import Block, Heading, Paragraph, Table, number
+from vatc.verification.report_blocks import Block, Heading, Paragraph, Table, floor_digits, number
 
 if TYPE_CHECKING:
     from vatc.verification import VerificationResult
@@ -29,11 +28,7 @@ def _time(h: float | None) -> str:
     if h is None:
         return "none"
     scale, unit = (1e6, "µs") if h < 1e-4 else (1e3, "ms")
-    x = h * scale
-    if x > 0:
-        q = 10.0 ** (math.floor(math.log10(x)) - 3)
-        x = math.floor(x / q) * q
-    return f"{x:.4g} {unit}"
+    return f"{floor_digits(h * scale):.4g} {unit}"
 
 
 def h_star_phrase(cert: SampledCertificate | None) -> str:

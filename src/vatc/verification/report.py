@@ -14,7 +14,7 @@ from vatc.verification import certificate_report as cr
 from vatc.verification.conditions import FAILS, HOLDS, KEYS, USES
 from vatc.verification.constant_table import CONSTANT_SPECS, expanded
 from vatc.verification.lyapunov_check import Region
-from vatc.verification.report_blocks import Block, Heading, Paragraph, Table, number
+from vatc.verification.report_blocks import Block, Heading, Paragraph, Table, floor_digits, number
 from vatc.verification.sampled_data import GRID, SampledLoop
 
 
@@ -33,10 +33,7 @@ def _ms(h: float | None, down: bool = False) -> str:
     if not math.isfinite(h):
         return "∞"
     x = h * 1e3
-    if down and x > 0:
-        scale = 10.0 ** (math.floor(math.log10(x)) - 3)
-        x = math.floor(x / scale) * scale
-    return f"{_g(x, 4)} ms"
+    return f"{_g(floor_digits(x) if down else x, 4)} ms"
 
 
 def _step_advice(loop: SampledLoop) -> str:

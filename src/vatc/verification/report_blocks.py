@@ -22,6 +22,15 @@ def number(x: float | None, digits: int) -> str:
     return f"{x:.{digits}g}"
 
 
+def floor_digits(x: float, digits: int = 4) -> float:
+    """``x`` cut (not rounded) to ``digits`` significant digits: a safe upper limit stays
+    safe when printed."""
+    if x <= 0 or not math.isfinite(x):
+        return x
+    scale = 10.0 ** (math.floor(math.log10(x)) - (digits - 1))
+    return math.floor(x / scale) * scale
+
+
 @dataclass(frozen=True)
 class Heading:
     """A section heading (``level`` 1: the report's title)."""
