@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from vatc.model import ArmDescription, Link, ManipulatorModel, model_of
+from vatc.verification import trig_polynomial as tp
 from vatc.verification import verified_pd as vp
 from vatc.verification.constants import (
     certify_matrix,
@@ -41,10 +42,10 @@ def test_degree_walk_counts_products_and_rejects_other_uses_of_q():
     p = ca.SX.sym("p")
     exprs = [ca.cos(q[0]) * ca.sin(q[0]) * p, ca.sin(q[1]) ** 2 + ca.cos(q[0]), q[0] * 1.0]
     f = ca.Function("f", [q, p], [ca.vertcat(*exprs)])
-    deg = vp.trig_degrees(f, 0)
+    deg = tp.trig_degrees(f, 0)
     assert deg[0].tolist() == [2, 0]
     assert deg[1].tolist() == [1, 2]
-    assert deg[2, 0] >= vp._UNBOUNDED and deg[2, 1] == 0
+    assert deg[2, 0] >= tp._UNBOUNDED and deg[2, 1] == 0
 
 
 def test_rump_test_accepts_and_rejects():
@@ -127,7 +128,7 @@ def test_arc_triangle_holds_the_arc():
     """(sin δ, 1 − cos δ), |δ| ≤ r, has barycentric coordinates ≥ 0 in the triangle's corners."""
     rng = np.random.default_rng(5)
     r = np.array([[1e-6, 0.01, 0.3, 0.78, 1.2, 1.5]])
-    arcs, s, u = vp._arc_triangle(r)
+    arcs, s, u = tp._arc_triangle(r)
     for k in range(r.shape[1]):
         corners = arcs[k, 0, :, 1:]  # (3, 2): (s, u) of each corner
         delta = np.concatenate([rng.uniform(-r[0, k], r[0, k], 500), [-r[0, k], r[0, k], 0.0]])
@@ -149,7 +150,7 @@ def test_corners_bound_lambda_min_on_the_box(tmp_path, n, seed):
     for r in (0.1, 0.5):
         c = rng.uniform(-np.pi, np.pi, (trig.d, 8))
         terms, e, arcs = trig.expand(c - r, c + r)
-        verts, round_v = vp.vertex_matrices(terms, arcs)
+        verts, round_v = tp.vertex_matrices(terms, arcs)
         floor = np.linalg.eigvalsh(verts)[:, :, 0].min(axis=1)
         floor -= np.linalg.norm(e + round_v, 2, axis=(1, 2))
         top = np.linalg.eigvalsh(verts)[:, :, -1].max(axis=1)

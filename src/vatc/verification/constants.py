@@ -86,8 +86,9 @@ from vatc.verification.planar_closed_form import (
     lambda_bounds,
     planar_structure,
 )
+from vatc.verification.trig_polynomial import TrigMass
 from vatc.verification.verified_pd import METHOD as PD_METHOD
-from vatc.verification.verified_pd import TrigMass, as_matrix_result, certify_eigenvalue
+from vatc.verification.verified_pd import as_matrix_result, certify_eigenvalue
 
 Q_LOWER, Q_UPPER = -math.pi - EDGE, math.pi + EDGE
 

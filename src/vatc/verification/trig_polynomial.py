@@ -1,0 +1,333 @@
+"""Arrays of q that are trigonometric polynomials: exact coefficients and box expansions.
+
+Steps 1 and 2 of the ``verified PD`` method (:mod:`.verified_pd`), kept apart so that any
+array of the model whose entries are trigonometric polynomials of the joint angles can use
+them:
+
+1. :func:`trig_degrees` walks the instruction list of a CasADi Function and bounds, per
+   output entry and joint, the degree in (cos q_k, sin q_k); :class:`TrigMass` samples M(q)
+   on a 5^d grid in interval arithmetic and recovers every coefficient with a rigorous
+   error bound.
+2. :meth:`TrigMass.expand` writes M(c + δ) on a box c ± r as a part affine in
+   (s_k, u_k) = (sin δ_k, 1 − cos δ_k) on each axis (kept exactly) plus a remainder bounded
+   entrywise; :func:`_arc_triangle` and :func:`vertex_matrices` give the corners of the
+   product of triangles that hold the arcs.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+
+import casadi as ca
+import numpy as np
+
+from vatc.verification import intervals as iv
+
+_EPS = np.finfo(float).eps
+MAX_DEGREE = 2  # the grid of five samples per joint resolves degree ≤ 2
+_GRID = 2 * MAX_DEGREE + 1
+_UNBOUNDED = 1 << 20  # degree of an expression that is no trigonometric polynomial of q
+
+
+def trig_degrees(f: ca.Function, input_index: int = 0) -> np.ndarray:
+    """Degree bounds (outputs' entries × input entries) of f as a trig polynomial of the input.
+
+    Entries of value ≥ :data:`_UNBOUNDED` mean "not a trigonometric polynomial" (e.g. a joint
+    angle used outside sin/cos). Other inputs are treated as constants (degree 0).
+    """
+    n = f.size1_in(input_index) * f.size2_in(input_index)
+    zero = np.zeros(n, dtype=np.int64)
+    work: dict[int, np.ndarray | int] = {}  # slot -> degrees, or the index of a bare q_k
+    rows = f.sparsity_out(0).find()
+    out = np.zeros((f.numel_out(0), n), dtype=np.int64)
+
+    def degree(v: np.ndarray | int) -> np.ndarray:
+        if isinstance(v, np.ndarray):
+            return v
+        d = zero.copy()
+        d[v] = _UNBOUNDED
+        return d
+
+    for k in range(f.n_instructions()):
+        op = f.instruction_id(k)
+        ins = list(f.instruction_input(k))
+        outs = list(f.instruction_output(k))
+        if op == ca.OP_INPUT:
+            work[outs[0]] = ins[1] if ins[0] == input_index else zero
+        elif op == ca.OP_CONST:
+            work[outs[0]] = zero
+        elif op == ca.OP_OUTPUT:
+            if outs[0] == 0:
+                out[rows[outs[1]]] = degree(work[ins[0]])
+        elif op in (ca.OP_SIN, ca.OP_COS) and not isinstance(work[ins[0]], np.ndarray):
+            d = zero.copy()
+            d[int(work[ins[0]])] = 1
+            work[outs[0]] = d
+        else:
+            a = degree(work[ins[0]])
+            b = degree(work[ins[1]]) if len(ins) > 1 else zero
+            if op in (ca.OP_ADD, ca.OP_SUB):
+                r = np.maximum(a, b)
+            elif op == ca.OP_MUL:
+                r = a + b
+            elif op in (ca.OP_NEG, ca.OP_TWICE):
+                r = a
+            elif op == ca.OP_SQ:
+                r = 2 * a
+            elif op == ca.OP_DIV and not b.any():
+                r = a  # by a constant
+            else:  # any other operation keeps a polynomial only where q does not enter
+                r = np.where((a > 0) | (b > 0), _UNBOUNDED, 0)
+            work[outs[0]] = np.minimum(r, _UNBOUNDED)
+    return out
+
+
+# basis {1, cos, sin, cos 2·, sin 2·} of q_k sampled at q_j = 2πj/5: V[j, b]; its inverse
+_NODES = 2 * np.pi * np.arange(_GRID) / _GRID
+_V = np.stack(
+    [np.ones(_GRID), np.cos(_NODES), np.sin(_NODES), np.cos(2 * _NODES), np.sin(2 * _NODES)], 1
+)
+_F = np.linalg.inv(_V)  # exact: a scaled DFT (rows 1/5, 2cos/5, 2sin/5); error bounded below
+# from the basis of δ {1, cos δ, sin δ, cos 2δ, sin 2δ} to {1, s, u, su, u²}
+_TO_SU = np.array(
+    [
+        [1.0, 1.0, 0.0, 1.0, 0.0],  # 1
+        [0.0, 0.0, 1.0, 0.0, 2.0],  # s
+        [0.0, -1.0, 0.0, -4.0, 0.0],  # u
+        [0.0, 0.0, 0.0, 0.0, -2.0],  # su
+        [0.0, 0.0, 0.0, 2.0, 0.0],  # u²
+    ]
+)
+
+
+def _contract(t: np.ndarray, mats: Sequence[np.ndarray]) -> np.ndarray:
+    """t (B, m_1, …, m_a, E) (or (m_1, …, m_a, E), shared by the batch) with ``mats[k]``
+    (B, m'_k, m_k): t ×_k mats[k] on each of the a axes.
+
+    Cyclic: each step contracts the leading grid axis and appends the result, so after a
+    steps the axes are (B, E, m'_1, …, m'_a) in the original order.
+    """
+    sizes = [m.shape[-1] for m in mats]
+    out = [m.shape[-2] for m in mats]
+    b = mats[0].shape[0] if mats else t.shape[0]
+    shared = t.ndim == len(sizes) + 1  # no batch axis: broadcast in the first product
+    for k, m in enumerate(mats):
+        if shared and k == 0:
+            t = t.reshape(sizes[0], -1).T @ np.swapaxes(m, 1, 2)
+        else:
+            t = t.reshape(b, sizes[k], -1)
+            t = np.swapaxes(t, 1, 2) @ np.swapaxes(m, 1, 2)
+    return t.reshape(b, -1, *out)
+
+
+class TrigMass:
+    """M(q) as an exact trigonometric polynomial in the joints it depends on (step 1)."""
+
+    def __init__(self, entries: ca.SX, q: ca.SX, p: ca.SX, p_value: np.ndarray, n: int) -> None:
+        self.n = n
+        f = ca.Function("mass_entries", [q, p], [entries])
+        degrees = trig_degrees(f, 0)
+        if degrees.max(initial=0) > MAX_DEGREE:
+            raise ValueError("M(q) is not a trigonometric polynomial of degree ≤ 2 per joint")
+        self.active = np.nonzero(degrees.max(axis=0) > 0)[0]
+        d = self.d = self.active.size
+        self.rows, self.cols = np.triu_indices(n)
+        place = np.zeros((n, n), dtype=np.int64)  # (i, j) → index of the upper entry
+        place[self.rows, self.cols] = np.arange(self.rows.size)
+        place[self.cols, self.rows] = np.arange(self.rows.size)
+        self._full = place.ravel()
+        # the grid (5^d points; inactive joints at 0), evaluated in interval arithmetic
+        grid = np.array(list(itertools.product(_NODES, repeat=d))).T if d else np.zeros((0, 1))
+        qs = np.zeros((n, grid.shape[1]))
+        qs[self.active] = grid
+        lo, hi = iv.IntervalFunction(f)(iv.point(qs), iv.point(p_value))[0]
+        upper = self.rows * n + self.cols  # column-major n×n: entry (i, j) at j·n + i, symmetric
+        mid, rad = 0.5 * (lo[upper] + hi[upper]), 0.5 * (hi[upper] - lo[upper])
+        e = upper.size
+        samples = mid.T.reshape(*([_GRID] * d), e)
+        self.coef = _contract(samples[None], [_F[None]] * d)[0]  # (E, 5, …, 5)
+        # error of the coefficients: the samples' radii and the transform's rounding (each
+        # step a 5-term sum with ≤ 1 ulp per product and the inverse's own ≤ 8 ulp)
+        grow = np.abs(_F) * (1 + 16 * _EPS) + 16 * _EPS
+        # the nodes are floats, not 2πj/5: |Δq| ≤ 8ε·π moves an entry by at most its
+        # Lipschitz constant (≤ 2·Σ|a_α| per joint) times that
+        lipschitz = 2 * d * np.abs(self.coef).reshape(e, -1).sum(axis=1) * (8 * _EPS * np.pi)
+        err_in = rad.T + 8 * (d + 1) * _EPS * np.abs(mid.T) + 2 * lipschitz
+        err_in = err_in.reshape(*([_GRID] * d), e)
+        coef_err = _contract(err_in[None], [grow[None]] * d)[0]
+        # per entry: the coefficients' error moves an entry by at most Σ|error| (|b| ≤ 1)
+        self.coef_err = coef_err.reshape(e, -1).sum(axis=1) * (1 + 1e-10)
+        # entries grouped by their degree per joint: a coefficient of a higher harmonic than
+        # the degree walk allows is exactly 0 (kept 0; its computed error stays in coef_err),
+        # so each group is expanded over its own joints only, 3 harmonics where the degree is 1
+        per_entry = degrees[upper][:, self.active]
+        self.groups = [
+            _Group(self.coef, np.nonzero((per_entry == g).all(axis=1))[0], g)
+            for g in np.unique(per_entry, axis=0)
+        ]
+
+    @property
+    def round_matrix(self) -> np.ndarray:
+        """The rounding bound of every entry at a box centre, a symmetric matrix (n, n)."""
+        upper = self.coef_err.copy()
+        for g in self.groups:
+            upper[g.entries] += g.lifted[:, 0]
+        return self._symmetric(upper[None])[0]
+
+    def at(self, c: np.ndarray) -> np.ndarray:
+        """M at points (active coordinates (d, B)): (B, n, n); rounding ≤ :attr:`round_matrix`."""
+        basis = np.stack([np.ones_like(c), np.cos(c), np.sin(c), np.cos(2 * c), np.sin(2 * c)])
+        basis = np.moveaxis(basis, 0, -1).swapaxes(0, 1)  # (B, d, 5)
+        upper = np.zeros((c.shape[1], self.rows.size))
+        for g in self.groups:
+            upper[:, g.entries] = g.at(basis)
+        return self._symmetric(upper)
+
+    def expand(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Step 2 on boxes (active coordinates' corners, (d, B)): multi-affine terms, e, the arcs.
+
+        Terms (B, 3^d, n, n): the matrix coefficient of Π_k φ_(β_k)(δ_k), φ ∈ {1, s, u}, β in
+        the order of ``itertools.product(range(3), repeat=d)`` (first M(c)). e (B, n, n) ≥
+        |M(c + δ) − Σ_β terms_β Π φ| plus every rounding so far. Arcs (B, d, 3, 3): per axis
+        the values of (1, s, u) at the three corners of a triangle holding the arc
+        {(sin δ, 1 − cos δ): |δ| ≤ r} (:func:`_arc_triangle`).
+        """
+        d, b = self.d, lo.shape[1]
+        c = 0.5 * (lo + hi)
+        r = np.maximum(hi - c, c - lo)
+        w = np.zeros((b, d, _GRID, _GRID))
+        cs, sn = np.cos(c), np.sin(c)
+        c2, s2 = np.cos(2 * c), np.sin(2 * c)
+        w[:, :, 0, 0] = 1.0
+        w[:, :, 1, 1], w[:, :, 1, 2] = cs.T, sn.T
+        w[:, :, 2, 1], w[:, :, 2, 2] = -sn.T, cs.T
+        w[:, :, 3, 3], w[:, :, 3, 4] = c2.T, s2.T
+        w[:, :, 4, 3], w[:, :, 4, 4] = -s2.T, c2.T
+        w = _TO_SU @ w
+        arcs, s_max, u_max = _arc_triangle(r)
+        sup = np.stack([np.ones_like(s_max), s_max, u_max, s_max * u_max, u_max * u_max], 1)
+        e = self.rows.size
+        terms = np.zeros((b, 3**d, e))
+        rem = np.zeros((b, e))
+        for g in self.groups:
+            t, m = g.expand(w, sup)
+            terms[:, g.positions[:, None], g.entries[None]] = np.swapaxes(t, 1, 2)
+            rem[:, g.entries] = m
+        rem = rem + self.coef_err
+        terms = self._symmetric(terms.reshape(b * 3**d, e)).reshape(b, 3**d, self.n, self.n)
+        return terms, self._symmetric(rem), arcs
+
+    def _symmetric(self, upper: np.ndarray) -> np.ndarray:
+        """(B, E) upper-triangle entries to (B, n, n) symmetric matrices."""
+        return upper[:, self._full].reshape(upper.shape[0], self.n, self.n)
+
+
+# where the shift matrix S(c) (basis of q to basis of δ) can be non-zero (entries ≤ 1)
+_SHIFT_PATTERN = np.array(
+    [[1, 0, 0, 0, 0], [0, 1, 1, 0, 0], [0, 1, 1, 0, 0], [0, 0, 0, 1, 1], [0, 0, 0, 1, 1]], float
+)
+
+
+class _Group:
+    """Entries of M with one degree per joint: their coefficients over their own joints."""
+
+    def __init__(self, coef: np.ndarray, entries: np.ndarray, degree: np.ndarray) -> None:
+        self.entries = entries
+        self.axes = np.nonzero(degree > 0)[0]
+        self.sizes = [2 * int(degree[k]) + 1 for k in self.axes]
+        a = self.axes.size
+        cut = tuple(slice(0, 2 * int(g) + 1) if g > 0 else 0 for g in degree)
+        mine = coef[(entries,) + cut]  # (E_g, m_1, …, m_a)
+        self.coef = np.ascontiguousarray(np.moveaxis(mine, 0, -1))  # grid first
+        # the expansion's rounding in floats: ≤ 8a + 8 roundings per local coefficient of a
+        # product of factors |W_k| ≤ |_TO_SU|·(the shift's pattern: |cos|, |sin| ≤ 1);
+        # lifted once, weighted per box by the sup of each basis product
+        pattern = np.abs(_TO_SU) @ _SHIFT_PATTERN
+        bound_w = [pattern[None, :m, :m] for m in self.sizes]
+        lifted = _contract(np.abs(self.coef)[None], bound_w)[0] if a else np.abs(mine)[:, None]
+        self.lifted = lifted.reshape(entries.size, -1) * ((8 * a + 8) * _EPS * (1 + 1e-10))
+        # local basis index per axis: 0 → 1, 1 → s, 2 → u, 3 → su, 4 → u²
+        combos = list(itertools.product(*[range(m) for m in self.sizes]))
+        local = np.array(combos, dtype=np.int64).reshape(len(combos), a)
+        multi = np.all(local <= 2, axis=1)  # affine in (s_k, u_k) on each axis: kept exactly
+        self.multi = np.nonzero(multi)[0]  # in the order of range(3)^a, axis 0 most significant
+        self.positions = np.array(  # where each lands among the 3^d terms
+            [
+                sum(
+                    int(v) * 3 ** (degree.size - 1 - int(k))
+                    for k, v in zip(self.axes, row, strict=True)
+                )
+                for row in local[self.multi]
+            ],
+            dtype=np.int64,
+        )
+        self.weight = np.where(multi, 0.0, 1.0)
+        self.count = local.shape[0]
+
+    def at(self, basis: np.ndarray) -> np.ndarray:
+        """The group's entries at points, basis (B, d, 5) the harmonics there: (B, E_g)."""
+        if not self.axes.size:
+            return np.broadcast_to(self.coef[None], (basis.shape[0], self.entries.size))
+        mats = [basis[:, k, None, :m] for k, m in zip(self.axes, self.sizes, strict=True)]
+        return _contract(self.coef, mats).reshape(basis.shape[0], -1)
+
+    def expand(self, w: np.ndarray, sup: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The group's multi-affine terms (B, 3^a, E_g) and remainder (B, E_g)."""
+        b = w.shape[0]
+        if not self.axes.size:
+            flat = np.broadcast_to(self.coef.T[None], (b, self.entries.size, 1))
+            return flat, np.broadcast_to(self.lifted[:, 0], (b, self.entries.size))
+        mats = [w[:, k, :m, :m] for k, m in zip(self.axes, self.sizes, strict=True)]
+        flat = _contract(self.coef, mats).reshape(b, self.entries.size, -1)
+        # sup of each product basis function: the outer product over the axes
+        prod = np.ones((b, 1))
+        for k, m in zip(self.axes, self.sizes, strict=True):
+            prod = (prod[:, :, None] * sup[k, :m].T[:, None, :]).reshape(b, -1)
+        prod = prod * (1 + (self.axes.size + 2) * _EPS)
+        # a dot product of N terms: relative error ≤ γ_N in any order of summation
+        gam = 1 + 2 * (self.count + 4) * _EPS
+        rem = (np.abs(flat) @ (prod * self.weight)[:, :, None])[:, :, 0] * gam
+        rem = rem + (self.lifted @ prod.T).T * gam
+        return flat[:, :, self.multi], rem
+
+
+def _arc_triangle(r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per axis (r (d, B) < π/2): (1, s, u) at a triangle's corners ⊇ the arc; sin r, 1 − cos r.
+
+    The points (s, u) = (sin δ, 1 − cos δ), |δ| ≤ r < π/2, lie in the triangle with corners
+    (±sin r, 1 − cos r) (the arc's ends) and (0, 1 − 1/cos r) (where the tangents at the ends
+    meet): the circle is on one side of each tangent and of the chord. Rounded outward: with
+    u = 2 sin²(r/2) (no cancellation) and apex −u/cos r, relative errors of a few ulp are
+    covered by the factors (the corners' triangle then holds the exact one).
+    """
+    s = np.sin(r) * (1 + 32 * _EPS) + 1e-300
+    u = 2 * np.sin(0.5 * r) ** 2 * (1 + 16 * _EPS) + 1e-300
+    apex = -u / np.cos(r) * (1 + 16 * _EPS)
+    b, d = r.shape[1], r.shape[0]
+    arcs = np.zeros((b, d, 3, 3))
+    arcs[:, :, :, 0] = 1.0
+    arcs[:, :, 0, 1], arcs[:, :, 1, 1] = -s.T, s.T
+    arcs[:, :, 0, 2], arcs[:, :, 1, 2], arcs[:, :, 2, 2] = u.T, u.T, apex.T
+    return arcs, s, u
+
+
+def vertex_matrices(terms: np.ndarray, arcs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Σ_β terms_β Π_k φ_(β_k) at each corner of the triangles' product: (B, 3^d, n, n), rounding.
+
+    The matrix is affine in (s_k, u_k) for each k, so λmin (concave in the matrix) attains its
+    minimum over the product of the triangles at a corner, one axis at a time; likewise λmax
+    its maximum. Corners in the order of ``itertools.product(range(3), repeat=d)``.
+    """
+    b, d = arcs.shape[0], arcs.shape[1]
+    n = terms.shape[-1]
+    grid = terms.reshape(b, *([3] * d), n * n)
+    mats = [arcs[:, k] for k in range(d)]
+    verts = _contract(grid, mats).reshape(b, n, n, -1)
+    # rounding: ≤ (8d + 8)ε of Σ_β |terms_β| Π_k max |φ_(β_k)| (the same at every corner)
+    top = [np.abs(arcs[:, k]).max(axis=1) for k in range(d)]  # (B, 3) per axis
+    weight = np.ones((b, 1))
+    for t in top:
+        weight = (weight[:, :, None] * t[:, None, :]).reshape(b, -1)
+    spread = np.einsum("bt,btij->bij", weight, np.abs(terms))
+    return np.moveaxis(verts, 3, 1), (8 * d + 8) * _EPS * spread
