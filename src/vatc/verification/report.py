@@ -81,7 +81,9 @@ def undecided_advice(result: VerificationResult) -> list[str]:
         if flat:
             parts.append(
                 ", ".join(
-                    f"{x.symbol} (closed form loose by {100 * x.method_gap:.2g} %)" for x in flat
+                    f"{x.symbol} (its norm bound, a flattening, is loose by "
+                    f"{100 * x.method_gap:.2g} % at the best q)"
+                    for x in flat
                 )
                 + ": not decided by --rtol"
             )
