@@ -322,28 +322,22 @@ def test_connect_to_a_server_that_never_reads_is_bounded(
 ):
     """One warning line, exit 0 and complete local outputs within seconds, never a hang.
 
-    Run as a subprocess with a hard time limit: rerun's native ``set_sinks`` itself
-    sometimes blocks for good against a server that stalls after the HTTP/2 hello (1 to 3
-    runs in 10 here, on the code before this test's change too; docs/cosim.md, "Known
-    limits"). Such an attempt is killed after 45 s and retried, at most six attempts;
+    Run as a process with a hard time limit, once: a hang fails the test rather than
+    pytest. Before the live sink was opened without its blueprint (sinks._open_live),
+    rerun's native ``set_sinks`` blocked for good here in most runs of the stalled case;
     the elapsed-time bound below includes the process's start-up.
     """
     csv, rrd = tmp_path / "run.csv", tmp_path / "run.rrd"
-    hung = 0
-    for _attempt in range(6):
-        server = SilentServer(answer)
-        try:
-            start = time.monotonic()
-            res = _cosim_process(fmus, short_toml, "--connect", server.url, "--csv", csv,
-                                 "--rrd", rrd, timeout=45.0)  # fmt: skip
-            elapsed = time.monotonic() - start
-            break
-        except subprocess.TimeoutExpired:
-            hung += 1
-        finally:
-            server.close()
-    else:
-        pytest.fail(f"vatc cosim --connect hung in all {hung} attempts (rerun's set_sinks)")
+    server = SilentServer(answer)
+    try:
+        start = time.monotonic()
+        res = _cosim_process(fmus, short_toml, "--connect", server.url, "--csv", csv,
+                             "--rrd", rrd, timeout=45.0)  # fmt: skip
+        elapsed = time.monotonic() - start
+    except subprocess.TimeoutExpired:
+        pytest.fail("vatc cosim --connect to a stalled server hung (killed after 45 s)")
+    finally:
+        server.close()
     assert res.exit_code == 0, res.output
     assert server.accepted, "vatc did connect"
     assert elapsed < 15.0  # the probe (2 s) or the flush timeout (5 s), plus the run

@@ -4,7 +4,9 @@
 temporary beside the target (renamed into place on close; a full disk is
 :class:`~vatc.errors.VatcOutputError`), the live ones flushed for at most
 :data:`FLUSH_TIMEOUT` s. A server at ``--connect`` is probed first (TCP, then the HTTP/2
-opening) so that one that does not answer costs a warning, never a hang.
+opening) so that one that does not answer costs a warning, never a hang; and every call
+that waits on a live server runs in a thread that is abandoned after its time-out
+(:func:`_bounded`), since rerun's native calls may wait on one for ever.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import os
 import shutil
 import socket
 import sys
+import threading
 import uuid
 from collections.abc import Callable
 from pathlib import Path
@@ -29,6 +32,8 @@ if TYPE_CHECKING:  # rerun is imported lazily at run time (its import is slow)
 APPLICATION = "vatc"
 DEFAULT_PORT = 9876
 FLUSH_TIMEOUT = 5.0  # s a live sink may take to deliver the last traces
+OPEN_TIMEOUT = 5.0  # s for rerun to attach the live sinks and queue the blueprint
+GRACE = 2.0  # s past rerun's own flush time-out before vatc stops waiting for it
 PROBE_TIMEOUT = 2.0  # s to find out whether a gRPC server answers at --connect
 SPAWN_TIMEOUT = 15.0  # s for a spawned viewer to listen
 HOST = "127.0.0.1"  # what vatc starts listens here only
@@ -41,7 +46,8 @@ class Sinks:
     without holding up the file. Nothing is opened if no sink is asked for (``stream`` is
     None then).
 
-    ``abandoned``: the live streams given up because their server stopped reading. They are
+    ``abandoned``: the live streams given up because their server stopped reading (at the
+    opening or at the last flush). They are
     never dropped (dropping or disconnecting one waits for the server without end): this
     list holds them while the sinks live, and each also holds one extra reference that
     nothing releases, so that neither the garbage collector nor the interpreter's teardown
@@ -102,13 +108,46 @@ class Sinks:
                 ) from None
             streams.append(self._file)
         if live_sinks:
-            self._live = rr.RecordingStream(APPLICATION, recording_id=recording_id)
-            self._live.set_sinks(*live_sinks, default_blueprint=blueprint)
-            streams.append(self._live)
+            self._live = self._open_live(rr, recording_id, live_sinks, blueprint)
+            self.live = self._live is not None
+            if self._live is not None:
+                streams.append(self._live)
+        if not streams:  # the live sinks did not open, and there is no file
+            return
         self.stream = Streams(streams)
         self.stream.send_recording_name(name)
         for key, values in (properties or {}).items():
             self.property(key, values)
+
+    def _open_live(
+        self,
+        rr: ModuleType,
+        recording_id: str,
+        sinks: list,
+        blueprint: rrb.Blueprint | None,
+    ) -> rerun.RecordingStream | None:
+        """The live stream with ``sinks`` attached and the blueprint queued as the default,
+        or None (one warning line, the stream abandoned) if rerun has not done so within
+        :data:`OPEN_TIMEOUT` s.
+
+        The blueprint is sent after ``set_sinks``, not given to it: rerun's ``set_sinks``
+        then waits until the server has taken the blueprint, without end for a server that
+        answers the HTTP/2 hello and reads nothing (docs/cosim.md, "Known limits")."""
+        live = rr.RecordingStream(APPLICATION, recording_id=recording_id)
+
+        def attach() -> None:
+            live.set_sinks(*sinks)
+            if blueprint is not None:  # queued: like set_sinks' default_blueprint
+                live.send_blueprint(blueprint, make_active=False, make_default=True)
+
+        if _bounded(attach, OPEN_TIMEOUT):
+            return live
+        _warn(
+            f"the rerun server did not take the stream's opening within {OPEN_TIMEOUT:g} s; "
+            "not streaming there"
+        )
+        self.abandon(live)
+        return None
 
     def property(self, key: str, values: dict) -> None:
         """A recording property (``/__properties/<key>``): plain values, None left out."""
@@ -130,19 +169,27 @@ class Sinks:
         if self._file is not None:
             self._close_file()
         live, self._live = self._live, None
-        if live is None:
-            return
-        try:
-            live.flush(timeout_sec=FLUSH_TIMEOUT)
-        except RuntimeError:
-            print(
-                f"vatc cosim: warning: the rerun server did not take the traces within "
-                f"{FLUSH_TIMEOUT:g} s; gave up streaming (local outputs are complete)",
-                file=sys.stderr,
+        if live is not None and not self._let_go(live):
+            _warn(
+                f"the rerun server did not take the traces within {FLUSH_TIMEOUT:g} s; "
+                "gave up streaming (local outputs are complete)"
             )
-            self.abandon(live)
-            return
-        live.disconnect()
+
+    def _let_go(self, live: rerun.RecordingStream) -> bool:
+        """Flush the live stream for at most :data:`FLUSH_TIMEOUT` s and disconnect it;
+        False (the stream abandoned) if that failed or did not end in time."""
+
+        def finish() -> None:
+            live.flush(timeout_sec=FLUSH_TIMEOUT)
+            live.disconnect()
+
+        try:
+            if _bounded(finish, FLUSH_TIMEOUT + GRACE):
+                return True
+        except Exception:  # rerun's own flush time-out (RuntimeError), a broken connection
+            pass
+        self.abandon(live)
+        return False
 
     def _close_file(self) -> None:
         """Flush and close the file stream, then move the .rrd into place. A recording that
@@ -172,15 +219,16 @@ class Sinks:
     def abort(self) -> None:
         """Drop the recording (remove the temporary .rrd)."""
         self.stream = None
-        for attr in ("_file", "_live"):
-            stream = getattr(self, attr)
-            setattr(self, attr, None)
-            if stream is not None:
-                try:
-                    stream.flush(timeout_sec=FLUSH_TIMEOUT)
-                    stream.disconnect()
-                except Exception:
-                    self.abandon(stream)
+        file, self._file = self._file, None
+        if file is not None:
+            try:
+                file.flush(timeout_sec=FLUSH_TIMEOUT)
+                file.disconnect()
+            except Exception:
+                self.abandon(file)
+        live, self._live = self._live, None
+        if live is not None:
+            self._let_go(live)
         if self._tmp is not None:
             from vatc.outputs import discard
 
@@ -199,6 +247,34 @@ class Sinks:
         self.abandoned.append(stream)
         ctypes.pythonapi.Py_IncRef(ctypes.py_object(stream))
         rr.unregister_shutdown()
+
+
+def _bounded(call: Callable[[], None], timeout: float) -> bool:
+    """Run ``call`` in a daemon thread and wait at most ``timeout`` s: True once it returned
+    (its exception raised here), False if it still runs. rerun's native calls release the
+    GIL while they wait, so the thread can be left waiting for a server that reads nothing;
+    the caller then abandons the stream it works on (:meth:`Sinks.abandon`)."""
+    raised: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            call()
+        except BaseException as err:  # handed to the waiting thread
+            raised.append(err)
+
+    worker = threading.Thread(target=run, name="vatc-rerun-live", daemon=True)
+    worker.start()
+    worker.join(timeout)
+    if worker.is_alive():
+        return False
+    if raised:
+        raise raised[0]
+    return True
+
+
+def _warn(text: str) -> None:
+    """One warning line of the live sinks on stderr."""
+    print(f"vatc cosim: warning: {text}", file=sys.stderr)
 
 
 def _disk_full(path: Path) -> bool:
@@ -350,9 +426,6 @@ def connect_sink(rr: ModuleType, url: str) -> rerun.GrpcSink | None:
         return sink
     problem = probe(parts.hostname, parts.port, speaks_h2=url.startswith("rerun+http://"))
     if problem is not None:
-        print(
-            f"vatc cosim: warning: no rerun viewer at {url} ({problem}); not streaming there",
-            file=sys.stderr,
-        )
+        _warn(f"no rerun viewer at {url} ({problem}); not streaming there")
         return None
     return sink
