@@ -9,14 +9,10 @@ stderr, or the builder's work folder in TMPDIR), so the test does not depend on 
 from __future__ import annotations
 
 import signal
-import subprocess
-import sys
-import threading
-import time
-from pathlib import Path
 
 import pytest
 from hostile import error_lines, leftovers, short_scenario, vatc_env
+from processes import signal_when_ready
 
 from vatc.simulation.results import read_csv
 
@@ -93,43 +89,16 @@ PHASES = {
 }
 
 
-def _run_and_signal(args, ready, signum, cwd: Path, tmpdir: Path, timeout: float = 120):
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "vatc", *args],
-        cwd=cwd,
-        env=vatc_env(tmpdir),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-    )
-    chunks: list[bytes] = []
-    reader = threading.Thread(target=lambda: chunks.extend(iter(lambda: proc.stderr.read1(), b"")))
-    reader.start()
-    deadline = time.monotonic() + timeout
-    try:
-        while not ready(b"".join(chunks).decode(errors="replace"), tmpdir):
-            if proc.poll() is not None or time.monotonic() > deadline:
-                raise AssertionError(
-                    "the phase never started: " + b"".join(chunks).decode()[-1500:]
-                )
-            time.sleep(0.01)
-        proc.send_signal(signum)
-        sent = time.monotonic()
-        code = proc.wait(timeout=60)
-        stopped_after = time.monotonic() - sent
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        reader.join()
-    return code, b"".join(chunks).decode(errors="replace"), stopped_after
-
-
 @pytest.mark.parametrize("phase", list(PHASES))
 def test_a_signal_during_a_long_phase(work, phase):
     cwd, tmpdir = work
     args, ready, signum, outputs, partial = PHASES[phase]
     long = short_scenario(cwd, horizon=LONG)
     args = [a.replace("{long}", str(long)) for a in args]
-    code, stderr, stopped_after = _run_and_signal(args, ready, signum, cwd, tmpdir)
+    run = signal_when_ready(
+        args, lambda stderr: ready(stderr, tmpdir), signum, cwd=cwd, env=vatc_env(tmpdir)
+    )
+    code, stderr, stopped_after = run.code, run.stderr, run.waited
     assert code == 128 + signum, stderr[-2000:]
     assert "Traceback" not in stderr and "Aborted" not in stderr, stderr[-2000:]
     assert stopped_after < 30, f"stopped {stopped_after:.1f} s after the signal"

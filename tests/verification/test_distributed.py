@@ -193,35 +193,17 @@ def test_the_progress_line_speaks_the_constants_form(arm):
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130)])
 def test_a_signal_stops_a_distributed_search(tmp_path, sig, code):
     """Ctrl-C while the boxes are on the workers: exit 130 promptly, no report, no Traceback."""
-    import threading
-    import time
+    from processes import signal_when_ready
 
     report = tmp_path / "r.md"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "vatc", "verify", "study-4link", "--set", "model.angles=relative"]
+    run = signal_when_ready(
+        ["verify", "study-4link", "--set", "model.angles=relative"]
         + ["--workers", "2", "--no-cache", "--progress", "--report", str(report)],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
+        lambda stderr: "Dask workers" in stderr,  # the pool is up
+        sig,
+        ready_within=240,
+        exit_within=60,
     )
-    lines: list[str] = []
-    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stderr.readline, "")))
-    reader.start()
-    try:
-        deadline = time.monotonic() + 240
-        while not any("Dask workers" in line for line in lines):  # the pool is up
-            assert proc.poll() is None and time.monotonic() < deadline, "".join(lines)[-2000:]
-            time.sleep(0.05)
-        sent = time.monotonic()
-        proc.send_signal(sig)
-        proc.wait(timeout=60)
-        waited = time.monotonic() - sent
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        reader.join(timeout=10)
-    err = "".join(lines)
-    assert proc.returncode == code, err[-2000:]
-    assert waited < 15.0, waited  # the cluster's shutdown included
-    assert not report.exists() and "Traceback" not in err
+    assert run.code == code, run.stderr[-2000:]
+    assert run.waited < 15.0, run.waited  # the cluster's shutdown included
+    assert not report.exists() and "Traceback" not in run.stderr
