@@ -183,3 +183,20 @@ def test_help_loads_neither_casadi_nor_fmpy(argv):
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert "LOADED []" in out.stdout, out.stdout[-300:]
+
+
+@pytest.mark.parametrize("module", ["vatc.sweep.options", "vatc.control"])
+def test_the_sweep_options_load_no_casadi(module):
+    """The run options (a sweep's [run], its row schema) and the control package's names
+    are light: the package imports law.py and trajectories.py only when a name is used."""
+    code = (
+        f"import sys\nimport {module}\n"
+        "from vatc.sweep.options import LAWS, RunOptions\n"
+        "heavy = sorted(m for m in ('casadi', 'fmpy', 'rerun', 'matplotlib') if m in sys.modules)\n"
+        "print('LOADED', heavy, LAWS)\n"
+        "from vatc.control import AdaptiveLaw\n"  # the public name still there, casadi with it
+        "print('THEN', 'casadi' in sys.modules, AdaptiveLaw.__module__)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert "LOADED [] ('variant', 'traditional', 'sigma')" in out.stdout, out.stdout[-300:]
+    assert "THEN True vatc.control.law" in out.stdout, out.stdout[-300:]

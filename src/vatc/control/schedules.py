@@ -18,12 +18,14 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-
-import casadi as ca
-import numpy as np
+from typing import TYPE_CHECKING
 
 from vatc.errors import VatcInputError
 from vatc.validate import number
+
+if TYPE_CHECKING:  # imported where used: the sweep's options read LAWS without casadi
+    import casadi as ca
+    import numpy as np
 
 KINDS = ("none", "exponential", "power", "sigma")
 #: Each kind's code in the FMUs (the LambdaKind enumeration of modelDescription.xml and the
@@ -127,6 +129,8 @@ class LambdaSchedule:
 
     def anchor(self, theta_hat0: Sequence[float]) -> np.ndarray:
         """θ̂_anchor of (28): θ̂(0) for the variant law, 0 for σ-modification."""
+        import numpy as np
+
         start = np.asarray(theta_hat0, dtype=float)
         return start.copy() if self.anchor_initial else np.zeros_like(start)
 
@@ -147,6 +151,8 @@ def lambda_expression(
     p: ca.SX | ca.MX | float,
 ) -> ca.SX | ca.MX | float:
     """λ(t) = a e^(−b t) (t + 1)^(−p) as a CasADi expression (any of SX/MX/float)."""
+    import casadi as ca
+
     return a * ca.exp(-b * t) * (t + 1) ** (-p)
 
 
