@@ -21,7 +21,7 @@ ROOT = Path(vatc.__file__).parent
 
 # the data flow, lowest first; a stage may import itself and the stages before it
 LAYERS = [
-    {"errors", "outputs", "validate", "text", "interrupts", "memory", "cluster"},
+    {"errors", "outputs", "validate", "text", "interrupts", "memory", "cluster", "lazy"},
     {"model"},
     {"control"},
     {"scenarios"},

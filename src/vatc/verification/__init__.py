@@ -18,25 +18,23 @@ from __future__ import annotations
 
 # Imported lazily (PEP 562) so that the light modules of the package (constant_table) load
 # without casadi or numpy: ``vatc --help`` and the sweep's column names read them.
-from importlib import import_module
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from vatc.lazy import lazy_names
 
 if TYPE_CHECKING:
     from vatc.verification.constants import Budget
     from vatc.verification.verify import VerificationResult, default_rtol, verify_scenario
 
-_LAZY = {
-    "Budget": "vatc.verification.constants",
-    "VerificationResult": "vatc.verification.verify",
-    "default_rtol": "vatc.verification.verify",
-    "verify_scenario": "vatc.verification.verify",
-}
-
-
-def __getattr__(name: str) -> Any:
-    if name not in _LAZY:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(import_module(_LAZY[name]), name)
+__getattr__ = lazy_names(
+    __name__,
+    {
+        "Budget": "vatc.verification.constants",
+        "VerificationResult": "vatc.verification.verify",
+        "default_rtol": "vatc.verification.verify",
+        "verify_scenario": "vatc.verification.verify",
+    },
+)
 
 
 __all__ = ["Budget", "VerificationResult", "default_rtol", "verify_scenario"]
