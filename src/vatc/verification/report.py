@@ -295,7 +295,53 @@ def _synthesis_section(result: VerificationResult, with_suggestion: bool) -> lis
                 "implementation; indicative)."
             )
         )
-    return out + cr.suggestion_lines(result)
+    return out + _deployable_lines(result) + cr.suggestion_lines(result)
+
+
+def _deployable_lines(result: VerificationResult) -> list[Block]:
+    """--suggest at the step: the smallest gains that also pass the sampled-data check, or
+    the constraints that clash, with numbers, and the longest step that has gains."""
+    dep = result.suggestion.deployable
+    if dep is None:
+        return []
+    h = _ms(dep.step)
+    if dep.note:
+        return [Paragraph(f"Gains for the controller sampled at h = {h}: UNDECIDED: {dep.note}.")]
+    out: list[Block] = []
+    g, lng = dep.gains, dep.longest
+    if g is not None:
+        kv_max, kp_max = dep.limits(g.kv)
+        out.append(
+            Paragraph(
+                f"Gains for the controller sampled at h = {h} (the FMU step): "
+                f"α = {_g(g.alpha, 4)}, kp = {_g(g.kp, 8)}, kv = {_g(g.kv, 8)}. "
+                "They satisfy (16)–(18), λ1 > 0, "
+                f"λ2 > 0 (kp > {_g(g.kp_infimum, 8)}, kv > {_g(g.kv_infimum, 8)} at this α) "
+                f"and the sampled-data check (kv < 2λm/h = {_g(kv_max, 6)}, kp < 2kv/h = "
+                f"{_g(kp_max, 6)}; stable for h < {_ms(g.max_step, down=True)}, ρ = "
+                f"{_g(dep.loop.spectral_radius if dep.loop else None, 6)} at {h}). Smallest: "
+                "the least kp + kv over α, stable up to h/0.9 where such gains exist "
+                "(docs/verification.md, Gain synthesis)."
+            )
+        )
+    else:
+        out.append(
+            Paragraph(
+                f"No gains of the family (kp, kv, α; Γ enters neither check) satisfy the "
+                f"conditions and the sampled-data check at h = {h}: "
+                + "; ".join(c.text() for c in dep.clashes)
+                + "."
+            )
+        )
+    if lng is not None:
+        out.append(
+            Paragraph(
+                f"Longest step at which some gains of the family pass: h_max = "
+                f"{_ms(lng.max_step, down=True)} (α = {_g(lng.alpha, 4)}, kp = {_g(lng.kp, 6)}, "
+                f"kv = {_g(lng.kv, 6)}: on both limits there; any step below it has gains)."
+            )
+        )
+    return out
 
 
 def _lyapunov_section(result: VerificationResult, with_suggestion: bool) -> list[Block]:

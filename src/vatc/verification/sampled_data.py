@@ -46,6 +46,14 @@ MODEL_NOTE = (
 )
 
 
+def jury_max_step(kp: float, kv: float, m_lo: float) -> float:
+    """The closed form of the stable steps: h < min(2m/kv, 2kv/kp), worst at the smallest
+    modal inertia m_lo (module docstring; kp, kv, m_lo > 0). Gain synthesis uses it as the
+    sampled-data constraints kv < 2m_lo/h and kp < 2kv/h; :func:`max_stable_step` finds the
+    same step numerically."""
+    return min(2.0 * m_lo / kv, 2.0 * kv / kp)
+
+
 def closed_loop_matrix(kp: float, kv: float, m: npt.ArrayLike, h: float) -> np.ndarray:
     """A(m, h) of x_{k+1} = A x_k, x = (e, ė), for each modal inertia in ``m``: (..., 2, 2)."""
     m = np.asarray(m, dtype=float)

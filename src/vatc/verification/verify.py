@@ -118,7 +118,11 @@ def verify_scenario(
     constants = found.constants
     timings["certification"] = time.perf_counter() - start
     conditions = check_conditions(scenario, constants)
-    suggestion = suggest(constants, scenario.alpha, scenario.kp, scenario.kv, scenario.gamma_bar)
+    # --suggest (suggest_h) also searches the gains that pass the sampled check at the step
+    step = scenario.step if suggest_h else None
+    suggestion = suggest(
+        constants, scenario.alpha, scenario.kp, scenario.kv, scenario.gamma_bar, step=step
+    )
     lam1, lam2 = conditions["lambda1"].lhs, conditions["lambda2"].lhs
     t0 = time.perf_counter()
     sampled = check_sampled_data(
