@@ -199,3 +199,36 @@ def test_cli_suggest_with_step():
 def test_cli_bad_step_is_exit_two():
     res = CliRunner().invoke(main, ["verify", "--suggest", "-q", "--step", "-1"])
     assert res.exit_code == 2
+
+
+# -- the shipped ur5-certified (cheap checks; the verify of the UR5 takes minutes) ----------
+
+UR5_LAMBDA_M = 0.0158243  # attained λm{M} of the UR5: the certified bound lies below it
+
+
+def test_ur5_certified_loads_with_ur5s_arm_and_a_step_that_divides_the_horizon():
+    sc, base = load_scenario("ur5-certified"), load_scenario("ur5")
+    assert sc.model == base.model and sc.trajectory == base.trajectory
+    assert (sc.q0, sc.theta_hat0, sc.gamma, sc.horizon) == (
+        base.q0,
+        base.theta_hat0,
+        base.gamma,
+        base.horizon,
+    )
+    assert (sc.kp, sc.kv, sc.alpha) != (base.kp, base.kv, base.alpha)
+    steps = sc.horizon / sc.step
+    assert abs(steps - round(steps)) < 1e-9 * steps
+    # the sampled-data check needs kv < 2λm/h: with the attained λm it holds with room
+    assert sc.kv * sc.step / (2 * UR5_LAMBDA_M) < 0.9
+    assert sc.kp < 2 * sc.kv / sc.step
+
+
+def test_ur5_certified_converges_in_cosim():
+    # 1 s of the 10 s run (40 000 steps of 25 µs): q̃ falls from 0.37 rad to about 0.01
+    res = CliRunner().invoke(main, ["cosim", "ur5-certified", "--horizon", "1", "--json", "-q"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    run = doc["runs"]["cosim"]
+    assert doc["steps"] == 40_000 and run["diverged_at"] is None
+    assert run["metrics"]["final_error"] < 0.05 * run["metrics"]["initial_error"]
+    assert run["max_speed"] < load_scenario("ur5-certified").gamma_bar

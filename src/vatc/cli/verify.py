@@ -78,7 +78,10 @@ def _budget(ctx: click.Context, param: click.Parameter, value: str | None) -> Bu
     "--suggest",
     is_flag=True,
     help="Also print the smallest kp, kv that satisfy the conditions at this α, the α that "
-    "satisfy them at this kp, kv, and whether the suggested gains survive sampling at the step.",
+    "satisfy them at this kp, kv, whether the suggested gains survive sampling at the step, "
+    "and the smallest gains (kp, kv, α) that also pass the sampled-data check at the step "
+    "(--step H or the scenario's), or the constraints that clash and the longest step "
+    "with gains.",
 )
 @click.option(
     "--samples",

@@ -158,7 +158,7 @@ def suggest(
 # --- gains for the sampled controller (module docstring, last paragraph) ---------------------
 
 ROOM = 0.9  # the suggestion is stable up to step/ROOM where such gains exist
-ALPHAS = np.geomspace(1e-4, 1e4, 1601)  # α searched (then refined about the best)
+ALPHAS = np.geomspace(1e-8, 1e4, 2401)  # α searched (then refined about the best)
 REFINE = 401
 
 
