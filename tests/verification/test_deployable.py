@@ -131,7 +131,7 @@ def test_conflict_names_lambda1_and_the_sampled_loop_with_numbers():
     assert every.low.value == pytest.approx(32.0, rel=1e-3)  # the infimum over α
     assert every.high.value == pytest.approx(31.0, rel=1e-12)
     text = every.text()
-    assert "λ1 > 0" in text and "needs kv > 32.0" in text
+    assert "λ1 > 0" in text and "needs kv > 32;" in text
     assert "the loop sampled at 1 ms needs kv < 31" in text
     # the longest step: where kv*(α)² = λm kp*(α), below 2λm/32 = 0.969 ms
     assert dep.longest is not None and dep.longest.max_step < 2 * 0.0155 / 32
@@ -232,3 +232,18 @@ def test_ur5_certified_converges_in_cosim():
     assert doc["steps"] == 40_000 and run["diverged_at"] is None
     assert run["metrics"]["final_error"] < 0.05 * run["metrics"]["initial_error"]
     assert run["max_speed"] < load_scenario("ur5-certified").gamma_bar
+
+
+def test_an_unbounded_constant_is_a_note_not_a_crash():
+    # a search stopped at its budget before any bound: λM = inf (seen on the UR5 under load)
+    import dataclasses
+
+    k = constants()
+    k = dataclasses.replace(k, lambda_M=dataclasses.replace(k.lambda_M, certified=math.inf))
+    dep = deployable(k, GAMMA_BAR, 1e-3, alpha=4.0)
+    note = dep.note or ""
+    assert dep.gains is None and k.lambda_M.symbol in note and "no finite" in note
+    from vatc.verification.synthesis import suggest
+
+    sg = suggest(k, 4.0, 100.0, 10.0, GAMMA_BAR, step=1e-3)
+    assert math.isinf(sg.kv) and sg.deployable is not None and sg.deployable.note

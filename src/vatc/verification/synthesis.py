@@ -72,7 +72,10 @@ class Suggestion:
 
 
 def round_up(x: float, digits: int = 4) -> float:
-    """The smallest number with ``digits`` significant digits strictly above x."""
+    """The smallest number with ``digits`` significant digits strictly above x (x itself
+    when it is not finite: a constant whose search gave no finite bound)."""
+    if not math.isfinite(x):
+        return x
     if x <= 0:
         return 0.0
     scale = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
@@ -384,6 +387,13 @@ def deployable(constants: Constants, gamma_bar: float, step: float, alpha: float
         out.note = (
             f"the certified lower bound of λm{{M}} is {number(lam_m, 6)}, not positive: the "
             "sampled-data check has no inertia to work with (a larger --budget)"
+        )
+        return out
+    unbounded = [c.symbol for c in constants.items() if not math.isfinite(c.upper)]
+    if unbounded:
+        out.note = (
+            f"{', '.join(unbounded)}: no finite certified bound (the search stopped at its "
+            "budget), so no gains can be shown to satisfy the conditions (a larger --budget)"
         )
         return out
     h_max, a_max, kp_max_inf, kv_max = _longest(constants, gamma_bar, lam_m)
