@@ -247,3 +247,15 @@ def test_an_unbounded_constant_is_a_note_not_a_crash():
 
     sg = suggest(k, 4.0, 100.0, 10.0, GAMMA_BAR, step=1e-3)
     assert math.isinf(sg.kv) and sg.deployable is not None and sg.deployable.note
+
+
+def test_a_family_without_any_certified_h_star_is_reported(paper_result):
+    # every gain set of the scan failed its premises (an unbounded λM): h* = 0, no division
+    import dataclasses
+
+    from vatc.verification import report as rep
+    from vatc.verification.sampled_certified import FamilyBest
+
+    result = dataclasses.replace(paper_result, family=FamilyBest(0.0, 1.0, 1.0, 1.0, 2448))
+    text = rep.to_text(result, with_suggestion=True)
+    assert "none of the 2448 gain sets tried has a certified h*" in text

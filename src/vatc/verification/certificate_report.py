@@ -138,6 +138,12 @@ def suggestion_lines(result: VerificationResult) -> list[Block]:
                 f"certified at h = 1 ms: kp = {_g(fam.kp, 6)}, kv = {_g(fam.kv, 6)}, "
                 f"α = {_g(fam.alpha)} have h* ≥ 1 ms."
             )
+        elif not fam.h_star > 0:  # no gain set had its premises (e.g. an unbounded λM)
+            text = (
+                f"Certified at h = 1 ms is not possible: none of the {fam.grid} gain sets "
+                "tried has a certified h* (their premises, λ1, λ2 > 0 and (16) with finite "
+                "certified constants, fail)."
+            )
         else:
             text = (
                 "Certified at h = 1 ms is not possible in this family: over "
