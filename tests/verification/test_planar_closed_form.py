@@ -200,3 +200,61 @@ def test_default_rtol_is_tight_where_the_closed_forms_apply():
     assert default_rtol(paper_arm()) == 1e-3
     assert default_rtol(_arm(4).description) == 1e-3
     assert default_rtol(_arm(4, "relative").description) == 1e-2
+
+
+def _random_structure(n: int, seed: int) -> pcf.PlanarStructure:
+    g = np.random.default_rng(seed).standard_normal((n, n))
+    h = g @ g.T + n * np.eye(n)
+    return pcf.PlanarStructure(h, np.zeros((n, n)), np.ones(n), np.zeros(n), 0.0)
+
+
+def _best_ascent(h: np.ndarray, starts: int, seed: int) -> float:
+    rng = np.random.default_rng(seed)
+    best = 0.0
+    for _ in range(starts):
+        z = pcf._polish_z(h, rng.standard_normal(h.shape[0]), sweeps=200)
+        best = max(best, float(np.linalg.norm((z[:, None] - z[None, :]) * h, 2)))
+    return best
+
+
+@pytest.mark.parametrize("n", [4, 7, 10])
+def test_alpha_m_frobenius_bound_is_tight_on_chains(n):
+    """λmax(L)^½ lies above 30 ascents of σmax([D_z, H]) and within 1e-5 of the best."""
+    rods = tuple(Link.uniform_rod(6.0 - 0.55 * k, 0.5 - 0.03 * k) for k in range(n))
+    model = ManipulatorModel(ArmDescription(links=rods, gravity=9.81, unknown=(f"m{n}",)))
+    s = pcf.planar_structure(model)
+    bound, _ = pcf.alpha_m_frobenius(s)
+    best = _best_ascent(s.h, 30, n)
+    assert best <= bound <= best * (1 + 1e-5)
+    c = pcf.alpha_m_bound(s, rtol=1e-3, budget=1000)
+    assert c.certified == bound and c.boxes == 0 and c.converged
+
+
+@pytest.mark.parametrize("n", [5, 6])
+def test_alpha_m_cone_search_where_the_frobenius_bound_is_loose(n):
+    """A random H (A not of rank two at the maximiser): the cone search runs and is tight."""
+    s = _random_structure(n, 3 + n)
+    bound, _ = pcf.alpha_m_frobenius(s)
+    best = _best_ascent(s.h, 40, n)
+    assert bound > best * (1 + 1e-3)  # the closed form alone is not enough here
+    c = pcf.alpha_m_bound(s, rtol=1e-3, budget=200_000)
+    assert c.boxes > 0 and c.converged
+    assert best <= c.certified <= best * (1 + 1e-3)
+
+
+def test_cone_search_bound_never_rises():
+    """The bound printed after each sweep of the cone search does not increase (it did:
+    a child's tangent plane can give a larger bound than its parent's)."""
+    from vatc.verification.branch_bound import search
+
+    s = _random_structure(6, 9)
+    caps = pcf.SphereCaps(s.h, pcf.helmert_basis(6))
+    bounds: list[float] = []
+
+    def progress(line: str) -> None:
+        bounds.append(float(line.split("bound ")[1].split(",")[0]))
+
+    res = search(caps, caps, rtol=1e-4, budget=20_000, batch=64, progress=progress)
+    assert len(bounds) > 10
+    assert all(b <= a for a, b in zip(bounds, bounds[1:], strict=False))
+    assert res.upper <= bounds[0]

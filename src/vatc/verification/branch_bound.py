@@ -9,7 +9,9 @@ box is bounded by the better of two enclosures, both from :class:`IntervalFuncti
   with the square of the box width, so boxes near a smooth maximum need not become tiny.
 
 Boxes whose upper bound falls below the best attained value are dropped; the others are
-bisected along the coordinate with the largest term of the centred form. The loop stops when
+bisected along the coordinate with the largest term of the centred form (a child keeps its
+parent's bound where its own is larger, so the bound over the boxes alive never rises).
+The loop stops when
 (upper − attained) ≤ rtol·|attained| + atol, or when the evaluation budget is spent (the
 upper bound then still holds, only the gap is wider: it is reported, never hidden).
 
@@ -256,6 +258,9 @@ def _loop(
         nlo = np.concatenate([clo, right_lo], axis=1)
         nhi = np.concatenate([left_hi, chi], axis=1)
         nub, nproven, ntarget, nsplit = enclose(nlo, nhi)
+        # a child lies in its parent: the parent's bound holds for it too (enclosures such
+        # as the cone bound's tangent plane are not monotone, and the bound must not rise)
+        nub = np.minimum(nub, np.concatenate([ub[chosen], ub[chosen]]))
         evaluated += nlo.shape[1]
         k = int(np.argmax(ntarget))
         if ntarget[k] > best:

@@ -47,7 +47,7 @@ import numpy as np
 
 from vatc.model import ArmDescription, ManipulatorModel
 from vatc.verification import intervals as iv
-from vatc.verification.branch_bound import search
+from vatc.verification.branch_bound import ATOL, search
 from vatc.verification.matrix_bounds import (
     functional_upper,
     lower_value,
@@ -199,32 +199,70 @@ def alpha_m_bound(
     deadline: float | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> ClosedForm:
-    """αM = sup over unit z of σmax([D_z, H]), by branch and bound over cones of z.
+    """αM = sup over unit z of σmax([D_z, H]) (4): a closed-form bound, then cones of z.
 
-    A depends on the differences of z only, so z = B w with B the Helmert basis of 1⊥
-    (orthonormal columns, ⊥ (1, …, 1)) and w on the unit sphere of R^(n−1). B is rounded:
-    every unit z is B̃w + c·1 with |w| ≤ 1/(1 − ‖B̃ − B‖₂) and ‖B̃ − B‖₂ ≤ 2ε√(n − 1), so
-    the search's bound is multiplied by 1 + 4nε. The search: :class:`SphereCaps`. The
-    witness: the eigenvector A v = iσ v of A = [D_z, H] at the best z (after
-    :func:`_polish_z`), x = |v| and q = arg v (module docstring).
+    A = [D_z, H] is antisymmetric, so its singular values come in pairs and
+    2σmax(A)² ≤ ‖A‖_F² = 2 zᵀL z, with L the Laplacian of the weights H_ij² (i ≠ j):
+    αM ≤ λmax(L)^½ (:func:`alpha_m_frobenius`). That is exact when A is of rank two at
+    the maximiser, nearly so for the arms measured (within 4e-6 relative from 3 to 10
+    links). The witness z is :func:`_polish_z` from L's top eigenvector. Where the bound is
+    not within rtol of the witness's value, the branch and bound over cones of z
+    (:class:`SphereCaps`) takes over and the least of the two is certified.
+
+    The cones: A depends on the differences of z only, so z = B w with B the Helmert basis
+    of 1⊥ (orthonormal columns, ⊥ (1, …, 1)) and w on the unit sphere of R^(n−1). B is
+    rounded: every unit z is B̃w + c·1 with |w| ≤ 1/(1 − ‖B̃ − B‖₂) and ‖B̃ − B‖₂ ≤ 2ε√(n − 1),
+    so the search's bound is multiplied by 1 + 4nε. The witness: the eigenvector
+    A v = iσ v of A at the best z, x = |v| and q = arg v (module docstring).
     """
     n = s.n
-    caps = SphereCaps(s.h, helmert_basis(n))
-    res = search(caps, caps, rtol=rtol, budget=budget, deadline=deadline, progress=progress)
-    z_best = _polish_z(s.h, caps.direction(res.argmax))
+    frobenius, z0 = alpha_m_frobenius(s)
+    z_best = _polish_z(s.h, z0)
+    reached = _sigma_lower(s.h, z_best)
+    certified, boxes, converged = frobenius, 0, True
+    if frobenius - reached > rtol * abs(reached) + ATOL:
+        caps = SphereCaps(s.h, helmert_basis(n))
+        res = search(caps, caps, rtol=rtol, budget=budget, deadline=deadline, progress=progress)
+        slack = 2 * norm_bound(s.h_radius[None])[0]
+        certified = min(frobenius, _up(res.upper * (1 + 4 * n * _EPS) + slack))
+        boxes, converged = res.boxes, res.converged
+        z_cone = _polish_z(s.h, caps.direction(res.argmax))
+        if _sigma_lower(s.h, z_cone) > reached:
+            z_best, reached = z_cone, _sigma_lower(s.h, z_cone)
+        converged = converged or certified - reached <= rtol * abs(reached) + ATOL
     a_best = (z_best[:, None] - z_best[None, :]) * s.h
     _, vecs = np.linalg.eigh(-1j * a_best)
     v = vecs[:, -1]
     x = np.abs(v) / np.linalg.norm(np.abs(v))
-    slack = 2 * norm_bound(s.h_radius[None])[0]
     return ClosedForm(
-        _up(res.upper * (1 + 4 * n * _EPS) + slack),
+        certified,
         np.angle(v),
         (x,),
-        boxes=res.boxes,
-        converged=res.converged,
+        boxes=boxes,
+        converged=converged,
         method="closed form, z-search",
     )
+
+
+def alpha_m_frobenius(s: PlanarStructure) -> tuple[float, np.ndarray]:
+    """λmax(L)^½ ≥ αM (:func:`alpha_m_bound`) and L's top eigenvector.
+
+    L = Σ_{i<j} W_ij (e_i − e_j)(e_i − e_j)ᵀ grows with each weight, so W = (|H| + ΔH)²
+    (rounded up) covers H's enclosure; LAPACK's eigenvalue gets the margin of
+    :func:`.matrix_bounds.rounding_margin`.
+    """
+    off = _off_diagonal_upper(s)
+    weights = off * off * (1 + 2 * _EPS)
+    lap = np.diag(np.sum(weights, axis=1) * (1 + s.n * _EPS)) - weights
+    w, v = np.linalg.eigh(lap)
+    top = float(w[-1] + rounding_margin(lap[None])[0])
+    return _up(math.sqrt(max(top, 0.0))), v[:, -1]
+
+
+def _sigma_lower(h: np.ndarray, z: np.ndarray) -> float:
+    """σmax([D_z, H]) in floats: the witness's value (the caller's attained value is the
+    model's own expression in interval arithmetic; this one only steers)."""
+    return float(np.linalg.norm((z[:, None] - z[None, :]) * h, 2))
 
 
 class SphereCaps:
@@ -240,6 +278,9 @@ class SphereCaps:
     ∇φ ∥ c, and the vertices move orthogonally to c). Rounding: A's entries (z from v'
     in floats) and the projected vertices' positions, by the Lipschitz constant
     2‖|H|‖₂ of z ↦ A(z); LAPACK by the margin of :func:`.matrix_bounds.functional_upper`.
+    The box's bound is also the largest ‖A‖_F/√2 at the projected vertices (convex, ≥ φ:
+    see :func:`alpha_m_bound`; its rounding by the Frobenius norm of the entries' and the
+    Lipschitz constant 2‖|H|‖₂/√2 ≥ λmax(L)^½), the least of the two taken.
     Coordinate 0 of a box is its face (never split); the search
     (:func:`.branch_bound.search`) starts from the m faces.
     """
@@ -267,14 +308,15 @@ class SphereCaps:
         w[np.arange(b)[:, None], np.arange(k)[None, :], face[:, None]] = 1.0
         return w
 
-    def _matrices(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """A(B w) of points w (K, m) in floats, and a bound of the norm of their rounding."""
+    def _matrices(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A(B w) of points w (K, m) in floats, and bounds of the spectral and the Frobenius
+        norm of their rounding."""
         z = w @ self.basis.T
         a = (z[:, :, None] - z[:, None, :]) * self.h
         # |fl(z) − z| ≤ 2mε|w||B| per entry, then the difference and the product: ≤ 8mε
         e = 8 * self.m * _EPS * (np.abs(z)[:, :, None] + np.abs(z)[:, None, :]) * np.abs(self.h)
         e = e + 8 * self.m * _EPS * np.linalg.norm(w, axis=1)[:, None, None] * np.abs(self.h)
-        return a, norm_bound(e)
+        return a, norm_bound(e), np.sqrt(np.sum(e * e, axis=(1, 2))) * (1 + 1e-12)
 
     def direction(self, x: np.ndarray) -> np.ndarray:
         """The unit z of the centre x (face, other coordinates) of a box."""
@@ -295,12 +337,16 @@ class SphereCaps:
         dots = np.einsum("bvm,bm->bv", wv, c)
         proj = wv / np.where(dots > 0, dots, np.nan)[:, :, None]
         flat = np.nan_to_num(proj.reshape(b * nv, self.m))
-        at_v, entry_err = self._matrices(flat)
+        at_v, entry_err, entry_fro = self._matrices(flat)
         moved = self.lipschitz * 4 * self.m * _EPS * np.linalg.norm(flat, axis=1)
         values = functional_upper("norm", at_v) + entry_err + moved
-        upper = values.reshape(b, nv).max(axis=1) * (1 + 2 * _EPS)
+        # ‖A‖_F/√2 ≥ σmax(A) (antisymmetric: paired singular values) is convex too
+        fro = np.sqrt(0.5 * np.sum(at_v * at_v, axis=(1, 2)) * (1 + 2 * self.n**2 * _EPS))
+        fro = fro + (entry_fro + moved) / math.sqrt(2.0) * (1 + 2 * _EPS)
+        upper = np.minimum(values.reshape(b, nv).max(axis=1), fro.reshape(b, nv).max(axis=1))
+        upper = upper * (1 + 2 * _EPS)
         upper = np.where(np.all(dots > 0, axis=1), upper, np.inf)
-        at_c, err_c = self._matrices(c)
+        at_c, err_c, _ = self._matrices(c)
         target = lower_value(at_c, "norm")
         # c is unit only to rounding (φ is 1-homogeneous): a relative 4mε more off
         proven = target * (1 - 4 * self.m * _EPS) - 2 * rounding_margin(at_c) - err_c
