@@ -59,6 +59,18 @@ import numpy as np
 
 from vatc.verification import intervals as iv
 from vatc.verification.branch_bound import search
+from vatc.verification.tensor_norm import (
+    all_flattenings as all_flattenings,  # constants.py takes it from here
+)
+from vatc.verification.tensor_norm import (
+    cone_bound,
+    flatten,
+    flattening_bound,
+    functional_upper,
+    norm_bound,
+    remainder_norm,
+    rounding_margin,
+)
 
 VERTEX_DIMS = 6  # up to 2^6 vertices per box
 EDGE = 1e-9  # boxes reach a little past ±π so rounding of π cannot leave a gap
@@ -99,45 +111,6 @@ class MatrixObjective:
         self._tj = iv.IntervalFunction(ca.Function(f"{self.name}_TJ", [self.x, self.p], outputs))
 
 
-def flatten(t: np.ndarray, rows: tuple[int, ...]) -> np.ndarray:
-    """The flattening of a batch of tensors ``t`` (B, *shape): axes ``rows`` make the rows."""
-    order = len(t.shape) - 1
-    cols = tuple(a for a in range(order) if a not in rows)
-    perm = (0, *(1 + a for a in rows), *(1 + a for a in cols))
-    nr = int(np.prod([t.shape[1 + a] for a in rows]))
-    return np.transpose(t, perm).reshape(t.shape[0], nr, -1)
-
-
-def all_flattenings(order: int) -> tuple[tuple[int, ...], ...]:
-    """Every grouping of ``order`` axes into rows and columns, up to transposition."""
-    out = []
-    for r in range(1, order // 2 + 1):
-        for g in itertools.combinations(range(order), r):
-            if r * 2 == order and 0 not in g:
-                continue  # the transpose of one already listed
-            out.append(g)
-    return tuple(out)
-
-
-def functional_upper(functional: str, a: np.ndarray) -> np.ndarray:
-    """φ of each matrix of the batch a (B, r, c), rounded up by the margin of the docstring.
-
-    The spectral norm comes from the Gram matrix of the shorter side: σ² = λmax(A Aᵀ), whose
-    rounding (≤ c·ε·‖A‖_F² for the product, 64·r·ε·‖G‖_F for the eigenvalues) is added before
-    the root.
-    """
-    if functional == "lmax":
-        values = np.linalg.eigvalsh(0.5 * (a + np.swapaxes(a, 1, 2)))[:, -1]
-        return values + rounding_margin(a)
-    if a.shape[1] > a.shape[2]:
-        a = np.swapaxes(a, 1, 2)
-    gram = a @ np.swapaxes(a, 1, 2)
-    fro2 = np.sum(a * a, axis=(1, 2))
-    top = np.linalg.eigvalsh(gram)[:, -1]
-    err = (a.shape[2] + 2) * _EPS * fro2 + rounding_margin(gram)
-    return np.sqrt(np.maximum(top + err, 0.0)) * (1 + 2 * _EPS)
-
-
 def _top_vectors(functional: str, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit u, v with uᵀ A v = φ(A) for each matrix of the batch (top eigen/singular pair)."""
     if functional == "lmax":
@@ -146,18 +119,6 @@ def _top_vectors(functional: str, a: np.ndarray) -> tuple[np.ndarray, np.ndarray
     u = np.linalg.eigh(a @ np.swapaxes(a, 1, 2))[1][:, :, -1]
     v = (np.swapaxes(a, 1, 2) @ u[:, :, None])[:, :, 0]
     return u, v / np.maximum(np.linalg.norm(v, axis=1), 1e-300)[:, None]
-
-
-def rounding_margin(a: np.ndarray) -> np.ndarray:
-    """The rounding margin of one LAPACK eigenvalue evaluation (module docstring)."""
-    return 64.0 * max(a.shape[1:]) * _EPS * np.sqrt(np.sum(a * a, axis=(1, 2))) + 1e-300
-
-
-def norm_bound(e: np.ndarray) -> np.ndarray:
-    """An upper bound of ‖E‖₂ for entrywise non-negative E (B, r, c), rounded up."""
-    fro = np.sqrt(np.sum(e * e, axis=(1, 2)))
-    mixed = np.sqrt(np.max(np.sum(e, axis=2), axis=1) * np.max(np.sum(e, axis=1), axis=1))
-    return np.minimum(fro, mixed) * (1 + 1e-12)
 
 
 def lower_value(t: np.ndarray, functional: str, sweeps: int = 6) -> np.ndarray:
@@ -221,6 +182,22 @@ class MatrixBoundResult:
     converged: bool
 
 
+@dataclass
+class _Expansion:
+    """T on a batch of B boxes: the affine part's vertex arrays (B, V, *shape), the centre
+    array (B, *shape), the entrywise remainder (B, *shape), the centre's enclosure radius
+    (B, *shape); for the split: ∂T at the centre and its deviation over the box (d, m, B),
+    the box radii (d, B)."""
+
+    vertices: np.ndarray
+    centre: np.ndarray
+    remainder: np.ndarray
+    centre_radius: np.ndarray
+    j_mid: np.ndarray
+    dev: np.ndarray
+    r: np.ndarray
+
+
 class _Enclosure:
     """The bound on a batch of boxes (module docstring)."""
 
@@ -237,7 +214,53 @@ class _Enclosure:
     def __call__(
         self, lo: np.ndarray, hi: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        obj, d, shape = self.obj, self.d, self.obj.shape
+        obj, shape = self.obj, self.obj.shape
+        b = lo.shape[1]
+        ex = self.expand(lo, hi)
+        vertices, centre, e_t, t_rad = ex.vertices, ex.centre, ex.remainder, ex.centre_radius
+        nv = vertices.shape[1]
+        # the closed form at the centre for every flattening; the vertex bound for the
+        # flattening that is least there (any flattening gives a valid bound)
+        pointwise = np.full(b, np.inf)
+        choice = np.zeros(b, dtype=int)
+        for f, rows in enumerate(obj.flattenings):
+            value = functional_upper(obj.functional, flatten(centre, rows))
+            choice = np.where(value < pointwise, f, choice)
+            pointwise = np.minimum(pointwise, value)
+        upper = np.full(b, np.inf)
+        for f, rows in enumerate(obj.flattenings):
+            sel = np.nonzero(choice == f)[0]
+            if not sel.size:
+                continue
+            fv = flatten(vertices[sel].reshape(sel.size * nv, *shape), rows)
+            fe = flatten(e_t[sel], rows)
+            if len(shape) == 2:  # a matrix: the eigenbasis bound at each vertex (convex in δ)
+                ev = np.repeat(fe, nv, axis=0)
+                if obj.functional == "norm":
+                    fv, ev = _dilate(fv), _dilate(ev)
+                else:
+                    fv = 0.5 * (fv + np.swapaxes(fv, 1, 2))
+                ub = eigenbasis_bound(fv, ev, weyl=obj.functional == "lmax")
+                ub = ub.reshape(sel.size, nv).max(axis=1)
+                if obj.functional == "norm":  # Weyl (for λmax: inside eigenbasis_bound)
+                    weyl = functional_upper(obj.functional, fv[:, : shape[0], shape[0] :])
+                    weyl = weyl.reshape(sel.size, nv).max(axis=1)
+                    ub = np.minimum(ub, weyl + norm_bound(fe))
+            else:
+                vals = functional_upper(obj.functional, fv).reshape(sel.size, nv).max(axis=1)
+                ub = vals + norm_bound(fe)
+            upper[sel] = np.where(np.isnan(ub), np.inf, ub)
+        # a value φ takes at the centre, rounded down: LAPACK / power-iteration rounding
+        # (twice the margin) and the centre's own enclosure radius (Weyl)
+        as_matrix = centre.reshape(b, shape[0], -1)
+        reached = lower_value(centre, obj.functional) - 2 * rounding_margin(as_matrix)
+        reached = reached - norm_bound(t_rad.reshape(b, shape[0], -1))
+        split = self._split(centre, ex.j_mid, ex.dev, ex.r, b)
+        return upper, pointwise, reached, split
+
+    def expand(self, lo: np.ndarray, hi: np.ndarray) -> _Expansion:
+        """The first-order expansion of T on each box (module docstring)."""
+        d, shape = self.d, self.obj.shape
         b = lo.shape[1]
         c = 0.5 * (lo + hi)
         r = np.maximum(hi - c, c - lo)[self.act]  # (d, B), rounded: c is not exactly central
@@ -278,47 +301,15 @@ class _Enclosure:
         else:
             steps = self.signs[None, :, :] @ (r.T[:, :, None] * np.moveaxis(j_mid, 2, 0))
             vertices = t_mid.T[:, None, :] + steps  # (B, V, m)
-        nv = vertices.shape[1]
-        centre = t_mid.T.reshape(b, *shape)
-        e_t = e.T.reshape(b, *shape)
-        # the closed form at the centre for every flattening; the vertex bound for the
-        # flattening that is least there (any flattening gives a valid bound)
-        pointwise = np.full(b, np.inf)
-        choice = np.zeros(b, dtype=int)
-        for f, rows in enumerate(obj.flattenings):
-            value = functional_upper(obj.functional, flatten(centre, rows))
-            choice = np.where(value < pointwise, f, choice)
-            pointwise = np.minimum(pointwise, value)
-        upper = np.full(b, np.inf)
-        for f, rows in enumerate(obj.flattenings):
-            sel = np.nonzero(choice == f)[0]
-            if not sel.size:
-                continue
-            fv = flatten(vertices[sel].reshape(sel.size * nv, *shape), rows)
-            fe = flatten(e_t[sel], rows)
-            if len(shape) == 2:  # a matrix: the eigenbasis bound at each vertex (convex in δ)
-                ev = np.repeat(fe, nv, axis=0)
-                if obj.functional == "norm":
-                    fv, ev = _dilate(fv), _dilate(ev)
-                else:
-                    fv = 0.5 * (fv + np.swapaxes(fv, 1, 2))
-                ub = eigenbasis_bound(fv, ev, weyl=obj.functional == "lmax")
-                ub = ub.reshape(sel.size, nv).max(axis=1)
-                if obj.functional == "norm":  # Weyl (for λmax: inside eigenbasis_bound)
-                    weyl = functional_upper(obj.functional, fv[:, : shape[0], shape[0] :])
-                    weyl = weyl.reshape(sel.size, nv).max(axis=1)
-                    ub = np.minimum(ub, weyl + norm_bound(fe))
-            else:
-                vals = functional_upper(obj.functional, fv).reshape(sel.size, nv).max(axis=1)
-                ub = vals + norm_bound(fe)
-            upper[sel] = np.where(np.isnan(ub), np.inf, ub)
-        # a value φ takes at the centre, rounded down: LAPACK / power-iteration rounding
-        # (twice the margin) and the centre's own enclosure radius (Weyl)
-        as_matrix = centre.reshape(b, shape[0], -1)
-        reached = lower_value(centre, obj.functional) - 2 * rounding_margin(as_matrix)
-        reached = reached - norm_bound(t_rad.T.reshape(b, shape[0], -1))
-        split = self._split(centre, j_mid, dev, r, b)
-        return upper, pointwise, reached, split
+        return _Expansion(
+            vertices.reshape(b, vertices.shape[1], *shape),
+            t_mid.T.reshape(b, *shape),
+            e.T.reshape(b, *shape),
+            t_rad.T.reshape(b, *shape),
+            j_mid,
+            dev,
+            r,
+        )
 
     def _split(
         self, centre: np.ndarray, j_mid: np.ndarray, dev: np.ndarray, r: np.ndarray, b: int
@@ -354,6 +345,69 @@ class _Enclosure:
         """Jacobian (m·d column-major rows, B) as (d, m, B): midpoint or radius."""
         x = 0.5 * (lo + hi) if mid else 0.5 * (hi - lo)
         return x.reshape(self.d, m, b) if self.d else np.zeros((0, m, b))
+
+
+class _ConeEnclosure:
+    """A tensor's norm on boxes of (q, cones of the unit vectors of its first K = order − 2
+    axes): :func:`.tensor_norm.cone_bound` on the expansion of :class:`_Enclosure`.
+
+    A box's coordinates: q's, then per coned axis its cube face (fixed) and the n − 1 others
+    of the face; the search starts from every combination of faces. With the K vectors in
+    cones what is left is a matrix, whose σmax is exact, so the bound converges to the
+    tensor norm itself, not to a flattening's.
+    """
+
+    def __init__(self, obj: MatrixObjective, q: _Enclosure) -> None:
+        self.obj, self.q, self.name = obj, q, obj.name
+        n, k, nq = obj.shape[0], len(obj.shape) - 2, len(obj.lower)
+        self.n, self.k, self.nq = n, k, nq
+        faces = np.array(list(itertools.product(range(n), repeat=k)), dtype=float).T
+        nf = faces.shape[1]
+        q_lo = np.repeat(np.asarray(obj.lower, dtype=float)[:, None], nf, axis=1)
+        q_hi = np.repeat(np.asarray(obj.upper, dtype=float)[:, None], nf, axis=1)
+        ones = np.ones((n - 1, nf))
+        self.lower = np.vstack([q_lo, *[np.vstack([faces[a : a + 1], -ones]) for a in range(k)]])
+        self.upper = np.vstack([q_hi, *[np.vstack([faces[a : a + 1], ones]) for a in range(k)]])
+        axis_active = [False] + [True] * (n - 1)
+        self.active = np.concatenate([obj.active, np.array(axis_active * k, dtype=bool)])
+
+    def __call__(
+        self, lo: np.ndarray, hi: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        n, k, nq, shape = self.n, self.k, self.nq, self.obj.shape
+        b = lo.shape[1]
+        ex = self.q.expand(lo[:nq], hi[:nq])
+        c_lo, c_hi = lo[nq:].reshape(k, n, b), hi[nq:].reshape(k, n, b)
+        face = np.rint(c_lo[:, 0, :]).astype(int).T
+        err = norm_bound(ex.centre_radius.reshape(b, shape[0], -1))
+        ub, found = cone_bound(
+            ex.vertices,
+            remainder_norm(ex.remainder),
+            face,
+            np.transpose(c_lo[:, 1:, :], (2, 0, 1)),
+            np.transpose(c_hi[:, 1:, :], (2, 0, 1)),
+            centre=ex.centre,
+            centre_error=err,
+        )
+        ub = np.where(np.isnan(ub), np.inf, ub)
+        # the q-box's own flattening bound holds for every cone of it (and prunes big boxes)
+        flat = flattening_bound(ex.vertices, ex.remainder)
+        flat_centre = flattening_bound(ex.centre[:, None], np.zeros_like(ex.remainder))
+        as_matrix = ex.centre.reshape(b, shape[0], -1)
+        hopm = lower_value(ex.centre, self.obj.functional)
+        reached = np.maximum(hopm - 2 * rounding_margin(as_matrix) - err, found)
+        target = np.maximum(hopm, found)
+        # split a cone where the cones bind (the widest of theirs and q's, both angle-like)
+        # or where the flattening's excess at the centre outweighs the q-box's spread
+        cone_w = (c_hi[:, 1:, :] - c_lo[:, 1:, :]).reshape(k * (n - 1), b)
+        q_split = self.q._split(ex.centre, ex.j_mid, ex.dev, ex.r, b)
+        q_w = (hi[:nq] - lo[:nq])[q_split, np.arange(b)]
+        widest = np.argmax(cone_w, axis=0)
+        cone_dim = nq + n * (widest // (n - 1)) + 1 + widest % (n - 1)
+        spread_small = flat - flat_centre < flat_centre - target
+        use_cone = np.where(ub < flat, cone_w[widest, np.arange(b)] >= q_w, spread_small)
+        split = np.where(use_cone, cone_dim, q_split)
+        return np.minimum(ub, flat), reached, target, split
 
 
 def eigenbasis_bound(a: np.ndarray, e: np.ndarray, *, weyl: bool = False) -> np.ndarray:
@@ -405,7 +459,7 @@ def _dilate(a: np.ndarray) -> np.ndarray:
 
 
 def maximize_matrix(
-    obj: MatrixObjective, *, rtol: float, batch: int = 512, **options: Any
+    obj: MatrixObjective, *, rtol: float, batch: int = 512, cones: bool = False, **options: Any
 ) -> MatrixBoundResult:
     """Branch and bound on boxes of x with the bound of the module docstring.
 
@@ -413,15 +467,24 @@ def maximize_matrix(
     pointwise bound at a box centre (the method cannot do better than its pointwise value);
     boxes whose bound is below a value reached are dropped. ``options``: those of
     :func:`.branch_bound.search` (budget, deadline, progress); at the budget the bound
-    still holds: it is returned, not converged.
+    still holds: it is returned, not converged. ``cones`` (tensors): search q and cones of
+    the unit vectors together (:class:`_ConeEnclosure`), converging to the tensor norm
+    instead of the least flattening (tighter, many more boxes: docs/verification.md).
     """
     enclose = _Enclosure(obj)
+    box: MatrixObjective | _ConeEnclosure = obj
+    if len(obj.shape) > 2 and cones:
+        box = _ConeEnclosure(obj, enclose)
 
     def boxes(lo: np.ndarray, hi: np.ndarray) -> tuple:
         upper, pointwise, reached, split = enclose(lo, hi)
         return upper, reached, pointwise, split
 
-    res = search(boxes, obj, rtol=rtol, batch=batch, **options)
+    if isinstance(box, _ConeEnclosure):
+        res = search(box, box, rtol=rtol, batch=batch, **options)
+        res.argmax = res.argmax[: len(obj.lower)]
+    else:
+        res = search(boxes, obj, rtol=rtol, batch=batch, **options)
     return MatrixBoundResult(
         upper=res.upper,
         pointwise=res.target,
