@@ -38,7 +38,9 @@ flattenings (a grouping of the indices into rows and columns: ‖T(u, v, …)‖
 because u ⊗ v ⊗ … is a unit vector); the bound is the least over the flattenings. It is
 exact for matrices, and for the tensors of planar arms with absolute angles most of the time
 (c1 and c2 exactly; αM within a few per cent, docs/verification.md); the report prints the
-pointwise looseness as the method gap.
+pointwise looseness as the method gap. ``maximize_matrix(..., cones=True)`` closes it: q and
+cones of the unit vectors are searched together (:class:`_ConeEnclosure`,
+:mod:`.tensor_norm`), at many more boxes.
 
 Rounding: entries and derivatives at the centre are interval enclosures (their radius joins
 E); forming the vertex matrices adds at most (d + 2) ulp per entry (added to E); the
