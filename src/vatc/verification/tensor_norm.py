@@ -17,19 +17,19 @@ use that ‖·‖_σ is a norm, hence convex: the affine part's norm is largest 
 1. Flattenings: ‖T‖_σ ≤ ‖T_(rows; cols)‖₂ (u ⊗ v ⊗ … is a unit vector), so
    U ≤ min over the flattenings of max_v ‖flat T_v‖₂ + ‖flat E‖₂. Exact only where the
    flattened maximiser is of rank one: c1, c2 of relative-angle arms stay 5–7 % above.
-2. Cones, where step 1 is above ``level``·(1 + ``rtol``) and the flattening's excess at
-   the centre array outweighs the box's spread (the caller shrinks that by splitting): with the first K = r − 2 axes'
-   unit vectors y_1 … y_K fixed, what is left is a matrix and its norm σmax is exact; the
-   function (y_1, …, y_K) ↦ max_v σmax(T_v(y_1, …, y_K, ·, ·)) is convex in each y_k
-   separately and 1-homogeneous, and even in each (y_k → −y_k). Each unit sphere is the
-   radial image of the cube faces y_f = +1 (the even symmetry drops the −1 faces); a box
-   of a face spans a cone, which meets the plane tangent to the sphere at the box centre's
-   direction c in the hull of the box corners projected there, p = v / (c·v). A unit y of
-   the cone is p/|p| with |p| ≥ 1, so by homogeneity and convexity in each y_k the cone's
-   bound is the largest σmax(T_v(p_1, …, p_K)) over corners v and projected corners p_k,
-   plus ‖R‖_σ. No remainder in y: the overestimate is second order at the maximiser (the
-   SphereCaps bound of :mod:`.planar_closed_form`, here with the q-box corners inside the
-   max). A branch and bound over these cones per box runs until its bound is within
+2. Cones, where step 1 is above ``level``·(1 + ``rtol``) and the flattening's excess at the
+   centre array outweighs the box's spread (the caller shrinks that by splitting): with the
+   first K = r − 2 axes' unit vectors y_1 … y_K fixed, what is left is a matrix and its norm
+   σmax is exact; the function (y_1, …, y_K) ↦ max_v σmax(T_v(y_1, …, y_K, ·, ·)) is convex
+   in each y_k separately and 1-homogeneous, and even in each (y_k → −y_k). Each unit sphere
+   is the radial image of the cube faces y_f = +1 (the even symmetry drops the −1 faces); a
+   box of a face spans a cone, which meets the plane tangent to the sphere at the box
+   centre's direction c in the hull of the box corners projected there, p = v / (c·v). A
+   unit y of the cone is p/|p| with |p| ≥ 1, so by homogeneity and convexity in each y_k the
+   cone's bound is the largest σmax(T_v(p_1, …, p_K)) over corners v and projected corners
+   p_k, plus ‖R‖_σ. No remainder in y: the overestimate is second order at the maximiser
+   (the SphereCaps bound of :mod:`.planar_closed_form`, here with the q-box corners inside
+   the max). A branch and bound over these cones per box runs until its bound is within
    ``rtol`` of the larger of ``level`` and the best value found at the box's centre array,
    or of what the corners reach at the cones' centre directions (plus ‖R‖_σ) if that is
    less, or until ``cone_budget`` cones; its bound holds either way, and the box's bound is
