@@ -16,7 +16,7 @@ use that ‖·‖_σ is a norm, hence convex: the affine part's norm is largest 
 
 1. Flattenings: ‖T‖_σ ≤ ‖T_(rows; cols)‖₂ (u ⊗ v ⊗ … is a unit vector), so
    U ≤ min over the flattenings of max_v ‖flat T_v‖₂ + ‖flat E‖₂. Exact only where the
-   flattened maximiser is of rank one: c1, c2 of relative-angle arms stay 5–7 % above.
+   flattened maximiser is of rank one: c1, c2 of relative-angle arms stay 6–8 % above.
 2. Cones, where step 1 is above ``level``·(1 + ``rtol``) and the flattening's excess at the
    centre array outweighs the box's spread (the caller shrinks that by splitting): with the
    first K = r − 2 axes' unit vectors y_1 … y_K fixed, what is left is a matrix and its norm
