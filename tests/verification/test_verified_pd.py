@@ -161,3 +161,53 @@ def test_corners_bound_lambda_min_on_the_box(tmp_path, n, seed):
             lam = np.array([np.linalg.eigvalsh(model.M(x))[[0, -1]] for x in q])
             assert lam[:, 0].min() >= floor[b] - 1e-12
             assert lam[:, 1].max() <= top[b] + 1e-12
+
+
+@pytest.mark.parametrize("n, seed, side", [(3, 51, "lower"), (4, 52, "lower"), (4, 53, "upper")])
+def test_box_test_never_passes_a_box_that_reaches_below_the_target(tmp_path, n, seed, side):
+    """Every stage (whole box, corners by Gershgorin, Rump) against dense Pinocchio sampling.
+
+    At λ just past the box's sampled extreme eigenvalue no box may pass; at λ with a margin
+    of 30 % of the centre's gap most pass, and the two cheap stages pass some of them (the
+    test would be vacuous otherwise).
+    """
+    d, pm = random_chain(tmp_path, n, seed)
+    trig = mass_polynomial(model_of(d))
+    assert trig is not None
+    sign = 1.0 if side == "lower" else -1.0
+    rng = np.random.default_rng(seed)
+    passed = np.zeros(4, dtype=np.int64)
+    for r in (0.02, 0.1, 0.3, 0.6):
+        c = rng.uniform(-np.pi, np.pi, (trig.d, 12))
+        terms, e, arcs = trig.expand(c - r, c + r)
+        for b in range(c.shape[1]):
+            q = np.zeros((400, n))
+            q[:, trig.active] = c[:, b] + rng.uniform(-r, r, (400, trig.d))
+            q[:2, trig.active] = c[:, b] - r, c[:, b] + r  # two corners of the q-box
+            lam = np.array([np.linalg.eigvalsh(_pin_m(pm, x))[[0, -1]] for x in q])
+            extreme = sign * (lam[:, 0].min() if side == "lower" else lam[:, 1].max())
+            one = (terms[b : b + 1], e[b : b + 1], arcs[b : b + 1])
+            above = extreme + 1e-9 * abs(extreme)  # σλ past the sampled extreme: must fail
+            good, verts, err, dims = vp.box_test(*one, sign, above)
+            assert not good[0] and verts.shape[0] == 1 and dims.shape == (1,)
+            centre = sign * np.linalg.eigvalsh(sign * terms[b, 0])[0]
+            below = extreme - 0.3 * abs(centre - extreme) - 1e-3 * abs(extreme)
+            vp.box_test(*one, sign, below, count=passed)
+    assert passed[0] > 0 and passed[1] > 0  # the whole-box and Gershgorin stages do work
+    assert passed[:3].sum() >= 30  # of 48 boxes with a margin
+
+
+def test_verified_pd_certifies_at_its_own_rtol_floor(tmp_path):
+    """A finer --rtol is raised to PD_RTOL_FLOOR for λm, λM; the constant says so."""
+    from vatc.verification.constant_table import PD_RTOL_FLOOR
+
+    d, pm = random_chain(tmp_path, 3, 21)
+    model = model_of(d)
+    dense = _dense(pm, 3, 21)
+    trig = mass_polynomial(model)
+    mats, scalars = matrix_objectives(model), objectives(model)
+    c = certify_matrix(mats["lambda_m"], scalars["lambda_m"], rtol=1e-3, trig=trig)
+    assert c.rtol == PD_RTOL_FLOOR == vp.pd_rtol(1e-3) and vp.pd_rtol(0.05) == 0.05
+    assert c.converged and 0.5 * PD_RTOL_FLOOR <= c.gap <= 1.05 * PD_RTOL_FLOOR
+    assert 0 < c.certified <= dense["lambda_m"].min()
+    assert c.to_json()["rtol"] == PD_RTOL_FLOOR

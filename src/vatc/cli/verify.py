@@ -25,7 +25,7 @@ from vatc.cli.options import (
 )
 from vatc.cli.render import echo_json
 from vatc.errors import VatcInputError
-from vatc.verification.constant_table import DEFAULT_BOXES, DEFAULT_SECONDS
+from vatc.verification.constant_table import DEFAULT_BOXES, DEFAULT_SECONDS, PD_RTOL_FLOOR
 
 if TYPE_CHECKING:  # imported when the option is parsed: --help loads no casadi
     from vatc.verification.constants import Budget
@@ -92,7 +92,8 @@ def _budget(ctx: click.Context, param: click.Parameter, value: str | None) -> Bu
     callback=_rtol,
     metavar="R",
     help="Relative tolerance of the branch and bound, in [1e-8, 0.5] "
-    "[default: 1e-3 for two links and planar arms with absolute angles, 1e-2 otherwise].",
+    "[default: 1e-3 for two links and planar arms with absolute angles, 1e-2 otherwise]. "
+    f"λm, λM of URDF arms (method verified PD) use at least {PD_RTOL_FLOOR:g}.",
 )
 @click.option(
     "--budget",

@@ -88,6 +88,8 @@ CONDITION_KEYS = ("16", "17", "18", "lambda1", "lambda2")
 # the default search budget: boxes per constant for each method, seconds for all together
 DEFAULT_BOXES = {"exact": 200_000, "q-box": 150_000}
 DEFAULT_SECONDS = 600.0
+# verified PD's least relative tolerance (λm, λM of URDF arms; a finer --rtol is raised to it)
+PD_RTOL_FLOOR = 0.02
 
 
 def expanded(names: tuple[str, ...] | list[str] | set[str]) -> list[str]:

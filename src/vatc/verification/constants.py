@@ -88,7 +88,8 @@ from vatc.verification.planar_closed_form import (
 )
 from vatc.verification.trig_polynomial import TrigMass
 from vatc.verification.verified_pd import METHOD as PD_METHOD
-from vatc.verification.verified_pd import as_matrix_result, certify_eigenvalue
+from vatc.verification.verified_pd import TIME_SHARE as PD_TIME_SHARE
+from vatc.verification.verified_pd import as_matrix_result, certify_eigenvalue, pd_rtol
 
 Q_LOWER, Q_UPPER = -math.pi - EDGE, math.pi + EDGE
 
@@ -112,6 +113,7 @@ class Constant:
     method: str = "exact"
     method_gap: float = 0.0  # the closed form's own looseness at the best point (q-box)
     seconds: float = 0.0
+    rtol: float | None = None  # the search's relative tolerance (verified PD: its floor)
 
     @property
     def upper(self) -> float:
@@ -138,6 +140,7 @@ class Constant:
             "method": self.method,
             "method_gap": self.method_gap,
             "seconds": self.seconds,
+            "rtol": self.rtol,
         }
 
     @property
@@ -347,6 +350,7 @@ def _finish(
     method: str = "exact",
     method_gap: float = 0.0,
     seconds: float = 0.0,
+    rtol: float | None = None,
 ) -> Constant:
     """The one way every method's values become a :class:`Constant`.
 
@@ -370,6 +374,7 @@ def _finish(
         method=method,
         method_gap=method_gap,
         seconds=seconds,
+        rtol=rtol,
     )
 
 
@@ -451,6 +456,7 @@ def certify_matrix(
         method = "q-box"
     else:
         side = "lower" if matrix.name == "lambda_m" else "upper"
+        rtol = pd_rtol(rtol)
         found = certify_eigenvalue(
             trig, side, rtol=rtol, budget=budget, deadline=deadline, progress=progress
         )
@@ -481,6 +487,7 @@ def certify_matrix(
         method=method,
         method_gap=float(method_gap),
         seconds=time.perf_counter() - start,
+        rtol=rtol,
     )
 
 
@@ -606,16 +613,19 @@ def compute_constants(
     matrices = matrix_objectives(model) if structure is None else {}
     trig = mass_polynomial(model) if structure is None and model.n > 2 else None
     trajectory_objs = trajectory_objectives(trajectory, horizon)
-    left = len(scalars) + len(trajectory_objs)
+    # verified PD's searches cost the most: PD_TIME_SHARE fair shares each
+    pd_names = {"lambda_m", "lambda_M"} if trig is not None else set()
+    left = len(scalars) + len(trajectory_objs) + (PD_TIME_SHARE - 1) * len(pd_names)
 
-    def deadline() -> float | None:
-        """A fair share of the time left for the next search (``--budget Ts``)."""
+    def deadline(weight: float = 1.0) -> float | None:
+        """``weight`` fair shares of the time left for the next search (``--budget Ts``)."""
         nonlocal left
-        left -= 1
+        share = weight / left
+        left -= weight
         if end is None:
             return None
         now = time.monotonic()
-        return now + max(end - now, 0.0) / (left + 1)
+        return now + max(end - now, 0.0) * share
 
     found = {}
     for name, obj in scalars.items():
@@ -645,9 +655,9 @@ def compute_constants(
                 obj,
                 rtol=rtol,
                 budget=budget.boxes_for("q-box"),
-                deadline=deadline(),
+                deadline=deadline(PD_TIME_SHARE if name in pd_names else 1.0),
                 progress=progress,
-                trig=trig if name in ("lambda_m", "lambda_M") else None,
+                trig=trig if name in pd_names else None,
             )
         _done(progress, found[name])
     for name, obj in trajectory_objs.items():
@@ -661,6 +671,8 @@ def compute_constants(
         )
         found[name] = _with_sampled_speed(c, trajectory, horizon, name)
         _done(progress, found[name])
+    for c in found.values():
+        c.rtol = rtol if c.rtol is None else c.rtol  # verified PD's own is set already
     found["eta"] = eta_constant(*(found[k] for k in SPECS["eta"].inputs))
     return Constants(**found, rtol=rtol, budget=budget)
 

@@ -180,7 +180,8 @@ METHOD_TEXTS = {
     "polynomial of degree ≤ 2 per joint, recovered exactly from 5 samples per joint; on each "
     "box of q, M(q) − λI (λI − M(q)) is proven positive definite at the vertices of its "
     "expansion about the centre, remainder included, by a Cholesky factor and Rump's "
-    "perturbation bound.",
+    "perturbation bound, at a relative tolerance no finer than its own floor (shown beside "
+    "the run's).",
     "closed form, z-search": "αM = sup over unit z of σmax((z_i − z_j) H_ij): a branch and "
     "bound over cones of that one unit vector (convexity: values at vertices bound it).",
 }
@@ -215,6 +216,9 @@ def _constants_section(result: VerificationResult, with_suggestion: bool) -> lis
         for item in c.items()
     ]
     budget = c.budget.describe() if c.budget is not None else "default"
+    # a method's own tolerance (verified PD's floor), where it is not the run's
+    own = [f"{x.symbol}: {x.rtol:g}" for x in c.items() if x.rtol not in (None, c.rtol)]
+    tolerance = f"{c.rtol:g}" + (f" ({', '.join(own)})" if own else "")
     used = {item.method for item in c.items()}
     methods = " ".join(text for method, text in METHOD_TEXTS.items() if method in used)
     return [
@@ -224,7 +228,7 @@ def _constants_section(result: VerificationResult, with_suggestion: bool) -> lis
         ),
         Paragraph(
             f"certified: interval branch and bound over the model's CasADi expressions, "
-            f"q ∈ [−π, π]^{result.scenario.model.n}, relative tolerance {c.rtol:g}, budget "
+            f"q ∈ [−π, π]^{result.scenario.model.n}, relative tolerance {tolerance}, budget "
             f"{budget}. {methods} attained: the model's expression evaluated (interval "
             "arithmetic) at a point found by the method (polished by IPOPT for exact and "
             "q-box). A constant that did not converge keeps a valid bound, only a wider gap."

@@ -313,21 +313,32 @@ def _arc_triangle(r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def vertex_matrices(terms: np.ndarray, arcs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Σ_β terms_β Π_k φ_(β_k) at each corner of the triangles' product: (B, 3^d, n, n), rounding.
+    """Σ_β terms_β Π_k φ_(β_k) at each corner of the triangles' product: (B, 3^d, …), rounding.
+
+    terms (B, 3^d, …): matrices (n, n), or any other shape (e.g. their diagonals).
 
     The matrix is affine in (s_k, u_k) for each k, so λmin (concave in the matrix) attains its
     minimum over the product of the triangles at a corner, one axis at a time; likewise λmax
     its maximum. Corners in the order of ``itertools.product(range(3), repeat=d)``.
     """
     b, d = arcs.shape[0], arcs.shape[1]
-    n = terms.shape[-1]
-    grid = terms.reshape(b, *([3] * d), n * n)
+    grid = terms.reshape(b, *([3] * d), -1)
     mats = [arcs[:, k] for k in range(d)]
-    verts = _contract(grid, mats).reshape(b, n, n, -1)
+    verts = _contract(grid, mats).reshape(b, *terms.shape[2:], -1)
     # rounding: ≤ (8d + 8)ε of Σ_β |terms_β| Π_k max |φ_(β_k)| (the same at every corner)
-    top = [np.abs(arcs[:, k]).max(axis=1) for k in range(d)]  # (B, 3) per axis
+    weight = basis_weights(np.abs(arcs).max(axis=2))
+    spread = np.einsum("bt,bt...->b...", weight, np.abs(terms))
+    return np.moveaxis(verts, -1, 1), (8 * d + 8) * _EPS * spread
+
+
+def basis_weights(per_axis: np.ndarray) -> np.ndarray:
+    """Π_k w_k(β_k) for every β of ``itertools.product(range(3), repeat=d)``: (B, 3^d).
+
+    per_axis (B, d, 3): a bound of |1|, |s|, |u| on each axis (e.g. their max over the
+    triangle's corners, or their sup on the arc); the product bounds |Π_k φ_(β_k)|.
+    """
+    b = per_axis.shape[0]
     weight = np.ones((b, 1))
-    for t in top:
-        weight = (weight[:, :, None] * t[:, None, :]).reshape(b, -1)
-    spread = np.einsum("bt,btij->bij", weight, np.abs(terms))
-    return np.moveaxis(verts, 3, 1), (8 * d + 8) * _EPS * spread
+    for k in range(per_axis.shape[1]):
+        weight = (weight[:, :, None] * per_axis[:, k, None, :]).reshape(b, -1)
+    return weight

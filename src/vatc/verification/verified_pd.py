@@ -52,11 +52,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from vatc.interrupts import checkpoint
+from vatc.verification.constant_table import PD_RTOL_FLOOR
 from vatc.verification.matrix_bounds import MatrixBoundResult, norm_bound, rounding_margin
-from vatc.verification.trig_polynomial import TrigMass, vertex_matrices
+from vatc.verification.trig_polynomial import TrigMass, basis_weights, vertex_matrices
 
 _EPS = np.finfo(float).eps
 METHOD = "verified PD"
+TIME_SHARE = 2.0  # fair shares of a time budget per search (compute_constants): the dearest
+
+
+def pd_rtol(rtol: float) -> float:
+    """The relative tolerance verified PD certifies at for a requested ``rtol``: at least
+    :data:`.constant_table.PD_RTOL_FLOOR`. λmin of a URDF arm is flat (the UR5's within 5 %
+    of its minimum on 60 % of q-space), so the boxes a test at (1 − rtol)·λm needs grow
+    fast as rtol shrinks."""
+    return max(float(rtol), PD_RTOL_FLOOR)
 
 
 def passes(k: np.ndarray, e: np.ndarray) -> np.ndarray:
@@ -77,6 +87,127 @@ def passes(k: np.ndarray, e: np.ndarray) -> np.ndarray:
     pert = norm_bound(ag @ e @ np.swapaxes(ag, 1, 2)) * (1 + 4 * (n + 2) * _EPS)
     finite = np.all(np.isfinite(g), axis=(1, 2))
     return ok & finite & ((off + pert) * (1 + 4 * _EPS) < 1.0)
+
+
+def box_test(
+    terms: np.ndarray,
+    e: np.ndarray,
+    arcs: np.ndarray,
+    sign: float,
+    target: float,
+    count: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Whether σM(q) − λI ≻ 0 on each box (step 3, λ = ``target``): good (B,), and for the
+    boxes that fail the σ·corner matrices (F, 3^d, n, n) and their e (F, n, n) (Weyl's bound).
+
+    Three stages, each sufficient alone, the cheaper first; a box goes on only if it fails.
+    All share G ≈ K₀^(-1/2), K₀ = σM(c) − λI the centre's (one eigh a box), and the
+    scaled terms T_β = G σA_β Gᵀ, so that X = G(σM − λI + σR)Gᵀ = I + Y₀ + Σ_β φ_β T_β + Z
+    with |Z| ≤ N (the remainder and every rounding, conjugated by |G|):
+
+    a. *whole box*: Gershgorin's discs of I + Y₀ with radii grown by Σ_β |T_β| sup|φ_β| (the
+       arc's sup: |s| ≤ sin r, 0 ≤ u ≤ 1 − cos r) and N: one test, no corners;
+    b. *corners, centre's metric*: Gershgorin at each of the 3^d corners I + Y_v of the
+       triangles' product (a contraction of the T_β) with radii grown by N;
+    c. *Rump at the corners* that failed b (:func:`passes`, a Cholesky each).
+
+    Before b, a box whose corners' diagonal of I + Y_v (Rayleigh quotients of K_v in the
+    centre's eigenvectors) is not positive fails at once: no stage could pass it.
+
+    ``count`` (4,): incremented by the boxes passed at each stage, then those failed early.
+    """
+    b, nv, n = terms.shape[0], terms.shape[1], terms.shape[-1]
+    eye = np.eye(n)
+    a = sign * terms  # exact (σ = ±1)
+    k0 = a[:, 0] - target * eye
+    e0 = e + _EPS * (np.abs(a[:, 0]) + abs(target) * eye)  # K₀'s own rounding
+    # G = diag(w)^(-1/2) Vᵀ from K₀'s eigenvectors: Gershgorin's discs are tightest in the
+    # centre's eigenbasis; any G serves (I + Y + Z ≻ 0 proven for the exact GXGᵀ makes G
+    # nonsingular, and X ≻ 0 with it), so LAPACK's G needs no error bound of its own
+    w, v = np.linalg.eigh(k0)
+    ok = w[:, 0] > 0
+    g = np.swapaxes(v, 1, 2) / np.sqrt(np.where(ok[:, None], np.abs(w), 1.0))[:, :, None]
+    ok &= np.all(np.isfinite(g), axis=(1, 2))
+    g[~ok] = eye
+    gt = np.swapaxes(g, 1, 2)
+    scaled = g[:, None] @ a @ gt[:, None]
+    scaled[:, 0] = g @ k0 @ gt - eye  # Y₀ (≈ 0: the rounding of the factor)
+    # the products' rounding: γ|G||X||G|ᵀ for every term (2γ for K₀, with the − I)
+    gam = 2 * (n + 2) * _EPS / (1 - 2 * (n + 2) * _EPS)
+    top = basis_weights(np.abs(arcs).max(axis=2))  # max |φ_β| over the triangles' corners
+    abs_a = np.abs(a)
+    spread = np.einsum("bt,btij->bij", top[:, 1:], abs_a[:, 1:])
+    unscaled = e0 + gam * spread + 2 * gam * np.abs(k0)
+    ag = np.abs(g)
+    grow = 1 + 4 * (n + 2) * _EPS  # non-negative products and sums: relative rounding
+    noise = (ag @ unscaled @ np.swapaxes(ag, 1, 2)) * grow
+    # a. the whole box
+    sup = basis_weights(
+        np.stack([np.ones_like(arcs[:, :, 1, 1]), arcs[:, :, 1, 1], arcs[:, :, 0, 2]], 2)
+    )
+    reach = np.einsum("bt,btij->bij", sup[:, 1:], np.abs(scaled[:, 1:])) * (1 + 4 * nv * _EPS)
+    good = ok & _gershgorin(scaled[:, 0], (noise + reach) * grow)
+    if count is not None:
+        count[0] += int(good.sum())
+    # necessary: the diagonal of I + Y_v (a Rayleigh quotient of K_v, less e's share) > 0
+    # at every corner, else no stage can pass the box (a contraction of 3^d·n numbers)
+    rest = np.nonzero(ok & ~good)[0]
+    if rest.size:
+        idx = np.arange(n)
+        diag, _ = vertex_matrices(scaled[rest][:, :, idx, idx], arcs[rest])
+        hopeful = np.all(1.0 + diag - noise[rest][:, None, idx, idx] > 0, axis=(1, 2))
+        ok[rest[~hopeful]] = False
+        if count is not None:
+            count[3] += int((~hopeful).sum())
+        rest = rest[hopeful]
+    # b. the corners in the centre's metric
+    corner_ok = np.zeros((b, nv), dtype=bool)
+    if rest.size:
+        y, round_y = vertex_matrices(scaled[rest], arcs[rest])
+        corner_ok[rest] = _gershgorin(y, ((noise[rest] + round_y) * grow)[:, None])
+        passed_b = corner_ok[rest].all(axis=1)
+        good[rest[passed_b]] = True
+        if count is not None:
+            count[1] += int(passed_b.sum())
+    # c. Rump at each corner left, on the boxes whose centre is positive definite
+    fail = np.nonzero(~good)[0]
+    if not fail.size:
+        return good, np.zeros((0, nv, n, n)), np.zeros((0, n, n)), np.zeros(0, dtype=np.int64)
+    verts, round_v = vertex_matrices(terms[fail], arcs[fail])
+    verts = sign * verts
+    err = e[fail] + round_v + _EPS * (np.abs(verts).max(axis=1) + abs(target) * eye)
+    todo = np.nonzero(ok[fail, None] & ~corner_ok[fail])
+    if todo[0].size:
+        tested = passes(verts[todo] - target * eye, err[todo[0]])
+        corner_ok[fail[todo[0][tested]], todo[1][tested]] = True
+        passed_c = ok[fail] & corner_ok[fail].all(axis=1)
+        good[fail[passed_c]] = True
+        if count is not None:
+            count[2] += int(passed_c.sum())
+        keep = ~passed_c
+        fail, verts, err = fail[keep], verts[keep], err[keep]
+    # split where the terms move I + Y most: in the centre's metric, so along the joints
+    # that move the eigenvalue under test (the UR5's λmin: mostly q5), not all of M
+    dims = _split_scaled(scaled[fail], arcs[fail])
+    far = ~ok[fail]
+    dims[far] = _split(terms[fail[far]], arcs[fail[far]])
+    return good, verts, err, dims
+
+
+def _gershgorin(y: np.ndarray, noise: np.ndarray) -> np.ndarray:
+    """Whether I + Y + Z ≻ 0 for every |Z| ≤ ``noise`` (Gershgorin's discs), per matrix.
+
+    λmin ≥ min_i 1 + Y_ii − Σ_j N_ij − Σ_(j≠i) |Y_ij|; the sums of non-negative terms are
+    rounded up by a relative factor, the last subtraction by a few ulp.
+    """
+    n = y.shape[-1]
+    off = np.abs(y)
+    idx = np.arange(n)
+    off[..., idx, idx] = 0.0
+    diag = y[..., idx, idx]
+    radius = (off.sum(axis=-1) + noise.sum(axis=-1)) * (1 + 8 * (n + 2) * _EPS)
+    lower = 1.0 + diag - radius
+    return np.all(lower > 4 * _EPS * (1.0 + np.abs(diag) + radius), axis=-1)
 
 
 def _cholesky(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -121,6 +252,9 @@ class EigenvalueResult:
     argmax: np.ndarray  # q at the box centre with the attained eigenvalue
     boxes: int
     converged: bool
+    # boxes passed by each stage of :func:`box_test` (whole box, corners by Gershgorin, Rump),
+    # then those failed early (a corner's Rayleigh quotient)
+    stages: tuple[int, ...] = (0, 0, 0, 0)
 
 
 def certify_eigenvalue(
@@ -145,6 +279,7 @@ def certify_eigenvalue(
     floor = np.full(lo.shape[1], -math.inf)  # a valid bound of each box left (its parent's)
     fallback = math.inf  # the bound of the boxes given up at the budget (σ-form)
     converged = True
+    stages = np.zeros(4, dtype=np.int64)
     while left[0].shape[1]:
         checkpoint()
         lo, hi = left
@@ -164,15 +299,10 @@ def certify_eigenvalue(
             where = np.zeros(n)
             where[trig.active] = 0.5 * (blo[:, j] + bhi[:, j])
         target = best - rtol * abs(best)
-        verts, round_v = vertex_matrices(terms, arcs)
-        nv = verts.shape[1]
-        eye = np.eye(n)
-        k = sign * verts - target * eye
-        err = e + round_v + _EPS * (np.abs(verts).max(axis=1) + abs(target) * eye)
-        good = passes(k.reshape(-1, n, n), np.repeat(err, nv, axis=0)).reshape(-1, nv).all(axis=1)
+        good, verts, err, dims = box_test(terms, e, arcs, sign, target, count=stages)
         bad = np.nonzero(~good)[0]
         # Weyl about the centre: valid for the box and its halves, kept for the budget's end
-        weyl = np.maximum(_weyl(sign * a0[bad], sign * verts[bad], err[bad]), floor[:batch][bad])
+        weyl = np.maximum(_weyl(sign * a0[bad], verts, err), floor[:batch][bad])
         if boxes >= budget or (deadline is not None and time.monotonic() > deadline):
             fallback = min(
                 float(np.min(weyl, initial=math.inf)),
@@ -185,7 +315,7 @@ def certify_eigenvalue(
                 f"{side} eigenvalue of M: {boxes} boxes, {rest[0].shape[1] + 2 * bad.size} left, "
                 f"target {sign * target:.6g}, attained {sign * best:.6g}"
             )
-        nlo, nhi = _bisect(blo[:, bad], bhi[:, bad], _split(terms[bad], arcs[bad]))
+        nlo, nhi = _bisect(blo[:, bad], bhi[:, bad], dims)
         # depth first (children ahead of the rest): the frontier stays small
         left = (np.concatenate([nlo, rest[0]], 1), np.concatenate([nhi, rest[1]], 1))
         floor = np.concatenate([weyl, weyl, rest_floor])
@@ -198,6 +328,7 @@ def certify_eigenvalue(
         argmax=where,
         boxes=boxes,
         converged=converged,
+        stages=tuple(int(v) for v in stages),
     )
 
 
@@ -250,6 +381,19 @@ def _seed(trig: TrigMass, sign: float, count: int = 4096) -> tuple[float, np.nda
     where = np.zeros(trig.n)
     where[trig.active] = c[:, i]
     return float(v[i]), where
+
+
+def _split_scaled(scaled: np.ndarray, arcs: np.ndarray) -> np.ndarray:
+    """The coordinate whose terms ‖T_s‖·sin r + ‖T_u‖·(u's range on the triangle) are largest,
+    T_β = G σA_β Gᵀ in the metric of the centre's σM(c) − λI (:func:`box_test`)."""
+    d = arcs.shape[1]
+    ds = scaled[:, [3 ** (d - 1 - k) for k in range(d)]]  # β = e_k: s_k
+    du = scaled[:, [2 * 3 ** (d - 1 - k) for k in range(d)]]  # β = 2e_k: u_k
+    size_s = np.sqrt(np.sum(ds * ds, axis=(2, 3)))
+    size_u = np.sqrt(np.sum(du * du, axis=(2, 3)))
+    return np.argmax(
+        size_s * arcs[:, :, 1, 1] + size_u * (arcs[:, :, 0, 2] - arcs[:, :, 2, 2]), axis=1
+    )
 
 
 def _split(terms: np.ndarray, arcs: np.ndarray) -> np.ndarray:
