@@ -109,7 +109,7 @@ def box_test(
        arc's sup: |s| ≤ sin r, 0 ≤ u ≤ 1 − cos r) and N: one test, no corners;
     b. *corners, centre's metric*: Gershgorin at each of the 3^d corners I + Y_v of the
        triangles' product (a contraction of the T_β) with radii grown by N;
-    c. *Rump at the corners* that failed b (:func:`passes`, a Cholesky each).
+    c. *Rump at the corners* that failed b (:func:`passes` on I + Y_v, a Cholesky each).
 
     Before b, a box whose corners' diagonal of I + Y_v (Rayleigh quotients of K_v in the
     centre's eigenvectors) is not positive fails at once: no stage could pass it.
@@ -160,32 +160,28 @@ def box_test(
         if count is not None:
             count[3] += int((~hopeful).sum())
         rest = rest[hopeful]
-    # b. the corners in the centre's metric
-    corner_ok = np.zeros((b, nv), dtype=bool)
+    # b. the corners in the centre's metric; c. Rump at the corners left, on I + Y_v itself
     if rest.size:
         y, round_y = vertex_matrices(scaled[rest], arcs[rest])
-        corner_ok[rest] = _gershgorin(y, ((noise[rest] + round_y) * grow)[:, None])
-        passed_b = corner_ok[rest].all(axis=1)
+        around = (noise[rest] + round_y) * grow  # |Z| at every corner of the box
+        corner_ok = _gershgorin(y, around[:, None])
+        passed_b = corner_ok.all(axis=1)
         good[rest[passed_b]] = True
+        box, corner = np.nonzero(~corner_ok & ~passed_b[:, None])
+        k = y[box, corner] + eye
+        corner_ok[box, corner] = passes(k, around[box] + _EPS * np.abs(k))  # k's own rounding
+        passed_c = corner_ok.all(axis=1) & ~passed_b
+        good[rest[passed_c]] = True
         if count is not None:
             count[1] += int(passed_b.sum())
-    # c. Rump at each corner left, on the boxes whose centre is positive definite
+            count[2] += int(passed_c.sum())
     fail = np.nonzero(~good)[0]
     if not fail.size:
         return good, np.zeros((0, nv, n, n)), np.zeros((0, n, n)), np.zeros(0, dtype=np.int64)
+    # the boxes that fail: their corners for Weyl's bound
     verts, round_v = vertex_matrices(terms[fail], arcs[fail])
     verts = sign * verts
-    err = e[fail] + round_v + _EPS * (np.abs(verts).max(axis=1) + abs(target) * eye)
-    todo = np.nonzero(ok[fail, None] & ~corner_ok[fail])
-    if todo[0].size:
-        tested = passes(verts[todo] - target * eye, err[todo[0]])
-        corner_ok[fail[todo[0][tested]], todo[1][tested]] = True
-        passed_c = ok[fail] & corner_ok[fail].all(axis=1)
-        good[fail[passed_c]] = True
-        if count is not None:
-            count[2] += int(passed_c.sum())
-        keep = ~passed_c
-        fail, verts, err = fail[keep], verts[keep], err[keep]
+    err = e[fail] + round_v + _EPS * np.abs(verts).max(axis=1)
     # split where the terms move I + Y most: in the centre's metric, so along the joints
     # that move the eigenvalue under test (the UR5's λmin: mostly q5), not all of M
     dims = _split_scaled(scaled[fail], arcs[fail])
