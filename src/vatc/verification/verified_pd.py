@@ -116,7 +116,7 @@ def box_test(
 
     ``count`` (4,): incremented by the boxes passed at each stage, then those failed early.
     """
-    b, nv, n = terms.shape[0], terms.shape[1], terms.shape[-1]
+    nv, n = terms.shape[1], terms.shape[-1]
     eye = np.eye(n)
     a = sign * terms  # exact (σ = ±1)
     k0 = a[:, 0] - target * eye
@@ -203,7 +203,7 @@ def _gershgorin(y: np.ndarray, noise: np.ndarray) -> np.ndarray:
     diag = y[..., idx, idx]
     radius = (off.sum(axis=-1) + noise.sum(axis=-1)) * (1 + 8 * (n + 2) * _EPS)
     lower = 1.0 + diag - radius
-    return np.all(lower > 4 * _EPS * (1.0 + np.abs(diag) + radius), axis=-1)
+    return np.asarray(np.all(lower > 4 * _EPS * (1.0 + np.abs(diag) + radius), axis=-1))
 
 
 def _cholesky(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
