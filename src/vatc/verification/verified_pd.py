@@ -165,7 +165,7 @@ def box_test(
         y, round_y = vertex_matrices(scaled[rest], arcs[rest])
         around = (noise[rest] + round_y) * grow  # |Z| at every corner of the box
         corner_ok = _gershgorin(y, around[:, None])
-        passed_b = corner_ok.all(axis=1)
+        passed_b = np.asarray(corner_ok.all(axis=1))
         good[rest[passed_b]] = True
         box, corner = np.nonzero(~corner_ok & ~passed_b[:, None])
         k = y[box, corner] + eye
