@@ -260,7 +260,7 @@ def certify_eigenvalue(
     rtol: float,
     budget: int,
     deadline: float | None = None,
-    batch: int = 256,
+    batch: int = 32,  # small stacks stay in cache: about half the time a box of 256
     progress: Callable[[str], None] | None = None,
 ) -> EigenvalueResult:
     """inf λmin(M(q)) (``side="lower"``) or sup λmax(M(q)) (``"upper"``), certified (step 3)."""
