@@ -31,11 +31,18 @@ Three steps, each rigorous:
    product). The congruence by G is the scaling: a wrist's 0.016 kg·m² and a shoulder's 4.7
    are compared in the metric of M − λI itself.
 
+Before the corners, :func:`box_test` tries cheaper sufficient tests in the metric of the
+centre's σM(c) − λI (one eigendecomposition a box): Gershgorin's discs over the whole box
+(the affine part's spread bounded entrywise), then at each corner; Rump's test runs only at
+the corners left, and a box whose corners' Rayleigh quotients already fail is split at once.
+
 A branch and bound (:func:`certify_eigenvalue`) runs over boxes of the joints M depends on
 (4^d boxes of radius π/4 to start, so that r < π/2 for the triangle): the target λ is
-(1 ∓ rtol) times the best eigenvalue at a box centre so far; a box that fails is bisected
-along the coordinate whose s and u terms, in M(c)'s diagonal scaling, are largest; λ is the
-certified bound once every box has passed (a box passed at λ also passes any λ further
+(1 ∓ rtol) times the best eigenvalue at a box centre so far, rtol at least
+:data:`.constant_table.PD_RTOL_FLOOR` (:func:`pd_rtol`); a box that fails is bisected along
+the coordinate whose s and u terms move I + Y most in the centre's metric (so along the
+joints that move the eigenvalue under test: the UR5's λmin mostly q5, not all of M); λ is
+the certified bound once every box has passed (a box passed at λ also passes any λ further
 from the spectrum). At the budget, each box left keeps Weyl's bound from its parent's
 corners and remainder (computed when the parent was split: stopping costs no further
 expansion), still valid.
