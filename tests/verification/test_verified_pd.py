@@ -211,3 +211,14 @@ def test_verified_pd_certifies_at_its_own_rtol_floor(tmp_path):
     assert c.converged and 0.5 * PD_RTOL_FLOOR <= c.gap <= 1.05 * PD_RTOL_FLOOR
     assert 0 < c.certified <= dense["lambda_m"].min()
     assert c.to_json()["rtol"] == PD_RTOL_FLOOR
+
+
+def test_verify_help_names_the_floor():
+    from click.testing import CliRunner
+
+    from vatc.cli import main
+    from vatc.verification.constant_table import PD_RTOL_FLOOR
+
+    result = CliRunner().invoke(main, ["verify", "--help"], terminal_width=200)
+    assert result.exit_code == 0
+    assert f"(method verified PD) use at least {PD_RTOL_FLOOR:g}" in " ".join(result.stdout.split())
