@@ -118,10 +118,18 @@ def test_stopped_search_keeps_a_valid_bound(tmp_path):
     assert not res.converged and res.certified <= dense["lambda_m"].min()
     res = vp.certify_eigenvalue(trig, "upper", rtol=1e-4, budget=40)
     assert not res.converged and res.certified >= dense["lambda_M"].max()
-    # stopped with boxes never expanded still queued (depth first): no bound claimed for them
-    for side in ("lower", "upper"):
+    # stopped with boxes never expanded still queued (depth first): they keep the bound valid
+    # for every q (finite, so that nothing downstream meets ±∞), never a claim past it
+    for side, name in (("lower", "lambda_m"), ("upper", "lambda_M")):
         res = vp.certify_eigenvalue(trig, side, rtol=0.5, budget=16, batch=8)
-        assert not res.converged and not np.isfinite(res.certified)
+        assert not res.converged and np.isfinite(res.certified)
+        assert res.certified == pytest.approx(
+            (1 if side == "lower" else -1) * vp._global_floor(trig, 1 if side == "lower" else -1)
+        )
+        if side == "lower":
+            assert res.certified <= dense[name].min()
+        else:
+            assert res.certified >= dense[name].max()
 
 
 def test_arc_triangle_holds_the_arc():

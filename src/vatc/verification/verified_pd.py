@@ -279,7 +279,8 @@ def certify_eigenvalue(
     lo, hi = corners, corners + 0.5 * math.pi
     best, where = _seed(trig, sign)  # σ·eigenvalue at a point (the smaller the better)
     boxes, left = 0, (lo, hi)
-    floor = np.full(lo.shape[1], -math.inf)  # a valid bound of each box left (its parent's)
+    # a valid bound of each box left: its parent's, or at first the one valid for every q
+    floor = np.full(lo.shape[1], _global_floor(trig, sign))
     fallback = math.inf  # the bound of the boxes given up at the budget (σ-form)
     converged = True
     stages = np.zeros(4, dtype=np.int64)
@@ -323,7 +324,7 @@ def certify_eigenvalue(
         left = (np.concatenate([nlo, rest[0]], 1), np.concatenate([nhi, rest[1]], 1))
         floor = np.concatenate([weyl, weyl, rest_floor])
     target = best - rtol * abs(best)
-    # boxes never expanded keep −∞ (the first 4^d) or their parent's bound: never dropped
+    # boxes never expanded keep the global bound (the first 4^d) or their parent's
     certified = target if converged else min(target, fallback)
     return EigenvalueResult(
         certified=sign * certified,
@@ -333,6 +334,27 @@ def certify_eigenvalue(
         converged=converged,
         stages=tuple(int(v) for v in stages),
     )
+
+
+def _global_floor(trig: TrigMass, sign: float) -> float:
+    """A lower bound of σ·eigenvalue(M(q)) valid for every q (finite, loose): the bound of
+    boxes never expanded when a search stops.
+
+    Every basis function but the constant moves by at most 2 between two configurations, so
+    |M(q) − M(0)| ≤ 2·Σ_(α≠0) |a_α| + the coefficients' and M(0)'s rounding, entrywise
+    (step 1); Weyl then bounds the eigenvalue by M(0)'s less that matrix's norm.
+    """
+    n = trig.n
+    coef = np.abs(trig.coef).reshape(trig.coef.shape[0], -1)
+    spread = np.zeros((n, n))
+    upper = 2 * (coef.sum(axis=1) - coef[:, 0]) * (1 + 4 * coef.shape[1] * _EPS)
+    spread[trig.rows, trig.cols] = upper
+    spread[trig.cols, trig.rows] = upper
+    a0 = trig.at(np.zeros((trig.d, 1)))
+    w = np.linalg.eigvalsh(sign * a0)[0, 0] - rounding_margin(a0)[0]
+    shift = norm_bound((spread + 2 * trig.round_matrix)[None])[0]
+    value = float(w - shift)
+    return value - 4 * _EPS * abs(value) - 1e-300  # the subtraction, rounded down
 
 
 def _weyl(a0: np.ndarray, k: np.ndarray, e: np.ndarray) -> np.ndarray:
