@@ -230,3 +230,24 @@ def test_verify_help_names_the_floor():
     result = CliRunner().invoke(main, ["verify", "--help"], terminal_width=200)
     assert result.exit_code == 0
     assert f"(method verified PD) use at least {PD_RTOL_FLOOR:g}" in " ".join(result.stdout.split())
+
+
+def test_report_shows_the_tolerance_each_constant_was_certified_at():
+    import types
+
+    from vatc.verification import report
+    from vatc.verification.constant_table import CONSTANT_SPECS
+    from vatc.verification.constants import Constant, Constants
+
+    found = {
+        s.name: Constant(s.name, s.symbol, 1.0, 1.0, rtol=0.02 if "lambda" in s.name else 0.01)
+        for s in CONSTANT_SPECS
+    }
+    constants = Constants(**found, rtol=0.01)
+    result = types.SimpleNamespace(
+        constants=constants, scenario=types.SimpleNamespace(model=types.SimpleNamespace(n=6))
+    )
+    text = report._constants_section(result, False)[-1].text
+    assert "relative tolerance 0.01 (λm{M}: 0.02, λM{M}: 0.02), budget" in text
+    found["lambda_m"].rtol = found["lambda_M"].rtol = 0.01
+    assert "relative tolerance 0.01, budget" in report._constants_section(result, False)[-1].text
