@@ -118,10 +118,18 @@ def test_stopped_search_keeps_a_valid_bound(tmp_path):
     assert not res.converged and res.certified <= dense["lambda_m"].min()
     res = vp.certify_eigenvalue(trig, "upper", rtol=1e-4, budget=40)
     assert not res.converged and res.certified >= dense["lambda_M"].max()
-    # stopped with boxes never expanded still queued (depth first): no bound claimed for them
-    for side in ("lower", "upper"):
+    # stopped with boxes never expanded still queued (depth first): they keep the bound valid
+    # for every q (finite, so that nothing downstream meets ±∞), never a claim past it
+    for side, name in (("lower", "lambda_m"), ("upper", "lambda_M")):
         res = vp.certify_eigenvalue(trig, side, rtol=0.5, budget=16, batch=8)
-        assert not res.converged and not np.isfinite(res.certified)
+        assert not res.converged and np.isfinite(res.certified)
+        assert res.certified == pytest.approx(
+            (1 if side == "lower" else -1) * vp._global_floor(trig, 1 if side == "lower" else -1)
+        )
+        if side == "lower":
+            assert res.certified <= dense[name].min()
+        else:
+            assert res.certified >= dense[name].max()
 
 
 def test_arc_triangle_holds_the_arc():
@@ -161,3 +169,85 @@ def test_corners_bound_lambda_min_on_the_box(tmp_path, n, seed):
             lam = np.array([np.linalg.eigvalsh(model.M(x))[[0, -1]] for x in q])
             assert lam[:, 0].min() >= floor[b] - 1e-12
             assert lam[:, 1].max() <= top[b] + 1e-12
+
+
+@pytest.mark.parametrize("n, seed, side", [(3, 51, "lower"), (4, 52, "lower"), (4, 53, "upper")])
+def test_box_test_never_passes_a_box_that_reaches_below_the_target(tmp_path, n, seed, side):
+    """Every stage (whole box, corners by Gershgorin, Rump) against dense Pinocchio sampling.
+
+    At λ just past the box's sampled extreme eigenvalue no box may pass; at λ with a margin
+    of 30 % of the centre's gap most pass, and the two cheap stages pass some of them (the
+    test would be vacuous otherwise).
+    """
+    d, pm = random_chain(tmp_path, n, seed)
+    trig = mass_polynomial(model_of(d))
+    assert trig is not None
+    sign = 1.0 if side == "lower" else -1.0
+    rng = np.random.default_rng(seed)
+    passed = np.zeros(4, dtype=np.int64)
+    for r in (0.02, 0.1, 0.3, 0.6):
+        c = rng.uniform(-np.pi, np.pi, (trig.d, 12))
+        terms, e, arcs = trig.expand(c - r, c + r)
+        for b in range(c.shape[1]):
+            q = np.zeros((400, n))
+            q[:, trig.active] = c[:, b] + rng.uniform(-r, r, (400, trig.d))
+            q[:2, trig.active] = c[:, b] - r, c[:, b] + r  # two corners of the q-box
+            lam = np.array([np.linalg.eigvalsh(_pin_m(pm, x))[[0, -1]] for x in q])
+            extreme = sign * (lam[:, 0].min() if side == "lower" else lam[:, 1].max())
+            one = (terms[b : b + 1], e[b : b + 1], arcs[b : b + 1])
+            above = extreme + 1e-9 * abs(extreme)  # σλ past the sampled extreme: must fail
+            good, verts, err, dims = vp.box_test(*one, sign, above)
+            assert not good[0] and verts.shape[0] == 1 and dims.shape == (1,)
+            centre = sign * np.linalg.eigvalsh(sign * terms[b, 0])[0]
+            below = extreme - 0.3 * abs(centre - extreme) - 1e-3 * abs(extreme)
+            vp.box_test(*one, sign, below, count=passed)
+    assert passed[0] > 0 and passed[1] > 0  # the whole-box and Gershgorin stages do work
+    assert passed[:3].sum() >= 30  # of 48 boxes with a margin
+
+
+def test_verified_pd_certifies_at_its_own_rtol_floor(tmp_path):
+    """A finer --rtol is raised to PD_RTOL_FLOOR for λm, λM; the constant says so."""
+    from vatc.verification.constant_table import PD_RTOL_FLOOR
+
+    d, pm = random_chain(tmp_path, 3, 21)
+    model = model_of(d)
+    dense = _dense(pm, 3, 21)
+    trig = mass_polynomial(model)
+    mats, scalars = matrix_objectives(model), objectives(model)
+    c = certify_matrix(mats["lambda_m"], scalars["lambda_m"], rtol=1e-3, trig=trig)
+    assert c.rtol == PD_RTOL_FLOOR == vp.pd_rtol(1e-3) and vp.pd_rtol(0.05) == 0.05
+    assert c.converged and 0.5 * PD_RTOL_FLOOR <= c.gap <= 1.05 * PD_RTOL_FLOOR
+    assert 0 < c.certified <= dense["lambda_m"].min()
+    assert c.to_json()["rtol"] == PD_RTOL_FLOOR
+
+
+def test_verify_help_names_the_floor():
+    from click.testing import CliRunner
+
+    from vatc.cli import main
+    from vatc.verification.constant_table import PD_RTOL_FLOOR
+
+    result = CliRunner().invoke(main, ["verify", "--help"], terminal_width=200)
+    assert result.exit_code == 0
+    assert f"(method verified PD) use at least {PD_RTOL_FLOOR:g}" in " ".join(result.stdout.split())
+
+
+def test_report_shows_the_tolerance_each_constant_was_certified_at():
+    import types
+
+    from vatc.verification import report
+    from vatc.verification.constant_table import CONSTANT_SPECS
+    from vatc.verification.constants import Constant, Constants
+
+    found = {
+        s.name: Constant(s.name, s.symbol, 1.0, 1.0, rtol=0.02 if "lambda" in s.name else 0.01)
+        for s in CONSTANT_SPECS
+    }
+    constants = Constants(**found, rtol=0.01)
+    result = types.SimpleNamespace(
+        constants=constants, scenario=types.SimpleNamespace(model=types.SimpleNamespace(n=6))
+    )
+    text = report._constants_section(result, False)[-1].text
+    assert "relative tolerance 0.01 (λm{M}: 0.02, λM{M}: 0.02), budget" in text
+    found["lambda_m"].rtol = found["lambda_M"].rtol = 0.01
+    assert "relative tolerance 0.01, budget" in report._constants_section(result, False)[-1].text
