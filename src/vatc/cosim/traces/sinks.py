@@ -95,17 +95,31 @@ class Sinks:
         recording_id = str(uuid.uuid4())
         streams = []
         if self._tmp is not None:
-            self._file = rr.RecordingStream(APPLICATION, recording_id=recording_id)
+            file = self._file = rr.RecordingStream(APPLICATION, recording_id=recording_id)
+            sink = rr.FileSink(str(self._tmp))
             try:
-                self._file.set_sinks(rr.FileSink(str(self._tmp)), default_blueprint=blueprint)
-                self._file.send_recording_name(name)
+                # bounded: on a nearly full disk rerun's set_sinks can wait for its file
+                # writer without end (seen with 60 KiB left)
+                opened = _bounded(
+                    lambda: file.set_sinks(sink, default_blueprint=blueprint), OPEN_TIMEOUT
+                )
+                if opened:
+                    file.send_recording_name(name)
             except RuntimeError:  # the file sink cannot write its header (a full disk)
                 if not _disk_full(self._tmp):
                     raise
+                opened = False
+            if not opened:
+                reason = (
+                    "No space left on device"
+                    if _disk_full(self._tmp)
+                    else f"rerun did not open the file within {OPEN_TIMEOUT:g} s"
+                )
+                # rerun may still hold the stream: never dropped (abandon), the file removed
+                self._file = None
+                self.abandon(file)
                 self.abort()
-                raise VatcOutputError(
-                    "--rrd", self.rrd, "No space left on device; the recording was not saved"
-                ) from None
+                raise VatcOutputError("--rrd", self.rrd, f"{reason}; the recording was not saved")
             streams.append(self._file)
         if live_sinks:
             self._live = self._open_live(rr, recording_id, live_sinks, blueprint)
