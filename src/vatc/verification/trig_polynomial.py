@@ -30,40 +30,75 @@ _GRID = 2 * MAX_DEGREE + 1
 _UNBOUNDED = 1 << 20  # degree of an expression that is no trigonometric polynomial of q
 
 
-def trig_degrees(f: ca.Function, input_index: int = 0) -> np.ndarray:
+class _Linear:
+    """An integer combination Σ c_k q_k (+ a constant) of the joint angles, in the walk."""
+
+    def __init__(self, coefs: np.ndarray) -> None:
+        self.coefs = coefs
+
+
+def trig_degrees(f: ca.Function, input_index: int = 0, *, sums: bool = False) -> np.ndarray:
     """Degree bounds (outputs' entries × input entries) of f as a trig polynomial of the input.
 
     Entries of value ≥ :data:`_UNBOUNDED` mean "not a trigonometric polynomial" (e.g. a joint
-    angle used outside sin/cos). Other inputs are treated as constants (degree 0).
+    angle used outside sin/cos). Other inputs are treated as constants (degree 0). ``sums``:
+    sin/cos of ±q_i ± q_j ± … (+ a constant; relative-angle planar arms) count degree 1 in
+    each joint of the sum (cos(q_i + q_j) = cos q_i cos q_j − sin q_i sin q_j); a coefficient
+    other than ±1 stays "not a polynomial" (the 5-point grid resolves degree ≤ 2 only).
     """
     n = f.size1_in(input_index) * f.size2_in(input_index)
     zero = np.zeros(n, dtype=np.int64)
-    work: dict[int, np.ndarray | int] = {}  # slot -> degrees, or the index of a bare q_k
+    work: dict[int, np.ndarray | _Linear] = {}  # slot -> degrees, or a linear form of q
     rows = f.sparsity_out(0).find()
     out = np.zeros((f.numel_out(0), n), dtype=np.int64)
 
-    def degree(v: np.ndarray | int) -> np.ndarray:
+    def degree(v: np.ndarray | _Linear) -> np.ndarray:
         if isinstance(v, np.ndarray):
             return v
-        d = zero.copy()
-        d[v] = _UNBOUNDED
-        return d
+        return np.where(v.coefs != 0, _UNBOUNDED, 0)
+
+    def angle(v: np.ndarray | _Linear) -> bool:
+        """sin/cos of it is a trigonometric polynomial of degree ≤ 1 per joint."""
+        if not isinstance(v, _Linear):
+            return False
+        if sums:
+            return bool(np.all(np.abs(v.coefs) <= 1))
+        return int(np.sum(v.coefs != 0)) == 1 and int(v.coefs.sum()) == 1  # a bare q_k
+
+    def linear(op: int, ins: list[int]) -> _Linear | None:
+        """±, − of linear forms and constants (degree 0) as a linear form (``sums`` only)."""
+        if not sums or op not in (ca.OP_ADD, ca.OP_SUB, ca.OP_NEG):
+            return None
+        vals = [work[i] for i in ins]
+        if not any(isinstance(v, _Linear) for v in vals):
+            return None
+        if any(isinstance(v, np.ndarray) and v.any() for v in vals):
+            return None  # a term that depends on q otherwise
+        c = [v.coefs if isinstance(v, _Linear) else zero for v in vals]
+        if op == ca.OP_NEG:
+            return _Linear(-c[0])
+        return _Linear(c[0] + c[1] if op == ca.OP_ADD else c[0] - c[1])
 
     for k in range(f.n_instructions()):
         op = f.instruction_id(k)
         ins = list(f.instruction_input(k))
         outs = list(f.instruction_output(k))
         if op == ca.OP_INPUT:
-            work[outs[0]] = ins[1] if ins[0] == input_index else zero
+            if ins[0] == input_index:
+                e = zero.copy()
+                e[ins[1]] = 1
+                work[outs[0]] = _Linear(e)
+            else:
+                work[outs[0]] = zero
         elif op == ca.OP_CONST:
             work[outs[0]] = zero
         elif op == ca.OP_OUTPUT:
             if outs[0] == 0:
                 out[rows[outs[1]]] = degree(work[ins[0]])
-        elif op in (ca.OP_SIN, ca.OP_COS) and not isinstance(work[ins[0]], np.ndarray):
-            d = zero.copy()
-            d[int(work[ins[0]])] = 1
-            work[outs[0]] = d
+        elif op in (ca.OP_SIN, ca.OP_COS) and angle(work[ins[0]]):
+            work[outs[0]] = np.abs(work[ins[0]].coefs).astype(np.int64)  # type: ignore[union-attr]
+        elif (lin := linear(op, ins)) is not None:
+            work[outs[0]] = lin
         else:
             a = degree(work[ins[0]])
             b = degree(work[ins[1]]) if len(ins) > 1 else zero
@@ -121,75 +156,102 @@ def _contract(t: np.ndarray, mats: Sequence[np.ndarray]) -> np.ndarray:
     return t.reshape(b, -1, *out)
 
 
-class TrigMass:
-    """M(q) as an exact trigonometric polynomial in the joints it depends on (step 1)."""
+class TrigArray:
+    """Entries (E,) of an array of q that are exact trigonometric polynomials (step 1).
 
-    def __init__(self, entries: ca.SX, q: ca.SX, p: ca.SX, p_value: np.ndarray, n: int) -> None:
+    ``coef`` (E, 5, …, 5): the coefficients of each entry over the joints ``active`` (d of
+    the n), basis {1, cos, sin, cos 2·, sin 2·} per joint; ``degrees`` (E, d) each entry's
+    degree per active joint (coefficients of higher harmonics are exactly 0);
+    ``coef_err`` (E,) ≥ Σ_α |computed − true coefficient| (so ≥ the entry's error anywhere).
+    """
+
+    def __init__(
+        self,
+        n: int,
+        active: np.ndarray,
+        degrees: np.ndarray,
+        coef: np.ndarray,
+        coef_err: np.ndarray,
+    ) -> None:
         self.n = n
-        f = ca.Function("mass_entries", [q, p], [entries])
-        degrees = trig_degrees(f, 0)
+        self.active = np.asarray(active, dtype=np.int64)
+        self.d = self.active.size
+        self.degrees = np.asarray(degrees, dtype=np.int64).reshape(coef.shape[0], self.d)
+        self.coef = coef
+        self.coef_err = coef_err
+        # entries grouped by their degree per joint: a coefficient of a higher harmonic than
+        # the degree walk allows is exactly 0 (kept 0; its computed error stays in coef_err),
+        # so each group is expanded over its own joints only, 3 harmonics where the degree is 1
+        self.groups = [
+            _Group(self.coef, np.nonzero((self.degrees == g).all(axis=1))[0], g)
+            for g in np.unique(self.degrees, axis=0)
+        ]
+
+    @classmethod
+    def sample(
+        cls,
+        f: ca.Function,
+        p_value: np.ndarray,
+        select: np.ndarray | None = None,
+        *,
+        sums: bool = False,
+    ) -> TrigArray:
+        """The entries ``select`` (default all) of f(q, p)'s first output, from a 5^d grid.
+
+        Raises ValueError where the degree walk (:func:`trig_degrees`) finds an entry that is
+        no trigonometric polynomial of degree ≤ 2 per joint.
+        """
+        n = f.size1_in(0) * f.size2_in(0)
+        rows = np.arange(f.numel_out(0)) if select is None else np.asarray(select)
+        degrees = trig_degrees(f, 0, sums=sums)[rows]
         if degrees.max(initial=0) > MAX_DEGREE:
-            raise ValueError("M(q) is not a trigonometric polynomial of degree ≤ 2 per joint")
-        self.active = np.nonzero(degrees.max(axis=0) > 0)[0]
-        d = self.d = self.active.size
-        self.rows, self.cols = np.triu_indices(n)
-        place = np.zeros((n, n), dtype=np.int64)  # (i, j) → index of the upper entry
-        place[self.rows, self.cols] = np.arange(self.rows.size)
-        place[self.cols, self.rows] = np.arange(self.rows.size)
-        self._full = place.ravel()
+            raise ValueError("not a trigonometric polynomial of degree ≤ 2 per joint")
+        active = np.nonzero(degrees.max(axis=0, initial=0) > 0)[0]
+        d = active.size
         # the grid (5^d points; inactive joints at 0), evaluated in interval arithmetic
         grid = np.array(list(itertools.product(_NODES, repeat=d))).T if d else np.zeros((0, 1))
         qs = np.zeros((n, grid.shape[1]))
-        qs[self.active] = grid
+        qs[active] = grid
         lo, hi = iv.IntervalFunction(f)(iv.point(qs), iv.point(p_value))[0]
-        upper = self.rows * n + self.cols  # column-major n×n: entry (i, j) at j·n + i, symmetric
-        mid, rad = 0.5 * (lo[upper] + hi[upper]), 0.5 * (hi[upper] - lo[upper])
-        e = upper.size
+        mid, rad = 0.5 * (lo[rows] + hi[rows]), 0.5 * (hi[rows] - lo[rows])
+        e = rows.size
         samples = mid.T.reshape(*([_GRID] * d), e)
-        self.coef = _contract(samples[None], [_F[None]] * d)[0]  # (E, 5, …, 5)
+        coef = _contract(samples[None], [_F[None]] * d)[0]  # (E, 5, …, 5)
         # error of the coefficients: the samples' radii and the transform's rounding (each
         # step a 5-term sum with ≤ 1 ulp per product and the inverse's own ≤ 8 ulp)
         grow = np.abs(_F) * (1 + 16 * _EPS) + 16 * _EPS
         # the nodes are floats, not 2πj/5: |Δq| ≤ 8ε·π moves an entry by at most its
         # Lipschitz constant (≤ 2·Σ|a_α| per joint) times that
-        lipschitz = 2 * d * np.abs(self.coef).reshape(e, -1).sum(axis=1) * (8 * _EPS * np.pi)
+        lipschitz = 2 * d * np.abs(coef).reshape(e, -1).sum(axis=1) * (8 * _EPS * np.pi)
         err_in = rad.T + 8 * (d + 1) * _EPS * np.abs(mid.T) + 2 * lipschitz
         err_in = err_in.reshape(*([_GRID] * d), e)
         coef_err = _contract(err_in[None], [grow[None]] * d)[0]
         # per entry: the coefficients' error moves an entry by at most Σ|error| (|b| ≤ 1)
-        self.coef_err = coef_err.reshape(e, -1).sum(axis=1) * (1 + 1e-10)
-        # entries grouped by their degree per joint: a coefficient of a higher harmonic than
-        # the degree walk allows is exactly 0 (kept 0; its computed error stays in coef_err),
-        # so each group is expanded over its own joints only, 3 harmonics where the degree is 1
-        per_entry = degrees[upper][:, self.active]
-        self.groups = [
-            _Group(self.coef, np.nonzero((per_entry == g).all(axis=1))[0], g)
-            for g in np.unique(per_entry, axis=0)
-        ]
+        coef_err = coef_err.reshape(e, -1).sum(axis=1) * (1 + 1e-10)
+        return cls(n, active, degrees[:, active], coef, coef_err)
 
-    @property
-    def round_matrix(self) -> np.ndarray:
-        """The rounding bound of every entry at a box centre, a symmetric matrix (n, n)."""
-        upper = self.coef_err.copy()
+    def round_entries(self) -> np.ndarray:
+        """The rounding bound of every entry at a box centre (E,)."""
+        out = self.coef_err.copy()
         for g in self.groups:
-            upper[g.entries] += g.lifted[:, 0]
-        return self._symmetric(upper[None])[0]
+            out[g.entries] += g.lifted[:, 0]
+        return out
 
-    def at(self, c: np.ndarray) -> np.ndarray:
-        """M at points (active coordinates (d, B)): (B, n, n); rounding ≤ :attr:`round_matrix`."""
+    def values(self, c: np.ndarray) -> np.ndarray:
+        """The entries at points (active coordinates (d, B)): (B, E); rounding ≤ round_entries."""
         basis = np.stack([np.ones_like(c), np.cos(c), np.sin(c), np.cos(2 * c), np.sin(2 * c)])
         basis = np.moveaxis(basis, 0, -1).swapaxes(0, 1)  # (B, d, 5)
-        upper = np.zeros((c.shape[1], self.rows.size))
+        out = np.zeros((c.shape[1], self.coef.shape[0]))
         for g in self.groups:
-            upper[:, g.entries] = g.at(basis)
-        return self._symmetric(upper)
+            out[:, g.entries] = g.at(basis)
+        return out
 
-    def expand(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
+    def expand_entries(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
         """Step 2 on boxes (active coordinates' corners, (d, B)): multi-affine terms, e, the arcs.
 
-        Terms (B, 3^d, n, n): the matrix coefficient of Π_k φ_(β_k)(δ_k), φ ∈ {1, s, u}, β in
-        the order of ``itertools.product(range(3), repeat=d)`` (first M(c)). e (B, n, n) ≥
-        |M(c + δ) − Σ_β terms_β Π φ| plus every rounding so far. Arcs (B, d, 3, 3): per axis
+        Terms (B, 3^d, E): the coefficient of Π_k φ_(β_k)(δ_k), φ ∈ {1, s, u}, β in the order
+        of ``itertools.product(range(3), repeat=d)`` (first the entries at c). e (B, E) ≥
+        |T(c + δ) − Σ_β terms_β Π φ| plus every rounding so far. Arcs (B, d, 3, 3): per axis
         the values of (1, s, u) at the three corners of a triangle holding the arc
         {(sin δ, 1 − cos δ): |δ| ≤ r} (:func:`_arc_triangle`).
         """
@@ -207,15 +269,54 @@ class TrigMass:
         w = _TO_SU @ w
         arcs, s_max, u_max = _arc_triangle(r)
         sup = np.stack([np.ones_like(s_max), s_max, u_max, s_max * u_max, u_max * u_max], 1)
-        e = self.rows.size
+        e = self.coef.shape[0]
         terms = np.zeros((b, 3**d, e))
         rem = np.zeros((b, e))
         for g in self.groups:
             t, m = g.expand(w, sup)
             terms[:, g.positions[:, None], g.entries[None]] = np.swapaxes(t, 1, 2)
             rem[:, g.entries] = m
-        rem = rem + self.coef_err
-        terms = self._symmetric(terms.reshape(b * 3**d, e)).reshape(b, 3**d, self.n, self.n)
+        return terms, rem + self.coef_err, arcs
+
+
+class TrigMass(TrigArray):
+    """M(q) as an exact trigonometric polynomial in the joints it depends on (step 1).
+
+    The entries are M's upper triangle (``rows``, ``cols``); the methods return symmetric
+    matrices.
+    """
+
+    def __init__(self, entries: ca.SX, q: ca.SX, p: ca.SX, p_value: np.ndarray, n: int) -> None:
+        f = ca.Function("mass_entries", [q, p], [entries])
+        self.rows, self.cols = np.triu_indices(n)
+        place = np.zeros((n, n), dtype=np.int64)  # (i, j) → index of the upper entry
+        place[self.rows, self.cols] = np.arange(self.rows.size)
+        place[self.cols, self.rows] = np.arange(self.rows.size)
+        self._full = place.ravel()
+        upper = self.rows * n + self.cols  # column-major n×n: entry (i, j) at j·n + i, symmetric
+        try:
+            found = TrigArray.sample(f, p_value, upper)
+        except ValueError:
+            raise ValueError(
+                "M(q) is not a trigonometric polynomial of degree ≤ 2 per joint"
+            ) from None
+        super().__init__(n, found.active, found.degrees, found.coef, found.coef_err)
+
+    @property
+    def round_matrix(self) -> np.ndarray:
+        """The rounding bound of every entry at a box centre, a symmetric matrix (n, n)."""
+        return self._symmetric(self.round_entries()[None])[0]
+
+    def at(self, c: np.ndarray) -> np.ndarray:
+        """M at points (active coordinates (d, B)): (B, n, n); rounding ≤ :attr:`round_matrix`."""
+        return self._symmetric(self.values(c))
+
+    def expand(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
+        """:meth:`TrigArray.expand_entries` as symmetric matrices: terms (B, 3^d, n, n), e
+        (B, n, n), the arcs (B, d, 3, 3)."""
+        terms, rem, arcs = self.expand_entries(lo, hi)
+        b, e = terms.shape[0], terms.shape[2]
+        terms = self._symmetric(terms.reshape(-1, e)).reshape(b, -1, self.n, self.n)
         return terms, self._symmetric(rem), arcs
 
     def _symmetric(self, upper: np.ndarray) -> np.ndarray:
@@ -312,6 +413,28 @@ def _arc_triangle(r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return arcs, s, u
 
 
+def vertex_values(terms: np.ndarray, arcs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Σ_β terms_β Π_k φ_(β_k) at each corner of the triangles' product: (B, 3^d, E), rounding.
+
+    terms (B, 3^d, E) of :meth:`TrigArray.expand_entries`. The array is affine in (s_k, u_k)
+    for each k, so a function of it that is convex (concave) attains its maximum (minimum)
+    over the product of the triangles at a corner, one axis at a time. Corners in the order
+    of ``itertools.product(range(3), repeat=d)``; rounding (B, E) the same at every corner.
+    """
+    b, d = arcs.shape[0], arcs.shape[1]
+    e = terms.shape[-1]
+    grid = terms.reshape(b, *([3] * d), e)
+    mats = [arcs[:, k] for k in range(d)]
+    verts = _contract(grid, mats).reshape(b, e, -1)
+    # rounding: ≤ (8d + 8)ε of Σ_β |terms_β| Π_k max |φ_(β_k)| (the same at every corner)
+    top = [np.abs(arcs[:, k]).max(axis=1) for k in range(d)]  # (B, 3) per axis
+    weight = np.ones((b, 1))
+    for t in top:
+        weight = (weight[:, :, None] * t[:, None, :]).reshape(b, -1)
+    spread = np.einsum("bt,bte->be", weight, np.abs(terms))
+    return np.swapaxes(verts, 1, 2), (8 * d + 8) * _EPS * spread
+
+
 def vertex_matrices(terms: np.ndarray, arcs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Σ_β terms_β Π_k φ_(β_k) at each corner of the triangles' product: (B, 3^d, n, n), rounding.
 
@@ -319,15 +442,6 @@ def vertex_matrices(terms: np.ndarray, arcs: np.ndarray) -> tuple[np.ndarray, np
     minimum over the product of the triangles at a corner, one axis at a time; likewise λmax
     its maximum. Corners in the order of ``itertools.product(range(3), repeat=d)``.
     """
-    b, d = arcs.shape[0], arcs.shape[1]
-    n = terms.shape[-1]
-    grid = terms.reshape(b, *([3] * d), n * n)
-    mats = [arcs[:, k] for k in range(d)]
-    verts = _contract(grid, mats).reshape(b, n, n, -1)
-    # rounding: ≤ (8d + 8)ε of Σ_β |terms_β| Π_k max |φ_(β_k)| (the same at every corner)
-    top = [np.abs(arcs[:, k]).max(axis=1) for k in range(d)]  # (B, 3) per axis
-    weight = np.ones((b, 1))
-    for t in top:
-        weight = (weight[:, :, None] * t[:, None, :]).reshape(b, -1)
-    spread = np.einsum("bt,btij->bij", weight, np.abs(terms))
-    return np.moveaxis(verts, 3, 1), (8 * d + 8) * _EPS * spread
+    b, n = terms.shape[0], terms.shape[-1]
+    verts, spread = vertex_values(terms.reshape(b, terms.shape[1], n * n), arcs)
+    return verts.reshape(b, -1, n, n), spread.reshape(b, n, n)
