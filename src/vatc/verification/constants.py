@@ -86,7 +86,9 @@ from vatc.verification.planar_closed_form import (
     lambda_bounds,
     planar_structure,
 )
-from vatc.verification.trig_polynomial import TrigMass
+from vatc.verification.trig_polynomial import TrigArray, TrigMass
+from vatc.verification.trig_tensor import METHOD as TENSOR_METHOD
+from vatc.verification.trig_tensor import TrigTensor, certify_tensor, gravity_tensor, mass_tensors
 from vatc.verification.verified_pd import METHOD as PD_METHOD
 from vatc.verification.verified_pd import as_matrix_result, certify_eigenvalue
 
@@ -433,18 +435,23 @@ def certify_matrix(
     deadline: float | None = None,
     progress: Callable[[str], None] | None = None,
     trig: TrigMass | None = None,
+    tensor: TrigTensor | None = None,
 ) -> Constant:
     """The q-box method (:mod:`.matrix_bounds`); attained value on the scalar objective.
 
     ``scalar`` is the same constant as an exact-search objective (squared norm, or ±vᵀMv):
     the unit vectors at the best q are polished with IPOPT on it and its interval value at
     the polished point is the attained value. ``trig`` (λm, λM only): the certified bound
-    by the ``verified PD`` method (:mod:`.verified_pd`) instead, the rest alike.
+    by the ``verified PD`` method (:mod:`.verified_pd`) instead, the rest alike; ``tensor``
+    (αM, c1, c2, cg): by the ``trig q-box`` method (:mod:`.trig_tensor`) instead.
     """
     import time
 
     start = time.perf_counter()
-    if trig is None:
+    if tensor is not None:
+        res = certify_tensor(tensor, rtol=rtol, budget=budget, deadline=deadline, progress=progress)
+        method = TENSOR_METHOD
+    elif trig is None:
         res = maximize_matrix(
             matrix, rtol=rtol, budget=budget, deadline=deadline, progress=progress
         )
@@ -605,6 +612,7 @@ def compute_constants(
     structure = planar_structure(model) if model.n > 2 else None
     matrices = matrix_objectives(model) if structure is None else {}
     trig = mass_polynomial(model) if structure is None and model.n > 2 else None
+    tensors = tensor_polynomials(model) if structure is None and model.n > 2 else {}
     trajectory_objs = trajectory_objectives(trajectory, horizon)
     left = len(scalars) + len(trajectory_objs)
 
@@ -648,6 +656,7 @@ def compute_constants(
                 deadline=deadline(),
                 progress=progress,
                 trig=trig if name in ("lambda_m", "lambda_M") else None,
+                tensor=tensors.get(name),
             )
         _done(progress, found[name])
     for name, obj in trajectory_objs.items():
@@ -677,6 +686,41 @@ def mass_polynomial(model: ManipulatorModel) -> TrigMass | None:
         return TrigMass(ca.reshape(b.M(q), model.n**2, 1), q, b.p, b.p_value, model.n)
     except ValueError:
         return None
+
+
+def trig_tensors(model: ManipulatorModel, *, sums: bool = False) -> dict[str, TrigTensor]:
+    """αM, c1, c2 (from M) and cg (from g) as exact trig polynomials (``trig q-box``): those
+    whose arrays pass the degree walk (``sums``: with sin/cos of sums of angles)."""
+    b = _Builder(model)
+    q = ca.SX.sym("q", model.n)
+    out: dict[str, TrigTensor] = {}
+    try:
+        m = TrigMass(ca.reshape(b.M(q), model.n**2, 1), q, b.p, b.p_value, model.n, sums=sums)
+        out.update(mass_tensors(m))
+    except ValueError:
+        pass
+    try:
+        g = TrigArray.sample(ca.Function("gravity", [q, b.p], [b.g(q)]), b.p_value, sums=sums)
+        out["c_g"] = gravity_tensor(g)
+    except ValueError:
+        pass
+    return out
+
+
+#: relative-angle arms (sin/cos of sums of angles): the constants where ``trig q-box`` beat
+#: the q-box method when measured (docs/verification.md)
+RELATIVE_TRIG = ("c_g",)
+
+
+def tensor_polynomials(model: ManipulatorModel) -> dict[str, TrigTensor]:
+    """The constants :func:`compute_constants` certifies by ``trig q-box``: every one whose
+    array is a trig polynomial of single angles (URDF arms), and those of
+    :data:`RELATIVE_TRIG` where it takes sums of angles (relative-angle planar arms)."""
+    found = trig_tensors(model)
+    if found:
+        return found
+    relative = trig_tensors(model, sums=True)
+    return {name: t for name, t in relative.items() if name in RELATIVE_TRIG}
 
 
 def _done(progress: Callable[[str], None] | None, c: Constant) -> None:

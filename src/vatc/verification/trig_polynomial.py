@@ -230,6 +230,13 @@ class TrigArray:
         coef_err = coef_err.reshape(e, -1).sum(axis=1) * (1 + 1e-10)
         return cls(n, active, degrees[:, active], coef, coef_err)
 
+    def take(self, index: np.ndarray) -> TrigArray:
+        """The entries ``index`` (any order, repeats allowed) as an array of their own."""
+        index = np.asarray(index, dtype=np.int64)
+        return TrigArray(
+            self.n, self.active, self.degrees[index], self.coef[index], self.coef_err[index]
+        )
+
     def round_entries(self) -> np.ndarray:
         """The rounding bound of every entry at a box centre (E,)."""
         out = self.coef_err.copy()
@@ -286,7 +293,16 @@ class TrigMass(TrigArray):
     matrices.
     """
 
-    def __init__(self, entries: ca.SX, q: ca.SX, p: ca.SX, p_value: np.ndarray, n: int) -> None:
+    def __init__(
+        self,
+        entries: ca.SX,
+        q: ca.SX,
+        p: ca.SX,
+        p_value: np.ndarray,
+        n: int,
+        *,
+        sums: bool = False,
+    ) -> None:
         f = ca.Function("mass_entries", [q, p], [entries])
         self.rows, self.cols = np.triu_indices(n)
         place = np.zeros((n, n), dtype=np.int64)  # (i, j) → index of the upper entry
@@ -295,12 +311,16 @@ class TrigMass(TrigArray):
         self._full = place.ravel()
         upper = self.rows * n + self.cols  # column-major n×n: entry (i, j) at j·n + i, symmetric
         try:
-            found = TrigArray.sample(f, p_value, upper)
+            found = TrigArray.sample(f, p_value, upper, sums=sums)
         except ValueError:
             raise ValueError(
                 "M(q) is not a trigonometric polynomial of degree ≤ 2 per joint"
             ) from None
         super().__init__(n, found.active, found.degrees, found.coef, found.coef_err)
+
+    def matrix(self) -> TrigArray:
+        """Every entry of M, (i, j) at i·n + j (C order), as a :class:`TrigArray`."""
+        return self.take(self._full)
 
     @property
     def round_matrix(self) -> np.ndarray:
@@ -377,7 +397,7 @@ class _Group:
         """The group's multi-affine terms (B, 3^a, E_g) and remainder (B, E_g)."""
         b = w.shape[0]
         if not self.axes.size:
-            flat = np.broadcast_to(self.coef.T[None], (b, self.entries.size, 1))
+            flat = np.broadcast_to(self.coef[None, :, None], (b, self.entries.size, 1))
             return flat, np.broadcast_to(self.lifted[:, 0], (b, self.entries.size))
         mats = [w[:, k, :m, :m] for k, m in zip(self.axes, self.sizes, strict=True)]
         flat = _contract(self.coef, mats).reshape(b, self.entries.size, -1)

@@ -1,0 +1,261 @@
+"""αM, c1, c2 and cg of (4), (5), (7), (8) from exact trigonometric polynomials: ``trig q-box``.
+
+The q-box method (:mod:`.matrix_bounds`) bounds the arrays ∂M, C, ∂C and ∂g on a box by
+interval enclosures of their entries, which are wide on the boxes a search starts with
+(docs/verification.md: the enclosure widths). Where M(q) and g(q) are trigonometric
+polynomials (URDF serial arms; relative-angle planar arms through the degree walk's sums of
+angles) this module keeps the expansion of :mod:`.trig_polynomial` instead:
+
+1. **The arrays exactly.** M's coefficients (:class:`.TrigMass`, a 5^d grid of interval
+   samples) determine those of every array of the table as linear maps: ∂/∂q_k acts on the
+   basis of q_k alone (cos → −sin, sin → cos, cos 2· → −2 sin 2·, sin 2· → 2 cos 2·), so
+   D[k, i, j] = ∂_k M_ij, the Christoffel array C(q, e_k)_ij = ½(∂_k M_ij + ∂_j M_ik −
+   ∂_i M_kj) of (5) and ∂_l C are trig polynomials of M's degrees, no new sampling. Their
+   coefficient errors follow: a derivative multiplies the summed error of an entry by its
+   degree in that joint (the harmonics kept are those the degree walk allows), a sum adds
+   the errors and its rounding. g(q) passes the same degree walk and is sampled the same
+   way (degree ≤ 1 per joint for a serial chain), ∂g = its derivatives.
+2. **On a box** c ± r every array is its part affine in (s_k, u_k) = (sin δ_k, 1 − cos δ_k)
+   on each axis (kept exactly) plus a remainder bounded entrywise (:meth:`.TrigArray.
+   expand_entries`, no interval dependency), (s_k, u_k) held by the arc's triangle.
+3. **The norm.** The spectral norm of a tensor is at most that of each flattening (as in
+   :mod:`.matrix_bounds`, whose flattening, norm and rounding helpers are used): convex in
+   the array, so over the product of the triangles it is largest at one of the 3^d corners
+   (affine in (s_k, u_k) for each k, one axis at a time); the remainder adds the norm of the
+   flattened |E| (‖A + R‖₂ ≤ ‖A‖₂ + ‖|R|‖₂ ≤ ‖A‖₂ + ‖E‖₂). The bound is exact in the limit of
+   small boxes except for the flattening's own looseness, reported as the method gap.
+
+A branch and bound (:func:`.branch_bound.search`, the loop of the other searches) over the
+active joints (3^d starting boxes of radius π/3: the triangle needs r < π/2) converges when
+its largest bound is within rtol of the best flattening value at a box centre.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from vatc.verification.branch_bound import search
+from vatc.verification.matrix_bounds import (
+    MatrixBoundResult,
+    all_flattenings,
+    flatten,
+    functional_upper,
+    lower_value,
+    norm_bound,
+    rounding_margin,
+)
+from vatc.verification.trig_polynomial import TrigArray, TrigMass, vertex_values
+
+_EPS = np.finfo(float).eps
+METHOD = "trig q-box"
+_CELLS = 1 << 21  # floats of corner arrays per chunk of boxes (memory, not the result)
+# ∂/∂q on the basis {1, cos, sin, cos 2·, sin 2·}: new coefficient b from old _D_FROM[b]
+_D_FROM = np.array([0, 2, 1, 4, 3])
+_D_SCALE = np.array([0.0, 1.0, -1.0, 2.0, -2.0])  # exact in floats
+
+
+def derivative(arr: TrigArray, joint: int) -> TrigArray:
+    """∂/∂q_joint of every entry: exact on the coefficients, error × the entry's degree."""
+    e = arr.coef.shape[0]
+    if joint not in arr.active:
+        return TrigArray(
+            arr.n, arr.active, np.zeros_like(arr.degrees), np.zeros_like(arr.coef), np.zeros(e)
+        )
+    a = int(np.nonzero(arr.active == joint)[0][0])
+    moved = np.moveaxis(arr.coef, 1 + a, -1)
+    coef = np.moveaxis(moved[..., _D_FROM] * _D_SCALE, -1, 1 + a)
+    # |∂ basis| ≤ degree on the harmonics the entry keeps: Σ|error'| ≤ degree·Σ|error|
+    k = arr.degrees[:, a]
+    degrees = np.where((k > 0)[:, None], arr.degrees, 0)  # constant in q_joint: exactly 0
+    return TrigArray(arr.n, arr.active, degrees, coef, arr.coef_err * k)
+
+
+def stack(arrays: list[TrigArray]) -> TrigArray:
+    """The entries of several arrays (same joints) one after the other."""
+    first = arrays[0]
+    return TrigArray(
+        first.n,
+        first.active,
+        np.concatenate([a.degrees for a in arrays]),
+        np.concatenate([a.coef for a in arrays]),
+        np.concatenate([a.coef_err for a in arrays]),
+    )
+
+
+def combine(arr: TrigArray, parts: list[tuple[float, np.ndarray]]) -> TrigArray:
+    """Entries Σ_t w_t · arr[index_t] (weights powers of two: exact products).
+
+    Error: Σ|w_t| error_t plus the sum's rounding, ≤ T·ε·Σ_t |w_t a_t| per coefficient.
+    """
+    coef = sum(w * arr.coef[idx] for w, idx in parts)
+    size = sum(abs(w) * np.abs(arr.coef[idx]) for w, idx in parts)
+    assert isinstance(coef, np.ndarray) and isinstance(size, np.ndarray)
+    e = coef.shape[0]
+    rounding = len(parts) * _EPS * size.reshape(e, -1).sum(axis=1)
+    err = sum(abs(w) * arr.coef_err[idx] for w, idx in parts) + rounding
+    degrees = np.max([arr.degrees[idx] for _, idx in parts], axis=0)
+    return TrigArray(arr.n, arr.active, degrees, coef, np.asarray(err) * (1 + 1e-10))
+
+
+@dataclass
+class TrigTensor:
+    """A constant's array (entries in C order of ``shape``) and its flattenings."""
+
+    name: str
+    array: TrigArray
+    shape: tuple[int, ...]
+
+    @property
+    def flattenings(self) -> tuple[tuple[int, ...], ...]:
+        return ((0,),) if len(self.shape) == 2 else all_flattenings(len(self.shape))
+
+
+def mass_tensors(trig: TrigMass) -> dict[str, TrigTensor]:
+    """αM's D, c1's C and c2's ∂C in the axis order of ``constants.matrix_objectives``.
+
+    D[k, i, j] = ∂_k M_ij; αM's array there is T[j, k, i] = ∂_k M_ij (M symmetric), c1's
+    T[k, i, j] = C(q, e_k)_ij (5), c2's T[k, l, i, j] = ∂_l C(q, e_k)_ij (7).
+    """
+    n = trig.n
+    m = trig.matrix()
+    d = stack([derivative(m, k) for k in range(n)])  # entry k·n² + i·n + j
+    k, i, j = np.indices((n, n, n)).reshape(3, -1)
+
+    def at(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+        return (a * n + b) * n + c
+
+    alpha = d.take(at(i, j, k))  # T[k', i', j'] = ∂_i' M_j'k' (the indices renamed)
+    c = combine(d, [(0.5, at(k, i, j)), (0.5, at(j, i, k)), (-0.5, at(i, k, j))])
+    dc = stack([derivative(c, ell) for ell in range(n)])  # entry l·n³ + (k, i, j)
+    kk, ll, ij = np.indices((n, n, n * n)).reshape(3, -1)
+    c2 = dc.take(ll * n**3 + kk * n * n + ij)
+    return {
+        "alpha_M": TrigTensor("alpha_M", alpha, (n, n, n)),
+        "c1": TrigTensor("c1", c, (n, n, n)),
+        "c2": TrigTensor("c2", c2, (n, n, n, n)),
+    }
+
+
+def gravity_tensor(g: TrigArray) -> TrigTensor:
+    """cg's array ∂_k g_i as the matrix T[i, k] (8), from g's coefficients."""
+    n = g.n
+    dg = stack([derivative(g, k) for k in range(n)])  # entry k·n + i
+    i, k = np.indices((n, n)).reshape(2, -1)
+    return TrigTensor("c_g", dg.take(k * n + i), (n, n))
+
+
+class _Enclosure:
+    """The bound of the module docstring on a batch of boxes (active coordinates (d, B))."""
+
+    def __init__(self, tensor: TrigTensor) -> None:
+        self.t = tensor
+        self.round = tensor.array.round_entries()
+        e = self.round.size
+        self.chunk = max(1, _CELLS // (3**tensor.array.d * e))
+
+    def __call__(
+        self, lo: np.ndarray, hi: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        parts = [
+            self._chunk(lo[:, s : s + self.chunk], hi[:, s : s + self.chunk])
+            for s in range(0, lo.shape[1], self.chunk)
+        ]
+        upper, reached, pointwise, split = (np.concatenate(p) for p in zip(*parts, strict=True))
+        return upper, reached, pointwise, split
+
+    def _chunk(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
+        t, shape = self.t, self.t.shape
+        d, b = t.array.d, lo.shape[1]
+        terms, rem, arcs = t.array.expand_entries(lo, hi)
+        verts, round_v = vertex_values(terms, arcs)
+        nv = verts.shape[1]
+        centre = terms[:, 0].reshape(b, *shape)
+        e_t = (rem + round_v).reshape(b, *shape)
+        # the flattening least at the centre carries the box (any flattening is valid)
+        pointwise = np.full(b, np.inf)
+        choice = np.zeros(b, dtype=int)
+        for f, rows in enumerate(t.flattenings):
+            value = functional_upper("norm", flatten(centre, rows))
+            choice = np.where(value < pointwise, f, choice)
+            pointwise = np.minimum(pointwise, value)
+        upper = np.full(b, np.inf)
+        for f, rows in enumerate(t.flattenings):
+            sel = np.nonzero(choice == f)[0]
+            if not sel.size:
+                continue
+            fv = flatten(verts[sel].reshape(sel.size * nv, *shape), rows)
+            top = functional_upper("norm", fv).reshape(sel.size, nv).max(axis=1)
+            ub = top + norm_bound(flatten(e_t[sel], rows))
+            upper[sel] = np.where(np.isnan(ub), np.inf, ub)
+        # a value the norm takes at the centre, rounded down (power-iteration rounding, the
+        # centre's own rounding bound by Weyl)
+        as_matrix = centre.reshape(b, shape[0], -1)
+        round_c = np.broadcast_to(self.round.reshape(1, shape[0], -1), as_matrix.shape)
+        reached = lower_value(centre, "norm") - 2 * rounding_margin(as_matrix)
+        reached = reached - norm_bound(round_c)
+        # split where the first-order terms (the corners' spread) are largest
+        r = 0.5 * (hi - lo)
+        s_terms = terms[:, [3 ** (d - 1 - k) for k in range(d)]]
+        u_terms = terms[:, [2 * 3 ** (d - 1 - k) for k in range(d)]]
+        spread = (
+            np.linalg.norm(s_terms, axis=2) * arcs[:, :, 1, 1]
+            + np.linalg.norm(u_terms, axis=2) * arcs[:, :, 0, 2]
+        )
+        split = np.argmax(spread + 1e-12 * r.T, axis=1)
+        return upper, reached, pointwise, split
+
+
+@dataclass
+class _Box:
+    """The search's starting boxes over the active joints (what ``search`` reads)."""
+
+    name: str
+    lower: np.ndarray
+    upper: np.ndarray
+    active: np.ndarray
+
+
+def certify_tensor(
+    tensor: TrigTensor,
+    *,
+    rtol: float,
+    budget: int,
+    deadline: float | None = None,
+    progress: Callable[[str], None] | None = None,
+    batch: int = 256,
+) -> MatrixBoundResult:
+    """sup over q of the tensor's spectral norm, certified (module docstring).
+
+    Returned in the q-box method's form (:class:`.MatrixBoundResult`): ``pointwise`` the best
+    flattening value at a box centre, ``attained`` a value the norm takes there, ``argmax``
+    the full q of that centre (the inactive joints at 0).
+    """
+    arr = tensor.array
+    d = arr.d
+    if d == 0:  # a constant array: its value is the bound (plus the rounding)
+        lo, hi = np.zeros((0, 1)), np.zeros((0, 1))
+        upper, reached, pointwise, _ = _Enclosure(tensor)(lo, hi)
+        return MatrixBoundResult(
+            float(upper[0]), float(pointwise[0]), float(reached[0]), np.zeros(arr.n), 1, True
+        )
+    starts = (-math.pi, -math.pi / 3, math.pi / 3)
+    corners = np.array(list(itertools.product(starts, repeat=d))).T.reshape(d, -1)
+    box = _Box(tensor.name, corners, corners + 2 * math.pi / 3, np.ones(d, dtype=bool))
+    options: dict[str, Any] = {"budget": budget, "deadline": deadline, "progress": progress}
+    res = search(_Enclosure(tensor), box, rtol=rtol, batch=batch, **options)
+    where = np.zeros(arr.n)
+    where[arr.active] = res.argmax
+    return MatrixBoundResult(
+        upper=res.upper,
+        pointwise=res.target,
+        attained=res.proven,
+        argmax=where,
+        boxes=res.boxes,
+        converged=res.converged,
+    )
