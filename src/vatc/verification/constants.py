@@ -39,7 +39,11 @@ Three methods certify a configuration-space constant; the report names the one u
   check fails the q-box method is used;
 - ``verified PD``: λm and λM of arms whose M(q) is a trigonometric polynomial of degree ≤ 2
   per joint (URDF serial arms; :mod:`.verified_pd`): M − λI (λI − M) proven positive
-  definite box by box through a Cholesky factor and a perturbation bound (Rump).
+  definite box by box through a Cholesky factor and a perturbation bound (Rump);
+- ``trig q-box``: αM, c1, c2, cg of arms whose M(q) and g(q) are trigonometric polynomials
+  (URDF serial arms; relative-angle planar arms for :data:`RELATIVE_TRIG`, where it
+  measured better; :mod:`.trig_tensor`): the q-box search with the arrays' exact
+  expansions instead of interval enclosures.
 
 Every way the attained value is the objective of the table evaluated in interval
 arithmetic at a point (q and unit vectors): found by the search and polished by IPOPT, or
@@ -709,7 +713,7 @@ def trig_tensors(model: ManipulatorModel, *, sums: bool = False) -> dict[str, Tr
 
 #: relative-angle arms (sin/cos of sums of angles): the constants where ``trig q-box`` beat
 #: the q-box method when measured (docs/verification.md)
-RELATIVE_TRIG = ("c_g",)
+RELATIVE_TRIG = ("alpha_M", "c1", "c_g")
 
 
 def tensor_polynomials(model: ManipulatorModel) -> dict[str, TrigTensor]:

@@ -138,6 +138,20 @@ def functional_upper(functional: str, a: np.ndarray) -> np.ndarray:
     return np.sqrt(np.maximum(top + err, 0.0)) * (1 + 2 * _EPS)
 
 
+def least_flattening(
+    functional: str, t: np.ndarray, flattenings: Sequence[tuple[int, ...]]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per tensor of the batch t (B, *shape): the least φ over the flattenings (rounded up)
+    and which flattening gives it (an index into ``flattenings``)."""
+    least = np.full(t.shape[0], np.inf)
+    choice = np.zeros(t.shape[0], dtype=int)
+    for f, rows in enumerate(flattenings):
+        value = functional_upper(functional, flatten(t, rows))
+        choice = np.where(value < least, f, choice)
+        least = np.minimum(least, value)
+    return least, choice
+
+
 def _top_vectors(functional: str, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit u, v with uᵀ A v = φ(A) for each matrix of the batch (top eigen/singular pair)."""
     if functional == "lmax":
@@ -283,12 +297,7 @@ class _Enclosure:
         e_t = e.T.reshape(b, *shape)
         # the closed form at the centre for every flattening; the vertex bound for the
         # flattening that is least there (any flattening gives a valid bound)
-        pointwise = np.full(b, np.inf)
-        choice = np.zeros(b, dtype=int)
-        for f, rows in enumerate(obj.flattenings):
-            value = functional_upper(obj.functional, flatten(centre, rows))
-            choice = np.where(value < pointwise, f, choice)
-            pointwise = np.minimum(pointwise, value)
+        pointwise, choice = least_flattening(obj.functional, centre, obj.flattenings)
         upper = np.full(b, np.inf)
         for f, rows in enumerate(obj.flattenings):
             sel = np.nonzero(choice == f)[0]

@@ -46,6 +46,7 @@ from vatc.verification.matrix_bounds import (
     all_flattenings,
     flatten,
     functional_upper,
+    least_flattening,
     lower_value,
     norm_bound,
     rounding_margin,
@@ -178,12 +179,7 @@ class _Enclosure:
         centre = terms[:, 0].reshape(b, *shape)
         e_t = (rem + round_v).reshape(b, *shape)
         # the flattening least at the centre carries the box (any flattening is valid)
-        pointwise = np.full(b, np.inf)
-        choice = np.zeros(b, dtype=int)
-        for f, rows in enumerate(t.flattenings):
-            value = functional_upper("norm", flatten(centre, rows))
-            choice = np.where(value < pointwise, f, choice)
-            pointwise = np.minimum(pointwise, value)
+        pointwise, choice = least_flattening("norm", centre, t.flattenings)
         upper = np.full(b, np.inf)
         for f, rows in enumerate(t.flattenings):
             sel = np.nonzero(choice == f)[0]
