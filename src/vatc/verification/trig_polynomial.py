@@ -179,12 +179,19 @@ class TrigArray:
         self.degrees = np.asarray(degrees, dtype=np.int64).reshape(coef.shape[0], self.d)
         self.coef = coef
         self.coef_err = coef_err
+        # equal entries (M's symmetry, the tensors' symmetries, zeros) are expanded once:
+        # ``distinct`` one entry of each kind, ``inverse`` every entry's kind
+        e = coef.shape[0]
+        key = np.concatenate([coef.reshape(e, -1), coef_err[:, None], self.degrees], axis=1)
+        _, self.distinct, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        self.inverse = inverse.ravel()
+        coef_d, degrees_d = coef[self.distinct], self.degrees[self.distinct]
         # entries grouped by their degree per joint: a coefficient of a higher harmonic than
         # the degree walk allows is exactly 0 (kept 0; its computed error stays in coef_err),
         # so each group is expanded over its own joints only, 3 harmonics where the degree is 1
         self.groups = [
-            _Group(self.coef, np.nonzero((self.degrees == g).all(axis=1))[0], g)
-            for g in np.unique(self.degrees, axis=0)
+            _Group(coef_d, np.nonzero((degrees_d == g).all(axis=1))[0], g)
+            for g in np.unique(degrees_d, axis=0)
         ]
 
     @classmethod
@@ -239,28 +246,31 @@ class TrigArray:
 
     def round_entries(self) -> np.ndarray:
         """The rounding bound of every entry at a box centre (E,)."""
-        out = self.coef_err.copy()
+        out = self.coef_err[self.distinct]
         for g in self.groups:
             out[g.entries] += g.lifted[:, 0]
-        return out
+        return out[self.inverse]
 
     def values(self, c: np.ndarray) -> np.ndarray:
         """The entries at points (active coordinates (d, B)): (B, E); rounding ≤ round_entries."""
         basis = np.stack([np.ones_like(c), np.cos(c), np.sin(c), np.cos(2 * c), np.sin(2 * c)])
         basis = np.moveaxis(basis, 0, -1).swapaxes(0, 1)  # (B, d, 5)
-        out = np.zeros((c.shape[1], self.coef.shape[0]))
+        out = np.zeros((c.shape[1], self.distinct.size))
         for g in self.groups:
             out[:, g.entries] = g.at(basis)
-        return out
+        return out[:, self.inverse]
 
-    def expand_entries(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
+    def expand_entries(
+        self, lo: np.ndarray, hi: np.ndarray, *, distinct: bool = False
+    ) -> tuple[np.ndarray, ...]:
         """Step 2 on boxes (active coordinates' corners, (d, B)): multi-affine terms, e, the arcs.
 
         Terms (B, 3^d, E): the coefficient of Π_k φ_(β_k)(δ_k), φ ∈ {1, s, u}, β in the order
         of ``itertools.product(range(3), repeat=d)`` (first the entries at c). e (B, E) ≥
         |T(c + δ) − Σ_β terms_β Π φ| plus every rounding so far. Arcs (B, d, 3, 3): per axis
         the values of (1, s, u) at the three corners of a triangle holding the arc
-        {(sin δ, 1 − cos δ): |δ| ≤ r} (:func:`_arc_triangle`).
+        {(sin δ, 1 − cos δ): |δ| ≤ r} (:func:`_arc_triangle`). ``distinct``: terms and e
+        of the entries :attr:`distinct` only (E' of them; entry i is ``inverse[i]`` there).
         """
         d, b = self.d, lo.shape[1]
         c = 0.5 * (lo + hi)
@@ -276,14 +286,17 @@ class TrigArray:
         w = _TO_SU @ w
         arcs, s_max, u_max = _arc_triangle(r)
         sup = np.stack([np.ones_like(s_max), s_max, u_max, s_max * u_max, u_max * u_max], 1)
-        e = self.coef.shape[0]
+        e = self.distinct.size
         terms = np.zeros((b, 3**d, e))
         rem = np.zeros((b, e))
         for g in self.groups:
             t, m = g.expand(w, sup)
             terms[:, g.positions[:, None], g.entries[None]] = np.swapaxes(t, 1, 2)
             rem[:, g.entries] = m
-        return terms, rem + self.coef_err, arcs
+        rem = rem + self.coef_err[self.distinct]
+        if distinct:
+            return terms, rem, arcs
+        return terms[:, :, self.inverse], rem[:, self.inverse], arcs
 
 
 class TrigMass(TrigArray):

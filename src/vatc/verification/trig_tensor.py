@@ -173,11 +173,14 @@ class _Enclosure:
     def _chunk(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
         t, shape = self.t, self.t.shape
         d, b = t.array.d, lo.shape[1]
-        terms, rem, arcs = t.array.expand_entries(lo, hi)
+        # the distinct entries expanded and carried to the corners, then gathered
+        terms, rem, arcs = t.array.expand_entries(lo, hi, distinct=True)
         verts, round_v = vertex_values(terms, arcs)
+        inv = t.array.inverse
+        verts = verts[:, :, inv]
         nv = verts.shape[1]
-        centre = terms[:, 0].reshape(b, *shape)
-        e_t = (rem + round_v).reshape(b, *shape)
+        centre = terms[:, 0, inv].reshape(b, *shape)
+        e_t = (rem + round_v)[:, inv].reshape(b, *shape)
         # the flattening least at the centre carries the box (any flattening is valid)
         pointwise, choice = least_flattening("norm", centre, t.flattenings)
         upper = np.full(b, np.inf)
@@ -197,8 +200,8 @@ class _Enclosure:
         reached = reached - norm_bound(round_c)
         # split where the first-order terms (the corners' spread) are largest
         r = 0.5 * (hi - lo)
-        s_terms = terms[:, [3 ** (d - 1 - k) for k in range(d)]]
-        u_terms = terms[:, [2 * 3 ** (d - 1 - k) for k in range(d)]]
+        s_terms = terms[:, [3 ** (d - 1 - k) for k in range(d)]][:, :, inv]
+        u_terms = terms[:, [2 * 3 ** (d - 1 - k) for k in range(d)]][:, :, inv]
         spread = (
             np.linalg.norm(s_terms, axis=2) * arcs[:, :, 1, 1]
             + np.linalg.norm(u_terms, axis=2) * arcs[:, :, 0, 2]
