@@ -107,8 +107,9 @@ def test_remainder_bound_holds_on_boxes(tmp_path, radius):
                 exact = np.array(mats[name].value_fn(q, mats[name].p_value)).ravel()
                 diff = np.abs(exact - approx)
                 # an entry the walk proves constant has e = 0: it must then be exact
-                ratio = np.where(e[0] > 0, diff / np.maximum(e[0], 1e-300), np.inf * (diff > 0))
-                worst = max(worst, float(np.nan_to_num(ratio, nan=0.0).max()))
+                exact_zero = np.where(diff > 0, np.inf, 0.0)
+                ratio = np.where(e[0] > 0, diff / np.maximum(e[0], 1e-300), exact_zero)
+                worst = max(worst, float(ratio.max()))
     assert 0 < worst <= 1.0
 
 
