@@ -39,7 +39,11 @@ Three methods certify a configuration-space constant; the report names the one u
   check fails the q-box method is used;
 - ``verified PD``: λm and λM of arms whose M(q) is a trigonometric polynomial of degree ≤ 2
   per joint (URDF serial arms; :mod:`.verified_pd`): M − λI (λI − M) proven positive
-  definite box by box through a Cholesky factor and a perturbation bound (Rump).
+  definite box by box through a Cholesky factor and a perturbation bound (Rump);
+- ``trig q-box``: αM, c1, c2, cg of arms whose M(q) and g(q) are trigonometric polynomials
+  (URDF serial arms; relative-angle planar arms for :data:`RELATIVE_TRIG`, where it
+  measured better; :mod:`.trig_tensor`): the q-box search with the arrays' exact
+  expansions instead of interval enclosures.
 
 Every way the attained value is the objective of the table evaluated in interval
 arithmetic at a point (q and unit vectors): found by the search and polished by IPOPT, or
@@ -86,7 +90,9 @@ from vatc.verification.planar_closed_form import (
     lambda_bounds,
     planar_structure,
 )
-from vatc.verification.trig_polynomial import TrigMass
+from vatc.verification.trig_polynomial import TrigArray, TrigMass
+from vatc.verification.trig_tensor import METHOD as TENSOR_METHOD
+from vatc.verification.trig_tensor import TrigTensor, certify_tensor, gravity_tensor, mass_tensors
 from vatc.verification.verified_pd import METHOD as PD_METHOD
 from vatc.verification.verified_pd import TIME_SHARE as PD_TIME_SHARE
 from vatc.verification.verified_pd import as_matrix_result, certify_eigenvalue, pd_rtol
@@ -438,18 +444,23 @@ def certify_matrix(
     deadline: float | None = None,
     progress: Callable[[str], None] | None = None,
     trig: TrigMass | None = None,
+    tensor: TrigTensor | None = None,
 ) -> Constant:
     """The q-box method (:mod:`.matrix_bounds`); attained value on the scalar objective.
 
     ``scalar`` is the same constant as an exact-search objective (squared norm, or ±vᵀMv):
     the unit vectors at the best q are polished with IPOPT on it and its interval value at
     the polished point is the attained value. ``trig`` (λm, λM only): the certified bound
-    by the ``verified PD`` method (:mod:`.verified_pd`) instead, the rest alike.
+    by the ``verified PD`` method (:mod:`.verified_pd`) instead, the rest alike; ``tensor``
+    (αM, c1, c2, cg): by the ``trig q-box`` method (:mod:`.trig_tensor`) instead.
     """
     import time
 
     start = time.perf_counter()
-    if trig is None:
+    if tensor is not None:
+        res = certify_tensor(tensor, rtol=rtol, budget=budget, deadline=deadline, progress=progress)
+        method = TENSOR_METHOD
+    elif trig is None:
         res = maximize_matrix(
             matrix, rtol=rtol, budget=budget, deadline=deadline, progress=progress
         )
@@ -612,6 +623,7 @@ def compute_constants(
     structure = planar_structure(model) if model.n > 2 else None
     matrices = matrix_objectives(model) if structure is None else {}
     trig = mass_polynomial(model) if structure is None and model.n > 2 else None
+    tensors = tensor_polynomials(model) if structure is None and model.n > 2 else {}
     trajectory_objs = trajectory_objectives(trajectory, horizon)
     # verified PD's searches cost the most: PD_TIME_SHARE fair shares each
     pd_names = {"lambda_m", "lambda_M"} if trig is not None else set()
@@ -658,6 +670,7 @@ def compute_constants(
                 deadline=deadline(PD_TIME_SHARE if name in pd_names else 1.0),
                 progress=progress,
                 trig=trig if name in pd_names else None,
+                tensor=tensors.get(name),
             )
         _done(progress, found[name])
     for name, obj in trajectory_objs.items():
@@ -689,6 +702,41 @@ def mass_polynomial(model: ManipulatorModel) -> TrigMass | None:
         return TrigMass(ca.reshape(b.M(q), model.n**2, 1), q, b.p, b.p_value, model.n)
     except ValueError:
         return None
+
+
+def trig_tensors(model: ManipulatorModel, *, sums: bool = False) -> dict[str, TrigTensor]:
+    """αM, c1, c2 (from M) and cg (from g) as exact trig polynomials (``trig q-box``): those
+    whose arrays pass the degree walk (``sums``: with sin/cos of sums of angles)."""
+    b = _Builder(model)
+    q = ca.SX.sym("q", model.n)
+    out: dict[str, TrigTensor] = {}
+    try:
+        m = TrigMass(ca.reshape(b.M(q), model.n**2, 1), q, b.p, b.p_value, model.n, sums=sums)
+        out.update(mass_tensors(m))
+    except ValueError:
+        pass
+    try:
+        g = TrigArray.sample(ca.Function("gravity", [q, b.p], [b.g(q)]), b.p_value, sums=sums)
+        out["c_g"] = gravity_tensor(g)
+    except ValueError:
+        pass
+    return out
+
+
+#: relative-angle arms (sin/cos of sums of angles): the constants where ``trig q-box`` beat
+#: the q-box method when measured (docs/verification.md)
+RELATIVE_TRIG = ("alpha_M", "c1", "c_g")
+
+
+def tensor_polynomials(model: ManipulatorModel) -> dict[str, TrigTensor]:
+    """The constants :func:`compute_constants` certifies by ``trig q-box``: every one whose
+    array is a trig polynomial of single angles (URDF arms), and those of
+    :data:`RELATIVE_TRIG` where it takes sums of angles (relative-angle planar arms)."""
+    found = trig_tensors(model)
+    if found:
+        return found
+    relative = trig_tensors(model, sums=True)
+    return {name: t for name, t in relative.items() if name in RELATIVE_TRIG}
 
 
 def _done(progress: Callable[[str], None] | None, c: Constant) -> None:
