@@ -69,6 +69,7 @@ from vatc.verification.tensor_norm import (
     flatten,
     flattening_bound,
     functional_upper,
+    least_flattening,
     norm_bound,
     remainder_norm,
     rounding_margin,
@@ -223,12 +224,7 @@ class _Enclosure:
         nv = vertices.shape[1]
         # the closed form at the centre for every flattening; the vertex bound for the
         # flattening that is least there (any flattening gives a valid bound)
-        pointwise = np.full(b, np.inf)
-        choice = np.zeros(b, dtype=int)
-        for f, rows in enumerate(obj.flattenings):
-            value = functional_upper(obj.functional, flatten(centre, rows))
-            choice = np.where(value < pointwise, f, choice)
-            pointwise = np.minimum(pointwise, value)
+        pointwise, choice = least_flattening(obj.functional, centre, obj.flattenings)
         upper = np.full(b, np.inf)
         for f, rows in enumerate(obj.flattenings):
             sel = np.nonzero(choice == f)[0]

@@ -44,6 +44,7 @@ most ‖T_v‖_F times that (T_v(·) is Lipschitz with the Frobenius norm of T_v
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,6 +91,20 @@ def functional_upper(functional: str, a: np.ndarray) -> np.ndarray:
     top = np.linalg.eigvalsh(gram)[:, -1]
     err = (a.shape[2] + 2) * _EPS * fro2 + rounding_margin(gram)
     return np.sqrt(np.maximum(top + err, 0.0)) * (1 + 2 * _EPS)
+
+
+def least_flattening(
+    functional: str, t: np.ndarray, flattenings: Sequence[tuple[int, ...]]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per tensor of the batch t (B, *shape): the least φ over the flattenings (rounded up)
+    and which flattening gives it (an index into ``flattenings``)."""
+    least = np.full(t.shape[0], np.inf)
+    choice = np.zeros(t.shape[0], dtype=int)
+    for f, rows in enumerate(flattenings):
+        value = functional_upper(functional, flatten(t, rows))
+        choice = np.where(value < least, f, choice)
+        least = np.minimum(least, value)
+    return least, choice
 
 
 def rounding_margin(a: np.ndarray) -> np.ndarray:
