@@ -1,20 +1,26 @@
 """``vatc verify --workers N`` against serial, measured in the same run.
 
     python benchmarks/bench_verify_workers.py [--scenario ur5] [--set KEY=VALUE ...]
-        [--budget 8000] [--workers 2] [--repeats 2] [--constant lambda_m | --whole]
+        [--budget 36000] [--workers 2] [--repeats 2] [--constant lambda_m | --whole]
 
 Default: one search, the q-box search of ``--constant`` (λm{M}) with ``--budget`` boxes,
 serial and on ``--workers`` LocalCluster workers alternately in this process (the cluster
 started and warmed once before; each search ships its enclosure anew), ``--repeats`` times
 each: the bound and boxes must be equal, the speed-up is the least serial time over the
-least distributed one.
+least distributed one. Beside the wall times, the CPU seconds: of this process (the serial
+search; the distributed one's loop and Dask client) and of the workers (``client.run``
+of ``time.process_time``, their idle heartbeats included), and the speed-up they allow on
+``--workers`` free cores: serial CPU / (client CPU + workers' CPU / N), the client's CPU
+counted as though none of it overlapped the workers'. On a shared machine the wall-time
+ratio is what the other users leave; the CPU ratio is what vatc's overhead leaves.
 
 ``--whole``: each run is a fresh ``python -m vatc verify SCENARIO --json -q --no-run
 --samples 200 --no-cache`` (the constants cache off: every run searches), serial and with
 ``--workers N`` alternately, so that both see the same load of a shared machine. Reported
 per run: the wall time of the process, the certification stage (``timings.certification``
 of the JSON), the boxes of every constant and whether the certified values are the serial
-run's (they must be: the workers evaluate the serial loop's boxes).
+run's (they must be: the workers evaluate the serial loop's boxes), and the CPU of the
+whole process tree (the workers are vatc's children: ``RUSAGE_CHILDREN``).
 
 Target of issue 19: a speed-up ≥ 1.7 with 2 workers on a search that runs over 30 s.
 """
@@ -24,22 +30,33 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import resource
 import subprocess
 import sys
 import time
+from typing import Any
 
 KEYS = ("lambda_m", "lambda_M", "alpha_M", "c1", "c2", "c_g")
 
 
-def run(args: list[str]) -> tuple[float, dict]:
+def run(args: list[str]) -> tuple[float, float, dict]:
+    """(wall, CPU of the whole process tree, JSON) of one ``vatc verify`` process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     proc = subprocess.run(
         [sys.executable, "-m", "vatc", "verify", *args], capture_output=True, text=True
     )
     wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)  # the workers too: reaped by vatc
+    cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
     if proc.returncode not in (0, 1, 3):
         raise SystemExit(f"vatc verify {' '.join(args)}: exit {proc.returncode}\n{proc.stderr}")
-    return wall, json.loads(proc.stdout)
+    return wall, cpu, json.loads(proc.stdout)
+
+
+def _cpu(client: Any) -> float:
+    """CPU seconds of this process plus every worker process so far."""
+    return time.process_time() + sum(client.run(time.process_time).values())
 
 
 def one_search(opts: argparse.Namespace) -> None:
@@ -55,25 +72,45 @@ def one_search(opts: argparse.Namespace) -> None:
     matrix = matrix_objectives(model_of(scenario.model))[opts.constant]
     budget = int(opts.budget)
     pool = BoxPool(workers=opts.workers, serial_seconds=0.0)
-    pool.connect()
+    client = pool.connect()
+    rows: dict[str, list[tuple[float, float, float]]] = {"serial": [], "workers": []}
     try:
         with evaluated_by(pool):  # start the workers' imports and pickling once
             maximize_matrix(matrix, rtol=1e-2, budget=min(budget, 1500))
-        times: dict[str, list[float]] = {"serial": [], "workers": []}
         found = set()
         for _ in range(opts.repeats):
-            for label in times:
+            for label in rows:
+                own, every = time.process_time(), _cpu(client)
                 start = time.perf_counter()
                 with evaluated_by(pool) if label == "workers" else contextlib.nullcontext():
                     res = maximize_matrix(matrix, rtol=1e-2, budget=budget)
-                times[label].append(time.perf_counter() - start)
+                wall = time.perf_counter() - start
+                own, every = time.process_time() - own, _cpu(client) - every
+                rows[label].append((wall, own, every - own))
                 found.add((res.upper, res.boxes))
-                print(f"| {label} | {times[label][-1]:.1f} | {res.boxes} | {res.upper!r} |")
+                print(
+                    f"| {label} | {wall:.1f} | {own:.1f} | {every - own:.1f} | {res.boxes} "
+                    f"| {res.upper!r} |"
+                )
     finally:
         pool.close()
-    print(
-        f"speed-up: {min(times['serial']) / min(times['workers']):.2f}; same values: "
-        f"{len(found) == 1}"
+    print(summary(rows, pool.size, len(found) == 1))
+
+
+def summary(rows: dict[str, list[tuple[float, float, float]]], n: int, same: bool) -> str:
+    """The speed-up of the least times, and what the CPU seconds allow: the serial run's CPU
+    over the distributed run's client CPU (counted as if none of it overlapped the workers)
+    plus its workers' CPU shared by ``n`` cores."""
+    serial = min(rows["serial"])
+    spread = min(rows["workers"])
+    cpu_serial = min(own for _, own, _ in rows["serial"])  # the idle workers' not counted
+    client, workers = min(((own, w) for _, own, w in rows["workers"]), key=sum)
+    ideal = cpu_serial / (client + workers / n)
+    return (
+        f"speed-up (wall): {serial[0] / spread[0]:.2f}; CPU: serial {cpu_serial:.1f} s, "
+        f"distributed {client:.1f} s here + {workers:.1f} s on the workers "
+        f"({(client + workers) / cpu_serial:.2f}x); ideal speed-up on {n} free cores: "
+        f"{ideal:.2f}; same values: {same}"
     )
 
 
@@ -81,7 +118,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default="ur5")
     parser.add_argument("--set", dest="overrides", action="append", default=[])
-    parser.add_argument("--budget", default="8000")
+    parser.add_argument("--budget", default="36000")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--constant", default="lambda_m")
@@ -92,7 +129,8 @@ def main() -> None:
             f"{opts.constant} of {opts.scenario} {' '.join(opts.overrides)}, "
             f"{opts.budget} boxes, --workers {opts.workers}"
         )
-        print("| run | seconds | boxes | bound |\n|---|---|---|---|")
+        print("| run | wall [s] | CPU here [s] | CPU of the workers [s] | boxes | bound |")
+        print("|---|---:|---:|---:|---:|---|")
         one_search(opts)
         return
     base = [opts.scenario, "--json", "-q", "--no-run", "--samples", "200", "--no-cache"]
@@ -102,26 +140,29 @@ def main() -> None:
     rows: dict[str, list] = {"serial": [], "workers": []}
     for _ in range(opts.repeats):
         for label, extra in (("serial", []), ("workers", ["--workers", str(opts.workers)])):
-            wall, data = run([*base, *extra])
-            rows[label].append((wall, data))
+            rows[label].append(run([*base, *extra]))
     print(f"vatc verify {' '.join(base)}  (workers: --workers {opts.workers})")
-    print("| run | wall [s] | certification [s] | boxes |")
-    print("|---|---|---|---|")
+    print("| run | wall [s] | certification [s] | CPU, all processes [s] | boxes |")
+    print("|---|---:|---:|---:|---:|")
     for label, results in rows.items():
-        for wall, data in results:
+        for wall, cpu, data in results:
             boxes = sum(data["constants"][k]["boxes"] for k in KEYS)
             cert = data["timings"]["certification"]
-            print(f"| {label} | {wall:.1f} | {cert:.1f} | {boxes} |")
-    serial = min(d["timings"]["certification"] for _, d in rows["serial"])
-    spread = min(d["timings"]["certification"] for _, d in rows["workers"])
-    first = rows["serial"][0][1]["constants"]
+            print(f"| {label} | {wall:.1f} | {cert:.1f} | {cpu:.1f} | {boxes} |")
+    serial = min(d["timings"]["certification"] for _, _, d in rows["serial"])
+    spread = min(d["timings"]["certification"] for _, _, d in rows["workers"])
+    cpu = min(c for _, c, _ in rows["workers"]) / min(c for _, c, _ in rows["serial"])
+    first = rows["serial"][0][2]["constants"]
     same = all(
         (d["constants"][k]["upper"], d["constants"][k]["lower"])
         == (first[k]["upper"], first[k]["lower"])
-        for _, d in rows["workers"] + rows["serial"]
+        for _, _, d in rows["workers"] + rows["serial"]
         for k in KEYS
     )
-    print(f"speed-up of the certification: {serial / spread:.2f}; same values: {same}")
+    print(
+        f"speed-up of the certification: {serial / spread:.2f}; CPU with workers / serial "
+        f"(whole processes): {cpu:.2f}; same values: {same}"
+    )
 
 
 if __name__ == "__main__":

@@ -14,6 +14,21 @@ its health and metrics routes: left to itself on the fixed port 8787). Every soc
 cluster opens is on 127.0.0.1. With an address (``tcp://host:port``) it connects to that
 scheduler and its workers (started with ``dask scheduler`` and ``dask worker``), which must
 have vatc installed.
+
+Two things make the workers of a LocalCluster use the cores they are given:
+
+- **One BLAS thread each.** ``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS`` and
+  ``MKL_NUM_THREADS`` are 1 in every worker (:data:`SINGLE_THREADED`, set before the process
+  starts, whatever the Dask configuration says): N workers with a BLAS pool each would
+  oversubscribe N cores.
+- **A session each.** Linux's autogroup scheduler (``/proc/sys/kernel/sched_autogroup_enabled``,
+  on by default on desktops) shares the CPU between *sessions*, not processes: two workers
+  in the session of the ``vatc`` that started them get, on a busy machine, the CPU time of
+  one process (measured: two busy processes took 6.5 s each for 3 s of CPU, against 3.3 s
+  for one alone and 4.5 s each in sessions of their own; docs/benchmarks.md). Each worker
+  therefore starts a session of its own (:func:`dask_setup`, the workers' preload), as a
+  ``dask worker`` started in its own terminal would be. It stays the child of its nanny (in
+  the ``vatc`` process): the cluster still stops with it.
 """
 
 from __future__ import annotations
@@ -28,6 +43,8 @@ if TYPE_CHECKING:
     from dask.distributed import Client
 
 CONNECT_TIMEOUT = "10s"
+#: the environment of every LocalCluster worker, before it starts (one BLAS thread each)
+SINGLE_THREADED = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 WORKER_TIMEOUT = 60  # s to wait for a first worker of an existing scheduler
 
 
@@ -42,15 +59,26 @@ def default_workers() -> int:
 def connect(scheduler: str | None, workers: int | None, dashboard: bool) -> tuple[Client, Any]:
     """(client, cluster): connected to ``scheduler``, else to a new LocalCluster of
     ``workers`` processes on 127.0.0.1 (``cluster`` None for a scheduler: not ours to close)."""
-    from dask.distributed import Client, LocalCluster
+    import dask
+    from dask.distributed import Client
 
     if scheduler:
         try:
             return Client(scheduler, timeout=CONNECT_TIMEOUT), None
         except OSError as err:  # unreachable, refused, timed out
             raise VatcInputError("--scheduler", "a reachable Dask scheduler", str(err)) from None
-    cluster = LocalCluster(
-        n_workers=workers or default_workers(),
+    environ = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **SINGLE_THREADED}
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+        cluster = _local_cluster(workers or default_workers(), dashboard)
+    return Client(cluster), cluster
+
+
+def _local_cluster(workers: int, dashboard: bool) -> Any:
+    """``workers`` processes of one thread on 127.0.0.1 (the module docstring)."""
+    from dask.distributed import LocalCluster
+
+    return LocalCluster(
+        n_workers=workers,
         threads_per_worker=1,
         processes=True,
         host="127.0.0.1",
@@ -59,8 +87,24 @@ def connect(scheduler: str | None, workers: int | None, dashboard: bool) -> tupl
         dashboard_address="127.0.0.1:0",
         scheduler_kwargs={"dashboard": dashboard},
         silence_logs=logging.ERROR,
+        preload=[__name__],  # dask_setup below, in each worker process
     )
-    return Client(cluster), cluster
+
+
+def dask_setup(worker: Any) -> None:
+    """The workers' preload (Dask calls it in each worker process of a LocalCluster as it
+    starts): a session of its own, so that the autogroup scheduler gives it a process's share
+    of the CPU (the module docstring)."""
+    own_session()
+
+
+def own_session() -> None:
+    """Make this process a session leader (no-op where it already leads one, or off Linux)."""
+    try:
+        if os.getsid(0) != os.getpid():
+            os.setsid()
+    except (AttributeError, OSError):  # pragma: no cover - not POSIX, or a group leader
+        pass
 
 
 def require_workers(client: Client, option: str = "--scheduler") -> int:
@@ -80,4 +124,12 @@ def address(client: Client) -> str:
     return str(client.scheduler.address)
 
 
-__all__ = ["CONNECT_TIMEOUT", "WORKER_TIMEOUT", "address", "connect", "default_workers"]
+__all__ = [
+    "CONNECT_TIMEOUT",
+    "SINGLE_THREADED",
+    "WORKER_TIMEOUT",
+    "address",
+    "connect",
+    "dask_setup",
+    "default_workers",
+]

@@ -135,6 +135,53 @@ def test_a_worker_killed_from_outside_mid_search(rods, pool):
     _same(found, serial)
 
 
+def test_the_pool_starts_while_the_search_goes_on(rods):
+    """The first search that wants workers starts the cluster in a thread and evaluates its
+    sweeps here until the workers are up; then they go to the workers, same values."""
+    matrix = matrix_objectives(rods)["lambda_m"]
+    serial = maximize_matrix(matrix, rtol=1e-2, budget=6_000)
+    boxes = BoxPool(workers=2, serial_seconds=0.0)
+    up: list[bool] = []
+    ready = boxes.ready
+
+    def spy():
+        client = ready()
+        up.append(client is not None)
+        return client
+
+    boxes.ready = spy
+    try:
+        with evaluated_by(boxes):
+            for _ in range(20):  # until a search had sweeps on the workers
+                _same(maximize_matrix(matrix, rtol=1e-2, budget=6_000), serial)
+                if boxes.rounds:
+                    break
+    finally:
+        boxes.close()
+    assert up[0] is False  # the first sweep that wanted workers: here, the start under way
+    assert up[-1] is True and boxes.rounds > 0
+    assert boxes.client is None and boxes.size == 2
+
+
+def _worker_setup() -> tuple:
+    return (
+        os.getsid(0) == os.getpid(),
+        os.getppid(),
+        [os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")],
+    )
+
+
+def test_local_workers_run_in_sessions_of_their_own_with_one_blas_thread(pool):
+    """vatc.cluster: each worker leads its own session (the autogroup scheduler gives it a
+    process's share of the CPU) and stays this process's child; one BLAS thread each."""
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    info = pool.connect().run(_worker_setup)
+    assert len(info) == 2
+    for leader, parent, threads in info.values():
+        assert leader and parent == os.getpid()
+        assert threads == ["1", "1", "1"]
+
+
 def test_short_searches_stay_serial(arm):
     boxes = BoxPool(workers=2)  # the default: serial for the first seconds of a search
     with evaluated_by(boxes):

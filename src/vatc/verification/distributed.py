@@ -12,7 +12,9 @@ enclosure depends on that box only.
   CasADi's pickle context, scattered to every worker once per search). The cluster itself
   (:func:`vatc.cluster.connect`: a LocalCluster on 127.0.0.1, or the scheduler given) is
   started when the first search needs it, so ``--workers`` on a short verification starts
-  none.
+  none. It starts in a thread of its own while the search goes on here (the cluster's start
+  and the workers' imports take seconds: about 4 s on a loaded 2-core machine), and the
+  search's sweeps go to the workers from the first one after they are ready.
 - **No box lost.** A chunk stays in this process until its result is back. A worker that
   dies takes its tasks with it; Dask reruns them elsewhere, and a chunk whose task fails
   anyway (the worker died too often, its data was lost) is submitted again (the enclosure
@@ -33,6 +35,7 @@ import time
 import uuid
 from collections import OrderedDict
 from collections.abc import Callable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -79,6 +82,14 @@ def enclose_chunk(token: str, blob: bytes, lo: np.ndarray, hi: np.ndarray) -> tu
     return _loaded(token, blob)(lo, hi)
 
 
+def warm() -> None:
+    """Run on each worker once connected: the imports an enclosure's unpickling needs, so
+    that the first sweep on the workers does not wait for them."""
+    import casadi  # noqa: F401
+
+    import vatc.verification.constants  # noqa: F401  # the objectives' and q-box modules
+
+
 class BoxPool:
     """Dask workers for the boxes of :mod:`.branch_bound` (the module docstring).
 
@@ -103,25 +114,68 @@ class BoxPool:
         self.size = 0  # workers connected
         self.requeued = 0  # chunks submitted again after a failure
         self.rounds = 0  # sweeps evaluated on the workers
+        self._starting: Future | None = None  # the start under way in ``_thread``
+        self._thread: ThreadPoolExecutor | None = None
         #: called with the futures of each distributed sweep (tests: kill a worker there)
         self.on_submit: Callable[[list], None] | None = None
 
     def connect(self) -> Any:
-        """The client, connecting (or starting the LocalCluster) on first use."""
+        """The client, connecting (or starting the LocalCluster) on first use; waits for a
+        start under way (:meth:`ready`) and raises what it raised (bad input: exit 2)."""
         if self.client is None:
-            from vatc.cluster import address, connect, require_workers
+            from vatc.cluster import address
 
-            self.client, self.cluster = connect(self.scheduler, self.workers, dashboard=False)
-            option = "--scheduler" if self.scheduler else "--workers"
-            self.size = require_workers(self.client, option)
+            self.client, self.cluster, self.size = self._join() or self._start()
             if self.progress:
                 self.progress(
                     f"branch and bound on {self.size} Dask workers ({address(self.client)})"
                 )
         return self.client
 
+    def ready(self) -> Any | None:
+        """The client once the pool is up, else None: the first call starts it in a thread
+        (the search evaluates its sweeps here meanwhile)."""
+        if self.client is not None:
+            return self.client
+        if self._starting is None:
+            self._thread = ThreadPoolExecutor(1, thread_name_prefix="vatc-cluster")
+            self._starting = self._thread.submit(self._start)
+        return self.connect() if self._starting.done() else None
+
+    def _start(self) -> tuple[Any, Any, int]:
+        """(client, cluster, workers): connected, every worker's imports done."""
+        from vatc.cluster import connect, require_workers
+
+        client, cluster = connect(self.scheduler, self.workers, dashboard=False)
+        try:
+            size = require_workers(client, "--scheduler" if self.scheduler else "--workers")
+            client.run(warm)
+        except BaseException:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+            raise
+        return client, cluster, size
+
+    def _join(self) -> tuple[Any, Any, int] | None:
+        """What the start under way gave (None if none is): waits for it, raises its error."""
+        if self._starting is None:
+            return None
+        try:
+            return self._starting.result()
+        finally:
+            self._starting = None
+            if self._thread is not None:
+                self._thread.shutdown(wait=True)
+                self._thread = None
+
     def close(self) -> None:
-        """Close the client, and the LocalCluster if this pool started it."""
+        """Close the client, and the LocalCluster if this pool started it (also one whose
+        start was under way: its failure no longer matters)."""
+        with contextlib.suppress(Exception):
+            started = self._join()
+            if started is not None:
+                self.client, self.cluster, self.size = started
         if self.client is not None:
             self.client.close()
         if self.cluster is not None:
@@ -156,7 +210,9 @@ class _Session:
         short = time.monotonic() - self.started < self.pool.serial_seconds
         if short or lo.shape[1] < MIN_BOXES:
             return self.enclose(lo, hi)
-        client = self.pool.connect()
+        client = self.pool.ready()
+        if client is None:  # still starting: this sweep here
+            return self.enclose(lo, hi)
         if not self.token:
             self.token = uuid.uuid4().hex
             self.blob = dumps(self.enclose)
@@ -231,4 +287,4 @@ def distributed_boxes(
         pool.close()
 
 
-__all__ = ["BoxPool", "distributed_boxes", "enclose_chunk"]
+__all__ = ["BoxPool", "distributed_boxes", "enclose_chunk", "warm"]
