@@ -337,3 +337,68 @@ def test_every_series_sent_is_styled_and_shown_as_the_schema_lists_it(
     assert styles[f"{'/' + last if last else ''}/speed/gamma_bar"]["SeriesLines:names"] == [
         "γ̄ (A2)"
     ]
+
+
+def test_the_bound_takes_the_cached_constants_and_never_searches(tmp_path, monkeypatch):
+    """Without --certified-bound, W's terms come from the constants cache when it holds
+    them (the same μ1 as a certification gives) and are the μ = 0 ones when it does not;
+    neither starts a search."""
+    from vatc.cosim.bound import bound_terms
+    from vatc.scenarios import load_scenario
+    from vatc.verification import cache, constants
+
+    monkeypatch.setenv("VATC_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.delenv("VATC_CONSTANTS_CACHE")
+    monkeypatch.setattr(cache, "_MEMORY", type(cache._MEMORY)())
+    scenario = load_scenario("paper-suggested")  # its gains satisfy λ1, λ2 > 0: μ1 > 0
+    search = constants.compute_constants
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a search ran")
+
+    monkeypatch.setattr(constants, "compute_constants", refuse)
+    cold = bound_terms(scenario)
+    assert (cold.certified, cold.mu1) == (False, 0.0)
+    monkeypatch.setattr(constants, "compute_constants", search)
+    certified = bound_terms(scenario, certified=True)  # searches, stores on disk
+    assert certified.premises_hold and certified.mu1 > 0 and not certified.cached
+    monkeypatch.setattr(cache, "_MEMORY", type(cache._MEMORY)())  # from disk, not memory
+    monkeypatch.setattr(constants, "compute_constants", refuse)
+    warm = bound_terms(scenario)
+    assert warm.cached and warm.certified and warm.premises_hold
+    assert (warm.mu1, warm.r_coeff) == (certified.mu1, certified.r_coeff)
+    assert warm.label == "certified constants from the cache: the invariance bound of vatc verify"
+    monkeypatch.setenv("VATC_CONSTANTS_CACHE", "off")  # the disk cache off: never looked up
+    assert not bound_terms(scenario).certified
+
+
+def test_cosim_says_it_took_the_cached_constants(tmp_path, short_toml, fmus, monkeypatch):
+    """vatc verify stores the constants; vatc cosim --rrd then draws W from them, says so in
+    its stage line and in the recording (the paper's gains: the μ = 0 W all the same)."""
+    from vatc.verification import cache
+
+    monkeypatch.setenv("VATC_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.delenv("VATC_CONSTANTS_CACHE")
+    monkeypatch.setattr(cache, "_MEMORY", type(cache._MEMORY)())
+    fmu = ["--controller", str(fmus.controller), "--plant", str(fmus.plant), "--progress"]
+    cold = tmp_path / "cold.rrd"
+    res = CliRunner().invoke(main, ["cosim", str(short_toml), "--rrd", str(cold), *fmu])
+    assert res.exit_code == 0, res.output
+    assert _properties(cold)["run"]["bound"].startswith("μ = 0 bound V(0) + ∫ r (no constants")
+    verified = CliRunner().invoke(main, ["verify", str(short_toml), "--no-run", "--samples", "200"])
+    assert verified.exit_code == 1, verified.output  # the paper's gains fail; stored
+    monkeypatch.setattr(cache, "_MEMORY", type(cache._MEMORY)())
+    warm = tmp_path / "warm.rrd"
+    res = CliRunner().invoke(main, ["cosim", str(short_toml), "--rrd", str(warm), *fmu])
+    assert res.exit_code == 0, res.output
+    assert res.stderr.splitlines()[0].endswith(
+        ": the bound W in the traces is from the certified constants in the constants cache "
+        "(no search)"
+    )
+    assert "certified λM" not in res.stderr
+    label = "certified constants from the cache; λ1, λ2 > 0 fail: the μ = 0 bound V(0) + ∫ r"
+    assert _properties(warm)["run"]["bound"] == label
+    assert _legend(warm, "/lyapunov/bound") == f"W: {label}"
+    np.testing.assert_array_equal(
+        _scalars(warm, "/lyapunov/bound")[1], _scalars(cold, "/lyapunov/bound")[1]
+    )

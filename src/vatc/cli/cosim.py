@@ -62,9 +62,10 @@ EXIT_INTERRUPTED = 130
 @click.option(
     "--certified-bound",
     is_flag=True,
-    help="Draw the bound W on V in the traces from the certified constants of vatc verify "
-    "(seconds for the paper's arm, minutes and GBs for a 7-joint arm) [default: the μ = 0 "
-    "bound V(0) + ∫ r, which needs no constant].",
+    help="Draw the bound W on V in the traces from the certified constants of vatc verify, "
+    "certifying them if the constants cache does not hold them (seconds for the paper's "
+    "arm, minutes and GBs for a 7-joint arm) [default: those of the cache if it holds "
+    "them, else the μ = 0 bound V(0) + ∫ r, which needs no constant; never a search].",
 )
 @options.progress_options
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
@@ -93,7 +94,8 @@ def cosim(
     by H (--order jacobi: both step on the values of the previous exchange). The traces
     (q, q_ref, e, tau, theta_hat and the true theta, lambda, |dq|, V of (24)) go to a CSV
     file and/or rerun (--rrd, --spawn, --connect); a summary table ends. The traces' bound W
-    on V is the μ = 0 bound unless --certified-bound (a stage line says which).
+    on V is from the cached certified constants, else the μ = 0 bound, unless
+    --certified-bound (a stage line says which).
     """
     from vatc.cosim.runs import record_runs
     from vatc.outputs import output_folder

@@ -256,7 +256,8 @@ def print_comparison(
     "--certified-bound",
     is_flag=True,
     help="With --cosim: draw the bound W on V in the traces from certified constants, as "
-    "vatc cosim --certified-bound [default: the μ = 0 bound V(0) + ∫ r].",
+    "vatc cosim --certified-bound [default: as vatc cosim, the cached constants, else the "
+    "μ = 0 bound V(0) + ∫ r].",
 )
 def compare(
     scenario: str | None,

@@ -8,10 +8,13 @@ from the controller's λ(t) output. When λ1 > 0 or λ2 > 0 fails, as for the pa
 the proof gives nothing and W is the μ = 0 bound V(0) + ∫ r (an observation, not a claim).
 
 Certifying the constants is the verifier's branch and bound: half a second for the paper's
-arm, minutes and gigabytes for a 7-joint arm. So the traces certify them only when asked
-(``vatc cosim --certified-bound``); otherwise W is the μ = 0 bound V(0) + ∫ r,
+arm, minutes and gigabytes for a 7-joint arm. So a co-simulation never searches unless
+asked (``vatc cosim --certified-bound``). Otherwise the traces take the certified constants
+from the constants cache (:mod:`vatc.verification.cache`: an earlier ``vatc verify`` of the
+arm, or ``--certified-bound``) when it holds them, and else draw the μ = 0 bound V(0) + ∫ r,
 which needs no constant (the same W as with certified constants wherever λ1 > 0 or λ2 > 0
-fails), and the recording's ``run`` property ``bound`` (:attr:`BoundTerms.label`) says which.
+fails). One line before the runs (:func:`announcement`) and the recording's ``run``
+property ``bound`` (:attr:`BoundTerms.label`, also in W's legends) say which.
 
 W is integrated chunk by chunk (live traces): the comparison equation is first order, so
 W continued from W(t_last) over the next rows is the same trapezoid integration restarted.
@@ -34,29 +37,38 @@ if TYPE_CHECKING:
 @dataclass(frozen=True)
 class BoundTerms:
     """μ(t) = min(μ1, λ(t)) (μ1 = 0 when the premises fail), r(t) = λ(t) · r_coeff;
-    ``certified``: μ1 from certified constants (else μ1 = 0, no constant computed)."""
+    ``certified``: μ1 from certified constants (else μ1 = 0, no constant used), ``cached``:
+    those the constants cache held (no --certified-bound)."""
 
     premises_hold: bool
     mu1: float
     r_coeff: float
     certified: bool = False
+    cached: bool = False
 
     @property
     def label(self) -> str:
         """Which W this is, for the recording and stderr."""
         if not self.certified:
             return "μ = 0 bound V(0) + ∫ r (no constants certified; --certified-bound)"
+        source = "certified constants from the cache" if self.cached else "certified constants"
         if not self.premises_hold:
-            return "certified constants; λ1, λ2 > 0 fail: the μ = 0 bound V(0) + ∫ r"
-        return "certified constants: the invariance bound of vatc verify"
+            return f"{source}; λ1, λ2 > 0 fail: the μ = 0 bound V(0) + ∫ r"
+        return f"{source}: the invariance bound of vatc verify"
 
 
-def announcement(certified: bool) -> str:
-    """The line that says, before a traced run, which W the traces will draw."""
+def announcement(certified: bool, scenario: Scenario | None = None) -> str:
+    """The line that says, before a traced run of ``scenario``, which W the traces will
+    draw (``certified``: --certified-bound)."""
     if certified:
         return (
             "certifying the verification constants for the bound W in the traces "
             "(seconds for two links, minutes and GBs for 7; --progress shows each)"
+        )
+    if scenario is not None and cached_constants(scenario) is not None:
+        return (
+            "the bound W in the traces is from the certified constants in the constants "
+            "cache (no search)"
         )
     return (
         "the bound W in the traces is the μ = 0 bound V(0) + ∫ r, from no certified "
@@ -75,21 +87,30 @@ def certified_constants(
     return cached(scenario, progress)
 
 
+def cached_constants(scenario: Scenario) -> Constants | None:
+    """The certified constants if the constants cache holds them, else None (never a
+    search). None while the disk cache is off (``VATC_CONSTANTS_CACHE=off``, as in the
+    tests): then W never depends on what this process happened to certify before."""
+    from vatc.verification import cache
+
+    return cache.cached_constants(scenario) if cache.enabled() else None
+
+
 def bound_terms(scenario: Scenario, certified: bool = False) -> BoundTerms:
-    """The terms of W for ``scenario``: μ1 = 0 unless ``certified`` asks for certified
-    constants (about 0.4 s for the paper's arm, minutes for a 7-joint arm, none when they
-    are in the constants cache)."""
+    """The terms of W for ``scenario``: from certified constants if ``certified`` asks for
+    them (about 0.4 s for the paper's arm, minutes for a 7-joint arm, none when they are in
+    the constants cache) or the cache holds them; else μ1 = 0."""
     from vatc.verification.conditions import check_conditions
     from vatc.verification.invariance import comparison_terms
 
-    if not certified:
+    constants = certified_constants(scenario) if certified else cached_constants(scenario)
+    if constants is None:
         # λ1 = λ2 = 0: the premises fail, μ1 = 0; r needs no constant (λM is not used)
         return BoundTerms(*comparison_terms(scenario, 0.0, 0.0, 1.0))
-    constants = certified_constants(scenario)
     conditions = check_conditions(scenario, constants)
     lam1, lam2 = conditions["lambda1"].lhs, conditions["lambda2"].lhs
     terms = comparison_terms(scenario, lam1, lam2, constants.lambda_M.upper)
-    return BoundTerms(*terms, certified=True)
+    return BoundTerms(*terms, certified=True, cached=not certified)
 
 
 def continue_bound(

@@ -53,10 +53,11 @@ def record_runs(
     early (FMU fault, non-finite signal, divergence, Ctrl-C) keeps its traces; Ctrl-C skips
     the remaining runs. The recording is named ``<command> <scenario>`` and carries the
     scenario, the runs' settings and their metrics as properties (:mod:`vatc.cosim.traces`).
-    The traces' bound W (:mod:`vatc.cosim.bound`) is the μ = 0 bound unless
-    ``certified_bound``: then the verification constants are certified first (minutes for a
-    7-joint arm), with a line per constant to ``stages``; ``note`` gets one line saying
-    which W it is once the options are checked, and so does the ``run`` property ``bound``.
+    The traces' bound W (:mod:`vatc.cosim.bound`) is from the certified constants of the
+    constants cache if it holds them, else the μ = 0 bound, unless ``certified_bound``: then
+    the verification constants are certified first (minutes for a 7-joint arm), with a line
+    per constant to ``stages``; ``note`` gets one line saying which W it is once the options
+    are checked, and so does the ``run`` property ``bound``.
     """
     if (controller is None) != (plant is None):
         given = "--controller" if plant is None else "--plant"
@@ -74,7 +75,7 @@ def record_runs(
         traces.require_display()  # before anything is built or run
     sinks = bool(rrd or spawn or connect)
     if sinks and note is not None:
-        note(bound.announcement(certified_bound))
+        note(bound.announcement(certified_bound, first))
     results: dict[str, CosimResult] = {}
     cache = None
     if controller is None:
