@@ -9,10 +9,13 @@ started and warmed once before; each search ships its enclosure anew), ``--repea
 each: the bound and boxes must be equal, the speed-up is the least serial time over the
 least distributed one. Beside the wall times, the CPU seconds: of this process (the serial
 search; the distributed one's loop and Dask client) and of the workers (``client.run``
-of ``time.process_time``, their idle heartbeats included), and the speed-up they allow on
-``--workers`` free cores: serial CPU / (client CPU + workers' CPU / N), the client's CPU
-counted as though none of it overlapped the workers'. On a shared machine the wall-time
-ratio is what the other users leave; the CPU ratio is what vatc's overhead leaves.
+of ``time.process_time``, their idle heartbeats included; and of that, the CPU in the
+enclosures, ``enclose_cpu``), and the speed-up they allow on ``--workers`` free cores:
+useful CPU / (client CPU + workers' CPU / N), the client's CPU counted as though none of it
+overlapped the workers', the useful CPU being the serial run's or, robust to the drift of a
+shared VM's CPU times between runs, the same distributed run's CPU in the enclosures. On a
+shared machine the wall-time ratio is what the other users leave; the CPU ratio is what
+vatc's overhead leaves.
 
 ``--whole``: each run is a fresh ``python -m vatc verify SCENARIO --json -q --no-run
 --samples 200 --no-cache`` (the constants cache off: every run searches), serial and with
@@ -54,9 +57,16 @@ def run(args: list[str]) -> tuple[float, float, dict]:
     return wall, cpu, json.loads(proc.stdout)
 
 
-def _cpu(client: Any) -> float:
-    """CPU seconds of this process plus every worker process so far."""
-    return time.process_time() + sum(client.run(time.process_time).values())
+def _cpu(client: Any) -> tuple[float, float, float]:
+    """CPU seconds so far: of this process, of every worker process, and the workers' in
+    their enclosures (:func:`vatc.verification.distributed.enclose_cpu`)."""
+    from vatc.verification.distributed import enclose_cpu
+
+    workers = sum(client.run(time.process_time).values())
+    return time.process_time(), workers, sum(client.run(enclose_cpu).values())
+
+
+Row = tuple[float, float, float, float]  # wall, CPU here, CPU of the workers, in enclosures
 
 
 def one_search(opts: argparse.Namespace) -> None:
@@ -73,44 +83,49 @@ def one_search(opts: argparse.Namespace) -> None:
     budget = int(opts.budget)
     pool = BoxPool(workers=opts.workers, serial_seconds=0.0)
     client = pool.connect()
-    rows: dict[str, list[tuple[float, float, float]]] = {"serial": [], "workers": []}
+    rows: dict[str, list[Row]] = {"serial": [], "workers": []}
     try:
         with evaluated_by(pool):  # start the workers' imports and pickling once
             maximize_matrix(matrix, rtol=1e-2, budget=min(budget, 1500))
         found = set()
         for _ in range(opts.repeats):
             for label in rows:
-                own, every = time.process_time(), _cpu(client)
+                before = _cpu(client)
                 start = time.perf_counter()
                 with evaluated_by(pool) if label == "workers" else contextlib.nullcontext():
                     res = maximize_matrix(matrix, rtol=1e-2, budget=budget)
                 wall = time.perf_counter() - start
-                own, every = time.process_time() - own, _cpu(client) - every
-                rows[label].append((wall, own, every - own))
+                after = _cpu(client)
+                here, workers, enclosing = (b - a for a, b in zip(before, after, strict=True))
+                rows[label].append((wall, here, workers, enclosing))
                 found.add((res.upper, res.boxes))
                 print(
-                    f"| {label} | {wall:.1f} | {own:.1f} | {every - own:.1f} | {res.boxes} "
-                    f"| {res.upper!r} |"
+                    f"| {label} | {wall:.1f} | {here:.1f} | {workers:.1f} | {enclosing:.1f} "
+                    f"| {res.boxes} | {res.upper!r} |"
                 )
     finally:
         pool.close()
     print(summary(rows, pool.size, len(found) == 1))
 
 
-def summary(rows: dict[str, list[tuple[float, float, float]]], n: int, same: bool) -> str:
-    """The speed-up of the least times, and what the CPU seconds allow: the serial run's CPU
-    over the distributed run's client CPU (counted as if none of it overlapped the workers)
-    plus its workers' CPU shared by ``n`` cores."""
-    serial = min(rows["serial"])
-    spread = min(rows["workers"])
-    cpu_serial = min(own for _, own, _ in rows["serial"])  # the idle workers' not counted
-    client, workers = min(((own, w) for _, own, w in rows["workers"]), key=sum)
-    ideal = cpu_serial / (client + workers / n)
+def summary(rows: dict[str, list[Row]], n: int, same: bool) -> str:
+    """The speed-up of the least wall times, and what the CPU seconds allow on ``n`` free
+    cores: the useful CPU over the distributed run's client CPU (counted as if none of it
+    overlapped the workers') plus its workers' CPU shared by ``n``. The useful CPU is the
+    serial run's (another run: on a shared VM the same search's CPU time varies by 1.7×) or,
+    within the distributed run itself, its workers' CPU in the enclosures."""
+    serial = min(r[0] for r in rows["serial"])
+    spread = min(rows["workers"], key=lambda r: r[1] + r[2])
+    _, client, workers, enclosing = spread
+    cpu_serial = min(r[1] for r in rows["serial"])  # the idle workers' not counted
+    cost = client + workers / n
     return (
-        f"speed-up (wall): {serial[0] / spread[0]:.2f}; CPU: serial {cpu_serial:.1f} s, "
-        f"distributed {client:.1f} s here + {workers:.1f} s on the workers "
-        f"({(client + workers) / cpu_serial:.2f}x); ideal speed-up on {n} free cores: "
-        f"{ideal:.2f}; same values: {same}"
+        f"speed-up (wall): {serial / min(r[0] for r in rows['workers']):.2f}\n"
+        f"CPU: serial {cpu_serial:.1f} s; distributed {client:.1f} s here + {workers:.1f} s "
+        f"on the workers, {enclosing:.1f} s of it in the enclosures (overhead "
+        f"{(client + workers - enclosing) / enclosing:.1%} of the useful CPU)\n"
+        f"ideal speed-up on {n} free cores: {enclosing / cost:.2f} (same run), "
+        f"{cpu_serial / cost:.2f} (against the serial run's CPU); same values: {same}"
     )
 
 
@@ -129,8 +144,11 @@ def main() -> None:
             f"{opts.constant} of {opts.scenario} {' '.join(opts.overrides)}, "
             f"{opts.budget} boxes, --workers {opts.workers}"
         )
-        print("| run | wall [s] | CPU here [s] | CPU of the workers [s] | boxes | bound |")
-        print("|---|---:|---:|---:|---:|---|")
+        print(
+            "| run | wall [s] | CPU here [s] | CPU of the workers [s] | in enclosures [s] "
+            "| boxes | bound |"
+        )
+        print("|---|---:|---:|---:|---:|---:|---|")
         one_search(opts)
         return
     base = [opts.scenario, "--json", "-q", "--no-run", "--samples", "200", "--no-cache"]

@@ -29,6 +29,12 @@ Two things make the workers of a LocalCluster use the cores they are given:
   therefore starts a session of its own (:func:`dask_setup`, the workers' preload), as a
   ``dask worker`` started in its own terminal would be. It stays the child of its nanny (in
   the ``vatc`` process): the cluster still stops with it.
+- **Quiet when idle.** Dask's own periodic work (:data:`QUIET`: the event loops' 20 ms tick,
+  the system and memory monitors, the workers' statistical profiler sampling every 10 ms)
+  cost, on this 2-core machine, 0.045 of a core in the client and scheduler and 0.055 in
+  two idle workers; with :data:`QUIET` 0.012 and 0.009. The profiler feeds only the
+  dashboard's profile page, so it stays on when a dashboard is asked for (``vatc sweep
+  --dashboard``).
 """
 
 from __future__ import annotations
@@ -46,6 +52,15 @@ CONNECT_TIMEOUT = "10s"
 #: the environment of every LocalCluster worker, before it starts (one BLAS thread each)
 SINGLE_THREADED = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 WORKER_TIMEOUT = 60  # s to wait for a first worker of an existing scheduler
+#: Dask's periodic work made rarer in the client, the scheduler and the workers (the module
+#: docstring); the tick only times how long the event loop was blocked, for a warning
+QUIET = {
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "500ms",
+}
+#: the workers' statistical profiler (the dashboard's profile page) off
+NO_PROFILE = {"distributed.worker.profile.enabled": False}
 
 
 def default_workers() -> int:
@@ -62,15 +77,18 @@ def connect(scheduler: str | None, workers: int | None, dashboard: bool) -> tupl
     import dask
     from dask.distributed import Client
 
-    if scheduler:
-        try:
-            return Client(scheduler, timeout=CONNECT_TIMEOUT), None
-        except OSError as err:  # unreachable, refused, timed out
-            raise VatcInputError("--scheduler", "a reachable Dask scheduler", str(err)) from None
     environ = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **SINGLE_THREADED}
-    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+    quiet = QUIET if dashboard else {**QUIET, **NO_PROFILE}
+    # read as the client, the scheduler and the nannies are made (a worker gets its nanny's)
+    with dask.config.set({**quiet, "distributed.nanny.pre-spawn-environ": environ}):
+        if scheduler:
+            try:
+                return Client(scheduler, timeout=CONNECT_TIMEOUT), None
+            except OSError as err:  # unreachable, refused, timed out
+                expected = "a reachable Dask scheduler"
+                raise VatcInputError("--scheduler", expected, str(err)) from None
         cluster = _local_cluster(workers or default_workers(), dashboard)
-    return Client(cluster), cluster
+        return Client(cluster), cluster
 
 
 def _local_cluster(workers: int, dashboard: bool) -> Any:
@@ -126,6 +144,8 @@ def address(client: Client) -> str:
 
 __all__ = [
     "CONNECT_TIMEOUT",
+    "NO_PROFILE",
+    "QUIET",
     "SINGLE_THREADED",
     "WORKER_TIMEOUT",
     "address",

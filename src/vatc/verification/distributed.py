@@ -54,6 +54,7 @@ WAIT = 0.1  # s between two checkpoints while waiting for tasks
 #: the enclosures unpickled in this worker process, by token (the last few searches)
 _LOADED: OrderedDict[str, Enclose] = OrderedDict()
 _LOADED_SIZE = 4
+_SPENT = [0.0]  # CPU seconds in enclose_chunk in this process
 
 
 def dumps(enclose: Enclose) -> bytes:
@@ -79,7 +80,17 @@ def _loaded(token: str, blob: bytes) -> Enclose:
 
 def enclose_chunk(token: str, blob: bytes, lo: np.ndarray, hi: np.ndarray) -> tuple:
     """What a worker runs: the enclosure of the boxes (columns of lo, hi)."""
-    return _loaded(token, blob)(lo, hi)
+    start = time.process_time()
+    try:
+        return _loaded(token, blob)(lo, hi)
+    finally:
+        _SPENT[0] += time.process_time() - start
+
+
+def enclose_cpu() -> float:
+    """CPU seconds this process spent in :func:`enclose_chunk` (the useful part of a
+    worker's CPU: ``client.run(enclose_cpu)``, benchmarks/bench_verify_workers.py)."""
+    return _SPENT[0]
 
 
 def warm() -> None:
@@ -287,4 +298,4 @@ def distributed_boxes(
         pool.close()
 
 
-__all__ = ["BoxPool", "distributed_boxes", "enclose_chunk", "warm"]
+__all__ = ["BoxPool", "distributed_boxes", "enclose_chunk", "enclose_cpu", "warm"]
