@@ -69,7 +69,7 @@ def main() -> None:
     timed([*vatc, "-q"], env)  # the FMU cache warm (built on the first use)
     from vatc.outputs import cache_root
 
-    fmus = cache_root() / "fmus"
+    fmus = cache_root()[0] / "fmus"
     rows: dict[str, list[tuple[float, float]]] = {"plain": [], "rrd, cold": [], "recording": []}
     note = ""
     for _ in range(opts.repeats):
@@ -87,7 +87,7 @@ def main() -> None:
         rows["rrd, cold"].append((wall, cpu))
         wall, cpu, proc = timed([sys.executable, "-c", RECORDING, opts.scenario], env)
         rows["recording"].append((float(proc.stdout.split()[0]), cpu))
-    print(f"vatc cosim {opts.scenario}: {note}")
+    print(note)  # the stage line: which W the traces hold
     print("| run | wall [s] | CPU [s] |\n|---|---:|---:|")
     for label, results in rows.items():
         for wall, cpu in results:

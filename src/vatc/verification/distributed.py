@@ -49,7 +49,7 @@ SERIAL_SECONDS = 2.0
 MIN_BOXES = 64
 #: submissions of one chunk before it is evaluated here instead
 ATTEMPTS = 4
-WAIT = 0.1  # s between two checkpoints while waiting for tasks
+WAIT = 0.25  # s between two checkpoints while waiting for tasks (a wait costs ~2 ms of CPU)
 
 #: the enclosures unpickled in this worker process, by token (the last few searches)
 _LOADED: OrderedDict[str, Enclose] = OrderedDict()
