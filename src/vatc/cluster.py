@@ -15,14 +15,15 @@ cluster opens is on 127.0.0.1. With an address (``tcp://host:port``) it connects
 scheduler and its workers (started with ``dask scheduler`` and ``dask worker``), which must
 have vatc installed.
 
-Two things make the workers of a LocalCluster use the cores they are given:
+Three things make the workers of a LocalCluster use the cores they are given:
 
 - **One BLAS thread each.** ``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS`` and
   ``MKL_NUM_THREADS`` are 1 in every worker (:data:`SINGLE_THREADED`, set before the process
   starts, whatever the Dask configuration says): N workers with a BLAS pool each would
   oversubscribe N cores.
-- **A session each.** Linux's autogroup scheduler (``/proc/sys/kernel/sched_autogroup_enabled``,
-  on by default on desktops) shares the CPU between *sessions*, not processes: two workers
+- **A session each.** Linux's autogroup scheduler
+  (``/proc/sys/kernel/sched_autogroup_enabled``, on by default on desktop kernels) shares
+  the CPU between *sessions*, not processes: two workers
   in the session of the ``vatc`` that started them get, on a busy machine, the CPU time of
   one process (measured: two busy processes took 6.5 s each for 3 s of CPU, against 3.3 s
   for one alone and 4.5 s each in sessions of their own; docs/benchmarks.md). Each worker
@@ -32,7 +33,7 @@ Two things make the workers of a LocalCluster use the cores they are given:
 - **Quiet when idle.** Dask's own periodic work (:data:`QUIET`: the event loops' 20 ms tick,
   the system and memory monitors, the workers' statistical profiler sampling every 10 ms)
   cost, on this 2-core machine, 0.045 of a core in the client and scheduler and 0.055 in
-  two idle workers; with :data:`QUIET` 0.012 and 0.009. The profiler feeds only the
+  two idle workers; with :data:`QUIET` 0.016 and 0.010. The profiler feeds only the
   dashboard's profile page, so it stays on when a dashboard is asked for (``vatc sweep
   --dashboard``).
 """
