@@ -149,15 +149,26 @@ class BoxPool:
         if self.client is not None:
             return self.client
         if self._starting is None:
+            # a named scheduler is connected to here: quick, and one that does not answer is
+            # bad input (exit 2) even when the search would end before a thread said so; the
+            # LocalCluster's start and the workers' imports go on in the thread
+            early = self._connect_client() if self.scheduler else None
             self._thread = ThreadPoolExecutor(1, thread_name_prefix="vatc-cluster")
-            self._starting = self._thread.submit(self._start)
+            self._starting = self._thread.submit(self._start, early)
         return self.connect() if self._starting.done() else None
 
-    def _start(self) -> tuple[Any, Any, int]:
-        """(client, cluster, workers): connected, every worker's imports done."""
-        from vatc.cluster import connect, require_workers
+    def _connect_client(self) -> tuple[Any, Any]:
+        """(client, cluster) of :func:`vatc.cluster.connect` (cluster None for a scheduler)."""
+        from vatc.cluster import connect
 
-        client, cluster = connect(self.scheduler, self.workers, dashboard=False)
+        return connect(self.scheduler, self.workers, dashboard=False)
+
+    def _start(self, early: tuple[Any, Any] | None = None) -> tuple[Any, Any, int]:
+        """(client, cluster, workers): connected (``early``: already), every worker's imports
+        done."""
+        from vatc.cluster import require_workers
+
+        client, cluster = early or self._connect_client()
         try:
             size = require_workers(client, "--scheduler" if self.scheduler else "--workers")
             client.run(warm)
