@@ -224,13 +224,15 @@ def test_ur5_certified_loads_with_ur5s_arm_and_a_step_that_divides_the_horizon()
 
 
 def test_ur5_certified_converges_in_cosim():
-    # 1 s of the 10 s run (40 000 steps of 25 µs): q̃ falls from 0.37 rad to about 0.01
-    res = CliRunner().invoke(main, ["cosim", "ur5-certified", "--horizon", "1", "--json", "-q"])
+    # the whole 10 s run (40 000 steps of 0.25 ms): q̃ falls from 0.37 rad to about 1e-3, with
+    # torques a real UR5 can give (its joints: 150 N·m at most)
+    res = CliRunner().invoke(main, ["cosim", "ur5-certified", "--json", "-q"])
     assert res.exit_code == 0, res.output
     doc = json.loads(res.stdout)
     run = doc["runs"]["cosim"]
     assert doc["steps"] == 40_000 and run["diverged_at"] is None
-    assert run["metrics"]["final_error"] < 0.05 * run["metrics"]["initial_error"]
+    assert run["metrics"]["final_error"] < 0.01 * run["metrics"]["initial_error"]
+    assert max(run["metrics"]["max_abs_tau"]) < 150.0
     assert run["max_speed"] < load_scenario("ur5-certified").gamma_bar
 
 
