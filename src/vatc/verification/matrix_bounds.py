@@ -65,6 +65,7 @@ from vatc.verification.tensor_norm import (
     all_flattenings as all_flattenings,  # constants.py takes it from here
 )
 from vatc.verification.tensor_norm import (
+    chosen_flattening_bound,
     cone_bound,
     flatten,
     flattening_bound,
@@ -225,29 +226,22 @@ class _Enclosure:
         # the closed form at the centre for every flattening; the vertex bound for the
         # flattening that is least there (any flattening gives a valid bound)
         pointwise, choice = least_flattening(obj.functional, centre, obj.flattenings)
-        upper = np.full(b, np.inf)
-        for f, rows in enumerate(obj.flattenings):
-            sel = np.nonzero(choice == f)[0]
-            if not sel.size:
-                continue
-            fv = flatten(vertices[sel].reshape(sel.size * nv, *shape), rows)
-            fe = flatten(e_t[sel], rows)
-            if len(shape) == 2:  # a matrix: the eigenbasis bound at each vertex (convex in δ)
-                ev = np.repeat(fe, nv, axis=0)
-                if obj.functional == "norm":
-                    fv, ev = _dilate(fv), _dilate(ev)
-                else:
-                    fv = 0.5 * (fv + np.swapaxes(fv, 1, 2))
-                ub = eigenbasis_bound(fv, ev, weyl=obj.functional == "lmax")
-                ub = ub.reshape(sel.size, nv).max(axis=1)
-                if obj.functional == "norm":  # Weyl (for λmax: inside eigenbasis_bound)
-                    weyl = functional_upper(obj.functional, fv[:, : shape[0], shape[0] :])
-                    weyl = weyl.reshape(sel.size, nv).max(axis=1)
-                    ub = np.minimum(ub, weyl + norm_bound(fe))
+        if len(shape) != 2:
+            upper = chosen_flattening_bound(obj.functional, vertices, e_t, choice, obj.flattenings)
+        else:  # a matrix (one flattening): the eigenbasis bound at each vertex (convex in δ)
+            fv = vertices.reshape(b * nv, *shape)
+            ev = np.repeat(e_t, nv, axis=0)
+            if obj.functional == "norm":
+                fv, ev = _dilate(fv), _dilate(ev)
             else:
-                vals = functional_upper(obj.functional, fv).reshape(sel.size, nv).max(axis=1)
-                ub = vals + norm_bound(fe)
-            upper[sel] = np.where(np.isnan(ub), np.inf, ub)
+                fv = 0.5 * (fv + np.swapaxes(fv, 1, 2))
+            upper = (
+                eigenbasis_bound(fv, ev, weyl=obj.functional == "lmax").reshape(b, nv).max(axis=1)
+            )
+            if obj.functional == "norm":  # Weyl (for λmax: inside eigenbasis_bound)
+                weyl = functional_upper(obj.functional, fv[:, : shape[0], shape[0] :])
+                upper = np.minimum(upper, weyl.reshape(b, nv).max(axis=1) + norm_bound(e_t))
+            upper = np.where(np.isnan(upper), np.inf, upper)
         # a value φ takes at the centre, rounded down: LAPACK / power-iteration rounding
         # (twice the margin) and the centre's own enclosure radius (Weyl)
         as_matrix = centre.reshape(b, shape[0], -1)

@@ -107,6 +107,29 @@ def least_flattening(
     return least, choice
 
 
+def chosen_flattening_bound(
+    functional: str,
+    vertices: np.ndarray,
+    remainder: np.ndarray,
+    choice: np.ndarray,
+    flattenings: Sequence[tuple[int, ...]],
+) -> np.ndarray:
+    """Per box (vertices (B, V, *shape), remainder (B, *shape)): max over its vertices of φ of
+    the flattening ``flattenings[choice[b]]`` plus that flattening's ‖E‖₂ (any flattening
+    bounds the tensor's norm; the one least at the centre is usually the tightest); NaN → ∞."""
+    b, nv, shape = vertices.shape[0], vertices.shape[1], vertices.shape[2:]
+    upper = np.full(b, np.inf)
+    for f, rows in enumerate(flattenings):
+        sel = np.nonzero(choice == f)[0]
+        if not sel.size:
+            continue
+        fv = flatten(vertices[sel].reshape(sel.size * nv, *shape), rows)
+        top = functional_upper(functional, fv).reshape(sel.size, nv).max(axis=1)
+        ub = top + norm_bound(flatten(remainder[sel], rows))
+        upper[sel] = np.where(np.isnan(ub), np.inf, ub)
+    return upper
+
+
 def rounding_margin(a: np.ndarray) -> np.ndarray:
     """The rounding margin of one LAPACK eigenvalue evaluation (module docstring)."""
     return 64.0 * max(a.shape[1:]) * _EPS * np.sqrt(np.sum(a * a, axis=(1, 2))) + 1e-300

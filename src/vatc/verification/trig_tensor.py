@@ -44,8 +44,7 @@ from vatc.verification.branch_bound import search
 from vatc.verification.matrix_bounds import MatrixBoundResult, lower_value
 from vatc.verification.tensor_norm import (
     all_flattenings,
-    flatten,
-    functional_upper,
+    chosen_flattening_bound,
     least_flattening,
     norm_bound,
     rounding_margin,
@@ -177,20 +176,13 @@ class _Enclosure:
         verts, round_v = vertex_values(terms, arcs)
         inv = t.array.inverse
         verts = verts[:, :, inv]
-        nv = verts.shape[1]
         centre = terms[:, 0, inv].reshape(b, *shape)
         e_t = (rem + round_v)[:, inv].reshape(b, *shape)
         # the flattening least at the centre carries the box (any flattening is valid)
         pointwise, choice = least_flattening("norm", centre, t.flattenings)
-        upper = np.full(b, np.inf)
-        for f, rows in enumerate(t.flattenings):
-            sel = np.nonzero(choice == f)[0]
-            if not sel.size:
-                continue
-            fv = flatten(verts[sel].reshape(sel.size * nv, *shape), rows)
-            top = functional_upper("norm", fv).reshape(sel.size, nv).max(axis=1)
-            ub = top + norm_bound(flatten(e_t[sel], rows))
-            upper[sel] = np.where(np.isnan(ub), np.inf, ub)
+        upper = chosen_flattening_bound(
+            "norm", verts.reshape(b, verts.shape[1], *shape), e_t, choice, t.flattenings
+        )
         # a value the norm takes at the centre, rounded down (power-iteration rounding, the
         # centre's own rounding bound by Weyl)
         as_matrix = centre.reshape(b, shape[0], -1)
