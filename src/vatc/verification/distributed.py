@@ -207,6 +207,8 @@ class BoxPool:
     @contextlib.contextmanager
     def session(self, enclose: Enclose, box: Any) -> Iterator[Enclose]:
         """The evaluator of one search (:class:`.branch_bound.Evaluator`)."""
+        if self.scheduler and self.client is None and self._starting is None:
+            self.ready()  # a named scheduler is contacted at once: unreachable is exit 2
         state = _Session(self, enclose, time.monotonic())
         try:
             yield state
