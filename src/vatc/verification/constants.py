@@ -73,7 +73,6 @@ from vatc.verification.constant_table import (
 from vatc.verification.matrix_bounds import (
     EDGE,
     MatrixObjective,
-    all_flattenings,
     maximize_matrix,
     sphere_angles,
     sphere_box,
@@ -90,6 +89,7 @@ from vatc.verification.planar_closed_form import (
     lambda_bounds,
     planar_structure,
 )
+from vatc.verification.tensor_norm import all_flattenings
 from vatc.verification.trig_polynomial import TrigArray, TrigMass
 from vatc.verification.trig_tensor import METHOD as TENSOR_METHOD
 from vatc.verification.trig_tensor import TrigTensor, certify_tensor, gravity_tensor, mass_tensors

@@ -50,7 +50,7 @@ from vatc.scenarios import Scenario
 from vatc.verification import intervals as iv
 from vatc.verification.branch_bound import Objective, search
 from vatc.verification.lyapunov_check import Region
-from vatc.verification.matrix_bounds import functional_upper, norm_bound
+from vatc.verification.tensor_norm import functional_upper, norm_bound
 
 PROVED, COUNTEREXAMPLE, UNDECIDED = "proved", "counterexample", "undecided"
 LABELS = {PROVED: "certified", COUNTEREXAMPLE: "counterexample", UNDECIDED: "undecided"}

@@ -62,9 +62,6 @@ import numpy as np
 from vatc.verification import intervals as iv
 from vatc.verification.branch_bound import search
 from vatc.verification.tensor_norm import (
-    all_flattenings as all_flattenings,  # constants.py takes it from here
-)
-from vatc.verification.tensor_norm import (
     chosen_flattening_bound,
     cone_bound,
     flatten,

@@ -48,12 +48,8 @@ import numpy as np
 from vatc.model import ArmDescription, ManipulatorModel
 from vatc.verification import intervals as iv
 from vatc.verification.branch_bound import ATOL, search
-from vatc.verification.matrix_bounds import (
-    functional_upper,
-    lower_value,
-    norm_bound,
-    rounding_margin,
-)
+from vatc.verification.matrix_bounds import lower_value
+from vatc.verification.tensor_norm import functional_upper, norm_bound, rounding_margin
 
 STRUCTURE_SAMPLES = 64  # random configurations at which the structure is checked
 STRUCTURE_RTOL = 1e-12  # relative to max |H| (or max |γ|)

@@ -60,7 +60,8 @@ import numpy as np
 
 from vatc.interrupts import checkpoint
 from vatc.verification.constant_table import PD_RTOL_FLOOR
-from vatc.verification.matrix_bounds import MatrixBoundResult, norm_bound, rounding_margin
+from vatc.verification.matrix_bounds import MatrixBoundResult
+from vatc.verification.tensor_norm import norm_bound, rounding_margin
 from vatc.verification.trig_polynomial import TrigMass, basis_weights, vertex_matrices
 
 _EPS = np.finfo(float).eps
