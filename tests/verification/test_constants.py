@@ -17,6 +17,7 @@ from vatc.control import Trajectory
 from vatc.model import ArmDescription, Link, ManipulatorModel, paper_arm
 from vatc.verification import intervals as iv
 from vatc.verification import matrix_bounds as mb
+from vatc.verification import tensor_norm as tn
 from vatc.verification.constants import (
     Budget,
     certify,
@@ -148,17 +149,17 @@ def test_quintic_reference_bounds():
 
 
 def test_flattenings_cover_every_grouping_once():
-    assert mb.all_flattenings(2) == ((0,),)
-    assert len(mb.all_flattenings(3)) == 3
-    assert len(mb.all_flattenings(4)) == 7  # 4 singletons + 3 pairs up to transposition
+    assert tn.all_flattenings(2) == ((0,),)
+    assert len(tn.all_flattenings(3)) == 3
+    assert len(tn.all_flattenings(4)) == 7  # 4 singletons + 3 pairs up to transposition
 
 
 def test_flattening_bounds_the_multilinear_form():
     rng = np.random.default_rng(3)
     t = rng.standard_normal((1, 3, 4, 2))
     reached = mb.lower_value(t, "norm")[0]
-    for rows in mb.all_flattenings(3):
-        norm = np.linalg.norm(mb.flatten(t, rows)[0], 2)
+    for rows in tn.all_flattenings(3):
+        norm = np.linalg.norm(tn.flatten(t, rows)[0], 2)
         assert reached <= norm * (1 + 1e-12)
     for _ in range(200):  # the form at random unit vectors never beats the power iteration
         u, v, w = (rng.standard_normal(k) for k in (3, 4, 2))
