@@ -122,6 +122,15 @@ def _top_vectors(functional: str, a: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return u, v / np.maximum(np.linalg.norm(v, axis=1), 1e-300)[:, None]
 
 
+def reached_at(centre: np.ndarray, radius: np.ndarray, functional: str) -> np.ndarray:
+    """A value φ takes at each centre (B, *shape), rounded down: the LAPACK / power-iteration
+    rounding (twice the margin) and the centre's own enclosure radius (B, *shape; Weyl)."""
+    b, rows = centre.shape[0], centre.shape[1]
+    as_matrix = centre.reshape(b, rows, -1)
+    reached = lower_value(centre, functional) - 2 * rounding_margin(as_matrix)
+    return reached - norm_bound(radius.reshape(b, rows, -1))
+
+
 def lower_value(t: np.ndarray, functional: str, sweeps: int = 6) -> np.ndarray:
     """A value the tensor norm reaches (≤ the norm): alternating maximisation over unit vectors.
 
@@ -239,11 +248,7 @@ class _Enclosure:
                 weyl = functional_upper(obj.functional, fv[:, : shape[0], shape[0] :])
                 upper = np.minimum(upper, weyl.reshape(b, nv).max(axis=1) + norm_bound(e_t))
             upper = np.where(np.isnan(upper), np.inf, upper)
-        # a value φ takes at the centre, rounded down: LAPACK / power-iteration rounding
-        # (twice the margin) and the centre's own enclosure radius (Weyl)
-        as_matrix = centre.reshape(b, shape[0], -1)
-        reached = lower_value(centre, obj.functional) - 2 * rounding_margin(as_matrix)
-        reached = reached - norm_bound(t_rad.reshape(b, shape[0], -1))
+        reached = reached_at(centre, t_rad, obj.functional)
         split = self._split(centre, ex.j_mid, ex.dev, ex.r, b)
         return upper, pointwise, reached, split
 

@@ -41,13 +41,11 @@ from typing import Any
 import numpy as np
 
 from vatc.verification.branch_bound import search
-from vatc.verification.matrix_bounds import MatrixBoundResult, lower_value
+from vatc.verification.matrix_bounds import MatrixBoundResult, reached_at
 from vatc.verification.tensor_norm import (
     all_flattenings,
     chosen_flattening_bound,
     least_flattening,
-    norm_bound,
-    rounding_margin,
 )
 from vatc.verification.trig_polynomial import TrigArray, TrigMass, vertex_values
 
@@ -183,12 +181,10 @@ class _Enclosure:
         upper = chosen_flattening_bound(
             "norm", verts.reshape(b, verts.shape[1], *shape), e_t, choice, t.flattenings
         )
-        # a value the norm takes at the centre, rounded down (power-iteration rounding, the
-        # centre's own rounding bound by Weyl)
-        as_matrix = centre.reshape(b, shape[0], -1)
-        round_c = np.broadcast_to(self.round.reshape(1, shape[0], -1), as_matrix.shape)
-        reached = lower_value(centre, "norm") - 2 * rounding_margin(as_matrix)
-        reached = reached - norm_bound(round_c)
+        # the centre's own rounding bound is the same for every box
+        reached = reached_at(
+            centre, np.broadcast_to(self.round.reshape(shape), centre.shape), "norm"
+        )
         # split where the first-order terms (the corners' spread) are largest
         r = 0.5 * (hi - lo)
         s_terms = terms[:, [3 ** (d - 1 - k) for k in range(d)]][:, :, inv]
