@@ -15,7 +15,10 @@ The loop stops when
 (upper − attained) ≤ rtol·|attained| + atol, or when the evaluation budget is spent (the
 upper bound then still holds, only the gap is wider: it is reported, never hidden).
 
-Each sweep of the loop evaluates its children with one call of the enclosure; a block
+Each sweep of the loop evaluates its children with one call of the enclosure, or with a
+few where a deadline is set (:class:`_Pace`: a search stops within about one box's cost of
+its deadline, its starting boxes evaluated in pieces too; a box it never evaluated keeps a
+bound valid on it, so the result still holds everywhere); a block
 under :func:`evaluated_by` hands those calls to another evaluator (``vatc verify --workers``:
 :mod:`.distributed` spreads the columns over Dask workers). The loop and the boxes it
 evaluates are the same either way, so are the bounds. ``progress`` gets a live line per
@@ -196,8 +199,12 @@ def search(
     whose bound is below the best proven value are dropped; the boxes with the largest
     bounds are bisected, ``batch`` at a time; converged when the largest bound is within
     rtol·|best target| + atol of the best target; stopped, not converged, at ``budget``
-    boxes or at ``deadline`` (time.monotonic()). The bound holds either way. Inside
-    :func:`evaluated_by` the enclosures are computed by that evaluator.
+    boxes or at ``deadline`` (time.monotonic()), checked between two calls of the
+    enclosure (:class:`_Pace`: the starting boxes are evaluated in pieces too). The bound
+    holds either way: starting boxes never evaluated are bounded by
+    ``enclose.everywhere()`` where the enclosure has that hook (a bound valid at every
+    point of the domain), else by +inf (the constant is then not usable, never wrong).
+    Inside :func:`evaluated_by` the enclosures are computed by that evaluator.
     """
     run = functools.partial(
         _loop,
@@ -208,6 +215,7 @@ def search(
         deadline=deadline,
         batch=batch,
         progress=progress,
+        everywhere=getattr(enclose, "everywhere", None),
     )
     evaluator = _EVALUATOR.get()
     if evaluator is None:
@@ -226,18 +234,31 @@ def _loop(
     deadline: float | None,
     batch: int,
     progress: Callable[[str], None] | None,
+    everywhere: Callable[[], float] | None = None,
 ) -> Search:
-    """The loop of :func:`search`."""
+    """The loop of :func:`search`.
+
+    Every call of the enclosure is one piece of :class:`_Pace` (the starting boxes too), the
+    budget, the deadline and a signal are checked between two pieces. A box not evaluated
+    when the search stops keeps a bound valid on it: a child's parent's, a starting box's
+    ``everywhere()`` (+inf without the hook), so the returned bound holds for every point.
+    """
     lo, hi = _start_boxes(box.lower), _start_boxes(box.upper)
     mid = 0.5 * (lo + hi)
     off = ~box.active
     lo[off], hi[off] = mid[off], mid[off]  # f does not depend on them
-    ub, proven, target, split = enclose(lo, hi)
+    pace = _Pace(budget, deadline, batch)
+    (ub, proven, target, split), done = pace.evaluate(enclose, [(lo, hi)])
+    evaluated, stopped = done, done < lo.shape[1]
     first = int(np.argmax(target))
     best, best_proven = float(target[first]), float(np.max(proven))
-    argmax = mid[:, first].copy()
-    evaluated, converged = 1, False
-    while True:
+    argmax = 0.5 * (lo[:, first] + hi[:, first])
+    if stopped:  # starting boxes never evaluated: the bound valid everywhere, or none
+        rest = np.full(lo.shape[1] - done, math.inf if everywhere is None else everywhere())
+        ub = np.concatenate([ub, rest])
+        split = np.concatenate([split, np.zeros(rest.size, dtype=split.dtype)])
+    converged = False
+    while not stopped:
         checkpoint()
         keep = ub >= best_proven
         lo, hi, ub, split = lo[:, keep], hi[:, keep], ub[keep], split[keep]
@@ -245,7 +266,7 @@ def _loop(
         if top - best <= rtol * abs(best) + atol:
             converged = True
             break
-        if evaluated >= budget or (deadline is not None and time.monotonic() > deadline):
+        if pace.spent(evaluated):
             break
         order = np.argsort(-ub)
         chosen, rest = order[:batch], order[batch:]
@@ -255,9 +276,17 @@ def _loop(
         left_hi, right_lo = chi.copy(), clo.copy()
         left_hi[cdim, cols] = cut
         right_lo[cdim, cols] = cut
+        # the children of the first ``done`` parents, left ones then right ones
+        (nub, nproven, ntarget, nsplit), done = pace.evaluate(
+            enclose, [(clo, left_hi), (right_lo, chi)], evaluated
+        )
+        if done < chosen.size:  # stopped inside the sweep: the others stay as they are
+            stopped = True
+            rest = np.concatenate([chosen[done:], rest])
+            chosen, clo, chi = chosen[:done], clo[:, :done], chi[:, :done]
+            left_hi, right_lo = left_hi[:, :done], right_lo[:, :done]
         nlo = np.concatenate([clo, right_lo], axis=1)
         nhi = np.concatenate([left_hi, chi], axis=1)
-        nub, nproven, ntarget, nsplit = enclose(nlo, nhi)
         # a child lies in its parent: the parent's bound holds for it too (enclosures such
         # as the cone bound's tangent plane are not monotone, and the bound must not rise)
         nub = np.minimum(nub, np.concatenate([ub[chosen], ub[chosen]]))
@@ -285,6 +314,76 @@ def _loop(
         converged=converged,
         top_box=(lo[:, j].copy(), hi[:, j].copy()) if j >= 0 else None,
     )
+
+
+FIRST_PIECE = 16  # columns of a time-limited search's first call (its cost is unknown)
+
+
+class _Pace:
+    """How many boxes each call of the enclosure gets, and when a search stops.
+
+    A call gets at most 2·``batch`` columns (one sweep's children) and no more than the
+    budget has left. With a deadline the first call is small (:data:`FIRST_PIECE`), each
+    next one at most twice the last and no longer than the time left at the cost per column
+    the last call measured: a search ends within about one box's cost of its deadline
+    instead of one sweep's (Panda's 729 starting c2 boxes were one call of 249 s). The pieces
+    partition the columns, so the bounds are those of one call; only where it stops moves.
+    """
+
+    def __init__(self, budget: int, deadline: float | None, batch: int) -> None:
+        self.budget, self.deadline = budget, deadline
+        self.cap = 2 * max(1, batch)
+        self.size = self.cap if deadline is None else min(self.cap, FIRST_PIECE)
+        self.per_column = 0.0  # seconds, from the last call
+
+    def spent(self, evaluated: int) -> bool:
+        """The budget is used up or the deadline has passed."""
+        late = self.deadline is not None and time.monotonic() > self.deadline
+        return evaluated >= self.budget or late
+
+    def _units(self, units: int, width: int, evaluated: int) -> int:
+        """Units (of ``width`` columns each) for the next call: ≥ 1, ≤ ``units``."""
+        n = min(units, max(1, self.size // width), -(-(self.budget - evaluated) // width))
+        if self.deadline is not None and self.per_column > 0:
+            left = self.deadline - time.monotonic()
+            n = min(n, int(left / (self.per_column * width)))
+        return max(1, n)
+
+    def evaluate(
+        self, enclose: Enclose, parts: list[tuple[np.ndarray, np.ndarray]], evaluated: int = 0
+    ) -> tuple[tuple[np.ndarray, ...], int]:
+        """``enclose`` on the boxes of ``parts`` ((lo, hi), as many columns each), piece by
+        piece; unit j is column j of every part, results part after part as one call of
+        all would return them. Returns them and the units evaluated: at least one, all
+        but where the budget or the deadline stopped it (checked between pieces)."""
+        total, width = parts[0][0].shape[1], len(parts)
+        pieces: list[tuple[np.ndarray, ...]] = []
+        done = 0
+        while done < total and not (pieces and self.spent(evaluated)):
+            if pieces:
+                checkpoint()
+            n = self._units(total - done, width, evaluated)
+            cols = slice(done, done + n)
+            start = time.monotonic()
+            lo = np.concatenate([p[0][:, cols] for p in parts], axis=1)
+            hi = np.concatenate([p[1][:, cols] for p in parts], axis=1)
+            pieces.append(tuple(np.asarray(a) for a in enclose(lo, hi)))
+            self.per_column = (time.monotonic() - start) / (n * width)
+            self.size = min(self.cap, 2 * self.size)
+            done += n
+            evaluated += n * width
+        sizes = [p[0].size // width for p in pieces]
+        out = tuple(
+            np.concatenate(
+                [
+                    piece[a][k * s : (k + 1) * s]
+                    for k in range(width)
+                    for piece, s in zip(pieces, sizes, strict=True)
+                ]
+            )
+            for a in range(4)
+        )
+        return out, done
 
 
 def progress_line(box: Any, boxes: int, alive: int, bound: float, attained: float) -> str:

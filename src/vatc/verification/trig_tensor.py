@@ -196,6 +196,23 @@ class _Enclosure:
         split = np.argmax(spread + 1e-12 * r.T, axis=1)
         return upper, reached, pointwise, split
 
+    def everywhere(self) -> float:
+        """A bound of the tensor's spectral norm valid for every q (:func:`.branch_bound.search`
+        uses it for the starting boxes a stopped search never evaluated): finite, loose.
+
+        Each basis function is a product of 1, cos, sin, cos 2·, sin 2· (|·| ≤ 1), so
+        |T_i(q)| ≤ Σ_α |a_α| + coef_err for every q (the computed coefficients and their
+        error, :class:`.TrigArray`; the sum rounded up), and ‖T(q)‖_σ ≤ ‖flat T(q)‖₂ ≤
+        ‖flat E‖₂ for that entrywise bound E (:func:`.tensor_norm.norm_bound`, any flattening).
+        """
+        from vatc.verification.tensor_norm import flatten, norm_bound  # one self-contained hook
+
+        arr = self.t.array
+        coef = np.abs(arr.coef).reshape(arr.coef.shape[0], -1)
+        grow = 1 + 2 * (coef.shape[1] + 1) * _EPS  # the sums' rounding (terms ≥ 0)
+        entries = ((coef.sum(axis=1) + arr.coef_err) * grow).reshape(1, *self.t.shape)
+        return float(min(norm_bound(flatten(entries, rows))[0] for rows in self.t.flattenings))
+
 
 @dataclass
 class _Box:
