@@ -248,7 +248,7 @@ def _loop(
     off = ~box.active
     lo[off], hi[off] = mid[off], mid[off]  # f does not depend on them
     pace = _Pace(budget, deadline, batch)
-    (ub, proven, target, split), done = pace.evaluate(enclose, [(lo, hi)])
+    (ub, proven, target, split), done = pace.evaluate(enclose, [(lo, hi)], first=True)
     evaluated, stopped = done, done < lo.shape[1]
     first = int(np.argmax(target))
     best, best_proven = float(target[first]), float(np.max(proven))
@@ -282,6 +282,8 @@ def _loop(
         )
         if done < chosen.size:  # stopped inside the sweep: the others stay as they are
             stopped = True
+            if done == 0:
+                break
             rest = np.concatenate([chosen[done:], rest])
             chosen, clo, chi = chosen[:done], clo[:, :done], chi[:, :done]
             left_hi, right_lo = left_hi[:, :done], right_lo[:, :done]
@@ -317,6 +319,7 @@ def _loop(
 
 
 FIRST_PIECE = 16  # columns of a time-limited search's first call (its cost is unknown)
+GROWTH = 4  # a time-limited search's call has at most this many times the last one's columns
 
 
 class _Pace:
@@ -324,52 +327,80 @@ class _Pace:
 
     A call gets at most 2·``batch`` columns (one sweep's children) and no more than the
     budget has left. With a deadline the first call is small (:data:`FIRST_PIECE`), each
-    next one at most twice the last and no longer than the time left at the cost per column
-    the last call measured: a search ends within about one box's cost of its deadline
-    instead of one sweep's (Panda's 729 starting c2 boxes were one call of 249 s). The pieces
-    partition the columns, so the bounds are those of one call; only where it stops moves.
+    next one at most :data:`GROWTH` times the last, and no more than the calls so far
+    predict to finish by the deadline: cost = fixed + marginal·columns (fixed: the quickest
+    call, an interval evaluation's per-call overhead; marginal: the widest call's columns
+    beyond it; proportional while one size was seen). A call predicted to end past the deadline
+    is not started, so a search ends within about one call's misprediction of its deadline
+    instead of one sweep's (Panda's 729 starting c2 boxes were one call of 249 s). The
+    pieces partition the columns, so the bounds are those of one call; only where a search
+    stops moves.
     """
 
     def __init__(self, budget: int, deadline: float | None, batch: int) -> None:
         self.budget, self.deadline = budget, deadline
         self.cap = 2 * max(1, batch)
         self.size = self.cap if deadline is None else min(self.cap, FIRST_PIECE)
-        self.per_column = 0.0  # seconds, from the last call
+        self.calls: list[tuple[int, float]] = []  # (columns, seconds) of the calls so far
 
     def spent(self, evaluated: int) -> bool:
         """The budget is used up or the deadline has passed."""
         late = self.deadline is not None and time.monotonic() > self.deadline
         return evaluated >= self.budget or late
 
+    def _cost(self) -> tuple[float, float]:
+        """(fixed, marginal) seconds of a call of the enclosure, from the calls so far."""
+        fixed = min(t for _, t in self.calls)
+        if len({c for c, _ in self.calls}) < 2:
+            return 0.0, max(t / c for c, t in self.calls)
+        widest, seconds = max(self.calls)  # the most columns: the least noisy per column
+        return fixed, max(seconds - fixed, 0.0) / widest
+
     def _units(self, units: int, width: int, evaluated: int) -> int:
-        """Units (of ``width`` columns each) for the next call: ≥ 1, ≤ ``units``."""
+        """Units (of ``width`` columns each) for the next call, ≤ ``units``; 0: do not start
+        one (predicted to end past the deadline)."""
         n = min(units, max(1, self.size // width), -(-(self.budget - evaluated) // width))
-        if self.deadline is not None and self.per_column > 0:
-            left = self.deadline - time.monotonic()
-            n = min(n, int(left / (self.per_column * width)))
-        return max(1, n)
+        n = max(1, n)
+        if self.deadline is not None and self.calls:
+            fixed, marginal = self._cost()
+            left = self.deadline - time.monotonic() - fixed
+            if marginal > 0:
+                n = min(n, max(int(left / (marginal * width)), 0))
+            elif left < 0:
+                n = 0
+        return n
 
     def evaluate(
-        self, enclose: Enclose, parts: list[tuple[np.ndarray, np.ndarray]], evaluated: int = 0
+        self,
+        enclose: Enclose,
+        parts: list[tuple[np.ndarray, np.ndarray]],
+        evaluated: int = 0,
+        *,
+        first: bool = False,
     ) -> tuple[tuple[np.ndarray, ...], int]:
         """``enclose`` on the boxes of ``parts`` ((lo, hi), as many columns each), piece by
         piece; unit j is column j of every part, results part after part as one call of
-        all would return them. Returns them and the units evaluated: at least one, all
-        but where the budget or the deadline stopped it (checked between pieces)."""
+        all would return them. Returns them and the units evaluated: all but where the
+        budget or the deadline stopped it (checked between pieces); ``first``: at least
+        one (a search's starting boxes: an attained value to report)."""
         total, width = parts[0][0].shape[1], len(parts)
         pieces: list[tuple[np.ndarray, ...]] = []
         done = 0
-        while done < total and not (pieces and self.spent(evaluated)):
+        while done < total and not ((pieces or not first) and self.spent(evaluated)):
             if pieces:
                 checkpoint()
             n = self._units(total - done, width, evaluated)
+            if n == 0 and (pieces or not first):
+                break
+            n = max(n, 1)
             cols = slice(done, done + n)
             start = time.monotonic()
             lo = np.concatenate([p[0][:, cols] for p in parts], axis=1)
             hi = np.concatenate([p[1][:, cols] for p in parts], axis=1)
             pieces.append(tuple(np.asarray(a) for a in enclose(lo, hi)))
-            self.per_column = (time.monotonic() - start) / (n * width)
-            self.size = min(self.cap, 2 * self.size)
+            self.calls.append((n * width, time.monotonic() - start))
+            if self.deadline is not None:
+                self.size = min(self.cap, GROWTH * n * width)
             done += n
             evaluated += n * width
         sizes = [p[0].size // width for p in pieces]
@@ -381,6 +412,8 @@ class _Pace:
                     for piece, s in zip(pieces, sizes, strict=True)
                 ]
             )
+            if pieces
+            else np.zeros(0)
             for a in range(4)
         )
         return out, done

@@ -293,7 +293,7 @@ def objectives(model: ManipulatorModel) -> dict[str, Objective]:
     def cg(q: ca.SX, u: ca.SX) -> ca.SX:
         return ca.sumsqr(ca.jtimes(b.g(q), q, u))
 
-    # λM first: the order of the searches (and of their shares of a --budget in seconds)
+    # λM first: the order of the searches after the trajectory's (compute_constants' shares)
     return {
         "lambda_M": b.objective("lambda_M", quad_m),
         "lambda_m": b.objective("lambda_m", lambda q, v: -quad_m(q, v)),  # an inf: maximised −
@@ -630,7 +630,14 @@ def compute_constants(
     left = len(scalars) + len(trajectory_objs) + (PD_TIME_SHARE - 1) * len(pd_names)
 
     def deadline(weight: float = 1.0) -> float | None:
-        """``weight`` fair shares of the time left for the next search (``--budget Ts``)."""
+        """``weight`` fair shares of the time left for the next search (``--budget Ts``).
+
+        Each search stops within one call of its enclosure after its deadline
+        (:class:`.branch_bound._Pace`, verified PD's batches), and what a search leaves
+        unused passes to the next ones: so the cheap ones go first (the trajectory's
+        1-D searches), then the table's order (λM, cheaper than λm, before it), and the
+        searches together end about ``limit`` after the start.
+        """
         nonlocal left
         share = weight / left
         left -= weight
@@ -640,6 +647,17 @@ def compute_constants(
         return now + max(end - now, 0.0) * share
 
     found = {}
+    for name, obj in trajectory_objs.items():
+        c = certify(
+            obj,
+            rtol=rtol,
+            budget=budget.boxes_for("exact"),
+            deadline=deadline(),
+            progress=progress,
+            extra_starts=0,
+        )
+        found[name] = _with_sampled_speed(c, trajectory, horizon, name)
+        _done(progress, found[name])
     for name, obj in scalars.items():
         if structure is not None:
             found[name] = certify_planar(
@@ -672,17 +690,6 @@ def compute_constants(
                 trig=trig if name in pd_names else None,
                 tensor=tensors.get(name),
             )
-        _done(progress, found[name])
-    for name, obj in trajectory_objs.items():
-        c = certify(
-            obj,
-            rtol=rtol,
-            budget=budget.boxes_for("exact"),
-            deadline=deadline(),
-            progress=progress,
-            extra_starts=0,
-        )
-        found[name] = _with_sampled_speed(c, trajectory, horizon, name)
         _done(progress, found[name])
     for c in found.values():
         c.rtol = rtol if c.rtol is None else c.rtol  # verified PD's own is set already
