@@ -137,3 +137,19 @@ def test_a_stopped_tensor_search_is_bounded_by_the_hook(name):
     everywhere = _Enclosure(tensor).everywhere()
     assert math.isfinite(stopped.upper) and stopped.upper >= everywhere
     assert everywhere >= full.attained and stopped.upper >= stopped.attained
+
+
+@pytest.mark.parametrize("pieces", [1, 7, 128])
+def test_tiled_starting_boxes_give_the_same_certified_sup(pieces):
+    """sup over [0, 10] of sin(3t)·e^(−t/10) is at tan 3t = 30: (30/√901)·e^(−atan(30)/30)."""
+    t = ca.SX.sym("t")
+    expr = ca.sin(3 * t) * ca.exp(-0.1 * t)
+    obj = bb.Objective(
+        "wave", t, expr, ca.SX.sym("p", 0), np.zeros(0), np.zeros(1), np.array([10.0])
+    )
+    tiles = bb._Tiles.of(obj, pieces)
+    assert tiles.lower[0, 0] == 0.0 and tiles.upper[0, -1] == 10.0
+    assert np.array_equal(tiles.lower[0, 1:], tiles.upper[0, :-1])  # no gap between tiles
+    res = bb.maximize(obj, rtol=1e-6, pieces=pieces)
+    sup = 30 / math.sqrt(901) * math.exp(-math.atan(30) / 30)
+    assert res.converged and res.attained <= sup <= res.upper <= sup * (1 + 2e-6)

@@ -47,6 +47,7 @@ from vatc.verification.intervals import IntervalFunction, point
 
 RTOL = 1e-3  # default relative tolerance of the branch and bound
 ATOL = 1e-9
+TIME_PIECES = 128  # starting boxes of a search over the trajectory's time (maximize)
 
 
 @dataclass
@@ -443,13 +444,42 @@ def _start_boxes(bound: np.ndarray) -> np.ndarray:
     return bound[:, None] if bound.ndim == 1 else bound
 
 
-def maximize(objective: Objective, *, rtol: float = RTOL, **options: Any) -> BoundResult:
+@dataclass
+class _Tiles:
+    """An objective's box cut into equal starting boxes along one coordinate (what
+    :func:`search` reads of a box)."""
+
+    name: str
+    lower: np.ndarray
+    upper: np.ndarray
+    active: np.ndarray
+    squared: bool
+
+    @classmethod
+    def of(cls, objective: Objective, pieces: int) -> _Tiles:
+        lower, upper = np.array(objective.lower, float), np.array(objective.upper, float)
+        lo, hi = np.repeat(lower[:, None], pieces, 1), np.repeat(upper[:, None], pieces, 1)
+        axis = np.nonzero(objective.active)[0]
+        if axis.size:
+            edges = np.linspace(lower[axis[0]], upper[axis[0]], pieces + 1)
+            edges[-1] = upper[axis[0]]  # the union is the whole box, to the last float
+            lo[axis[0]], hi[axis[0]] = edges[:-1], edges[1:]
+        return cls(objective.name, lo, hi, objective.active, objective.squared)
+
+
+def maximize(
+    objective: Objective, *, rtol: float = RTOL, pieces: int = 1, **options: Any
+) -> BoundResult:
     """Certified sup of ``objective`` over its box (see the module docstring).
 
-    ``options``: those of :func:`search` (atol, budget, deadline, batch, progress); at the
-    budget or the deadline the result is not converged, its bound still holds.
+    ``pieces``: start from that many equal boxes along the first active coordinate (for a
+    search over t: a call of the enclosure costs about as much for 128 boxes as for one,
+    so fewer sweeps to converge, the same bound; the trajectory's sups). ``options``: those
+    of :func:`search` (atol, budget, deadline, batch, progress); at the budget or the
+    deadline the result is not converged, its bound still holds.
     """
-    res = search(objective.enclose, objective, rtol=rtol, **options)
+    box = objective if pieces <= 1 else _Tiles.of(objective, pieces)
+    res = search(objective.enclose, box, rtol=rtol, **options)
     return BoundResult(
         upper=res.upper,
         attained=res.target,

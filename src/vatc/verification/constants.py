@@ -62,7 +62,14 @@ import numpy as np
 from vatc.control import Trajectory
 from vatc.model import ManipulatorModel
 from vatc.verification import intervals as iv
-from vatc.verification.branch_bound import RTOL, BoundResult, Objective, maximize, polish
+from vatc.verification.branch_bound import (
+    RTOL,
+    TIME_PIECES,
+    BoundResult,
+    Objective,
+    maximize,
+    polish,
+)
 from vatc.verification.constant_table import (
     CONSTANT_SPECS,
     DEFAULT_BOXES,
@@ -419,12 +426,23 @@ def certify(
     progress: Callable[[str], None] | None = None,
     extra_starts: int = 2,
     seed: int = 0,
+    pieces: int = 1,
 ) -> Constant:
-    """The exact search: branch and bound for the certified value, then IPOPT polish."""
+    """The exact search: branch and bound for the certified value, then IPOPT polish.
+
+    ``pieces``: starting boxes along the first free coordinate (:func:`.branch_bound.maximize`).
+    """
     import time
 
     start = time.perf_counter()
-    result = maximize(objective, rtol=rtol, budget=budget, deadline=deadline, progress=progress)
+    result = maximize(
+        objective,
+        rtol=rtol,
+        budget=budget,
+        deadline=deadline,
+        progress=progress,
+        pieces=pieces,
+    )
     rng = np.random.default_rng(seed)
     starts = [result.argmax] + [
         rng.uniform(objective.lower, objective.upper) for _ in range(extra_starts)
@@ -655,6 +673,7 @@ def compute_constants(
             deadline=deadline(),
             progress=progress,
             extra_starts=0,
+            pieces=TIME_PIECES,
         )
         found[name] = _with_sampled_speed(c, trajectory, horizon, name)
         _done(progress, found[name])

@@ -44,7 +44,7 @@ from vatc.interrupts import checkpoint
 from vatc.model import ManipulatorModel, lyapunov_v
 from vatc.scenarios import Scenario
 from vatc.verification import intervals as iv
-from vatc.verification.branch_bound import Objective, maximize
+from vatc.verification.branch_bound import TIME_PIECES, Objective, maximize
 from vatc.verification.conditions import lambda_terms
 from vatc.verification.constants import Constants
 from vatc.verification.lyapunov_check import theta_anchor
@@ -112,7 +112,7 @@ def certify_sups(scenario: Scenario, model: ManipulatorModel) -> Sups:
     converged, boxes = True, 0
     for name, expr in exprs.items():
         obj = Objective(name, t, expr, p, np.zeros(0), np.array([0.0]), np.array([horizon]))
-        res = maximize(obj, rtol=SUP_RTOL, budget=SUP_BUDGET)
+        res = maximize(obj, rtol=SUP_RTOL, budget=SUP_BUDGET, pieces=TIME_PIECES)
         out[name] = _up(iv.sqrt(_p(max(res.upper, 0.0))))
         converged &= res.converged
         boxes += res.boxes
