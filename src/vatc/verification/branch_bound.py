@@ -319,7 +319,8 @@ def _loop(
     )
 
 
-FIRST_PIECE = 16  # columns of a time-limited search's first call (its cost is unknown)
+FIRST_PIECE = 4  # columns of a time-limited search's first call (its cost is unknown: a
+# Panda c2 box costs 0.3-1.4 s, an exact-search box microseconds)
 GROWTH = 4  # a time-limited search's call has at most this many times the last one's columns
 
 

@@ -200,7 +200,8 @@ class Budget:
     ``seconds`` is shared: each search gets an equal share of the time left when it starts
     (time a quick one does not use passes to the next); the bounds found by then still
     hold, the constants are reported as not converged. The default (neither given) is the
-    default boxes per method and at most :data:`DEFAULT_SECONDS` in all, so that an arm
+    default boxes per method and at most :data:`DEFAULT_SECONDS` in all (the searches end
+    :data:`DEFAULT_RESERVE` of it earlier, for the checks after them), so that an arm
     whose searches cannot converge (many links, relative angles, URDF arms) ends with a
     verdict in minutes rather than hours; ``boxes`` alone sets no time limit.
     """
@@ -235,6 +236,10 @@ class Budget:
 
 
 EXACT_DIMS = 4  # the exact search when its box has at most this many free coordinates
+#: the part of the default time limit (no ``--budget`` seconds) the searches leave for the
+#: rest of ``vatc verify`` (model, sups, Lyapunov, decrease, simulation: 30 s on the Panda),
+#: so that the whole run, not only its searches, ends within DEFAULT_SECONDS
+DEFAULT_RESERVE = 0.1
 
 
 class _Builder:
@@ -634,6 +639,8 @@ def compute_constants(
 
     budget = budget or Budget()
     limit = budget.time_limit()
+    if limit is not None and budget.seconds is None:  # the default: vatc verify in all
+        limit *= 1.0 - DEFAULT_RESERVE
     end = None if limit is None else time.monotonic() + limit
     scalars = objectives(model)
     # planar arms with absolute angles from three links on: closed forms (the paper arm

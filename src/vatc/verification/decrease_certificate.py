@@ -148,10 +148,17 @@ class DecreaseCertificate:
         }
 
 
-def _core_bound(x: ca.SX, g: ca.SX, z: ca.SX, half: np.ndarray, t_max: float, slices: int) -> float:
-    """Upper bound λ⁺ of λmax(∇²_z g) over the core |z| ≤ half and t ∈ [0, t_max]."""
-    hess = ca.hessian(g, z)[0]
-    fn = iv.IntervalFunction(ca.Function("core_hessian", [x], [ca.densify(hess)]))
+def _hessian(x: ca.SX, g: ca.SX, z: ca.SX) -> iv.IntervalFunction:
+    """∇²_z g as an interval Function of x, built once for the core and the shell (the same
+    Function: both derive it from g, the Panda's costs seconds)."""
+    return iv.IntervalFunction(ca.Function("g_hess", [x], [ca.densify(ca.hessian(g, z)[0])]))
+
+
+def _core_bound(
+    fn: iv.IntervalFunction, z: ca.SX, half: np.ndarray, t_max: float, slices: int
+) -> float:
+    """Upper bound λ⁺ of λmax(∇²_z g) over the core |z| ≤ half and t ∈ [0, t_max]
+    (``fn``: :func:`_hessian`)."""
     edges = np.linspace(0.0, t_max, slices + 1)
     lo = np.vstack([np.repeat(-half[:, None], slices, axis=1), edges[None, :-1]])
     hi = np.vstack([np.repeat(half[:, None], slices, axis=1), edges[None, 1:]])
@@ -177,12 +184,11 @@ class _SecondOrder:
     largest |∂_i g(c, T)|, in closed form. Unlike the centred form it keeps the negative
     curvature, so boxes near the core need not be small."""
 
-    def __init__(self, x: ca.SX, g: ca.SX, z: ca.SX) -> None:
+    def __init__(self, x: ca.SX, g: ca.SX, z: ca.SX, hessian: iv.IntervalFunction) -> None:
         grad = ca.gradient(g, z)
-        hess = ca.hessian(g, z)[0]
         self.k = z.numel()
         self.at_centre = iv.IntervalFunction(ca.Function("g_grad", [x], [g, grad]))
-        self.hessian = iv.IntervalFunction(ca.Function("g_hess", [x], [ca.densify(hess)]))
+        self.hessian = hessian  # :func:`_hessian`
 
     def __call__(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         k, count = self.k, lo.shape[1]
@@ -242,7 +248,8 @@ def certify_decrease(
         "lambda": "any λ ≥ 0 (lemma)",
         "core": [float(v) for v in half],
     }
-    lam_plus = _core_bound(x, g, z, half, t_max, CORE_T_SLICES)
+    hessian = _hessian(x, g, z)
+    lam_plus = _core_bound(hessian, z, half, t_max, CORE_T_SLICES)
     core_margin = -0.5 * lam_plus if lam_plus < 0 else None
     # shell: 4n slabs over (z, t), z_i ≥ r_i or z_i ≤ −r_i, the rest over the region
     k = 2 * n
@@ -264,7 +271,7 @@ def certify_decrease(
     speed = iv.IntervalFunction(ca.Function("dq2", [x], [dq2]))
     gbar2 = region.gamma_bar**2
 
-    second = _SecondOrder(x, g, z)
+    second = _SecondOrder(x, g, z, hessian)
 
     def enclose(lo: np.ndarray, hi: np.ndarray) -> tuple:
         upper, proven, value, split = obj.enclose(lo, hi)
