@@ -6,7 +6,8 @@
 Each run is a fresh interpreter (``python -m vatc verify SCENARIO --json -q``): imports,
 model construction, certification of the constants, conditions, the Lyapunov search and the
 reference simulation for the invariance check. The process reports its own stage timings
-and, per constant, the method, the boxes and the seconds of its search (``--json``). Arms:
+and, per constant, the method, the boxes and the seconds of its search (``--json``); this
+script adds the child's CPU seconds and the load average before and after. Arms:
 
 - 2: the shipped ``paper`` scenario (exact search; goal ≤ 3 s, gaps ≤ 0.1 %);
 - 3, 4: the shipped ``study-3link``, ``study-4link`` (uniform rods, absolute angles: the
@@ -29,6 +30,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -61,6 +64,8 @@ GAP_GOALS = {
 }
 ONCE_NOT = ("2", "3", "4", "3r", "4r")  # the others run once (minutes each)
 KEYS = ("lambda_m", "lambda_M", "alpha_M", "c1", "c2", "c_g")
+#: the stages after the certification (the process's own timings, wall seconds)
+STAGES = ("sampled_certified", "lyapunov", "decrease_certificate", "invariance")
 
 SIX_LINKS = """
 name = "bench-6link"
@@ -107,13 +112,19 @@ b = 1.0
 """
 
 
-def _run(args: list[str]) -> tuple[float, str]:
-    start = time.perf_counter()
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _run(args: list[str]) -> tuple[float, str, float]:
+    """(wall seconds, stdout, CPU seconds of the child)."""
+    start, cpu = time.perf_counter(), _children_cpu()
     proc = subprocess.run(args, capture_output=True, text=True)
     wall = time.perf_counter() - start
     if proc.returncode not in (0, 1, 3):
         raise SystemExit(f"{' '.join(args)} failed ({proc.returncode}): {proc.stderr.strip()}")
-    return wall, proc.stdout
+    return wall, proc.stdout, _children_cpu() - cpu
 
 
 def _scenario(arm: str, tmp: Path) -> list[str]:
@@ -158,12 +169,12 @@ def measure(arm: str, repeats: int, tmp: Path, six_budget: str) -> dict:
     verify = [py, "-m", "vatc", "verify", *_scenario(arm, tmp), "--json", "-q", "--no-cache"]
     if arm == "6" and six_budget:
         verify += ["--budget", six_budget]
-    best_wall, best_doc = float("inf"), None
+    best_wall, best_doc, best_cpu = float("inf"), None, float("inf")
     for _ in range(repeats):
-        wall, out = _run(verify)
+        wall, out, cpu = _run(verify)
         if wall < best_wall:
-            best_wall, best_doc = wall, json.loads(out)
-    return {"wall": best_wall, "doc": best_doc}
+            best_wall, best_doc, best_cpu = wall, json.loads(out), cpu
+    return {"wall": best_wall, "doc": best_doc, "cpu": best_cpu}
 
 
 def main() -> None:
@@ -179,22 +190,28 @@ def main() -> None:
     links = ns.links.split(",")
     py = sys.executable
     start_up = min(_run([py, "-c", "import vatc.cli"])[0] for _ in range(ns.repeats))
+    load = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
         runs = {
             arm: measure(arm, ns.repeats if arm in ONCE_NOT else 1, Path(tmp), ns.six_budget)
             for arm in links
         }
-    print(f"cold `vatc verify`, whole process, min of {ns.repeats} runs (shared machine)\n")
-    print("| links | scenario | verdict | whole process (s) | goal | certification (s) |")
-    print("|---|---|---|---|---|---|")
+    print(f"cold `vatc verify`, whole process, min of {ns.repeats} runs (shared machine)")
+    print(f"load average before {load[0]:.2f}, after {os.getloadavg()[0]:.2f}\n")
+    print(
+        "| links | scenario | verdict | whole process (s) | CPU (s) | goal "
+        "| certification (s) | " + " | ".join(STAGES) + " |"
+    )
+    print("|---|---|---|---|---|---|---|" + "---|" * len(STAGES))
     for n, r in runs.items():
         doc, wall = r["doc"], r["wall"]
         goal = GOALS.get(n, float("inf"))
         met = "met" if wall < goal else "NOT met"
-        cert = doc["timings"]["certification"]
+        timings = doc["timings"]
+        stages = " | ".join(f"{timings.get(k, 0.0):.2f}" for k in STAGES)
         print(
-            f"| {n} | {doc['scenario']} | {doc['status']} | {wall:.2f} | < {goal:g} s: {met} "
-            f"| {cert:.2f} |"
+            f"| {n} | {doc['scenario']} | {doc['status']} | {wall:.2f} | {r['cpu']:.2f} "
+            f"| < {goal:g} s: {met} | {timings['certification']:.2f} | {stages} |"
         )
     print(f"\ninterpreter + imports (peer): {start_up:.2f} s\n")
     print("per constant: method, boxes, seconds, certified-to-attained gap, converged\n")
