@@ -247,11 +247,13 @@ def _optimise(
             "ipopt.sb": "yes",
             "print_time": False,
             "ipopt.max_iter": 200,
-            # on the sphere L-BFGS crawls (every start of the 4-link arms hit the 200
-            # iterations); Newton with the exact Hessian of V/ρ² converges in a few dozen,
-            # 2-6x faster, the same answers on the paper, study and UR5 arms (min V/‖x‖²
-            # lower on four of them, 0.1 % higher on the UR5)
-            "ipopt.hessian_approximation": "exact" if on_sphere else "limited-memory",
+            # with L-BFGS the positivity starts of the 4-link arms all hit the 200
+            # iterations, and so did the printed V's violation starts on study-4link; the
+            # exact Hessian ends in a few dozen, 1.2-8x less CPU, the same answers on
+            # paper, paper-suggested, study-3link, study-4link (both angles), UR5, Panda
+            # (violations as large or larger, min V/‖x‖² as low or lower but the UR5's,
+            # 0.1 % higher)
+            "ipopt.hessian_approximation": "exact",
         },
     )
     f_eval = ca.Function("obj", [z], [objective, cl.dq_sq])
