@@ -16,9 +16,9 @@ The loop stops when
 upper bound then still holds, only the gap is wider: it is reported, never hidden).
 
 Each sweep of the loop evaluates its children with one call of the enclosure, or with a
-few where a deadline is set (:class:`_Pace`: a search stops within about one box's cost of
-its deadline, its starting boxes evaluated in pieces too; a box it never evaluated keeps a
-bound valid on it, so the result still holds everywhere); a block
+few where a deadline is set (:class:`_Pace`: sized from the cost of the calls before, so
+a search stops close to its deadline, its starting boxes evaluated in pieces too; a box it
+never evaluated keeps a bound valid on it, so the result still holds everywhere); a block
 under :func:`evaluated_by` hands those calls to another evaluator (``vatc verify --workers``:
 :mod:`.distributed` spreads the columns over Dask workers). The loop and the boxes it
 evaluates are the same either way, so are the bounds. ``progress`` gets a live line per
