@@ -153,3 +153,37 @@ def test_tiled_starting_boxes_give_the_same_certified_sup(pieces):
     res = bb.maximize(obj, rtol=1e-6, pieces=pieces)
     sup = 30 / math.sqrt(901) * math.exp(-math.atan(30) / 30)
     assert res.converged and res.attained <= sup <= res.upper <= sup * (1 + 2e-6)
+
+
+class _Clock:
+    """A fake time.monotonic: a call of the enclosure costs 1 + 0.01·columns 'seconds'."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def monotonic(self) -> float:
+        return self.now
+
+
+def test_calls_sized_to_end_by_the_deadline(monkeypatch):
+    """With a cost of 1 per call + 0.01 per box, the pieces grow (×4 at most) and no call is
+    started that the cost model says would end past the deadline: the search stops just
+    before it, its bound still ≥ the sup 1."""
+    clock = _Clock()
+    monkeypatch.setattr(bb, "time", clock)
+    obj = _sin_cos()
+    calls: list[int] = []
+
+    def enclose(lo, hi):
+        calls.append(lo.shape[1])
+        clock.now += 1.0 + 0.01 * lo.shape[1]
+        return obj.enclose(lo, hi)
+
+    res = bb.search(enclose, _grid_boxes(obj), rtol=1e-12, atol=0.0, batch=4096, deadline=20.0)
+    assert calls[0] == bb.FIRST_PIECE
+    assert all(b <= bb.GROWTH * a for a, b in zip(calls, calls[1:], strict=False))
+    assert not res.converged and res.upper >= 1.0 >= res.target
+    # fixed = the quickest call (1.04 for 4 boxes) over-, the marginal cost underestimates
+    # by ≤ 0.04·(GROWTH − 1): no call ends later than that past the deadline, and the
+    # search stops only once not even one pair of children (≈ 1.06) fits in what is left
+    assert 20.0 - 1.1 <= clock.now <= 20.0 + 0.04 * (bb.GROWTH - 1)
