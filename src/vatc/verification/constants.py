@@ -660,8 +660,8 @@ def compute_constants(
         Each search stops within one call of its enclosure after its deadline
         (:class:`.branch_bound._Pace`, verified PD's batches), and what a search leaves
         unused passes to the next ones: so the cheap ones go first (the trajectory's
-        1-D searches), then the table's order (λM, cheaper than λm, before it), and the
-        searches together end about ``limit`` after the start.
+        1-D searches), then the table's order (λM, cheaper than λm, before it) but c2
+        last, and the searches together end about ``limit`` after the start.
         """
         nonlocal left
         share = weight / left
@@ -684,7 +684,10 @@ def compute_constants(
         )
         found[name] = _with_sampled_speed(c, trajectory, horizon, name)
         _done(progress, found[name])
-    for name, obj in scalars.items():
+    # c2 last (its array has n⁴ entries: the dearest, on URDF arms never converged): it
+    # gets all the time the others leave, none is left unused at the end
+    for name in sorted(scalars, key=lambda k: k == "c2"):
+        obj = scalars[name]
         if structure is not None:
             found[name] = certify_planar(
                 structure,
