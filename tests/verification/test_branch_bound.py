@@ -187,3 +187,24 @@ def test_calls_sized_to_end_by_the_deadline(monkeypatch):
     # by ≤ 0.04·(GROWTH − 1): no call ends later than that past the deadline, and the
     # search stops only once not even one pair of children (≈ 1.06) fits in what is left
     assert 20.0 - 1.1 <= clock.now <= 20.0 + 0.04 * (bb.GROWTH - 1)
+
+
+def test_the_hook_caps_every_starting_box():
+    """f = x(2 − x) + (x − 1)² − 1 is 0 everywhere but its enclosures are not (the dependency of
+    interval arithmetic): with the hook's valid bound 0 no box's bound is above it."""
+    x = ca.SX.sym("x", 1)
+    obj = bb.Objective(
+        "zero",
+        x,
+        x[0] * (2 - x[0]) + (x[0] - 1) ** 2 - 1,
+        ca.SX.sym("p", 0),
+        np.zeros(0),
+        -np.ones(1),
+        np.ones(1),
+    )
+    boxes = types.SimpleNamespace(
+        name="zero", lower=np.array([[-1.0, 0.0]]), upper=np.array([[0.0, 1.0]]), active=obj.active
+    )
+    plain = bb.search(_Hooked(obj, bound=None), boxes, rtol=1e-9, budget=2, batch=1)
+    capped = bb.search(_Hooked(obj, bound=0.0), boxes, rtol=1e-9, budget=2, batch=1)
+    assert plain.upper > 0.0 and capped.upper == 0.0

@@ -254,8 +254,13 @@ def _loop(
     first = int(np.argmax(target))
     best, best_proven = float(target[first]), float(np.max(proven))
     argmax = 0.5 * (lo[:, first] + hi[:, first])
-    if stopped:  # starting boxes never evaluated: the bound valid everywhere, or none
-        rest = np.full(lo.shape[1] - done, math.inf if everywhere is None else everywhere())
+    # the bound valid everywhere holds on each starting box too: no box's bound exceeds it
+    # (the trig q-box corners of a wide box can be looser), and the boxes never evaluated
+    # get it (+inf without the hook)
+    cover = math.inf if everywhere is None else everywhere()
+    ub = np.minimum(ub, cover)
+    if stopped:
+        rest = np.full(lo.shape[1] - done, cover)
         ub = np.concatenate([ub, rest])
         split = np.concatenate([split, np.zeros(rest.size, dtype=split.dtype)])
     converged = False
