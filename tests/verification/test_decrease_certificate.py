@@ -153,3 +153,12 @@ def test_a_wrong_rate_gives_a_counterexample(setup):
     e, de, t = np.array(c.point["e"]), np.array(c.point["de"]), c.point["t"]
     gap, _ = _numpy_vdot_minus_bound(sc, model, 1e5, lam2, e, de, np.array([0.7]), t)
     assert gap > 0
+
+
+def test_no_time_left_for_the_shell_is_undecided_with_the_core(certificate, setup):
+    """A time allowance the derivation alone uses up: no shell box evaluated, undecided,
+    the core's margin still the one computed with time to spare (the same bound)."""
+    sc, model, lam1, lam2, dqd = setup
+    c = certify_decrease(sc, model, lam1, lam2, dqd, budget=20_000, seconds=0.0)
+    assert c.status == "undecided" and c.boxes == 0 and "shell not searched" in c.note
+    assert c.core_margin == certificate.core_margin and c.box_left == {"bound": np.inf}

@@ -31,7 +31,8 @@ on a box around 0 can be negative. The region is split into
 
 Three answers: ``proved`` (both parts, margins stated), ``counterexample`` (a point of the
 region where the interval enclosure of g is > 0), ``undecided`` (budget spent: the box with
-the largest bound is reported).
+the largest bound is reported; or the time allowed, :data:`SECONDS`, was spent deriving g,
+its Hessian and the core's bound — a 7-joint arm — so the shell is not searched at all).
 """
 
 from __future__ import annotations
@@ -271,6 +272,23 @@ def certify_decrease(
     speed = iv.IntervalFunction(ca.Function("dq2", [x], [dq2]))
     gbar2 = region.gamma_bar**2
 
+    elapsed = time.monotonic() - start
+    if elapsed >= seconds:  # the derivation and the core took the time: no shell search
+        return DecreaseCertificate(
+            status=UNDECIDED,
+            core_margin=core_margin,
+            shell_max=None,
+            point=None,
+            box_left={"bound": math.inf},  # no shell box evaluated: no bound on it
+            note=(
+                f"shell not searched: deriving g, its Hessian and the core's bound took "
+                f"{elapsed:.1f} s of the {seconds:g} s allowed"
+            ),
+            boxes=0,
+            seconds=elapsed,
+            region=desc,
+            form="halved",
+        )
     second = _SecondOrder(x, g, z, hessian)
 
     def enclose(lo: np.ndarray, hi: np.ndarray) -> tuple:
