@@ -291,7 +291,7 @@ class TrigArray:
         rem = np.zeros((b, e))
         for g in self.groups:
             t, m = g.expand(w, sup)
-            terms[:, g.positions[:, None], g.entries[None]] = np.swapaxes(t, 1, 2)
+            terms[:, g.positions[:, None], g.entries[None]] = t
             rem[:, g.entries] = m
         rem = rem + self.coef_err[self.distinct]
         if distinct:
@@ -407,23 +407,55 @@ class _Group:
         return _contract(self.coef, mats).reshape(basis.shape[0], -1)
 
     def expand(self, w: np.ndarray, sup: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The group's multi-affine terms (B, 3^a, E_g) and remainder (B, E_g)."""
-        b = w.shape[0]
+        """The group's multi-affine terms (B, 3^a, E_g) and remainder (B, E_g).
+
+        w (B, d, 5, 5): the factor _TO_SU·S(c) of each axis; sup (d, 5, B): the sup of |1|,
+        |s|, |u|, |su|, |u²| per axis. The contraction runs on chunks of boxes and of entries
+        (independent) of at most :data:`CHUNK_CELLS` coefficients: the same sums in the same
+        order as on the whole batch, in the cache and in products small enough that BLAS
+        does not spread them over threads.
+        """
+        b, e = w.shape[0], self.entries.size
         if not self.axes.size:
-            flat = np.broadcast_to(self.coef[None, :, None], (b, self.entries.size, 1))
-            return flat, np.broadcast_to(self.lifted[:, 0], (b, self.entries.size))
-        mats = [w[:, k, :m, :m] for k, m in zip(self.axes, self.sizes, strict=True)]
-        flat = _contract(self.coef, mats).reshape(b, self.entries.size, -1)
+            flat = np.broadcast_to(self.coef[None, None, :], (b, 1, e))
+            return flat, np.broadcast_to(self.lifted[:, 0], (b, e))
         # sup of each product basis function: the outer product over the axes
         prod = np.ones((b, 1))
         for k, m in zip(self.axes, self.sizes, strict=True):
             prod = (prod[:, :, None] * sup[k, :m].T[:, None, :]).reshape(b, -1)
         prod = prod * (1 + (self.axes.size + 2) * _EPS)
-        # a dot product of N terms: relative error ≤ γ_N in any order of summation
+        # the remainder's two dot products of N = count terms each are together one sum of
+        # 2N terms: relative error ≤ γ_(2N) in any order of summation (chunks, einsum), and
+        # γ_(2N) + ε (the product by gam) < 2(N + 4)ε
         gam = 1 + 2 * (self.count + 4) * _EPS
-        rem = (np.abs(flat) @ (prod * self.weight)[:, :, None])[:, :, 0] * gam
-        rem = rem + (self.lifted @ prod.T).T * gam
-        return flat[:, :, self.multi], rem
+        high = prod * self.weight  # the terms of order ≥ 3 only
+        mats = [w[:, k, :m, :m] for k, m in zip(self.axes, self.sizes, strict=True)]
+        keep = (slice(None), slice(None), *(slice(0, 3) for _ in self.sizes))
+        terms = np.empty((b, 3**self.axes.size, e))
+        rem = np.empty((b, e))
+        cols = max(1, min(e, CHUNK_CELLS // self.count))
+        step = max(1, CHUNK_CELLS // (self.count * cols))
+        for s in range(0, b, step):
+            boxes = slice(s, s + step)
+            for j in range(0, e, cols):
+                mine = slice(j, j + cols)
+                flat = _contract(self.coef[..., mine], [m[boxes] for m in mats])
+                multi = flat[keep]  # (B', E', 3, …, 3): affine in (s_k, u_k) on each axis
+                terms[boxes, :, mine] = np.swapaxes(multi.reshape(*multi.shape[:2], -1), 1, 2)
+                flat = np.abs(flat.reshape(*flat.shape[:2], -1))
+                # Σ_β |flat_β| sup_β over the terms of order ≥ 3, and the rounding's share
+                # (einsum's own loops: BLAS would spread these small products over threads)
+                rem[boxes, mine] = np.einsum("bet,bt->be", flat, high[boxes]) + np.einsum(
+                    "et,bt->be", self.lifted[mine], prod[boxes]
+                )
+        return terms, rem * gam
+
+
+#: coefficients per chunk of :meth:`_Group.expand`'s contraction:
+#: 256 kB, in the cache; each matrix product then has M·N·K ≤ 5·2^15 < 2^18 flops, below
+#: OpenBLAS's threshold for threads (with the 2 cores busy, a threaded product of this size
+#: cost 10–20 times the CPU of a single-threaded one: docs/benchmarks.md)
+CHUNK_CELLS = 1 << 15
 
 
 def _arc_triangle(r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
