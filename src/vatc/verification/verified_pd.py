@@ -90,11 +90,18 @@ def passes(k: np.ndarray, e: np.ndarray) -> np.ndarray:
     ag = np.abs(g)
     # the product's rounding, γ‖|G||K||G|ᵀ‖_F ≤ γ‖G‖_F²‖K‖_F (submultiplicative)
     gam = 2 * (n + 2) * _EPS / (1 - 2 * (n + 2) * _EPS)
-    mag = np.sum(g * g, axis=(1, 2)) * np.sqrt(np.sum(k * k, axis=(1, 2))) * (1 + 4 * n * _EPS)
-    off = np.sqrt(np.sum(y * y, axis=(1, 2))) + gam * mag
+    g2 = _squares(g)
+    mag = g2 * np.sqrt(_squares(k)) * (1 + 4 * n * _EPS)
+    off = np.sqrt(_squares(y)) + gam * mag
     pert = norm_bound(ag @ e @ np.swapaxes(ag, 1, 2)) * (1 + 4 * (n + 2) * _EPS)
-    finite = np.all(np.isfinite(g), axis=(1, 2))
+    finite = np.isfinite(g2)  # an entry ±∞ or NaN (or one past 1e154: refused too)
     return ok & finite & ((off + pert) * (1 + 4 * _EPS) < 1.0)
+
+
+def _squares(a: np.ndarray) -> np.ndarray:
+    """Σ of the squared entries of each matrix of a stack (N, n, n): ‖a‖_F²."""
+    flat = a.reshape(a.shape[0], a.shape[1] * a.shape[2])
+    return np.einsum("ij,ij->i", flat, flat)
 
 
 def box_test(
@@ -138,7 +145,12 @@ def box_test(
     ok &= np.all(np.isfinite(g), axis=(1, 2))
     g[~ok] = eye
     gt = np.swapaxes(g, 1, 2)
-    scaled = g[:, None] @ a @ gt[:, None]
+    # T_β = G A_β Gᵀ as two products of (3^d·n, n) by (n, n) a box: A_β Gᵀ, then
+    # (A_β Gᵀ)ᵀ = G A_β (A_β symmetric) times Gᵀ; each entry the sum of n² products of
+    # G @ A_β @ Gᵀ, in another order: rounded within the γ below
+    rows = (a.shape[0], -1, n)
+    half = np.swapaxes((a.reshape(rows) @ gt).reshape(a.shape), 2, 3)
+    scaled = (half.reshape(rows) @ gt).reshape(a.shape)
     scaled[:, 0] = g @ k0 @ gt - eye  # Y₀ (≈ 0: the rounding of the factor)
     # the products' rounding: γ|G||X||G|ᵀ for every term (2γ for K₀, with the − I)
     gam = 2 * (n + 2) * _EPS / (1 - 2 * (n + 2) * _EPS)
@@ -172,12 +184,24 @@ def box_test(
     if rest.size:
         y, round_y = vertex_matrices(scaled[rest], arcs[rest])
         around = (noise[rest] + round_y) * grow  # |Z| at every corner of the box
-        corner_ok = _gershgorin(y, around[:, None])
+        lower = _gershgorin_lower(y, around[:, None])
+        corner_ok = lower > 0
         passed_b = np.asarray(corner_ok.all(axis=1))
         good[rest[passed_b]] = True
-        box, corner = np.nonzero(~corner_ok & ~passed_b[:, None])
-        k = y[box, corner] + eye
-        corner_ok[box, corner] = passes(k, around[box] + _EPS * np.abs(k))  # k's own rounding
+
+        def rump(box: np.ndarray, corner: np.ndarray) -> None:
+            k = y[box, corner] + eye
+            corner_ok[box, corner] = passes(k, around[box] + _EPS * np.abs(k))  # k's rounding
+
+        # each box's weakest corner first (the least Gershgorin bound): a box fails at its
+        # first corner that fails, so the others are tested only in the boxes it leaves
+        todo = ~corner_ok
+        weakest = np.argmin(lower, axis=1)
+        first = np.nonzero(~passed_b)[0]
+        rump(first, weakest[first])
+        todo[first, weakest[first]] = False
+        todo[~corner_ok[np.arange(rest.size), weakest]] = False
+        rump(*np.nonzero(todo))
         passed_c = corner_ok.all(axis=1) & ~passed_b
         good[rest[passed_c]] = True
         if count is not None:
@@ -199,10 +223,16 @@ def box_test(
 
 
 def _gershgorin(y: np.ndarray, noise: np.ndarray) -> np.ndarray:
-    """Whether I + Y + Z ≻ 0 for every |Z| ≤ ``noise`` (Gershgorin's discs), per matrix.
+    """Whether I + Y + Z ≻ 0 for every |Z| ≤ ``noise`` (Gershgorin's discs), per matrix."""
+    return _gershgorin_lower(y, noise) > 0
 
-    λmin ≥ min_i 1 + Y_ii − Σ_j N_ij − Σ_(j≠i) |Y_ij|; the sums of non-negative terms are
-    rounded up by a relative factor, the last subtraction by a few ulp.
+
+def _gershgorin_lower(y: np.ndarray, noise: np.ndarray) -> np.ndarray:
+    """Per matrix, a number that is > 0 only if I + Y + Z ≻ 0 for every |Z| ≤ ``noise``.
+
+    λmin ≥ min_i 1 + Y_ii − Σ_j N_ij − Σ_(j≠i) |Y_ij| (Gershgorin's discs); the sums of
+    non-negative terms are rounded up by a relative factor, the last subtraction by a few
+    ulp (subtracted here, so the sign decides). Its size orders the corners (weakest first).
     """
     n = y.shape[-1]
     off = np.abs(y)
@@ -211,7 +241,7 @@ def _gershgorin(y: np.ndarray, noise: np.ndarray) -> np.ndarray:
     diag = y[..., idx, idx]
     radius = (off.sum(axis=-1) + noise.sum(axis=-1)) * (1 + 8 * (n + 2) * _EPS)
     lower = 1.0 + diag - radius
-    return np.asarray(np.all(lower > 4 * _EPS * (1.0 + np.abs(diag) + radius), axis=-1))
+    return np.asarray(np.min(lower - 4 * _EPS * (1.0 + np.abs(diag) + radius), axis=-1))
 
 
 def _cholesky(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
