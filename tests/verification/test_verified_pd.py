@@ -251,3 +251,58 @@ def test_report_shows_the_tolerance_each_constant_was_certified_at():
     assert "relative tolerance 0.01 (λm{M}: 0.02, λM{M}: 0.02), budget" in text
     found["lambda_m"].rtol = found["lambda_M"].rtol = 0.01
     assert "relative tolerance 0.01, budget" in report._constants_section(result, False)[-1].text
+
+
+def test_gershgorin_lower_bound_closed_form_and_sign():
+    """Diagonal Y: the bound is 1 + min Y_ii − the largest row sum of N (less a few ulp);
+    its sign decides _gershgorin, and > 0 implies λmin(I + Y + Z) > 0 for sampled |Z| ≤ N."""
+    y = np.diag([0.5, -0.2, 0.1])[None]
+    noise = np.full((1, 3, 3), 0.01)
+    lower = vp._gershgorin_lower(y, noise)[0]
+    assert lower == pytest.approx(1 - 0.2 - 0.03, abs=1e-14) and lower < 1 - 0.2 - 0.03
+    rng = np.random.default_rng(9)
+    y = rng.normal(scale=0.3, size=(400, 4, 4))
+    y = 0.5 * (y + np.swapaxes(y, 1, 2))
+    noise = np.abs(rng.normal(scale=0.02, size=(400, 4, 4)))
+    lower = vp._gershgorin_lower(y, noise)
+    assert np.array_equal(lower > 0, vp._gershgorin(y, noise))
+    assert 0 < (lower > 0).sum() < 400
+    for _ in range(20):
+        z = noise * rng.uniform(-1, 1, noise.shape)
+        z = 0.5 * (z + np.swapaxes(z, 1, 2))  # symmetric, |Z| ≤ N still
+        lam = np.linalg.eigvalsh(np.eye(4) + y + z)[:, 0]
+        assert np.all(lam[lower > 0] > 0)
+
+
+def test_rump_verdicts_do_not_depend_on_the_corners_order(tmp_path, monkeypatch):
+    """A box passes Rump's stage iff all its corners pass, whichever corner is tried first.
+
+    With the Gershgorin bound replaced by a random ranking (always < 0: every corner goes to
+    Rump), box_test's verdicts must be the same for every ranking: the weakest-first order
+    may only skip corners of boxes that have already failed.
+    """
+    d, _ = random_chain(tmp_path, 4, 52)
+    trig = mass_polynomial(model_of(d))
+    assert trig is not None
+    rng = np.random.default_rng(4)
+    c = rng.uniform(-np.pi, np.pi, (trig.d, 40))
+    terms, e, arcs = trig.expand(c - 0.05, c + 0.05)
+    centre = np.linalg.eigvalsh(terms[:, 0])[:, 0]
+    target = float(np.median(centre)) * 0.98  # about half the boxes can pass
+    verdicts = []
+    for seed in range(3):
+        order = np.random.default_rng(seed)
+
+        def ranking(y: np.ndarray, noise: np.ndarray, order=order) -> np.ndarray:
+            return -1.0 - order.uniform(size=y.shape[:-2])
+
+        monkeypatch.setattr(vp, "_gershgorin_lower", ranking)
+        count = np.zeros(4, dtype=np.int64)
+        good = vp.box_test(terms, e, arcs, 1.0, target, count=count)[0]
+        assert count[0] == count[1] == 0  # Rump alone decided
+        verdicts.append(good)
+    assert 5 <= verdicts[0].sum() <= 35
+    assert all(np.array_equal(v, verdicts[0]) for v in verdicts)
+    monkeypatch.undo()
+    real = vp.box_test(terms, e, arcs, 1.0, target)[0]
+    assert np.all(real >= verdicts[0])  # the Gershgorin stages only add passes
