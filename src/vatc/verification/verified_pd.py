@@ -34,7 +34,8 @@ Three steps, each rigorous:
 Before the corners, :func:`box_test` tries cheaper sufficient tests in the metric of the
 centre's σM(c) − λI (one eigendecomposition a box): Gershgorin's discs over the whole box
 (the affine part's spread bounded entrywise), then at each corner; Rump's test runs only at
-the corners left, and a box whose corners' Rayleigh quotients already fail is split at once.
+the corners left, each box's weakest first (a box fails at its first failing corner), and a
+box whose corners' Rayleigh quotients already fail is split at once.
 
 A branch and bound (:func:`certify_eigenvalue`) runs over boxes of the joints M depends on
 (4^d boxes of radius π/4 to start, so that r < π/2 for the triangle): the target λ is
@@ -124,7 +125,9 @@ def box_test(
        arc's sup: |s| ≤ sin r, 0 ≤ u ≤ 1 − cos r) and N: one test, no corners;
     b. *corners, centre's metric*: Gershgorin at each of the 3^d corners I + Y_v of the
        triangles' product (a contraction of the T_β) with radii grown by N;
-    c. *Rump at the corners* that failed b (:func:`passes` on I + Y_v, a Cholesky each).
+    c. *Rump at the corners* that failed b (:func:`passes` on I + Y_v, a Cholesky each):
+       first the weakest corner of each box (the least bound of b), then the others of the
+       boxes it passed; a box passes iff all its corners do, so the order changes no verdict.
 
     Before b, a box whose corners' diagonal of I + Y_v (Rayleigh quotients of K_v in the
     centre's eigenvectors) is not positive fails at once: no stage could pass it.
