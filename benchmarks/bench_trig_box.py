@@ -1,21 +1,23 @@
-"""CPU per box of the trig-polynomial expansion and of verified PD, against a reference commit.
+"""CPU per box of the trig-polynomial expansion and of verified PD, against a base commit.
 
-    python benchmarks/bench_trig_box.py [--base ae5312c] [--repeats 3]
+    python benchmarks/bench_trig_box.py [--base ae5312c] [--rounds 2] [--repeats 3]
 
-Per box (CPU seconds of this process, ``time.process_time``; the minimum over the repeats,
-the old and the new implementation interleaved so that both see the same load):
+Per box (CPU seconds, ``time.process_time``; the least over the repeats in a process and
+over the rounds):
 
 - *trig q-box*, UR5 c2 and αM: ``trig_tensor._Enclosure`` (expansion, corners, flattenings)
-  on the first boxes of ``certify_tensor``'s starting grid (radius π/3) and on boxes of radius
-  0.05 at random points;
+  on the first ``--boxes`` boxes of ``certify_tensor``'s starting grid (radius π/3) and on
+  boxes of radius 0.05 at random points;
 - *verified PD*, UR5 and Panda λm: ``TrigMass.expand`` and ``box_test`` on a batch of 32 of
-  ``certify_eigenvalue``'s starting boxes (radius π/4) and on 32 boxes of radius 0.05 about
-  the attained minimiser, at the target (1 − 0.02)·λm found by ``_seed``.
+  ``certify_eigenvalue``'s starting boxes (radius π/4) and on 32 boxes of radius 0.05 within
+  0.3 of the minimiser ``_seed`` finds, at the target (1 − 0.02)·λm.
 
-The reference is the working tree's ``trig_polynomial.py`` and ``verified_pd.py`` at
-``--base`` (``git show`` into a temporary directory, imported as modules of their own: the
-old verified PD sees the old expansion); everything else is the working tree's. The ratio
-is base / new, measured in the same run. The arms need the ``robots`` extra.
+The base is ``trig_polynomial.py`` and ``verified_pd.py`` at ``--base`` (``git show`` into a
+temporary directory, imported as modules of their own: the old verified PD sees the old
+expansion); everything else is the working tree's. Each implementation runs in a process of
+its own (BLAS threads one implementation leaves spinning would be counted against the
+other), base and new alternating, on the same polynomials (built once, pickled). The ratio
+is base / new. The arms need the ``robots`` extra.
 """
 
 from __future__ import annotations
@@ -23,8 +25,10 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import itertools
+import json
 import math
 import os
+import pickle
 import subprocess
 import sys
 import tempfile
@@ -82,87 +86,108 @@ def as_base(obj, tp: ModuleType):
     return out
 
 
-def best_of(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, float]:
-    """The least CPU time of each function over ``repeats`` interleaved rounds."""
-    best = dict.fromkeys(fns, math.inf)
-    for _ in range(repeats):
-        for name, f in fns.items():
-            t0 = time.process_time()
-            f()
-            best[name] = min(best[name], time.process_time() - t0)
-    return best
-
-
 def pd_step(trig, module: ModuleType, lo: np.ndarray, hi: np.ndarray, target: float) -> None:
     """One batch of verified PD: the expansion and the box test."""
     terms, e, arcs = trig.expand(lo, hi)
     module.box_test(terms, e, arcs, 1.0, target)
 
 
+def least_cpu(f: Callable[[], object], repeats: int) -> float:
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.process_time()
+        f()
+        best = min(best, time.process_time() - t0)
+    return best
+
+
+def worker(impl: str, arm: str, data: Path, base: str, boxes: int, repeats: int) -> None:
+    """Measure every case of ``arm`` with one implementation; print {case: s per box}."""
+    from vatc.verification import trig_tensor as tt
+    from vatc.verification import verified_pd as vp
+
+    tensors, trig = pickle.loads(data.read_bytes())
+    pd_module: ModuleType = vp
+    if impl == "base":
+        with tempfile.TemporaryDirectory() as tmp:
+            mods = base_modules(base, Path(tmp))
+        tensors = {
+            k: tt.TrigTensor(t.name, as_base(t.array, mods["trig_polynomial"]), t.shape)
+            for k, t in tensors.items()
+        }
+        trig, pd_module = as_base(trig, mods["trig_polynomial"]), mods["verified_pd"]
+    rng = np.random.default_rng(0)
+    out: dict[str, float] = {}
+    for name, t in tensors.items():
+        d = t.array.d
+        starts = (-math.pi, -math.pi / 3, math.pi / 3)
+        grid = np.array(list(itertools.product(starts, repeat=d))).T[:, :boxes]
+        centres = rng.uniform(-math.pi, math.pi, (d, boxes))
+        enc = tt._Enclosure(t)
+        for label, lo, hi in (
+            ("grid r=π/3", grid, grid + 2 * math.pi / 3),
+            ("r=0.05", centres - 0.05, centres + 0.05),
+        ):
+            cpu = least_cpu(partial(enc, lo, hi), repeats)
+            out[f"{arm} trig q-box {name}|{label}"] = cpu / lo.shape[1]
+    d = trig.d
+    best, where = vp._seed(trig, 1.0)  # the working tree's seed: the same target for both
+    target = best - 0.02 * abs(best)
+    starts = (-math.pi, -0.5 * math.pi, 0.0, 0.5 * math.pi)
+    grid = np.array(list(itertools.product(starts, repeat=d))).T[:, :32]
+    near = where[trig.active, None] + rng.uniform(-0.3, 0.3, (d, 32))
+    for label, lo, hi in (
+        ("grid r=π/4", grid, grid + 0.5 * math.pi),
+        ("r=0.05 near argmin", near - 0.05, near + 0.05),
+    ):
+        cpu = least_cpu(partial(pd_step, trig, pd_module, lo, hi, target), repeats)
+        out[f"{arm} verified PD λm|{label}"] = cpu / lo.shape[1]
+    print(json.dumps(out))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", default="ae5312c")
+    ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--boxes", type=int, default=28, help="trig q-box boxes per batch")
+    ap.add_argument("--worker", nargs=3, metavar=("IMPL", "ARM", "DATA"), help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.worker:
+        impl, arm, data = args.worker
+        worker(impl, arm, Path(data), args.base, args.boxes, args.repeats)
+        return
 
     from vatc.model import model_of
     from vatc.scenarios import load_scenario
     from vatc.verification import constants
-    from vatc.verification import trig_tensor as tt
-    from vatc.verification import verified_pd as vp
 
     print(f"load average at start: {os.getloadavg()[0]:.2f}; base {args.base}")
-    rows: list[tuple[str, str, float, float]] = []
+    best: dict[str, dict[str, float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        base = base_modules(args.base, Path(tmp))
-        rng = np.random.default_rng(0)
+        files = {}
         for arm in ("ur5", "panda"):
             model = model_of(load_scenario(arm).model)
-            if arm == "ur5":
-                tensors = constants.trig_tensors(model)
-                for name in ("c2", "alpha_M"):
-                    t = tensors[name]
-                    d = t.array.d
-                    old = tt.TrigTensor(t.name, as_base(t.array, base["trig_polynomial"]), t.shape)
-                    starts = (-math.pi, -math.pi / 3, math.pi / 3)
-                    grid = np.array(list(itertools.product(starts, repeat=d))).T[:, : args.boxes]
-                    centres = rng.uniform(-math.pi, math.pi, (d, args.boxes))
-                    for label, lo, hi in (
-                        ("grid r=π/3", grid, grid + 2 * math.pi / 3),
-                        ("r=0.05", centres - 0.05, centres + 0.05),
-                    ):
-                        new_enc, old_enc = tt._Enclosure(t), tt._Enclosure(old)
-                        got = best_of(
-                            {"new": partial(new_enc, lo, hi), "base": partial(old_enc, lo, hi)},
-                            args.repeats,
-                        )
-                        b = lo.shape[1]
-                        rows.append(
-                            (f"{arm} trig q-box {name}", label, got["new"] / b, got["base"] / b)
-                        )
-            trig = constants.mass_polynomial(model)
-            assert trig is not None
-            old_trig = as_base(trig, base["trig_polynomial"])
-            d = trig.d
-            best, where = vp._seed(trig, 1.0)
-            target = best - 0.02 * abs(best)
-            starts = (-math.pi, -0.5 * math.pi, 0.0, 0.5 * math.pi)
-            grid = np.array(list(itertools.product(starts, repeat=d))).T[:, :32]
-            near = where[trig.active, None] + rng.uniform(-0.3, 0.3, (d, 32))
-            for label, lo, hi in (
-                ("grid r=π/4", grid, grid + 0.5 * math.pi),
-                ("r=0.05 near argmin", near - 0.05, near + 0.05),
-            ):
-                new = partial(pd_step, trig, vp, lo, hi, target)
-                old_step = partial(pd_step, old_trig, base["verified_pd"], lo, hi, target)
-                got = best_of({"new": new, "base": old_step}, args.repeats)
-                b = lo.shape[1]
-                rows.append((f"{arm} verified PD λm", label, got["new"] / b, got["base"] / b))
+            tensors = constants.trig_tensors(model) if arm == "ur5" else {}
+            chosen = {k: tensors[k] for k in ("c2", "alpha_M") if k in tensors}
+            files[arm] = Path(tmp) / f"{arm}.pkl"
+            files[arm].write_bytes(pickle.dumps((chosen, constants.mass_polynomial(model))))
+        for _ in range(args.rounds):
+            for arm, data in files.items():
+                for impl in ("base", "new"):
+                    cmd = [sys.executable, __file__, "--worker", impl, arm, str(data)]
+                    cmd += ["--base", args.base, "--boxes", str(args.boxes)]
+                    cmd += ["--repeats", str(args.repeats)]
+                    run = subprocess.run(cmd, check=True, capture_output=True, text=True)
+                    for case, cpu in json.loads(run.stdout.splitlines()[-1]).items():
+                        mine = best.setdefault(case, {})
+                        mine[impl] = min(mine.get(impl, math.inf), cpu)
     print(f"load average at end: {os.getloadavg()[0]:.2f}")
     print(f"| {'what':<26} | {'boxes':<20} | new ms/box | base ms/box | base/new |")
     print(f"|{'-' * 28}|{'-' * 22}|-----------:|------------:|---------:|")
-    for what, label, new, old in rows:
+    for case, got in best.items():
+        what, label = case.split("|")
+        new, old = got["new"], got["base"]
         cost = f"{1e3 * new:10.2f} | {1e3 * old:11.2f} | {old / new:8.2f}"
         print(f"| {what:<26} | {label:<20} | {cost} |")
 
