@@ -91,15 +91,18 @@ def test_expansion_is_the_reference(tmp_path, radius):
 
 
 def test_chunks_change_nothing_but_rounding(tmp_path, monkeypatch):
-    """Chunks of a few boxes and entries (CHUNK_CELLS small) give the one-piece result."""
+    """Chunks of one box and one entry (CHUNK_CELLS, BATCH_CELLS small), or of a few boxes,
+    give the one-piece result."""
     arr = _arrays(tmp_path)[2]  # c2 of the chain: groups of many entries
     rng = np.random.default_rng(7)
     c = rng.uniform(-np.pi, np.pi, (arr.d, 9))
     whole = arr.expand_entries(c - 0.3, c + 0.3)
-    monkeypatch.setattr(tp, "CHUNK_CELLS", 7)  # below one box of any group: 1 box, ≥ 1 entry
-    for piece, ref in zip(arr.expand_entries(c - 0.3, c + 0.3), whole, strict=True):
-        scale = np.abs(ref).max()
-        np.testing.assert_allclose(piece, ref, rtol=1e-12, atol=1e-15 * scale)
+    for chunk, batch in ((7, 7), (7, 3000)):  # below any group's box: 1 entry; 1 or more boxes
+        monkeypatch.setattr(tp, "CHUNK_CELLS", chunk)
+        monkeypatch.setattr(tp, "BATCH_CELLS", batch)
+        for piece, ref in zip(arr.expand_entries(c - 0.3, c + 0.3), whole, strict=True):
+            scale = np.abs(ref).max()
+            np.testing.assert_allclose(piece, ref, rtol=1e-12, atol=1e-15 * scale)
 
 
 def test_values_in_the_box_lie_within_terms_and_remainder(tmp_path):

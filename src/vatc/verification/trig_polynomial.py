@@ -411,9 +411,9 @@ class _Group:
 
         w (B, d, 5, 5): the factor _TO_SU·S(c) of each axis; sup (d, 5, B): the sup of |1|,
         |s|, |u|, |su|, |u²| per axis. The contraction runs on chunks of boxes and of entries
-        (independent) of at most :data:`CHUNK_CELLS` coefficients: the same sums in the same
-        order as on the whole batch, in the cache and in products small enough that BLAS
-        does not spread them over threads.
+        (independent) of at most :data:`CHUNK_CELLS` coefficients a box and
+        :data:`BATCH_CELLS` in all: the same sums as on the whole batch, in the cache and in
+        products small enough that BLAS does not spread them over threads.
         """
         b, e = w.shape[0], self.entries.size
         if not self.axes.size:
@@ -434,7 +434,7 @@ class _Group:
         terms = np.empty((b, 3**self.axes.size, e))
         rem = np.empty((b, e))
         cols = max(1, min(e, CHUNK_CELLS // self.count))
-        step = max(1, CHUNK_CELLS // (self.count * cols))
+        step = max(1, BATCH_CELLS // (self.count * cols))
         for s in range(0, b, step):
             boxes = slice(s, s + step)
             for j in range(0, e, cols):
@@ -451,11 +451,13 @@ class _Group:
         return terms, rem * gam
 
 
-#: coefficients per chunk of :meth:`_Group.expand`'s contraction:
-#: 256 kB, in the cache; each matrix product then has M·N·K ≤ 5·2^15 < 2^18 flops, below
-#: OpenBLAS's threshold for threads (with the 2 cores busy, a threaded product of this size
-#: cost 10–20 times the CPU of a single-threaded one: docs/benchmarks.md)
+#: coefficients of one box per chunk of :meth:`_Group.expand`'s contraction (entries): each
+#: matrix product (one a box) then has M·N·K ≤ 5·2^15 < 2^18, below OpenBLAS's threshold for
+#: threads (with the 2 cores busy, threaded products of this size cost 3–18 times the CPU:
+#: docs/benchmarks.md, "Per box")
 CHUNK_CELLS = 1 << 15
+#: coefficients of all boxes of a chunk (2 MB: in the cache)
+BATCH_CELLS = 1 << 18
 
 
 def _arc_triangle(r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
