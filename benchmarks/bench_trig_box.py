@@ -5,12 +5,16 @@
 Per box (CPU seconds, ``time.process_time``; the least over the repeats in a process and
 over the rounds):
 
-- *trig q-box*, UR5 c2 and αM: ``trig_tensor._Enclosure`` (expansion, corners, flattenings)
+- *the expansion alone*, ``TrigArray.expand_entries`` of the UR5's c2, c1, αM and M and the
+  Panda's M on boxes of radius 0.05, in the batches the searches use;
+- *trig q-box*, UR5 c2, c1 and αM: ``trig_tensor._Enclosure`` (expansion, corners, flattenings)
   on the first ``--boxes`` boxes of ``certify_tensor``'s starting grid (radius π/3) and on
   boxes of radius 0.05 at random points;
 - *verified PD*, UR5 and Panda λm: ``TrigMass.expand`` and ``box_test`` on a batch of 32 of
   ``certify_eigenvalue``'s starting boxes (radius π/4) and on 32 boxes of radius 0.05 within
-  0.3 of the minimiser ``_seed`` finds, at the target (1 − 0.02)·λm.
+  0.3 of the minimiser ``_seed`` finds, at the target (1 − 0.02)·λm; and
+  ``certify_eigenvalue`` itself (λm, rtol 0.02) stopped at 15 000 boxes (Panda: 2 000),
+  once per process (the same boxes for both: the verdicts are the same).
 
 The base is ``trig_polynomial.py`` and ``verified_pd.py`` at ``--base`` (``git show`` into a
 temporary directory, imported as modules of their own: the old verified PD sees the old
@@ -118,6 +122,12 @@ def worker(impl: str, arm: str, data: Path, base: str, boxes: int, repeats: int)
         trig, pd_module = as_base(trig, mods["trig_polynomial"]), mods["verified_pd"]
     rng = np.random.default_rng(0)
     out: dict[str, float] = {}
+    for name, arr in [(k, t.array) for k, t in tensors.items()] + [("M", trig)]:
+        # the expansion alone, in the enclosure's batches (verified PD's: 32)
+        b = 32 if name == "M" else max(1, (1 << 21) // (3**arr.d * arr.distinct.size))
+        centres = rng.uniform(-math.pi, math.pi, (arr.d, b))
+        f = partial(arr.expand_entries, centres - 0.05, centres + 0.05, distinct=True)
+        out[f"{arm} expand_entries {name}|r=0.05, {b} a batch"] = least_cpu(f, repeats) / b
     for name, t in tensors.items():
         d = t.array.d
         starts = (-math.pi, -math.pi / 3, math.pi / 3)
@@ -142,6 +152,12 @@ def worker(impl: str, arm: str, data: Path, base: str, boxes: int, repeats: int)
     ):
         cpu = least_cpu(partial(pd_step, trig, pd_module, lo, hi, target), repeats)
         out[f"{arm} verified PD λm|{label}"] = cpu / lo.shape[1]
+    # the search itself (its seed included), stopped at a budget: the same boxes for both
+    budget = 15_000 if arm == "ur5" else 2_000
+    run = partial(pd_module.certify_eigenvalue, trig, "lower", rtol=0.02, budget=budget)
+    t0 = time.process_time()
+    res = run()
+    out[f"{arm} verified PD λm|search, {res.boxes} boxes"] = (time.process_time() - t0) / res.boxes
     print(json.dumps(out))
 
 
@@ -169,7 +185,7 @@ def main() -> None:
         for arm in ("ur5", "panda"):
             model = model_of(load_scenario(arm).model)
             tensors = constants.trig_tensors(model) if arm == "ur5" else {}
-            chosen = {k: tensors[k] for k in ("c2", "alpha_M") if k in tensors}
+            chosen = {k: tensors[k] for k in ("c2", "c1", "alpha_M") if k in tensors}
             files[arm] = Path(tmp) / f"{arm}.pkl"
             files[arm].write_bytes(pickle.dumps((chosen, constants.mass_polynomial(model))))
         for _ in range(args.rounds):
@@ -183,13 +199,13 @@ def main() -> None:
                         mine = best.setdefault(case, {})
                         mine[impl] = min(mine.get(impl, math.inf), cpu)
     print(f"load average at end: {os.getloadavg()[0]:.2f}")
-    print(f"| {'what':<26} | {'boxes':<20} | new ms/box | base ms/box | base/new |")
-    print(f"|{'-' * 28}|{'-' * 22}|-----------:|------------:|---------:|")
+    print(f"| {'what':<26} | {'boxes':<22} | new ms/box | base ms/box | base/new |")
+    print(f"|{'-' * 28}|{'-' * 24}|-----------:|------------:|---------:|")
     for case, got in best.items():
         what, label = case.split("|")
         new, old = got["new"], got["base"]
         cost = f"{1e3 * new:10.2f} | {1e3 * old:11.2f} | {old / new:8.2f}"
-        print(f"| {what:<26} | {label:<20} | {cost} |")
+        print(f"| {what:<26} | {label:<22} | {cost} |")
 
 
 if __name__ == "__main__":
