@@ -8,8 +8,9 @@ over the rounds):
 - *the expansion alone*, ``TrigArray.expand_entries`` of the UR5's c2, c1, αM and M and the
   Panda's M on boxes of radius 0.05, in the batches the searches use;
 - *trig q-box*, UR5 c2, c1 and αM: ``trig_tensor._Enclosure`` (expansion, corners, flattenings)
-  on the first ``--boxes`` boxes of ``certify_tensor``'s starting grid (radius π/3) and on
-  boxes of radius 0.05 at random points;
+  on the first ``--boxes`` boxes (default: one of the enclosure's own chunks, 14, 68, 89) of
+  ``certify_tensor``'s starting grid (radius π/3) and on boxes of radius 0.05 at random
+  points;
 - *verified PD*, UR5 and Panda λm: ``TrigMass.expand`` and ``box_test`` on a batch of 32 of
   ``certify_eigenvalue``'s starting boxes (radius π/4) and on 32 boxes of radius 0.05 within
   0.3 of the minimiser ``_seed`` finds, at the target (1 − 0.02)·λm; and
@@ -131,9 +132,10 @@ def worker(impl: str, arm: str, data: Path, base: str, boxes: int, repeats: int)
     for name, t in tensors.items():
         d = t.array.d
         starts = (-math.pi, -math.pi / 3, math.pi / 3)
-        grid = np.array(list(itertools.product(starts, repeat=d))).T[:, :boxes]
-        centres = rng.uniform(-math.pi, math.pi, (d, boxes))
         enc = tt._Enclosure(t)
+        nb = boxes or enc.chunk  # by default one of the enclosure's own chunks
+        grid = np.array(list(itertools.product(starts, repeat=d))).T[:, :nb]
+        centres = rng.uniform(-math.pi, math.pi, (d, nb))
         for label, lo, hi in (
             ("grid r=π/3", grid, grid + 2 * math.pi / 3),
             ("r=0.05", centres - 0.05, centres + 0.05),
@@ -166,7 +168,9 @@ def main() -> None:
     ap.add_argument("--base", default="ae5312c")
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--boxes", type=int, default=28, help="trig q-box boxes per batch")
+    ap.add_argument(
+        "--boxes", type=int, default=0, help="trig q-box boxes a batch (0: the enclosure's chunk)"
+    )
     ap.add_argument("--worker", nargs=3, metavar=("IMPL", "ARM", "DATA"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:

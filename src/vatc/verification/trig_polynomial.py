@@ -452,9 +452,9 @@ class _Group:
 
 
 #: coefficients of one box per chunk of :meth:`_Group.expand`'s contraction (entries): each
-#: matrix product (one a box) then has M·N·K ≤ 5·2^15 < 2^18, below OpenBLAS's threshold for
-#: threads (with the 2 cores busy, threaded products of this size cost 3–18 times the CPU:
-#: docs/benchmarks.md, "Per box")
+#: matrix product (one a box) then has M·N·K ≤ 5·2^15, small enough that OpenBLAS keeps it
+#: on one thread (measured: the same CPU with 1 and 2 threads; unchunked, with the 2 cores
+#: busy, the threaded products cost 18 times the CPU: docs/benchmarks.md, "Per box")
 CHUNK_CELLS = 1 << 15
 #: coefficients of all boxes of a chunk (2 MB: in the cache)
 BATCH_CELLS = 1 << 18
