@@ -25,6 +25,7 @@ from typing import Any
 import click
 
 from vatc import __version__, interrupts
+from vatc.cli import blas_threads  # noqa: F401  (before numpy loads)
 from vatc.cli.cosim import cosim
 from vatc.cli.fmu import fmu
 from vatc.cli.model import model
