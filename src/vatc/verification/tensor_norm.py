@@ -88,9 +88,16 @@ def functional_upper(functional: str, a: np.ndarray) -> np.ndarray:
         a = np.swapaxes(a, 1, 2)
     gram = a @ np.swapaxes(a, 1, 2)
     fro2 = np.sum(a * a, axis=(1, 2))
-    top = np.linalg.eigvalsh(gram)[:, -1]
-    err = (a.shape[2] + 2) * _EPS * fro2 + rounding_margin(gram)
-    return np.sqrt(np.maximum(top + err, 0.0)) * (1 + 2 * _EPS)
+    return root_of_top(gram, (a.shape[2] + 2) * _EPS * fro2)
+
+
+def root_of_top(k: np.ndarray, err: np.ndarray) -> np.ndarray:
+    """√(λmax) of each symmetric matrix of the batch k (B, m, m) that is within ``err`` (B,)
+    in the spectral norm of the one meant, rounded up: LAPACK's margin
+    (:func:`rounding_margin`) is added to λmax before the root (a Gram matrix: ``err`` the
+    product's rounding; :mod:`.tensor_certificate`: that of the Gram matrix plus S)."""
+    top = np.linalg.eigvalsh(k)[:, -1]
+    return np.sqrt(np.maximum(top + err + rounding_margin(k), 0.0)) * (1 + 2 * _EPS)
 
 
 def least_flattening(

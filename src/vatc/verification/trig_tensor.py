@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -41,7 +42,14 @@ from typing import Any
 import numpy as np
 
 from vatc.verification.branch_bound import search
-from vatc.verification.matrix_bounds import MatrixBoundResult, reached_at
+from vatc.verification.matrix_bounds import MatrixBoundResult, lower_value, reached_at
+from vatc.verification.tensor_certificate import (
+    Grouping,
+    best_grouping,
+    certificate_bound,
+    certified_values,
+    certify_points,
+)
 from vatc.verification.tensor_norm import (
     all_flattenings,
     chosen_flattening_bound,
@@ -55,6 +63,16 @@ _CELLS = 1 << 21  # floats of corner arrays per chunk of boxes (memory, not the 
 # ∂/∂q on the basis {1, cos, sin, cos 2·, sin 2·}: new coefficient b from old _D_FROM[b]
 _D_FROM = np.array([0, 2, 1, 4, 3])
 _D_SCALE = np.array([0.0, 1.0, -1.0, 2.0, -2.0])  # exact in floats
+#: the constants whose flattenings are loose at the maximiser (UR5: 18–19 %; relative-angle
+#: planar arms 6–8 %): boxes get a rank-one certificate (:mod:`.tensor_certificate`); αM's
+#: flattening is exact there (0.01 %)
+CERTIFIED = ("c1", "c2")
+LEVEL_SAMPLES = 512  # random q whose power-iteration values give the level (steering only)
+#: the certificates' grid: a box's certificate is made at the centre of the cell of side
+#: CELL (in every active joint) that holds the box's centre, once per cell (≤ CELL/2 = 0.065
+#: per joint away: within 0.02 % of the best certificate at the UR5's c1 maximiser)
+CELL = 2 * math.pi / 48
+POOL = 4096  # certificates kept per search (memory only: a certificate is its cell's alone)
 
 
 def derivative(arr: TrigArray, joint: int) -> TrigArray:
@@ -148,13 +166,43 @@ def gravity_tensor(g: TrigArray) -> TrigTensor:
 
 
 class _Enclosure:
-    """The bound of the module docstring on a batch of boxes (active coordinates (d, B))."""
+    """The bound of the module docstring on a batch of boxes (active coordinates (d, B)).
 
-    def __init__(self, tensor: TrigTensor) -> None:
+    ``rtol``: the search's, for which boxes get a certificate (step 4 of the module
+    docstring; ``certificates``: whether any do, by default for :data:`CERTIFIED`). The
+    level and the grouping are fixed here, before the search, so that each box's bound
+    depends on that box alone (the searches' boxes may be evaluated elsewhere:
+    :mod:`.distributed`).
+    """
+
+    def __init__(
+        self, tensor: TrigTensor, *, rtol: float = 0.0, certificates: bool | None = None
+    ) -> None:
         self.t = tensor
         self.round = tensor.array.round_entries()
         e = self.round.size
         self.chunk = max(1, _CELLS // (3**tensor.array.d * e))
+        self.rtol = rtol
+        self.level = 0.0
+        self.grouping: Grouping | None = None
+        self.cells: OrderedDict[tuple[int, ...], np.ndarray] = OrderedDict()
+        if certificates is None:
+            certificates = tensor.name in CERTIFIED
+        if certificates and len(tensor.shape) >= 3:
+            self.level, self.grouping = self._prepare()
+
+    def _prepare(self) -> tuple[float, Grouping | None]:
+        """A value the norm reaches (power iteration at random q, seeded: the same in every
+        process) and the grouping whose certificate is least where the flattening is
+        loosest among those samples."""
+        arr, shape = self.t.array, self.t.shape
+        rng = np.random.default_rng(0)
+        q = rng.uniform(-math.pi, math.pi, (arr.d, LEVEL_SAMPLES if arr.d else 1))
+        values = arr.values(q).reshape(-1, *shape)
+        reached = lower_value(values, "norm")
+        flat, _ = least_flattening("norm", values, self.t.flattenings)
+        loosest = int(np.argmax(flat / np.maximum(reached, 1e-300)))
+        return float(np.max(reached)), best_grouping(values[loosest])
 
     def __call__(
         self, lo: np.ndarray, hi: np.ndarray
@@ -185,6 +233,12 @@ class _Enclosure:
         reached = reached_at(
             centre, np.broadcast_to(self.round.reshape(shape), centre.shape), "norm"
         )
+        if self.grouping is not None:
+            vshape = verts.reshape(b, verts.shape[1], *shape)
+            q_centre = 0.5 * (lo + hi)
+            upper, pointwise = self._certified(
+                vshape, e_t, centre, upper, pointwise, reached, q_centre
+            )
         # split where the first-order terms (the corners' spread) are largest
         r = 0.5 * (hi - lo)
         s_terms = terms[:, [3 ** (d - 1 - k) for k in range(d)]][:, :, inv]
@@ -195,6 +249,58 @@ class _Enclosure:
         )
         split = np.argmax(spread + 1e-12 * r.T, axis=1)
         return upper, reached, pointwise, split
+
+    def _certified(
+        self,
+        verts: np.ndarray,
+        e_t: np.ndarray,
+        centre: np.ndarray,
+        upper: np.ndarray,
+        flat: np.ndarray,
+        reached: np.ndarray,
+        q_centre: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Step 4 of the module docstring: the boxes' bounds and pointwise values with a
+        certificate made at the centre, where the flattening's looseness there is what
+        keeps the bound above the level (the boxes' spread shrinks by splitting, the
+        looseness does not)."""
+        assert self.grouping is not None
+        upper, point = upper.copy(), flat.copy()
+        loose = flat > reached * (1 + 0.25 * self.rtol)
+        excess = flat - reached
+        need = (upper > self.level * (1 + self.rtol)) & loose & (upper - flat < excess)
+        idx = np.nonzero(need)[0]
+        if idx.size:
+            s = self._pool(q_centre[:, idx])
+            at_centre = certified_values(self.grouping.matrix(centre[idx]), s)
+            bound = certificate_bound(verts[idx], e_t[idx], s, self.grouping)
+            upper[idx] = np.minimum(upper[idx], bound)
+            point[idx] = np.minimum(flat[idx], at_centre)
+        # a loose flattening without a certificate is no value to converge to: the value
+        # reached there is (the certificates' are within a fraction of a per cent of it)
+        return upper, np.where(loose & ~need, reached, point)
+
+    def _pool(self, q: np.ndarray) -> np.ndarray:
+        """The certificates of the cells (:data:`CELL`) holding the points q (d, B): each
+        made at its cell's centre when first asked for (a function of the cell alone, so
+        the bounds do not depend on the order the boxes come in), kept up to :data:`POOL`."""
+        assert self.grouping is not None
+        cells = np.floor((q + math.pi) / CELL).astype(np.int64)
+        keys = [tuple(col) for col in cells.T.tolist()]
+        new = sorted({k for k in keys if k not in self.cells})
+        if new:
+            index = np.array(new, dtype=float).T.reshape(q.shape[0], len(new))
+            at = -math.pi + (index + 0.5) * CELL
+            arrays = self.t.array.values(at).reshape(-1, *self.t.shape)
+            made, _ = certify_points(arrays, self.grouping)
+            for k, s in zip(new, made, strict=True):
+                self.cells[k] = s
+        out = np.stack([self.cells[k] for k in keys])
+        for k in keys:
+            self.cells.move_to_end(k)
+        while len(self.cells) > POOL:
+            self.cells.popitem(last=False)
+        return out
 
 
 @dataclass
@@ -226,7 +332,7 @@ def certify_tensor(
     d = arr.d
     if d == 0:  # a constant array: its value is the bound (plus the rounding)
         lo, hi = np.zeros((0, 1)), np.zeros((0, 1))
-        upper, reached, pointwise, _ = _Enclosure(tensor)(lo, hi)
+        upper, reached, pointwise, _ = _Enclosure(tensor, rtol=rtol)(lo, hi)
         return MatrixBoundResult(
             float(upper[0]), float(pointwise[0]), float(reached[0]), np.zeros(arr.n), 1, True
         )
@@ -234,7 +340,7 @@ def certify_tensor(
     corners = np.array(list(itertools.product(starts, repeat=d))).T.reshape(d, -1)
     box = _Box(tensor.name, corners, corners + 2 * math.pi / 3, np.ones(d, dtype=bool))
     options: dict[str, Any] = {"budget": budget, "deadline": deadline, "progress": progress}
-    res = search(_Enclosure(tensor), box, rtol=rtol, batch=batch, **options)
+    res = search(_Enclosure(tensor, rtol=rtol), box, rtol=rtol, batch=batch, **options)
     where = np.zeros(arr.n)
     where[arr.active] = res.argmax
     return MatrixBoundResult(

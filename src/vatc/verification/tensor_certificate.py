@@ -1,0 +1,195 @@
+"""A tighter certified bound of a tensor's spectral norm than a flattening: rank-one certificates.
+
+c1 (5) and c2 (7) are spectral norms of tensors, ‖T‖_σ = sup |T(y_1, …, y_r)| over unit
+vectors. A flattening's spectral norm bounds it (:mod:`.tensor_norm`), but it is a sup over
+*every* unit vector of the column space, not only over the products w ⊗ z the multilinear form
+sees, and on the UR5 it is 18–19 % above the norm at c1's and c2's maximisers. This module
+removes most of that with a certificate S that vanishes on products.
+
+**The bound.** Group T's axes into "others" (the rows of a flattening F) and a product side of
+two groups of sizes m1, m2 (the columns, indexed by pairs (a, b) ∈ [m1] × [m2]). For unit
+vectors the multilinear form is T(…) = xᵀ F (w ⊗ z) with x a unit vector of the rows (a
+product of the others' unit vectors is one), so |T(…)| ≤ |F b| with b = w ⊗ z, and for every
+symmetric S with bᵀ S b = 0 on all products b,
+
+    |F b|² = bᵀ (FᵀF + S) b ≤ λmax(FᵀF + S),  hence  ‖T‖_σ ≤ √λmax(FᵀF + S).       (*)
+
+S = W − W^Γ has that property for every symmetric W, W^Γ[(a, b), (a', b')] = W[(a, b'),
+(a', b)] the partial transpose on the second factor: bᵀ W^Γ b = Σ W[(a, b'), (a', b)] w_a z_b
+w_a' z_b' = bᵀ W b (rename b ↔ b'). S = 0 is the flattening; the best S is the dual of the
+relaxation max ⟨FᵀF, X⟩ over X ⪰ 0, tr X = 1, X^Γ = X, exact at the maximisers measured
+(docs/verification.md). Any S gives a valid bound: how well :func:`optimise` finds it only
+changes the bound's tightness, never its validity.
+
+**In floating point.** S is formed as fl(W − W^Γ) from an exactly symmetric W (½(W₀ + W₀ᵀ)
+is: a sum commutes in floats). Then S^Γ = −S exactly, since fl(x − y) = −fl(y − x), and S is
+symmetric, so bᵀ S b = 0 holds for S's float entries as real numbers: the rounding left is
+that of FᵀF (≤ (R + 2)ε‖F‖_F², R the rows), of adding S (≤ 2ε‖K‖_F for K = fl(FᵀF + S))
+and of LAPACK's λmax (the margin of :func:`.tensor_norm.root_of_top`).
+
+**Over a box** (corner arrays T_v whose hull holds the affine part, and an entrywise
+remainder E, as :func:`.tensor_norm.chosen_flattening_bound` takes them): T ↦ λmax(F(T)ᵀF(T)
++ S) is a sup over unit b of convex quadratics of T, hence convex, so its max over the hull is
+at a corner; the remainder adds ‖R‖_σ ≤ the least flattening norm of E
+(:func:`.tensor_norm.remainder_norm`): :func:`certificate_bound`.
+
+**Finding S** (:func:`optimise`): λmax is smoothed, f_μ(S) = μ log Σ_i exp(λ_i(FᵀF + S)/μ),
+whose gradient in S is Y = V diag(softmax(λ/μ)) Vᵀ; projected on the certificates ({S
+symmetric: S^Γ = −S}, an orthogonal projection since Γ is an isometric involution) it is
+½(Y − Y^Γ). Accelerated gradient steps of length μ (f_μ's gradient is 1/μ-Lipschitz), μ
+decreasing from a few per cent of λmax(FᵀF) in stages, each restarted at the best iterate.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from vatc.verification.tensor_norm import flatten, remainder_norm, root_of_top
+
+_EPS = np.finfo(float).eps
+ITERATIONS = 120  # gradient steps per certificate (all stages)
+STAGES = 6  # values of μ
+MU_START, MU_END = 3e-2, 1e-5  # μ relative to λmax(FᵀF)
+SIZE_LIMIT = 64  # largest product side m1·m2 offered (a (m1·m2)² eigenproblem per corner)
+_CORNER_CELLS = 1 << 22  # floats of the (K per corner) stack at a time (memory only)
+
+
+@dataclass(frozen=True)
+class Grouping:
+    """Axes ``others`` make the rows of the flattening, the rest (in increasing order) the
+    product side: its first axis is the first factor (m1), the others together the second."""
+
+    others: tuple[int, ...]
+    shape: tuple[int, ...]
+
+    @property
+    def product(self) -> tuple[int, ...]:
+        return tuple(a for a in range(len(self.shape)) if a not in self.others)
+
+    @property
+    def m1(self) -> int:
+        return self.shape[self.product[0]]
+
+    @property
+    def m2(self) -> int:
+        return math.prod(self.shape[a] for a in self.product[1:])
+
+    def matrix(self, t: np.ndarray) -> np.ndarray:
+        """F of each tensor of the batch t (B, *shape): (B, rows, m1·m2)."""
+        return flatten(t, self.others)
+
+
+def groupings(shape: tuple[int, ...]) -> tuple[Grouping, ...]:
+    """The groupings with a product side of two axes (at most :data:`SIZE_LIMIT` columns)."""
+    order = len(shape)
+    out = []
+    for others in itertools.combinations(range(order), order - 2):
+        g = Grouping(others, tuple(shape))
+        if g.m1 * g.m2 <= SIZE_LIMIT:
+            out.append(g)
+    return tuple(out)
+
+
+def partial_transpose(x: np.ndarray, m1: int, m2: int) -> np.ndarray:
+    """X^Γ of each matrix of the batch x (B, m1·m2, m1·m2): the second factor's indices swapped."""
+    b = x.shape[0]
+    y = x.reshape(b, m1, m2, m1, m2)
+    return np.swapaxes(y, 2, 4).reshape(b, m1 * m2, m1 * m2)
+
+
+def exact_certificate(w: np.ndarray, m1: int, m2: int) -> np.ndarray:
+    """S = fl(W − W^Γ) with W = ½(w + wᵀ): symmetric with S^Γ = −S exactly (module docstring)."""
+    sym = 0.5 * (w + np.swapaxes(w, 1, 2))
+    return sym - partial_transpose(sym, m1, m2)
+
+
+def gram(f: np.ndarray) -> np.ndarray:
+    """FᵀF of each matrix of the batch f (B, R, m)."""
+    return np.swapaxes(f, 1, 2) @ f
+
+
+def optimise(g: np.ndarray, m1: int, m2: int, *, iterations: int = ITERATIONS) -> np.ndarray:
+    """A certificate S for each Gram matrix of the batch g (B, m1·m2, m1·m2), making
+    λmax(G + S) small (module docstring: smoothed λmax, accelerated projected gradient).
+
+    Returned in the exact form of :func:`exact_certificate`; only the bound's tightness
+    depends on how good it is.
+    """
+    b = g.shape[0]
+    scale = np.maximum(np.linalg.eigvalsh(g)[:, -1], 1e-300)
+    best = np.zeros_like(g)
+    best_top = np.full(b, np.inf)
+    per = max(1, iterations // STAGES)
+    for mu_rel in np.geomspace(MU_START, MU_END, STAGES):
+        mu = mu_rel * scale
+        z, prev, t = best.copy(), best.copy(), 1.0
+        for _ in range(per):
+            w, v = np.linalg.eigh(g + z)
+            top = w[:, -1]
+            better = top < best_top
+            best[better], best_top[better] = z[better], top[better]
+            p = np.exp((w - top[:, None]) / mu[:, None])
+            p /= np.sum(p, axis=1, keepdims=True)
+            y = (v * p[:, None, :]) @ np.swapaxes(v, 1, 2)
+            step = z - mu[:, None, None] * 0.5 * (y - partial_transpose(y, m1, m2))
+            t_next = 0.5 * (1.0 + math.sqrt(1.0 + 4.0 * t * t))
+            z = step + ((t - 1.0) / t_next) * (step - prev)
+            prev, t = step, t_next
+    # S = W − W^Γ with W = ½S is S again where S^Γ = −S (up to the iterates' rounding)
+    return exact_certificate(0.5 * best, m1, m2)
+
+
+def certified_values(f: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """√λmax(FᵀF + S) per matrix of the batch f (B, R, m), certificate s (B, m, m), rounded
+    up (module docstring): ≥ the norm of every tensor whose flattening is F."""
+    rows = f.shape[1]
+    k = gram(f) + s
+    fro2 = np.sum(f * f, axis=(1, 2))
+    err = (rows + 2) * _EPS * fro2 + 2 * _EPS * np.sqrt(np.sum(k * k, axis=(1, 2)))
+    out = root_of_top(k, err)
+    return np.where(np.isnan(out), np.inf, out)
+
+
+def certificate_bound(
+    vertices: np.ndarray, remainder: np.ndarray, s: np.ndarray, grouping: Grouping
+) -> np.ndarray:
+    """Per box (vertices (B, V, *shape), remainder (B, *shape), certificate s (B, m, m)):
+    max over its corners of (*) plus ‖R‖_σ ≥ sup over the box of ‖T‖_σ (module docstring)."""
+    b, nv, shape = vertices.shape[0], vertices.shape[1], vertices.shape[2:]
+    m = s.shape[1]
+    step = max(1, _CORNER_CELLS // (nv * m * m))
+    top = np.empty(b)
+    for lo in range(0, b, step):
+        sel = slice(lo, min(b, lo + step))
+        nb = vertices[sel].shape[0]
+        f = grouping.matrix(vertices[sel].reshape(nb * nv, *shape))
+        values = certified_values(f, np.repeat(s[sel], nv, axis=0))
+        top[sel] = values.reshape(nb, nv).max(axis=1)
+    upper = top + remainder_norm(remainder)
+    return np.where(np.isnan(upper), np.inf, upper)
+
+
+def certify_points(
+    t: np.ndarray, grouping: Grouping, *, iterations: int = ITERATIONS
+) -> tuple[np.ndarray, np.ndarray]:
+    """Certificates made at each tensor of the batch t (B, *shape) and the certified value
+    there (rounded up): (S (B, m, m), value (B,))."""
+    f = grouping.matrix(t)
+    s = optimise(gram(f), grouping.m1, grouping.m2, iterations=iterations)
+    return s, certified_values(f, s)
+
+
+def best_grouping(t: np.ndarray, *, iterations: int = ITERATIONS) -> Grouping | None:
+    """The grouping of :func:`groupings` with the least certified value at the tensor t
+    (*shape), or None where none is offered (order < 3, or product sides too large)."""
+    options = groupings(t.shape) if t.ndim >= 3 else ()
+    best, where = np.inf, None
+    for g in options:
+        value = float(certify_points(t[None], g, iterations=iterations)[1][0])
+        if value < best:
+            best, where = value, g
+    return where
