@@ -51,9 +51,9 @@ import numpy as np
 from vatc.verification.tensor_norm import flatten, remainder_norm, root_of_top
 
 _EPS = np.finfo(float).eps
-ITERATIONS = 120  # gradient steps per certificate (all stages)
-STAGES = 6  # values of μ
-MU_START, MU_END = 3e-2, 1e-5  # μ relative to λmax(FᵀF)
+ITERATIONS = 45  # gradient steps per certificate (all stages)
+STAGES = 3  # values of μ
+MU_START, MU_END = 0.1, 1e-5  # μ relative to λmax(FᵀF)
 SIZE_LIMIT = 64  # largest product side m1·m2 offered (a (m1·m2)² eigenproblem per corner)
 _CORNER_CELLS = 1 << 22  # floats of the (K per corner) stack at a time (memory only)
 
@@ -84,13 +84,15 @@ class Grouping:
 
 
 def groupings(shape: tuple[int, ...]) -> tuple[Grouping, ...]:
-    """The groupings with a product side of two axes (at most :data:`SIZE_LIMIT` columns)."""
+    """The groupings with a product side of two axes or more (at most :data:`SIZE_LIMIT`
+    columns; of three axes the first factor is one axis, the second the other two)."""
     order = len(shape)
     out = []
-    for others in itertools.combinations(range(order), order - 2):
-        g = Grouping(others, tuple(shape))
-        if g.m1 * g.m2 <= SIZE_LIMIT:
-            out.append(g)
+    for size in range(1, order - 1):
+        for others in itertools.combinations(range(order), size):
+            g = Grouping(others, tuple(shape))
+            if g.m1 * g.m2 <= SIZE_LIMIT:
+                out.append(g)
     return tuple(out)
 
 

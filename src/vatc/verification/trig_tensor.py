@@ -24,10 +24,20 @@ angles) this module keeps the expansion of :mod:`.trig_polynomial` instead:
    (affine in (s_k, u_k) for each k, one axis at a time); the remainder adds the norm of the
    flattened |E| (‖A + R‖₂ ≤ ‖A‖₂ + ‖|R|‖₂ ≤ ‖A‖₂ + ‖E‖₂). The bound is exact in the limit of
    small boxes except for the flattening's own looseness, reported as the method gap.
+4. **Certificates** (c1, c2: :data:`CERTIFIED`). Where the flattening's looseness at the
+   box centre (its value there over the value power iteration reaches) is larger than the
+   box's spread (its bound over its value at the centre) and the bound is above the level
+   (a value the norm reaches at 512 seeded random q), the box also gets the bound
+   √λmax(FᵀF + S) of :mod:`.tensor_certificate` at the same corners, plus ‖R‖_σ, and keeps
+   the least of the two (each holds for any S). S is made once per cell of a fixed grid
+   (:data:`CELL` per joint) at the cell's centre and serves every box whose centre the cell
+   holds: a function of the cell alone, so a box's bound depends on that box only.
 
 A branch and bound (:func:`.branch_bound.search`, the loop of the other searches) over the
 active joints (3^d starting boxes of radius π/3: the triangle needs r < π/2) converges when
-its largest bound is within rtol of the best flattening value at a box centre.
+its largest bound is within rtol of the best value at a box centre: the least of the
+flattening's and the certificate's there, or the value reached where the flattening is
+loose and the box got no certificate (so that "converged" is within rtol of the norm).
 """
 
 from __future__ import annotations
@@ -193,16 +203,15 @@ class _Enclosure:
 
     def _prepare(self) -> tuple[float, Grouping | None]:
         """A value the norm reaches (power iteration at random q, seeded: the same in every
-        process) and the grouping whose certificate is least where the flattening is
-        loosest among those samples."""
+        process) and the grouping whose certificate is least at the sample where that
+        value is reached (the region the search ends in)."""
         arr, shape = self.t.array, self.t.shape
         rng = np.random.default_rng(0)
         q = rng.uniform(-math.pi, math.pi, (arr.d, LEVEL_SAMPLES if arr.d else 1))
         values = arr.values(q).reshape(-1, *shape)
         reached = lower_value(values, "norm")
-        flat, _ = least_flattening("norm", values, self.t.flattenings)
-        loosest = int(np.argmax(flat / np.maximum(reached, 1e-300)))
-        return float(np.max(reached)), best_grouping(values[loosest])
+        top = int(np.argmax(reached))
+        return float(reached[top]), best_grouping(values[top])
 
     def __call__(
         self, lo: np.ndarray, hi: np.ndarray
@@ -325,8 +334,9 @@ def certify_tensor(
     """sup over q of the tensor's spectral norm, certified (module docstring).
 
     Returned in the q-box method's form (:class:`.MatrixBoundResult`): ``pointwise`` the best
-    flattening value at a box centre, ``attained`` a value the norm takes there, ``argmax``
-    the full q of that centre (the inactive joints at 0).
+    value of the method at a box centre (step 4 of the module docstring), ``attained`` a
+    value the norm takes there, ``argmax`` the full q of that centre (the inactive joints
+    at 0).
     """
     arr = tensor.array
     d = arr.d
