@@ -37,7 +37,9 @@ at a corner; the remainder adds ‖R‖_σ ≤ the least flattening norm of E
 whose gradient in S is Y = V diag(softmax(λ/μ)) Vᵀ; projected on the certificates ({S
 symmetric: S^Γ = −S}, an orthogonal projection since Γ is an isometric involution) it is
 ½(Y − Y^Γ). Accelerated gradient steps of length μ (f_μ's gradient is 1/μ-Lipschitz), μ
-decreasing from a few per cent of λmax(FᵀF) in stages, each restarted at the best iterate.
+decreasing from a tenth of λmax(FᵀF) to 1e-5 of it in three stages, each restarted at the
+best iterate (45 steps in all; at the UR5's maximisers c1's certificate is 0.07 % above
+the attained value, c2's 0.13 %, where the relaxation's own value is 0.1 % above).
 """
 
 from __future__ import annotations
