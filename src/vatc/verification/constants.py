@@ -725,7 +725,7 @@ def trig_tensors(model: ManipulatorModel, *, sums: bool = False) -> dict[str, Tr
 
 #: relative-angle arms (sin/cos of sums of angles): the constants where ``trig q-box`` beat
 #: the q-box method when measured (docs/verification.md)
-RELATIVE_TRIG = ("alpha_M", "c1", "c2", "c_g")
+RELATIVE_TRIG = ("alpha_M", "c1", "c_g")
 
 
 def tensor_polynomials(model: ManipulatorModel) -> dict[str, TrigTensor]:
