@@ -490,7 +490,7 @@ def certify_matrix(
         method = "q-box"
     else:
         side = "lower" if matrix.name == "lambda_m" else "upper"
-        rtol = pd_rtol(rtol)
+        rtol = rtol if trig.sums else pd_rtol(rtol)  # the floor is for URDF arms' flat λmin
         found = certify_eigenvalue(
             trig, side, rtol=rtol, budget=budget, deadline=deadline, progress=progress
         )
@@ -730,14 +730,19 @@ def mass_polynomial(model: ManipulatorModel) -> TrigMass | None:
     """M(q) as an exact trigonometric polynomial (``verified PD``), or None where it is not one.
 
     URDF serial arms are (degree ≤ 2 per joint, checked on the expression graph); planar
-    arms with relative angles are not in that form (cos of sums of angles): q-box.
+    arms with relative angles are one in sin/cos of sums of angles (the degree walk's
+    ``sums``), where verified PD measured 10–40× faster than the q-box search
+    (docs/verification.md); anything else: q-box.
     """
     b = _Builder(model)
     q = ca.SX.sym("q", model.n)
-    try:
-        return TrigMass(ca.reshape(b.M(q), model.n**2, 1), q, b.p, b.p_value, model.n)
-    except ValueError:
-        return None
+    entries = ca.reshape(b.M(q), model.n**2, 1)
+    for sums in (False, True):
+        try:
+            return TrigMass(entries, q, b.p, b.p_value, model.n, sums=sums)
+        except ValueError:
+            continue
+    return None
 
 
 def trig_tensors(model: ManipulatorModel, *, sums: bool = False) -> dict[str, TrigTensor]:
@@ -761,7 +766,7 @@ def trig_tensors(model: ManipulatorModel, *, sums: bool = False) -> dict[str, Tr
 
 #: relative-angle arms (sin/cos of sums of angles): the constants where ``trig q-box`` beat
 #: the q-box method when measured (docs/verification.md)
-RELATIVE_TRIG = ("alpha_M", "c1", "c_g")
+RELATIVE_TRIG = ("alpha_M", "c1", "c2", "c_g")
 
 
 def tensor_polynomials(model: ManipulatorModel) -> dict[str, TrigTensor]:

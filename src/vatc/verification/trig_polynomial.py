@@ -317,6 +317,7 @@ class TrigMass(TrigArray):
         sums: bool = False,
     ) -> None:
         f = ca.Function("mass_entries", [q, p], [entries])
+        self.sums = sums  # sin/cos of sums of angles (relative-angle planar arms)
         self.rows, self.cols = np.triu_indices(n)
         place = np.zeros((n, n), dtype=np.int64)  # (i, j) → index of the upper entry
         place[self.rows, self.cols] = np.arange(self.rows.size)
