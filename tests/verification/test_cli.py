@@ -81,7 +81,8 @@ def test_verify_three_link_holds_every_constant_converged():
 def test_verify_four_link_fails_at_a_small_budget_without_crashing():
     """A tiny budget: constants unconverged (valid bounds), λ1 < 0 even when attained.
 
-    Relative angles: the q-box method (the closed forms need absolute angles).
+    Relative angles: verified PD and trig q-box in sums of angles (the closed forms need
+    absolute angles).
     """
     res = CliRunner().invoke(
         main,
@@ -105,6 +106,7 @@ def test_verify_four_link_fails_at_a_small_budget_without_crashing():
     assert doc["conditions"]["lambda1"]["status"] == "fails"
     assert doc["conditions"]["lambda1"]["margin_attained"] <= 0
     assert not doc["branch_and_bound"]["converged"]
-    assert doc["constants"]["lambda_m"]["method"] == "q-box"
+    assert doc["constants"]["lambda_m"]["method"] == "verified PD"
+    assert doc["constants"]["c2"]["method"] == "trig q-box"
     for c in doc["constants"].values():
         assert c["lower"] <= c["upper"]

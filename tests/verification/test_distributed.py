@@ -5,6 +5,7 @@ only when asked for, and the live progress line."""
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -244,9 +245,9 @@ def test_a_signal_stops_a_distributed_search(tmp_path, sig, code):
 
     report = tmp_path / "r.md"
     run = signal_when_ready(
-        ["verify", "study-4link", "--set", "model.angles=relative"]
+        ["verify", str(_six_rods(tmp_path)), "--set", "model.angles=relative", "--budget", "3000"]
         + ["--workers", "2", "--no-cache", "--progress", "--report", str(report)],
-        lambda stderr: "Dask workers" in stderr,  # the pool is up
+        _on_the_workers,
         sig,
         ready_within=240,
         exit_within=60,
@@ -254,3 +255,29 @@ def test_a_signal_stops_a_distributed_search(tmp_path, sig, code):
     assert run.code == code, run.stderr[-2000:]
     assert run.waited < 15.0, run.waited  # the cluster's shutdown included
     assert not report.exists() and "Traceback" not in run.stderr
+
+
+def _six_rods(tmp_path):
+    """study-4link with two more rods: with relative angles its trig q-box searches of c1, c2
+    and cg run far past 3 000 boxes (the 4-link arm's all end before a pool is up)."""
+    from vatc.scenarios.files import scenario_text
+
+    text = scenario_text("study-4link")[1]
+    last = '    { m = 1.0, l = 0.3, shape = "uniform_rod" },\n'
+    more = "".join(
+        f'    {{ m = {m}, l = {length}, shape = "uniform_rod" }},\n'
+        for m, length in ((0.8, 0.3), (0.5, 0.2))
+    )
+    assert last in text
+    text = text.replace(last, last + more).replace('"m4"', '"m6"')
+    text = text.replace("q = [0.1, 0.5, 0.0, 0.5]", "q = [0.1, 0.5, 0.0, 0.5, 0.0, 0.5]")
+    text = text.replace("dq = [0.0, 0.0, 0.0, 0.0]", "dq = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]")
+    path = tmp_path / "six-rods.toml"
+    path.write_text(text)
+    return path
+
+
+def _on_the_workers(stderr: str) -> bool:
+    """The pool is up and a search after it reports progress: its boxes go to the workers."""
+    _, _, after = stderr.partition("Dask workers")
+    return re.search(r"(αM|c1|c2|cg): \d+ boxes", after) is not None

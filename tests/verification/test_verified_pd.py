@@ -18,6 +18,7 @@ from vatc.model import ArmDescription, Link, ManipulatorModel, model_of
 from vatc.verification import trig_polynomial as tp
 from vatc.verification import verified_pd as vp
 from vatc.verification.constants import (
+    _Builder,
     certify_matrix,
     mass_polynomial,
     matrix_objectives,
@@ -30,11 +31,22 @@ pin = pytest.importorskip("pinocchio")
 from tests.verification.test_urdf_bounds import _dense, _pin_m, random_chain  # noqa: E402
 
 
-def test_relative_angle_arm_is_no_trig_polynomial_in_bare_angles():
-    """cos(q1 + q2) is not sin/cos of one joint angle: the method does not apply (q-box)."""
+def test_relative_angle_arm_is_a_trig_polynomial_in_sums_of_angles_only():
+    """cos(q1 + q2) is not sin/cos of one joint angle, but of a sum of angles: mass_polynomial
+    takes the degree walk's sums there (and verified PD applies), never the bare angles."""
     links = (Link.uniform_rod(3.0, 0.5), Link.uniform_rod(2.0, 0.4), Link(0.7, 0.4, 0.3, 0.01))
     model = ManipulatorModel(ArmDescription(links=links, angles="relative", unknown=("m3",)))
-    assert mass_polynomial(model) is None
+    b = _Builder(model)
+    q = ca.SX.sym("q", 3)
+    with pytest.raises(ValueError, match="not a trigonometric polynomial"):
+        tp.TrigMass(ca.reshape(b.M(q), 9, 1), q, b.p, b.p_value, 3)
+    trig = mass_polynomial(model)
+    assert trig is not None and trig.sums
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        x = rng.uniform(-np.pi, np.pi, 3)
+        at = trig.at(x[trig.active][:, None])[0]
+        assert np.allclose(at, model.M(x), atol=1e-10, rtol=0)
 
 
 def test_degree_walk_counts_products_and_rejects_other_uses_of_q():
