@@ -152,3 +152,99 @@ def test_pool_certificates_depend_on_the_cell_alone(ur5_c1):
     b(lo[:, ::-1], hi[:, ::-1])
     second = b(lo, hi)[0]
     np.testing.assert_array_equal(first, second)
+
+
+@pytest.mark.parametrize(("shape", "seed"), [((3, 3, 3, 3), 8), ((2, 3, 4, 3), 9)])
+def test_two_sided_bound_between_power_iteration_and_the_flattening(shape, seed):
+    rng = np.random.default_rng(seed)
+    options = tc.two_sided_groupings(shape)
+    assert len(options) == 3  # the three pairings of four axes, axis 0 on the row side
+    for _ in range(3):
+        t = rng.standard_normal(shape)
+        truth = _hopm(t, starts=60, seed=seed)
+        for g in options:
+            _, value = tc.certify_points(t[None], g)
+            assert value[0] >= truth * (1 - 1e-12)
+            # S_a = S_b = 0 is σmax of the grouping's flattening: never worse than it
+            own = least_flattening("norm", t[None], (g.others,))[0][0]
+            assert value[0] <= own * (1 + 1e-9)
+
+
+def test_two_sided_meets_a_rank_one_four_tensor():
+    rng = np.random.default_rng(10)
+    vs = [rng.standard_normal(3) for _ in range(4)]
+    t = np.einsum("i,j,k,l->ijkl", *vs)
+    exact = math.prod(float(np.linalg.norm(v)) for v in vs)
+    for g in tc.two_sided_groupings(t.shape):
+        _, value = tc.certify_points(t[None], g)
+        assert exact <= value[0] <= exact * (1 + 1e-7)
+
+
+def test_two_sided_quadratic_form_on_products_is_exact():
+    """[a; b]ᵀ H [a; b] = 2 aᵀ F b for products a = y ⊗ v, b = w ⊗ z, in exact rational
+    arithmetic on the floats of H = [[S_a, F], [Fᵀ, S_b]]: each side's certificate vanishes
+    on its products, and H differs from the flattening's dilation by a block diagonal."""
+    rng = np.random.default_rng(11)
+    shape = (2, 3, 3, 2)
+    t = rng.standard_normal(shape)
+    g = tc.Grouping((0, 1), shape, two_sided=True)
+    f = g.matrix(t[None])
+    s, _ = tc.certify_points(t[None], g)
+    h = g.base(f) + s
+    r, m = f.shape[1], f.shape[2]
+    assert np.array_equal(h[0, :r, r:], f[0]) and np.array_equal(h[0, r:, :r], f[0].T)
+    for part, (f1, f2) in ((slice(None, r), g.rows), (slice(r, None), (g.m1, g.m2))):
+        block = s[0, part, part]
+        assert np.abs(block).max() > 1e-3  # a real certificate on both sides
+        assert np.array_equal(block, block.T)
+        assert np.array_equal(tc.partial_transpose(block[None], f1, f2)[0], -block)
+    exact_h = [[Fraction(float(x)) for x in row] for row in h[0]]
+    exact_f = [[Fraction(float(x)) for x in row] for row in f[0]]
+    for _ in range(3):
+        y, v, w, z = (rng.standard_normal(k) for k in shape)
+        a = [Fraction(float(p)) * Fraction(float(q)) for p in y for q in v]
+        b = [Fraction(float(p)) * Fraction(float(q)) for p in w for q in z]
+        x = a + b
+        form = sum(x[i] * exact_h[i][j] * x[j] for i in range(r + m) for j in range(r + m))
+        bilinear = sum(a[i] * exact_f[i][j] * b[j] for i in range(r) for j in range(m))
+        assert form == 2 * bilinear
+    # and not on every vector: the diagonal blocks are not zero off the products
+    u = rng.standard_normal(r)
+    assert abs(u @ s[0, :r, :r] @ u) > 1e-6
+
+
+def test_paper_arm_c2_through_the_two_sided_certificate():
+    """c2 = 10√2 (the closed form): each two-sided grouping meets it, and on a box about
+    q = 0 (the corners of q2 ± 0.1, a remainder) the bound is 10√2 cos 0.1 + ‖E‖."""
+    _, c2 = _paper_arrays(0.0, 0.0)
+    exact = 10.0 * math.sqrt(2.0)
+    corners = np.stack([_paper_arrays(0.0, d)[1] for d in (-0.1, 0.1)])
+    rem = np.full((1, 2, 2, 2, 2), 1e-3)
+    for g in tc.two_sided_groupings(c2.shape):
+        s, value = tc.certify_points(c2[None], g)
+        assert exact <= value[0] <= exact * (1 + 1e-9)
+        bound = tc.certificate_bound(corners[None], rem, s, g)[0]
+        # ‖E‖_σ ≤ ‖flat E‖_F = 4·1e-3 (the least flattening of the constant 2×2×2×2 E)
+        box = exact * math.cos(0.1) + 4e-3
+        assert box <= bound <= box * (1 + 1e-9)
+
+
+@pytest.fixture(scope="module")
+def relative_4link_c2() -> tt.TrigTensor:
+    model = model_of(load_scenario("study-4link", ["model.angles=relative"]).model)
+    return trig_tensors(model, sums=True)["c2"]
+
+
+def test_relative_4link_c2_gap_closed_by_the_two_sided_certificate(relative_4link_c2):
+    """At c2's maximiser q = 0 of the relative-angle 4-link arm the one-sided certificates
+    stay ≥ 3 % above the norm (power iteration), the two-sided within 0.05 %, and the
+    trig q-box enclosure chooses a two-sided grouping."""
+    c2 = relative_4link_c2
+    t = c2.array.values(np.zeros((c2.array.d, 1))).reshape(1, *c2.shape)
+    truth = max(_hopm(t[0], starts=40, seed=12), float(lower_value(t, "norm", sweeps=40)[0]))
+    one = min(tc.certify_points(t, g)[1][0] for g in tc.groupings(c2.shape) if not g.two_sided)
+    two = min(tc.certify_points(t, g)[1][0] for g in tc.two_sided_groupings(c2.shape))
+    assert one > 1.03 * truth
+    assert truth <= two <= 1.0005 * truth
+    enclosure = tt._Enclosure(c2, rtol=1e-2)
+    assert enclosure.grouping is not None and enclosure.grouping.two_sided

@@ -33,6 +33,21 @@ remainder E, as :func:`.tensor_norm.chosen_flattening_bound` takes them): T ↦ 
 at a corner; the remainder adds ‖R‖_σ ≤ the least flattening norm of E
 (:func:`.tensor_norm.remainder_norm`): :func:`certificate_bound`.
 
+**Two-sided** (:func:`two_sided_groupings`; 4-tensors such as c2's, where both the rows
+(k, l) and the columns (i, j) of F are products). For unit products a = y ⊗ v, b = w ⊗ z and
+symmetric S_a, S_b vanishing on the products of their side (each S_a^Γ = −S_a, S_b^Γ = −S_b),
+H = [[S_a, F], [Fᵀ, S_b]] has [a; b]ᵀ H [a; b] = 2 aᵀ F b and |[a; b]|² = 2, so
+
+    |T(y, v, w, z)| = |aᵀ F b| ≤ λmax(H)                                              (**)
+
+(b → −b is a product too, so the sup of aᵀFb over products is that of its absolute value).
+S_a = S_b = 0 gives σmax(F), the flattening; (**) relaxes neither side to every unit vector,
+where (*) keeps the row side x free: at the 4-link relative-angle arm's c2 maximiser (*) is
+3.2 % above power iteration for its best grouping, (**) 0.007 % (150 steps). In floats H's
+entries are F's and the exact S_a, S_b themselves (no arithmetic), so the rounding left is
+LAPACK's λmax (:func:`.tensor_norm.rounding_margin`). λmax(H) is a sup over unit vectors of
+affine functions of F, hence convex in T: the corner argument below holds for it as well.
+
 **Finding S** (:func:`optimise`): λmax is smoothed, f_μ(S) = μ log Σ_i exp(λ_i(FᵀF + S)/μ),
 whose gradient in S is Y = V diag(softmax(λ/μ)) Vᵀ; projected on the certificates ({S
 symmetric: S^Γ = −S}, an orthogonal projection since Γ is an isometric involution) it is
@@ -50,10 +65,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vatc.verification.tensor_norm import flatten, remainder_norm, root_of_top
+from vatc.verification.tensor_norm import flatten, remainder_norm, root_of_top, rounding_margin
 
 _EPS = np.finfo(float).eps
 ITERATIONS = 45  # gradient steps per certificate (all stages)
+TWO_SIDED_ITERATIONS = 90  # the same for (**) (45 stop 0.8 % above at the 4-link c2 maximiser)
 STAGES = 3  # values of μ
 MU_START, MU_END = 0.1, 1e-5  # μ relative to λmax(FᵀF)
 SIZE_LIMIT = 64  # largest product side m1·m2 offered (a (m1·m2)² eigenproblem per corner)
@@ -67,10 +83,19 @@ class Grouping:
 
     others: tuple[int, ...]
     shape: tuple[int, ...]
+    #: (**) of the module docstring: the rows are a product too (first factor ``others[0]``,
+    #: the second the other row axes) and get their own certificate
+    two_sided: bool = False
 
     @property
     def product(self) -> tuple[int, ...]:
         return tuple(a for a in range(len(self.shape)) if a not in self.others)
+
+    @property
+    def rows(self) -> tuple[int, int]:
+        """The row side's factors (r1, r2) (two-sided groupings)."""
+        first = self.shape[self.others[0]]
+        return first, math.prod(self.shape[a] for a in self.others[1:])
 
     @property
     def m1(self) -> int:
@@ -84,6 +109,48 @@ class Grouping:
         """F of each tensor of the batch t (B, *shape): (B, rows, m1·m2)."""
         return flatten(t, self.others)
 
+    def base(self, f: np.ndarray) -> np.ndarray:
+        """The matrix the certificate is added to: FᵀF for (*), [[0, F], [Fᵀ, 0]] for (**)."""
+        if not self.two_sided:
+            return gram(f)
+        b, r, m = f.shape
+        h = np.zeros((b, r + m, r + m))
+        h[:, :r, r:] = f
+        h[:, r:, :r] = np.swapaxes(f, 1, 2)
+        return h
+
+    def project(self, y: np.ndarray) -> np.ndarray:
+        """The orthogonal projection on the certificates ((*): S^Γ = −S; (**): block
+        diagonal, each side's block so): ½(Y − Y^Γ) per side."""
+        if not self.two_sided:
+            return 0.5 * (y - partial_transpose(y, self.m1, self.m2))
+        r = math.prod(self.rows)
+        out = np.zeros_like(y)
+        for part, (f1, f2) in ((slice(None, r), self.rows), (slice(r, None), (self.m1, self.m2))):
+            block = y[:, part, part]
+            out[:, part, part] = 0.5 * (block - partial_transpose(block, f1, f2))
+        return out
+
+    def exact(self, z: np.ndarray) -> np.ndarray:
+        """The certificate near z in the exact form of :func:`exact_certificate` (per side)."""
+        if not self.two_sided:
+            return exact_certificate(0.5 * z, self.m1, self.m2)
+        r = math.prod(self.rows)
+        out = np.zeros_like(z)
+        for part, (f1, f2) in ((slice(None, r), self.rows), (slice(r, None), (self.m1, self.m2))):
+            # S = W − W^Γ with W = ½S is S again where S^Γ = −S (up to the iterates' rounding)
+            out[:, part, part] = exact_certificate(0.5 * z[:, part, part], f1, f2)
+        return out
+
+    def values(self, f: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """The certified value (*) or (**) per matrix of the batch f with certificate s,
+        rounded up: ≥ the norm of every tensor whose flattening is F."""
+        if not self.two_sided:
+            return certified_values(f, s)
+        h = self.base(f) + s  # exact: the blocks do not overlap (adding zeros)
+        top = np.linalg.eigvalsh(h)[:, -1] + rounding_margin(h)
+        return np.where(np.isnan(top), np.inf, top)
+
 
 def groupings(shape: tuple[int, ...]) -> tuple[Grouping, ...]:
     """The groupings with a product side of two axes or more (at most :data:`SIZE_LIMIT`
@@ -94,6 +161,19 @@ def groupings(shape: tuple[int, ...]) -> tuple[Grouping, ...]:
         for others in itertools.combinations(range(order), size):
             g = Grouping(others, tuple(shape))
             if g.m1 * g.m2 <= SIZE_LIMIT:
+                out.append(g)
+    return tuple(out) + two_sided_groupings(shape)
+
+
+def two_sided_groupings(shape: tuple[int, ...]) -> tuple[Grouping, ...]:
+    """(**) for each split of the axes into two sides of two axes or more (each side at most
+    :data:`SIZE_LIMIT`; up to exchanging the sides, axis 0 on the row side)."""
+    order = len(shape)
+    out = []
+    for size in range(2, order - 1):
+        for others in itertools.combinations(range(order), size):
+            g = Grouping(others, tuple(shape), two_sided=True)
+            if 0 in others and max(math.prod(g.rows), g.m1 * g.m2) <= SIZE_LIMIT:
                 out.append(g)
     return tuple(out)
 
@@ -123,28 +203,36 @@ def optimise(g: np.ndarray, m1: int, m2: int, *, iterations: int = ITERATIONS) -
     Returned in the exact form of :func:`exact_certificate`; only the bound's tightness
     depends on how good it is.
     """
-    b = g.shape[0]
-    scale = np.maximum(np.linalg.eigvalsh(g)[:, -1], 1e-300)
-    best = np.zeros_like(g)
+    grouping = Grouping((), (m1, m2))  # the projection and exact form of (*) with these sides
+    return descend(g, grouping, iterations=iterations)
+
+
+def descend(base: np.ndarray, grouping: Grouping, *, iterations: int = ITERATIONS) -> np.ndarray:
+    """The certificate of ``grouping`` making λmax(base + S) small, per matrix of the batch
+    ``base`` (:meth:`Grouping.base`): the method of :func:`optimise`, for (*) and (**) alike
+    (the gradient projected by :meth:`Grouping.project`, the result made exact by
+    :meth:`Grouping.exact`)."""
+    b = base.shape[0]
+    scale = np.maximum(np.linalg.eigvalsh(base)[:, -1], 1e-300)
+    best = np.zeros_like(base)
     best_top = np.full(b, np.inf)
     per = max(1, iterations // STAGES)
     for mu_rel in np.geomspace(MU_START, MU_END, STAGES):
         mu = mu_rel * scale
         z, prev, t = best.copy(), best.copy(), 1.0
         for _ in range(per):
-            w, v = np.linalg.eigh(g + z)
+            w, v = np.linalg.eigh(base + z)
             top = w[:, -1]
             better = top < best_top
             best[better], best_top[better] = z[better], top[better]
             p = np.exp((w - top[:, None]) / mu[:, None])
             p /= np.sum(p, axis=1, keepdims=True)
             y = (v * p[:, None, :]) @ np.swapaxes(v, 1, 2)
-            step = z - mu[:, None, None] * 0.5 * (y - partial_transpose(y, m1, m2))
+            step = z - mu[:, None, None] * grouping.project(y)
             t_next = 0.5 * (1.0 + math.sqrt(1.0 + 4.0 * t * t))
             z = step + ((t - 1.0) / t_next) * (step - prev)
             prev, t = step, t_next
-    # S = W − W^Γ with W = ½S is S again where S^Γ = −S (up to the iterates' rounding)
-    return exact_certificate(0.5 * best, m1, m2)
+    return grouping.exact(best)
 
 
 def certified_values(f: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -171,23 +259,26 @@ def certificate_bound(
         sel = slice(lo, min(b, lo + step))
         nb = vertices[sel].shape[0]
         f = grouping.matrix(vertices[sel].reshape(nb * nv, *shape))
-        values = certified_values(f, np.repeat(s[sel], nv, axis=0))
+        values = grouping.values(f, np.repeat(s[sel], nv, axis=0))
         top[sel] = values.reshape(nb, nv).max(axis=1)
     upper = top + remainder_norm(remainder)
     return np.where(np.isnan(upper), np.inf, upper)
 
 
 def certify_points(
-    t: np.ndarray, grouping: Grouping, *, iterations: int = ITERATIONS
+    t: np.ndarray, grouping: Grouping, *, iterations: int | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Certificates made at each tensor of the batch t (B, *shape) and the certified value
-    there (rounded up): (S (B, m, m), value (B,))."""
+    there (rounded up): (S (B, m, m), value (B,)); m = m1·m2 for (*), rows + m1·m2 for (**).
+    ``iterations``: :data:`ITERATIONS` or :data:`TWO_SIDED_ITERATIONS` unless given."""
+    if iterations is None:
+        iterations = TWO_SIDED_ITERATIONS if grouping.two_sided else ITERATIONS
     f = grouping.matrix(t)
-    s = optimise(gram(f), grouping.m1, grouping.m2, iterations=iterations)
-    return s, certified_values(f, s)
+    s = descend(grouping.base(f), grouping, iterations=iterations)
+    return s, grouping.values(f, s)
 
 
-def best_grouping(t: np.ndarray, *, iterations: int = ITERATIONS) -> Grouping | None:
+def best_grouping(t: np.ndarray, *, iterations: int | None = None) -> Grouping | None:
     """The grouping of :func:`groupings` with the least certified value at the tensor t
     (*shape), or None where none is offered (order < 3, or product sides too large)."""
     options = groupings(t.shape) if t.ndim >= 3 else ()

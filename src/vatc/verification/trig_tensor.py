@@ -57,7 +57,6 @@ from vatc.verification.tensor_certificate import (
     Grouping,
     best_grouping,
     certificate_bound,
-    certified_values,
     certify_points,
 )
 from vatc.verification.tensor_norm import (
@@ -283,7 +282,7 @@ class _Enclosure:
         idx = np.nonzero(need)[0]
         if idx.size:
             s = self._pool(q_centre[:, idx])
-            at_centre = certified_values(self.grouping.matrix(centre[idx]), s)
+            at_centre = self.grouping.values(self.grouping.matrix(centre[idx]), s)
             bound = certificate_bound(verts[idx], e_t[idx], s, self.grouping)
             upper[idx] = np.minimum(upper[idx], bound)
             point[idx] = np.minimum(flat[idx], at_centre)
