@@ -178,6 +178,9 @@ def test_two_sided_meets_a_rank_one_four_tensor():
     for g in tc.two_sided_groupings(t.shape):
         _, value = tc.certify_points(t[None], g)
         assert exact <= value[0] <= exact * (1 + 1e-7)
+    # both kinds meet it: the cheaper one-sided grouping is the one chosen
+    chosen = tc.best_grouping(t)
+    assert chosen is not None and not chosen.two_sided
 
 
 def test_two_sided_quadratic_form_on_products_is_exact():

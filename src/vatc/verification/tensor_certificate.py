@@ -72,6 +72,8 @@ ITERATIONS = 45  # gradient steps per certificate (all stages)
 TWO_SIDED_ITERATIONS = 90  # the same for (**) (45 stop 0.8 % above at the 4-link c2 maximiser)
 STAGES = 3  # values of μ
 MU_START, MU_END = 0.1, 1e-5  # μ relative to λmax(FᵀF)
+#: how much less (relative) a two-sided value must be to be preferred (:func:`best_grouping`)
+TWO_SIDED_PREFERENCE = 0.005
 SIZE_LIMIT = 64  # largest product side m1·m2 offered (a (m1·m2)² eigenproblem per corner)
 _CORNER_CELLS = 1 << 22  # floats of the (K per corner) stack at a time (memory only)
 
@@ -280,11 +282,20 @@ def certify_points(
 
 def best_grouping(t: np.ndarray, *, iterations: int | None = None) -> Grouping | None:
     """The grouping of :func:`groupings` with the least certified value at the tensor t
-    (*shape), or None where none is offered (order < 3, or product sides too large)."""
+    (*shape), or None where none is offered (order < 3, or product sides too large).
+
+    A two-sided grouping (**) has to be less than the best one-sided (*) by the factor
+    1 − :data:`TWO_SIDED_PREFERENCE`: its eigenproblems are (rows + m1·m2)² against (m1·m2)²
+    per corner (UR5's c2: 72 against 36, where (*) is already 0.13 % above the value reached
+    at the level sample and (**) 0.015 %; the relative 4-link arm's c2: 3.2 % against 0.01 %).
+    """
     options = groupings(t.shape) if t.ndim >= 3 else ()
-    best, where = np.inf, None
+    best: dict[bool, tuple[float, Grouping | None]] = {False: (np.inf, None), True: (np.inf, None)}
     for g in options:
         value = float(certify_points(t[None], g, iterations=iterations)[1][0])
-        if value < best:
-            best, where = value, g
-    return where
+        if value < best[g.two_sided][0]:
+            best[g.two_sided] = (value, g)
+    (one, one_g), (two, two_g) = best[False], best[True]
+    if two_g is not None and (one_g is None or two < one * (1 - TWO_SIDED_PREFERENCE)):
+        return two_g
+    return one_g
