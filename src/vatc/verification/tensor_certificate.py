@@ -42,11 +42,11 @@ H = [[S_a, F], [Fᵀ, S_b]] has [a; b]ᵀ H [a; b] = 2 aᵀ F b and |[a; b]|² =
 
 (b → −b is a product too, so the sup of aᵀFb over products is that of its absolute value).
 S_a = S_b = 0 gives σmax(F), the flattening; (**) relaxes neither side to every unit vector,
-where (*) keeps the row side x free: at the 4-link relative-angle arm's c2 maximiser (*) is
-3.2 % above power iteration for its best grouping, (**) 0.007 % (150 steps). In floats H's
+where (*) keeps the row side x free: at the relative-angle 4-link arm's c2 maximiser q = 0
+(*) is 3.23 % above power iteration for its best grouping, (**) 0.013 % (90 steps). In floats H's
 entries are F's and the exact S_a, S_b themselves (no arithmetic), so the rounding left is
 LAPACK's λmax (:func:`.tensor_norm.rounding_margin`). λmax(H) is a sup over unit vectors of
-affine functions of F, hence convex in T: the corner argument below holds for it as well.
+affine functions of F, hence convex in T: the corner argument above holds for it as well.
 
 **Finding S** (:func:`optimise`): λmax is smoothed, f_μ(S) = μ log Σ_i exp(λ_i(FᵀF + S)/μ),
 whose gradient in S is Y = V diag(softmax(λ/μ)) Vᵀ; projected on the certificates ({S
@@ -54,7 +54,9 @@ symmetric: S^Γ = −S}, an orthogonal projection since Γ is an isometric invol
 ½(Y − Y^Γ). Accelerated gradient steps of length μ (f_μ's gradient is 1/μ-Lipschitz), μ
 decreasing from a tenth of λmax(FᵀF) to 1e-5 of it in three stages, each restarted at the
 best iterate (45 steps in all; at the UR5's maximisers c1's certificate is 0.07 % above
-the attained value, c2's 0.13 %, where the relaxation's own value is 0.1 % above).
+the attained value, c2's 0.13 %, where the relaxation's own value is 0.1 % above). For (**)
+(:func:`descend`) the same descent runs on λmax(H), the gradient's diagonal blocks each
+projected on their side's certificates and its off-diagonal blocks dropped (F is fixed).
 """
 
 from __future__ import annotations
@@ -69,7 +71,7 @@ from vatc.verification.tensor_norm import flatten, remainder_norm, root_of_top, 
 
 _EPS = np.finfo(float).eps
 ITERATIONS = 45  # gradient steps per certificate (all stages)
-TWO_SIDED_ITERATIONS = 90  # the same for (**) (45 stop 0.8 % above at the 4-link c2 maximiser)
+TWO_SIDED_ITERATIONS = 90  # the same for (**) (4-link c2 search: 45 end at 1.4 %, 90 at 0.27 %)
 STAGES = 3  # values of μ
 MU_START, MU_END = 0.1, 1e-5  # μ relative to λmax(FᵀF)
 #: how much less (relative) a two-sided value must be to be preferred (:func:`best_grouping`)
