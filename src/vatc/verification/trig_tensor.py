@@ -28,10 +28,12 @@ angles) this module keeps the expansion of :mod:`.trig_polynomial` instead:
    box centre (its value there over the value power iteration reaches) is larger than the
    box's spread (its bound over its value at the centre) and the bound is above the level
    (a value the norm reaches at 512 seeded random q), the box also gets the bound
-   √λmax(FᵀF + S) of :mod:`.tensor_certificate` at the same corners, plus ‖R‖_σ, and keeps
-   the least of the two (each holds for any S). S is made once per cell of a fixed grid
-   (:data:`CELL` per joint) at the cell's centre and serves every box whose centre the cell
-   holds: a function of the cell alone, so a box's bound depends on that box only.
+   √λmax(FᵀF + S) of :mod:`.tensor_certificate` at the same corners (or, for c2 where the
+   level sample finds it tighter, the two-sided λmax([[S_a, F], [Fᵀ, S_b]])), plus ‖R‖_σ,
+   and keeps the least of the two (each holds for any certificate). S is made once per cell
+   of a fixed grid (:data:`CELL` per joint) at the cell's centre and serves every box whose
+   centre the cell holds: a function of the cell alone, so a box's bound depends on that box
+   only.
 
 A branch and bound (:func:`.branch_bound.search`, the loop of the other searches) over the
 active joints (3^d starting boxes of radius π/3: the triangle needs r < π/2) converges when
