@@ -28,10 +28,12 @@ angles) this module keeps the expansion of :mod:`.trig_polynomial` instead:
    box centre (its value there over the value power iteration reaches) is larger than the
    box's spread (its bound over its value at the centre) and the bound is above the level
    (a value the norm reaches at 512 seeded random q), the box also gets the bound
-   √λmax(FᵀF + S) of :mod:`.tensor_certificate` at the same corners, plus ‖R‖_σ, and keeps
-   the least of the two (each holds for any S). S is made once per cell of a fixed grid
-   (:data:`CELL` per joint) at the cell's centre and serves every box whose centre the cell
-   holds: a function of the cell alone, so a box's bound depends on that box only.
+   √λmax(FᵀF + S) of :mod:`.tensor_certificate` at the same corners (or, for c2 where the
+   level sample finds it tighter, the two-sided λmax([[S_a, F], [Fᵀ, S_b]])), plus ‖R‖_σ,
+   and keeps the least of the two (each holds for any certificate). S is made once per cell
+   of a fixed grid (:data:`CELL` per joint) at the cell's centre and serves every box whose
+   centre the cell holds: a function of the cell alone, so a box's bound depends on that box
+   only.
 
 A branch and bound (:func:`.branch_bound.search`, the loop of the other searches) over the
 active joints (3^d starting boxes of radius π/3: the triangle needs r < π/2) converges when
@@ -57,7 +59,6 @@ from vatc.verification.tensor_certificate import (
     Grouping,
     best_grouping,
     certificate_bound,
-    certified_values,
     certify_points,
 )
 from vatc.verification.tensor_norm import (
@@ -283,7 +284,7 @@ class _Enclosure:
         idx = np.nonzero(need)[0]
         if idx.size:
             s = self._pool(q_centre[:, idx])
-            at_centre = certified_values(self.grouping.matrix(centre[idx]), s)
+            at_centre = self.grouping.values(self.grouping.matrix(centre[idx]), s)
             bound = certificate_bound(verts[idx], e_t[idx], s, self.grouping)
             upper[idx] = np.minimum(upper[idx], bound)
             point[idx] = np.minimum(flat[idx], at_centre)
