@@ -113,8 +113,15 @@ def _local_cluster(workers: int, dashboard: bool) -> Any:
 def dask_setup(worker: Any) -> None:
     """The workers' preload (Dask calls it in each worker process of a LocalCluster as it
     starts): a session of its own, so that the autogroup scheduler gives it a process's share
-    of the CPU (the module docstring)."""
+    of the CPU (the module docstring), and no tracebacks of its own on vatc's stderr.
+
+    A worker logs "Failed to communicate with scheduler during heartbeat" with a traceback
+    when the scheduler closes under a heartbeat, which a Ctrl-C during a search can make it
+    do (vatc closes the cluster as it unwinds); that is no error of the run. A task's own
+    error reaches vatc through its future, so the worker's log adds nothing there either.
+    """
     own_session()
+    logging.getLogger("distributed.worker").setLevel(logging.CRITICAL)
 
 
 def own_session() -> None:
