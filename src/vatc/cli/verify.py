@@ -25,7 +25,12 @@ from vatc.cli.options import (
 )
 from vatc.cli.render import echo_json
 from vatc.errors import VatcInputError
-from vatc.verification.constant_table import DEFAULT_BOXES, DEFAULT_SECONDS, PD_RTOL_FLOOR
+from vatc.verification.constant_table import (
+    DEFAULT_BOXES,
+    DEFAULT_RESERVE,
+    DEFAULT_SECONDS,
+    PD_RTOL_FLOOR,
+)
 
 if TYPE_CHECKING:  # imported when the option is parsed: --help loads no casadi
     from vatc.verification.constants import Budget
@@ -105,7 +110,8 @@ def _budget(ctx: click.Context, param: click.Parameter, value: str | None) -> Bu
     help="When a constant's search stops unconverged: N boxes per constant, or T seconds "
     f"for all of them (e.g. 30s) [default: {DEFAULT_BOXES['exact']} boxes for the exact "
     f"search, {DEFAULT_BOXES['q-box']} for q-boxes, and at most {DEFAULT_SECONDS:g} s for "
-    "all of them]. Its bound still holds; an unconverged constant can leave a condition "
+    f"the whole run, the searches ending {DEFAULT_RESERVE:.0%} of it earlier for the checks "
+    "after them]. Its bound still holds; an unconverged constant can leave a condition "
     "undecided.",
 )
 @click.option("--no-run", is_flag=True, help="Skip the invariance check along the simulation.")

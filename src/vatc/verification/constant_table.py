@@ -88,6 +88,10 @@ CONDITION_KEYS = ("16", "17", "18", "lambda1", "lambda2")
 # the default search budget: boxes per constant for each method, seconds for all together
 DEFAULT_BOXES = {"exact": 200_000, "q-box": 150_000}
 DEFAULT_SECONDS = 600.0
+#: the part of the default time limit (no ``--budget`` seconds) the searches leave for the
+#: rest of ``vatc verify`` (model, sups, Lyapunov, decrease, simulation: 30 s on the Panda),
+#: so that the whole run, not only its searches, ends within DEFAULT_SECONDS
+DEFAULT_RESERVE = 0.1
 # verified PD's least relative tolerance (λm, λM of URDF arms; a finer --rtol is raised to it)
 PD_RTOL_FLOOR = 0.02
 

@@ -73,6 +73,7 @@ from vatc.verification.branch_bound import (
 from vatc.verification.constant_table import (
     CONSTANT_SPECS,
     DEFAULT_BOXES,
+    DEFAULT_RESERVE,
     DEFAULT_SECONDS,
     SPECS,
     ConstantSpec,
@@ -236,10 +237,6 @@ class Budget:
 
 
 EXACT_DIMS = 4  # the exact search when its box has at most this many free coordinates
-#: the part of the default time limit (no ``--budget`` seconds) the searches leave for the
-#: rest of ``vatc verify`` (model, sups, Lyapunov, decrease, simulation: 30 s on the Panda),
-#: so that the whole run, not only its searches, ends within DEFAULT_SECONDS
-DEFAULT_RESERVE = 0.1
 
 
 class _Builder:
