@@ -37,13 +37,17 @@ def test_bound_above_power_iteration_and_below_the_flattening(shape, seed):
     rng = np.random.default_rng(seed)
     for _ in range(3):
         t = rng.standard_normal(shape)
-        truth = _hopm(t, starts=40, seed=seed)
-        for g in tc.groupings(shape):
-            _, value = tc.certify_points(t[None], g)
-            assert value[0] >= truth * (1 - 1e-12)
-            # S = 0 is the grouping's own flattening: the certificate is never worse
-            own = least_flattening("norm", t[None], (g.others,))[0][0]
-            assert value[0] <= own * (1 + 1e-9)
+        _assert_between_truth_and_flattening(t, tc.groupings(shape), _hopm(t, 40, seed))
+
+
+def _assert_between_truth_and_flattening(t, groupings, truth):
+    """Each grouping's certified value lies above the norm (power iteration) and, S = 0 (or
+    S_a = S_b = 0) being the grouping's own flattening, never above that flattening."""
+    for g in groupings:
+        _, value = tc.certify_points(t[None], g)
+        assert value[0] >= truth * (1 - 1e-12)
+        own = least_flattening("norm", t[None], (g.others,))[0][0]
+        assert value[0] <= own * (1 + 1e-9)
 
 
 def test_rank_one_tensor_is_met_exactly():
@@ -161,13 +165,7 @@ def test_two_sided_bound_between_power_iteration_and_the_flattening(shape, seed)
     assert len(options) == 3  # the three pairings of four axes, axis 0 on the row side
     for _ in range(3):
         t = rng.standard_normal(shape)
-        truth = _hopm(t, starts=60, seed=seed)
-        for g in options:
-            _, value = tc.certify_points(t[None], g)
-            assert value[0] >= truth * (1 - 1e-12)
-            # S_a = S_b = 0 is σmax of the grouping's flattening: never worse than it
-            own = least_flattening("norm", t[None], (g.others,))[0][0]
-            assert value[0] <= own * (1 + 1e-9)
+        _assert_between_truth_and_flattening(t, options, _hopm(t, 60, seed))
 
 
 def test_two_sided_meets_a_rank_one_four_tensor():
