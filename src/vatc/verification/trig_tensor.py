@@ -64,9 +64,8 @@ from vatc.verification.tensor_certificate import (
 from vatc.verification.tensor_norm import (
     all_flattenings,
     chosen_flattening_bound,
-    flatten,
     least_flattening,
-    norm_bound,
+    remainder_norm,
 )
 from vatc.verification.trig_polynomial import TrigArray, TrigMass, vertex_values
 
@@ -321,13 +320,14 @@ class _Enclosure:
         Each basis function is a product of 1, cos, sin, cos 2·, sin 2· (|·| ≤ 1), so
         |T_i(q)| ≤ Σ_α |a_α| + coef_err for every q (the computed coefficients and their
         error, :class:`.TrigArray`; the sum rounded up), and ‖T(q)‖_σ ≤ ‖flat T(q)‖₂ ≤
-        ‖flat E‖₂ for that entrywise bound E (:func:`.tensor_norm.norm_bound`, any flattening).
+        ‖flat E‖₂ for that entrywise bound E (:func:`.tensor_norm.remainder_norm`, the least
+        flattening).
         """
         arr = self.t.array
         coef = np.abs(arr.coef).reshape(arr.coef.shape[0], -1)
         grow = 1 + 2 * (coef.shape[1] + 1) * _EPS  # the sums' rounding (terms ≥ 0)
         entries = ((coef.sum(axis=1) + arr.coef_err) * grow).reshape(1, *self.t.shape)
-        return float(min(norm_bound(flatten(entries, rows))[0] for rows in self.t.flattenings))
+        return float(remainder_norm(entries)[0])
 
 
 @dataclass
