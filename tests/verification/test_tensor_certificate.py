@@ -66,7 +66,7 @@ def test_certificate_vanishes_on_products_exactly():
     rng = np.random.default_rng(5)
     m1, m2 = 3, 4
     f = rng.standard_normal((1, 5, m1 * m2))
-    s = tc.optimise(tc.gram(f), m1, m2, iterations=30)[0]
+    s = tc.descend(tc.gram(f), tc.Grouping((), (m1, m2)), iterations=30)[0]
     assert np.abs(s).max() > 1e-3  # a real certificate, not zeros
     assert np.array_equal(s, s.T)
     assert np.array_equal(tc.partial_transpose(s[None], m1, m2)[0], -s)

@@ -18,7 +18,7 @@ S = W − W^Γ has that property for every symmetric W, W^Γ[(a, b), (a', b')] =
 (a', b)] the partial transpose on the second factor: bᵀ W^Γ b = Σ W[(a, b'), (a', b)] w_a z_b
 w_a' z_b' = bᵀ W b (rename b ↔ b'). S = 0 is the flattening; the best S is the dual of the
 relaxation max ⟨FᵀF, X⟩ over X ⪰ 0, tr X = 1, X^Γ = X, exact at the maximisers measured
-(docs/verification.md). Any S gives a valid bound: how well :func:`optimise` finds it only
+(docs/verification.md). Any S gives a valid bound: how well :func:`descend` finds it only
 changes the bound's tightness, never its validity.
 
 **In floating point.** S is formed as fl(W − W^Γ) from an exactly symmetric W (½(W₀ + W₀ᵀ)
@@ -48,7 +48,7 @@ entries are F's and the exact S_a, S_b themselves (no arithmetic), so the roundi
 LAPACK's λmax (:func:`.tensor_norm.rounding_margin`). λmax(H) is a sup over unit vectors of
 affine functions of F, hence convex in T: the corner argument above holds for it as well.
 
-**Finding S** (:func:`optimise`): λmax is smoothed, f_μ(S) = μ log Σ_i exp(λ_i(FᵀF + S)/μ),
+**Finding S** (:func:`descend`): λmax is smoothed, f_μ(S) = μ log Σ_i exp(λ_i(FᵀF + S)/μ),
 whose gradient in S is Y = V diag(softmax(λ/μ)) Vᵀ; projected on the certificates ({S
 symmetric: S^Γ = −S}, an orthogonal projection since Γ is an isometric involution) it is
 ½(Y − Y^Γ). Accelerated gradient steps of length μ (f_μ's gradient is 1/μ-Lipschitz), μ
@@ -67,7 +67,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vatc.verification.tensor_norm import flatten, remainder_norm, root_of_top, rounding_margin
+from vatc.verification.tensor_norm import (
+    flatten,
+    functional_upper,
+    remainder_norm,
+    root_of_top,
+)
 
 _EPS = np.finfo(float).eps
 ITERATIONS = 45  # gradient steps per certificate (all stages)
@@ -152,7 +157,7 @@ class Grouping:
         if not self.two_sided:
             return certified_values(f, s)
         h = self.base(f) + s  # exact: the blocks do not overlap (adding zeros)
-        top = np.linalg.eigvalsh(h)[:, -1] + rounding_margin(h)
+        top = functional_upper("lmax", h)  # h symmetric: λmax with LAPACK's margin
         return np.where(np.isnan(top), np.inf, top)
 
 
@@ -200,20 +205,9 @@ def gram(f: np.ndarray) -> np.ndarray:
     return np.swapaxes(f, 1, 2) @ f
 
 
-def optimise(g: np.ndarray, m1: int, m2: int, *, iterations: int = ITERATIONS) -> np.ndarray:
-    """A certificate S for each Gram matrix of the batch g (B, m1·m2, m1·m2), making
-    λmax(G + S) small (module docstring: smoothed λmax, accelerated projected gradient).
-
-    Returned in the exact form of :func:`exact_certificate`; only the bound's tightness
-    depends on how good it is.
-    """
-    grouping = Grouping((), (m1, m2))  # the projection and exact form of (*) with these sides
-    return descend(g, grouping, iterations=iterations)
-
-
 def descend(base: np.ndarray, grouping: Grouping, *, iterations: int = ITERATIONS) -> np.ndarray:
     """The certificate of ``grouping`` making λmax(base + S) small, per matrix of the batch
-    ``base`` (:meth:`Grouping.base`): the method of :func:`optimise`, for (*) and (**) alike
+    ``base`` (:meth:`Grouping.base`): the method of the module docstring, for (*) and (**) alike
     (the gradient projected by :meth:`Grouping.project`, the result made exact by
     :meth:`Grouping.exact`)."""
     b = base.shape[0]
