@@ -69,6 +69,16 @@ def test_the_method_version_is_in_the_key(monkeypatch, paper):
     assert cache.cache_key(paper.model, paper.trajectory, paper.horizon, 1e-3) != key
 
 
+def test_default_rtol_per_kind_of_arm():
+    # closed forms 1e-3 (test_planar_closed_form), relative angles 1e-2, URDF arms the
+    # verified-PD floor for every constant, so that the trig q-box searches converge
+    assert cache.default_rtol(load_scenario("ur5").model) == 0.02
+    assert cache.default_rtol(load_scenario("panda").model) == 0.02
+    relative = load_scenario("study-4link", ["model.angles=relative"]).model
+    assert cache.default_rtol(relative) == 1e-2
+    assert cache.default_rtol(load_scenario("study-4link").model) == 1e-3
+
+
 def test_budget_rules():
     assert cache.covers(Budget(boxes=1000), Budget(boxes=500))
     assert not cache.covers(Budget(boxes=500), Budget(boxes=1000))

@@ -30,6 +30,7 @@ from vatc.verification.constant_table import (
     DEFAULT_RESERVE,
     DEFAULT_SECONDS,
     PD_RTOL_FLOOR,
+    URDF_RTOL,
 )
 
 if TYPE_CHECKING:  # imported when the option is parsed: --help loads no casadi
@@ -100,7 +101,8 @@ def _budget(ctx: click.Context, param: click.Parameter, value: str | None) -> Bu
     callback=_rtol,
     metavar="R",
     help="Relative tolerance of the branch and bound, in [1e-8, 0.5] "
-    "[default: 1e-3 for two links and planar arms with absolute angles, 1e-2 otherwise]. "
+    "[default: 1e-3 for two links and planar arms with absolute angles, 1e-2 for "
+    f"relative angles, {URDF_RTOL:g} for URDF arms]. "
     f"λm, λM of URDF arms (method verified PD) use at least {PD_RTOL_FLOOR:g}.",
 )
 @click.option(

@@ -48,7 +48,7 @@ from vatc.errors import VatcInputError, VatcOutputError
 from vatc.model import ArmDescription, SpatialArmDescription
 from vatc.outputs import cache_root, source_digest, write_text
 from vatc.verification.branch_bound import RTOL
-from vatc.verification.constant_table import CONSTANT_NAMES, DEFAULT_BOXES, SPECS
+from vatc.verification.constant_table import CONSTANT_NAMES, DEFAULT_BOXES, SPECS, URDF_RTOL
 
 if TYPE_CHECKING:
     from vatc.scenarios import Scenario
@@ -70,9 +70,13 @@ Arm = ArmDescription | SpatialArmDescription
 
 def default_rtol(arm: Arm) -> float:
     """The default branch-and-bound tolerance: 1e-3 for two links and for planar arms with
-    absolute angles (their closed forms are cheap), 1e-2 for the others (the q-box method)."""
-    planar = isinstance(arm, ArmDescription) and arm.angles == "absolute"
-    return RTOL if arm.n <= 2 or planar else 1e-2
+    absolute angles (their closed forms are cheap), 1e-2 for relative angles, and
+    :data:`.constant_table.URDF_RTOL` for URDF arms (their trig q-box searches are the
+    longest: the boxes needed grow steeply as the tolerance shrinks, and verified PD's λm,
+    λM use that floor anyway)."""
+    if arm.n <= 2 or (isinstance(arm, ArmDescription) and arm.angles == "absolute"):
+        return RTOL
+    return 1e-2 if isinstance(arm, ArmDescription) else URDF_RTOL
 
 
 @dataclass

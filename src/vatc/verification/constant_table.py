@@ -94,6 +94,10 @@ DEFAULT_SECONDS = 600.0
 DEFAULT_RESERVE = 0.1
 # verified PD's least relative tolerance (λm, λM of URDF arms; a finer --rtol is raised to it)
 PD_RTOL_FLOOR = 0.02
+#: the default relative tolerance of URDF arms' searches (every constant: trig q-box and
+#: verified PD alike; on the UR5 αM converges at 0.02 after 134 873 boxes, and at 0.01 it
+#: had not after 78 769, its share of the default 600 s: docs/benchmarks.md)
+URDF_RTOL = PD_RTOL_FLOOR
 
 
 def expanded(names: tuple[str, ...] | list[str] | set[str]) -> list[str]:
@@ -113,6 +117,7 @@ __all__ = [
     "DEFAULT_SECONDS",
     "SPECS",
     "TRAJECTORY_NAMES",
+    "URDF_RTOL",
     "ConstantSpec",
     "expanded",
 ]
