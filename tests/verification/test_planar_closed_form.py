@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -258,3 +259,26 @@ def test_cone_search_bound_never_rises():
     assert len(bounds) > 10
     assert all(b <= a for a, b in zip(bounds, bounds[1:], strict=False))
     assert res.upper <= bounds[0]
+
+
+@pytest.mark.parametrize("n, gravity_angle", [(3, 0.0), (5, 0.7)])
+def test_relative_angle_cg_is_the_norm_at_its_witness_and_above_every_sample(n, gravity_angle):
+    """cg = λmax(Lᵀ|Γ|L) for relative angles: reached at its witness (the scalar objective
+    in interval arithmetic there, an independent evaluation), never exceeded at 4 000
+    random configurations (∂g/∂q of the model's own CasADi expression)."""
+    model = _arm(n, "relative", gravity_angle)
+    assert pcf.relative_gravity(_arm(n)) is None  # absolute angles: the other closed form
+    g = pcf.relative_gravity(model)
+    assert g is not None
+    form = pcf.relative_c_g_bound(g)
+    c = certify_planar(g, objectives(model)["c_g"])
+    assert c.method == "closed form" and c.certified == form.certified
+    assert c.attained <= c.certified <= c.attained * (1 + 1e-10)
+    q = ca.SX.sym("q", n)
+    jac = ca.jacobian(model.gravity(q, model.theta, model.theta0), q)
+    dg = ca.Function("dg", [q], [jac]).map(4000)
+    rng = np.random.default_rng(3)
+    values = np.array(dg(rng.uniform(-math.pi, math.pi, (n, 4000))), dtype=float)
+    norms = [np.linalg.norm(values[:, k * n : (k + 1) * n], 2) for k in range(4000)]
+    assert max(norms) <= form.certified
+    assert max(norms) >= 0.9 * form.certified  # the samples come near: not a loose bound

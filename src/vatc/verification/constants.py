@@ -36,7 +36,7 @@ Three methods certify a configuration-space constant; the report names the one u
 - ``closed form``: planar arms with absolute angles from three links on
   (:mod:`.planar_closed_form`): λm, λM, c1, c2, cg from H = M(0) and γ in closed form, αM by
   a branch and bound over one unit vector (``closed form, z-search``); where the structure
-  check fails the q-box method is used;
+  check fails the q-box method is used; with relative angles cg alone (λmax(Lᵀ|Γ|L));
 - ``verified PD``: λm and λM of arms whose M(q) is a trigonometric polynomial of degree ≤ 2
   per joint (URDF serial arms; :mod:`.verified_pd`): M − λI (λI − M) proven positive
   definite box by box through a Cholesky factor and a perturbation bound (Rump);
@@ -90,12 +90,15 @@ from vatc.verification.matrix_bounds import (
 )
 from vatc.verification.planar_closed_form import (
     PlanarStructure,
+    RelativeGravity,
     alpha_m_bound,
     c1_bound,
     c2_bound,
     c_g_bound,
     lambda_bounds,
     planar_structure,
+    relative_c_g_bound,
+    relative_gravity,
 )
 from vatc.verification.tensor_norm import all_flattenings
 from vatc.verification.trig_polynomial import TrigArray, TrigMass
@@ -523,7 +526,7 @@ def certify_matrix(
 
 
 def certify_planar(
-    structure: PlanarStructure,
+    structure: PlanarStructure | RelativeGravity,
     scalar: Objective,
     *,
     rtol: float = RTOL,
@@ -531,7 +534,8 @@ def certify_planar(
     deadline: float | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> Constant:
-    """The closed forms of :mod:`.planar_closed_form` (αM: its search over one unit vector).
+    """The closed forms of :mod:`.planar_closed_form` (αM: its search over one unit vector;
+    a :class:`.RelativeGravity`: cg of a relative-angle arm).
 
     The attained value is the scalar objective's interval value at the closed form's
     witness (a configuration and unit vectors), so certified and attained come from two
@@ -541,7 +545,9 @@ def certify_planar(
 
     start = time.perf_counter()
     name = scalar.name
-    if name == "alpha_M":
+    if isinstance(structure, RelativeGravity):  # relative angles: cg only
+        form = relative_c_g_bound(structure)
+    elif name == "alpha_M":
         form = alpha_m_bound(
             structure, rtol=rtol, budget=budget, deadline=deadline, progress=progress
         )
@@ -646,6 +652,8 @@ def compute_constants(
     matrices = matrix_objectives(model) if structure is None else {}
     trig = mass_polynomial(model) if structure is None and model.n > 2 else None
     tensors = tensor_polynomials(model) if structure is None and model.n > 2 else {}
+    # relative angles: cg in closed form (planar_closed_form), the rest as above
+    gravity = relative_gravity(model) if structure is None and model.n > 2 else None
     trajectory_objs = trajectory_objectives(trajectory, horizon)
     # verified PD's searches cost the most: PD_TIME_SHARE fair shares each
     pd_names = {"lambda_m", "lambda_M"} if trig is not None else set()
@@ -685,9 +693,10 @@ def compute_constants(
     # gets all the time the others leave, none is left unused at the end
     for name in sorted(scalars, key=lambda k: k == "c2"):
         obj = scalars[name]
-        if structure is not None:
+        closed = structure if structure is not None else gravity if name == "c_g" else None
+        if closed is not None:
             found[name] = certify_planar(
-                structure,
+                closed,
                 obj,
                 rtol=rtol,
                 budget=budget.boxes_for("q-box"),
@@ -763,7 +772,7 @@ def trig_tensors(model: ManipulatorModel, *, sums: bool = False) -> dict[str, Tr
 
 #: relative-angle arms (sin/cos of sums of angles): the constants where ``trig q-box`` beat
 #: the q-box method when measured (docs/verification.md)
-RELATIVE_TRIG = ("alpha_M", "c1", "c2", "c_g")
+RELATIVE_TRIG = ("alpha_M", "c1", "c2", "c_g")  # cg: where the closed form's check fails
 
 
 def tensor_polynomials(model: ManipulatorModel) -> dict[str, TrigTensor]:

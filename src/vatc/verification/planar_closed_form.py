@@ -30,6 +30,14 @@ D_c = diag(c), D_s = diag(s): M(q) = D_c H D_c + D_s H D_s. Then, for unit x, y,
   Q_j = Σ_{i≠j} H_ij² (e_i − e_j)(e_i − e_j)ᵀ, reached at q = 0, y = z = e_j.
 - cg (8): ∂g/∂q = diag(γ_i cos(q_i − φ_g)), so cg = max_i |γ_i|, reached at q_i = φ_g.
 
+Relative angles (q_k measured from link k − 1) are the same arm in the coordinates p = Lq
+(absolute angles, L lower triangular of ones), so g_rel(q) = Lᵀ g_abs(Lq) and
+∂g_rel/∂q = Lᵀ diag(γ cos(p − φ_g)) L: cg = sup over unit x of |Σ_k γ_k cos(p_k − φ_g)
+(Lx)_k²| = λmax(Lᵀ |Γ| L), Γ = diag(γ), reached where cos(p_k − φ_g) = sign γ_k (p ranges
+over every configuration as q does) and x is the top eigenvector (:func:`relative_gravity`,
+:func:`relative_c_g_bound`; M has no such closed form there, the other constants keep the
+trig q-box method).
+
 Rounding: H's and γ's enclosure radii enter by Weyl (‖ΔH‖₂ for λ, 2‖ΔH‖₂ for αM) or by
 monotonicity (c1, c2 use |H| + ΔH, cg |γ| + Δγ); LAPACK's eigenvalues get the margin of
 :func:`.matrix_bounds.rounding_margin`; sums are rounded up.
@@ -138,6 +146,84 @@ def structure_holds(
         if np.max(np.abs(m_got - m_want)) > m_tol or np.max(np.abs(dg_got - dg_want)) > g_tol:
             return False
     return True
+
+
+@dataclass(frozen=True)
+class RelativeGravity:
+    """γ of the module docstring for a planar arm with relative angles, as an enclosure."""
+
+    gamma: np.ndarray
+    gamma_radius: np.ndarray
+    gravity_angle: float
+
+    @property
+    def n(self) -> int:
+        return self.gamma.size
+
+
+def relative_gravity(model: ManipulatorModel) -> RelativeGravity | None:
+    """γ of a planar arm with relative angles (module docstring), or None where
+    ∂g_rel/∂q = Lᵀ diag(γ cos(Lq − φ_g)) L fails at the sampled configurations.
+
+    At q* = L⁻¹(φ_g, …, φ_g) the Jacobian X = ∂g_rel/∂q is Lᵀ Γ L, so γ_k = (L⁻ᵀ X L⁻¹)_kk
+    = X_kk − X_k,k+1 − X_k+1,k + X_k+1,k+1 (X_nn for the last): sums of X's enclosure, the
+    radii added and the sums' rounding too.
+    """
+    description = model.description
+    if not isinstance(description, ArmDescription) or description.angles != "relative":
+        return None
+    n = model.n
+    q = ca.SX.sym("q", n)
+    theta = ca.SX.sym("theta", model.n_theta)
+    theta0 = ca.SX.sym("theta0", model.theta0.size)
+    p = ca.vertcat(theta, theta0)
+    p_value = np.concatenate([model.theta, model.theta0])
+    dg_fn = ca.Function(
+        "relative_dg", [q, p], [ca.vec(ca.jacobian(model.gravity(q, theta, theta0), q))]
+    )
+    angle = float(description.gravity_angle)
+    at = np.zeros(n)
+    at[0] = angle  # p = Lq* = (φ_g, …, φ_g)
+    lo, hi = _enclose(dg_fn, at, p_value, n)
+    mid, rad = _mid_rad(lo, hi)
+    diff = _difference(n)  # L⁻ᵀ: entries 0, ±1 (four terms per γ_k, each exact)
+    gamma = np.diag(diff @ mid @ diff.T)
+    size = np.diag(np.abs(diff) @ (np.abs(mid) + rad) @ np.abs(diff).T)
+    radius = np.diag(np.abs(diff) @ rad @ np.abs(diff).T) + 8 * _EPS * size
+    lower = np.tril(np.ones((n, n)))
+    rng = np.random.default_rng(0)
+    qs = rng.uniform(-math.pi, math.pi, size=(n, STRUCTURE_SAMPLES))
+    got = np.array(dg_fn.map(STRUCTURE_SAMPLES)(qs, p_value), dtype=float)
+    tol = STRUCTURE_RTOL * max(float(np.max(np.abs(gamma))), 1.0) * n * n
+    for k in range(STRUCTURE_SAMPLES):
+        want = lower.T @ np.diag(gamma * np.cos(lower @ qs[:, k] - angle)) @ lower
+        if np.max(np.abs(got[:, k].reshape(n, n, order="F") - want)) > tol:
+            return None
+    return RelativeGravity(gamma, radius, angle)
+
+
+def relative_c_g_bound(s: RelativeGravity) -> ClosedForm:
+    """cg = λmax(Lᵀ diag(|γ|) L) (module docstring), reached at cos(p_k − φ_g) = sign γ_k.
+
+    LᵀDL is increasing in D ⪰ 0, so |γ| + Δγ bounds every γ of the enclosure; LAPACK's
+    eigenvalue gets :func:`.tensor_norm.rounding_margin`.
+    """
+    n = s.n
+    lower = np.tril(np.ones((n, n)))
+    top = (np.abs(s.gamma) + s.gamma_radius) * (1 + 2 * _EPS)
+    a = (lower.T * top) @ lower  # Σ_k top_k, exact up to n roundings of positive terms
+    a = a * (1 + 2 * n * _EPS)
+    w, v = np.linalg.eigh(a)
+    value = float(w[-1] + rounding_margin(a[None])[0])
+    p = s.gravity_angle + np.where(s.gamma >= 0, 0.0, math.pi)
+    q = np.remainder(_difference(n).T @ p + math.pi, 2 * math.pi) - math.pi  # L⁻¹p
+    return ClosedForm(_up(value), q, (v[:, -1],))
+
+
+def _difference(n: int) -> np.ndarray:
+    """L⁻ᵀ for L lower triangular of ones: q = L⁻¹p is (Dᵀ p) with this D (1 on the
+    diagonal, −1 above it), so p_k − p_k−1 per joint."""
+    return np.eye(n) - np.eye(n, k=1)
 
 
 def lambda_bounds(s: PlanarStructure) -> tuple[ClosedForm, ClosedForm]:
