@@ -103,6 +103,22 @@ def derivative(arr: TrigArray, joint: int) -> TrigArray:
     return TrigArray(arr.n, arr.active, degrees, coef, arr.coef_err * k)
 
 
+def second_harmonics(arr: TrigArray) -> np.ndarray:
+    """Per active joint k (d,): ‖(Σ_(α: α_k ∈ {cos 2·, sin 2·}) |a_α|)_entries‖₂.
+
+    On a box only the second harmonics of q_k leave terms in s_k u_k and u_k² (cos 2δ =
+    1 − 4u + 2u², sin 2δ = 2s − 2su), and every other factor is at most 1, so this times
+    2(|s|u + u²) is about what axis k puts into the remainder: the search splits there
+    too (a steering estimate only; the bounds never use it).
+    """
+    size = np.abs(arr.coef)
+    out = np.zeros(arr.d)
+    for k in range(arr.d):
+        harmonics = np.take(size, [3, 4], axis=1 + k).reshape(size.shape[0], -1).sum(axis=1)
+        out[k] = np.linalg.norm(harmonics)
+    return out
+
+
 def stack(arrays: list[TrigArray]) -> TrigArray:
     """The entries of several arrays (same joints) one after the other."""
     first = arrays[0]
@@ -191,6 +207,7 @@ class _Enclosure:
         self, tensor: TrigTensor, *, rtol: float = 0.0, certificates: bool | None = None
     ) -> None:
         self.t = tensor
+        self.harmonic2 = second_harmonics(tensor.array)
         self.round = tensor.array.round_entries()
         e = self.round.size
         self.chunk = max(1, _CELLS // (3**tensor.array.d * e))
@@ -250,13 +267,16 @@ class _Enclosure:
             upper, pointwise = self._certified(
                 vshape, e_t, centre, upper, pointwise, reached, q_centre
             )
-        # split where the first-order terms (the corners' spread) are largest
+        # split where the box's bound moves most: the first-order terms (the corners'
+        # spread) and the remainder's share of each axis (an axis left wide keeps it)
         r = 0.5 * (hi - lo)
         s_terms = terms[:, [3 ** (d - 1 - k) for k in range(d)]][:, :, inv]
         u_terms = terms[:, [2 * 3 ** (d - 1 - k) for k in range(d)]][:, :, inv]
+        s_max, u_max = arcs[:, :, 1, 1], arcs[:, :, 0, 2]
         spread = (
-            np.linalg.norm(s_terms, axis=2) * arcs[:, :, 1, 1]
-            + np.linalg.norm(u_terms, axis=2) * arcs[:, :, 0, 2]
+            np.linalg.norm(s_terms, axis=2) * s_max
+            + np.linalg.norm(u_terms, axis=2) * u_max
+            + self.harmonic2 * 2 * (s_max * u_max + u_max * u_max)
         )
         split = np.argmax(spread + 1e-12 * r.T, axis=1)
         return upper, reached, pointwise, split
