@@ -180,6 +180,12 @@ def evaluated_by(evaluator: Evaluator) -> Iterator[None]:
         _EVALUATOR.reset(token)
 
 
+def active_evaluator() -> Evaluator | None:
+    """The evaluator of the enclosing :func:`evaluated_by` block, None outside one (verified
+    PD's loop hands its sweeps to it too)."""
+    return _EVALUATOR.get()
+
+
 def search(
     enclose: Enclose,
     box: Objective | Any,

@@ -8,13 +8,17 @@ process and is the serial one, so the certified values are the serial run's: eac
 enclosure depends on that box only.
 
 - **Serial where a search is short.** A search runs here until it has taken
-  :data:`SERIAL_SECONDS`; only then is its enclosure shipped to the workers (pickled with
-  CasADi's pickle context, scattered to every worker once per search). The cluster itself
+  :data:`SERIAL_SECONDS` of CPU (the search's thread: on a loaded machine its wall time
+  says little about its work); only then is its enclosure shipped to the workers (pickled
+  with CasADi's pickle context, scattered to every worker once per search). The cluster itself
   (:func:`vatc.cluster.connect`: a LocalCluster on 127.0.0.1, or the scheduler given) is
   started when the first search needs it, so ``--workers`` on a short verification starts
   none. It starts in a thread of its own while the search goes on here (the cluster's start
   and the workers' imports take seconds: about 4 s on a loaded 2-core machine), and the
   search's sweeps go to the workers from the first one after they are ready.
+- **Any sweep.** The evaluator calls ``enclose(lo, hi, *args)``: ``args`` go with every task
+  (verified PD's target, a float: :func:`.verified_pd.certify_eigenvalue` hands its sweeps
+  here too), the results are arrays whose first axis is the columns, put back in order.
 - **No box lost.** A chunk stays in this process until its result is back. A worker that
   dies takes its tasks with it; Dask reruns them elsewhere, and a chunk whose task fails
   anyway (the worker died too often, its data was lost) is submitted again (the enclosure
@@ -30,6 +34,8 @@ Dask is imported when a pool first connects: ``vatc verify`` without these optio
 from __future__ import annotations
 
 import contextlib
+import gc
+import logging
 import pickle
 import time
 import uuid
@@ -40,10 +46,10 @@ from typing import Any
 
 import numpy as np
 
-from vatc.interrupts import checkpoint
+from vatc.interrupts import checkpoint, received
 from vatc.verification.branch_bound import Enclose, evaluated_by
 
-#: s a search runs here before its boxes go to the workers (shorter searches never do)
+#: CPU s a search runs here before its boxes go to the workers (shorter searches never do)
 SERIAL_SECONDS = 2.0
 #: a sweep with fewer children is evaluated here (a task's cost would dominate)
 MIN_BOXES = 64
@@ -78,11 +84,12 @@ def _loaded(token: str, blob: bytes) -> Enclose:
     return _LOADED[token]
 
 
-def enclose_chunk(token: str, blob: bytes, lo: np.ndarray, hi: np.ndarray) -> tuple:
-    """What a worker runs: the enclosure of the boxes (columns of lo, hi)."""
+def enclose_chunk(token: str, blob: bytes, lo: np.ndarray, hi: np.ndarray, *args: Any) -> tuple:
+    """What a worker runs: the enclosure of the boxes (columns of lo, hi); ``args``: the
+    sweep's own arguments (verified PD's target)."""
     start = time.process_time()
     try:
-        return _loaded(token, blob)(lo, hi)
+        return _loaded(token, blob)(lo, hi, *args)
     finally:
         _SPENT[0] += time.process_time() - start
 
@@ -125,6 +132,7 @@ class BoxPool:
         self.size = 0  # workers connected
         self.requeued = 0  # chunks submitted again after a failure
         self.rounds = 0  # sweeps evaluated on the workers
+        self.starts = 0  # LocalClusters started (or schedulers connected to) by this pool
         self._starting: Future | None = None  # the start under way in ``_thread``
         self._thread: ThreadPoolExecutor | None = None
         #: called with the futures of each distributed sweep (tests: kill a worker there)
@@ -168,6 +176,7 @@ class BoxPool:
         done."""
         from vatc.cluster import require_workers
 
+        self.starts += 1
         client, cluster = early or self._connect_client()
         try:
             size = require_workers(client, "--scheduler" if self.scheduler else "--workers")
@@ -193,23 +202,31 @@ class BoxPool:
 
     def close(self) -> None:
         """Close the client, and the LocalCluster if this pool started it (also one whose
-        start was under way: its failure no longer matters)."""
+        start was under way: its failure no longer matters).
+
+        After a signal (:func:`vatc.interrupts.received`) Dask's own logs are silenced while
+        it closes: the signal can cut an operation short in this process (a scatter to
+        every worker) while the in-process scheduler still runs it, which then fails as the
+        workers go and logs a traceback; the run was stopped, that is no error of it."""
         with contextlib.suppress(Exception):
             started = self._join()
             if started is not None:
                 self.client, self.cluster, self.size = started
-        if self.client is not None:
-            self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
-        self.client = self.cluster = None
+        quiet = _silenced() if received() is not None else contextlib.nullcontext()
+        with quiet:
+            if self.client is not None:
+                self.client.close()
+            if self.cluster is not None:
+                self.cluster.close()
+            self.client = self.cluster = None
+            gc.collect()  # tasks cut short say "exception never retrieved" when collected
 
     @contextlib.contextmanager
     def session(self, enclose: Enclose, box: Any) -> Iterator[Enclose]:
         """The evaluator of one search (:class:`.branch_bound.Evaluator`)."""
         if self.scheduler and self.client is None and self._starting is None:
             self.ready()  # a named scheduler is contacted at once: unreachable is exit 2
-        state = _Session(self, enclose, time.monotonic())
+        state = _Session(self, enclose, time.thread_time())
         try:
             yield state
         finally:
@@ -228,15 +245,15 @@ class _Session:
         self.data: Any = None  # the scattered blob
         self.pending: list = []
 
-    def __call__(
-        self, lo: np.ndarray, hi: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        short = time.monotonic() - self.started < self.pool.serial_seconds
+    def __call__(self, lo: np.ndarray, hi: np.ndarray, *args: Any) -> tuple[np.ndarray, ...]:
+        """``enclose(lo, hi, *args)``: here, or one chunk of columns per worker, the results
+        (arrays whose first axis is the columns) put back in order."""
+        short = time.thread_time() - self.started < self.pool.serial_seconds
         if short or lo.shape[1] < MIN_BOXES:
-            return self.enclose(lo, hi)
+            return self.enclose(lo, hi, *args)
         client = self.pool.ready()
         if client is None:  # still starting: this sweep here
-            return self.enclose(lo, hi)
+            return self.enclose(lo, hi, *args)
         if not self.token:
             self.token = uuid.uuid4().hex
             self.blob = dumps(self.enclose)
@@ -244,7 +261,7 @@ class _Session:
         chunks = [c for c in chunks if c.size]
         parts: list[tuple | None] = [None] * len(chunks)
         attempts = [0] * len(chunks)
-        futures = {self._submit(client, lo[:, c], hi[:, c]): k for k, c in enumerate(chunks)}
+        futures = {self._submit(client, lo[:, c], hi[:, c], args): k for k, c in enumerate(chunks)}
         self.pending = list(futures)
         if self.pool.on_submit is not None:
             self.pool.on_submit(list(futures))
@@ -271,19 +288,20 @@ class _Session:
                 if self.pool.progress:
                     self.pool.progress(f"a worker was lost: {c.size} boxes queued again")
                 if attempts[k] >= ATTEMPTS:
-                    parts[k] = self.enclose(lo[:, c], hi[:, c])
+                    parts[k] = self.enclose(lo[:, c], hi[:, c], *args)
                     continue
-                futures[self._submit(client, lo[:, c], hi[:, c], again=True)] = k
+                futures[self._submit(client, lo[:, c], hi[:, c], args, again=True)] = k
             self.pending = list(futures)
         self.pool.rounds += 1
         done_parts = [p for p in parts if p is not None]
-        ub, proven, target, split = (np.concatenate([p[i] for p in done_parts]) for i in range(4))
-        return ub, proven, target, split
+        return tuple(np.concatenate([p[i] for p in done_parts]) for i in range(len(done_parts[0])))
 
-    def _submit(self, client: Any, lo: np.ndarray, hi: np.ndarray, *, again: bool = False) -> Any:
+    def _submit(
+        self, client: Any, lo: np.ndarray, hi: np.ndarray, args: tuple, *, again: bool = False
+    ) -> Any:
         if self.data is None or again:  # again: the copies may have gone with a worker
             self.data = client.scatter(self.blob, broadcast=True, hash=False)
-        return client.submit(enclose_chunk, self.token, self.data, lo, hi, pure=False)
+        return client.submit(enclose_chunk, self.token, self.data, lo, hi, *args, pure=False)
 
     def release(self) -> None:
         """Cancel what is still running (an interrupted search) and drop the scattered data."""
@@ -294,6 +312,20 @@ class _Session:
                 if self.data is not None:
                     self.data.release()
         self.pending, self.data = [], None
+
+
+@contextlib.contextmanager
+def _silenced() -> Iterator[None]:
+    """Dask's loggers and asyncio's (a task's error never retrieved) at CRITICAL."""
+    loggers = [logging.getLogger(name) for name in ("distributed", "asyncio")]
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        for logger, level in zip(loggers, levels, strict=True):
+            logger.setLevel(level)
 
 
 @contextlib.contextmanager
