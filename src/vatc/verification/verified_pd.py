@@ -38,8 +38,10 @@ the corners left, each box's weakest first (a box fails at its first failing cor
 box whose corners' Rayleigh quotients already fail is split at once.
 
 A branch and bound (:func:`certify_eigenvalue`) runs over boxes of the joints M depends on
-(4^d boxes of radius π/4 to start, so that r < π/2 for the triangle): the target λ is
-(1 ∓ rtol) times the best eigenvalue at a box centre so far, rtol at least
+(4^d boxes of radius π/4 to start, so that r < π/2 for the triangle), depth first in sweeps
+of :data:`SWEEP` boxes (on Dask workers under ``vatc verify``'s pool, :mod:`.distributed`,
+with the serial result): the target λ of a sweep is (1 ∓ rtol) times the best eigenvalue
+at a box centre before it, rtol at least
 :data:`.constant_table.PD_RTOL_FLOOR` (:func:`pd_rtol`); a box that fails is bisected along
 the coordinate whose s and u terms move I + Y most in the centre's metric (so along the
 joints that move the eigenvalue under test: the UR5's λmin mostly q5, not all of M); λ is
@@ -51,6 +53,7 @@ expansion), still valid.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
 import time
@@ -60,6 +63,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vatc.interrupts import checkpoint
+from vatc.verification.branch_bound import active_evaluator
 from vatc.verification.constant_table import PD_RTOL_FLOOR
 from vatc.verification.matrix_bounds import MatrixBoundResult
 from vatc.verification.tensor_norm import norm_bound, rounding_margin
@@ -68,6 +72,9 @@ from vatc.verification.trig_polynomial import TrigMass, basis_weights, vertex_ma
 _EPS = np.finfo(float).eps
 METHOD = "verified PD"
 TIME_SHARE = 2.0  # fair shares of a time budget per search (compute_constants): the dearest
+#: boxes per sweep of :func:`certify_eigenvalue` (one target each; on Dask workers one task
+#: per worker): a UR5 box costs about 0.5 ms of CPU, a Panda box 3 ms
+SWEEP = 1024
 
 
 def pd_rtol(rtol: float) -> float:
@@ -302,9 +309,24 @@ def certify_eigenvalue(
     budget: int,
     deadline: float | None = None,
     batch: int = 32,  # small stacks stay in cache: about half the time a box of 256
+    sweep: int = SWEEP,
     progress: Callable[[str], None] | None = None,
 ) -> EigenvalueResult:
-    """inf λmin(M(q)) (``side="lower"``) or sup λmax(M(q)) (``"upper"``), certified (step 3)."""
+    """inf λmin(M(q)) (``side="lower"``) or sup λmax(M(q)) (``"upper"``), certified (step 3).
+
+    Depth first in sweeps of ``sweep`` boxes (a sweep's children ahead of the boxes left),
+    each sweep tested at one target λ from the best centre value before it (the seed's at
+    first), in stacks of ``batch`` (:class:`_BoxTests`). Inside
+    :func:`.branch_bound.evaluated_by` (``vatc verify --workers``) the sweeps go to that
+    evaluator: on Dask workers once the search has run long (:mod:`.distributed`). A box's
+    verdict depends on that box and the target alone, and the loop (the boxes, the targets,
+    where it stops at ``budget``) is the same wherever a sweep is evaluated: so are the
+    result and the box counts. Why the last target is certified: the targets only move away
+    from the spectrum (σλ falls with the best value), and σM − λI ≻ 0 on a box at one λ
+    implies it at every smaller σλ, so every box passed at an earlier target passes at the
+    last. The budget and the deadline are checked between sweeps (a sweep never passes the
+    budget; the deadline by at most one sweep).
+    """
     n, d = trig.n, trig.d
     sign = 1.0 if side == "lower" else -1.0  # test σ(M − λI) ≻ 0
     # 4^d boxes of radius π/4 (the arc's triangle needs r < π/2)
@@ -318,45 +340,45 @@ def certify_eigenvalue(
     fallback = math.inf  # the bound of the boxes given up at the budget (σ-form)
     converged = True
     stages = np.zeros(4, dtype=np.int64)
-    while left[0].shape[1]:
-        checkpoint()
-        lo, hi = left
-        blo, bhi = lo[:, :batch], hi[:, :batch]
-        rest, rest_floor = (lo[:, batch:], hi[:, batch:]), floor[batch:]
-        terms, e, arcs = trig.expand(blo, bhi)
-        a0 = terms[:, 0]
-        boxes += blo.shape[1]
-        w = np.linalg.eigvalsh(a0)
-        centre = sign * (w[:, 0] if sign > 0 else w[:, -1])
-        # a value σλ reaches at the centre, rounded up: LAPACK's margin and the expansion's
-        margin = rounding_margin(a0) + norm_bound(np.broadcast_to(trig.round_matrix, a0.shape))
-        centre = centre + margin
-        j = int(np.argmin(centre))
-        if centre[j] < best:
-            best = float(centre[j])
-            where = np.zeros(n)
-            where[trig.active] = 0.5 * (blo[:, j] + bhi[:, j])
-        target = best - rtol * abs(best)
-        good, verts, err, dims = box_test(terms, e, arcs, sign, target, count=stages)
-        bad = np.nonzero(~good)[0]
-        # Weyl about the centre: valid for the box and its halves, kept for the budget's end
-        weyl = np.maximum(_weyl(sign * a0[bad], verts, err), floor[:batch][bad])
-        if boxes >= budget or (deadline is not None and time.monotonic() > deadline):
-            fallback = min(
-                float(np.min(weyl, initial=math.inf)),
-                float(np.min(rest_floor, initial=math.inf)),
-            )
-            converged = not (bad.size or rest_floor.size)
-            break
-        if progress is not None:
-            progress(
-                f"{side} eigenvalue of M: {boxes} boxes, {rest[0].shape[1] + 2 * bad.size} left, "
-                f"target {sign * target:.6g}, attained {sign * best:.6g}"
-            )
-        nlo, nhi = _bisect(blo[:, bad], bhi[:, bad], dims)
-        # depth first (children ahead of the rest): the frontier stays small
-        left = (np.concatenate([nlo, rest[0]], 1), np.concatenate([nhi, rest[1]], 1))
-        floor = np.concatenate([weyl, weyl, rest_floor])
+    test = _BoxTests(trig, sign, batch)
+    evaluator = active_evaluator()
+    session = contextlib.nullcontext(test) if evaluator is None else evaluator.session(test, trig)
+    with session as evaluate:
+        while left[0].shape[1]:
+            checkpoint()
+            lo, hi = left
+            size = min(sweep, budget - boxes)
+            blo, bhi = lo[:, :size], hi[:, :size]
+            rest, rest_floor = (lo[:, size:], hi[:, size:]), floor[size:]
+            target = best - rtol * abs(best)
+            centre, good, weyl, dims, count = evaluate(blo, bhi, target)
+            boxes += blo.shape[1]
+            stages += count.sum(axis=0)
+            j = int(np.argmin(centre))
+            if centre[j] < best:
+                best = float(centre[j])
+                where = np.zeros(n)
+                where[trig.active] = 0.5 * (blo[:, j] + bhi[:, j])
+            bad = np.nonzero(~good)[0]
+            # Weyl about the centre: valid for the box and its halves, kept for the budget's end
+            weyl = np.maximum(weyl[bad], floor[:size][bad])
+            if boxes >= budget or (deadline is not None and time.monotonic() > deadline):
+                fallback = min(
+                    float(np.min(weyl, initial=math.inf)),
+                    float(np.min(rest_floor, initial=math.inf)),
+                )
+                converged = not (bad.size or rest_floor.size)
+                break
+            if progress is not None:
+                progress(
+                    f"{side} eigenvalue of M: {boxes} boxes, "
+                    f"{rest[0].shape[1] + 2 * bad.size} left, "
+                    f"target {sign * target:.6g}, attained {sign * best:.6g}"
+                )
+            nlo, nhi = _bisect(blo[:, bad], bhi[:, bad], dims[bad])
+            # depth first (children ahead of the rest): the frontier stays small
+            left = (np.concatenate([nlo, rest[0]], 1), np.concatenate([nhi, rest[1]], 1))
+            floor = np.concatenate([weyl, weyl, rest_floor])
     target = best - rtol * abs(best)
     # boxes never expanded keep the global bound (the first 4^d) or their parent's
     certified = target if converged else min(target, fallback)
@@ -368,6 +390,45 @@ def certify_eigenvalue(
         converged=converged,
         stages=tuple(int(v) for v in stages),
     )
+
+
+@dataclass
+class _BoxTests:
+    """One sweep's boxes tested at one target (:func:`certify_eigenvalue`; what a Dask worker
+    runs). Picklable: the TrigMass and σ go to the workers once per search, the target
+    (a float) with each sweep."""
+
+    trig: TrigMass
+    sign: float
+    batch: int
+
+    def __call__(self, lo: np.ndarray, hi: np.ndarray, target: float) -> tuple[np.ndarray, ...]:
+        """Per box (columns of lo, hi), in stacks of ``batch``: σλ at its centre rounded up
+        (LAPACK's margin and the expansion's), whether :func:`box_test` passed it at
+        ``target``, Weyl's bound about its centre (σ-form; −inf where it passed) and its
+        split coordinate; then the boxes per stage of :func:`box_test`, shape (1, 4)."""
+        size = lo.shape[1]
+        centre = np.empty(size)
+        good = np.zeros(size, dtype=bool)
+        weyl = np.full(size, -math.inf)
+        dims = np.zeros(size, dtype=np.int64)
+        count = np.zeros(4, dtype=np.int64)
+        for start in range(0, size, self.batch):
+            if start:
+                checkpoint()
+            cols = slice(start, start + self.batch)
+            terms, e, arcs = self.trig.expand(lo[:, cols], hi[:, cols])
+            a0 = terms[:, 0]
+            w = np.linalg.eigvalsh(a0)
+            value = self.sign * (w[:, 0] if self.sign > 0 else w[:, -1])
+            rounding = norm_bound(np.broadcast_to(self.trig.round_matrix, a0.shape))
+            centre[cols] = value + rounding_margin(a0) + rounding
+            passed, verts, err, split = box_test(terms, e, arcs, self.sign, target, count=count)
+            fail = np.nonzero(~passed)[0]
+            good[cols] = passed
+            weyl[start + fail] = _weyl(self.sign * a0[fail], verts, err)
+            dims[start + fail] = split
+        return centre, good, weyl, dims, count[None]
 
 
 def _global_floor(trig: TrigMass, sign: float) -> float:
