@@ -56,6 +56,13 @@ MIN_BOXES = 64
 #: submissions of one chunk before it is evaluated here instead
 ATTEMPTS = 4
 WAIT = 0.25  # s between two checkpoints while waiting for tasks (a wait costs ~2 ms of CPU)
+#: glibc's allocator in the LocalCluster's workers, read as each process starts. Dask's
+#: default sets MALLOC_TRIM_THRESHOLD_=65536 (memory back to the OS at once), which also
+#: switches off glibc's rising mmap threshold: every array past 128 KiB is then a fresh
+#: mmap whose pages fault in anew, and a verified PD box of the UR5 cost 2.2× its CPU in
+#: this process (mostly system time; docs/benchmarks.md). With these, arrays up to 32 MiB
+#: come from the heap and up to 64 MiB of freed memory is kept for the next ones.
+ALLOCATOR = {"MALLOC_MMAP_THRESHOLD_": str(32 << 20), "MALLOC_TRIM_THRESHOLD_": str(64 << 20)}
 
 #: the enclosures unpickled in this worker process, by token (the last few searches)
 _LOADED: OrderedDict[str, Enclose] = OrderedDict()
@@ -166,10 +173,16 @@ class BoxPool:
         return self.connect() if self._starting.done() else None
 
     def _connect_client(self) -> tuple[Any, Any]:
-        """(client, cluster) of :func:`vatc.cluster.connect` (cluster None for a scheduler)."""
+        """(client, cluster) of :func:`vatc.cluster.connect` (cluster None for a scheduler),
+        a LocalCluster's workers with :data:`ALLOCATOR` in their environment."""
+        import dask
+        import dask.distributed  # noqa: F401  # its configuration's defaults, read below
+
         from vatc.cluster import connect
 
-        return connect(self.scheduler, self.workers, dashboard=False)
+        environ = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **ALLOCATOR}
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+            return connect(self.scheduler, self.workers, dashboard=False)
 
     def _start(self, early: tuple[Any, Any] | None = None) -> tuple[Any, Any, int]:
         """(client, cluster, workers): connected (``early``: already), every worker's imports
