@@ -1,9 +1,10 @@
 """``vatc verify --workers N`` against serial, measured in the same run.
 
     python benchmarks/bench_verify_workers.py [--scenario ur5] [--set KEY=VALUE ...]
-        [--budget 36000] [--workers 2] [--repeats 2] [--constant lambda_m | --whole]
+        [--budget 36000] [--workers 2] [--repeats 2] [--constant lambda_m [--pd] | --whole]
 
-Default: one search, the q-box search of ``--constant`` (λm{M}) with ``--budget`` boxes,
+Default: one search, the q-box search of ``--constant`` (λm{M}) with ``--budget`` boxes
+(``--pd``: verified PD's search of λm{M} or λM{M} at rtol 0.02 instead, ``vatc verify``'s),
 serial and on ``--workers`` LocalCluster workers alternately in this process (the cluster
 started and warmed once before; each search ships its enclosure anew), ``--repeats`` times
 each: the bound and boxes must be equal, the speed-up is the least serial time over the
@@ -18,12 +19,13 @@ shared machine the wall-time ratio is what the other users leave; the CPU ratio 
 vatc's overhead leaves.
 
 ``--whole``: each run is a fresh ``python -m vatc verify SCENARIO --json -q --no-run
---samples 200 --no-cache`` (the constants cache off: every run searches), serial and with
-``--workers N`` alternately, so that both see the same load of a shared machine. Reported
-per run: the wall time of the process, the certification stage (``timings.certification``
-of the JSON), the boxes of every constant and whether the certified values are the serial
-run's (they must be: the workers evaluate the serial loop's boxes), and the CPU of the
-whole process tree (the workers are vatc's children: ``RUSAGE_CHILDREN``).
+--samples 200 --no-cache`` (the constants cache off: every run searches), serial
+(``--workers 1``) and with ``--workers N`` alternately, so that both see the same load of a
+shared machine. Reported per run: the wall time of the process, the certification stage
+(``timings.certification`` of the JSON), the boxes of every constant and whether the
+certified values are the serial run's (they must be: the workers evaluate the serial loop's
+boxes), and the CPU of the whole process tree (the workers are vatc's children:
+``RUSAGE_CHILDREN``).
 
 Target of issue 19: a speed-up ≥ 1.7 with 2 workers on a search that runs over 30 s.
 """
@@ -79,29 +81,46 @@ def one_search(opts: argparse.Namespace) -> None:
     from vatc.verification.matrix_bounds import maximize_matrix
 
     scenario = load_scenario(opts.scenario, opts.overrides)
-    matrix = matrix_objectives(model_of(scenario.model))[opts.constant]
+    model = model_of(scenario.model)
+    matrix = matrix_objectives(model)[opts.constant]
     budget = int(opts.budget)
+
+    def search(boxes: int) -> tuple[float, int]:
+        """(bound, boxes) of the search measured."""
+        if not opts.pd:
+            res = maximize_matrix(matrix, rtol=1e-2, budget=boxes)
+            return res.upper, res.boxes
+        from vatc.verification.verified_pd import certify_eigenvalue
+
+        side = "lower" if opts.constant == "lambda_m" else "upper"
+        found = certify_eigenvalue(trig, side, rtol=0.02, budget=boxes)
+        return found.certified, found.boxes
+
+    if opts.pd:
+        from vatc.verification.constants import mass_polynomial
+
+        trig = mass_polynomial(model)
     pool = BoxPool(workers=opts.workers, serial_seconds=0.0)
     client = pool.connect()
     rows: dict[str, list[Row]] = {"serial": [], "workers": []}
     try:
         with evaluated_by(pool):  # start the workers' imports and pickling once
-            maximize_matrix(matrix, rtol=1e-2, budget=min(budget, 1500))
+            search(min(budget, 1500))
         found = set()
         for _ in range(opts.repeats):
             for label in rows:
                 before = _cpu(client)
                 start = time.perf_counter()
                 with evaluated_by(pool) if label == "workers" else contextlib.nullcontext():
-                    res = maximize_matrix(matrix, rtol=1e-2, budget=budget)
+                    bound, boxes = search(budget)
                 wall = time.perf_counter() - start
                 after = _cpu(client)
                 here, workers, enclosing = (b - a for a, b in zip(before, after, strict=True))
                 rows[label].append((wall, here, workers, enclosing))
-                found.add((res.upper, res.boxes))
+                found.add((bound, boxes))
                 print(
                     f"| {label} | {wall:.1f} | {here:.1f} | {workers:.1f} | {enclosing:.1f} "
-                    f"| {res.boxes} | {res.upper!r} |"
+                    f"| {boxes} | {bound!r} |"
                 )
     finally:
         pool.close()
@@ -137,12 +156,13 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--constant", default="lambda_m")
+    parser.add_argument("--pd", action="store_true")
     parser.add_argument("--whole", action="store_true")
     opts = parser.parse_args()
     if not opts.whole:
         print(
             f"{opts.constant} of {opts.scenario} {' '.join(opts.overrides)}, "
-            f"{opts.budget} boxes, --workers {opts.workers}"
+            f"{opts.budget} boxes, --workers {opts.workers}{' (verified PD)' if opts.pd else ''}"
         )
         print(
             "| run | wall [s] | CPU here [s] | CPU of the workers [s] | in enclosures [s] "
@@ -157,7 +177,8 @@ def main() -> None:
         base += ["--set", item]
     rows: dict[str, list] = {"serial": [], "workers": []}
     for _ in range(opts.repeats):
-        for label, extra in (("serial", []), ("workers", ["--workers", str(opts.workers)])):
+        for label, workers in (("serial", 1), ("workers", opts.workers)):
+            extra = ["--workers", str(workers)]
             rows[label].append(run([*base, *extra]))
     print(f"vatc verify {' '.join(base)}  (workers: --workers {opts.workers})")
     print("| run | wall [s] | certification [s] | CPU, all processes [s] | boxes |")

@@ -1,6 +1,8 @@
 """The branch and bound's boxes on Dask workers (vatc.verification.distributed): the serial
-values, no box lost when a worker dies mid-search, serial where a search is short, dask
-only when asked for, and the live progress line."""
+values (the q-box and exact searches, verified PD), no box lost when a worker dies
+mid-search, serial where a search is short (no cluster for the paper arm and the planar
+absolute-angle arms), ``--workers`` defaulting to the usable cores, and the live progress
+line."""
 
 from __future__ import annotations
 
@@ -17,10 +19,12 @@ import pytest
 
 from vatc.model import model_of
 from vatc.scenarios import load_scenario
+from vatc.verification import verified_pd as vp
 from vatc.verification.branch_bound import evaluated_by, maximize, progress_line
-from vatc.verification.constants import matrix_objectives, objectives
-from vatc.verification.distributed import BoxPool
+from vatc.verification.constants import mass_polynomial, matrix_objectives, objectives
+from vatc.verification.distributed import SERIAL_SECONDS, BoxPool, distributed_boxes
 from vatc.verification.matrix_bounds import maximize_matrix
+from vatc.verification.tensor_norm import norm_bound, rounding_margin
 
 pytest.importorskip("dask.distributed")
 
@@ -164,6 +168,161 @@ def test_the_pool_starts_while_the_search_goes_on(rods):
     assert boxes.client is None and boxes.size == 2
 
 
+@pytest.fixture(scope="module")
+def ur5_mass():
+    """The UR5's M as a trig polynomial (verified PD): 0.5 ms of CPU a box."""
+    return mass_polynomial(model_of(load_scenario("ur5").model))
+
+
+@pytest.fixture(scope="module")
+def rods_mass(rods):
+    """Four rods with relative angles (sin/cos of sums of angles): λm converges at 2 %."""
+    return mass_polynomial(rods)
+
+
+def _same_pd(a: vp.EigenvalueResult, b: vp.EigenvalueResult) -> None:
+    assert (a.certified, a.attained, a.boxes, a.converged, a.stages) == (
+        b.certified,
+        b.attained,
+        b.boxes,
+        b.converged,
+        b.stages,
+    )
+    assert np.array_equal(a.argmax, b.argmax)
+
+
+def _seed_at_zero(trig, sign):
+    """A genuine but poor seed of verified PD: σλ at q = 0, rounded up as ``_seed`` rounds.
+    The UR5's λM is 4.603 there and 4.735 at the seed's point: the best centre value, and
+    with it the target, moves during the search."""
+    a0 = trig.at(np.zeros((trig.d, 1)))
+    w = np.linalg.eigvalsh(a0)[0]
+    value = sign * (w[0] if sign > 0 else w[-1])
+    value += rounding_margin(a0)[0] + norm_bound(trig.round_matrix[None])[0]
+    return float(value), np.zeros(trig.n)
+
+
+def test_verified_pd_depends_on_its_sweeps_not_on_its_stacks(ur5_mass, monkeypatch):
+    """A sweep has one target and each box's verdict depends on that box and the target
+    only: stacks of 7 or 32 boxes inside the sweeps give the same result, box for box. Where
+    the target moves (a poor seed), sweeps of 64 boxes give another result than sweeps of
+    256: so the loop, not the evaluator, must fix them (it does: the same everywhere)."""
+    monkeypatch.setattr(vp, "_seed", _seed_at_zero)
+    seed = -_seed_at_zero(ur5_mass, -1.0)[0]
+
+    def run(sweep: int, batch: int) -> vp.EigenvalueResult:
+        return vp.certify_eigenvalue(
+            ur5_mass, "upper", rtol=0.02, budget=3_000, sweep=sweep, batch=batch
+        )
+
+    wide = run(256, 32)
+    _same_pd(run(256, 7), wide)
+    assert wide.attained > seed * 1.01  # the target moved during the search
+    narrow = run(64, 32)
+    assert narrow.attained != wide.attained and narrow.stages != wide.stages
+
+
+def test_verified_pd_on_the_workers_gives_the_serial_values(ur5_mass, rods_mass, pool, monkeypatch):
+    """λm, λM of the UR5 (at a budget; λM from a poor seed, so that its target moves) and
+    of four relative-angle rods (converged), serial and with every sweep on the two
+    workers: equal as floats, box for box."""
+    runs = [
+        (ur5_mass, "lower", {"budget": 4_000}, vp._seed),
+        (ur5_mass, "upper", {"budget": 3_000, "sweep": 256}, _seed_at_zero),
+        (rods_mass, "lower", {"budget": 10**6, "sweep": 64}, vp._seed),
+        (rods_mass, "upper", {"budget": 10**6, "sweep": 64}, vp._seed),
+    ]
+    for trig, side, options, seed in runs:
+        monkeypatch.setattr(vp, "_seed", seed)
+        serial = vp.certify_eigenvalue(trig, side, rtol=0.02, **options)
+        rounds = pool.rounds
+        with evaluated_by(pool):
+            spread = vp.certify_eigenvalue(trig, side, rtol=0.02, **options)
+        _same_pd(spread, serial)
+        assert pool.rounds > rounds, (side, options)  # sweeps went to the workers
+        assert serial.boxes > 100 and serial.converged == (trig is rods_mass)
+
+
+def test_verified_pd_loses_no_box_when_a_worker_is_killed(ur5_mass, pool):
+    """SIGKILL to a worker process right after a verified PD sweep was submitted."""
+    serial = vp.certify_eigenvalue(ur5_mass, "lower", rtol=0.02, budget=4_000)
+    client = pool.connect()
+    pids = list(client.run(os.getpid).values())
+    calls = []
+
+    def kill_one(futures) -> None:
+        calls.append(len(futures))
+        if len(calls) == 2:
+            os.kill(pids[0], signal.SIGKILL)
+
+    pool.on_submit = kill_one
+    try:
+        with evaluated_by(pool):
+            found = vp.certify_eigenvalue(ur5_mass, "lower", rtol=0.02, budget=4_000)
+    finally:
+        pool.on_submit = None
+    assert len(calls) > 2
+    assert pids[0] not in client.run(os.getpid).values()  # that process is gone
+    _same_pd(found, serial)
+
+
+@pytest.mark.parametrize(
+    ("scenario", "extra"),
+    [("paper", []), ("study-3link", []), ("study-4link", [])],
+)
+def test_short_verifications_start_no_cluster(scenario, extra):
+    """Every search of the paper arm (exact) and of the planar absolute-angle arms (closed
+    forms, αM's z-search), and the decrease certificate's (3 s of wall time at most: below
+    the serial CPU seconds by construction), ends within the serial CPU seconds: the pool
+    never starts a cluster."""
+    from vatc.verification import verify_scenario
+    from vatc.verification.decrease_certificate import SECONDS
+
+    assert SERIAL_SECONDS > SECONDS
+    sc = load_scenario(scenario, extra)
+    with distributed_boxes(workers=2) as boxes:
+        found = verify_scenario(sc, samples=100, run=False, use_cache=False)
+    assert found.constants.lambda_m.boxes >= 0 and boxes.starts == 0 and boxes.client is None
+
+
+def test_workers_default_to_the_usable_cores(monkeypatch):
+    from vatc.cli.verify import verify_workers
+
+    for cores, expected in (({0}, None), ({0, 1}, 2), ({0, 2, 5}, 3)):
+        monkeypatch.setattr(os, "sched_getaffinity", lambda pid, c=cores: c)
+        assert verify_workers(None, None) == expected  # one usable core: serial, no pool
+    assert verify_workers(1, None) is None  # --workers 1: serial
+    assert verify_workers(4, None) == 4
+    assert verify_workers(None, "tcp://127.0.0.1:8786") is None  # the scheduler's workers
+
+
+def test_verify_uses_the_default_pool_and_says_so(monkeypatch):
+    """Without --workers, vatc verify opens a pool of the usable cores (which starts no
+    cluster for the paper arm); --workers 1 opens none; --help names the default."""
+    from click.testing import CliRunner
+
+    from vatc.cli import main
+    from vatc.cluster import default_workers
+    from vatc.verification import distributed
+
+    opened: list = []
+    pool = distributed.distributed_boxes
+
+    def record(workers, scheduler, progress=None):
+        opened.append((workers, scheduler))
+        return pool(workers, scheduler, progress)
+
+    monkeypatch.setattr(distributed, "distributed_boxes", record)
+    argv = ["verify", "--no-run", "--samples", "100", "-q", "--no-cache"]
+    for extra in ([], ["--workers", "1"]):
+        res = CliRunner().invoke(main, argv + extra)
+        assert res.exit_code == 1, res.output  # the paper's gains fail (16): a verdict
+    cores = default_workers()
+    assert opened == ([(cores, None)] if cores > 1 else [])
+    text = " ".join(CliRunner().invoke(main, ["verify", "--help"]).stdout.split())
+    assert f"[default: the usable cores, {cores} here]" in text
+
+
 def _worker_setup() -> tuple:
     return (
         os.getsid(0) == os.getpid(),
@@ -183,6 +342,19 @@ def test_local_workers_run_in_sessions_of_their_own_with_one_blas_thread(pool):
         assert threads == ["1", "1", "1"]
 
 
+def _allocator() -> dict:
+    return {k: os.environ.get(k) for k in ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_")}
+
+
+def test_local_workers_keep_freed_memory(pool):
+    """Not Dask's MALLOC_TRIM_THRESHOLD_=65536 (a fresh mmap for every large array: a
+    verified PD box cost 2.2× its CPU here): 32 MiB from the heap, 64 MiB kept."""
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    found = list(pool.connect().run(_allocator).values())
+    kept = {"MALLOC_MMAP_THRESHOLD_": "33554432", "MALLOC_TRIM_THRESHOLD_": "67108864"}
+    assert found == [kept, kept]
+
+
 def test_short_searches_stay_serial(arm):
     boxes = BoxPool(workers=2)  # the default: serial for the first seconds of a search
     with evaluated_by(boxes):
@@ -190,13 +362,16 @@ def test_short_searches_stay_serial(arm):
     assert found.boxes > 0 and boxes.client is None and boxes.rounds == 0  # no cluster
 
 
-def test_verify_loads_dask_only_with_workers(tmp_path):
+def test_verify_loads_dask_only_when_a_cluster_starts(tmp_path):
+    """The paper arm with the default --workers (the usable cores): its searches are short,
+    no cluster starts, dask is never imported (the constants recomputed: --no-cache)."""
     code = (
         "import sys\nfrom vatc.cli import main\n"
         "try:\n    main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
         "print('DASK', 'distributed' in sys.modules)\n"
     )
     base = [sys.executable, "-c", code, "verify", "--no-run", "--samples", "100", "-q"]
+    base.append("--no-cache")
     plain = subprocess.run(base, capture_output=True, text=True)
     assert "DASK False" in plain.stdout, plain.stderr[-500:]
     both = subprocess.run(

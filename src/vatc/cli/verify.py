@@ -24,6 +24,7 @@ from vatc.cli.options import (
     scenario_argument,
 )
 from vatc.cli.render import echo_json
+from vatc.cluster import default_workers
 from vatc.errors import VatcInputError
 from vatc.verification.constant_table import (
     DEFAULT_BOXES,
@@ -50,6 +51,18 @@ def _rtol(ctx: click.Context, param: click.Parameter, value: str | None) -> floa
     if not (math.isfinite(x) and lo <= x <= hi):
         raise VatcInputError("--rtol", f"a number in [{lo:g}, {hi:g}]", value)
     return x
+
+
+def verify_workers(workers: int | None, scheduler: str | None) -> int | None:
+    """The LocalCluster's size for ``--workers`` (None: serial, or the scheduler's workers).
+
+    Unset: the usable cores (:func:`vatc.cluster.default_workers`); 1 (given, or one usable
+    core): serial, no pool. A pool starts its cluster only when a search runs long
+    (:mod:`vatc.verification.distributed`), so a short verification stays serial anyway."""
+    if scheduler is not None:
+        return None
+    count = default_workers() if workers is None else workers
+    return count if count > 1 else None
 
 
 def _budget(ctx: click.Context, param: click.Parameter, value: str | None) -> Budget:
@@ -117,8 +130,8 @@ def _budget(ctx: click.Context, param: click.Parameter, value: str | None) -> Bu
 @click.option("--no-run", is_flag=True, help="Skip the invariance check along the simulation.")
 @cluster_options(
     "Spread the branch and bound's boxes over N worker processes of a Dask LocalCluster on "
-    "127.0.0.1 (started when a search first runs long; the values are the serial run's) "
-    "[default: serial]."
+    "127.0.0.1, started only when a search first runs long (the values are the serial "
+    f"run's); 1: serial [default: the usable cores, {default_workers()} here]."
 )
 @click.option(
     "--no-cache",
@@ -158,8 +171,8 @@ def verify(
     or a larger --budget may decide it); 2 on bad input; 130/143 on SIGINT/SIGTERM.
 
     The constants are cached (per arm, trajectory, rtol and method version; $VATC_CACHE_DIR/
-    constants): verify, cosim's traces and sweeps share them. --workers N or --scheduler URL
-    spread long searches over Dask workers.
+    constants): verify, cosim's traces and sweeps share them. Long searches go to Dask
+    workers: a LocalCluster of the usable cores unless --workers 1, or --scheduler URL.
     """
     from vatc.outputs import output_folder, write_text
     from vatc.verification import report as rep
@@ -172,7 +185,8 @@ def verify(
         output_folder("--report", report_path, create=True)
     bar = progress_reporter(progress, quiet, "vatc verify")
     pool: contextlib.AbstractContextManager = contextlib.nullcontext()
-    if workers is not None or scheduler is not None:  # dask only when asked for
+    workers = verify_workers(workers, scheduler)
+    if workers is not None or scheduler is not None:  # dask imported once a cluster starts
         from vatc.verification.distributed import distributed_boxes
 
         pool = distributed_boxes(workers, scheduler, progress=bar)

@@ -49,8 +49,10 @@ import numpy as np
 from vatc.interrupts import checkpoint, received
 from vatc.verification.branch_bound import Enclose, evaluated_by
 
-#: CPU s a search runs here before its boxes go to the workers (shorter searches never do)
-SERIAL_SECONDS = 2.0
+#: CPU s a search runs here before its boxes go to the workers (shorter searches never do):
+#: above :data:`.decrease_certificate.SECONDS`, so ``vatc verify``'s decrease search (3 s of
+#: wall time in all) never starts a cluster that takes about 4 s to come up
+SERIAL_SECONDS = 4.0
 #: a sweep with fewer children is evaluated here (a task's cost would dominate)
 MIN_BOXES = 64
 #: submissions of one chunk before it is evaluated here instead

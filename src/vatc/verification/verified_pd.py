@@ -73,8 +73,8 @@ _EPS = np.finfo(float).eps
 METHOD = "verified PD"
 TIME_SHARE = 2.0  # fair shares of a time budget per search (compute_constants): the dearest
 #: boxes per sweep of :func:`certify_eigenvalue` (one target each; on Dask workers one task
-#: per worker): a UR5 box costs about 0.5 ms of CPU, a Panda box 3 ms
-SWEEP = 1024
+#: per worker): a UR5 box costs about 0.5 ms of CPU, a Panda box 2.5–3 ms
+SWEEP = 2048
 
 
 def pd_rtol(rtol: float) -> float:
@@ -347,8 +347,9 @@ def certify_eigenvalue(
         while left[0].shape[1]:
             checkpoint()
             lo, hi = left
-            size = min(sweep, budget - boxes)
-            blo, bhi = lo[:, :size], hi[:, :size]
+            size = min(sweep, budget - boxes, lo.shape[1])
+            mix = _mixed(size)  # each worker's chunk spread over the sweep: its cost balanced
+            blo, bhi, bfloor = lo[:, :size][:, mix], hi[:, :size][:, mix], floor[:size][mix]
             rest, rest_floor = (lo[:, size:], hi[:, size:]), floor[size:]
             target = best - rtol * abs(best)
             centre, good, weyl, dims, count = evaluate(blo, bhi, target)
@@ -361,7 +362,7 @@ def certify_eigenvalue(
                 where[trig.active] = 0.5 * (blo[:, j] + bhi[:, j])
             bad = np.nonzero(~good)[0]
             # Weyl about the centre: valid for the box and its halves, kept for the budget's end
-            weyl = np.maximum(weyl[bad], floor[:size][bad])
+            weyl = np.maximum(weyl[bad], bfloor[bad])
             if boxes >= budget or (deadline is not None and time.monotonic() > deadline):
                 fallback = min(
                     float(np.min(weyl, initial=math.inf)),
@@ -390,6 +391,14 @@ def certify_eigenvalue(
         converged=converged,
         stages=tuple(int(v) for v in stages),
     )
+
+
+def _mixed(size: int, stride: int = 32) -> np.ndarray:
+    """The order of a sweep's boxes for its tests: every ``stride``-th box, then the next
+    residue, and so on. Neighbours in the depth-first stack are siblings of similar cost;
+    a contiguous chunk of this order (a worker's share, :mod:`.distributed`) samples the
+    whole sweep. The loop uses it wherever the sweep runs, so the results are the same."""
+    return np.argsort(np.arange(size) % stride, kind="stable")
 
 
 @dataclass
