@@ -28,7 +28,8 @@ enclosure depends on that box only.
   :func:`vatc.interrupts.checkpoint` between them: Ctrl-C and SIGTERM stop the search as
   promptly as the serial one, the tasks are cancelled, the cluster closed.
 
-Dask is imported when a pool first connects: ``vatc verify`` without these options loads none.
+Dask is imported when a pool first connects: a ``vatc verify`` whose searches are all short
+(the paper's arm, planar arms with absolute angles) loads none, whatever ``--workers`` says.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ import uuid
 from collections import OrderedDict
 from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -61,7 +62,7 @@ WAIT = 0.25  # s between two checkpoints while waiting for tasks (a wait costs ~
 #: glibc's allocator in the LocalCluster's workers, read as each process starts. Dask's
 #: default sets MALLOC_TRIM_THRESHOLD_=65536 (memory back to the OS at once), which also
 #: switches off glibc's rising mmap threshold: every array past 128 KiB is then a fresh
-#: mmap whose pages fault in anew, and a verified PD box of the UR5 cost 2.2× its CPU in
+#: mmap whose pages fault in anew, and a verified PD box of the UR5 cost 2.4× its CPU in
 #: this process (mostly system time; docs/benchmarks.md). With these, arrays up to 32 MiB
 #: come from the heap and up to 64 MiB of freed memory is kept for the next ones.
 ALLOCATOR = {"MALLOC_MMAP_THRESHOLD_": str(32 << 20), "MALLOC_TRIM_THRESHOLD_": str(64 << 20)}
@@ -227,14 +228,19 @@ class BoxPool:
             started = self._join()
             if started is not None:
                 self.client, self.cluster, self.size = started
-        quiet = _silenced() if received() is not None else contextlib.nullcontext()
-        with quiet:
-            if self.client is not None:
-                self.client.close()
-            if self.cluster is not None:
-                self.cluster.close()
-            self.client = self.cluster = None
+        if received() is None:
+            self._close()
+            return
+        with _silenced():
+            self._close()
             gc.collect()  # tasks cut short say "exception never retrieved" when collected
+
+    def _close(self) -> None:
+        if self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+        self.client = self.cluster = None
 
     @contextlib.contextmanager
     def session(self, enclose: Enclose, box: Any) -> Iterator[Enclose]:
@@ -243,7 +249,7 @@ class BoxPool:
             self.ready()  # a named scheduler is contacted at once: unreachable is exit 2
         state = _Session(self, enclose, time.thread_time())
         try:
-            yield state
+            yield cast(Enclose, state)  # also called with a sweep's arguments (verified PD)
         finally:
             state.release()
 

@@ -59,11 +59,12 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
 from vatc.interrupts import checkpoint
-from vatc.verification.branch_bound import active_evaluator
+from vatc.verification.branch_bound import Enclose, active_evaluator
 from vatc.verification.constant_table import PD_RTOL_FLOOR
 from vatc.verification.matrix_bounds import MatrixBoundResult
 from vatc.verification.tensor_norm import norm_bound, rounding_margin
@@ -342,7 +343,9 @@ def certify_eigenvalue(
     stages = np.zeros(4, dtype=np.int64)
     test = _BoxTests(trig, sign, batch)
     evaluator = active_evaluator()
-    session = contextlib.nullcontext(test) if evaluator is None else evaluator.session(test, trig)
+    session: contextlib.AbstractContextManager[Callable[..., tuple]] = contextlib.nullcontext(test)
+    if evaluator is not None:  # it calls the tests as it would an enclosure, with the target
+        session = evaluator.session(cast(Enclose, test), trig)
     with session as evaluate:
         while left[0].shape[1]:
             checkpoint()
