@@ -17,6 +17,7 @@ import pytest
 from vatc.control import Trajectory
 from vatc.model import ArmDescription, Link, ManipulatorModel, paper_arm
 from vatc.verification import planar_closed_form as pcf
+from vatc.verification.constant_table import TRAJECTORY_NAMES
 from vatc.verification.constants import (
     certify_matrix,
     certify_planar,
@@ -171,6 +172,9 @@ def test_six_links_every_constant_converged_by_compute_constants():
         constant = getattr(c, name)
         assert constant.converged and constant.gap <= 3e-2, name
         assert constant.method.startswith("closed form")
+    for name in TRAJECTORY_NAMES:  # the 1-D sups stay at the default 1e-3 however coarse
+        constant = getattr(c, name)
+        assert constant.rtol == 1e-3 and constant.converged and constant.gap <= 1e-3, name
 
 
 def test_cone_bound_holds_at_random_unit_vectors_of_random_cones():

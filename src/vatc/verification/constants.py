@@ -677,16 +677,20 @@ def compute_constants(
         return now + max(end - now, 0.0) * share
 
     found = {}
+    # the trajectory's sups are 1-D searches of a few hundred boxes: never looser than RTOL
+    # (a URDF arm's default rtol is for its configuration searches)
+    sup_rtol = min(rtol, RTOL)
     for name, obj in trajectory_objs.items():
         c = certify(
             obj,
-            rtol=rtol,
+            rtol=sup_rtol,
             budget=budget.boxes_for("exact"),
             deadline=deadline(),
             progress=progress,
             extra_starts=0,
             pieces=TIME_PIECES,
         )
+        c.rtol = sup_rtol
         found[name] = _with_sampled_speed(c, trajectory, horizon, name)
         _done(progress, found[name])
     # c2 last (its array has n⁴ entries: the dearest, on URDF arms never converged): it
