@@ -100,15 +100,7 @@ def planar_structure(model: ManipulatorModel) -> PlanarStructure | None:
     if not isinstance(description, ArmDescription) or description.angles != "absolute":
         return None
     n = model.n
-    q = ca.SX.sym("q", n)
-    theta = ca.SX.sym("theta", model.n_theta)
-    theta0 = ca.SX.sym("theta0", model.theta0.size)
-    p = ca.vertcat(theta, theta0)
-    p_value = np.concatenate([model.theta, model.theta0])
-    m_fn = ca.Function("planar_M", [q, p], [ca.vec(model.mass_matrix(q, theta, theta0))])
-    dg_fn = ca.Function(
-        "planar_dg", [q, p], [ca.vec(ca.jacobian(model.gravity(q, theta, theta0), q))]
-    )
+    m_fn, dg_fn, p_value = _functions(model)
     angle = float(description.gravity_angle)
     h_lo, h_hi = _enclose(m_fn, np.zeros(n), p_value, n)
     dg_lo, dg_hi = _enclose(dg_fn, np.full(n, angle), p_value, n)
@@ -118,6 +110,20 @@ def planar_structure(model: ManipulatorModel) -> PlanarStructure | None:
     if not structure_holds(m_fn, dg_fn, p_value, h, gamma, angle):
         return None
     return PlanarStructure(h, h_rad, gamma, gamma_rad, angle)
+
+
+def _functions(model: ManipulatorModel) -> tuple[ca.Function, ca.Function, np.ndarray]:
+    """vec M(q) and vec ∂g/∂q(q) as Functions of (q, parameters), and the parameters' values."""
+    q = ca.SX.sym("q", model.n)
+    theta = ca.SX.sym("theta", model.n_theta)
+    theta0 = ca.SX.sym("theta0", model.theta0.size)
+    p = ca.vertcat(theta, theta0)
+    p_value = np.concatenate([model.theta, model.theta0])
+    m_fn = ca.Function("planar_M", [q, p], [ca.vec(model.mass_matrix(q, theta, theta0))])
+    dg_fn = ca.Function(
+        "planar_dg", [q, p], [ca.vec(ca.jacobian(model.gravity(q, theta, theta0), q))]
+    )
+    return m_fn, dg_fn, p_value
 
 
 def structure_holds(
@@ -173,14 +179,7 @@ def relative_gravity(model: ManipulatorModel) -> RelativeGravity | None:
     if not isinstance(description, ArmDescription) or description.angles != "relative":
         return None
     n = model.n
-    q = ca.SX.sym("q", n)
-    theta = ca.SX.sym("theta", model.n_theta)
-    theta0 = ca.SX.sym("theta0", model.theta0.size)
-    p = ca.vertcat(theta, theta0)
-    p_value = np.concatenate([model.theta, model.theta0])
-    dg_fn = ca.Function(
-        "relative_dg", [q, p], [ca.vec(ca.jacobian(model.gravity(q, theta, theta0), q))]
-    )
+    _, dg_fn, p_value = _functions(model)
     angle = float(description.gravity_angle)
     at = np.zeros(n)
     at[0] = angle  # p = Lq* = (φ_g, …, φ_g)
