@@ -120,24 +120,31 @@ def test_a_worker_killed_from_outside_mid_search(rods, pool):
     """SIGKILL to a worker process right after a sweep's chunks were submitted."""
     matrix = matrix_objectives(rods)["lambda_m"]
     serial = maximize_matrix(matrix, rtol=1e-2, budget=6_000)
+    found = _with_a_worker_killed(pool, 3, lambda: maximize_matrix(matrix, rtol=1e-2, budget=6_000))
+    _same(found, serial)
+
+
+def _with_a_worker_killed(pool, submission: int, run):
+    """run() on the pool, one worker SIGKILLed right after the ``submission``-th sweep's
+    chunks went out; the search must have gone on past it and that process be gone."""
     client = pool.connect()
     pids = list(client.run(os.getpid).values())
     calls = []
 
     def kill_one(futures) -> None:
         calls.append(len(futures))
-        if len(calls) == 3:
+        if len(calls) == submission:
             os.kill(pids[0], signal.SIGKILL)
 
     pool.on_submit = kill_one
     try:
         with evaluated_by(pool):
-            found = maximize_matrix(matrix, rtol=1e-2, budget=6_000)
+            found = run()
     finally:
         pool.on_submit = None
-    assert len(calls) > 3
+    assert len(calls) > submission
     assert pids[0] not in client.run(os.getpid).values()  # that process is gone
-    _same(found, serial)
+    return found
 
 
 def test_the_pool_starts_while_the_search_goes_on(rods):
@@ -246,23 +253,9 @@ def test_verified_pd_on_the_workers_gives_the_serial_values(ur5_mass, rods_mass,
 def test_verified_pd_loses_no_box_when_a_worker_is_killed(ur5_mass, pool):
     """SIGKILL to a worker process right after a verified PD sweep was submitted."""
     serial = vp.certify_eigenvalue(ur5_mass, "lower", rtol=0.02, budget=4_000)
-    client = pool.connect()
-    pids = list(client.run(os.getpid).values())
-    calls = []
-
-    def kill_one(futures) -> None:
-        calls.append(len(futures))
-        if len(calls) == 2:
-            os.kill(pids[0], signal.SIGKILL)
-
-    pool.on_submit = kill_one
-    try:
-        with evaluated_by(pool):
-            found = vp.certify_eigenvalue(ur5_mass, "lower", rtol=0.02, budget=4_000)
-    finally:
-        pool.on_submit = None
-    assert len(calls) > 2
-    assert pids[0] not in client.run(os.getpid).values()  # that process is gone
+    found = _with_a_worker_killed(
+        pool, 2, lambda: vp.certify_eigenvalue(ur5_mass, "lower", rtol=0.02, budget=4_000)
+    )
     _same_pd(found, serial)
 
 

@@ -96,12 +96,11 @@ class ClosedForm:
 
 def planar_structure(model: ManipulatorModel) -> PlanarStructure | None:
     """H and γ of a planar arm with absolute angles, or None where the structure fails."""
-    description = model.description
-    if not isinstance(description, ArmDescription) or description.angles != "absolute":
+    found = _functions(model, "absolute")
+    if found is None:
         return None
+    m_fn, dg_fn, p_value, angle = found
     n = model.n
-    m_fn, dg_fn, p_value = _functions(model)
-    angle = float(description.gravity_angle)
     h_lo, h_hi = _enclose(m_fn, np.zeros(n), p_value, n)
     dg_lo, dg_hi = _enclose(dg_fn, np.full(n, angle), p_value, n)
     h, h_rad = _mid_rad(h_lo, h_hi)
@@ -112,8 +111,14 @@ def planar_structure(model: ManipulatorModel) -> PlanarStructure | None:
     return PlanarStructure(h, h_rad, gamma, gamma_rad, angle)
 
 
-def _functions(model: ManipulatorModel) -> tuple[ca.Function, ca.Function, np.ndarray]:
-    """vec M(q) and vec ∂g/∂q(q) as Functions of (q, parameters), and the parameters' values."""
+def _functions(
+    model: ManipulatorModel, angles: str
+) -> tuple[ca.Function, ca.Function, np.ndarray, float] | None:
+    """vec M(q) and vec ∂g/∂q(q) as Functions of (q, parameters), the parameters' values and
+    the gravity angle, for a planar arm with this angle convention (else None)."""
+    description = model.description
+    if not isinstance(description, ArmDescription) or description.angles != angles:
+        return None
     q = ca.SX.sym("q", model.n)
     theta = ca.SX.sym("theta", model.n_theta)
     theta0 = ca.SX.sym("theta0", model.theta0.size)
@@ -123,7 +128,7 @@ def _functions(model: ManipulatorModel) -> tuple[ca.Function, ca.Function, np.nd
     dg_fn = ca.Function(
         "planar_dg", [q, p], [ca.vec(ca.jacobian(model.gravity(q, theta, theta0), q))]
     )
-    return m_fn, dg_fn, p_value
+    return m_fn, dg_fn, p_value, float(description.gravity_angle)
 
 
 def structure_holds(
@@ -175,12 +180,11 @@ def relative_gravity(model: ManipulatorModel) -> RelativeGravity | None:
     = X_kk − X_k,k+1 − X_k+1,k + X_k+1,k+1 (X_nn for the last): sums of X's enclosure, the
     radii added and the sums' rounding too.
     """
-    description = model.description
-    if not isinstance(description, ArmDescription) or description.angles != "relative":
+    found = _functions(model, "relative")
+    if found is None:
         return None
+    _, dg_fn, p_value, angle = found
     n = model.n
-    _, dg_fn, p_value = _functions(model)
-    angle = float(description.gravity_angle)
     at = np.zeros(n)
     at[0] = angle  # p = Lq* = (φ_g, …, φ_g)
     lo, hi = _enclose(dg_fn, at, p_value, n)
