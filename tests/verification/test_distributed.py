@@ -339,13 +339,22 @@ def _allocator() -> dict:
     return {k: os.environ.get(k) for k in ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_")}
 
 
-def test_local_workers_keep_freed_memory(pool):
+def test_local_workers_keep_freed_memory(monkeypatch):
     """Not Dask's MALLOC_TRIM_THRESHOLD_=65536 (a fresh mmap for every large array: a
-    verified PD box cost 2.2× its CPU here): 32 MiB from the heap, 64 MiB kept."""
+    verified PD box cost 2.2× its CPU here): 32 MiB from the heap, 64 MiB kept; also where a
+    cluster started earlier in this process left Dask's value in its environment (the nanny
+    prefers it to its config: seen when the whole suite ran), which is restored after."""
     cloudpickle.register_pickle_by_value(sys.modules[__name__])
-    found = list(pool.connect().run(_allocator).values())
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")
+    monkeypatch.delenv("MALLOC_MMAP_THRESHOLD_", raising=False)
+    boxes = BoxPool(workers=2, serial_seconds=0.0)
+    try:
+        found = list(boxes.connect().run(_allocator).values())
+    finally:
+        boxes.close()
     kept = {"MALLOC_MMAP_THRESHOLD_": "33554432", "MALLOC_TRIM_THRESHOLD_": "67108864"}
     assert found == [kept, kept]
+    assert _allocator() == {"MALLOC_MMAP_THRESHOLD_": None, "MALLOC_TRIM_THRESHOLD_": "65536"}
 
 
 def test_short_searches_stay_serial(arm):

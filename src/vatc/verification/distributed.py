@@ -37,6 +37,7 @@ from __future__ import annotations
 import contextlib
 import gc
 import logging
+import os
 import pickle
 import time
 import uuid
@@ -184,8 +185,21 @@ class BoxPool:
         from vatc.cluster import connect
 
         environ = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **ALLOCATOR}
-        with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
-            return connect(self.scheduler, self.workers, dashboard=False)
+        # Dask's nanny takes a variable this process has over its config, and writes its
+        # pre-spawn values into this process's environment when it spawns: a cluster started
+        # here before (e.g. a sweep's) leaves MALLOC_TRIM_THRESHOLD_=65536 there. So the
+        # variables are ours while the workers start, and as they were afterwards.
+        before = {k: os.environ.get(k) for k in ALLOCATOR}
+        os.environ.update(ALLOCATOR)
+        try:
+            with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+                return connect(self.scheduler, self.workers, dashboard=False)
+        finally:
+            for k, v in before.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
 
     def _start(self, early: tuple[Any, Any] | None = None) -> tuple[Any, Any, int]:
         """(client, cluster, workers): connected (``early``: already), every worker's imports
