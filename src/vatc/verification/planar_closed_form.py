@@ -141,22 +141,32 @@ def structure_holds(
     samples: int = STRUCTURE_SAMPLES,
 ) -> bool:
     """M(q) = H∘cos(q_i − q_j) and ∂g/∂q = diag(γ cos(q − φ_g)) at random configurations."""
-    n = h.shape[0]
-    rng = np.random.default_rng(0)
-    qs = rng.uniform(-math.pi, math.pi, size=(n, samples))
-    m_all = np.array(m_fn.map(samples)(qs, p_value), dtype=float)
-    dg_all = np.array(dg_fn.map(samples)(qs, p_value), dtype=float)
     m_tol = STRUCTURE_RTOL * max(float(np.max(np.abs(h))), 1e-300)
     g_tol = STRUCTURE_RTOL * max(float(np.max(np.abs(gamma))), 1.0)
-    for k in range(samples):
-        qk = qs[:, k]
-        m_want = h * np.cos(qk[:, None] - qk[None, :])
-        dg_want = np.diag(gamma * np.cos(qk - gravity_angle))
-        m_got = m_all[:, k].reshape(n, n, order="F")
-        dg_got = dg_all[:, k].reshape(n, n, order="F")
-        if np.max(np.abs(m_got - m_want)) > m_tol or np.max(np.abs(dg_got - dg_want)) > g_tol:
-            return False
-    return True
+    return _identity_holds(
+        m_fn, p_value, lambda q: h * np.cos(q[:, None] - q[None, :]), m_tol, samples
+    ) and _identity_holds(
+        dg_fn, p_value, lambda q: np.diag(gamma * np.cos(q - gravity_angle)), g_tol, samples
+    )
+
+
+def _identity_holds(
+    fn: ca.Function,
+    p_value: np.ndarray,
+    want: Callable[[np.ndarray], np.ndarray],
+    tol: float,
+    samples: int = STRUCTURE_SAMPLES,
+) -> bool:
+    """fn(q) (an n×n matrix, column-major) = want(q) within ``tol`` entrywise at ``samples``
+    seeded random configurations (the same ones for every call)."""
+    n = fn.size1_in(0)
+    rng = np.random.default_rng(0)
+    qs = rng.uniform(-math.pi, math.pi, size=(n, samples))
+    got = np.array(fn.map(samples)(qs, p_value), dtype=float)
+    return all(
+        np.max(np.abs(got[:, k].reshape(n, n, order="F") - want(qs[:, k]))) <= tol
+        for k in range(samples)
+    )
 
 
 @dataclass(frozen=True)
@@ -194,14 +204,13 @@ def relative_gravity(model: ManipulatorModel) -> RelativeGravity | None:
     size = np.diag(np.abs(diff) @ (np.abs(mid) + rad) @ np.abs(diff).T)
     radius = np.diag(np.abs(diff) @ rad @ np.abs(diff).T) + 8 * _EPS * size
     lower = np.tril(np.ones((n, n)))
-    rng = np.random.default_rng(0)
-    qs = rng.uniform(-math.pi, math.pi, size=(n, STRUCTURE_SAMPLES))
-    got = np.array(dg_fn.map(STRUCTURE_SAMPLES)(qs, p_value), dtype=float)
     tol = STRUCTURE_RTOL * max(float(np.max(np.abs(gamma))), 1.0) * n * n
-    for k in range(STRUCTURE_SAMPLES):
-        want = lower.T @ np.diag(gamma * np.cos(lower @ qs[:, k] - angle)) @ lower
-        if np.max(np.abs(got[:, k].reshape(n, n, order="F") - want)) > tol:
-            return None
+
+    def want(q: np.ndarray) -> np.ndarray:
+        return lower.T @ np.diag(gamma * np.cos(lower @ q - angle)) @ lower
+
+    if not _identity_holds(dg_fn, p_value, want, tol):
+        return None
     return RelativeGravity(gamma, radius, angle)
 
 
