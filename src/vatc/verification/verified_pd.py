@@ -425,6 +425,8 @@ class _BoxTests:
         weyl = np.full(size, -math.inf)
         dims = np.zeros(size, dtype=np.int64)
         count = np.zeros(4, dtype=np.int64)
+        # the expansion's rounding at a centre: one matrix, the same for every box
+        rounding = norm_bound(self.trig.round_matrix[None])[0]
         for start in range(0, size, self.batch):
             if start:
                 checkpoint()
@@ -433,7 +435,6 @@ class _BoxTests:
             a0 = terms[:, 0]
             w = np.linalg.eigvalsh(a0)
             value = self.sign * (w[:, 0] if self.sign > 0 else w[:, -1])
-            rounding = norm_bound(np.broadcast_to(self.trig.round_matrix, a0.shape))
             centre[cols] = value + rounding_margin(a0) + rounding
             passed, verts, err, split = box_test(terms, e, arcs, self.sign, target, count=count)
             fail = np.nonzero(~passed)[0]
